@@ -1,0 +1,360 @@
+//! Ocean disturbance fields `p(x, y) = (p_x, p_y)` acting on the vehicle's acceleration
+//! (paper Section 2.2, eqs. 2–4).
+
+use serde::{Deserialize, Serialize};
+
+/// Machine epsilon of f64, added in the swirl field exactly as the authors' code does
+/// (`shared/reference/README.md`).
+pub const SWIRL_EPS: f64 = f64::EPSILON;
+
+/// A disturbance field. Parameters are named for what they mean; the paper's symbols are given.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Disturbance {
+    /// No disturbance: `p = 0`.
+    None,
+    /// Constant field, eq. (2): `p = a (cos alpha, sin alpha)`.
+    Constant {
+        /// Strength `a` (m/s^2).
+        strength: f64,
+        /// Direction `alpha` (rad, counter-clockwise from +x).
+        direction: f64,
+    },
+    /// Swirl (vortex), eq. (3) with the authors' `eps`:
+    /// `p_x = (b (y - y0) + eps) / r`, `p_y = -(b (x - x0) + eps) / r`,
+    /// `r = sqrt((x - x0)^2 + (y - y0)^2 + eps)`.
+    Swirl {
+        /// Strength `b` (m/s^2); its sign sets the sense of rotation (positive: clockwise).
+        strength: f64,
+        /// Centre `(x0, y0)` of the vortex (m).
+        centre: [f64; 2],
+        /// Regulariser `eps` (default: f64 machine epsilon, as the authors).
+        #[serde(default = "default_swirl_eps")]
+        eps: f64,
+    },
+    /// Horizontal current, eq. (4): `p_x = c exp(-(y - y0)^2 / d^2)`, `p_y = 0`.
+    Current {
+        /// Strength `c` (m/s^2); its sign sets the direction along x.
+        strength: f64,
+        /// `y0`: the y coordinate of the current's axis (m).
+        centre_y: f64,
+        /// `d`: the breadth of the current (m); must be non-zero.
+        width: f64,
+    },
+    /// Sum of several fields.
+    Sum {
+        /// The fields added together.
+        terms: Vec<Disturbance>,
+    },
+}
+
+fn default_swirl_eps() -> f64 {
+    SWIRL_EPS
+}
+
+/// The named disturbances of the paper, with the authors' parameters as defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum DisturbanceName {
+    /// Swirl `(b, x0, y0) = (0.5, 5, 1)`.
+    Swirl,
+    /// Current `(c, y0, d) = (0.5, 5, 1)` (the published code; the text says `(1, 5, 3)`).
+    Current,
+    /// Constant field `(a, alpha) = (0.5, pi/4)`.
+    Constant,
+    /// No disturbance.
+    None,
+}
+
+impl DisturbanceName {
+    /// All named disturbances that the paper studies, in the paper's table order.
+    pub const PAPER: [DisturbanceName; 3] = [
+        DisturbanceName::Swirl,
+        DisturbanceName::Current,
+        DisturbanceName::Constant,
+    ];
+
+    /// The lower-case name (`swirl`, `current`, `constant`, `none`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DisturbanceName::Swirl => "swirl",
+            DisturbanceName::Current => "current",
+            DisturbanceName::Constant => "constant",
+            DisturbanceName::None => "none",
+        }
+    }
+
+    /// Parses a name; the error lists the valid names.
+    pub fn parse(name: &str) -> crate::Result<Self> {
+        match name {
+            "swirl" => Ok(Self::Swirl),
+            "current" => Ok(Self::Current),
+            "constant" => Ok(Self::Constant),
+            "none" => Ok(Self::None),
+            other => Err(crate::Error::invalid(
+                "disturbance",
+                format!("unknown disturbance `{other}`; expected one of swirl, current, constant, none"),
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for DisturbanceName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl Disturbance {
+    /// The authors' field for a named disturbance.
+    pub fn preset(name: DisturbanceName) -> Self {
+        match name {
+            DisturbanceName::Swirl => Disturbance::Swirl {
+                strength: 0.5,
+                centre: [5.0, 1.0],
+                eps: SWIRL_EPS,
+            },
+            DisturbanceName::Current => Disturbance::Current {
+                strength: 0.5,
+                centre_y: 5.0,
+                width: 1.0,
+            },
+            DisturbanceName::Constant => Disturbance::Constant {
+                strength: 0.5,
+                direction: std::f64::consts::FRAC_PI_4,
+            },
+            DisturbanceName::None => Disturbance::None,
+        }
+    }
+
+    /// The field `(p_x, p_y)` at position `(x, y)`.
+    pub fn at(&self, x: f64, y: f64) -> [f64; 2] {
+        match self {
+            Disturbance::None => [0.0, 0.0],
+            Disturbance::Constant {
+                strength,
+                direction,
+            } => [strength * direction.cos(), strength * direction.sin()],
+            Disturbance::Swirl {
+                strength,
+                centre,
+                eps,
+            } => {
+                let (dx, dy) = (x - centre[0], y - centre[1]);
+                let r = (dx * dx + dy * dy + eps).sqrt();
+                [(strength * dy + eps) / r, -(strength * dx + eps) / r]
+            }
+            Disturbance::Current {
+                strength,
+                centre_y,
+                width,
+            } => {
+                let u = (y - centre_y) / width;
+                [strength * (-u * u).exp(), 0.0]
+            }
+            Disturbance::Sum { terms } => terms.iter().fold([0.0, 0.0], |acc, d| {
+                let p = d.at(x, y);
+                [acc[0] + p[0], acc[1] + p[1]]
+            }),
+        }
+    }
+
+    /// The Jacobian `[[dp_x/dx, dp_x/dy], [dp_y/dx, dp_y/dy]]` at `(x, y)`, used by the adjoint
+    /// of the closed-loop dynamics.
+    pub fn jacobian(&self, x: f64, y: f64) -> [[f64; 2]; 2] {
+        match self {
+            Disturbance::None | Disturbance::Constant { .. } => [[0.0; 2]; 2],
+            Disturbance::Swirl {
+                strength,
+                centre,
+                eps,
+            } => {
+                let (dx, dy) = (x - centre[0], y - centre[1]);
+                let r2 = dx * dx + dy * dy + eps;
+                let r = r2.sqrt();
+                let r3 = r2 * r;
+                let nx = strength * dy + eps; // numerator of p_x
+                let ny = -(strength * dx + eps); // numerator of p_y
+                [
+                    [-nx * dx / r3, strength / r - nx * dy / r3],
+                    [-strength / r - ny * dx / r3, -ny * dy / r3],
+                ]
+            }
+            Disturbance::Current {
+                strength,
+                centre_y,
+                width,
+            } => {
+                let u = (y - centre_y) / width;
+                [[0.0, strength * (-u * u).exp() * (-2.0 * u / width)], [0.0, 0.0]]
+            }
+            Disturbance::Sum { terms } => terms.iter().fold([[0.0; 2]; 2], |acc, d| {
+                let j = d.jacobian(x, y);
+                [
+                    [acc[0][0] + j[0][0], acc[0][1] + j[0][1]],
+                    [acc[1][0] + j[1][0], acc[1][1] + j[1][1]],
+                ]
+            }),
+        }
+    }
+
+    /// Checks the parameters; the error names the field.
+    pub fn validate(&self) -> crate::Result<()> {
+        let finite = |name: &str, v: f64| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(crate::Error::invalid(
+                    format!("disturbance.{name}"),
+                    format!("must be a finite number, got {v}"),
+                ))
+            }
+        };
+        match self {
+            Disturbance::None => Ok(()),
+            Disturbance::Constant {
+                strength,
+                direction,
+            } => {
+                finite("strength", *strength)?;
+                finite("direction", *direction)
+            }
+            Disturbance::Swirl {
+                strength,
+                centre,
+                eps,
+            } => {
+                finite("strength", *strength)?;
+                finite("centre[0]", centre[0])?;
+                finite("centre[1]", centre[1])?;
+                if !(eps.is_finite() && *eps >= 0.0) {
+                    return Err(crate::Error::invalid(
+                        "disturbance.eps",
+                        format!("must be finite and >= 0, got {eps}"),
+                    ));
+                }
+                Ok(())
+            }
+            Disturbance::Current {
+                strength,
+                centre_y,
+                width,
+            } => {
+                finite("strength", *strength)?;
+                finite("centre_y", *centre_y)?;
+                if !(width.is_finite() && *width != 0.0) {
+                    return Err(crate::Error::invalid(
+                        "disturbance.width",
+                        format!("must be finite and non-zero, got {width}"),
+                    ));
+                }
+                Ok(())
+            }
+            Disturbance::Sum { terms } => terms.iter().try_for_each(|t| t.validate()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constant_field_by_hand() {
+        let d = Disturbance::preset(DisturbanceName::Constant);
+        let p = d.at(3.0, -7.0);
+        // 0.5 cos(pi/4) = 0.5 * 0.70710678118654752 = 0.35355339059327376
+        assert!((p[0] - 0.353_553_390_593_273_8).abs() < 1e-15);
+        assert!((p[1] - 0.353_553_390_593_273_8).abs() < 1e-15);
+    }
+
+    #[test]
+    fn swirl_by_hand() {
+        let d = Disturbance::preset(DisturbanceName::Swirl);
+        // At (8, 5): dx = 3, dy = 4, r = 5: p = (0.5*4/5, -0.5*3/5) = (0.4, -0.3).
+        let p = d.at(8.0, 5.0);
+        assert!((p[0] - 0.4).abs() < 1e-14, "{p:?}");
+        assert!((p[1] + 0.3).abs() < 1e-14, "{p:?}");
+        // At the centre the authors' eps keeps it finite: (eps/sqrt(eps), -eps/sqrt(eps)) = (sqrt eps, -sqrt eps).
+        let c = d.at(5.0, 1.0);
+        assert!((c[0] - f64::EPSILON.sqrt()).abs() < 1e-20);
+        assert!((c[1] + f64::EPSILON.sqrt()).abs() < 1e-20);
+        // Magnitude is |b| away from the centre (clockwise for b > 0: at (5, 2) it points to +x).
+        let q = d.at(5.0, 2.0);
+        assert!((q[0] - 0.5).abs() < 1e-12 && q[1].abs() < 1e-12);
+    }
+
+    #[test]
+    fn current_by_hand() {
+        let d = Disturbance::preset(DisturbanceName::Current);
+        assert!((d.at(-3.0, 5.0)[0] - 0.5).abs() < 1e-15);
+        // y = 6: 0.5 * exp(-1) = 0.18393972058572117
+        let p = d.at(100.0, 6.0);
+        assert!((p[0] - 0.183_939_720_585_721_17).abs() < 1e-15);
+        assert_eq!(p[1], 0.0);
+    }
+
+    #[test]
+    fn sum_adds_and_none_is_zero() {
+        let s = Disturbance::Sum {
+            terms: vec![
+                Disturbance::preset(DisturbanceName::Constant),
+                Disturbance::preset(DisturbanceName::Current),
+                Disturbance::None,
+            ],
+        };
+        let p = s.at(1.0, 6.0);
+        assert!((p[0] - (0.353_553_390_593_273_8 + 0.183_939_720_585_721_17)).abs() < 1e-14);
+        assert_eq!(Disturbance::None.at(1.0, 2.0), [0.0, 0.0]);
+    }
+
+    #[test]
+    fn jacobians_match_finite_differences() {
+        let fields = [
+            Disturbance::preset(DisturbanceName::Swirl),
+            Disturbance::preset(DisturbanceName::Current),
+            Disturbance::preset(DisturbanceName::Constant),
+        ];
+        for d in &fields {
+            for &(x, y) in &[(1.0, 2.0), (-3.0, 5.5), (7.0, -1.0)] {
+                let j = d.jacobian(x, y);
+                let h = 1e-6;
+                for c in 0..2 {
+                    let (xp, yp, xm, ym) = if c == 0 { (x + h, y, x - h, y) } else { (x, y + h, x, y - h) };
+                    let (pp, pm) = (d.at(xp, yp), d.at(xm, ym));
+                    for r in 0..2 {
+                        let fd = (pp[r] - pm[r]) / (2.0 * h);
+                        assert!((fd - j[r][c]).abs() < 1e-8, "{d:?} ({x},{y}) J[{r}][{c}] {fd} vs {}", j[r][c]);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn toml_round_trip_and_unknown_field() {
+        let d = Disturbance::Sum {
+            terms: vec![Disturbance::preset(DisturbanceName::Swirl), Disturbance::None],
+        };
+        #[derive(Serialize, Deserialize)]
+        struct W {
+            disturbance: Disturbance,
+        }
+        let text = toml::to_string(&W { disturbance: d.clone() }).unwrap();
+        let back: W = toml::from_str(&text).unwrap();
+        assert_eq!(back.disturbance, d);
+        let bad = "[disturbance]\nkind = \"swirl\"\nstrength = 0.5\ncenter = [1.0, 2.0]\n";
+        let err = toml::from_str::<W>(bad).err().expect("unknown field must fail").to_string();
+        assert!(err.contains("center"), "{err}");
+    }
+
+    #[test]
+    fn validate_rejects_zero_width() {
+        let d = Disturbance::Current {
+            strength: 1.0,
+            centre_y: 0.0,
+            width: 0.0,
+        };
+        assert!(d.validate().unwrap_err().to_string().contains("width"));
+    }
+}

@@ -1,0 +1,17 @@
+//! # auv-dgm
+//!
+//! Optimal motion planning of a planar AUV in ocean disturbances by solving the
+//! Hamilton–Jacobi–Bellman equation with the Deep Galerkin Method (Parras, Apellániz, Zazo,
+//! *Sensors* 21(15):5011, 2021).
+//!
+//! The modules follow the data: vehicle model and disturbance fields → optimal control problems
+//! → value network → training → policies → closed-loop simulation → evaluation and reports.
+#![warn(missing_docs)]
+
+pub mod disturbance;
+pub mod error;
+pub mod net;
+pub mod problem;
+pub mod vehicle;
+
+pub use error::{Error, Result};

@@ -1,0 +1,319 @@
+//! The DGM value network `V(t, x, y, vx, vy)` (paper Figure 1; Sirignano & Spiliopoulos 2018;
+//! exactly the authors' layers, `shared/reference/README.md`).
+//!
+//! With `X = (t, x, y, vx, vy)` a row vector and `tanh` everywhere:
+//! - initial layer `S_1 = tanh(X W + b)`;
+//! - DGM layer `l`: `Z = tanh(X Uz + S Wz + bz)`, `G = tanh(X Ug + S Wg + bg)`,
+//!   `R = tanh(X Ur + S Wr + br)`, `H = tanh(X Uh + (S*R) Wh + bh)`, `S' = (1-G)*H + Z*S`;
+//! - output `V = S W_1 + b_1`.
+//!
+//! Parameters live in one flat vector (what Adam updates); [`Layout`] says where each tensor is.
+//! The batched passes (value, input gradient, loss gradients) are in [`engine`].
+
+pub mod engine;
+pub mod real;
+
+pub use real::Real;
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Number of network inputs: `(t, x, y, vx, vy)`.
+pub const INPUTS: usize = 5;
+
+/// Gate order inside a DGM layer.
+pub const GATES: [&str; 4] = ["z", "g", "r", "h"];
+
+/// Width and depth of a DGM network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Architecture {
+    /// Units per layer (the authors: 50).
+    pub width: usize,
+    /// Number of DGM layers (the authors: 3).
+    pub layers: usize,
+}
+
+impl Default for Architecture {
+    fn default() -> Self {
+        Architecture {
+            width: 50,
+            layers: 3,
+        }
+    }
+}
+
+/// Offsets of one DGM layer's tensors (gate order z, g, r, h).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LayerOffsets {
+    /// `U*` (5 x width), input weights.
+    pub u: [usize; 4],
+    /// `W*` (width x width), state weights.
+    pub w: [usize; 4],
+    /// `b*` (1 x width), biases.
+    pub b: [usize; 4],
+}
+
+/// Where each tensor sits in the flat parameter vector.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Layout {
+    /// Initial layer weight `W` (5 x width).
+    pub w0: usize,
+    /// Initial layer bias `b` (1 x width).
+    pub b0: usize,
+    /// The DGM layers.
+    pub layers: Vec<LayerOffsets>,
+    /// Output weight `W_1` (width x 1).
+    pub wf: usize,
+    /// Output bias `b_1` (1 x 1).
+    pub bf: usize,
+    /// Total number of parameters.
+    pub len: usize,
+}
+
+/// A named tensor of the network, as stored in safetensors (the authors' names).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TensorSpec {
+    /// Tensor name (`W`, `b`, `Uz`, `Wz_1`, ..., `W_1`, `b_1`).
+    pub name: String,
+    /// `[rows, cols]`.
+    pub shape: [usize; 2],
+    /// Offset in the flat parameter vector.
+    pub offset: usize,
+}
+
+impl Architecture {
+    /// Checks that the sizes are usable.
+    pub fn validate(&self) -> crate::Result<()> {
+        if self.width == 0 || self.width > 4096 {
+            return Err(crate::Error::invalid(
+                "network.width",
+                format!("must be between 1 and 4096, got {}", self.width),
+            ));
+        }
+        if self.layers == 0 || self.layers > 64 {
+            return Err(crate::Error::invalid(
+                "network.layers",
+                format!("must be between 1 and 64, got {}", self.layers),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The parameter layout.
+    pub fn layout(&self) -> Layout {
+        let w = self.width;
+        let mut off = 0;
+        let mut take = |n: usize| {
+            let o = off;
+            off += n;
+            o
+        };
+        let w0 = take(INPUTS * w);
+        let b0 = take(w);
+        let mut layers = Vec::with_capacity(self.layers);
+        for _ in 0..self.layers {
+            let mut l = LayerOffsets {
+                u: [0; 4],
+                w: [0; 4],
+                b: [0; 4],
+            };
+            for k in 0..4 {
+                l.u[k] = take(INPUTS * w);
+                l.w[k] = take(w * w);
+                l.b[k] = take(w);
+            }
+            layers.push(l);
+        }
+        let wf = take(w);
+        let bf = take(1);
+        Layout {
+            w0,
+            b0,
+            layers,
+            wf,
+            bf,
+            len: off,
+        }
+    }
+
+    /// Number of parameters.
+    pub fn parameter_count(&self) -> usize {
+        self.layout().len
+    }
+
+    /// All tensors with the authors' names: layer `l`'s tensors carry the suffix `""` for
+    /// `l = 0` and `"_l"` otherwise; the output layer is `W_1`, `b_1`.
+    pub fn tensors(&self) -> Vec<TensorSpec> {
+        let lay = self.layout();
+        let w = self.width;
+        let mut v = vec![
+            TensorSpec {
+                name: "W".into(),
+                shape: [INPUTS, w],
+                offset: lay.w0,
+            },
+            TensorSpec {
+                name: "b".into(),
+                shape: [1, w],
+                offset: lay.b0,
+            },
+        ];
+        for (l, lo) in lay.layers.iter().enumerate() {
+            let suffix = if l == 0 { String::new() } else { format!("_{l}") };
+            for (k, g) in GATES.iter().enumerate() {
+                v.push(TensorSpec {
+                    name: format!("U{g}{suffix}"),
+                    shape: [INPUTS, w],
+                    offset: lo.u[k],
+                });
+                v.push(TensorSpec {
+                    name: format!("W{g}{suffix}"),
+                    shape: [w, w],
+                    offset: lo.w[k],
+                });
+                v.push(TensorSpec {
+                    name: format!("b{g}{suffix}"),
+                    shape: [1, w],
+                    offset: lo.b[k],
+                });
+            }
+        }
+        v.push(TensorSpec {
+            name: "W_1".into(),
+            shape: [w, 1],
+            offset: lay.wf,
+        });
+        v.push(TensorSpec {
+            name: "b_1".into(),
+            shape: [1, 1],
+            offset: lay.bf,
+        });
+        v
+    }
+}
+
+/// A DGM network with parameters of precision `T`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DgmNet<T> {
+    /// Width and depth.
+    pub arch: Architecture,
+    /// Cached parameter layout of `arch`.
+    pub layout: Layout,
+    /// All parameters, flat, as [`Layout`] says.
+    pub params: Vec<T>,
+}
+
+impl<T: Real> DgmNet<T> {
+    /// Glorot-uniform initialisation of every weight *and bias* (TensorFlow's default as the
+    /// authors used it): each `[rows, cols]` tensor is drawn from `U[-l, l]`,
+    /// `l = sqrt(6 / (rows + cols))`.
+    pub fn glorot(arch: Architecture, rng: &mut impl Rng) -> Self {
+        let layout = arch.layout();
+        let mut params = vec![T::zero(); layout.len];
+        for t in arch.tensors() {
+            let lim = (6.0 / (t.shape[0] + t.shape[1]) as f64).sqrt();
+            for p in &mut params[t.offset..t.offset + t.shape[0] * t.shape[1]] {
+                *p = T::of(rng.gen_range(-lim..lim));
+            }
+        }
+        DgmNet {
+            arch,
+            layout,
+            params,
+        }
+    }
+
+    /// A network from a flat parameter vector; errors if the length does not fit `arch`.
+    pub fn from_params(arch: Architecture, params: Vec<T>) -> crate::Result<Self> {
+        let layout = arch.layout();
+        if params.len() != layout.len {
+            return Err(crate::Error::invalid(
+                "parameters",
+                format!(
+                    "{} values given, the architecture {arch:?} needs {}",
+                    params.len(),
+                    layout.len
+                ),
+            ));
+        }
+        Ok(DgmNet {
+            arch,
+            layout,
+            params,
+        })
+    }
+
+    /// The same network in another precision.
+    pub fn cast<U: Real>(&self) -> DgmNet<U> {
+        DgmNet {
+            arch: self.arch,
+            layout: self.layout.clone(),
+            params: self.params.iter().map(|p| U::of(p.as_f64())).collect(),
+        }
+    }
+
+    /// Index of the first non-finite parameter, with its tensor name.
+    pub fn first_non_finite(&self) -> Option<(String, usize)> {
+        let i = self.params.iter().position(|p| !p.is_finite())?;
+        let t = self
+            .arch
+            .tensors()
+            .into_iter()
+            .find(|t| i >= t.offset && i < t.offset + t.shape[0] * t.shape[1])
+            .expect("every parameter belongs to a tensor");
+        Some((t.name.clone(), i - t.offset))
+    }
+
+    /// `V(t, s)` at one point (see [`engine`] for batches).
+    pub fn value(&self, time: f64, state: &crate::vehicle::State) -> f64 {
+        let x = [time, state[0], state[1], state[2], state[3]].map(T::of);
+        let mut ws = engine::Workspace::new(&self.arch, 1);
+        engine::forward(self, &x, 1, &mut ws.fwd);
+        ws.fwd.v[0].as_f64()
+    }
+
+    /// `V` and its input gradient `dV/d(t, x, y, vx, vy)` at one point.
+    pub fn value_and_gradient(&self, time: f64, state: &crate::vehicle::State) -> (f64, [f64; 5]) {
+        let x = [time, state[0], state[1], state[2], state[3]].map(T::of);
+        let mut ws = engine::Workspace::new(&self.arch, 1);
+        engine::forward(self, &x, 1, &mut ws.fwd);
+        engine::input_gradient(self, 1, &ws.fwd, &mut ws.bwd);
+        let g = &ws.bwd.gx;
+        (
+            ws.fwd.v[0].as_f64(),
+            [g[0], g[1], g[2], g[3], g[4]].map(|v| v.as_f64()),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn layout_counts_parameters() {
+        // 5*50 + 50 + 3 * 4 * (5*50 + 50*50 + 50) + 50 + 1 = 300 + 33600 + 51 = 33951
+        assert_eq!(Architecture::default().parameter_count(), 33_951);
+        let names: Vec<String> = Architecture::default().tensors().into_iter().map(|t| t.name).collect();
+        assert_eq!(names.len(), 2 + 3 * 12 + 2);
+        assert!(names.contains(&"Wh_2".to_string()) && names.contains(&"bz".to_string()));
+    }
+
+    #[test]
+    fn glorot_limits_and_seed() {
+        let arch = Architecture::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let net: DgmNet<f64> = DgmNet::glorot(arch, &mut rng);
+        let lay = &net.layout;
+        let lim_ww = (6.0f64 / 100.0).sqrt();
+        let ww = &net.params[lay.layers[0].w[0]..lay.layers[0].w[0] + 2500];
+        assert!(ww.iter().all(|v| v.abs() <= lim_ww));
+        assert!(ww.iter().any(|v| v.abs() > 0.9 * lim_ww));
+        let bf = net.params[lay.bf];
+        assert!(bf.abs() <= 3f64.sqrt());
+        let mut rng2 = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        assert_eq!(DgmNet::<f64>::glorot(arch, &mut rng2).params, net.params);
+    }
+}

@@ -1,0 +1,189 @@
+//! Optimal control problems: the surrogate fixed-horizon problem solved by DGM (eqs. 12–15) and
+//! the original minimum-time problem (eq. 10) that the controller is judged on.
+
+use crate::vehicle::{Dynamics, State, distance};
+use serde::{Deserialize, Serialize};
+
+/// The running cost of the surrogate problem: `L(s) = tanh(k (d - d_th))`, `d = sqrt(x^2 + y^2)`.
+/// The paper's text (eq. 12) has `tanh(d)`; the authors' code, and so their tables, use
+/// `k = 1`, `d_th = 0.5`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunningCost {
+    /// Gain `k` inside the tanh.
+    pub gain: f64,
+    /// Distance threshold `d_th` (m) at which the cost changes sign.
+    pub threshold: f64,
+}
+
+impl Default for RunningCost {
+    fn default() -> Self {
+        RunningCost {
+            gain: 1.0,
+            threshold: 0.5,
+        }
+    }
+}
+
+impl RunningCost {
+    /// `L(s) = tanh(k (d - d_th))`.
+    pub fn at(&self, state: &State) -> f64 {
+        (self.gain * (distance(state) - self.threshold)).tanh()
+    }
+}
+
+/// The surrogate problem (eq. 12): minimise `J = int_t^T L(s) dt` with terminal cost 0 over the
+/// fixed horizon `T`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SurrogateProblem {
+    /// Vehicle and disturbance.
+    pub dynamics: Dynamics,
+    /// Running cost `L`.
+    pub cost: RunningCost,
+    /// Horizon `T` (s); the authors use 10.
+    pub horizon: f64,
+}
+
+/// The result of minimising the Hamiltonian over the control analytically.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HamiltonianMin {
+    /// `min_theta [V_s . (f(s) + B u(theta))] + L(s)` (without `V_t`).
+    pub value: f64,
+    /// The minimiser `theta* = atan2(-V_vy, -V_vx)` (eq. 15).
+    pub control: f64,
+}
+
+/// The optimal control for a value gradient, eq. (15): `theta* = atan2(-dV/dvy, -dV/dvx)`.
+/// `min_theta (V_vx cos theta + V_vy sin theta) = -sqrt(V_vx^2 + V_vy^2)`, attained there (eq. 14).
+pub fn optimal_control(dv_dvx: f64, dv_dvy: f64) -> f64 {
+    (-dv_dvy).atan2(-dv_dvx)
+}
+
+impl SurrogateProblem {
+    /// The authors' surrogate problem for the given dynamics (`k = 1`, `d_th = 0.5`, `T = 10`).
+    pub fn new(dynamics: Dynamics) -> Self {
+        SurrogateProblem {
+            dynamics,
+            cost: RunningCost::default(),
+            horizon: 10.0,
+        }
+    }
+
+    /// Terminal cost `K(s) = 0`.
+    pub fn terminal_cost(&self, _state: &State) -> f64 {
+        0.0
+    }
+
+    /// Minimum over `theta` of the Hamiltonian, eqs. (13)–(15):
+    /// `H*(s, p) = p_s . f(s) - sqrt(p_vx^2 + p_vy^2) + L(s)` with `p = dV/ds`.
+    pub fn hamiltonian_min(&self, state: &State, grad_state: &State) -> HamiltonianMin {
+        let f = self.dynamics.drift(state);
+        let drift: f64 = (0..4).map(|i| grad_state[i] * f[i]).sum();
+        HamiltonianMin {
+            value: drift - grad_state[2].hypot(grad_state[3]) + self.cost.at(state),
+            control: optimal_control(grad_state[2], grad_state[3]),
+        }
+    }
+
+    /// The HJB residual of eq. (13) at `(t, s)` for the gradient `(V_t, V_x, V_y, V_vx, V_vy)`:
+    /// `V_t + V_s . f(s) - |V_v| + L(s)`.
+    pub fn hjb_residual(&self, state: &State, grad: &[f64; 5]) -> f64 {
+        grad[0] + self.hamiltonian_min(state, &[grad[1], grad[2], grad[3], grad[4]]).value
+    }
+
+    /// The residual written as `g . d - |(g_3, g_4)| + c` for the network's input gradient
+    /// `g = dV/d(t, x, y, vx, vy)`: returns the direction `d = (1, vx, vy, p_x - kf vx, p_y - kf vy)`
+    /// and the constant `c = L(s)`. The training engine uses this form.
+    pub fn residual_coefficients(&self, state: &State) -> ([f64; 5], f64) {
+        let f = self.dynamics.drift(state);
+        ([1.0, f[0], f[1], f[2], f[3]], self.cost.at(state))
+    }
+
+    /// Checks the problem's parameters.
+    pub fn validate(&self) -> crate::Result<()> {
+        self.dynamics.validate()?;
+        if !(self.horizon.is_finite() && self.horizon > 0.0) {
+            return Err(crate::Error::invalid(
+                "problem.horizon",
+                format!("must be finite and > 0, got {}", self.horizon),
+            ));
+        }
+        if !(self.cost.gain.is_finite() && self.cost.gain > 0.0) {
+            return Err(crate::Error::invalid(
+                "problem.cost_gain",
+                format!("must be finite and > 0, got {}", self.cost.gain),
+            ));
+        }
+        if !self.cost.threshold.is_finite() {
+            return Err(crate::Error::invalid(
+                "problem.distance_threshold",
+                format!("must be finite, got {}", self.cost.threshold),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The original problem (eq. 10): reach the target, `d < radius`, in minimum time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MinimumTimeProblem {
+    /// Vehicle and disturbance.
+    pub dynamics: Dynamics,
+    /// Target radius (m): the origin counts as reached when `d < radius` (the paper: 0.5).
+    pub radius: f64,
+}
+
+impl MinimumTimeProblem {
+    /// Whether a state is inside the target disc.
+    pub fn reached(&self, state: &State) -> bool {
+        distance(state) < self.radius
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::disturbance::{Disturbance, DisturbanceName};
+
+    #[test]
+    fn running_cost_by_hand() {
+        let c = RunningCost::default();
+        // d = 5: tanh(4.5) = 0.99975321084802...
+        assert!((c.at(&[3.0, 4.0, 0.0, 0.0]) - 0.999_753_210_848_027_3).abs() < 1e-14);
+        // d = 0.5: 0; d = 0: tanh(-0.5) = -0.46211715726000974
+        assert!(c.at(&[0.3, 0.4, 1.0, 1.0]).abs() < 1e-15);
+        assert!((c.at(&[0.0; 4]) + 0.462_117_157_260_009_74).abs() < 1e-15);
+    }
+
+    #[test]
+    fn analytic_minimum_matches_brute_force() {
+        let p = SurrogateProblem::new(Dynamics::new(Disturbance::preset(DisturbanceName::Swirl)));
+        let s = [2.0, -1.0, 0.5, 1.5];
+        let g = [0.3, -0.7, 0.2, 1.1];
+        let h = p.hamiltonian_min(&s, &g);
+        // Brute force over a fine grid of theta.
+        let mut best = (f64::INFINITY, 0.0);
+        for k in 0..200_000 {
+            let th = -std::f64::consts::PI + 2.0 * std::f64::consts::PI * k as f64 / 200_000.0;
+            let d = p.dynamics.derivative(&s, th);
+            let v: f64 = (0..4).map(|i| g[i] * d[i]).sum::<f64>() + p.cost.at(&s);
+            if v < best.0 {
+                best = (v, th);
+            }
+        }
+        assert!((h.value - best.0).abs() < 1e-9, "{} vs {}", h.value, best.0);
+        assert!((h.control - best.1).abs() < 1e-4, "{} vs {}", h.control, best.1);
+        // The minimiser points against (V_vx, V_vy) = (1.1... no: (g[2], g[3]) = (0.2, 1.1)).
+        assert!((h.control - (-1.1f64).atan2(-0.2)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn residual_coefficients_reproduce_the_residual() {
+        let p = SurrogateProblem::new(Dynamics::new(Disturbance::preset(DisturbanceName::Current)));
+        let s = [1.0, 4.5, -0.5, 0.25];
+        let grad = [0.1, 0.2, -0.3, 0.4, -0.5];
+        let (d, c) = p.residual_coefficients(&s);
+        let r: f64 = (0..5).map(|i| grad[i] * d[i]).sum::<f64>() - grad[3].hypot(grad[4]) + c;
+        assert!((r - p.hjb_residual(&s, &grad)).abs() < 1e-15);
+    }
+}

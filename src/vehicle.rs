@@ -1,0 +1,111 @@
+//! The planar AUV model (paper eq. 1) and its Euler discretisation (eq. 16).
+//!
+//! Following `hj_reachability`, the dynamics only state a *drift* and a *control effect*:
+//! `ds/dt = f(s) + B u(theta)` with `f(s) = (vx, vy, p_x - kf vx, p_y - kf vy)`,
+//! `B u = (0, 0, cos theta, sin theta)`. The Hamiltonian and the optimal control are derived from
+//! these once, in [`crate::problem`].
+
+use crate::disturbance::Disturbance;
+use serde::{Deserialize, Serialize};
+
+/// A vehicle state `(x, y, vx, vy)`: position (m) and velocity (m/s).
+pub type State = [f64; 4];
+
+/// The AUV with its friction and the disturbance it moves in.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Dynamics {
+    /// Friction coefficient `kf` (1/s); the paper and the authors use 0.5.
+    pub friction: f64,
+    /// The disturbance field acting on the acceleration.
+    pub disturbance: Disturbance,
+}
+
+impl Dynamics {
+    /// Dynamics with the authors' friction `kf = 0.5`.
+    pub fn new(disturbance: Disturbance) -> Self {
+        Dynamics {
+            friction: 0.5,
+            disturbance,
+        }
+    }
+
+    /// Drift `f(s) = (vx, vy, p_x(x, y) - kf vx, p_y(x, y) - kf vy)`, eq. (1) without the control.
+    pub fn drift(&self, state: &State) -> State {
+        let [x, y, vx, vy] = *state;
+        let [px, py] = self.disturbance.at(x, y);
+        [vx, vy, px - self.friction * vx, py - self.friction * vy]
+    }
+
+    /// Control effect `B u(theta) = (0, 0, cos theta, sin theta)`: unit acceleration along `theta`.
+    pub fn control_effect(theta: f64) -> State {
+        [0.0, 0.0, theta.cos(), theta.sin()]
+    }
+
+    /// Time derivative `ds/dt = f(s) + B u(theta)`, eq. (1).
+    pub fn derivative(&self, state: &State, theta: f64) -> State {
+        let f = self.drift(state);
+        let b = Self::control_effect(theta);
+        [f[0] + b[0], f[1] + b[1], f[2] + b[2], f[3] + b[3]]
+    }
+
+    /// One explicit Euler step of length `dt`, eq. (16): `s_{n+1} = s_n + dt (f(s_n) + B u(theta_n))`.
+    pub fn euler_step(&self, state: &State, theta: f64, dt: f64) -> State {
+        let d = self.derivative(state, theta);
+        [
+            state[0] + dt * d[0],
+            state[1] + dt * d[1],
+            state[2] + dt * d[2],
+            state[3] + dt * d[3],
+        ]
+    }
+
+    /// Checks friction and disturbance parameters.
+    pub fn validate(&self) -> crate::Result<()> {
+        if !(self.friction.is_finite() && self.friction >= 0.0) {
+            return Err(crate::Error::invalid(
+                "vehicle.friction",
+                format!("must be finite and >= 0, got {}", self.friction),
+            ));
+        }
+        self.disturbance.validate()
+    }
+}
+
+/// Distance of a state's position to the origin, `d = sqrt(x^2 + y^2)`.
+pub fn distance(state: &State) -> f64 {
+    state[0].hypot(state[1])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::disturbance::DisturbanceName;
+
+    #[test]
+    fn euler_step_by_hand() {
+        // Swirl at (8, 5): p = (0.4, -0.3) (see disturbance tests). State (8, 5, 1, -2), theta = 0,
+        // dt = 0.01, kf = 0.5:
+        // x' = 8 + 0.01*1 = 8.01; y' = 5 + 0.01*(-2) = 4.98;
+        // vx' = 1 + 0.01*(1 + 0.4 - 0.5) = 1.009; vy' = -2 + 0.01*(0 - 0.3 + 1.0) = -1.993.
+        let dyn_ = Dynamics::new(Disturbance::preset(DisturbanceName::Swirl));
+        let s = dyn_.euler_step(&[8.0, 5.0, 1.0, -2.0], 0.0, 0.01);
+        let want = [8.01, 4.98, 1.009, -1.993];
+        for i in 0..4 {
+            assert!((s[i] - want[i]).abs() < 1e-13, "{s:?}");
+        }
+        // theta = pi/2 accelerates along +y.
+        let s = Dynamics::new(Disturbance::None).euler_step(&[0.0, 0.0, 0.0, 0.0], std::f64::consts::FRAC_PI_2, 0.1);
+        assert!((s[3] - 0.1).abs() < 1e-15 && s[2].abs() < 1e-15);
+    }
+
+    #[test]
+    fn terminal_speed_is_one_over_friction() {
+        // Without disturbance, full thrust along x converges to vx = 1 / kf = 2.
+        let d = Dynamics::new(Disturbance::None);
+        let mut s = [0.0; 4];
+        for _ in 0..10_000 {
+            s = d.euler_step(&s, 0.0, 0.01);
+        }
+        assert!((s[2] - 2.0).abs() < 1e-9, "{s:?}");
+    }
+}
