@@ -8,8 +8,11 @@
 //! → value network → training → policies → closed-loop simulation → evaluation and reports.
 #![warn(missing_docs)]
 
+pub mod checkpoint;
+pub mod config;
 pub mod disturbance;
 pub mod error;
+pub mod fsutil;
 pub mod net;
 pub mod problem;
 pub mod vehicle;

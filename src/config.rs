@@ -1,0 +1,384 @@
+//! Run configuration (TOML), presets, and the problem it describes.
+//!
+//! Every setting of the authors' recipe (`shared/reference/README.md`) is here, with their
+//! values as the [`Preset::Paper`] defaults. A configuration file only needs the fields it
+//! changes: it is laid over the chosen preset.
+
+use crate::disturbance::{Disturbance, DisturbanceName};
+use crate::net::Architecture;
+use crate::problem::{MinimumTimeProblem, RunningCost, SurrogateProblem};
+use crate::vehicle::Dynamics;
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Vehicle parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleConfig {
+    /// Friction `kf` (1/s).
+    pub friction: f64,
+}
+
+impl Default for VehicleConfig {
+    fn default() -> Self {
+        VehicleConfig { friction: 0.5 }
+    }
+}
+
+/// The problems: surrogate running cost and horizon, and the minimum-time target radius.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProblemConfig {
+    /// Gain `k` of the running cost `tanh(k (d - d_th))`.
+    pub cost_gain: f64,
+    /// Threshold `d_th` (m) of the running cost.
+    pub distance_threshold: f64,
+    /// Horizon `T` (s).
+    pub horizon: f64,
+    /// Radius (m) of the target disc of the minimum-time problem.
+    pub target_radius: f64,
+}
+
+impl Default for ProblemConfig {
+    fn default() -> Self {
+        ProblemConfig {
+            cost_gain: 1.0,
+            distance_threshold: 0.5,
+            horizon: 10.0,
+            target_radius: 0.5,
+        }
+    }
+}
+
+/// Where and how many training points are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SamplingConfig {
+    /// Interior (collocation) points per resampling.
+    pub interior_points: usize,
+    /// Terminal points (at `t = T`) per resampling.
+    pub terminal_points: usize,
+    /// Adam steps between resamplings.
+    pub resample_every: u64,
+    /// Interior time range `[t_min, t_max]` (the authors: `[1e-10 - 0.1 (T - 1e-10), T]` = `[-1, 10]`).
+    pub time: [f64; 2],
+    /// Range of `x` and of `y` (m).
+    pub position: [f64; 2],
+    /// Range of `vx` and of `vy` (m/s).
+    pub velocity: [f64; 2],
+}
+
+impl Default for SamplingConfig {
+    fn default() -> Self {
+        SamplingConfig {
+            interior_points: 10_000,
+            terminal_points: 10_000,
+            resample_every: 10,
+            time: [1e-10 - 0.1 * (10.0 - 1e-10), 10.0],
+            position: [-20.0, 20.0],
+            velocity: [-4.0, 4.0],
+        }
+    }
+}
+
+/// Floating-point precision of training.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// 32-bit (fast; the authors' TensorFlow precision).
+    F32,
+    /// 64-bit (for checks).
+    F64,
+}
+
+/// Optimiser and run length.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingConfig {
+    /// Total Adam steps.
+    pub steps: u64,
+    /// Adam learning rate.
+    pub learning_rate: f64,
+    /// Adam `beta1`.
+    pub beta1: f64,
+    /// Adam `beta2`.
+    pub beta2: f64,
+    /// Adam `epsilon`.
+    pub epsilon: f64,
+    /// Precision of the training arithmetic.
+    pub precision: Precision,
+    /// Steps between checkpoints (a checkpoint is also written at the end).
+    pub checkpoint_every: u64,
+}
+
+impl Default for TrainingConfig {
+    fn default() -> Self {
+        TrainingConfig {
+            steps: 100_000,
+            learning_rate: 1e-4,
+            beta1: 0.9,
+            beta2: 0.999,
+            epsilon: 1e-8,
+            precision: Precision::F32,
+            checkpoint_every: 1000,
+        }
+    }
+}
+
+/// A whole run: problem, network, sampling, training and seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Seed of every random choice (initialisation and sampling).
+    #[serde(default)]
+    pub seed: u64,
+    /// Vehicle parameters.
+    #[serde(default)]
+    pub vehicle: VehicleConfig,
+    /// The disturbance field.
+    #[serde(default = "default_disturbance")]
+    pub disturbance: Disturbance,
+    /// Problem parameters.
+    #[serde(default)]
+    pub problem: ProblemConfig,
+    /// Network size.
+    #[serde(default)]
+    pub network: Architecture,
+    /// Sampling of training points.
+    #[serde(default)]
+    pub sampling: SamplingConfig,
+    /// Optimiser and run length.
+    #[serde(default)]
+    pub training: TrainingConfig,
+}
+
+fn default_disturbance() -> Disturbance {
+    Disturbance::preset(DisturbanceName::Swirl)
+}
+
+/// Named recipes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// The default: a short recipe (2,000 + 2,000 points, 4,000 Adam steps at learning rate
+    /// 1e-3 decaying... see [`Config::preset`]) that trains in minutes on two cores.
+    Quick,
+    /// The authors' full recipe: 10^4 resamplings x 10 Adam steps at lr 1e-4, 10^4 + 10^4 points.
+    Paper,
+}
+
+impl Preset {
+    /// Lower-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Preset::Quick => "quick",
+            Preset::Paper => "paper",
+        }
+    }
+}
+
+impl Config {
+    /// The configuration of a preset for a named disturbance.
+    pub fn preset(preset: Preset, disturbance: DisturbanceName) -> Self {
+        let mut c = Config {
+            seed: 0,
+            vehicle: VehicleConfig::default(),
+            disturbance: Disturbance::preset(disturbance),
+            problem: ProblemConfig::default(),
+            network: Architecture::default(),
+            sampling: SamplingConfig::default(),
+            training: TrainingConfig::default(),
+        };
+        match preset {
+            Preset::Paper => {}
+            Preset::Quick => {
+                c.sampling.interior_points = 2_000;
+                c.sampling.terminal_points = 2_000;
+                c.sampling.resample_every = 10;
+                c.training.steps = 4_000;
+                c.training.learning_rate = 1e-3;
+                c.training.checkpoint_every = 500;
+            }
+        }
+        c
+    }
+
+    /// Lays the TOML file at `path` over `base`: fields the file names replace those of `base`.
+    /// Errors name the file, the line and the field.
+    pub fn overlay_file(base: &Config, path: &Path) -> Result<Config> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::overlay_str(base, &text, path)
+    }
+
+    /// As [`Config::overlay_file`], from text; `origin` names the source in errors.
+    pub fn overlay_str(base: &Config, text: &str, origin: &Path) -> Result<Config> {
+        let cfg_err = |message: String| Error::Config {
+            path: origin.to_path_buf(),
+            message,
+        };
+        // First pass: the file alone, for line-accurate errors on unknown fields and types.
+        let _: Config = toml::from_str(text).map_err(|e| cfg_err(e.to_string()))?;
+        let file: toml::Table = toml::from_str(text).map_err(|e| cfg_err(e.to_string()))?;
+        let mut merged = toml::Table::try_from(base).map_err(|e| cfg_err(e.to_string()))?;
+        merge(&mut merged, file);
+        let cfg: Config = merged.try_into().map_err(|e: toml::de::Error| cfg_err(e.to_string()))?;
+        cfg.validate().map_err(|e| cfg_err(e.to_string()))?;
+        Ok(cfg)
+    }
+
+    /// The configuration as TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a Config always serialises")
+    }
+
+    /// Parses a whole configuration from TOML text (as stored in checkpoints).
+    pub fn from_toml(text: &str, origin: &Path) -> Result<Config> {
+        let cfg: Config = toml::from_str(text).map_err(|e| Error::Config {
+            path: origin.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        cfg.validate().map_err(|e| Error::Config {
+            path: origin.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Ok(cfg)
+    }
+
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> Result<()> {
+        self.surrogate().validate()?;
+        self.network.validate()?;
+        let s = &self.sampling;
+        if s.interior_points == 0 || s.terminal_points == 0 {
+            return Err(Error::invalid(
+                "sampling.interior_points / sampling.terminal_points",
+                "must both be at least 1",
+            ));
+        }
+        if s.resample_every == 0 {
+            return Err(Error::invalid("sampling.resample_every", "must be at least 1"));
+        }
+        for (name, r) in [("sampling.time", s.time), ("sampling.position", s.position), ("sampling.velocity", s.velocity)] {
+            if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
+                return Err(Error::invalid(name, format!("must be [low, high] with low < high, got {r:?}")));
+            }
+        }
+        let t = &self.training;
+        if !(t.learning_rate.is_finite() && t.learning_rate > 0.0) {
+            return Err(Error::invalid("training.learning_rate", format!("must be > 0, got {}", t.learning_rate)));
+        }
+        for (name, b) in [("training.beta1", t.beta1), ("training.beta2", t.beta2)] {
+            if !(0.0..1.0).contains(&b) {
+                return Err(Error::invalid(name, format!("must be in [0, 1), got {b}")));
+            }
+        }
+        if !(t.epsilon.is_finite() && t.epsilon > 0.0) {
+            return Err(Error::invalid("training.epsilon", format!("must be > 0, got {}", t.epsilon)));
+        }
+        if t.checkpoint_every == 0 {
+            return Err(Error::invalid("training.checkpoint_every", "must be at least 1"));
+        }
+        if !(self.problem.target_radius.is_finite() && self.problem.target_radius > 0.0) {
+            return Err(Error::invalid(
+                "problem.target_radius",
+                format!("must be > 0, got {}", self.problem.target_radius),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The vehicle dynamics.
+    pub fn dynamics(&self) -> Dynamics {
+        Dynamics {
+            friction: self.vehicle.friction,
+            disturbance: self.disturbance.clone(),
+        }
+    }
+
+    /// The surrogate problem the network is trained on.
+    pub fn surrogate(&self) -> SurrogateProblem {
+        SurrogateProblem {
+            dynamics: self.dynamics(),
+            cost: RunningCost {
+                gain: self.problem.cost_gain,
+                threshold: self.problem.distance_threshold,
+            },
+            horizon: self.problem.horizon,
+        }
+    }
+
+    /// The minimum-time problem.
+    pub fn minimum_time(&self) -> MinimumTimeProblem {
+        MinimumTimeProblem {
+            dynamics: self.dynamics(),
+            radius: self.problem.target_radius,
+        }
+    }
+}
+
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            // A disturbance is replaced whole: its fields depend on its kind.
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) if k != "disturbance" => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overlay_changes_only_named_fields() {
+        let base = Config::preset(Preset::Quick, DisturbanceName::Current);
+        let c = Config::overlay_str(&base, "seed = 3\n[training]\nsteps = 17\n", Path::new("x.toml")).unwrap();
+        assert_eq!(c.seed, 3);
+        assert_eq!(c.training.steps, 17);
+        assert_eq!(c.training.learning_rate, base.training.learning_rate);
+        assert_eq!(c.disturbance, base.disturbance);
+    }
+
+    #[test]
+    fn errors_name_file_line_and_field() {
+        let base = Config::preset(Preset::Paper, DisturbanceName::Swirl);
+        let e = Config::overlay_str(&base, "seed = 1\n[training]\nstepz = 3\n", Path::new("run.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("run.toml") && e.contains("line 3") && e.contains("stepz"), "{e}");
+        let e = Config::overlay_str(&base, "[training]\nsteps = \"many\"\n", Path::new("run.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 2") && e.contains("steps"), "{e}");
+        let e = Config::overlay_str(&base, "[training]\nlearning_rate = -1.0\n", Path::new("run.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("training.learning_rate"), "{e}");
+        let e = Config::overlay_str(&base, "[disturbance]\nkind = \"tornado\"\n", Path::new("run.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("tornado") && e.contains("line"), "{e}");
+    }
+
+    #[test]
+    fn round_trips_through_toml() {
+        let c = Config::preset(Preset::Quick, DisturbanceName::Constant);
+        assert_eq!(Config::from_toml(&c.to_toml(), Path::new("m")).unwrap(), c);
+    }
+
+    #[test]
+    fn paper_preset_is_the_authors_recipe() {
+        let c = Config::preset(Preset::Paper, DisturbanceName::Swirl);
+        assert_eq!(c.training.steps, 100_000);
+        assert_eq!(c.sampling.interior_points, 10_000);
+        assert_eq!(c.sampling.resample_every, 10);
+        assert!((c.sampling.time[0] + 1.0).abs() < 1e-9);
+        assert_eq!(c.sampling.position, [-20.0, 20.0]);
+        assert_eq!(c.sampling.velocity, [-4.0, 4.0]);
+        assert_eq!(c.training.learning_rate, 1e-4);
+    }
+}

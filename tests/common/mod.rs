@@ -1,0 +1,35 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+/// `shared/reference`: `$AUV_DGM_REFERENCE`, else `../shared/reference` beside the checkout.
+pub fn reference_dir() -> PathBuf {
+    let dir = std::env::var_os("AUV_DGM_REFERENCE")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference"));
+    assert!(
+        dir.join("authors_dgm_swirl.safetensors").exists(),
+        "the authors' reference data is not at {} (set AUV_DGM_REFERENCE)",
+        dir.display()
+    );
+    dir
+}
+
+/// Reads a numeric CSV with a header; returns the rows.
+pub fn read_csv(path: &std::path::Path) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| l.split(',').map(|v| v.trim().parse::<f64>().unwrap()).collect())
+        .collect()
+}
+
+/// A fresh temporary directory.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("auv_it_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
