@@ -15,6 +15,8 @@ pub mod error;
 pub mod fsutil;
 pub mod net;
 pub mod problem;
+pub mod sampling;
+pub mod train;
 pub mod vehicle;
 
 pub use error::{Error, Result};

@@ -1,0 +1,126 @@
+//! Training points (DeepXDE style: the sampler is separate from residual, network and trainer).
+//!
+//! The authors' sampler: interior points uniform over `t in [t_min, t_max]`, `x, y` and
+//! `vx, vy` in their ranges; terminal points at `t = T` over the same state box. Batch `k` is
+//! drawn from a ChaCha8 stream `k` of the run's seed, so any batch can be drawn again without
+//! replaying the others (that is what makes `train --resume` exact).
+
+use crate::config::SamplingConfig;
+use crate::net::Real;
+use crate::net::engine::{InteriorBatch, TerminalBatch};
+use crate::problem::SurrogateProblem;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Draws the training batches of a run.
+#[derive(Debug, Clone)]
+pub struct Sampler {
+    /// Where and how many points.
+    pub config: SamplingConfig,
+    /// The problem whose residual coefficients are attached to interior points.
+    pub problem: SurrogateProblem,
+    /// The run's seed.
+    pub seed: u64,
+}
+
+/// A drawn state box point: `(t, x, y, vx, vy)`.
+pub type Point = [f64; 5];
+
+impl Sampler {
+    fn rng(&self, batch: u64) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x5A17_0000_0000_0000);
+        rng.set_stream(batch + 1);
+        rng
+    }
+
+    fn state(&self, rng: &mut ChaCha8Rng) -> [f64; 4] {
+        let c = &self.config;
+        [
+            rng.gen_range(c.position[0]..c.position[1]),
+            rng.gen_range(c.position[0]..c.position[1]),
+            rng.gen_range(c.velocity[0]..c.velocity[1]),
+            rng.gen_range(c.velocity[0]..c.velocity[1]),
+        ]
+    }
+
+    /// The interior and terminal points of batch `batch`.
+    pub fn points(&self, batch: u64) -> (Vec<Point>, Vec<Point>) {
+        let mut rng = self.rng(batch);
+        let c = &self.config;
+        let interior = (0..c.interior_points)
+            .map(|_| {
+                let t = rng.gen_range(c.time[0]..c.time[1]);
+                let s = self.state(&mut rng);
+                [t, s[0], s[1], s[2], s[3]]
+            })
+            .collect();
+        let terminal = (0..c.terminal_points)
+            .map(|_| {
+                let s = self.state(&mut rng);
+                [self.problem.horizon, s[0], s[1], s[2], s[3]]
+            })
+            .collect();
+        (interior, terminal)
+    }
+
+    /// Batch `batch` as engine inputs: interior points with their residual coefficients and
+    /// terminal points with the terminal cost as target.
+    pub fn batch<T: Real>(&self, batch: u64) -> (InteriorBatch<T>, TerminalBatch<T>) {
+        let (ip, tp) = self.points(batch);
+        let mut ib = InteriorBatch {
+            x: Vec::with_capacity(ip.len() * 5),
+            d: Vec::with_capacity(ip.len() * 5),
+            c: Vec::with_capacity(ip.len()),
+        };
+        for p in &ip {
+            let s = [p[1], p[2], p[3], p[4]];
+            let (d, c) = self.problem.residual_coefficients(&s);
+            ib.x.extend(p.iter().map(|v| T::of(*v)));
+            ib.d.extend(d.iter().map(|v| T::of(*v)));
+            ib.c.push(T::of(c));
+        }
+        let mut tb = TerminalBatch {
+            x: Vec::with_capacity(tp.len() * 5),
+            target: Vec::with_capacity(tp.len()),
+        };
+        for p in &tp {
+            tb.x.extend(p.iter().map(|v| T::of(*v)));
+            tb.target.push(T::of(self.problem.terminal_cost(&[p[1], p[2], p[3], p[4]])));
+        }
+        (ib, tb)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Config, Preset};
+    use crate::disturbance::DisturbanceName;
+
+    #[test]
+    fn batches_are_reproducible_distinct_and_in_the_box() {
+        let cfg = Config::preset(Preset::Paper, DisturbanceName::Swirl);
+        let s = Sampler {
+            config: cfg.sampling,
+            problem: cfg.surrogate(),
+            seed: 3,
+        };
+        let (a, b) = s.points(5);
+        assert_eq!(s.points(5), (a.clone(), b.clone()));
+        assert_ne!(s.points(6).0, a);
+        assert_eq!(a.len(), 10_000);
+        assert!(a.iter().all(|p| (-1.0..10.0).contains(&p[0]) && p[1].abs() <= 20.0 && p[4].abs() <= 4.0));
+        assert!(b.iter().all(|p| p[0] == 10.0));
+        // Uniform: the mean time is near 4.5, a quarter of x below -10.
+        let mt: f64 = a.iter().map(|p| p[0]).sum::<f64>() / a.len() as f64;
+        assert!((mt - 4.5).abs() < 0.15, "{mt}");
+        let q = a.iter().filter(|p| p[1] < -10.0).count() as f64 / a.len() as f64;
+        assert!((q - 0.25).abs() < 0.02, "{q}");
+        let (ib, tb) = s.batch::<f64>(5);
+        let st = [a[0][1], a[0][2], a[0][3], a[0][4]];
+        let (d, c) = s.problem.residual_coefficients(&st);
+        assert_eq!(&ib.d[..5], &d);
+        assert_eq!(ib.c[0], c);
+        assert!(tb.target.iter().all(|v| *v == 0.0));
+    }
+}

@@ -1,0 +1,317 @@
+//! Training: the DGM loss minimised by Adam over resampled batches.
+//!
+//! As in `argmin`, the problem (a [`Config`]), the solver ([`Trainer`]: engine + Adam) and the
+//! executor loop are kept apart from what watches them: [`Observer`]s (progress bar, loss log,
+//! checkpoints) plug in without touching the solver, and a run returns a [`TrainResult`] saying
+//! why it stopped.
+
+pub mod adam;
+pub mod observers;
+
+use crate::checkpoint::AdamState;
+use crate::config::{Config, Precision};
+use crate::net::engine::{InteriorBatch, LossParts, TerminalBatch, loss_and_gradient};
+use crate::net::{DgmNet, Real};
+use crate::sampling::Sampler;
+use crate::{Error, Result};
+use adam::Adam;
+use rand::SeedableRng;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Why a training run stopped.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StopReason {
+    /// All configured steps were taken.
+    Completed,
+    /// A loss, gradient or parameter became NaN or infinite at `step`; the parameters are those
+    /// before that step.
+    Diverged {
+        /// The step (1-based) that failed.
+        step: u64,
+        /// What was not finite.
+        what: String,
+    },
+}
+
+/// The outcome of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainResult {
+    /// Adam steps done in total (including those before a resume).
+    pub steps: u64,
+    /// The losses of the last step taken.
+    pub last: LossParts,
+    /// Training seconds in total (including those before a resume).
+    pub seconds: f64,
+    /// Why it stopped.
+    pub stop: StopReason,
+}
+
+/// What observers see after each step.
+pub struct StepReport<'a, T> {
+    /// Steps done (1-based index of the step just taken).
+    pub step: u64,
+    /// Steps configured in total.
+    pub total: u64,
+    /// Loss terms of this step (evaluated before its update).
+    pub losses: LossParts,
+    /// The network after the update.
+    pub net: &'a DgmNet<T>,
+    /// The optimiser after the update.
+    pub adam: &'a Adam<T>,
+    /// The run's configuration.
+    pub config: &'a Config,
+    /// Training seconds so far.
+    pub seconds: f64,
+}
+
+/// Watches a run; errors stop it.
+pub trait Observer<T> {
+    /// Called after every step.
+    fn on_step(&mut self, report: &StepReport<'_, T>) -> Result<()>;
+    /// Called once at the end (also after divergence, with the last good state).
+    fn on_end(&mut self, _report: &StepReport<'_, T>, _stop: &StopReason) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// Network, optimiser and configuration of a run.
+#[derive(Debug, Clone)]
+pub struct Trainer<T> {
+    /// The run's configuration.
+    pub config: Config,
+    /// The network being trained.
+    pub net: DgmNet<T>,
+    /// Adam's state.
+    pub adam: Adam<T>,
+    /// Training seconds before this session (after a resume).
+    pub seconds_before: f64,
+}
+
+impl<T: Real> Trainer<T> {
+    /// A fresh run: Glorot initialisation from the seed.
+    pub fn new(config: Config) -> Result<Self> {
+        config.validate()?;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
+        let net = DgmNet::glorot(config.network, &mut rng);
+        let t = &config.training;
+        let adam = Adam::new(net.params.len(), t.learning_rate, t.beta1, t.beta2, t.epsilon);
+        Ok(Trainer {
+            config,
+            net,
+            adam,
+            seconds_before: 0.0,
+        })
+    }
+
+    /// Continues a run from its parameters, Adam state and step count.
+    pub fn resume(config: Config, net: DgmNet<T>, state: AdamState<T>, step: u64, seconds: f64) -> Result<Self> {
+        config.validate()?;
+        let t = &config.training;
+        let mut adam = Adam::new(net.params.len(), t.learning_rate, t.beta1, t.beta2, t.epsilon);
+        adam.state = state;
+        adam.step = step;
+        Ok(Trainer {
+            config,
+            net,
+            adam,
+            seconds_before: seconds,
+        })
+    }
+
+    /// Runs until `config.training.steps` steps are done or training diverges.
+    pub fn run(&mut self, observers: &mut [&mut dyn Observer<T>]) -> Result<TrainResult> {
+        let sampler = Sampler {
+            config: self.config.sampling,
+            problem: self.config.surrogate(),
+            seed: self.config.seed,
+        };
+        let total = self.config.training.steps;
+        let every = self.config.sampling.resample_every;
+        let mut grad = vec![T::zero(); self.net.params.len()];
+        let mut backup = self.net.params.clone();
+        let mut current: Option<(u64, InteriorBatch<T>, TerminalBatch<T>)> = None;
+        let start = Instant::now();
+        let mut last = LossParts::default();
+        let mut stop = StopReason::Completed;
+        while self.adam.step < total {
+            let k = self.adam.step;
+            let b = k / every;
+            if current.as_ref().map(|c| c.0) != Some(b) {
+                let (ib, tb) = sampler.batch::<T>(b);
+                current = Some((b, ib, tb));
+            }
+            let (_, ib, tb) = current.as_ref().expect("batch drawn above");
+            let losses = loss_and_gradient(&self.net, ib, tb, &mut grad);
+            let bad = if !losses.interior.is_finite() {
+                Some("interior loss")
+            } else if !losses.terminal.is_finite() {
+                Some("terminal loss")
+            } else if grad.iter().any(|g| !g.is_finite()) {
+                Some("loss gradient")
+            } else {
+                None
+            };
+            if let Some(what) = bad {
+                stop = StopReason::Diverged {
+                    step: k + 1,
+                    what: what.into(),
+                };
+                break;
+            }
+            backup.copy_from_slice(&self.net.params);
+            let adam_backup = self.adam.clone();
+            self.adam.update(&mut self.net.params, &grad);
+            if let Some((name, i)) = self.net.first_non_finite() {
+                self.net.params.copy_from_slice(&backup);
+                self.adam = adam_backup;
+                stop = StopReason::Diverged {
+                    step: k + 1,
+                    what: format!("parameter {name}[{i}] after the update"),
+                };
+                break;
+            }
+            last = losses;
+            let report = StepReport {
+                step: self.adam.step,
+                total,
+                losses,
+                net: &self.net,
+                adam: &self.adam,
+                config: &self.config,
+                seconds: self.seconds_before + start.elapsed().as_secs_f64(),
+            };
+            for o in observers.iter_mut() {
+                o.on_step(&report)?;
+            }
+        }
+        let seconds = self.seconds_before + start.elapsed().as_secs_f64();
+        let report = StepReport {
+            step: self.adam.step,
+            total,
+            losses: last,
+            net: &self.net,
+            adam: &self.adam,
+            config: &self.config,
+            seconds,
+        };
+        for o in observers.iter_mut() {
+            o.on_end(&report, &stop)?;
+        }
+        Ok(TrainResult {
+            steps: self.adam.step,
+            last,
+            seconds,
+            stop,
+        })
+    }
+}
+
+/// Files of a run directory.
+#[derive(Debug, Clone)]
+pub struct RunDir {
+    /// The directory.
+    pub dir: PathBuf,
+}
+
+impl RunDir {
+    /// `DIR/model.safetensors`: the trained network with its metadata.
+    pub fn model(&self) -> PathBuf {
+        self.dir.join("model.safetensors")
+    }
+    /// `DIR/checkpoint.safetensors`: network, Adam state and step, for `--resume`.
+    pub fn checkpoint(&self) -> PathBuf {
+        self.dir.join("checkpoint.safetensors")
+    }
+    /// `DIR/losses.csv`: `step,interior,terminal,total` for every step.
+    pub fn losses(&self) -> PathBuf {
+        self.dir.join("losses.csv")
+    }
+    /// `DIR/config.toml`: the run's full configuration.
+    pub fn config(&self) -> PathBuf {
+        self.dir.join("config.toml")
+    }
+}
+
+/// Options of [`train_to_dir`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    /// Show a progress bar on the terminal.
+    pub progress: bool,
+    /// Replace an existing run in the directory.
+    pub force: bool,
+}
+
+/// Trains `config` into `dir` (fresh run), writing model, checkpoints, losses and config.
+/// Refuses to overwrite an existing run unless `options.force`.
+pub fn train_to_dir(config: &Config, dir: &Path, options: RunOptions) -> Result<TrainResult> {
+    let run = RunDir { dir: dir.to_path_buf() };
+    if !options.force && (run.model().exists() || run.checkpoint().exists()) {
+        return Err(Error::invalid(
+            "--out",
+            format!(
+                "{} already holds a run; use --resume {} to continue it, --force to replace it, or another --out",
+                dir.display(),
+                dir.display()
+            ),
+        ));
+    }
+    config.validate()?;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes())?;
+    match config.training.precision {
+        Precision::F32 => run_with::<f32>(Trainer::new(config.clone())?, &run, options, 0),
+        Precision::F64 => run_with::<f64>(Trainer::new(config.clone())?, &run, options, 0),
+    }
+}
+
+/// Continues the run in `dir` from its checkpoint; `steps` (if given) replaces the total.
+/// The result equals that of an uninterrupted run with the same configuration.
+pub fn resume_dir(dir: &Path, steps: Option<u64>, options: RunOptions) -> Result<TrainResult> {
+    let run = RunDir { dir: dir.to_path_buf() };
+    let path = run.checkpoint();
+    let loaded = crate::checkpoint::load(&path)?;
+    let mut config = loaded
+        .info
+        .config
+        .clone()
+        .ok_or_else(|| Error::checkpoint(&path, "metadata field `auv_dgm.config` is missing: not a checkpoint of ours"))?;
+    let adam = loaded
+        .adam
+        .ok_or_else(|| Error::checkpoint(&path, "tensors `adam.m`/`adam.v` are missing: not a training checkpoint"))?;
+    if let Some(s) = steps {
+        config.training.steps = s;
+    }
+    crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes())?;
+    let step = loaded.info.step;
+    let seconds = loaded.info.seconds;
+    match config.training.precision {
+        Precision::F32 => {
+            let st = AdamState {
+                m: adam.m.iter().map(|v| *v as f32).collect(),
+                v: adam.v.iter().map(|v| *v as f32).collect(),
+            };
+            run_with(Trainer::resume(config, loaded.net.cast::<f32>(), st, step, seconds)?, &run, options, step)
+        }
+        Precision::F64 => run_with(Trainer::resume(config, loaded.net, adam, step, seconds)?, &run, options, step),
+    }
+}
+
+fn run_with<T: Real>(mut trainer: Trainer<T>, run: &RunDir, options: RunOptions, start: u64) -> Result<TrainResult> {
+    let mut log = observers::LossLog::open(&run.losses(), start)?;
+    let mut ckpt = observers::Checkpointer::new(run.clone());
+    let mut bar = observers::Progress::new(options.progress, trainer.config.training.steps, start);
+    let mut obs: Vec<&mut dyn Observer<T>> = vec![&mut log, &mut ckpt, &mut bar];
+    let result = trainer.run(&mut obs)?;
+    if let StopReason::Diverged { step, what } = &result.stop {
+        return Err(Error::Diverged {
+            step: *step,
+            what: what.clone(),
+            checkpoint: ckpt.last_written().map_or_else(
+                || "none written yet".to_string(),
+                |s| format!("{} at step {s}", run.checkpoint().display()),
+            ),
+        });
+    }
+    Ok(result)
+}

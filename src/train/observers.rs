@@ -1,0 +1,145 @@
+//! Observers of a training run: progress bar, loss log, checkpoints.
+
+use super::{Observer, RunDir, StepReport, StopReason};
+use crate::checkpoint;
+use crate::net::Real;
+use crate::{Error, Result};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Writes `step,interior,terminal,total` for every step to `losses.csv`.
+pub struct LossLog {
+    path: PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+impl LossLog {
+    /// Opens the log. With `resume_step > 0`, keeps the rows of steps `<= resume_step` (a run
+    /// killed after its last checkpoint may have logged more) and appends after them.
+    pub fn open(path: &Path, resume_step: u64) -> Result<Self> {
+        let header = "step,interior,terminal,total\n";
+        let mut kept = String::from(header);
+        if resume_step > 0 {
+            let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            for line in text.lines().skip(1) {
+                match line.split(',').next().and_then(|s| s.parse::<u64>().ok()) {
+                    Some(s) if s <= resume_step => {
+                        kept.push_str(line);
+                        kept.push('\n');
+                    }
+                    _ => {}
+                }
+            }
+        }
+        crate::fsutil::write_atomic(path, kept.as_bytes())?;
+        let f = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| Error::io(path, e))?;
+        Ok(LossLog {
+            path: path.to_path_buf(),
+            out: std::io::BufWriter::new(f),
+        })
+    }
+}
+
+impl<T: Real> Observer<T> for LossLog {
+    fn on_step(&mut self, r: &StepReport<'_, T>) -> Result<()> {
+        let l = r.losses;
+        writeln!(self.out, "{},{:.9e},{:.9e},{:.9e}", r.step, l.interior, l.terminal, l.total())
+            .map_err(|e| Error::io(&self.path, e))?;
+        if r.step % r.config.training.checkpoint_every == 0 {
+            self.out.flush().map_err(|e| Error::io(&self.path, e))?;
+        }
+        Ok(())
+    }
+    fn on_end(&mut self, _r: &StepReport<'_, T>, _stop: &StopReason) -> Result<()> {
+        self.out.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+/// Writes `checkpoint.safetensors` (with Adam's state) and `model.safetensors` every
+/// `checkpoint_every` steps and at a completed end. After divergence nothing is written, so the
+/// last good checkpoint stays.
+pub struct Checkpointer {
+    run: RunDir,
+    last: Option<u64>,
+}
+
+impl Checkpointer {
+    /// Checkpoints into `run`.
+    pub fn new(run: RunDir) -> Self {
+        Checkpointer { run, last: None }
+    }
+
+    /// The step of the last checkpoint written by this observer.
+    pub fn last_written(&self) -> Option<u64> {
+        self.last
+    }
+
+    fn write<T: Real>(&mut self, r: &StepReport<'_, T>) -> Result<()> {
+        checkpoint::save(&self.run.checkpoint(), r.net, r.config, r.step, r.seconds, Some(&r.adam.state))?;
+        checkpoint::save(&self.run.model(), r.net, r.config, r.step, r.seconds, None)?;
+        self.last = Some(r.step);
+        Ok(())
+    }
+}
+
+impl<T: Real> Observer<T> for Checkpointer {
+    fn on_step(&mut self, r: &StepReport<'_, T>) -> Result<()> {
+        if r.step % r.config.training.checkpoint_every == 0 {
+            self.write(r)?;
+        }
+        Ok(())
+    }
+    fn on_end(&mut self, r: &StepReport<'_, T>, stop: &StopReason) -> Result<()> {
+        if *stop == StopReason::Completed && self.last != Some(r.step) {
+            self.write(r)?;
+        }
+        Ok(())
+    }
+}
+
+/// A progress bar with step, the loss terms and the time left.
+pub struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Progress {
+    /// A bar for `total` steps starting at `start`; hidden when `show` is false.
+    pub fn new(show: bool, total: u64, start: u64) -> Self {
+        let bar = show.then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} steps  {msg}  (eta {eta})",
+                )
+                .expect("valid template"),
+            );
+            b.set_position(start);
+            b
+        });
+        Progress { bar }
+    }
+}
+
+impl<T: Real> Observer<T> for Progress {
+    fn on_step(&mut self, r: &StepReport<'_, T>) -> Result<()> {
+        if let Some(b) = &self.bar {
+            b.set_position(r.step);
+            if r.step % 10 == 0 || r.step == r.total {
+                let l = r.losses;
+                b.set_message(format!(
+                    "loss {:.3e} (interior {:.3e}, terminal {:.3e})",
+                    l.total(),
+                    l.interior,
+                    l.terminal
+                ));
+            }
+        }
+        Ok(())
+    }
+    fn on_end(&mut self, _r: &StepReport<'_, T>, _stop: &StopReason) -> Result<()> {
+        if let Some(b) = &self.bar {
+            b.finish();
+        }
+        Ok(())
+    }
+}

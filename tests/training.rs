@@ -1,0 +1,108 @@
+//! Training runs: reproducibility, exact resume, divergence handling.
+
+mod common;
+
+use auv_dgm::checkpoint;
+use auv_dgm::config::{Config, Precision, Preset};
+use auv_dgm::disturbance::DisturbanceName;
+use auv_dgm::train::{RunOptions, resume_dir, train_to_dir};
+
+fn tiny(precision: Precision) -> Config {
+    let mut c = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+    c.network.width = 8;
+    c.network.layers = 2;
+    c.sampling.interior_points = 150;
+    c.sampling.terminal_points = 70;
+    c.sampling.resample_every = 3;
+    c.training.steps = 30;
+    c.training.checkpoint_every = 10;
+    c.training.precision = precision;
+    c.seed = 11;
+    c
+}
+
+#[test]
+fn resume_gives_the_same_result_as_an_uninterrupted_run() {
+    for precision in [Precision::F64, Precision::F32] {
+        let cfg = tiny(precision);
+        let a = common::temp_dir(&format!("full_{precision:?}"));
+        let b = common::temp_dir(&format!("split_{precision:?}"));
+        let ra = train_to_dir(&cfg, &a, RunOptions::default()).unwrap();
+        let mut short = cfg.clone();
+        short.training.steps = 20;
+        train_to_dir(&short, &b, RunOptions::default()).unwrap();
+        // Simulate a crash after the checkpoint: extra log rows past step 20 must be dropped.
+        let mut log = std::fs::read_to_string(b.join("losses.csv")).unwrap();
+        log.push_str("21,1,1,2\n");
+        std::fs::write(b.join("losses.csv"), log).unwrap();
+        let rb = resume_dir(&b, Some(30), RunOptions::default()).unwrap();
+        assert_eq!(ra.steps, 30);
+        assert_eq!(rb.steps, 30);
+        assert_eq!(ra.last, rb.last, "{precision:?}");
+        let ma = checkpoint::load(&a.join("model.safetensors")).unwrap();
+        let mb = checkpoint::load(&b.join("model.safetensors")).unwrap();
+        assert_eq!(ma.net.params, mb.net.params, "{precision:?}: parameters differ after resume");
+        let la = std::fs::read_to_string(a.join("losses.csv")).unwrap();
+        let lb = std::fs::read_to_string(b.join("losses.csv")).unwrap();
+        assert_eq!(la, lb);
+        assert_eq!(la.lines().count(), 31);
+        // Self-describing: the model's metadata holds the whole configuration and the step.
+        assert_eq!(ma.info.config.unwrap(), cfg);
+        assert_eq!(ma.info.step, 30);
+        assert!(a.join("config.toml").exists());
+    }
+}
+
+#[test]
+fn same_seed_same_run_other_seed_other_run() {
+    let cfg = tiny(Precision::F32);
+    let (a, b, c) = (common::temp_dir("s1"), common::temp_dir("s2"), common::temp_dir("s3"));
+    train_to_dir(&cfg, &a, RunOptions::default()).unwrap();
+    train_to_dir(&cfg, &b, RunOptions::default()).unwrap();
+    let mut other = cfg.clone();
+    other.seed = 12;
+    train_to_dir(&other, &c, RunOptions::default()).unwrap();
+    let p = |d: &std::path::Path| checkpoint::load(&d.join("model.safetensors")).unwrap().net.params;
+    assert_eq!(p(&a), p(&b));
+    assert_ne!(p(&a), p(&c));
+}
+
+#[test]
+fn training_lowers_the_loss() {
+    let mut cfg = tiny(Precision::F32);
+    cfg.training.steps = 200;
+    cfg.sampling.resample_every = 200;
+    let d = common::temp_dir("lower");
+    train_to_dir(&cfg, &d, RunOptions::default()).unwrap();
+    let rows = common::read_csv(&d.join("losses.csv"));
+    let first = rows[0][3];
+    let last = rows[rows.len() - 1][3];
+    assert!(last < 0.5 * first, "loss {first} -> {last}");
+}
+
+#[test]
+fn refuses_to_overwrite_an_existing_run() {
+    let cfg = tiny(Precision::F32);
+    let d = common::temp_dir("exists");
+    train_to_dir(&cfg, &d, RunOptions::default()).unwrap();
+    let before = std::fs::read(d.join("model.safetensors")).unwrap();
+    let e = train_to_dir(&cfg, &d, RunOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("already holds a run") && e.contains("--resume"), "{e}");
+    assert_eq!(std::fs::read(d.join("model.safetensors")).unwrap(), before);
+}
+
+#[test]
+fn divergence_stops_with_a_clear_error_and_keeps_the_last_good_checkpoint() {
+    let mut cfg = tiny(Precision::F32);
+    cfg.training.learning_rate = 1e30;
+    cfg.training.checkpoint_every = 1;
+    cfg.training.steps = 50;
+    let d = common::temp_dir("diverge");
+    let e = train_to_dir(&cfg, &d, RunOptions::default()).unwrap_err();
+    let msg = e.to_string();
+    let auv_dgm::Error::Diverged { step, .. } = e else { panic!("expected divergence, got {msg}") };
+    assert!(msg.contains("not finite") && msg.contains("checkpoint.safetensors"), "{msg}");
+    let kept = checkpoint::load(&d.join("checkpoint.safetensors")).unwrap();
+    assert_eq!(kept.info.step, step - 1, "{msg}");
+    assert!(kept.net.params.iter().all(|p| p.is_finite()));
+}
