@@ -90,9 +90,7 @@ fn fill_rows<T: Real>(n: usize, m: usize, bias: &[T], c: &mut [T]) {
 }
 
 fn tanh_inplace<T: Real>(a: &mut [T]) {
-    for v in a {
-        *v = v.tanh();
-    }
+    T::tanh_inplace(a)
 }
 
 /// Values of the forward pass, kept for the reverse passes.

@@ -10,6 +10,9 @@ pub trait Real:
     /// `f32` or `f64`.
     const NAME: &'static str;
 
+    /// `tanh` of every element, in place.
+    fn tanh_inplace(a: &mut [Self]);
+
     /// Conversion from f64 (rounding for f32).
     fn of(v: f64) -> Self;
     /// Conversion to f64 (exact).
@@ -42,6 +45,9 @@ pub trait Real:
 impl Real for f32 {
     const DTYPE: safetensors::Dtype = safetensors::Dtype::F32;
     const NAME: &'static str = "f32";
+    fn tanh_inplace(a: &mut [Self]) {
+        tanh_f32(a)
+    }
     fn of(v: f64) -> Self {
         v as f32
     }
@@ -72,6 +78,11 @@ impl Real for f32 {
 impl Real for f64 {
     const DTYPE: safetensors::Dtype = safetensors::Dtype::F64;
     const NAME: &'static str = "f64";
+    fn tanh_inplace(a: &mut [Self]) {
+        for v in a {
+            *v = v.tanh();
+        }
+    }
     fn of(v: f64) -> Self {
         v
     }
@@ -96,5 +107,80 @@ impl Real for f64 {
     ) {
         // SAFETY: forwarded from the caller's contract.
         unsafe { matrixmultiply::dgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
+    }
+}
+
+/// `tanh` on a slice of f32, branch-free so that it vectorises; picks an AVX2+FMA build at run
+/// time where the processor has it.
+///
+/// Method: for `|x| <= 1.5` the [7/6] Padé approximant of the continued fraction of tanh,
+/// `x (135135 + 17325 x^2 + 378 x^4 + x^6) / (135135 + 62370 x^2 + 3150 x^4 + 28 x^6)`
+/// (absolute error below 4e-10 there); for `|x| > 1.5`, `sign(x) (1 - 2 / (exp(2|x|) + 1))` with
+/// `exp` by range reduction `2|x| = k ln 2 + r`, `|r| <= ln 2 / 2`, and the degree-6 Taylor
+/// polynomial of `e^r` (relative error about 1e-7); `|x|` is clamped at 9, where tanh rounds to 1
+/// in f32. Total error: a few units in the last place (tested).
+pub fn tanh_f32(a: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the features were detected on this processor.
+            unsafe { tanh_f32_avx2(a) };
+            return;
+        }
+    }
+    tanh_f32_generic(a);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn tanh_f32_avx2(a: &mut [f32]) {
+    tanh_f32_generic(a)
+}
+
+#[inline(always)]
+fn tanh_f32_generic(a: &mut [f32]) {
+    for v in a.iter_mut() {
+        *v = tanh_f32_one(*v);
+    }
+}
+
+#[inline(always)]
+fn tanh_f32_one(x: f32) -> f32 {
+    let ax = x.abs().min(9.0);
+    // Padé branch.
+    let x2 = ax * ax;
+    let num = ax * (135135.0 + x2 * (17325.0 + x2 * (378.0 + x2)));
+    let den = 135135.0 + x2 * (62370.0 + x2 * (3150.0 + x2 * 28.0));
+    let small = num / den;
+    // exp branch: y = 2|x| = k ln2 + r.
+    let y = 2.0 * ax;
+    const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer
+    let kf = (y * std::f32::consts::LOG2_E + MAGIC) - MAGIC;
+    let r = (y - kf * 0.693_145_75) - kf * 1.428_606_8e-6;
+    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let scale = f32::from_bits(((kf as i32 + 127) as u32) << 23);
+    let e = p * scale;
+    let large = 1.0 - 2.0 / (e + 1.0);
+    let t = if ax <= 1.5 { small } else { large };
+    t.copysign(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_tanh_is_accurate_everywhere() {
+        let xs: Vec<f32> = (-2_000_000..=2_000_000).map(|i| i as f32 * 1e-5).chain([-50.0, 1e-30, -1e-30, 0.0, 20.0]).collect();
+        let mut ys = xs.clone();
+        tanh_f32(&mut ys);
+        for (x, y) in xs.iter().zip(&ys) {
+            let t = (*x as f64).tanh();
+            let err = (*y as f64 - t).abs();
+            assert!(err <= 3.0 * f32::EPSILON as f64 * t.abs().max(1e-38), "tanh({x}) = {y}, want {t}");
+        }
+        let mut z = [0.0f32, -0.0];
+        tanh_f32(&mut z);
+        assert_eq!(z[0], 0.0);
     }
 }
