@@ -11,11 +11,14 @@
 pub mod checkpoint;
 pub mod config;
 pub mod disturbance;
+pub mod evaluate;
 pub mod error;
 pub mod fsutil;
 pub mod net;
+pub mod policy;
 pub mod problem;
 pub mod sampling;
+pub mod simulate;
 pub mod train;
 pub mod vehicle;
 

@@ -48,3 +48,40 @@ fn control_reproduces_authors_controls() {
         assert!(worst < 1e-3, "{name}: worst control error {worst}");
     }
 }
+
+#[test]
+fn authors_tables_reproduce() {
+    use auv_dgm::evaluate::{Protocol, evaluate, read_initial_states};
+    use auv_dgm::policy::DgmPolicy;
+    use auv_dgm::vehicle::Dynamics;
+    let dir = common::reference_dir();
+    let states = read_initial_states(&dir.join("initial_states.csv")).unwrap();
+    assert_eq!(states.len(), 100);
+    let want: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("authors_results.json")).unwrap()).unwrap();
+    for name in auv_dgm::disturbance::DisturbanceName::PAPER {
+        let net = checkpoint::load(&dir.join(format!("authors_dgm_{name}.safetensors"))).unwrap().net;
+        let protocol = Protocol::paper(Dynamics::new(auv_dgm::disturbance::Disturbance::preset(name)));
+        let run = evaluate(&states, &protocol, &DgmPolicy::new(net, "dgm"));
+        for (part, got) in [("surrogate", &run.evaluation.surrogate), ("original", &run.evaluation.original)] {
+            let w = &want[name.as_str()][part];
+            let f = |k: &str| w[k].as_f64().unwrap();
+            let list = |k: &str| -> Vec<f64> { w[k].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect() };
+            println!(
+                "{name} {part}: J_dgm {:.4} (authors {:.4}), J_base {:.4} ({:.4}), e {:.4} ({:.4}), prop {:.2} ({:.2})",
+                got.mean_J_dgm, f("mean_J_dgm"), got.mean_J_baseline, f("mean_J_baseline"), got.e, f("e"),
+                got.improvement_proportion, f("improvement_proportion")
+            );
+            assert!((got.mean_J_dgm - f("mean_J_dgm")).abs() < 0.01, "{name} {part} mean_J_dgm");
+            assert!((got.mean_J_baseline - f("mean_J_baseline")).abs() < 0.01, "{name} {part} mean_J_baseline");
+            assert!((got.e - f("e")).abs() < 0.01, "{name} {part} e");
+            assert!((got.improvement_proportion - f("improvement_proportion")).abs() < 0.01 + 1e-12, "{name} {part} prop");
+            for (key, ours) in [("J_dgm", &got.J_dgm), ("J_baseline", &got.J_baseline)] {
+                let theirs = list(key);
+                let close = ours.iter().zip(&theirs).filter(|(a, b)| (*a - *b).abs() <= 0.05).count();
+                println!("  {key}: {close}/100 within 0.05");
+                assert!(close >= 97, "{name} {part} {key}: only {close} of 100 per-state costs within 0.05");
+            }
+        }
+    }
+}

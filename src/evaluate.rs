@@ -1,0 +1,321 @@
+//! Evaluation as in the paper's Section 4 and the authors' code (`shared/reference/README.md`):
+//! closed-loop costs of a policy and of the baseline on many initial states, on the surrogate
+//! problem (Table 1) and on the original minimum-time problem (Table 2).
+
+use crate::policy::{Baseline, Policy};
+use crate::problem::{MinimumTimeProblem, RunningCost};
+use crate::simulate::{TimeGrid, Trajectory, rollout};
+use crate::vehicle::{Dynamics, State, distance};
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Composite Simpson's rule on possibly uneven nodes `x` (as `scipy.integrate.simpson`): for each
+/// pair of intervals `h0, h1`,
+/// `(h0 + h1)/6 [(2 - h1/h0) y0 + (h0 + h1)^2/(h0 h1) y1 + (2 - h0/h1) y2]`; an odd last
+/// interval is integrated with the parabola through the last three nodes.
+pub fn simpson(y: &[f64], x: &[f64]) -> f64 {
+    assert_eq!(y.len(), x.len(), "simpson: y and x differ in length");
+    let n = y.len();
+    if n < 2 {
+        return 0.0;
+    }
+    if n == 2 {
+        return 0.5 * (x[1] - x[0]) * (y[0] + y[1]);
+    }
+    let intervals = n - 1;
+    let even_end = if intervals % 2 == 0 { n - 1 } else { n - 2 };
+    let mut sum = 0.0;
+    let mut i = 0;
+    while i + 2 <= even_end {
+        let (h0, h1) = (x[i + 1] - x[i], x[i + 2] - x[i + 1]);
+        let hs = h0 + h1;
+        sum += hs / 6.0 * (y[i] * (2.0 - h1 / h0) + y[i + 1] * hs * hs / (h0 * h1) + y[i + 2] * (2.0 - h0 / h1));
+        i += 2;
+    }
+    if intervals % 2 == 1 {
+        // Integral over [x_{n-2}, x_{n-1}] of the parabola through the last three nodes.
+        let (h0, h1) = (x[n - 2] - x[n - 3], x[n - 1] - x[n - 2]);
+        let alpha = (2.0 * h1 * h1 + 3.0 * h0 * h1) / (6.0 * (h0 + h1));
+        let beta = (h1 * h1 + 3.0 * h0 * h1) / (6.0 * h0);
+        let eta = h1 * h1 * h1 / (6.0 * h0 * (h0 + h1));
+        sum += alpha * y[n - 1] + beta * y[n - 2] - eta * y[n - 3];
+    }
+    sum
+}
+
+/// Surrogate cost of a trajectory (Table 1): `L` at the initial state and after each step,
+/// integrated with Simpson's rule over the grid's nodes.
+pub fn surrogate_cost(trajectory: &Trajectory, cost: &RunningCost, grid: &TimeGrid) -> f64 {
+    let y: Vec<f64> = trajectory.states.iter().map(|s| cost.at(s)).collect();
+    simpson(&y, &grid.nodes())
+}
+
+/// Reach time (Table 2): the start time `t_k` of the first step after which `d < radius`;
+/// `t_{steps-1}` (9.99 for the authors' grid) when that never happens.
+pub fn reach_time(trajectory: &Trajectory, radius: f64, grid: &TimeGrid) -> f64 {
+    let k = trajectory.states[1..]
+        .iter()
+        .position(|s| distance(s) < radius)
+        .unwrap_or(grid.steps - 1);
+    grid.step_time(k)
+}
+
+/// One table column: a policy against the baseline on one problem. Field names are those of
+/// `authors_results.json`.
+#[allow(non_snake_case)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    /// Mean cost of the DGM policy.
+    pub mean_J_dgm: f64,
+    /// Mean cost of the baseline.
+    pub mean_J_baseline: f64,
+    /// `e`: mean over states of `J_dgm - J_baseline` (eq. 18, averaged).
+    pub e: f64,
+    /// Share of states with `J_dgm - J_baseline <= 0` (ties count).
+    pub improvement_proportion: f64,
+    /// Per-state costs of the DGM policy, in input order.
+    pub J_dgm: Vec<f64>,
+    /// Per-state costs of the baseline.
+    pub J_baseline: Vec<f64>,
+}
+
+#[allow(non_snake_case)]
+impl Comparison {
+    /// The statistics of two per-state cost lists.
+    pub fn new(J_dgm: Vec<f64>, J_baseline: Vec<f64>) -> Self {
+        let n = J_dgm.len().max(1) as f64;
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / n;
+        let diffs: Vec<f64> = J_dgm.iter().zip(&J_baseline).map(|(a, b)| a - b).collect();
+        Comparison {
+            mean_J_dgm: mean(&J_dgm),
+            mean_J_baseline: mean(&J_baseline),
+            e: mean(&diffs),
+            improvement_proportion: diffs.iter().filter(|d| **d <= 0.0).count() as f64 / n,
+            J_dgm,
+            J_baseline,
+        }
+    }
+}
+
+/// The result of [`evaluate`], shaped like one disturbance entry of `authors_results.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Table 1: the surrogate problem.
+    pub surrogate: Comparison,
+    /// Table 2: the original minimum-time problem.
+    pub original: Comparison,
+}
+
+/// Closed-loop trajectories of the policy and of the baseline.
+#[derive(Debug, Clone)]
+pub struct EvaluationRun {
+    /// The scores.
+    pub evaluation: Evaluation,
+    /// Trajectories under the policy.
+    pub policy: Vec<Trajectory>,
+    /// Trajectories under the baseline.
+    pub baseline: Vec<Trajectory>,
+}
+
+/// What an evaluation scores: always the authors' surrogate cost and reach rule (so results
+/// stay comparable with the paper's tables), on the given dynamics.
+#[derive(Debug, Clone)]
+pub struct Protocol {
+    /// Vehicle and disturbance.
+    pub dynamics: Dynamics,
+    /// Running cost of the score (the authors': `k = 1`, `d_th = 0.5`).
+    pub cost: RunningCost,
+    /// Target radius of the reach rule (0.5 m).
+    pub radius: f64,
+    /// Time grid.
+    pub grid: TimeGrid,
+}
+
+impl Protocol {
+    /// The authors' protocol for the given dynamics.
+    pub fn paper(dynamics: Dynamics) -> Self {
+        Protocol {
+            dynamics,
+            cost: RunningCost::default(),
+            radius: 0.5,
+            grid: TimeGrid::default(),
+        }
+    }
+
+    /// The minimum-time problem scored.
+    pub fn minimum_time(&self) -> MinimumTimeProblem {
+        MinimumTimeProblem {
+            dynamics: self.dynamics.clone(),
+            radius: self.radius,
+        }
+    }
+
+    /// Surrogate costs and reach times of trajectories.
+    pub fn scores(&self, trajectories: &[Trajectory]) -> (Vec<f64>, Vec<f64>) {
+        trajectories
+            .iter()
+            .map(|t| (surrogate_cost(t, &self.cost, &self.grid), reach_time(t, self.radius, &self.grid)))
+            .unzip()
+    }
+}
+
+/// Evaluates `policy` against the baseline from every initial state.
+pub fn evaluate(initial: &[State], protocol: &Protocol, policy: &dyn Policy) -> EvaluationRun {
+    let p = rollout(initial, &protocol.dynamics, policy, &protocol.grid);
+    let b = rollout(initial, &protocol.dynamics, &Baseline, &protocol.grid);
+    let (sp, op) = protocol.scores(&p);
+    let (sb, ob) = protocol.scores(&b);
+    EvaluationRun {
+        evaluation: Evaluation {
+            surrogate: Comparison::new(sp, sb),
+            original: Comparison::new(op, ob),
+        },
+        policy: p,
+        baseline: b,
+    }
+}
+
+/// Reads initial states from a CSV with a header naming the columns `x,y,vx,vy` (any order,
+/// other columns ignored). Errors name the file, the line and the column.
+pub fn read_initial_states(path: &Path) -> Result<Vec<State>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_initial_states(&text, path)
+}
+
+/// As [`read_initial_states`], from text; `origin` names the source in errors.
+pub fn parse_initial_states(text: &str, origin: &Path) -> Result<Vec<State>> {
+    let err = |line: usize, message: String| Error::Csv {
+        path: origin.to_path_buf(),
+        line,
+        message,
+    };
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines.next().ok_or_else(|| err(1, "empty file: expected a header `x,y,vx,vy`".into()))?;
+    let names: Vec<&str> = header.split(',').map(|s| s.trim()).collect();
+    let mut cols = [0usize; 4];
+    for (k, want) in ["x", "y", "vx", "vy"].iter().enumerate() {
+        cols[k] = names.iter().position(|n| n == want).ok_or_else(|| {
+            err(1, format!("missing column `{want}` in header `{header}` (expected columns x,y,vx,vy)"))
+        })?;
+    }
+    let mut states = Vec::new();
+    for (i, line) in lines {
+        let fields: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
+        let mut s = [0.0; 4];
+        for (k, name) in ["x", "y", "vx", "vy"].iter().enumerate() {
+            let raw = fields
+                .get(cols[k])
+                .ok_or_else(|| err(i + 1, format!("column `{name}` is missing: the row has {} fields", fields.len())))?;
+            let v: f64 = raw
+                .parse()
+                .map_err(|_| err(i + 1, format!("column `{name}`: `{raw}` is not a number")))?;
+            if !v.is_finite() {
+                return Err(err(i + 1, format!("column `{name}`: `{raw}` is not a finite number")));
+            }
+            s[k] = v;
+        }
+        states.push(s);
+    }
+    if states.is_empty() {
+        return Err(err(2, "no states after the header".into()));
+    }
+    Ok(states)
+}
+
+/// Indices of states outside a training box (positions in `position`, velocities in `velocity`).
+pub fn outside_domain(states: &[State], position: [f64; 2], velocity: [f64; 2]) -> Vec<usize> {
+    let inside = |v: f64, r: [f64; 2]| v >= r[0] && v <= r[1];
+    states
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| {
+            !(inside(s[0], position) && inside(s[1], position) && inside(s[2], velocity) && inside(s[3], velocity))
+        })
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// Writes per-state results as CSV.
+pub fn per_state_csv(initial: &[State], evaluation: &Evaluation) -> String {
+    let mut out = String::from("index,x,y,vx,vy,J_surrogate_dgm,J_surrogate_baseline,T_reach_dgm,T_reach_baseline\n");
+    for (i, s) in initial.iter().enumerate() {
+        out.push_str(&format!(
+            "{i},{},{},{},{},{:.6},{:.6},{:.2},{:.2}\n",
+            s[0],
+            s[1],
+            s[2],
+            s[3],
+            evaluation.surrogate.J_dgm[i],
+            evaluation.surrogate.J_baseline[i],
+            evaluation.original.J_dgm[i],
+            evaluation.original.J_baseline[i]
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn simpson_is_exact_for_cubics_on_uneven_grids() {
+        // int_0^2 (x^3 - x + 1) dx = 4 - 2 + 2 = 4, on an uneven grid with an even and an odd
+        // number of intervals (the odd end is exact for quadratics).
+        let x: Vec<f64> = (0..=10).map(|i| 2.0 * (i as f64 / 10.0).powf(1.3)).collect();
+        let y: Vec<f64> = x.iter().map(|v| v * v * v - v + 1.0).collect();
+        assert!((simpson(&y, &x) - 4.0).abs() < 1e-12, "{}", simpson(&y, &x));
+        let x: Vec<f64> = (0..=9).map(|i| 2.0 * (i as f64 / 9.0).powf(1.3)).collect();
+        let y: Vec<f64> = x.iter().map(|v| 3.0 * v * v + 1.0).collect(); // integral 8 + 2 = 10
+        assert!((simpson(&y, &x) - 10.0).abs() < 1e-12);
+        // The authors' grid: int of 1 over [1e-10, 10] = 10 - 1e-10.
+        let g = TimeGrid::default().nodes();
+        assert!((simpson(&vec![1.0; g.len()], &g) - (10.0 - 1e-10)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn reach_time_rule() {
+        let g = TimeGrid {
+            steps: 5,
+            ..TimeGrid::default()
+        };
+        let far = [5.0, 0.0, 0.0, 0.0];
+        let near = [0.1, 0.0, 0.0, 0.0];
+        let t = Trajectory {
+            states: vec![near, far, far, near, near, near],
+            controls: vec![0.0; 5],
+        };
+        // The initial state does not count; the first state after a step inside is after step 2.
+        assert!((reach_time(&t, 0.5, &g) - (1e-10 + 0.02)).abs() < 1e-15);
+        let never = Trajectory {
+            states: vec![far; 6],
+            controls: vec![0.0; 5],
+        };
+        assert!((reach_time(&never, 0.5, &g) - (1e-10 + 0.04)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn comparison_counts_ties_as_improvements() {
+        let c = Comparison::new(vec![1.0, 2.0, 3.0, 4.0], vec![2.0, 2.0, 2.0, 2.0]);
+        assert_eq!(c.improvement_proportion, 0.5);
+        assert!((c.e - 0.5).abs() < 1e-15);
+        assert!((c.mean_J_dgm - 2.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn csv_errors_name_line_and_column() {
+        let p = Path::new("s.csv");
+        let e = parse_initial_states("x,y,vx\n1,2,3\n", p).unwrap_err().to_string();
+        assert!(e.contains("s.csv:1") && e.contains("`vy`"), "{e}");
+        let e = parse_initial_states("x,y,vx,vy\n1,2,3,4\n1,abc,3,4\n", p).unwrap_err().to_string();
+        assert!(e.contains("s.csv:3") && e.contains("`y`") && e.contains("abc"), "{e}");
+        let e = parse_initial_states("x,y,vx,vy\n1,2,NaN,4\n", p).unwrap_err().to_string();
+        assert!(e.contains("s.csv:2") && e.contains("`vx`"), "{e}");
+        let e = parse_initial_states("x,y,vx,vy\n1,2,3\n", p).unwrap_err().to_string();
+        assert!(e.contains("s.csv:2") && e.contains("`vy`"), "{e}");
+        let s = parse_initial_states("vy,vx,y,x,extra\n4,3,2,1,9\n", p).unwrap();
+        assert_eq!(s, vec![[1.0, 2.0, 3.0, 4.0]]);
+        assert_eq!(outside_domain(&[[1.0, 2.0, 3.0, 4.0], [25.0, 0.0, 0.0, 0.0]], [-20.0, 20.0], [-4.0, 4.0]), vec![1]);
+    }
+}
