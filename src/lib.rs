@@ -8,6 +8,7 @@
 //! → value network → training → policies → closed-loop simulation → evaluation and reports.
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod disturbance;
@@ -15,8 +16,10 @@ pub mod evaluate;
 pub mod error;
 pub mod fsutil;
 pub mod net;
+pub mod plots;
 pub mod policy;
 pub mod problem;
+pub mod report;
 pub mod sampling;
 pub mod simulate;
 pub mod train;

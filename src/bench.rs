@@ -1,0 +1,118 @@
+//! Benchmarks of the training step (used by `auv-dgm bench` and `benches/`).
+
+use crate::config::{Config, Precision, Preset, SamplingConfig};
+use crate::disturbance::DisturbanceName;
+use crate::net::engine::loss_and_gradient;
+use crate::net::{Architecture, DgmNet, Real};
+use crate::sampling::Sampler;
+use crate::train::adam::Adam;
+use crate::Result;
+use rand::SeedableRng;
+use std::time::Instant;
+
+/// Floating-point operations (2 per multiply-add) of the matrix products of one training step
+/// with `ni` interior and `nt` terminal points, for width `m` and `L` layers:
+/// interior point `L (24 m^2 + 100 m) + 27 m` multiply-adds (forward `4 m^2 + 20 m`, input
+/// gradient `4 m^2 + 20 m`, its reverse `8 m^2 + 40 m`, reverse of the forward `8 m^2 + 20 m`
+/// per layer; `25 m` initial layer, `2 m` output), terminal point `L (12 m^2 + 40 m) + 12 m`.
+/// Element-wise work (tanh, products) and Adam are not counted.
+pub fn step_flops(arch: &Architecture, ni: usize, nt: usize) -> f64 {
+    let (m, l) = (arch.width as f64, arch.layers as f64);
+    let interior = l * (24.0 * m * m + 100.0 * m) + 27.0 * m;
+    let terminal = l * (12.0 * m * m + 40.0 * m) + 12.0 * m;
+    2.0 * (ni as f64 * interior + nt as f64 * terminal)
+}
+
+/// Peak resident memory of this process in MiB (Linux `VmHWM`), if known.
+pub fn peak_memory_mib() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// Timings of `steps` training steps.
+#[derive(Debug, Clone)]
+pub struct StepTimings {
+    /// Seconds of each timed step.
+    pub seconds: Vec<f64>,
+    /// Median seconds.
+    pub median: f64,
+}
+
+/// Times `steps` full training steps (loss, gradients, Adam; sampling excluded) after one
+/// warm-up step, at `points` interior and `points` terminal points, default network.
+pub fn time_steps<T: Real>(points: usize, steps: usize) -> StepTimings {
+    let cfg = Config::preset(Preset::Paper, DisturbanceName::Swirl);
+    let sampler = Sampler {
+        config: SamplingConfig {
+            interior_points: points,
+            terminal_points: points,
+            ..cfg.sampling
+        },
+        problem: cfg.surrogate(),
+        seed: 0,
+    };
+    let (ib, tb) = sampler.batch::<T>(0);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mut net: DgmNet<T> = DgmNet::glorot(cfg.network, &mut rng);
+    let mut adam = Adam::<T>::new(net.params.len(), 1e-4, 0.9, 0.999, 1e-8);
+    let mut grad = vec![T::zero(); net.params.len()];
+    let mut step = |net: &mut DgmNet<T>| {
+        loss_and_gradient(net, &ib, &tb, &mut grad);
+        adam.update(&mut net.params, &grad);
+    };
+    step(&mut net);
+    let mut seconds: Vec<f64> = (0..steps)
+        .map(|_| {
+            let t = Instant::now();
+            step(&mut net);
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    let mut sorted = seconds.clone();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let median = if sorted.len() % 2 == 1 {
+        sorted[sorted.len() / 2]
+    } else {
+        0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2])
+    };
+    seconds.shrink_to_fit();
+    StepTimings { seconds, median }
+}
+
+/// The `auv-dgm bench` line: ends with `median <seconds> s/step`.
+pub fn training_step(points: usize, steps: usize, precision: Precision) -> Result<String> {
+    if points == 0 {
+        return Err(crate::Error::invalid("--points", "must be at least 1"));
+    }
+    let t = match precision {
+        Precision::F32 => time_steps::<f32>(points, steps),
+        Precision::F64 => time_steps::<f64>(points, steps),
+    };
+    let flops = step_flops(&Architecture::default(), points, points);
+    let min = t.seconds.iter().cloned().fold(f64::INFINITY, f64::min);
+    let max = t.seconds.iter().cloned().fold(0.0, f64::max);
+    let mem = peak_memory_mib().map_or("n/a".to_string(), |m| format!("{m:.0} MiB"));
+    Ok(format!(
+        "bench: {points} interior + {points} terminal points, width 50 x 3 layers, {:?}, {} threads, {steps} steps: \
+         {:.1} GFLOP/s ({:.2} GFLOP/step), peak memory {mem}, min {min:.4} s, max {max:.4} s, median {:.4} s/step",
+        precision,
+        rayon::current_num_threads(),
+        flops / t.median / 1e9,
+        flops / 1e9,
+        t.median
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flop_count_by_hand() {
+        // m = 50, L = 3: interior 3 (60000 + 5000) + 1350 = 196350, terminal 3 (30000 + 2000) + 600 = 96600.
+        assert_eq!(step_flops(&Architecture::default(), 1, 0), 2.0 * 196_350.0);
+        assert_eq!(step_flops(&Architecture::default(), 0, 1), 2.0 * 96_600.0);
+    }
+}

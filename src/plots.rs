@@ -1,0 +1,450 @@
+//! Figures (PNG and SVG): training losses (paper Figure 2), value function (Figure 3), control
+//! field (Figure 4), trajectories over the disturbance field (Figure 5) and a histogram of
+//! per-state cost differences. The font (DejaVu Sans, in `assets/`) is compiled in and, in the
+//! SVG files, embedded as a data URL, so the figures render the same on a fresh machine.
+
+use crate::disturbance::Disturbance;
+use crate::fsutil::write_atomic;
+use crate::policy::DgmPolicy;
+use crate::problem::optimal_control;
+use crate::simulate::Trajectory;
+use crate::{Error, Result};
+use base64::Engine;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::colors::colormaps::ViridisRGB;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+/// Font family name used by every figure.
+pub const FONT: &str = "DejaVu Sans";
+static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+fn register_font() {
+    REGISTER.call_once(|| {
+        plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES)
+            .unwrap_or_else(|_| panic!("the compiled-in font is valid"));
+    });
+}
+
+type DrawResult = std::result::Result<(), String>;
+
+fn e2s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+/// Expands a drawing body once per backend (PNG and SVG) and renders both.
+macro_rules! render {
+    ($stem:expr, $size:expr, |$root:ident| $body:block) => {
+        render_both(
+            $stem,
+            $size,
+            |$root: &DrawingArea<BitMapBackend<'_>, Shift>| -> DrawResult { $body },
+            |$root: &DrawingArea<SVGBackend<'_>, Shift>| -> DrawResult { $body },
+        )
+    };
+}
+
+/// Renders `png_draw` to `stem.png` and `svg_draw` to `stem.svg` (atomically); returns both
+/// paths. Use through the `render!` macro, which gives both the same body.
+fn render_both<F, G>(stem: &Path, size: (u32, u32), png_draw: F, svg_draw: G) -> Result<[PathBuf; 2]>
+where
+    F: Fn(&DrawingArea<BitMapBackend<'_>, Shift>) -> DrawResult,
+    G: Fn(&DrawingArea<SVGBackend<'_>, Shift>) -> DrawResult,
+{
+    register_font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    if let Some(dir) = png.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    let fail = |p: &Path, m: String| Error::invalid("figure", format!("{}: {m}", p.display()));
+    let tmp = png.with_extension("png.tmp.png");
+    {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| fail(&png, e.to_string()))?;
+        png_draw(&root).map_err(|m| fail(&png, m))?;
+        root.present().map_err(|e| fail(&png, e.to_string()))?;
+    }
+    std::fs::rename(&tmp, &png).map_err(|e| Error::io(&png, e))?;
+    let mut text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| fail(&svg, e.to_string()))?;
+        svg_draw(&root).map_err(|m| fail(&svg, m))?;
+        root.present().map_err(|e| fail(&svg, e.to_string()))?;
+    }
+    write_atomic(&svg, embed_font(&text).as_bytes())?;
+    Ok([png, svg])
+}
+
+/// Inserts an `@font-face` rule with the font as a base64 data URL after the `<svg ...>` tag.
+fn embed_font(svg: &str) -> String {
+    let b64 = base64::engine::general_purpose::STANDARD.encode(FONT_BYTES);
+    let style = format!(
+        "<defs><style>@font-face {{ font-family: '{FONT}'; src: url(data:font/ttf;base64,{b64}) format('truetype'); }}</style></defs>"
+    );
+    match svg.find("<svg").and_then(|i| svg[i..].find('>').map(|j| i + j + 1)) {
+        Some(at) => format!("{}{}{}", &svg[..at], style, &svg[at..]),
+        None => svg.to_string(),
+    }
+}
+
+/// One run's loss history: `(step, interior, terminal, total)`.
+#[derive(Debug, Clone)]
+pub struct LossCurve {
+    /// Panel title.
+    pub label: String,
+    /// Rows of `losses.csv`.
+    pub rows: Vec<[f64; 4]>,
+}
+
+/// Reads `losses.csv` (`step,interior,terminal,total`).
+pub fn read_losses(path: &Path, label: &str) -> Result<LossCurve> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut rows = Vec::new();
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let v: Vec<f64> = line.split(',').filter_map(|s| s.trim().parse().ok()).collect();
+        if v.len() != 4 {
+            return Err(Error::Csv {
+                path: path.to_path_buf(),
+                line: i + 1,
+                message: "expected 4 numbers step,interior,terminal,total".into(),
+            });
+        }
+        rows.push([v[0], v[1], v[2], v[3]]);
+    }
+    Ok(LossCurve {
+        label: label.to_string(),
+        rows,
+    })
+}
+
+fn font(size: u32) -> TextStyle<'static> {
+    TextStyle::from((FONT, size).into_font()).color(&BLACK)
+}
+
+/// Figure 2: training losses (log scale) of several runs, one panel each.
+pub fn losses_figure(curves: &[LossCurve], stem: &Path) -> Result<[PathBuf; 2]> {
+    let n = curves.len().max(1) as u32;
+    render!(stem, (520 * n, 420), |root| {
+        let panels = root.split_evenly((1, curves.len().max(1)));
+        for (area, c) in panels.iter().zip(curves) {
+            let max_step = c.rows.last().map_or(1.0, |r| r[0]).max(1.0);
+            let positive = |v: f64| if v > 0.0 { v } else { f64::NAN };
+            let vals: Vec<f64> = c.rows.iter().flat_map(|r| [r[1], r[2], r[3]]).filter(|v| *v > 0.0).collect();
+            let lo = vals.iter().cloned().fold(f64::INFINITY, f64::min).max(1e-12);
+            let hi = vals.iter().cloned().fold(0.0, f64::max).max(lo * 10.0);
+            let mut chart = ChartBuilder::on(area)
+                .caption(&c.label, font(20))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(70)
+                .build_cartesian_2d(0.0..max_step, (lo * 0.8..hi * 1.2).log_scale())
+                .map_err(e2s)?;
+            chart
+                .configure_mesh()
+                .x_desc("Adam step")
+                .y_desc("loss")
+                .label_style(font(13))
+                .axis_desc_style(font(15))
+                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .draw()
+                .map_err(e2s)?;
+            // Thin the curve to at most ~2000 points per series.
+            let stride = (c.rows.len() / 2000).max(1);
+            for (k, name, color) in [(3, "total", BLACK), (1, "interior", RED), (2, "terminal", BLUE)] {
+                chart
+                    .draw_series(LineSeries::new(
+                        c.rows.iter().step_by(stride).map(|r| (r[0], positive(r[k]))).filter(|p| p.1.is_finite()),
+                        color.stroke_width(2),
+                    ))
+                    .map_err(e2s)?
+                    .label(name)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            }
+            chart
+                .configure_series_labels()
+                .label_font(font(14))
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(e2s)?;
+        }
+        Ok(())
+    })
+}
+
+fn colorbar<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, lo: f64, hi: f64, desc: &str) -> DrawResult {
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(30)
+        .margin_bottom(45)
+        .margin_right(8)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..1.0, lo..hi)
+        .map_err(e2s)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .disable_x_axis()
+        .y_desc(desc)
+        .label_style(font(12))
+        .axis_desc_style(font(13))
+        .draw()
+        .map_err(e2s)?;
+    let k = 100;
+    chart
+        .draw_series((0..k).map(|i| {
+            let a = lo + (hi - lo) * i as f64 / k as f64;
+            let b = lo + (hi - lo) * (i + 1) as f64 / k as f64;
+            Rectangle::new([(0.0, a), (1.0, b)], ViridisRGB::get_color(i as f32 / k as f32).filled())
+        }))
+        .map_err(e2s)?;
+    Ok(())
+}
+
+/// Figure 3: `V(t, x, y, 0, 0)` over `(x, y)` in `[-extent, extent]^2` for each time, with a
+/// shared colour bar.
+pub fn value_figure(policy: &DgmPolicy, times: &[f64], extent: f64, title: &str, stem: &Path) -> Result<[PathBuf; 2]> {
+    let n = 60usize;
+    let h = 2.0 * extent / n as f64;
+    let grids: Vec<Vec<f64>> = times
+        .iter()
+        .map(|&t| {
+            let mut x = Vec::with_capacity(n * n * 5);
+            for j in 0..n {
+                for i in 0..n {
+                    let (px, py) = (-extent + (i as f64 + 0.5) * h, -extent + (j as f64 + 0.5) * h);
+                    x.extend_from_slice(&[t, px, py, 0.0, 0.0]);
+                }
+            }
+            crate::net::engine::values(&policy.net, &x)
+        })
+        .collect();
+    let lo = grids.iter().flatten().cloned().fold(f64::INFINITY, f64::min);
+    let hi = grids.iter().flatten().cloned().fold(f64::NEG_INFINITY, f64::max).max(lo + 1e-9);
+    let cols = times.len();
+    render!(stem, (330 * cols as u32 + 110, 400), |root| {
+        let root = root.titled(title, font(20)).map_err(e2s)?;
+        let (main, bar) = root.split_horizontally(330 * cols as u32);
+        for (k, area) in main.split_evenly((1, cols)).iter().enumerate() {
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("t = {:.1} s", times[k]), font(16))
+                .margin(8)
+                .x_label_area_size(35)
+                .y_label_area_size(40)
+                .build_cartesian_2d(-extent..extent, -extent..extent)
+                .map_err(e2s)?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc("x (m)")
+                .y_desc("y (m)")
+                .label_style(font(12))
+                .axis_desc_style(font(13))
+                .draw()
+                .map_err(e2s)?;
+            let g = &grids[k];
+            chart
+                .draw_series((0..n * n).map(|idx| {
+                    let (i, j) = (idx % n, idx / n);
+                    let (x0, y0) = (-extent + i as f64 * h, -extent + j as f64 * h);
+                    let c = ViridisRGB::get_color(((g[idx] - lo) / (hi - lo)) as f32);
+                    Rectangle::new([(x0, y0), (x0 + h, y0 + h)], c.filled())
+                }))
+                .map_err(e2s)?;
+        }
+        colorbar(&bar, lo, hi, "V(t, x, y, 0, 0)")
+    })
+}
+
+fn arrow(from: (f64, f64), angle: f64, len: f64) -> Vec<(f64, f64)> {
+    let to = (from.0 + len * angle.cos(), from.1 + len * angle.sin());
+    let head = 0.35 * len;
+    let l = (to.0 - head * (angle - 0.5).cos(), to.1 - head * (angle - 0.5).sin());
+    let r = (to.0 - head * (angle + 0.5).cos(), to.1 - head * (angle + 0.5).sin());
+    vec![from, to, l, to, r]
+}
+
+/// Figure 4: the DGM control direction `theta(t, x, y, 0, 0)` on a 20 x 20 grid, one arrow
+/// colour per time (dark: `t -> 0`, light: `t -> T`), with the baseline's direction in grey.
+pub fn control_figure(policy: &DgmPolicy, times: &[f64], extent: f64, title: &str, stem: &Path) -> Result<[PathBuf; 2]> {
+    let n = 20usize;
+    let h = 2.0 * extent / (n - 1) as f64;
+    let pts: Vec<[f64; 4]> = (0..n * n)
+        .map(|k| [-extent + (k % n) as f64 * h, -extent + (k / n) as f64 * h, 0.0, 0.0])
+        .collect();
+    let fields: Vec<Vec<f64>> = times
+        .iter()
+        .map(|&t| {
+            policy
+                .velocity_gradients(&pts, t)
+                .into_iter()
+                .map(|g| optimal_control(g[0], g[1]))
+                .collect()
+        })
+        .collect();
+    let tmax = times.iter().cloned().fold(0.0, f64::max).max(1e-9);
+    render!(stem, (760, 660), |root| {
+        let (main, bar) = root.split_horizontally(650);
+        let mut chart = ChartBuilder::on(&main)
+            .caption(title, font(20))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(45)
+            .build_cartesian_2d(-extent - h..extent + h, -extent - h..extent + h)
+            .map_err(e2s)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x (m)")
+            .y_desc("y (m)")
+            .label_style(font(12))
+            .axis_desc_style(font(14))
+            .draw()
+            .map_err(e2s)?;
+        chart
+            .draw_series(pts.iter().map(|p| {
+                PathElement::new(arrow((p[0], p[1]), (-p[1]).atan2(-p[0]), 0.8 * h), RGBColor(190, 190, 190).stroke_width(3))
+            }))
+            .map_err(e2s)?
+            .label("baseline")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(190, 190, 190).stroke_width(3)));
+        for (k, f) in fields.iter().enumerate() {
+            let c = ViridisRGB::get_color((times[k] / tmax) as f32 * 0.9);
+            chart
+                .draw_series(pts.iter().zip(f).map(|(p, th)| PathElement::new(arrow((p[0], p[1]), *th, 0.8 * h), c.stroke_width(1))))
+                .map_err(e2s)?;
+        }
+        chart
+            .configure_series_labels()
+            .label_font(font(13))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(e2s)?;
+        colorbar(&bar, 0.0, tmax * 0.9 / 0.9, "t (s) of the DGM arrows")
+    })
+}
+
+/// A set of trajectories to draw in one colour.
+pub struct TrajectorySet<'a> {
+    /// Legend label.
+    pub label: String,
+    /// Line colour.
+    pub color: RGBColor,
+    /// The trajectories.
+    pub trajectories: &'a [Trajectory],
+}
+
+/// Figure 5: trajectories over the disturbance's vector field, target disc at the origin.
+pub fn trajectory_figure(disturbance: &Disturbance, sets: &[TrajectorySet<'_>], extent: f64, title: &str, stem: &Path) -> Result<[PathBuf; 2]> {
+    render!(stem, (700, 700), |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, font(20))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(45)
+            .build_cartesian_2d(-extent..extent, -extent..extent)
+            .map_err(e2s)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x (m)")
+            .y_desc("y (m)")
+            .label_style(font(12))
+            .axis_desc_style(font(14))
+            .draw()
+            .map_err(e2s)?;
+        let n = 17;
+        let h = 2.0 * extent / (n - 1) as f64;
+        let grid: Vec<(f64, f64, [f64; 2])> = (0..n * n)
+            .map(|k| {
+                let (x, y) = (-extent + (k % n) as f64 * h, -extent + (k / n) as f64 * h);
+                (x, y, disturbance.at(x, y))
+            })
+            .collect();
+        let pmax = grid.iter().map(|g| g.2[0].hypot(g.2[1])).fold(0.0, f64::max);
+        if pmax > 0.0 {
+            chart
+                .draw_series(grid.iter().map(|(x, y, p)| {
+                    let m = p[0].hypot(p[1]);
+                    PathElement::new(arrow((*x, *y), p[1].atan2(p[0]), 0.85 * h * m / pmax), RGBColor(160, 160, 160).stroke_width(1))
+                }))
+                .map_err(e2s)?
+                .label(format!("disturbance (max {pmax:.2} m/s^2)"))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(160, 160, 160).stroke_width(1)));
+        }
+        chart
+            .draw_series(std::iter::once(Circle::new((0.0, 0.0), 5, BLACK.filled())))
+            .map_err(e2s)?;
+        for set in sets {
+            let color = set.color;
+            for (i, t) in set.trajectories.iter().enumerate() {
+                let s = chart
+                    .draw_series(LineSeries::new(t.states.iter().map(|s| (s[0], s[1])), color.stroke_width(2)))
+                    .map_err(e2s)?;
+                if i == 0 {
+                    s.label(set.label.clone())
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                }
+                chart
+                    .draw_series(std::iter::once(Circle::new((t.states[0][0], t.states[0][1]), 3, color.filled())))
+                    .map_err(e2s)?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .label_font(font(13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(e2s)?;
+        Ok(())
+    })
+}
+
+/// Histograms of per-state differences `J_dgm - J_baseline`, one panel per named list.
+pub fn histogram_figure(panels: &[(String, Vec<f64>)], stem: &Path) -> Result<[PathBuf; 2]> {
+    let cols = panels.len().max(1);
+    render!(stem, (420 * cols as u32, 380), |root| {
+        for (area, (title, d)) in root.split_evenly((1, cols)).iter().zip(panels) {
+            let lo = d.iter().cloned().fold(f64::INFINITY, f64::min).min(-0.1);
+            let hi = d.iter().cloned().fold(f64::NEG_INFINITY, f64::max).max(0.1);
+            let bins = 25usize;
+            let w = (hi - lo) / bins as f64;
+            let mut counts = vec![0u32; bins];
+            for v in d {
+                counts[(((v - lo) / w) as usize).min(bins - 1)] += 1;
+            }
+            let cmax = counts.iter().cloned().max().unwrap_or(1).max(1);
+            let mut chart = ChartBuilder::on(area)
+                .caption(title, font(16))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(40)
+                .build_cartesian_2d(lo..hi, 0u32..cmax + 1)
+                .map_err(e2s)?;
+            chart
+                .configure_mesh()
+                .x_desc("J_dgm - J_baseline (negative: DGM better)")
+                .y_desc("states")
+                .label_style(font(12))
+                .axis_desc_style(font(13))
+                .draw()
+                .map_err(e2s)?;
+            chart
+                .draw_series(counts.iter().enumerate().map(|(i, c)| {
+                    let x0 = lo + i as f64 * w;
+                    let color = if x0 + 0.5 * w <= 0.0 { RGBColor(200, 40, 40) } else { RGBColor(40, 80, 200) };
+                    Rectangle::new([(x0, 0), (x0 + w, *c)], color.filled())
+                }))
+                .map_err(e2s)?;
+            chart
+                .draw_series(std::iter::once(PathElement::new(vec![(0.0, 0), (0.0, cmax + 1)], BLACK.stroke_width(1))))
+                .map_err(e2s)?;
+        }
+        Ok(())
+    })
+}

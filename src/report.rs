@@ -1,0 +1,281 @@
+//! `reproduce`: the paper's whole study from one command, written up as `report.md` with
+//! Tables 1 and 2 beside the paper's own numbers, the figures, the settings and the timings.
+
+use crate::checkpoint;
+use crate::config::{Config, Preset};
+use crate::disturbance::{Disturbance, DisturbanceName};
+use crate::evaluate::{Evaluation, Protocol, evaluate, read_initial_states};
+use crate::fsutil::write_atomic;
+use crate::plots::{self, LossCurve, TrajectorySet};
+use crate::policy::DgmPolicy;
+use crate::train::{RunDir, RunOptions, resume_dir, train_to_dir};
+use crate::vehicle::{Dynamics, State};
+use crate::{Error, Result};
+use plotters::style::RGBColor;
+use rand::{Rng, SeedableRng};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The paper's published Tables 1 and 2 (Parras et al. 2021, Section 4.3–4.4), per disturbance:
+/// `[mean J DGM, mean J baseline, e, improvement proportion]`, surrogate then original.
+pub const PAPER_TABLES: [(DisturbanceName, [f64; 4], [f64; 4]); 3] = [
+    (DisturbanceName::Swirl, [5.26, 6.97, -1.70, 0.84], [5.45, 7.68, -2.25, 0.87]),
+    (DisturbanceName::Current, [4.26, 4.64, -0.38, 0.81], [4.75, 5.55, -0.80, 0.87]),
+    (DisturbanceName::Constant, [5.12, 6.95, -1.83, 0.83], [5.63, 7.81, -2.17, 0.87]),
+];
+
+/// Options of [`reproduce`].
+#[derive(Debug, Clone)]
+pub struct ReproduceOptions {
+    /// Training recipe.
+    pub preset: Preset,
+    /// Load the authors' networks (`authors_dgm_{name}.safetensors`) from here instead of training.
+    pub authors: Option<PathBuf>,
+    /// Initial states CSV; default: the reference states, else 100 states drawn as the paper does.
+    pub initial_states: Option<PathBuf>,
+    /// Seed of the training runs.
+    pub seed: u64,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Show progress bars.
+    pub progress: bool,
+}
+
+/// 100 initial states drawn as the paper describes (x, y in [-8, 8] m, vx, vy in [-2, 2] m/s).
+pub fn paper_initial_states(n: usize, seed: u64) -> Vec<State> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            [
+                rng.gen_range(-8.0..8.0),
+                rng.gen_range(-8.0..8.0),
+                rng.gen_range(-2.0..2.0),
+                rng.gen_range(-2.0..2.0),
+            ]
+        })
+        .collect()
+}
+
+/// Default location of the reference data: `../shared/reference` from the working directory.
+pub fn default_reference_dir() -> PathBuf {
+    PathBuf::from("../shared/reference")
+}
+
+struct Entry {
+    name: DisturbanceName,
+    evaluation: Evaluation,
+    train_seconds: Option<f64>,
+    eval_seconds: f64,
+    config: Option<Config>,
+    losses: Option<LossCurve>,
+    figures: Vec<PathBuf>,
+}
+
+/// Runs the study and writes `out/report.md`, `out/results.json` and the figures; returns the
+/// report's path.
+pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
+    let out = &opts.out;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let (states, states_origin) = match &opts.initial_states {
+        Some(p) => (read_initial_states(p)?, p.display().to_string()),
+        None => {
+            let dir = opts.authors.clone().unwrap_or_else(default_reference_dir);
+            let p = dir.join("initial_states.csv");
+            if p.exists() {
+                (read_initial_states(&p)?, p.display().to_string())
+            } else {
+                (
+                    paper_initial_states(100, 2021),
+                    "100 states drawn as in the paper (x, y ~ U[-8, 8], vx, vy ~ U[-2, 2], seed 2021); no reference file was found".into(),
+                )
+            }
+        }
+    };
+    let figdir = out.join("figures");
+    let mut entries = Vec::new();
+    for name in DisturbanceName::PAPER {
+        let t0 = Instant::now();
+        let (net, config, losses, train_seconds) = match &opts.authors {
+            Some(dir) => {
+                let p = dir.join(format!("authors_dgm_{name}.safetensors"));
+                (checkpoint::load(&p)?.net, None, None, None)
+            }
+            None => {
+                let mut cfg = Config::preset(opts.preset, name);
+                cfg.seed = opts.seed;
+                let run = RunDir {
+                    dir: out.join(format!("train_{name}")),
+                };
+                let options = RunOptions {
+                    progress: opts.progress,
+                    force: false,
+                };
+                if opts.progress {
+                    eprintln!("training {name} ({} preset, seed {})", opts.preset.as_str(), opts.seed);
+                }
+                // Reuse or continue an earlier run of the same configuration; replace others.
+                let same = checkpoint::load(&run.checkpoint()).ok().and_then(|l| l.info.config) == Some(cfg.clone());
+                let result = if same {
+                    resume_dir(&run.dir, None, options)?
+                } else {
+                    train_to_dir(&cfg, &run.dir, RunOptions { force: true, ..options })?
+                };
+                let net = checkpoint::load(&run.model())?.net;
+                let curve = plots::read_losses(&run.losses(), &format!("{name}: training losses"))?;
+                (net, Some(cfg), Some(curve), Some(result.seconds))
+            }
+        };
+        let _ = t0;
+        let dynamics = config.as_ref().map_or_else(|| Dynamics::new(Disturbance::preset(name)), |c| c.dynamics());
+        let policy = DgmPolicy::new(net, "DGM");
+        let te = Instant::now();
+        let run = evaluate(&states, &Protocol::paper(dynamics.clone()), &policy);
+        let eval_seconds = te.elapsed().as_secs_f64();
+        let mut figures = Vec::new();
+        let times = [1e-10, 2.5, 5.0, 7.5];
+        figures.extend(plots::value_figure(&policy, &times, 10.0, &format!("Value function V(t, x, y, 0, 0), {name}"), &figdir.join(format!("value_{name}")))?);
+        let ctimes: Vec<f64> = (0..=10).map(|k| k as f64 * 0.99 + 1e-10).collect();
+        figures.extend(plots::control_figure(&policy, &ctimes, 10.0, &format!("DGM control at v = 0, {name}"), &figdir.join(format!("control_{name}")))?);
+        let k = states.len().min(8);
+        figures.extend(plots::trajectory_figure(
+            &dynamics.disturbance,
+            &[
+                TrajectorySet {
+                    label: "DGM".into(),
+                    color: RGBColor(210, 30, 30),
+                    trajectories: &run.policy[..k],
+                },
+                TrajectorySet {
+                    label: "baseline".into(),
+                    color: RGBColor(30, 60, 210),
+                    trajectories: &run.baseline[..k],
+                },
+            ],
+            10.0,
+            &format!("Trajectories, {name} (first {k} initial states)"),
+            &figdir.join(format!("trajectories_{name}")),
+        )?);
+        let diffs = |c: &crate::evaluate::Comparison| c.J_dgm.iter().zip(&c.J_baseline).map(|(a, b)| a - b).collect::<Vec<_>>();
+        figures.extend(plots::histogram_figure(
+            &[
+                (format!("{name}: surrogate cost"), diffs(&run.evaluation.surrogate)),
+                (format!("{name}: reach time (s)"), diffs(&run.evaluation.original)),
+            ],
+            &figdir.join(format!("differences_{name}")),
+        )?);
+        entries.push(Entry {
+            name,
+            evaluation: run.evaluation,
+            train_seconds,
+            eval_seconds,
+            config,
+            losses,
+            figures,
+        });
+    }
+    let curves: Vec<LossCurve> = entries.iter().filter_map(|e| e.losses.clone()).collect();
+    let loss_fig = if curves.is_empty() {
+        None
+    } else {
+        Some(plots::losses_figure(&curves, &figdir.join("losses"))?)
+    };
+    let results: BTreeMap<String, &Evaluation> = entries.iter().map(|e| (e.name.as_str().to_string(), &e.evaluation)).collect();
+    let json = serde_json::to_string_pretty(&results).map_err(|e| Error::invalid("results", e.to_string()))?;
+    write_atomic(&out.join("results.json"), json.as_bytes())?;
+    let report = write_report(opts, &entries, &states_origin, loss_fig.as_ref(), out)?;
+    Ok(report)
+}
+
+fn rel(p: &Path, base: &Path) -> String {
+    p.strip_prefix(base).unwrap_or(p).display().to_string()
+}
+
+fn write_report(opts: &ReproduceOptions, entries: &[Entry], states_origin: &str, loss_fig: Option<&[PathBuf; 2]>, out: &Path) -> Result<PathBuf> {
+    let mut r = String::new();
+    let source = match &opts.authors {
+        Some(d) => format!("the authors' trained networks from `{}`", d.display()),
+        None => format!("networks trained here with the `{}` preset, seed {}", opts.preset.as_str(), opts.seed),
+    };
+    let _ = writeln!(r, "# Reproduction of Parras et al. (2021), Tables 1–2 and Figures 2–5\n");
+    let _ = writeln!(r, "Networks: {source}. Initial states: {states_origin} ({} states).", entries.first().map_or(0, |e| e.evaluation.surrogate.J_dgm.len()));
+    let _ = writeln!(r, "Evaluation: the authors' protocol (Euler dt = 0.01 s, kf = 0.5, 1000 steps from t = 1e-10, surrogate cost tanh(d - 0.5) by Simpson's rule, reach time of d < 0.5 m, 9.99 s when never reached).\n");
+    let _ = writeln!(r, "## Verdict\n");
+    for e in entries {
+        let (s, o) = (&e.evaluation.surrogate, &e.evaluation.original);
+        let beat = |c: &crate::evaluate::Comparison| c.e < 0.0;
+        let _ = writeln!(
+            r,
+            "- **{}**: DGM {} the baseline on the surrogate cost (e = {:+.3}, improvement proportion {:.2}) and {} it on the reach time (e = {:+.3} s, proportion {:.2}).",
+            e.name,
+            if beat(s) { "beats" } else { "does NOT beat" },
+            s.e,
+            s.improvement_proportion,
+            if beat(o) { "beats" } else { "does NOT beat" },
+            o.e,
+            o.improvement_proportion
+        );
+    }
+    for (title, pick, idx) in [
+        ("Table 1: surrogate problem (ours, paper in parentheses)", 0usize, 1usize),
+        ("Table 2: original minimum-time problem (ours, paper in parentheses)", 1, 2),
+    ] {
+        let _ = writeln!(r, "\n## {title}\n");
+        let _ = writeln!(r, "| Disturbance | {} |", entries.iter().map(|e| e.name.as_str()).collect::<Vec<_>>().join(" | "));
+        let _ = writeln!(r, "|---|{}", "---|".repeat(entries.len()));
+        let rows = ["Average J DGM", "Average J baseline", "e", "Improvement proportion"];
+        for (k, row) in rows.iter().enumerate() {
+            let cells: Vec<String> = entries
+                .iter()
+                .map(|e| {
+                    let c = if pick == 0 { &e.evaluation.surrogate } else { &e.evaluation.original };
+                    let ours = [c.mean_J_dgm, c.mean_J_baseline, c.e, c.improvement_proportion][k];
+                    let paper = PAPER_TABLES.iter().find(|p| p.0 == e.name).map(|p| if idx == 1 { p.1[k] } else { p.2[k] });
+                    match paper {
+                        Some(p) => format!("{ours:.2} ({p:.2})"),
+                        None => format!("{ours:.2}"),
+                    }
+                })
+                .collect();
+            let _ = writeln!(r, "| {row} | {} |", cells.join(" | "));
+        }
+    }
+    let _ = writeln!(r, "\n## Timings\n");
+    let _ = writeln!(r, "| Disturbance | training (s) | evaluation (s) |\n|---|---|---|");
+    for e in entries {
+        let _ = writeln!(
+            r,
+            "| {} | {} | {:.1} |",
+            e.name,
+            e.train_seconds.map_or("— (loaded)".into(), |s| format!("{s:.1}")),
+            e.eval_seconds
+        );
+    }
+    let _ = writeln!(r, "\nMachine: {} threads.", rayon::current_num_threads());
+    let _ = writeln!(r, "\n## Figures\n");
+    if let Some(f) = loss_fig {
+        let _ = writeln!(r, "Figure 2 (training losses): ![losses]({})\n", rel(&f[0], out));
+    }
+    for e in entries {
+        let _ = writeln!(r, "### {}\n", e.name);
+        for f in e.figures.iter().filter(|p| p.extension().is_some_and(|x| x == "png")) {
+            let _ = writeln!(r, "![{}]({})\n", f.file_stem().unwrap_or_default().to_string_lossy(), rel(f, out));
+        }
+    }
+    let _ = writeln!(r, "All figures are also in SVG beside the PNG files. Per-state costs: `results.json` (the shape of `authors_results.json`).\n");
+    let _ = writeln!(r, "## Settings and seeds\n");
+    for e in entries {
+        match &e.config {
+            Some(c) => {
+                let _ = writeln!(r, "### {}\n\n```toml\n{}```\n", e.name, c.to_toml());
+            }
+            None => {
+                let _ = writeln!(r, "### {}\n\nThe authors' network (their settings: `shared/reference/README.md`).\n", e.name);
+            }
+        }
+    }
+    let path = out.join("report.md");
+    write_atomic(&path, r.as_bytes())?;
+    Ok(path)
+}
