@@ -1,12 +1,12 @@
 //! Benchmarks of the training step (used by `auv-dgm bench` and `benches/`).
 
+use crate::Result;
 use crate::config::{Config, Precision, Preset, SamplingConfig};
 use crate::disturbance::DisturbanceName;
 use crate::net::engine::loss_and_gradient;
 use crate::net::{Architecture, DgmNet, Real};
 use crate::sampling::Sampler;
 use crate::train::adam::Adam;
-use crate::Result;
 use rand::SeedableRng;
 use std::time::Instant;
 

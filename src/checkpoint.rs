@@ -78,7 +78,11 @@ pub fn save<T: Real>(
         .iter()
         .map(|t| {
             let n = t.shape[0] * t.shape[1];
-            (t.name.clone(), t.shape.to_vec(), to_bytes(&net.params[t.offset..t.offset + n]))
+            (
+                t.name.clone(),
+                t.shape.to_vec(),
+                to_bytes(&net.params[t.offset..t.offset + n]),
+            )
         })
         .collect();
     if let Some(a) = adam {
@@ -87,7 +91,12 @@ pub fn save<T: Real>(
     }
     let views: Vec<(String, TensorView<'_>)> = buffers
         .iter()
-        .map(|(n, s, b)| (n.clone(), TensorView::new(T::DTYPE, s.clone(), b).expect("sizes match")))
+        .map(|(n, s, b)| {
+            (
+                n.clone(),
+                TensorView::new(T::DTYPE, s.clone(), b).expect("sizes match"),
+            )
+        })
         .collect();
     let mut meta = HashMap::new();
     meta.insert("auv_dgm.format".to_string(), FORMAT.to_string());
@@ -105,13 +114,22 @@ fn read_floats(path: &Path, name: &str, view: &TensorView<'_>, want: &[usize]) -
     if view.shape() != want {
         return Err(Error::checkpoint(
             path,
-            format!("tensor `{name}` has shape {:?}, expected {want:?} for this architecture", view.shape()),
+            format!(
+                "tensor `{name}` has shape {:?}, expected {want:?} for this architecture",
+                view.shape()
+            ),
         ));
     }
     let data = view.data();
     let vals: Vec<f64> = match view.dtype() {
-        Dtype::F32 => data.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64).collect(),
-        Dtype::F64 => data.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect(),
+        Dtype::F32 => data
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64)
+            .collect(),
+        Dtype::F64 => data
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect(),
         other => {
             return Err(Error::checkpoint(
                 path,
@@ -122,7 +140,10 @@ fn read_floats(path: &Path, name: &str, view: &TensorView<'_>, want: &[usize]) -
     if let Some(i) = vals.iter().position(|v| !v.is_finite()) {
         return Err(Error::checkpoint(
             path,
-            format!("tensor `{name}` holds a non-finite value ({}) at flat index {i}", vals[i]),
+            format!(
+                "tensor `{name}` holds a non-finite value ({}) at flat index {i}",
+                vals[i]
+            ),
         ));
     }
     Ok(vals)
@@ -135,36 +156,58 @@ pub fn load(path: &Path) -> Result<Loaded> {
     let st = SafeTensors::deserialize(&bytes).map_err(|e| {
         Error::checkpoint(
             path,
-            format!("not a readable safetensors file ({e}); it may be truncated or of another format"),
+            format!(
+                "not a readable safetensors file ({e}); it may be truncated or of another format"
+            ),
         )
     })?;
     let (_, header) = SafeTensors::read_metadata(&bytes)
         .map_err(|e| Error::checkpoint(path, format!("unreadable header: {e}")))?;
     let metadata = header.metadata().clone().unwrap_or_default();
-    let first = st
-        .tensor("W")
-        .map_err(|_| Error::checkpoint(path, "missing tensor `W` (initial layer weights, 5 x width): not a DGM network"))?;
+    let first = st.tensor("W").map_err(|_| {
+        Error::checkpoint(
+            path,
+            "missing tensor `W` (initial layer weights, 5 x width): not a DGM network",
+        )
+    })?;
     if first.shape().len() != 2 || first.shape()[0] != INPUTS {
         return Err(Error::checkpoint(
             path,
-            format!("tensor `W` has shape {:?}, expected [5, width]", first.shape()),
+            format!(
+                "tensor `W` has shape {:?}, expected [5, width]",
+                first.shape()
+            ),
         ));
     }
     let width = first.shape()[1];
     let mut layers = 0;
-    while st.tensor(&if layers == 0 { "Uz".to_string() } else { format!("Uz_{layers}") }).is_ok() {
+    while st
+        .tensor(&if layers == 0 {
+            "Uz".to_string()
+        } else {
+            format!("Uz_{layers}")
+        })
+        .is_ok()
+    {
         layers += 1;
     }
     if layers == 0 {
-        return Err(Error::checkpoint(path, "missing tensor `Uz` (first DGM layer): not a DGM network"));
+        return Err(Error::checkpoint(
+            path,
+            "missing tensor `Uz` (first DGM layer): not a DGM network",
+        ));
     }
     let arch = Architecture { width, layers };
-    arch.validate().map_err(|e| Error::checkpoint(path, e.to_string()))?;
+    arch.validate()
+        .map_err(|e| Error::checkpoint(path, e.to_string()))?;
     let mut params = vec![0.0f64; arch.parameter_count()];
     for t in arch.tensors() {
-        let view = st
-            .tensor(&t.name)
-            .map_err(|_| Error::checkpoint(path, format!("missing tensor `{}` of shape {:?}", t.name, t.shape)))?;
+        let view = st.tensor(&t.name).map_err(|_| {
+            Error::checkpoint(
+                path,
+                format!("missing tensor `{}` of shape {:?}", t.name, t.shape),
+            )
+        })?;
         let vals = read_floats(path, &t.name, &view, &t.shape)?;
         params[t.offset..t.offset + vals.len()].copy_from_slice(&vals);
     }
@@ -172,7 +215,10 @@ pub fn load(path: &Path) -> Result<Loaded> {
     let config = match metadata.get("auv_dgm.config") {
         Some(text) => {
             let c = Config::from_toml(text, path).map_err(|e| {
-                Error::checkpoint(path, format!("metadata field `auv_dgm.config` is invalid: {e}"))
+                Error::checkpoint(
+                    path,
+                    format!("metadata field `auv_dgm.config` is invalid: {e}"),
+                )
             })?;
             if c.network != arch {
                 return Err(Error::checkpoint(
@@ -194,7 +240,12 @@ pub fn load(path: &Path) -> Result<Loaded> {
                 .parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite() && *v >= 0.0)
-                .ok_or_else(|| Error::checkpoint(path, format!("metadata field `{key}` = `{s}` is not a number >= 0"))),
+                .ok_or_else(|| {
+                    Error::checkpoint(
+                        path,
+                        format!("metadata field `{key}` = `{s}` is not a number >= 0"),
+                    )
+                }),
         }
     };
     let step = num("auv_dgm.step")? as u64;
@@ -266,9 +317,14 @@ mod tests {
         // Truncated.
         std::fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
         let e = load(&p).unwrap_err().to_string();
-        assert!(e.contains("model.safetensors") && e.contains("truncated"), "{e}");
+        assert!(
+            e.contains("model.safetensors") && e.contains("truncated"),
+            "{e}"
+        );
         // Missing file.
-        let e = load(&p.with_file_name("nope.safetensors")).unwrap_err().to_string();
+        let e = load(&p.with_file_name("nope.safetensors"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("nope.safetensors"), "{e}");
         // Non-finite parameter.
         let mut bad = net.clone();

@@ -222,7 +222,9 @@ impl Config {
         let file: toml::Table = toml::from_str(text).map_err(|e| cfg_err(e.to_string()))?;
         let mut merged = toml::Table::try_from(base).map_err(|e| cfg_err(e.to_string()))?;
         merge(&mut merged, file);
-        let cfg: Config = merged.try_into().map_err(|e: toml::de::Error| cfg_err(e.to_string()))?;
+        let cfg: Config = merged
+            .try_into()
+            .map_err(|e: toml::de::Error| cfg_err(e.to_string()))?;
         cfg.validate().map_err(|e| cfg_err(e.to_string()))?;
         Ok(cfg)
     }
@@ -257,16 +259,29 @@ impl Config {
             ));
         }
         if s.resample_every == 0 {
-            return Err(Error::invalid("sampling.resample_every", "must be at least 1"));
+            return Err(Error::invalid(
+                "sampling.resample_every",
+                "must be at least 1",
+            ));
         }
-        for (name, r) in [("sampling.time", s.time), ("sampling.position", s.position), ("sampling.velocity", s.velocity)] {
+        for (name, r) in [
+            ("sampling.time", s.time),
+            ("sampling.position", s.position),
+            ("sampling.velocity", s.velocity),
+        ] {
             if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
-                return Err(Error::invalid(name, format!("must be [low, high] with low < high, got {r:?}")));
+                return Err(Error::invalid(
+                    name,
+                    format!("must be [low, high] with low < high, got {r:?}"),
+                ));
             }
         }
         let t = &self.training;
         if !(t.learning_rate.is_finite() && t.learning_rate > 0.0) {
-            return Err(Error::invalid("training.learning_rate", format!("must be > 0, got {}", t.learning_rate)));
+            return Err(Error::invalid(
+                "training.learning_rate",
+                format!("must be > 0, got {}", t.learning_rate),
+            ));
         }
         for (name, b) in [("training.beta1", t.beta1), ("training.beta2", t.beta2)] {
             if !(0.0..1.0).contains(&b) {
@@ -274,10 +289,16 @@ impl Config {
             }
         }
         if !(t.epsilon.is_finite() && t.epsilon > 0.0) {
-            return Err(Error::invalid("training.epsilon", format!("must be > 0, got {}", t.epsilon)));
+            return Err(Error::invalid(
+                "training.epsilon",
+                format!("must be > 0, got {}", t.epsilon),
+            ));
         }
         if t.checkpoint_every == 0 {
-            return Err(Error::invalid("training.checkpoint_every", "must be at least 1"));
+            return Err(Error::invalid(
+                "training.checkpoint_every",
+                "must be at least 1",
+            ));
         }
         if !(self.problem.target_radius.is_finite() && self.problem.target_radius > 0.0) {
             return Err(Error::invalid(
@@ -321,7 +342,9 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
     for (k, v) in over {
         match (base.get_mut(&k), v) {
             // A disturbance is replaced whole: its fields depend on its kind.
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) if k != "disturbance" => merge(b, o),
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) if k != "disturbance" => {
+                merge(b, o)
+            }
             (_, v) => {
                 base.insert(k, v);
             }
@@ -336,7 +359,12 @@ mod tests {
     #[test]
     fn overlay_changes_only_named_fields() {
         let base = Config::preset(Preset::Quick, DisturbanceName::Current);
-        let c = Config::overlay_str(&base, "seed = 3\n[training]\nsteps = 17\n", Path::new("x.toml")).unwrap();
+        let c = Config::overlay_str(
+            &base,
+            "seed = 3\n[training]\nsteps = 17\n",
+            Path::new("x.toml"),
+        )
+        .unwrap();
         assert_eq!(c.seed, 3);
         assert_eq!(c.training.steps, 17);
         assert_eq!(c.training.learning_rate, base.training.learning_rate);
@@ -346,21 +374,40 @@ mod tests {
     #[test]
     fn errors_name_file_line_and_field() {
         let base = Config::preset(Preset::Paper, DisturbanceName::Swirl);
-        let e = Config::overlay_str(&base, "seed = 1\n[training]\nstepz = 3\n", Path::new("run.toml"))
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("run.toml") && e.contains("line 3") && e.contains("stepz"), "{e}");
-        let e = Config::overlay_str(&base, "[training]\nsteps = \"many\"\n", Path::new("run.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = Config::overlay_str(
+            &base,
+            "seed = 1\n[training]\nstepz = 3\n",
+            Path::new("run.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("run.toml") && e.contains("line 3") && e.contains("stepz"),
+            "{e}"
+        );
+        let e = Config::overlay_str(
+            &base,
+            "[training]\nsteps = \"many\"\n",
+            Path::new("run.toml"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("line 2") && e.contains("steps"), "{e}");
-        let e = Config::overlay_str(&base, "[training]\nlearning_rate = -1.0\n", Path::new("run.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = Config::overlay_str(
+            &base,
+            "[training]\nlearning_rate = -1.0\n",
+            Path::new("run.toml"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("training.learning_rate"), "{e}");
-        let e = Config::overlay_str(&base, "[disturbance]\nkind = \"tornado\"\n", Path::new("run.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = Config::overlay_str(
+            &base,
+            "[disturbance]\nkind = \"tornado\"\n",
+            Path::new("run.toml"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("tornado") && e.contains("line"), "{e}");
     }
 

@@ -93,7 +93,9 @@ impl DisturbanceName {
             "none" => Ok(Self::None),
             other => Err(crate::Error::invalid(
                 "disturbance",
-                format!("unknown disturbance `{other}`; expected one of swirl, current, constant, none"),
+                format!(
+                    "unknown disturbance `{other}`; expected one of swirl, current, constant, none"
+                ),
             )),
         }
     }
@@ -186,7 +188,10 @@ impl Disturbance {
                 width,
             } => {
                 let u = (y - centre_y) / width;
-                [[0.0, strength * (-u * u).exp() * (-2.0 * u / width)], [0.0, 0.0]]
+                [
+                    [0.0, strength * (-u * u).exp() * (-2.0 * u / width)],
+                    [0.0, 0.0],
+                ]
             }
             Disturbance::Sum { terms } => terms.iter().fold([[0.0; 2]; 2], |acc, d| {
                 let j = d.jacobian(x, y);
@@ -320,11 +325,19 @@ mod tests {
                 let j = d.jacobian(x, y);
                 let h = 1e-6;
                 for c in 0..2 {
-                    let (xp, yp, xm, ym) = if c == 0 { (x + h, y, x - h, y) } else { (x, y + h, x, y - h) };
+                    let (xp, yp, xm, ym) = if c == 0 {
+                        (x + h, y, x - h, y)
+                    } else {
+                        (x, y + h, x, y - h)
+                    };
                     let (pp, pm) = (d.at(xp, yp), d.at(xm, ym));
                     for r in 0..2 {
                         let fd = (pp[r] - pm[r]) / (2.0 * h);
-                        assert!((fd - j[r][c]).abs() < 1e-8, "{d:?} ({x},{y}) J[{r}][{c}] {fd} vs {}", j[r][c]);
+                        assert!(
+                            (fd - j[r][c]).abs() < 1e-8,
+                            "{d:?} ({x},{y}) J[{r}][{c}] {fd} vs {}",
+                            j[r][c]
+                        );
                     }
                 }
             }
@@ -334,17 +347,26 @@ mod tests {
     #[test]
     fn toml_round_trip_and_unknown_field() {
         let d = Disturbance::Sum {
-            terms: vec![Disturbance::preset(DisturbanceName::Swirl), Disturbance::None],
+            terms: vec![
+                Disturbance::preset(DisturbanceName::Swirl),
+                Disturbance::None,
+            ],
         };
         #[derive(Serialize, Deserialize)]
         struct W {
             disturbance: Disturbance,
         }
-        let text = toml::to_string(&W { disturbance: d.clone() }).unwrap();
+        let text = toml::to_string(&W {
+            disturbance: d.clone(),
+        })
+        .unwrap();
         let back: W = toml::from_str(&text).unwrap();
         assert_eq!(back.disturbance, d);
         let bad = "[disturbance]\nkind = \"swirl\"\nstrength = 0.5\ncenter = [1.0, 2.0]\n";
-        let err = toml::from_str::<W>(bad).err().expect("unknown field must fail").to_string();
+        let err = toml::from_str::<W>(bad)
+            .err()
+            .expect("unknown field must fail")
+            .to_string();
         assert!(err.contains("center"), "{err}");
     }
 

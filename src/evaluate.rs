@@ -24,16 +24,23 @@ pub fn simpson(y: &[f64], x: &[f64]) -> f64 {
         return 0.5 * (x[1] - x[0]) * (y[0] + y[1]);
     }
     let intervals = n - 1;
-    let even_end = if intervals % 2 == 0 { n - 1 } else { n - 2 };
+    let even_end = if intervals.is_multiple_of(2) {
+        n - 1
+    } else {
+        n - 2
+    };
     let mut sum = 0.0;
     let mut i = 0;
     while i + 2 <= even_end {
         let (h0, h1) = (x[i + 1] - x[i], x[i + 2] - x[i + 1]);
         let hs = h0 + h1;
-        sum += hs / 6.0 * (y[i] * (2.0 - h1 / h0) + y[i + 1] * hs * hs / (h0 * h1) + y[i + 2] * (2.0 - h0 / h1));
+        sum += hs / 6.0
+            * (y[i] * (2.0 - h1 / h0)
+                + y[i + 1] * hs * hs / (h0 * h1)
+                + y[i + 2] * (2.0 - h0 / h1));
         i += 2;
     }
-    if intervals % 2 == 1 {
+    if !intervals.is_multiple_of(2) {
         // Integral over [x_{n-2}, x_{n-1}] of the parabola through the last three nodes.
         let (h0, h1) = (x[n - 2] - x[n - 3], x[n - 1] - x[n - 2]);
         let alpha = (2.0 * h1 * h1 + 3.0 * h0 * h1) / (6.0 * (h0 + h1));
@@ -155,7 +162,12 @@ impl Protocol {
     pub fn scores(&self, trajectories: &[Trajectory]) -> (Vec<f64>, Vec<f64>) {
         trajectories
             .iter()
-            .map(|t| (surrogate_cost(t, &self.cost, &self.grid), reach_time(t, self.radius, &self.grid)))
+            .map(|t| {
+                (
+                    surrogate_cost(t, &self.cost, &self.grid),
+                    reach_time(t, self.radius, &self.grid),
+                )
+            })
             .unzip()
     }
 }
@@ -190,13 +202,23 @@ pub fn parse_initial_states(text: &str, origin: &Path) -> Result<Vec<State>> {
         line,
         message,
     };
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines.next().ok_or_else(|| err(1, "empty file: expected a header `x,y,vx,vy`".into()))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines
+        .next()
+        .ok_or_else(|| err(1, "empty file: expected a header `x,y,vx,vy`".into()))?;
     let names: Vec<&str> = header.split(',').map(|s| s.trim()).collect();
     let mut cols = [0usize; 4];
     for (k, want) in ["x", "y", "vx", "vy"].iter().enumerate() {
         cols[k] = names.iter().position(|n| n == want).ok_or_else(|| {
-            err(1, format!("missing column `{want}` in header `{header}` (expected columns x,y,vx,vy)"))
+            err(
+                1,
+                format!(
+                    "missing column `{want}` in header `{header}` (expected columns x,y,vx,vy)"
+                ),
+            )
         })?;
     }
     let mut states = Vec::new();
@@ -204,14 +226,23 @@ pub fn parse_initial_states(text: &str, origin: &Path) -> Result<Vec<State>> {
         let fields: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
         let mut s = [0.0; 4];
         for (k, name) in ["x", "y", "vx", "vy"].iter().enumerate() {
-            let raw = fields
-                .get(cols[k])
-                .ok_or_else(|| err(i + 1, format!("column `{name}` is missing: the row has {} fields", fields.len())))?;
+            let raw = fields.get(cols[k]).ok_or_else(|| {
+                err(
+                    i + 1,
+                    format!(
+                        "column `{name}` is missing: the row has {} fields",
+                        fields.len()
+                    ),
+                )
+            })?;
             let v: f64 = raw
                 .parse()
                 .map_err(|_| err(i + 1, format!("column `{name}`: `{raw}` is not a number")))?;
             if !v.is_finite() {
-                return Err(err(i + 1, format!("column `{name}`: `{raw}` is not a finite number")));
+                return Err(err(
+                    i + 1,
+                    format!("column `{name}`: `{raw}` is not a finite number"),
+                ));
             }
             s[k] = v;
         }
@@ -230,7 +261,10 @@ pub fn outside_domain(states: &[State], position: [f64; 2], velocity: [f64; 2]) 
         .iter()
         .enumerate()
         .filter(|(_, s)| {
-            !(inside(s[0], position) && inside(s[1], position) && inside(s[2], velocity) && inside(s[3], velocity))
+            !(inside(s[0], position)
+                && inside(s[1], position)
+                && inside(s[2], velocity)
+                && inside(s[3], velocity))
         })
         .map(|(i, _)| i)
         .collect()
@@ -238,7 +272,9 @@ pub fn outside_domain(states: &[State], position: [f64; 2], velocity: [f64; 2]) 
 
 /// Writes per-state results as CSV.
 pub fn per_state_csv(initial: &[State], evaluation: &Evaluation) -> String {
-    let mut out = String::from("index,x,y,vx,vy,J_surrogate_dgm,J_surrogate_baseline,T_reach_dgm,T_reach_baseline\n");
+    let mut out = String::from(
+        "index,x,y,vx,vy,J_surrogate_dgm,J_surrogate_baseline,T_reach_dgm,T_reach_baseline\n",
+    );
     for (i, s) in initial.iter().enumerate() {
         out.push_str(&format!(
             "{i},{},{},{},{},{:.6},{:.6},{:.2},{:.2}\n",
@@ -260,15 +296,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn simpson_is_exact_for_cubics_on_uneven_grids() {
-        // int_0^2 (x^3 - x + 1) dx = 4 - 2 + 2 = 4, on an uneven grid with an even and an odd
-        // number of intervals (the odd end is exact for quadratics).
-        let x: Vec<f64> = (0..=10).map(|i| 2.0 * (i as f64 / 10.0).powf(1.3)).collect();
+    fn simpson_is_exact_for_quadratics_on_uneven_grids_and_cubics_on_even_ones() {
+        // Uneven nodes, even and odd numbers of intervals: int_0^2 (3 x^2 + 1) dx = 10.
+        for n in [10, 9] {
+            let x: Vec<f64> = (0..=n)
+                .map(|i| 2.0 * (i as f64 / n as f64).powf(1.3))
+                .collect();
+            let y: Vec<f64> = x.iter().map(|v| 3.0 * v * v + 1.0).collect();
+            assert!(
+                (simpson(&y, &x) - 10.0).abs() < 1e-12,
+                "{n}: {}",
+                simpson(&y, &x)
+            );
+        }
+        // Even spacing: exact for cubics, int_0^2 (x^3 - x + 1) dx = 4 - 2 + 2 = 4.
+        let x: Vec<f64> = (0..=10).map(|i| i as f64 * 0.2).collect();
         let y: Vec<f64> = x.iter().map(|v| v * v * v - v + 1.0).collect();
-        assert!((simpson(&y, &x) - 4.0).abs() < 1e-12, "{}", simpson(&y, &x));
-        let x: Vec<f64> = (0..=9).map(|i| 2.0 * (i as f64 / 9.0).powf(1.3)).collect();
-        let y: Vec<f64> = x.iter().map(|v| 3.0 * v * v + 1.0).collect(); // integral 8 + 2 = 10
-        assert!((simpson(&y, &x) - 10.0).abs() < 1e-12);
+        assert!((simpson(&y, &x) - 4.0).abs() < 1e-12);
         // The authors' grid: int of 1 over [1e-10, 10] = 10 - 1e-10.
         let g = TimeGrid::default().nodes();
         assert!((simpson(&vec![1.0; g.len()], &g) - (10.0 - 1e-10)).abs() < 1e-12);
@@ -306,16 +350,34 @@ mod tests {
     #[test]
     fn csv_errors_name_line_and_column() {
         let p = Path::new("s.csv");
-        let e = parse_initial_states("x,y,vx\n1,2,3\n", p).unwrap_err().to_string();
+        let e = parse_initial_states("x,y,vx\n1,2,3\n", p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("s.csv:1") && e.contains("`vy`"), "{e}");
-        let e = parse_initial_states("x,y,vx,vy\n1,2,3,4\n1,abc,3,4\n", p).unwrap_err().to_string();
-        assert!(e.contains("s.csv:3") && e.contains("`y`") && e.contains("abc"), "{e}");
-        let e = parse_initial_states("x,y,vx,vy\n1,2,NaN,4\n", p).unwrap_err().to_string();
+        let e = parse_initial_states("x,y,vx,vy\n1,2,3,4\n1,abc,3,4\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s.csv:3") && e.contains("`y`") && e.contains("abc"),
+            "{e}"
+        );
+        let e = parse_initial_states("x,y,vx,vy\n1,2,NaN,4\n", p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("s.csv:2") && e.contains("`vx`"), "{e}");
-        let e = parse_initial_states("x,y,vx,vy\n1,2,3\n", p).unwrap_err().to_string();
+        let e = parse_initial_states("x,y,vx,vy\n1,2,3\n", p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("s.csv:2") && e.contains("`vy`"), "{e}");
         let s = parse_initial_states("vy,vx,y,x,extra\n4,3,2,1,9\n", p).unwrap();
         assert_eq!(s, vec![[1.0, 2.0, 3.0, 4.0]]);
-        assert_eq!(outside_domain(&[[1.0, 2.0, 3.0, 4.0], [25.0, 0.0, 0.0, 0.0]], [-20.0, 20.0], [-4.0, 4.0]), vec![1]);
+        assert_eq!(
+            outside_domain(
+                &[[1.0, 2.0, 3.0, 4.0], [25.0, 0.0, 0.0, 0.0]],
+                [-20.0, 20.0],
+                [-4.0, 4.0]
+            ),
+            vec![1]
+        );
     }
 }

@@ -7,13 +7,15 @@
 //! The modules follow the data: vehicle model and disturbance fields → optimal control problems
 //! → value network → training → policies → closed-loop simulation → evaluation and reports.
 #![warn(missing_docs)]
+// Numeric kernels index several arrays in lock-step; index loops say that most plainly.
+#![allow(clippy::needless_range_loop)]
 
 pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod disturbance;
-pub mod evaluate;
 pub mod error;
+pub mod evaluate;
 pub mod fsutil;
 pub mod net;
 pub mod plots;

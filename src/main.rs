@@ -5,7 +5,9 @@ use anyhow::{Context, Result, bail};
 use auv_dgm::checkpoint;
 use auv_dgm::config::{Config, Preset};
 use auv_dgm::disturbance::{Disturbance, DisturbanceName};
-use auv_dgm::evaluate::{Protocol, evaluate, outside_domain, per_state_csv, read_initial_states, surrogate_cost};
+use auv_dgm::evaluate::{
+    Protocol, evaluate, outside_domain, per_state_csv, read_initial_states, surrogate_cost,
+};
 use auv_dgm::fsutil::write_atomic;
 use auv_dgm::policy::DgmPolicy;
 use auv_dgm::simulate::rollout;
@@ -15,7 +17,11 @@ use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
 #[derive(Parser)]
-#[command(name = "auv-dgm", version, about = "Optimal AUV motion planning in ocean disturbances with the Deep Galerkin Method")]
+#[command(
+    name = "auv-dgm",
+    version,
+    about = "Optimal AUV motion planning in ocean disturbances with the Deep Galerkin Method"
+)]
 struct Cli {
     /// Worker threads (default: all cores).
     #[arg(long, global = true)]
@@ -105,6 +111,9 @@ enum Command {
         /// Seed of the training runs.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// TOML file laid over the preset for every disturbance (its [disturbance] is ignored).
+        #[arg(long, conflicts_with = "authors")]
+        config: Option<PathBuf>,
         /// Output directory.
         #[arg(long)]
         out: PathBuf,
@@ -128,11 +137,13 @@ enum Command {
 
 fn main() {
     let cli = Cli::parse();
-    if let Some(t) = cli.threads {
-        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build_global() {
-            eprintln!("error: cannot set up {t} threads: {e}");
-            std::process::exit(2);
-        }
+    if let Some(t) = cli.threads
+        && let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(t.max(1))
+            .build_global()
+    {
+        eprintln!("error: cannot set up {t} threads: {e}");
+        std::process::exit(2);
     }
     if let Err(e) = run(cli.command) {
         eprintln!("error: {e:#}");
@@ -141,7 +152,10 @@ fn main() {
 }
 
 /// The network of a model file, with the dynamics it is meant for.
-fn load_model(model: &Path, disturbance: Option<DisturbanceName>) -> Result<(DgmPolicy, Dynamics, Option<Config>)> {
+fn load_model(
+    model: &Path,
+    disturbance: Option<DisturbanceName>,
+) -> Result<(DgmPolicy, Dynamics, Option<Config>)> {
     let loaded = checkpoint::load(model)?;
     let label = "DGM".to_string();
     let dynamics = match (&loaded.info.config, disturbance) {
@@ -165,14 +179,22 @@ fn load_model(model: &Path, disturbance: Option<DisturbanceName>) -> Result<(Dgm
             model.display()
         ),
     };
-    Ok((DgmPolicy::new(loaded.net, label), dynamics, loaded.info.config))
+    Ok((
+        DgmPolicy::new(loaded.net, label),
+        dynamics,
+        loaded.info.config,
+    ))
 }
 
 fn warn_outside(states: &[auv_dgm::vehicle::State], config: Option<&Config>, path: &Path) {
     let s = config.map(|c| c.sampling).unwrap_or_default();
     let out = outside_domain(states, s.position, s.velocity);
     if !out.is_empty() {
-        let list: Vec<String> = out.iter().take(10).map(|i| format!("#{i} (line {})", i + 2)).collect();
+        let list: Vec<String> = out
+            .iter()
+            .take(10)
+            .map(|i| format!("#{i} (line {})", i + 2))
+            .collect();
         eprintln!(
             "warning: {}: {} state(s) lie outside the training domain x,y in {:?}, vx,vy in {:?}: {}{}; the network was not trained there",
             path.display(),
@@ -198,7 +220,10 @@ fn run(command: Command) -> Result<()> {
             force,
             quiet,
         } => {
-            let options = RunOptions { progress: !quiet, force };
+            let options = RunOptions {
+                progress: !quiet,
+                force,
+            };
             let (result, dir) = if let Some(dir) = resume {
                 (resume_dir(&dir, steps, options)?, dir)
             } else {
@@ -244,7 +269,10 @@ fn run(command: Command) -> Result<()> {
             if let Some(c) = csv {
                 write_atomic(&c, per_state_csv(&states, ev).as_bytes())?;
             }
-            for (name, c) in [("surrogate (Table 1)", &ev.surrogate), ("original (Table 2)", &ev.original)] {
+            for (name, c) in [
+                ("surrogate (Table 1)", &ev.surrogate),
+                ("original (Table 2)", &ev.original),
+            ] {
                 println!(
                     "{name}: mean J DGM {:.4}, baseline {:.4}, e {:.4}, improvement proportion {:.2}",
                     c.mean_J_dgm, c.mean_J_baseline, c.e, c.improvement_proportion
@@ -279,7 +307,10 @@ fn run(command: Command) -> Result<()> {
                     let (a, b) = (protocol.cost.at(&traj.states[k - 1]), protocol.cost.at(s));
                     acc += 0.5 * (a + b) * (nodes[k] - nodes[k - 1]);
                 }
-                let th = traj.controls.get(k).map_or(String::new(), |u| format!("{u:.6}"));
+                let th = traj
+                    .controls
+                    .get(k)
+                    .map_or(String::new(), |u| format!("{u:.6}"));
                 out.push_str(&format!(
                     "{:.10},{:.6},{:.6},{:.6},{:.6},{th},{:.6},{acc:.6}\n",
                     nodes[k],
@@ -291,19 +322,33 @@ fn run(command: Command) -> Result<()> {
                 ));
             }
             let j = surrogate_cost(&traj, &protocol.cost, &protocol.grid);
-            let reached = traj.states[1..].iter().position(|s| protocol.minimum_time().reached(s));
+            let reached = traj.states[1..]
+                .iter()
+                .position(|s| protocol.minimum_time().reached(s));
             let summary = match reached {
-                Some(k) => format!("reaches d < {} m at t = {:.2} s", protocol.radius, protocol.grid.step_time(k)),
-                None => format!("does not reach d < {} m within {} s", protocol.radius, protocol.grid.horizon),
+                Some(k) => format!(
+                    "reaches d < {} m at t = {:.2} s",
+                    protocol.radius,
+                    protocol.grid.step_time(k)
+                ),
+                None => format!(
+                    "does not reach d < {} m within {} s",
+                    protocol.radius, protocol.grid.horizon
+                ),
             };
             match csv {
                 Some(p) => {
                     write_atomic(&p, out.as_bytes())?;
-                    println!("{summary}; surrogate cost {j:.4} (Simpson); trajectory -> {}", p.display());
+                    println!(
+                        "{summary}; surrogate cost {j:.4} (Simpson); trajectory -> {}",
+                        p.display()
+                    );
                 }
                 None => {
                     print!("{out}");
-                    eprintln!("{summary}; surrogate cost {j:.4} (Simpson; cost_so_far is the trapezoid running sum)");
+                    eprintln!(
+                        "{summary}; surrogate cost {j:.4} (Simpson; cost_so_far is the trapezoid running sum)"
+                    );
                 }
             }
             Ok(())
@@ -313,6 +358,7 @@ fn run(command: Command) -> Result<()> {
             authors,
             initial_states,
             seed,
+            config,
             out,
             quiet,
         } => {
@@ -321,6 +367,7 @@ fn run(command: Command) -> Result<()> {
                 authors,
                 initial_states,
                 seed,
+                config,
                 out,
                 progress: !quiet,
             };

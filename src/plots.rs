@@ -48,7 +48,12 @@ macro_rules! render {
 
 /// Renders `png_draw` to `stem.png` and `svg_draw` to `stem.svg` (atomically); returns both
 /// paths. Use through the `render!` macro, which gives both the same body.
-fn render_both<F, G>(stem: &Path, size: (u32, u32), png_draw: F, svg_draw: G) -> Result<[PathBuf; 2]>
+fn render_both<F, G>(
+    stem: &Path,
+    size: (u32, u32),
+    png_draw: F,
+    svg_draw: G,
+) -> Result<[PathBuf; 2]>
 where
     F: Fn(&DrawingArea<BitMapBackend<'_>, Shift>) -> DrawResult,
     G: Fn(&DrawingArea<SVGBackend<'_>, Shift>) -> DrawResult,
@@ -85,7 +90,10 @@ fn embed_font(svg: &str) -> String {
     let style = format!(
         "<defs><style>@font-face {{ font-family: '{FONT}'; src: url(data:font/ttf;base64,{b64}) format('truetype'); }}</style></defs>"
     );
-    match svg.find("<svg").and_then(|i| svg[i..].find('>').map(|j| i + j + 1)) {
+    match svg
+        .find("<svg")
+        .and_then(|i| svg[i..].find('>').map(|j| i + j + 1))
+    {
         Some(at) => format!("{}{}{}", &svg[..at], style, &svg[at..]),
         None => svg.to_string(),
     }
@@ -105,7 +113,10 @@ pub fn read_losses(path: &Path, label: &str) -> Result<LossCurve> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut rows = Vec::new();
     for (i, line) in text.lines().enumerate().skip(1) {
-        let v: Vec<f64> = line.split(',').filter_map(|s| s.trim().parse().ok()).collect();
+        let v: Vec<f64> = line
+            .split(',')
+            .filter_map(|s| s.trim().parse().ok())
+            .collect();
         if v.len() != 4 {
             return Err(Error::Csv {
                 path: path.to_path_buf(),
@@ -133,8 +144,17 @@ pub fn losses_figure(curves: &[LossCurve], stem: &Path) -> Result<[PathBuf; 2]> 
         for (area, c) in panels.iter().zip(curves) {
             let max_step = c.rows.last().map_or(1.0, |r| r[0]).max(1.0);
             let positive = |v: f64| if v > 0.0 { v } else { f64::NAN };
-            let vals: Vec<f64> = c.rows.iter().flat_map(|r| [r[1], r[2], r[3]]).filter(|v| *v > 0.0).collect();
-            let lo = vals.iter().cloned().fold(f64::INFINITY, f64::min).max(1e-12);
+            let vals: Vec<f64> = c
+                .rows
+                .iter()
+                .flat_map(|r| [r[1], r[2], r[3]])
+                .filter(|v| *v > 0.0)
+                .collect();
+            let lo = vals
+                .iter()
+                .cloned()
+                .fold(f64::INFINITY, f64::min)
+                .max(1e-12);
             let hi = vals.iter().cloned().fold(0.0, f64::max).max(lo * 10.0);
             let mut chart = ChartBuilder::on(area)
                 .caption(&c.label, font(20))
@@ -154,15 +174,25 @@ pub fn losses_figure(curves: &[LossCurve], stem: &Path) -> Result<[PathBuf; 2]> 
                 .map_err(e2s)?;
             // Thin the curve to at most ~2000 points per series.
             let stride = (c.rows.len() / 2000).max(1);
-            for (k, name, color) in [(3, "total", BLACK), (1, "interior", RED), (2, "terminal", BLUE)] {
+            for (k, name, color) in [
+                (3, "total", BLACK),
+                (1, "interior", RED),
+                (2, "terminal", BLUE),
+            ] {
                 chart
                     .draw_series(LineSeries::new(
-                        c.rows.iter().step_by(stride).map(|r| (r[0], positive(r[k]))).filter(|p| p.1.is_finite()),
+                        c.rows
+                            .iter()
+                            .step_by(stride)
+                            .map(|r| (r[0], positive(r[k])))
+                            .filter(|p| p.1.is_finite()),
                         color.stroke_width(2),
                     ))
                     .map_err(e2s)?
                     .label(name)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
             }
             chart
                 .configure_series_labels()
@@ -176,7 +206,12 @@ pub fn losses_figure(curves: &[LossCurve], stem: &Path) -> Result<[PathBuf; 2]> 
     })
 }
 
-fn colorbar<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, lo: f64, hi: f64, desc: &str) -> DrawResult {
+fn colorbar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    lo: f64,
+    hi: f64,
+    desc: &str,
+) -> DrawResult {
     let mut chart = ChartBuilder::on(area)
         .margin_top(30)
         .margin_bottom(45)
@@ -198,7 +233,10 @@ fn colorbar<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, lo: f64, hi: f64,
         .draw_series((0..k).map(|i| {
             let a = lo + (hi - lo) * i as f64 / k as f64;
             let b = lo + (hi - lo) * (i + 1) as f64 / k as f64;
-            Rectangle::new([(0.0, a), (1.0, b)], ViridisRGB::get_color(i as f32 / k as f32).filled())
+            Rectangle::new(
+                [(0.0, a), (1.0, b)],
+                ViridisRGB::get_color(i as f32 / k as f32).filled(),
+            )
         }))
         .map_err(e2s)?;
     Ok(())
@@ -206,7 +244,13 @@ fn colorbar<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, lo: f64, hi: f64,
 
 /// Figure 3: `V(t, x, y, 0, 0)` over `(x, y)` in `[-extent, extent]^2` for each time, with a
 /// shared colour bar.
-pub fn value_figure(policy: &DgmPolicy, times: &[f64], extent: f64, title: &str, stem: &Path) -> Result<[PathBuf; 2]> {
+pub fn value_figure(
+    policy: &DgmPolicy,
+    times: &[f64],
+    extent: f64,
+    title: &str,
+    stem: &Path,
+) -> Result<[PathBuf; 2]> {
     let n = 60usize;
     let h = 2.0 * extent / n as f64;
     let grids: Vec<Vec<f64>> = times
@@ -215,15 +259,27 @@ pub fn value_figure(policy: &DgmPolicy, times: &[f64], extent: f64, title: &str,
             let mut x = Vec::with_capacity(n * n * 5);
             for j in 0..n {
                 for i in 0..n {
-                    let (px, py) = (-extent + (i as f64 + 0.5) * h, -extent + (j as f64 + 0.5) * h);
+                    let (px, py) = (
+                        -extent + (i as f64 + 0.5) * h,
+                        -extent + (j as f64 + 0.5) * h,
+                    );
                     x.extend_from_slice(&[t, px, py, 0.0, 0.0]);
                 }
             }
             crate::net::engine::values(&policy.net, &x)
         })
         .collect();
-    let lo = grids.iter().flatten().cloned().fold(f64::INFINITY, f64::min);
-    let hi = grids.iter().flatten().cloned().fold(f64::NEG_INFINITY, f64::max).max(lo + 1e-9);
+    let lo = grids
+        .iter()
+        .flatten()
+        .cloned()
+        .fold(f64::INFINITY, f64::min);
+    let hi = grids
+        .iter()
+        .flatten()
+        .cloned()
+        .fold(f64::NEG_INFINITY, f64::max)
+        .max(lo + 1e-9);
     let cols = times.len();
     render!(stem, (330 * cols as u32 + 110, 400), |root| {
         let root = root.titled(title, font(20)).map_err(e2s)?;
@@ -262,18 +318,37 @@ pub fn value_figure(policy: &DgmPolicy, times: &[f64], extent: f64, title: &str,
 fn arrow(from: (f64, f64), angle: f64, len: f64) -> Vec<(f64, f64)> {
     let to = (from.0 + len * angle.cos(), from.1 + len * angle.sin());
     let head = 0.35 * len;
-    let l = (to.0 - head * (angle - 0.5).cos(), to.1 - head * (angle - 0.5).sin());
-    let r = (to.0 - head * (angle + 0.5).cos(), to.1 - head * (angle + 0.5).sin());
+    let l = (
+        to.0 - head * (angle - 0.5).cos(),
+        to.1 - head * (angle - 0.5).sin(),
+    );
+    let r = (
+        to.0 - head * (angle + 0.5).cos(),
+        to.1 - head * (angle + 0.5).sin(),
+    );
     vec![from, to, l, to, r]
 }
 
 /// Figure 4: the DGM control direction `theta(t, x, y, 0, 0)` on a 20 x 20 grid, one arrow
 /// colour per time (dark: `t -> 0`, light: `t -> T`), with the baseline's direction in grey.
-pub fn control_figure(policy: &DgmPolicy, times: &[f64], extent: f64, title: &str, stem: &Path) -> Result<[PathBuf; 2]> {
+pub fn control_figure(
+    policy: &DgmPolicy,
+    times: &[f64],
+    extent: f64,
+    title: &str,
+    stem: &Path,
+) -> Result<[PathBuf; 2]> {
     let n = 20usize;
     let h = 2.0 * extent / (n - 1) as f64;
     let pts: Vec<[f64; 4]> = (0..n * n)
-        .map(|k| [-extent + (k % n) as f64 * h, -extent + (k / n) as f64 * h, 0.0, 0.0])
+        .map(|k| {
+            [
+                -extent + (k % n) as f64 * h,
+                -extent + (k / n) as f64 * h,
+                0.0,
+                0.0,
+            ]
+        })
         .collect();
     let fields: Vec<Vec<f64>> = times
         .iter()
@@ -306,15 +381,25 @@ pub fn control_figure(policy: &DgmPolicy, times: &[f64], extent: f64, title: &st
             .map_err(e2s)?;
         chart
             .draw_series(pts.iter().map(|p| {
-                PathElement::new(arrow((p[0], p[1]), (-p[1]).atan2(-p[0]), 0.8 * h), RGBColor(190, 190, 190).stroke_width(3))
+                PathElement::new(
+                    arrow((p[0], p[1]), (-p[1]).atan2(-p[0]), 0.8 * h),
+                    RGBColor(190, 190, 190).stroke_width(3),
+                )
             }))
             .map_err(e2s)?
             .label("baseline")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(190, 190, 190).stroke_width(3)));
+            .legend(|(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 20, y)],
+                    RGBColor(190, 190, 190).stroke_width(3),
+                )
+            });
         for (k, f) in fields.iter().enumerate() {
             let c = ViridisRGB::get_color((times[k] / tmax) as f32 * 0.9);
             chart
-                .draw_series(pts.iter().zip(f).map(|(p, th)| PathElement::new(arrow((p[0], p[1]), *th, 0.8 * h), c.stroke_width(1))))
+                .draw_series(pts.iter().zip(f).map(|(p, th)| {
+                    PathElement::new(arrow((p[0], p[1]), *th, 0.8 * h), c.stroke_width(1))
+                }))
                 .map_err(e2s)?;
         }
         chart
@@ -339,7 +424,13 @@ pub struct TrajectorySet<'a> {
 }
 
 /// Figure 5: trajectories over the disturbance's vector field, target disc at the origin.
-pub fn trajectory_figure(disturbance: &Disturbance, sets: &[TrajectorySet<'_>], extent: f64, title: &str, stem: &Path) -> Result<[PathBuf; 2]> {
+pub fn trajectory_figure(
+    disturbance: &Disturbance,
+    sets: &[TrajectorySet<'_>],
+    extent: f64,
+    title: &str,
+    stem: &Path,
+) -> Result<[PathBuf; 2]> {
     render!(stem, (700, 700), |root| {
         let mut chart = ChartBuilder::on(root)
             .caption(title, font(20))
@@ -365,16 +456,27 @@ pub fn trajectory_figure(disturbance: &Disturbance, sets: &[TrajectorySet<'_>], 
                 (x, y, disturbance.at(x, y))
             })
             .collect();
-        let pmax = grid.iter().map(|g| g.2[0].hypot(g.2[1])).fold(0.0, f64::max);
+        let pmax = grid
+            .iter()
+            .map(|g| g.2[0].hypot(g.2[1]))
+            .fold(0.0, f64::max);
         if pmax > 0.0 {
             chart
                 .draw_series(grid.iter().map(|(x, y, p)| {
                     let m = p[0].hypot(p[1]);
-                    PathElement::new(arrow((*x, *y), p[1].atan2(p[0]), 0.85 * h * m / pmax), RGBColor(160, 160, 160).stroke_width(1))
+                    PathElement::new(
+                        arrow((*x, *y), p[1].atan2(p[0]), 0.85 * h * m / pmax),
+                        RGBColor(160, 160, 160).stroke_width(1),
+                    )
                 }))
                 .map_err(e2s)?
                 .label(format!("disturbance (max {pmax:.2} m/s^2)"))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(160, 160, 160).stroke_width(1)));
+                .legend(|(x, y)| {
+                    PathElement::new(
+                        vec![(x, y), (x + 20, y)],
+                        RGBColor(160, 160, 160).stroke_width(1),
+                    )
+                });
         }
         chart
             .draw_series(std::iter::once(Circle::new((0.0, 0.0), 5, BLACK.filled())))
@@ -383,14 +485,22 @@ pub fn trajectory_figure(disturbance: &Disturbance, sets: &[TrajectorySet<'_>], 
             let color = set.color;
             for (i, t) in set.trajectories.iter().enumerate() {
                 let s = chart
-                    .draw_series(LineSeries::new(t.states.iter().map(|s| (s[0], s[1])), color.stroke_width(2)))
+                    .draw_series(LineSeries::new(
+                        t.states.iter().map(|s| (s[0], s[1])),
+                        color.stroke_width(2),
+                    ))
                     .map_err(e2s)?;
                 if i == 0 {
-                    s.label(set.label.clone())
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                    s.label(set.label.clone()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
                 }
                 chart
-                    .draw_series(std::iter::once(Circle::new((t.states[0][0], t.states[0][1]), 3, color.filled())))
+                    .draw_series(std::iter::once(Circle::new(
+                        (t.states[0][0], t.states[0][1]),
+                        3,
+                        color.filled(),
+                    )))
                     .map_err(e2s)?;
             }
         }
@@ -437,12 +547,19 @@ pub fn histogram_figure(panels: &[(String, Vec<f64>)], stem: &Path) -> Result<[P
             chart
                 .draw_series(counts.iter().enumerate().map(|(i, c)| {
                     let x0 = lo + i as f64 * w;
-                    let color = if x0 + 0.5 * w <= 0.0 { RGBColor(200, 40, 40) } else { RGBColor(40, 80, 200) };
+                    let color = if x0 + 0.5 * w <= 0.0 {
+                        RGBColor(200, 40, 40)
+                    } else {
+                        RGBColor(40, 80, 200)
+                    };
                     Rectangle::new([(x0, 0), (x0 + w, *c)], color.filled())
                 }))
                 .map_err(e2s)?;
             chart
-                .draw_series(std::iter::once(PathElement::new(vec![(0.0, 0), (0.0, cmax + 1)], BLACK.stroke_width(1))))
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(0.0, 0), (0.0, cmax + 1)],
+                    BLACK.stroke_width(1),
+                )))
                 .map_err(e2s)?;
         }
         Ok(())

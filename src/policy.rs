@@ -111,7 +111,15 @@ mod tests {
     #[test]
     fn baseline_points_at_the_origin() {
         let mut out = [0.0; 3];
-        Baseline.controls(&[[1.0, 0.0, 0.0, 0.0], [0.0, 2.0, 5.0, 5.0], [-1.0, -1.0, 0.0, 0.0]], 0.0, &mut out);
+        Baseline.controls(
+            &[
+                [1.0, 0.0, 0.0, 0.0],
+                [0.0, 2.0, 5.0, 5.0],
+                [-1.0, -1.0, 0.0, 0.0],
+            ],
+            0.0,
+            &mut out,
+        );
         assert!((out[0].abs() - std::f64::consts::PI).abs() < 1e-15);
         assert!((out[1] + std::f64::consts::FRAC_PI_2).abs() < 1e-15);
         assert!((out[2] - std::f64::consts::FRAC_PI_4).abs() < 1e-15);

@@ -88,7 +88,10 @@ impl SurrogateProblem {
     /// The HJB residual of eq. (13) at `(t, s)` for the gradient `(V_t, V_x, V_y, V_vx, V_vy)`:
     /// `V_t + V_s . f(s) - |V_v| + L(s)`.
     pub fn hjb_residual(&self, state: &State, grad: &[f64; 5]) -> f64 {
-        grad[0] + self.hamiltonian_min(state, &[grad[1], grad[2], grad[3], grad[4]]).value
+        grad[0]
+            + self
+                .hamiltonian_min(state, &[grad[1], grad[2], grad[3], grad[4]])
+                .value
     }
 
     /// The residual written as `g . d - |(g_3, g_4)| + c` for the network's input gradient
@@ -172,7 +175,12 @@ mod tests {
             }
         }
         assert!((h.value - best.0).abs() < 1e-9, "{} vs {}", h.value, best.0);
-        assert!((h.control - best.1).abs() < 1e-4, "{} vs {}", h.control, best.1);
+        assert!(
+            (h.control - best.1).abs() < 1e-4,
+            "{} vs {}",
+            h.control,
+            best.1
+        );
         // The minimiser points against (V_vx, V_vy) = (1.1... no: (g[2], g[3]) = (0.2, 1.1)).
         assert!((h.control - (-1.1f64).atan2(-0.2)).abs() < 1e-15);
     }

@@ -21,9 +21,21 @@ use std::time::Instant;
 /// The paper's published Tables 1 and 2 (Parras et al. 2021, Section 4.3–4.4), per disturbance:
 /// `[mean J DGM, mean J baseline, e, improvement proportion]`, surrogate then original.
 pub const PAPER_TABLES: [(DisturbanceName, [f64; 4], [f64; 4]); 3] = [
-    (DisturbanceName::Swirl, [5.26, 6.97, -1.70, 0.84], [5.45, 7.68, -2.25, 0.87]),
-    (DisturbanceName::Current, [4.26, 4.64, -0.38, 0.81], [4.75, 5.55, -0.80, 0.87]),
-    (DisturbanceName::Constant, [5.12, 6.95, -1.83, 0.83], [5.63, 7.81, -2.17, 0.87]),
+    (
+        DisturbanceName::Swirl,
+        [5.26, 6.97, -1.70, 0.84],
+        [5.45, 7.68, -2.25, 0.87],
+    ),
+    (
+        DisturbanceName::Current,
+        [4.26, 4.64, -0.38, 0.81],
+        [4.75, 5.55, -0.80, 0.87],
+    ),
+    (
+        DisturbanceName::Constant,
+        [5.12, 6.95, -1.83, 0.83],
+        [5.63, 7.81, -2.17, 0.87],
+    ),
 ];
 
 /// Options of [`reproduce`].
@@ -37,6 +49,8 @@ pub struct ReproduceOptions {
     pub initial_states: Option<PathBuf>,
     /// Seed of the training runs.
     pub seed: u64,
+    /// TOML laid over the preset for every disturbance (its `[disturbance]` is ignored).
+    pub config: Option<PathBuf>,
     /// Output directory.
     pub out: PathBuf,
     /// Show progress bars.
@@ -104,6 +118,10 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             }
             None => {
                 let mut cfg = Config::preset(opts.preset, name);
+                if let Some(p) = &opts.config {
+                    cfg = Config::overlay_file(&cfg, p)?;
+                    cfg.disturbance = Disturbance::preset(name);
+                }
                 cfg.seed = opts.seed;
                 let run = RunDir {
                     dir: out.join(format!("train_{name}")),
@@ -113,14 +131,28 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                     force: false,
                 };
                 if opts.progress {
-                    eprintln!("training {name} ({} preset, seed {})", opts.preset.as_str(), opts.seed);
+                    eprintln!(
+                        "training {name} ({} preset, seed {})",
+                        opts.preset.as_str(),
+                        opts.seed
+                    );
                 }
                 // Reuse or continue an earlier run of the same configuration; replace others.
-                let same = checkpoint::load(&run.checkpoint()).ok().and_then(|l| l.info.config) == Some(cfg.clone());
+                let same = checkpoint::load(&run.checkpoint())
+                    .ok()
+                    .and_then(|l| l.info.config)
+                    == Some(cfg.clone());
                 let result = if same {
                     resume_dir(&run.dir, None, options)?
                 } else {
-                    train_to_dir(&cfg, &run.dir, RunOptions { force: true, ..options })?
+                    train_to_dir(
+                        &cfg,
+                        &run.dir,
+                        RunOptions {
+                            force: true,
+                            ..options
+                        },
+                    )?
                 };
                 let net = checkpoint::load(&run.model())?.net;
                 let curve = plots::read_losses(&run.losses(), &format!("{name}: training losses"))?;
@@ -128,16 +160,31 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             }
         };
         let _ = t0;
-        let dynamics = config.as_ref().map_or_else(|| Dynamics::new(Disturbance::preset(name)), |c| c.dynamics());
+        let dynamics = config.as_ref().map_or_else(
+            || Dynamics::new(Disturbance::preset(name)),
+            |c| c.dynamics(),
+        );
         let policy = DgmPolicy::new(net, "DGM");
         let te = Instant::now();
         let run = evaluate(&states, &Protocol::paper(dynamics.clone()), &policy);
         let eval_seconds = te.elapsed().as_secs_f64();
         let mut figures = Vec::new();
         let times = [1e-10, 2.5, 5.0, 7.5];
-        figures.extend(plots::value_figure(&policy, &times, 10.0, &format!("Value function V(t, x, y, 0, 0), {name}"), &figdir.join(format!("value_{name}")))?);
+        figures.extend(plots::value_figure(
+            &policy,
+            &times,
+            10.0,
+            &format!("Value function V(t, x, y, 0, 0), {name}"),
+            &figdir.join(format!("value_{name}")),
+        )?);
         let ctimes: Vec<f64> = (0..=10).map(|k| k as f64 * 0.99 + 1e-10).collect();
-        figures.extend(plots::control_figure(&policy, &ctimes, 10.0, &format!("DGM control at v = 0, {name}"), &figdir.join(format!("control_{name}")))?);
+        figures.extend(plots::control_figure(
+            &policy,
+            &ctimes,
+            10.0,
+            &format!("DGM control at v = 0, {name}"),
+            &figdir.join(format!("control_{name}")),
+        )?);
         let k = states.len().min(8);
         figures.extend(plots::trajectory_figure(
             &dynamics.disturbance,
@@ -157,11 +204,23 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             &format!("Trajectories, {name} (first {k} initial states)"),
             &figdir.join(format!("trajectories_{name}")),
         )?);
-        let diffs = |c: &crate::evaluate::Comparison| c.J_dgm.iter().zip(&c.J_baseline).map(|(a, b)| a - b).collect::<Vec<_>>();
+        let diffs = |c: &crate::evaluate::Comparison| {
+            c.J_dgm
+                .iter()
+                .zip(&c.J_baseline)
+                .map(|(a, b)| a - b)
+                .collect::<Vec<_>>()
+        };
         figures.extend(plots::histogram_figure(
             &[
-                (format!("{name}: surrogate cost"), diffs(&run.evaluation.surrogate)),
-                (format!("{name}: reach time (s)"), diffs(&run.evaluation.original)),
+                (
+                    format!("{name}: surrogate cost"),
+                    diffs(&run.evaluation.surrogate),
+                ),
+                (
+                    format!("{name}: reach time (s)"),
+                    diffs(&run.evaluation.original),
+                ),
             ],
             &figdir.join(format!("differences_{name}")),
         )?);
@@ -181,8 +240,12 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
     } else {
         Some(plots::losses_figure(&curves, &figdir.join("losses"))?)
     };
-    let results: BTreeMap<String, &Evaluation> = entries.iter().map(|e| (e.name.as_str().to_string(), &e.evaluation)).collect();
-    let json = serde_json::to_string_pretty(&results).map_err(|e| Error::invalid("results", e.to_string()))?;
+    let results: BTreeMap<String, &Evaluation> = entries
+        .iter()
+        .map(|e| (e.name.as_str().to_string(), &e.evaluation))
+        .collect();
+    let json = serde_json::to_string_pretty(&results)
+        .map_err(|e| Error::invalid("results", e.to_string()))?;
     write_atomic(&out.join("results.json"), json.as_bytes())?;
     let report = write_report(opts, &entries, &states_origin, loss_fig.as_ref(), out)?;
     Ok(report)
@@ -192,15 +255,37 @@ fn rel(p: &Path, base: &Path) -> String {
     p.strip_prefix(base).unwrap_or(p).display().to_string()
 }
 
-fn write_report(opts: &ReproduceOptions, entries: &[Entry], states_origin: &str, loss_fig: Option<&[PathBuf; 2]>, out: &Path) -> Result<PathBuf> {
+fn write_report(
+    opts: &ReproduceOptions,
+    entries: &[Entry],
+    states_origin: &str,
+    loss_fig: Option<&[PathBuf; 2]>,
+    out: &Path,
+) -> Result<PathBuf> {
     let mut r = String::new();
     let source = match &opts.authors {
         Some(d) => format!("the authors' trained networks from `{}`", d.display()),
-        None => format!("networks trained here with the `{}` preset, seed {}", opts.preset.as_str(), opts.seed),
+        None => format!(
+            "networks trained here with the `{}` preset, seed {}",
+            opts.preset.as_str(),
+            opts.seed
+        ),
     };
-    let _ = writeln!(r, "# Reproduction of Parras et al. (2021), Tables 1–2 and Figures 2–5\n");
-    let _ = writeln!(r, "Networks: {source}. Initial states: {states_origin} ({} states).", entries.first().map_or(0, |e| e.evaluation.surrogate.J_dgm.len()));
-    let _ = writeln!(r, "Evaluation: the authors' protocol (Euler dt = 0.01 s, kf = 0.5, 1000 steps from t = 1e-10, surrogate cost tanh(d - 0.5) by Simpson's rule, reach time of d < 0.5 m, 9.99 s when never reached).\n");
+    let _ = writeln!(
+        r,
+        "# Reproduction of Parras et al. (2021), Tables 1–2 and Figures 2–5\n"
+    );
+    let _ = writeln!(
+        r,
+        "Networks: {source}. Initial states: {states_origin} ({} states).",
+        entries
+            .first()
+            .map_or(0, |e| e.evaluation.surrogate.J_dgm.len())
+    );
+    let _ = writeln!(
+        r,
+        "Evaluation: the authors' protocol (Euler dt = 0.01 s, kf = 0.5, 1000 steps from t = 1e-10, surrogate cost tanh(d - 0.5) by Simpson's rule, reach time of d < 0.5 m, 9.99 s when never reached).\n"
+    );
     let _ = writeln!(r, "## Verdict\n");
     for e in entries {
         let (s, o) = (&e.evaluation.surrogate, &e.evaluation.original);
@@ -218,20 +303,53 @@ fn write_report(opts: &ReproduceOptions, entries: &[Entry], states_origin: &str,
         );
     }
     for (title, pick, idx) in [
-        ("Table 1: surrogate problem (ours, paper in parentheses)", 0usize, 1usize),
-        ("Table 2: original minimum-time problem (ours, paper in parentheses)", 1, 2),
+        (
+            "Table 1: surrogate problem (ours, paper in parentheses)",
+            0usize,
+            1usize,
+        ),
+        (
+            "Table 2: original minimum-time problem (ours, paper in parentheses)",
+            1,
+            2,
+        ),
     ] {
         let _ = writeln!(r, "\n## {title}\n");
-        let _ = writeln!(r, "| Disturbance | {} |", entries.iter().map(|e| e.name.as_str()).collect::<Vec<_>>().join(" | "));
+        let _ = writeln!(
+            r,
+            "| Disturbance | {} |",
+            entries
+                .iter()
+                .map(|e| e.name.as_str())
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
         let _ = writeln!(r, "|---|{}", "---|".repeat(entries.len()));
-        let rows = ["Average J DGM", "Average J baseline", "e", "Improvement proportion"];
+        let rows = [
+            "Average J DGM",
+            "Average J baseline",
+            "e",
+            "Improvement proportion",
+        ];
         for (k, row) in rows.iter().enumerate() {
             let cells: Vec<String> = entries
                 .iter()
                 .map(|e| {
-                    let c = if pick == 0 { &e.evaluation.surrogate } else { &e.evaluation.original };
-                    let ours = [c.mean_J_dgm, c.mean_J_baseline, c.e, c.improvement_proportion][k];
-                    let paper = PAPER_TABLES.iter().find(|p| p.0 == e.name).map(|p| if idx == 1 { p.1[k] } else { p.2[k] });
+                    let c = if pick == 0 {
+                        &e.evaluation.surrogate
+                    } else {
+                        &e.evaluation.original
+                    };
+                    let ours = [
+                        c.mean_J_dgm,
+                        c.mean_J_baseline,
+                        c.e,
+                        c.improvement_proportion,
+                    ][k];
+                    let paper = PAPER_TABLES
+                        .iter()
+                        .find(|p| p.0 == e.name)
+                        .map(|p| if idx == 1 { p.1[k] } else { p.2[k] });
                     match paper {
                         Some(p) => format!("{ours:.2} ({p:.2})"),
                         None => format!("{ours:.2}"),
@@ -242,28 +360,48 @@ fn write_report(opts: &ReproduceOptions, entries: &[Entry], states_origin: &str,
         }
     }
     let _ = writeln!(r, "\n## Timings\n");
-    let _ = writeln!(r, "| Disturbance | training (s) | evaluation (s) |\n|---|---|---|");
+    let _ = writeln!(
+        r,
+        "| Disturbance | training (s) | evaluation (s) |\n|---|---|---|"
+    );
     for e in entries {
         let _ = writeln!(
             r,
             "| {} | {} | {:.1} |",
             e.name,
-            e.train_seconds.map_or("— (loaded)".into(), |s| format!("{s:.1}")),
+            e.train_seconds
+                .map_or("— (loaded)".into(), |s| format!("{s:.1}")),
             e.eval_seconds
         );
     }
     let _ = writeln!(r, "\nMachine: {} threads.", rayon::current_num_threads());
     let _ = writeln!(r, "\n## Figures\n");
     if let Some(f) = loss_fig {
-        let _ = writeln!(r, "Figure 2 (training losses): ![losses]({})\n", rel(&f[0], out));
+        let _ = writeln!(
+            r,
+            "Figure 2 (training losses): ![losses]({})\n",
+            rel(&f[0], out)
+        );
     }
     for e in entries {
         let _ = writeln!(r, "### {}\n", e.name);
-        for f in e.figures.iter().filter(|p| p.extension().is_some_and(|x| x == "png")) {
-            let _ = writeln!(r, "![{}]({})\n", f.file_stem().unwrap_or_default().to_string_lossy(), rel(f, out));
+        for f in e
+            .figures
+            .iter()
+            .filter(|p| p.extension().is_some_and(|x| x == "png"))
+        {
+            let _ = writeln!(
+                r,
+                "![{}]({})\n",
+                f.file_stem().unwrap_or_default().to_string_lossy(),
+                rel(f, out)
+            );
         }
     }
-    let _ = writeln!(r, "All figures are also in SVG beside the PNG files. Per-state costs: `results.json` (the shape of `authors_results.json`).\n");
+    let _ = writeln!(
+        r,
+        "All figures are also in SVG beside the PNG files. Per-state costs: `results.json` (the shape of `authors_results.json`).\n"
+    );
     let _ = writeln!(r, "## Settings and seeds\n");
     for e in entries {
         match &e.config {
@@ -271,7 +409,11 @@ fn write_report(opts: &ReproduceOptions, entries: &[Entry], states_origin: &str,
                 let _ = writeln!(r, "### {}\n\n```toml\n{}```\n", e.name, c.to_toml());
             }
             None => {
-                let _ = writeln!(r, "### {}\n\nThe authors' network (their settings: `shared/reference/README.md`).\n", e.name);
+                let _ = writeln!(
+                    r,
+                    "### {}\n\nThe authors' network (their settings: `shared/reference/README.md`).\n",
+                    e.name
+                );
             }
         }
     }

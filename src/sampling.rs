@@ -85,7 +85,8 @@ impl Sampler {
         };
         for p in &tp {
             tb.x.extend(p.iter().map(|v| T::of(*v)));
-            tb.target.push(T::of(self.problem.terminal_cost(&[p[1], p[2], p[3], p[4]])));
+            tb.target
+                .push(T::of(self.problem.terminal_cost(&[p[1], p[2], p[3], p[4]])));
         }
         (ib, tb)
     }
@@ -109,7 +110,10 @@ mod tests {
         assert_eq!(s.points(5), (a.clone(), b.clone()));
         assert_ne!(s.points(6).0, a);
         assert_eq!(a.len(), 10_000);
-        assert!(a.iter().all(|p| (-1.0..10.0).contains(&p[0]) && p[1].abs() <= 20.0 && p[4].abs() <= 4.0));
+        assert!(
+            a.iter()
+                .all(|p| (-1.0..10.0).contains(&p[0]) && p[1].abs() <= 20.0 && p[4].abs() <= 4.0)
+        );
         assert!(b.iter().all(|p| p[0] == 10.0));
         // Uniform: the mean time is near 4.5, a quarter of x below -10.
         let mt: f64 = a.iter().map(|p| p[0]).sum::<f64>() / a.len() as f64;

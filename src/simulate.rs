@@ -40,7 +40,10 @@ impl TimeGrid {
     /// The integration nodes: `t_0, ..., t_{steps-1}, horizon` (`steps + 1` values, one per
     /// state of a trajectory).
     pub fn nodes(&self) -> Vec<f64> {
-        (0..self.steps).map(|k| self.step_time(k)).chain([self.horizon]).collect()
+        (0..self.steps)
+            .map(|k| self.step_time(k))
+            .chain([self.horizon])
+            .collect()
     }
 }
 
@@ -55,7 +58,12 @@ pub struct Trajectory {
 
 /// Simulates `policy` from every initial state over `grid`. States are processed in parallel
 /// chunks; within a chunk the policy is queried for all states of a step at once.
-pub fn rollout(initial: &[State], dynamics: &Dynamics, policy: &dyn Policy, grid: &TimeGrid) -> Vec<Trajectory> {
+pub fn rollout(
+    initial: &[State],
+    dynamics: &Dynamics,
+    policy: &dyn Policy,
+    grid: &TimeGrid,
+) -> Vec<Trajectory> {
     let threads = rayon::current_num_threads().max(1);
     let chunk = initial.len().div_ceil(2 * threads).max(1);
     initial
@@ -64,7 +72,12 @@ pub fn rollout(initial: &[State], dynamics: &Dynamics, policy: &dyn Policy, grid
         .collect()
 }
 
-fn rollout_chunk(initial: &[State], dynamics: &Dynamics, policy: &dyn Policy, grid: &TimeGrid) -> Vec<Trajectory> {
+fn rollout_chunk(
+    initial: &[State],
+    dynamics: &Dynamics,
+    policy: &dyn Policy,
+    grid: &TimeGrid,
+) -> Vec<Trajectory> {
     let n = initial.len();
     let mut trajs: Vec<Trajectory> = initial
         .iter()
@@ -91,7 +104,12 @@ fn rollout_chunk(initial: &[State], dynamics: &Dynamics, policy: &dyn Policy, gr
 }
 
 /// Simulates one open-loop control sequence from `initial` (used by the optimiser and tests).
-pub fn simulate_controls(initial: &State, controls: &[f64], dynamics: &Dynamics, dt: f64) -> Vec<State> {
+pub fn simulate_controls(
+    initial: &State,
+    controls: &[f64],
+    dynamics: &Dynamics,
+    dt: f64,
+) -> Vec<State> {
     let mut states = Vec::with_capacity(controls.len() + 1);
     let mut s = *initial;
     states.push(s);
@@ -120,8 +138,12 @@ mod tests {
 
     #[test]
     fn batch_rollout_equals_one_by_one() {
-        let d = Dynamics::new(Disturbance::preset(crate::disturbance::DisturbanceName::Swirl));
-        let init: Vec<State> = (0..13).map(|i| [i as f64 - 6.0, 3.0 - i as f64 * 0.5, 0.1, -0.2]).collect();
+        let d = Dynamics::new(Disturbance::preset(
+            crate::disturbance::DisturbanceName::Swirl,
+        ));
+        let init: Vec<State> = (0..13)
+            .map(|i| [i as f64 - 6.0, 3.0 - i as f64 * 0.5, 0.1, -0.2])
+            .collect();
         let g = TimeGrid {
             steps: 50,
             ..TimeGrid::default()

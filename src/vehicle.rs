@@ -94,7 +94,11 @@ mod tests {
             assert!((s[i] - want[i]).abs() < 1e-13, "{s:?}");
         }
         // theta = pi/2 accelerates along +y.
-        let s = Dynamics::new(Disturbance::None).euler_step(&[0.0, 0.0, 0.0, 0.0], std::f64::consts::FRAC_PI_2, 0.1);
+        let s = Dynamics::new(Disturbance::None).euler_step(
+            &[0.0, 0.0, 0.0, 0.0],
+            std::f64::consts::FRAC_PI_2,
+            0.1,
+        );
         assert!((s[3] - 0.1).abs() < 1e-15 && s[2].abs() < 1e-15);
     }
 

@@ -10,7 +10,9 @@ use auv_dgm::problem::optimal_control;
 fn forward_pass_reproduces_authors_values() {
     let dir = common::reference_dir();
     for name in ["swirl", "current", "constant"] {
-        let net = checkpoint::load(&dir.join(format!("authors_dgm_{name}.safetensors"))).unwrap().net;
+        let net = checkpoint::load(&dir.join(format!("authors_dgm_{name}.safetensors")))
+            .unwrap()
+            .net;
         assert_eq!(net.arch, auv_dgm::net::Architecture::default());
         let rows = common::read_csv(&dir.join(format!("authors_values_{name}.csv")));
         assert!(rows.len() > 7000);
@@ -19,7 +21,10 @@ fn forward_pass_reproduces_authors_values() {
             let v = net.value(r[0], &[r[1], r[2], 0.0, 0.0]);
             worst = worst.max((v - r[3]).abs());
         }
-        println!("{name}: max |V_ours - V_authors| = {worst:.2e} over {} points", rows.len());
+        println!(
+            "{name}: max |V_ours - V_authors| = {worst:.2e} over {} points",
+            rows.len()
+        );
         assert!(worst < 1e-5, "{name}: worst value error {worst}");
     }
 }
@@ -28,7 +33,9 @@ fn forward_pass_reproduces_authors_values() {
 fn control_reproduces_authors_controls() {
     let dir = common::reference_dir();
     for name in ["swirl", "current", "constant"] {
-        let net = checkpoint::load(&dir.join(format!("authors_dgm_{name}.safetensors"))).unwrap().net;
+        let net = checkpoint::load(&dir.join(format!("authors_dgm_{name}.safetensors")))
+            .unwrap()
+            .net;
         let rows = common::read_csv(&dir.join(format!("authors_controls_{name}.csv")));
         assert_eq!(rows.len(), 4400);
         let (mut worst, mut checked) = (0.0f64, 0);
@@ -44,7 +51,10 @@ fn control_reproduces_authors_controls() {
             worst = worst.max(d);
         }
         println!("{name}: max angle error {worst:.2e} rad over {checked} points");
-        assert!(checked > 4000, "{name}: only {checked} points well conditioned");
+        assert!(
+            checked > 4000,
+            "{name}: only {checked} points well conditioned"
+        );
         assert!(worst < 1e-3, "{name}: worst control error {worst}");
     }
 }
@@ -58,29 +68,65 @@ fn authors_tables_reproduce() {
     let states = read_initial_states(&dir.join("initial_states.csv")).unwrap();
     assert_eq!(states.len(), 100);
     let want: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("authors_results.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("authors_results.json")).unwrap())
+            .unwrap();
     for name in auv_dgm::disturbance::DisturbanceName::PAPER {
-        let net = checkpoint::load(&dir.join(format!("authors_dgm_{name}.safetensors"))).unwrap().net;
-        let protocol = Protocol::paper(Dynamics::new(auv_dgm::disturbance::Disturbance::preset(name)));
+        let net = checkpoint::load(&dir.join(format!("authors_dgm_{name}.safetensors")))
+            .unwrap()
+            .net;
+        let protocol = Protocol::paper(Dynamics::new(auv_dgm::disturbance::Disturbance::preset(
+            name,
+        )));
         let run = evaluate(&states, &protocol, &DgmPolicy::new(net, "dgm"));
-        for (part, got) in [("surrogate", &run.evaluation.surrogate), ("original", &run.evaluation.original)] {
+        for (part, got) in [
+            ("surrogate", &run.evaluation.surrogate),
+            ("original", &run.evaluation.original),
+        ] {
             let w = &want[name.as_str()][part];
             let f = |k: &str| w[k].as_f64().unwrap();
-            let list = |k: &str| -> Vec<f64> { w[k].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect() };
+            let list = |k: &str| -> Vec<f64> {
+                w[k].as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect()
+            };
             println!(
                 "{name} {part}: J_dgm {:.4} (authors {:.4}), J_base {:.4} ({:.4}), e {:.4} ({:.4}), prop {:.2} ({:.2})",
-                got.mean_J_dgm, f("mean_J_dgm"), got.mean_J_baseline, f("mean_J_baseline"), got.e, f("e"),
-                got.improvement_proportion, f("improvement_proportion")
+                got.mean_J_dgm,
+                f("mean_J_dgm"),
+                got.mean_J_baseline,
+                f("mean_J_baseline"),
+                got.e,
+                f("e"),
+                got.improvement_proportion,
+                f("improvement_proportion")
             );
-            assert!((got.mean_J_dgm - f("mean_J_dgm")).abs() < 0.01, "{name} {part} mean_J_dgm");
-            assert!((got.mean_J_baseline - f("mean_J_baseline")).abs() < 0.01, "{name} {part} mean_J_baseline");
+            assert!(
+                (got.mean_J_dgm - f("mean_J_dgm")).abs() < 0.01,
+                "{name} {part} mean_J_dgm"
+            );
+            assert!(
+                (got.mean_J_baseline - f("mean_J_baseline")).abs() < 0.01,
+                "{name} {part} mean_J_baseline"
+            );
             assert!((got.e - f("e")).abs() < 0.01, "{name} {part} e");
-            assert!((got.improvement_proportion - f("improvement_proportion")).abs() < 0.01 + 1e-12, "{name} {part} prop");
+            assert!(
+                (got.improvement_proportion - f("improvement_proportion")).abs() < 0.01 + 1e-12,
+                "{name} {part} prop"
+            );
             for (key, ours) in [("J_dgm", &got.J_dgm), ("J_baseline", &got.J_baseline)] {
                 let theirs = list(key);
-                let close = ours.iter().zip(&theirs).filter(|(a, b)| (*a - *b).abs() <= 0.05).count();
+                let close = ours
+                    .iter()
+                    .zip(&theirs)
+                    .filter(|(a, b)| (*a - *b).abs() <= 0.05)
+                    .count();
                 println!("  {key}: {close}/100 within 0.05");
-                assert!(close >= 97, "{name} {part} {key}: only {close} of 100 per-state costs within 0.05");
+                assert!(
+                    close >= 97,
+                    "{name} {part} {key}: only {close} of 100 per-state costs within 0.05"
+                );
             }
         }
     }

@@ -41,7 +41,10 @@ fn resume_gives_the_same_result_as_an_uninterrupted_run() {
         assert_eq!(ra.last, rb.last, "{precision:?}");
         let ma = checkpoint::load(&a.join("model.safetensors")).unwrap();
         let mb = checkpoint::load(&b.join("model.safetensors")).unwrap();
-        assert_eq!(ma.net.params, mb.net.params, "{precision:?}: parameters differ after resume");
+        assert_eq!(
+            ma.net.params, mb.net.params,
+            "{precision:?}: parameters differ after resume"
+        );
         let la = std::fs::read_to_string(a.join("losses.csv")).unwrap();
         let lb = std::fs::read_to_string(b.join("losses.csv")).unwrap();
         assert_eq!(la, lb);
@@ -56,13 +59,22 @@ fn resume_gives_the_same_result_as_an_uninterrupted_run() {
 #[test]
 fn same_seed_same_run_other_seed_other_run() {
     let cfg = tiny(Precision::F32);
-    let (a, b, c) = (common::temp_dir("s1"), common::temp_dir("s2"), common::temp_dir("s3"));
+    let (a, b, c) = (
+        common::temp_dir("s1"),
+        common::temp_dir("s2"),
+        common::temp_dir("s3"),
+    );
     train_to_dir(&cfg, &a, RunOptions::default()).unwrap();
     train_to_dir(&cfg, &b, RunOptions::default()).unwrap();
     let mut other = cfg.clone();
     other.seed = 12;
     train_to_dir(&other, &c, RunOptions::default()).unwrap();
-    let p = |d: &std::path::Path| checkpoint::load(&d.join("model.safetensors")).unwrap().net.params;
+    let p = |d: &std::path::Path| {
+        checkpoint::load(&d.join("model.safetensors"))
+            .unwrap()
+            .net
+            .params
+    };
     assert_eq!(p(&a), p(&b));
     assert_ne!(p(&a), p(&c));
 }
@@ -86,8 +98,13 @@ fn refuses_to_overwrite_an_existing_run() {
     let d = common::temp_dir("exists");
     train_to_dir(&cfg, &d, RunOptions::default()).unwrap();
     let before = std::fs::read(d.join("model.safetensors")).unwrap();
-    let e = train_to_dir(&cfg, &d, RunOptions::default()).unwrap_err().to_string();
-    assert!(e.contains("already holds a run") && e.contains("--resume"), "{e}");
+    let e = train_to_dir(&cfg, &d, RunOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("already holds a run") && e.contains("--resume"),
+        "{e}"
+    );
     assert_eq!(std::fs::read(d.join("model.safetensors")).unwrap(), before);
 }
 
@@ -100,8 +117,13 @@ fn divergence_stops_with_a_clear_error_and_keeps_the_last_good_checkpoint() {
     let d = common::temp_dir("diverge");
     let e = train_to_dir(&cfg, &d, RunOptions::default()).unwrap_err();
     let msg = e.to_string();
-    let auv_dgm::Error::Diverged { step, .. } = e else { panic!("expected divergence, got {msg}") };
-    assert!(msg.contains("not finite") && msg.contains("checkpoint.safetensors"), "{msg}");
+    let auv_dgm::Error::Diverged { step, .. } = e else {
+        panic!("expected divergence, got {msg}")
+    };
+    assert!(
+        msg.contains("not finite") && msg.contains("checkpoint.safetensors"),
+        "{msg}"
+    );
     let kept = checkpoint::load(&d.join("checkpoint.safetensors")).unwrap();
     assert_eq!(kept.info.step, step - 1, "{msg}");
     assert!(kept.net.params.iter().all(|p| p.is_finite()));

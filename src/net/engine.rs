@@ -35,40 +35,97 @@ fn zeros<T: Real>(n: usize) -> Vec<T> {
 }
 
 /// `C[n x m] (+)= A[n x k] B[k x m]`, `A` with row stride `lda`, `B` row-major.
+#[allow(clippy::too_many_arguments)]
 fn mm<T: Real>(n: usize, k: usize, m: usize, a: &[T], lda: usize, b: &[T], c: &mut [T], acc: bool) {
     assert!(a.len() >= (n - 1) * lda + k && b.len() >= k * m && c.len() >= n * m);
     let beta = if acc { T::one() } else { T::zero() };
     // SAFETY: the asserts above bound every access of the strided views.
     unsafe {
         T::gemm(
-            n, k, m, T::one(), a.as_ptr(), lda as isize, 1, b.as_ptr(), m as isize, 1, beta,
-            c.as_mut_ptr(), m as isize, 1,
+            n,
+            k,
+            m,
+            T::one(),
+            a.as_ptr(),
+            lda as isize,
+            1,
+            b.as_ptr(),
+            m as isize,
+            1,
+            beta,
+            c.as_mut_ptr(),
+            m as isize,
+            1,
         )
     }
 }
 
 /// `C[n x m] (+)= A[n x k] B^T` with `B` stored row-major as `m x k`.
-fn mm_bt<T: Real>(n: usize, k: usize, m: usize, a: &[T], lda: usize, b: &[T], c: &mut [T], acc: bool) {
+#[allow(clippy::too_many_arguments)]
+fn mm_bt<T: Real>(
+    n: usize,
+    k: usize,
+    m: usize,
+    a: &[T],
+    lda: usize,
+    b: &[T],
+    c: &mut [T],
+    acc: bool,
+) {
     assert!(a.len() >= (n - 1) * lda + k && b.len() >= k * m && c.len() >= n * m);
     let beta = if acc { T::one() } else { T::zero() };
     // SAFETY: as in `mm`; B^T is read with strides (1, k).
     unsafe {
         T::gemm(
-            n, k, m, T::one(), a.as_ptr(), lda as isize, 1, b.as_ptr(), 1, k as isize, beta,
-            c.as_mut_ptr(), m as isize, 1,
+            n,
+            k,
+            m,
+            T::one(),
+            a.as_ptr(),
+            lda as isize,
+            1,
+            b.as_ptr(),
+            1,
+            k as isize,
+            beta,
+            c.as_mut_ptr(),
+            m as isize,
+            1,
         )
     }
 }
 
 /// `C[k x m] += A^T B` with `A` `n x k` (row stride `lda`) and `B` `n x m` (row stride `ldb`):
 /// the weight-gradient product, summed over the points.
-fn mm_at<T: Real>(n: usize, k: usize, m: usize, a: &[T], lda: usize, b: &[T], ldb: usize, c: &mut [T]) {
+#[allow(clippy::too_many_arguments)]
+fn mm_at<T: Real>(
+    n: usize,
+    k: usize,
+    m: usize,
+    a: &[T],
+    lda: usize,
+    b: &[T],
+    ldb: usize,
+    c: &mut [T],
+) {
     assert!(a.len() >= (n - 1) * lda + k && b.len() >= (n - 1) * ldb + m && c.len() >= k * m);
     // SAFETY: A^T is read with strides (1, lda); bounds asserted above.
     unsafe {
         T::gemm(
-            k, n, m, T::one(), a.as_ptr(), 1, lda as isize, b.as_ptr(), ldb as isize, 1, T::one(),
-            c.as_mut_ptr(), m as isize, 1,
+            k,
+            n,
+            m,
+            T::one(),
+            a.as_ptr(),
+            1,
+            lda as isize,
+            b.as_ptr(),
+            ldb as isize,
+            1,
+            T::one(),
+            c.as_mut_ptr(),
+            m as isize,
+            1,
         )
     }
 }
@@ -214,7 +271,10 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
         let (s_lo, s_hi) = f.s.split_at_mut(l + 1);
         let (s, s_next) = (&s_lo[l], &mut s_hi[0]);
         // Z, G, R = tanh(X U + S W + b)
-        for (k, out) in [&mut f.z[l], &mut f.g[l], &mut f.r[l]].into_iter().enumerate() {
+        for (k, out) in [&mut f.z[l], &mut f.g[l], &mut f.r[l]]
+            .into_iter()
+            .enumerate()
+        {
             fill_rows(n, w, &p[lo.b[k]..], out);
             mm(n, INPUTS, w, x, INPUTS, &p[lo.u[k]..], out, true);
             mm(n, w, w, s, w, &p[lo.w[k]..], out, true);
@@ -245,7 +305,12 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
 }
 
 /// Input-gradient pass seeded with `dV = 1`: fills `b.gx = dV/dX` (`n x 5`) and the tape.
-pub fn input_gradient<T: Real>(net: &DgmNet<T>, n: usize, f: &ForwardTape<T>, b: &mut BackwardTape<T>) {
+pub fn input_gradient<T: Real>(
+    net: &DgmNet<T>,
+    n: usize,
+    f: &ForwardTape<T>,
+    b: &mut BackwardTape<T>,
+) {
     let (w, p, lay) = (net.arch.width, &net.params[..], &net.layout);
     let nl = lay.layers.len();
     // sigma_L = W_1^T for every point.
@@ -317,10 +382,20 @@ pub fn reverse_input_gradient<T: Real>(
     }
     for (l, lo) in lay.layers.iter().enumerate() {
         let (s, z, g, r, h) = (&f.s[l], &f.z[l], &f.g[l], &f.r[l], &f.h[l]);
-        let (dz, dg, dr, dh, dq, sp) = (&b.dz[l], &b.dg[l], &b.dr[l], &b.dh[l], &b.dq[l], &b.sig[l + 1]);
+        let (dz, dg, dr, dh, dq, sp) = (
+            &b.dz[l],
+            &b.dg[l],
+            &b.dr[l],
+            &b.dh[l],
+            &b.dq[l],
+            &b.sig[l + 1],
+        );
         // From sigma += d* W*^T and g += d* U*^T (* = z, g, r):
         // d*_bar = sigma_bar W* + g_bar U*; W*_grad += sigma_bar^T d*; U*_grad += g_bar^T d*.
-        for (k, (db, d)) in [(&mut *zb, dz), (&mut *gbr, dg), (&mut *rb, dr)].into_iter().enumerate() {
+        for (k, (db, d)) in [(&mut *zb, dz), (&mut *gbr, dg), (&mut *rb, dr)]
+            .into_iter()
+            .enumerate()
+        {
             mm(n, w, w, sigbar, w, &p[lo.w[k]..], db, false);
             mm(n, INPUTS, w, gb, INPUTS, &p[lo.u[k]..], db, true);
             mm_at(n, w, w, sigbar, w, d, w, &mut grad[lo.w[k]..]);
@@ -403,7 +478,11 @@ pub fn reverse_forward<T: Real>(
         colsum_acc(n, w, ah, &mut grad[lo.b[3]..]);
         mm_bt(n, w, w, ah, w, &p[lo.w[3]..], qh, false);
         for i in 0..n * w {
-            let er = if with_extras { a.r_hat[l][i] } else { T::zero() };
+            let er = if with_extras {
+                a.r_hat[l][i]
+            } else {
+                T::zero()
+            };
             s_hat[i] = s_hat[i] + qh[i] * r[i];
             ar[i] = (er + qh[i] * s[i]) * (one - r[i] * r[i]);
         }
@@ -486,7 +565,14 @@ impl LossParts {
 
 /// The residual and its adjoint for one chunk: returns the sum of squared residuals and fills
 /// `gx_bar = scale * r * (d - (0, 0, 0, g_3, g_4) / |(g_3, g_4)|)` (zero where `|g_v| = 0`).
-fn residual_and_adjoint<T: Real>(gx: &[T], d: &[T], c: &[T], n: usize, scale: f64, gx_bar: &mut [T]) -> f64 {
+fn residual_and_adjoint<T: Real>(
+    gx: &[T],
+    d: &[T],
+    c: &[T],
+    n: usize,
+    scale: f64,
+    gx_bar: &mut [T],
+) -> f64 {
     let mut sum = 0.0f64;
     for i in 0..n {
         let g = &gx[i * INPUTS..(i + 1) * INPUTS];
@@ -603,7 +689,11 @@ pub fn loss_and_gradient<T: Real>(
 }
 
 /// The loss alone (forward and input-gradient passes only).
-pub fn loss<T: Real>(net: &DgmNet<T>, interior: &InteriorBatch<T>, terminal: &TerminalBatch<T>) -> LossParts {
+pub fn loss<T: Real>(
+    net: &DgmNet<T>,
+    interior: &InteriorBatch<T>,
+    terminal: &TerminalBatch<T>,
+) -> LossParts {
     let (ni, nt) = (interior.len(), terminal.len());
     let mut ws = Workspace::new(&net.arch, CHUNK);
     let (mut li, mut lt) = (0.0, 0.0);
@@ -662,14 +752,16 @@ pub fn values_and_gradients<T: Real>(net: &DgmNet<T>, x: &[T], chunk: usize) -> 
 pub fn values<T: Real>(net: &DgmNet<T>, x: &[T]) -> Vec<T> {
     let n = x.len() / INPUTS;
     let mut v = zeros::<T>(n);
-    v.par_chunks_mut(CHUNK).zip(x.par_chunks(CHUNK * INPUTS)).for_each_init(
-        || Workspace::new(&net.arch, CHUNK),
-        |ws, (vo, xi)| {
-            let m = vo.len();
-            forward(net, xi, m, &mut ws.fwd);
-            vo.copy_from_slice(&ws.fwd.v[..m]);
-        },
-    );
+    v.par_chunks_mut(CHUNK)
+        .zip(x.par_chunks(CHUNK * INPUTS))
+        .for_each_init(
+            || Workspace::new(&net.arch, CHUNK),
+            |ws, (vo, xi)| {
+                let m = vo.len();
+                forward(net, xi, m, &mut ws.fwd);
+                vo.copy_from_slice(&ws.fwd.v[..m]);
+            },
+        );
     v
 }
 
@@ -710,7 +802,13 @@ mod tests {
 
     #[test]
     fn input_gradient_matches_finite_differences() {
-        for arch in [Architecture::default(), Architecture { width: 7, layers: 2 }] {
+        for arch in [
+            Architecture::default(),
+            Architecture {
+                width: 7,
+                layers: 2,
+            },
+        ] {
             let net = random_net(arch, 3);
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
             for _ in 0..20 {
@@ -726,7 +824,11 @@ mod tests {
                     let fd = (net.value(xp[0], &[xp[1], xp[2], xp[3], xp[4]])
                         - net.value(xm[0], &[xm[1], xm[2], xm[3], xm[4]]))
                         / (2.0 * h);
-                    assert!(rel(fd, g[k]) < 1e-6, "{arch:?} input {k}: fd {fd} vs {}", g[k]);
+                    assert!(
+                        rel(fd, g[k]) < 1e-6,
+                        "{arch:?} input {k}: fd {fd} vs {}",
+                        g[k]
+                    );
                 }
             }
         }
@@ -748,12 +850,17 @@ mod tests {
                 net.params[i] = v;
                 loss(&net, &ib, &tb).total()
             };
-            let fd = (8.0 * (at(p + h) - at(p - h)) - (at(p + 2.0 * h) - at(p - 2.0 * h))) / (12.0 * h);
+            let fd =
+                (8.0 * (at(p + h) - at(p - h)) - (at(p + 2.0 * h) - at(p - 2.0 * h))) / (12.0 * h);
             net.params[i] = p;
             let scale = grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));
             let err = (fd - grad[i]).abs() / grad[i].abs().max(1e-4 * scale);
             worst = worst.max(err);
-            assert!(err < 1e-6, "{arch:?} parameter {i}: fd {fd} vs analytic {}", grad[i]);
+            assert!(
+                err < 1e-6,
+                "{arch:?} parameter {i}: fd {fd} vs analytic {}",
+                grad[i]
+            );
         }
         assert!(worst < 1e-6);
     }
@@ -761,7 +868,14 @@ mod tests {
     #[test]
     fn every_parameter_gradient_matches_finite_differences_small_net() {
         // Every parameter of a small network; chunks are crossed (n > CHUNK).
-        check_all_parameter_gradients(Architecture { width: 6, layers: 2 }, CHUNK + 9, 1);
+        check_all_parameter_gradients(
+            Architecture {
+                width: 6,
+                layers: 2,
+            },
+            CHUNK + 9,
+            1,
+        );
     }
 
     #[test]
@@ -776,8 +890,14 @@ mod tests {
         let (ib, tb) = random_batches(700, 2);
         let mut g1 = vec![0.0; net.params.len()];
         let mut g2 = g1.clone();
-        let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-        let pool2 = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let pool1 = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let pool2 = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
         let a = pool1.install(|| loss_and_gradient(&net, &ib, &tb, &mut g1));
         let b = pool2.install(|| loss_and_gradient(&net, &ib, &tb, &mut g2));
         assert_eq!(a, b);

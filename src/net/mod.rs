@@ -160,7 +160,11 @@ impl Architecture {
             },
         ];
         for (l, lo) in lay.layers.iter().enumerate() {
-            let suffix = if l == 0 { String::new() } else { format!("_{l}") };
+            let suffix = if l == 0 {
+                String::new()
+            } else {
+                format!("_{l}")
+            };
             for (k, g) in GATES.iter().enumerate() {
                 v.push(TensorSpec {
                     name: format!("U{g}{suffix}"),
@@ -296,7 +300,11 @@ mod tests {
     fn layout_counts_parameters() {
         // 5*50 + 50 + 3 * 4 * (5*50 + 50*50 + 50) + 50 + 1 = 300 + 33600 + 51 = 33951
         assert_eq!(Architecture::default().parameter_count(), 33_951);
-        let names: Vec<String> = Architecture::default().tensors().into_iter().map(|t| t.name).collect();
+        let names: Vec<String> = Architecture::default()
+            .tensors()
+            .into_iter()
+            .map(|t| t.name)
+            .collect();
         assert_eq!(names.len(), 2 + 3 * 12 + 2);
         assert!(names.contains(&"Wh_2".to_string()) && names.contains(&"bz".to_string()));
     }

@@ -3,7 +3,14 @@
 
 /// A floating-point type usable by the network engine.
 pub trait Real:
-    num_traits::Float + Default + Send + Sync + std::fmt::Debug + std::fmt::Display + std::iter::Sum + 'static
+    num_traits::Float
+    + Default
+    + Send
+    + Sync
+    + std::fmt::Debug
+    + std::fmt::Display
+    + std::iter::Sum
+    + 'static
 {
     /// safetensors dtype of this precision.
     const DTYPE: safetensors::Dtype;
@@ -71,7 +78,9 @@ impl Real for f32 {
         csc: isize,
     ) {
         // SAFETY: forwarded from the caller's contract.
-        unsafe { matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
+        unsafe {
+            matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
+        }
     }
 }
 
@@ -106,7 +115,9 @@ impl Real for f64 {
         csc: isize,
     ) {
         // SAFETY: forwarded from the caller's contract.
-        unsafe { matrixmultiply::dgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
+        unsafe {
+            matrixmultiply::dgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
+        }
     }
 }
 
@@ -122,7 +133,8 @@ impl Real for f64 {
 pub fn tanh_f32(a: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             // SAFETY: the features were detected on this processor.
             unsafe { tanh_f32_avx2(a) };
             return;
@@ -157,7 +169,10 @@ fn tanh_f32_one(x: f32) -> f32 {
     const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer
     let kf = (y * std::f32::consts::LOG2_E + MAGIC) - MAGIC;
     let r = (y - kf * 0.693_145_75) - kf * 1.428_606_8e-6;
-    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
     let scale = f32::from_bits(((kf as i32 + 127) as u32) << 23);
     let e = p * scale;
     let large = 1.0 - 2.0 / (e + 1.0);
@@ -171,13 +186,19 @@ mod tests {
 
     #[test]
     fn fast_tanh_is_accurate_everywhere() {
-        let xs: Vec<f32> = (-2_000_000..=2_000_000).map(|i| i as f32 * 1e-5).chain([-50.0, 1e-30, -1e-30, 0.0, 20.0]).collect();
+        let xs: Vec<f32> = (-2_000_000..=2_000_000)
+            .map(|i| i as f32 * 1e-5)
+            .chain([-50.0, 1e-30, -1e-30, 0.0, 20.0])
+            .collect();
         let mut ys = xs.clone();
         tanh_f32(&mut ys);
         for (x, y) in xs.iter().zip(&ys) {
             let t = (*x as f64).tanh();
             let err = (*y as f64 - t).abs();
-            assert!(err <= 3.0 * f32::EPSILON as f64 * t.abs().max(1e-38), "tanh({x}) = {y}, want {t}");
+            assert!(
+                err <= 3.0 * f32::EPSILON as f64 * t.abs().max(1e-38),
+                "tanh({x}) = {y}, want {t}"
+            );
         }
         let mut z = [0.0f32, -0.0];
         tanh_f32(&mut z);

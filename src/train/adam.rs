@@ -66,7 +66,10 @@ mod tests {
         let mut a = Adam::<f64>::new(2, 0.1, 0.9, 0.999, 1e-8);
         let mut p = vec![1.0, -1.0];
         a.update(&mut p, &[3.0, -0.5]);
-        assert!((p[0] - 0.9).abs() < 1e-8 && (p[1] + 0.9).abs() < 1e-7, "{p:?}");
+        assert!(
+            (p[0] - 0.9).abs() < 1e-8 && (p[1] + 0.9).abs() < 1e-7,
+            "{p:?}"
+        );
     }
 
     #[test]

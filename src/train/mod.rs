@@ -95,7 +95,13 @@ impl<T: Real> Trainer<T> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
         let net = DgmNet::glorot(config.network, &mut rng);
         let t = &config.training;
-        let adam = Adam::new(net.params.len(), t.learning_rate, t.beta1, t.beta2, t.epsilon);
+        let adam = Adam::new(
+            net.params.len(),
+            t.learning_rate,
+            t.beta1,
+            t.beta2,
+            t.epsilon,
+        );
         Ok(Trainer {
             config,
             net,
@@ -105,10 +111,22 @@ impl<T: Real> Trainer<T> {
     }
 
     /// Continues a run from its parameters, Adam state and step count.
-    pub fn resume(config: Config, net: DgmNet<T>, state: AdamState<T>, step: u64, seconds: f64) -> Result<Self> {
+    pub fn resume(
+        config: Config,
+        net: DgmNet<T>,
+        state: AdamState<T>,
+        step: u64,
+        seconds: f64,
+    ) -> Result<Self> {
         config.validate()?;
         let t = &config.training;
-        let mut adam = Adam::new(net.params.len(), t.learning_rate, t.beta1, t.beta2, t.epsilon);
+        let mut adam = Adam::new(
+            net.params.len(),
+            t.learning_rate,
+            t.beta1,
+            t.beta2,
+            t.epsilon,
+        );
         adam.state = state;
         adam.step = step;
         Ok(Trainer {
@@ -245,7 +263,9 @@ pub struct RunOptions {
 /// Trains `config` into `dir` (fresh run), writing model, checkpoints, losses and config.
 /// Refuses to overwrite an existing run unless `options.force`.
 pub fn train_to_dir(config: &Config, dir: &Path, options: RunOptions) -> Result<TrainResult> {
-    let run = RunDir { dir: dir.to_path_buf() };
+    let run = RunDir {
+        dir: dir.to_path_buf(),
+    };
     if !options.force && (run.model().exists() || run.checkpoint().exists()) {
         return Err(Error::invalid(
             "--out",
@@ -268,17 +288,23 @@ pub fn train_to_dir(config: &Config, dir: &Path, options: RunOptions) -> Result<
 /// Continues the run in `dir` from its checkpoint; `steps` (if given) replaces the total.
 /// The result equals that of an uninterrupted run with the same configuration.
 pub fn resume_dir(dir: &Path, steps: Option<u64>, options: RunOptions) -> Result<TrainResult> {
-    let run = RunDir { dir: dir.to_path_buf() };
+    let run = RunDir {
+        dir: dir.to_path_buf(),
+    };
     let path = run.checkpoint();
     let loaded = crate::checkpoint::load(&path)?;
-    let mut config = loaded
-        .info
-        .config
-        .clone()
-        .ok_or_else(|| Error::checkpoint(&path, "metadata field `auv_dgm.config` is missing: not a checkpoint of ours"))?;
-    let adam = loaded
-        .adam
-        .ok_or_else(|| Error::checkpoint(&path, "tensors `adam.m`/`adam.v` are missing: not a training checkpoint"))?;
+    let mut config = loaded.info.config.clone().ok_or_else(|| {
+        Error::checkpoint(
+            &path,
+            "metadata field `auv_dgm.config` is missing: not a checkpoint of ours",
+        )
+    })?;
+    let adam = loaded.adam.ok_or_else(|| {
+        Error::checkpoint(
+            &path,
+            "tensors `adam.m`/`adam.v` are missing: not a training checkpoint",
+        )
+    })?;
     if let Some(s) = steps {
         config.training.steps = s;
     }
@@ -291,13 +317,28 @@ pub fn resume_dir(dir: &Path, steps: Option<u64>, options: RunOptions) -> Result
                 m: adam.m.iter().map(|v| *v as f32).collect(),
                 v: adam.v.iter().map(|v| *v as f32).collect(),
             };
-            run_with(Trainer::resume(config, loaded.net.cast::<f32>(), st, step, seconds)?, &run, options, step)
+            run_with(
+                Trainer::resume(config, loaded.net.cast::<f32>(), st, step, seconds)?,
+                &run,
+                options,
+                step,
+            )
         }
-        Precision::F64 => run_with(Trainer::resume(config, loaded.net, adam, step, seconds)?, &run, options, step),
+        Precision::F64 => run_with(
+            Trainer::resume(config, loaded.net, adam, step, seconds)?,
+            &run,
+            options,
+            step,
+        ),
     }
 }
 
-fn run_with<T: Real>(mut trainer: Trainer<T>, run: &RunDir, options: RunOptions, start: u64) -> Result<TrainResult> {
+fn run_with<T: Real>(
+    mut trainer: Trainer<T>,
+    run: &RunDir,
+    options: RunOptions,
+    start: u64,
+) -> Result<TrainResult> {
     let mut log = observers::LossLog::open(&run.losses(), start)?;
     let mut ckpt = observers::Checkpointer::new(run.clone());
     let mut bar = observers::Progress::new(options.progress, trainer.config.training.steps, start);

@@ -32,7 +32,10 @@ impl LossLog {
             }
         }
         crate::fsutil::write_atomic(path, kept.as_bytes())?;
-        let f = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| Error::io(path, e))?;
+        let f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|e| Error::io(path, e))?;
         Ok(LossLog {
             path: path.to_path_buf(),
             out: std::io::BufWriter::new(f),
@@ -43,9 +46,16 @@ impl LossLog {
 impl<T: Real> Observer<T> for LossLog {
     fn on_step(&mut self, r: &StepReport<'_, T>) -> Result<()> {
         let l = r.losses;
-        writeln!(self.out, "{},{:.9e},{:.9e},{:.9e}", r.step, l.interior, l.terminal, l.total())
-            .map_err(|e| Error::io(&self.path, e))?;
-        if r.step % r.config.training.checkpoint_every == 0 {
+        writeln!(
+            self.out,
+            "{},{:.9e},{:.9e},{:.9e}",
+            r.step,
+            l.interior,
+            l.terminal,
+            l.total()
+        )
+        .map_err(|e| Error::io(&self.path, e))?;
+        if r.step.is_multiple_of(r.config.training.checkpoint_every) {
             self.out.flush().map_err(|e| Error::io(&self.path, e))?;
         }
         Ok(())
@@ -75,7 +85,14 @@ impl Checkpointer {
     }
 
     fn write<T: Real>(&mut self, r: &StepReport<'_, T>) -> Result<()> {
-        checkpoint::save(&self.run.checkpoint(), r.net, r.config, r.step, r.seconds, Some(&r.adam.state))?;
+        checkpoint::save(
+            &self.run.checkpoint(),
+            r.net,
+            r.config,
+            r.step,
+            r.seconds,
+            Some(&r.adam.state),
+        )?;
         checkpoint::save(&self.run.model(), r.net, r.config, r.step, r.seconds, None)?;
         self.last = Some(r.step);
         Ok(())
@@ -84,7 +101,7 @@ impl Checkpointer {
 
 impl<T: Real> Observer<T> for Checkpointer {
     fn on_step(&mut self, r: &StepReport<'_, T>) -> Result<()> {
-        if r.step % r.config.training.checkpoint_every == 0 {
+        if r.step.is_multiple_of(r.config.training.checkpoint_every) {
             self.write(r)?;
         }
         Ok(())
@@ -124,7 +141,7 @@ impl<T: Real> Observer<T> for Progress {
     fn on_step(&mut self, r: &StepReport<'_, T>) -> Result<()> {
         if let Some(b) = &self.bar {
             b.set_position(r.step);
-            if r.step % 10 == 0 || r.step == r.total {
+            if r.step.is_multiple_of(10) || r.step == r.total {
                 let l = r.losses;
                 b.set_message(format!(
                     "loss {:.3e} (interior {:.3e}, terminal {:.3e})",

@@ -1,0 +1,360 @@
+//! Smoke tests of every subcommand with tiny settings, and of bad input at the command line.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn auv(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_auv-dgm"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn ok(o: &Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(
+        o.status.success(),
+        "failed: {err}\n{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    String::from_utf8_lossy(&o.stdout).to_string() + &err
+}
+
+fn fails(o: &Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(!o.status.success(), "should have failed: {err}");
+    assert!(!err.contains("panicked"), "panicked: {err}");
+    err
+}
+
+const TINY: &str = "[network]\nwidth = 6\nlayers = 1\n[sampling]\ninterior_points = 64\nterminal_points = 32\n[training]\ncheckpoint_every = 3\n";
+
+fn tiny_config(dir: &Path) -> String {
+    let p = dir.join("tiny.toml");
+    std::fs::write(&p, TINY).unwrap();
+    p.display().to_string()
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+#[test]
+fn train_resume_evaluate_plan() {
+    let d = common::temp_dir("cli_train");
+    let cfg = tiny_config(&d);
+    let run = d.join("run");
+    let out = ok(&auv(&[
+        "train",
+        "--disturbance",
+        "current",
+        "--config",
+        &cfg,
+        "--steps",
+        "5",
+        "--seed",
+        "3",
+        "--out",
+        &s(&run),
+        "--quiet",
+    ]));
+    assert!(out.contains("trained 5 steps"), "{out}");
+    for f in [
+        "model.safetensors",
+        "checkpoint.safetensors",
+        "losses.csv",
+        "config.toml",
+    ] {
+        assert!(run.join(f).exists(), "{f} missing");
+    }
+    assert!(
+        std::fs::read_to_string(run.join("config.toml"))
+            .unwrap()
+            .contains("seed = 3")
+    );
+    ok(&auv(&[
+        "train",
+        "--resume",
+        &s(&run),
+        "--steps",
+        "8",
+        "--quiet",
+    ]));
+    assert_eq!(
+        std::fs::read_to_string(run.join("losses.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        9
+    );
+
+    let states = d.join("states.csv");
+    std::fs::write(&states, "x,y,vx,vy\n1,2,0,0\n-3,4,0.5,-0.5\n30,0,0,0\n").unwrap();
+    let json = d.join("eval.json");
+    let csv = d.join("eval.csv");
+    let model = run.join("model.safetensors");
+    let out = ok(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+        "--csv",
+        &s(&csv),
+    ]));
+    assert!(
+        out.contains("outside the training domain") && out.contains("#2"),
+        "{out}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for part in ["surrogate", "original"] {
+        for key in [
+            "mean_J_dgm",
+            "mean_J_baseline",
+            "e",
+            "improvement_proportion",
+            "J_dgm",
+            "J_baseline",
+        ] {
+            assert!(!v[part][key].is_null(), "{part}.{key} missing");
+        }
+        assert_eq!(v[part]["J_dgm"].as_array().unwrap().len(), 3);
+    }
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 4);
+
+    let plan = d.join("plan.csv");
+    let out = ok(&auv(&[
+        "plan",
+        "--model",
+        &s(&model),
+        "--from",
+        "-3,2,0.5,0",
+        "--csv",
+        &s(&plan),
+    ]));
+    assert!(out.contains("surrogate cost"), "{out}");
+    let text = std::fs::read_to_string(&plan).unwrap();
+    assert_eq!(text.lines().count(), 1002);
+    assert!(text.starts_with("t,x,y,vx,vy,theta,distance,cost_so_far"));
+    let out = ok(&auv(&["plan", "--model", &s(&model), "--from", "1,1,0,0"]));
+    assert!(out.lines().count() > 1000);
+}
+
+#[test]
+fn bad_input_is_reported_without_panic_and_nothing_is_overwritten() {
+    let d = common::temp_dir("cli_bad");
+    let cfg = tiny_config(&d);
+    let err = fails(&auv(&[
+        "train",
+        "--disturbance",
+        "tornado",
+        "--out",
+        &s(&d.join("x")),
+    ]));
+    assert!(err.contains("tornado") && err.contains("swirl"), "{err}");
+    let bad = d.join("bad.toml");
+    std::fs::write(&bad, "[training]\nsteps = 3\nlearning_rat = 0.1\n").unwrap();
+    let err = fails(&auv(&[
+        "train",
+        "--config",
+        &s(&bad),
+        "--out",
+        &s(&d.join("x")),
+    ]));
+    assert!(
+        err.contains("bad.toml") && err.contains("line 3") && err.contains("learning_rat"),
+        "{err}"
+    );
+    std::fs::write(&bad, "[network]\nwidth = \"fifty\"\n").unwrap();
+    let err = fails(&auv(&[
+        "train",
+        "--config",
+        &s(&bad),
+        "--out",
+        &s(&d.join("x")),
+    ]));
+    assert!(err.contains("bad.toml") && err.contains("width"), "{err}");
+
+    let run = d.join("run");
+    ok(&auv(&[
+        "train",
+        "--config",
+        &cfg,
+        "--steps",
+        "2",
+        "--out",
+        &s(&run),
+        "--quiet",
+    ]));
+    let model = run.join("model.safetensors");
+    let states = d.join("s.csv");
+    std::fs::write(&states, "x,y,vx\n1,2,3\n").unwrap();
+    let json = d.join("keep.json");
+    std::fs::write(&json, "precious").unwrap();
+    let err = fails(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+    ]));
+    assert!(err.contains("s.csv:1") && err.contains("`vy`"), "{err}");
+    std::fs::write(&states, "x,y,vx,vy\n1,2,3,nan\n").unwrap();
+    let err = fails(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+    ]));
+    assert!(err.contains("s.csv:2") && err.contains("finite"), "{err}");
+    // Truncated model.
+    let bytes = std::fs::read(&model).unwrap();
+    let trunc = d.join("trunc.safetensors");
+    std::fs::write(&trunc, &bytes[..bytes.len() - 100]).unwrap();
+    std::fs::write(&states, "x,y,vx,vy\n1,2,0,0\n").unwrap();
+    let err = fails(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&trunc),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+    ]));
+    assert!(err.contains("trunc.safetensors"), "{err}");
+    let err = fails(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&d.join("missing.safetensors")),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+    ]));
+    assert!(err.contains("missing.safetensors"), "{err}");
+    assert_eq!(std::fs::read_to_string(&json).unwrap(), "precious");
+    // A second train into the same directory is refused; the model is untouched.
+    let err = fails(&auv(&[
+        "train",
+        "--config",
+        &cfg,
+        "--steps",
+        "2",
+        "--out",
+        &s(&run),
+        "--quiet",
+    ]));
+    assert!(err.contains("already holds a run"), "{err}");
+    assert_eq!(std::fs::read(&model).unwrap(), bytes);
+    let err = fails(&auv(&["plan", "--model", &s(&model), "--from", "1,2,3"]));
+    assert!(err.contains("--from"), "{err}");
+}
+
+#[test]
+fn authors_network_needs_a_disturbance_and_evaluates() {
+    let r = common::reference_dir();
+    let d = common::temp_dir("cli_authors");
+    let model = r.join("authors_dgm_constant.safetensors");
+    let states = r.join("initial_states.csv");
+    let json = d.join("a.json");
+    let err = fails(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+    ]));
+    assert!(err.contains("--disturbance"), "{err}");
+    let out = ok(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&states),
+        "--disturbance",
+        "constant",
+        "--json",
+        &s(&json),
+    ]));
+    assert!(out.contains("mean J DGM 5.1233"), "{out}");
+}
+
+#[test]
+fn reproduce_with_authors_and_with_tiny_training() {
+    let r = common::reference_dir();
+    let d = common::temp_dir("cli_repro");
+    let out = ok(&auv(&[
+        "reproduce",
+        "--authors",
+        &s(&r),
+        "--out",
+        &s(&d.join("authors")),
+        "--quiet",
+    ]));
+    assert!(out.contains("report.md"));
+    let report = std::fs::read_to_string(d.join("authors/report.md")).unwrap();
+    assert!(
+        report.contains("| Average J DGM | 5.26 (5.26) | 4.26 (4.26) | 5.12 (5.12) |"),
+        "{report}"
+    );
+    for f in [
+        "value_swirl",
+        "control_current",
+        "trajectories_constant",
+        "differences_swirl",
+    ] {
+        for ext in ["png", "svg"] {
+            let p = d.join(format!("authors/figures/{f}.{ext}"));
+            assert!(
+                std::fs::metadata(&p).unwrap().len() > 10_000,
+                "{}",
+                p.display()
+            );
+        }
+    }
+    let svg = std::fs::read_to_string(d.join("authors/figures/value_swirl.svg")).unwrap();
+    assert!(svg.contains("@font-face") && svg.contains("font/ttf;base64"));
+    let cfg = tiny_config(&d);
+    std::fs::write(&cfg, format!("{TINY}steps = 4\n")).unwrap();
+    let small = d.join("s.csv");
+    std::fs::write(&small, "x,y,vx,vy\n1,2,0,0\n-3,4,0.5,-0.5\n").unwrap();
+    ok(&auv(&[
+        "reproduce",
+        "--config",
+        &cfg,
+        "--initial-states",
+        &s(&small),
+        "--out",
+        &s(&d.join("tiny")),
+        "--quiet",
+    ]));
+    let report = std::fs::read_to_string(d.join("tiny/report.md")).unwrap();
+    assert!(
+        report.contains("Table 1") && report.contains("width = 6") && report.contains("Timings"),
+        "{report}"
+    );
+    assert!(d.join("tiny/figures/losses.png").exists());
+    assert!(d.join("tiny/results.json").exists());
+}
+
+#[test]
+fn bench_prints_a_median() {
+    let out = ok(&auv(&["bench", "--points", "200", "--steps", "2"]));
+    let line = out.lines().find(|l| l.starts_with("bench:")).unwrap();
+    assert!(
+        line.ends_with("s/step") && line.contains("median") && line.contains("GFLOP/s"),
+        "{line}"
+    );
+}
