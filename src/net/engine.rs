@@ -292,8 +292,13 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
         tanh_inplace(&mut h[..n * w]);
         // S' = (1 - G) * H + Z * S
         let (z, g) = (&f.z[l], &f.g[l]);
-        for i in 0..n * w {
-            s_next[i] = (T::one() - g[i]) * h[i] + z[i] * s[i];
+        {
+            let nw = n * w;
+            let (g, h, z, s) = (&g[..nw], &h[..nw], &z[..nw], &s[..nw]);
+            let (s_next,) = (&mut s_next[..nw],);
+            for i in 0..nw {
+                s_next[i] = (T::one() - g[i]) * h[i] + z[i] * s[i];
+            }
         }
     }
     // V = S_L W_1 + b_1
@@ -322,21 +327,36 @@ pub fn input_gradient<T: Real>(
         let (sig, sp) = (&mut sig_lo[l], &sig_hi[0]);
         // dz = sigma' S (1 - Z^2); dg = -sigma' H (1 - G^2); dh = sigma' (1 - G) (1 - H^2)
         let (dz, dg, dh) = (&mut b.dz[l], &mut b.dg[l], &mut b.dh[l]);
-        for i in 0..n * w {
-            let one = T::one();
-            dz[i] = sp[i] * s[i] * (one - z[i] * z[i]);
-            dg[i] = -sp[i] * h[i] * (one - g[i] * g[i]);
-            dh[i] = sp[i] * (one - g[i]) * (one - h[i] * h[i]);
+        {
+            let nw = n * w;
+            let (sp, s, z, h, g) = (&sp[..nw], &s[..nw], &z[..nw], &h[..nw], &g[..nw]);
+            let (dz, dg, dh) = (&mut dz[..nw], &mut dg[..nw], &mut dh[..nw]);
+            for i in 0..nw {
+                let one = T::one();
+                dz[i] = sp[i] * s[i] * (one - z[i] * z[i]);
+                dg[i] = -sp[i] * h[i] * (one - g[i] * g[i]);
+                dh[i] = sp[i] * (one - g[i]) * (one - h[i] * h[i]);
+            }
         }
         // dQ = dh Wh^T; dr = dQ S (1 - R^2)
         mm_bt(n, w, w, dh, w, &p[lo.w[3]..], &mut b.dq[l], false);
         let (dq, dr) = (&b.dq[l], &mut b.dr[l]);
-        for i in 0..n * w {
-            dr[i] = dq[i] * s[i] * (T::one() - r[i] * r[i]);
+        {
+            let nw = n * w;
+            let (dq, s, r) = (&dq[..nw], &s[..nw], &r[..nw]);
+            let (dr,) = (&mut dr[..nw],);
+            for i in 0..nw {
+                dr[i] = dq[i] * s[i] * (T::one() - r[i] * r[i]);
+            }
         }
         // sigma = sigma' Z + dQ R + dz Wz^T + dg Wg^T + dr Wr^T
-        for i in 0..n * w {
-            sig[i] = sp[i] * z[i] + dq[i] * r[i];
+        {
+            let nw = n * w;
+            let (sp, z, dq, r) = (&sp[..nw], &z[..nw], &dq[..nw], &r[..nw]);
+            let (sig,) = (&mut sig[..nw],);
+            for i in 0..nw {
+                sig[i] = sp[i] * z[i] + dq[i] * r[i];
+            }
         }
         mm_bt(n, w, w, dz, w, &p[lo.w[0]..], sig, true);
         mm_bt(n, w, w, dg, w, &p[lo.w[1]..], sig, true);
@@ -347,9 +367,14 @@ pub fn input_gradient<T: Real>(
         }
     }
     // d0 = sigma_0 (1 - S_0^2); g += d0 W^T
-    let s0 = &f.s[0];
-    for i in 0..n * w {
-        b.d0[i] = b.sig[0][i] * (T::one() - s0[i] * s0[i]);
+    let (s0, sig0, d0) = (&f.s[0], &b.sig[0], &mut b.d0);
+    {
+        let nw = n * w;
+        let (sig0, s0) = (&sig0[..nw], &s0[..nw]);
+        let (d0,) = (&mut d0[..nw],);
+        for i in 0..nw {
+            d0[i] = sig0[i] * (T::one() - s0[i] * s0[i]);
+        }
     }
     mm_bt(n, w, INPUTS, &b.d0, w, &p[lay.w0..], &mut b.gx, true);
 }
@@ -375,10 +400,15 @@ pub fn reverse_input_gradient<T: Real>(
     // From d0 = sigma_0 (1 - S_0^2): sigma_0_bar = d0_bar (1 - S_0^2); S_0_hat = -2 d0_bar sigma_0 S_0.
     mm(n, INPUTS, w, gb, INPUTS, &p[lay.w0..], zb, false);
     mm_at(n, INPUTS, w, gb, INPUTS, &b.d0, w, &mut grad[lay.w0..]);
-    let s0 = &f.s[0];
-    for i in 0..n * w {
-        sigbar[i] = zb[i] * (one - s0[i] * s0[i]);
-        a.s_hat[0][i] = -two * zb[i] * b.sig[0][i] * s0[i];
+    let (s0, sig0, sh0) = (&f.s[0], &b.sig[0], &mut a.s_hat[0]);
+    {
+        let nw = n * w;
+        let (zb, s0, sig0) = (&zb[..nw], &s0[..nw], &sig0[..nw]);
+        let (sigbar, sh0) = (&mut sigbar[..nw], &mut sh0[..nw]);
+        for i in 0..nw {
+            sigbar[i] = zb[i] * (one - s0[i] * s0[i]);
+            sh0[i] = -two * zb[i] * sig0[i] * s0[i];
+        }
     }
     for (l, lo) in lay.layers.iter().enumerate() {
         let (s, z, g, r, h) = (&f.s[l], &f.z[l], &f.g[l], &f.r[l], &f.h[l]);
@@ -408,11 +438,16 @@ pub fn reverse_input_gradient<T: Real>(
         // From dr = dQ S (1 - R^2): dQ_bar += dr_bar S (1 - R^2); S_hat += dr_bar dQ (1 - R^2);
         //   R_hat += -2 dr_bar dQ S R.
         let (r_hat, s_hat) = (&mut a.r_hat[l], &mut a.s_hat[l]);
-        for i in 0..n * w {
-            let drr = rb[i] * (one - r[i] * r[i]);
-            r_hat[i] = sigbar[i] * dq[i] - two * rb[i] * dq[i] * s[i] * r[i];
-            qb[i] = sigbar[i] * r[i] + drr * s[i];
-            s_hat[i] = s_hat[i] + drr * dq[i];
+        {
+            let nw = n * w;
+            let (rb, r, sigbar, dq, s) = (&rb[..nw], &r[..nw], &sigbar[..nw], &dq[..nw], &s[..nw]);
+            let (r_hat, qb, s_hat) = (&mut r_hat[..nw], &mut qb[..nw], &mut s_hat[..nw]);
+            for i in 0..nw {
+                let drr = rb[i] * (one - r[i] * r[i]);
+                r_hat[i] = sigbar[i] * dq[i] - two * rb[i] * dq[i] * s[i] * r[i];
+                qb[i] = sigbar[i] * r[i] + drr * s[i];
+                s_hat[i] = s_hat[i] + drr * dq[i];
+            }
         }
         // From dQ = dh Wh^T: dh_bar += dQ_bar Wh; Wh_grad += dQ_bar^T dh.
         mm(n, w, w, qb, w, &p[lo.w[3]..], hb, true);
@@ -420,16 +455,37 @@ pub fn reverse_input_gradient<T: Real>(
         // From dz = sigma' S (1 - Z^2), dg = -sigma' H (1 - G^2), dh = sigma' (1 - G) (1 - H^2)
         // and sigma = sigma' Z + ...: the adjoints of Z, G, H, S and sigma'.
         let (z_hat, g_hat, h_hat) = (&mut a.z_hat[l], &mut a.g_hat[l], &mut a.h_hat[l]);
-        for i in 0..n * w {
-            let (zz, gg, hh) = (one - z[i] * z[i], one - g[i] * g[i], one - h[i] * h[i]);
-            let dzt = zb[i] * zz; // adjoint of dZ = sigma' S
-            let dgt = gbr[i] * gg; // adjoint of dG = -sigma' H
-            let dht = hb[i] * hh; // adjoint of dH = sigma' (1 - G)
-            z_hat[i] = -two * zb[i] * sp[i] * s[i] * z[i] + sigbar[i] * sp[i];
-            g_hat[i] = two * gbr[i] * sp[i] * h[i] * g[i] - dht * sp[i];
-            h_hat[i] = -two * hb[i] * sp[i] * (one - g[i]) * h[i] - dgt * sp[i];
-            s_hat[i] = s_hat[i] + dzt * sp[i];
-            sigbar_next[i] = dht * (one - g[i]) - dgt * h[i] + dzt * s[i] + sigbar[i] * z[i];
+        {
+            let nw = n * w;
+            let (z, g, h, zb, gbr, hb, sp, s, sigbar) = (
+                &z[..nw],
+                &g[..nw],
+                &h[..nw],
+                &zb[..nw],
+                &gbr[..nw],
+                &hb[..nw],
+                &sp[..nw],
+                &s[..nw],
+                &sigbar[..nw],
+            );
+            let (z_hat, g_hat, h_hat, s_hat, sigbar_next) = (
+                &mut z_hat[..nw],
+                &mut g_hat[..nw],
+                &mut h_hat[..nw],
+                &mut s_hat[..nw],
+                &mut sigbar_next[..nw],
+            );
+            for i in 0..nw {
+                let (zz, gg, hh) = (one - z[i] * z[i], one - g[i] * g[i], one - h[i] * h[i]);
+                let dzt = zb[i] * zz; // adjoint of dZ = sigma' S
+                let dgt = gbr[i] * gg; // adjoint of dG = -sigma' H
+                let dht = hb[i] * hh; // adjoint of dH = sigma' (1 - G)
+                z_hat[i] = -two * zb[i] * sp[i] * s[i] * z[i] + sigbar[i] * sp[i];
+                g_hat[i] = two * gbr[i] * sp[i] * h[i] * g[i] - dht * sp[i];
+                h_hat[i] = -two * hb[i] * sp[i] * (one - g[i]) * h[i] - dgt * sp[i];
+                s_hat[i] = s_hat[i] + dzt * sp[i];
+                sigbar_next[i] = dht * (one - g[i]) - dgt * h[i] + dzt * s[i] + sigbar[i] * z[i];
+            }
         }
         std::mem::swap(sigbar, sigbar_next);
     }
@@ -458,18 +514,38 @@ pub fn reverse_forward<T: Real>(
         let (s, z, g, r, h, q) = (&f.s[l], &f.z[l], &f.g[l], &f.r[l], &f.h[l], &f.q[l]);
         let (sh_lo, sh_hi) = a.s_hat.split_at_mut(l + 1);
         let (s_hat, sp_hat) = (&mut sh_lo[l], &sh_hi[0]);
+        let (xh, xg, xz, xr) = (&a.h_hat[l], &a.g_hat[l], &a.z_hat[l], &a.r_hat[l]);
         // From S' = (1 - G) H + Z S: H_hat += S'_hat (1 - G); G_hat -= S'_hat H; Z_hat += S'_hat S;
         // S_hat += S'_hat Z. Then a_* = *_hat (1 - *^2) (tanh').
-        for i in 0..n * w {
-            let (eh, eg, ez, es) = if with_extras {
-                (a.h_hat[l][i], a.g_hat[l][i], a.z_hat[l][i], s_hat[i])
-            } else {
-                (T::zero(), T::zero(), T::zero(), T::zero())
-            };
-            ah[i] = (eh + sp_hat[i] * (one - g[i])) * (one - h[i] * h[i]);
-            ag[i] = (eg - sp_hat[i] * h[i]) * (one - g[i] * g[i]);
-            az[i] = (ez + sp_hat[i] * s[i]) * (one - z[i] * z[i]);
-            s_hat[i] = es + sp_hat[i] * z[i];
+        {
+            let nw = n * w;
+            let (xh, xg, xz, sp_hat, g, h, s, z) = (
+                &xh[..nw],
+                &xg[..nw],
+                &xz[..nw],
+                &sp_hat[..nw],
+                &g[..nw],
+                &h[..nw],
+                &s[..nw],
+                &z[..nw],
+            );
+            let (s_hat, ah, ag, az) = (
+                &mut s_hat[..nw],
+                &mut ah[..nw],
+                &mut ag[..nw],
+                &mut az[..nw],
+            );
+            for i in 0..nw {
+                let (eh, eg, ez, es) = if with_extras {
+                    (xh[i], xg[i], xz[i], s_hat[i])
+                } else {
+                    (T::zero(), T::zero(), T::zero(), T::zero())
+                };
+                ah[i] = (eh + sp_hat[i] * (one - g[i])) * (one - h[i] * h[i]);
+                ag[i] = (eg - sp_hat[i] * h[i]) * (one - g[i] * g[i]);
+                az[i] = (ez + sp_hat[i] * s[i]) * (one - z[i] * z[i]);
+                s_hat[i] = es + sp_hat[i] * z[i];
+            }
         }
         // From H = tanh(X Uh + Q Wh + bh): Wh_grad += Q^T a_h; Uh_grad += X^T a_h; bh_grad += sum a_h;
         // Q_hat = a_h Wh^T; then Q = S R: S_hat += Q_hat R; R_hat += Q_hat S.
@@ -477,14 +553,15 @@ pub fn reverse_forward<T: Real>(
         mm_at(n, INPUTS, w, x, INPUTS, ah, w, &mut grad[lo.u[3]..]);
         colsum_acc(n, w, ah, &mut grad[lo.b[3]..]);
         mm_bt(n, w, w, ah, w, &p[lo.w[3]..], qh, false);
-        for i in 0..n * w {
-            let er = if with_extras {
-                a.r_hat[l][i]
-            } else {
-                T::zero()
-            };
-            s_hat[i] = s_hat[i] + qh[i] * r[i];
-            ar[i] = (er + qh[i] * s[i]) * (one - r[i] * r[i]);
+        {
+            let nw = n * w;
+            let (qh, r, s, xr) = (&qh[..nw], &r[..nw], &s[..nw], &xr[..nw]);
+            let (s_hat, ar) = (&mut s_hat[..nw], &mut ar[..nw]);
+            for i in 0..nw {
+                let er = if with_extras { xr[i] } else { T::zero() };
+                s_hat[i] = s_hat[i] + qh[i] * r[i];
+                ar[i] = (er + qh[i] * s[i]) * (one - r[i] * r[i]);
+            }
         }
         // From * = tanh(X U* + S W* + b*): W*_grad += S^T a_*; U*_grad += X^T a_*;
         // b*_grad += sum a_*; S_hat += a_* W*^T.
@@ -496,9 +573,14 @@ pub fn reverse_forward<T: Real>(
         }
     }
     // From S_0 = tanh(X W + b): a_0 = S_0_hat (1 - S_0^2); W_grad += X^T a_0; b_grad += sum a_0.
-    let s0 = &f.s[0];
-    for i in 0..n * w {
-        az[i] = a.s_hat[0][i] * (one - s0[i] * s0[i]);
+    let (s0, sh0) = (&f.s[0], &a.s_hat[0]);
+    {
+        let nw = n * w;
+        let (sh0, s0) = (&sh0[..nw], &s0[..nw]);
+        let (az,) = (&mut az[..nw],);
+        for i in 0..nw {
+            az[i] = sh0[i] * (one - s0[i] * s0[i]);
+        }
     }
     mm_at(n, INPUTS, w, x, INPUTS, az, w, &mut grad[lay.w0..]);
     colsum_acc(n, w, az, &mut grad[lay.b0..]);
@@ -594,7 +676,7 @@ fn residual_and_adjoint<T: Real>(
     sum
 }
 
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 enum Part {
     Interior,
     Terminal,
@@ -621,55 +703,20 @@ pub fn loss_and_gradient<T: Real>(
     let per = tasks.len().div_ceil(groups);
     let plen = net.params.len();
     let (si, st) = (2.0 / ni.max(1) as f64, 2.0 / nt.max(1) as f64);
-    let w = net.arch.width;
     let partials: Vec<(f64, f64, Vec<T>)> = tasks
         .par_chunks(per.max(1))
         .map(|group| {
             let mut ws = Workspace::new(&net.arch, CHUNK);
             let mut g = zeros::<T>(plen);
-            let (mut li, mut lt) = (0.0, 0.0);
-            for &(part, s, e) in group {
-                let n = e - s;
-                match part {
-                    Part::Interior => {
-                        let x = &interior.x[s * INPUTS..e * INPUTS];
-                        forward(net, x, n, &mut ws.fwd);
-                        input_gradient(net, n, &ws.fwd, &mut ws.bwd);
-                        li += residual_and_adjoint(
-                            &ws.bwd.gx,
-                            &interior.d[s * INPUTS..e * INPUTS],
-                            &interior.c[s..e],
-                            n,
-                            si,
-                            &mut ws.adj.gx_bar,
-                        );
-                        reverse_input_gradient(net, n, &ws.fwd, &ws.bwd, &mut ws.adj, &mut g);
-                        reverse_forward(net, x, n, &ws.fwd, &mut ws.adj, true, &mut g);
-                    }
-                    Part::Terminal => {
-                        let x = &terminal.x[s * INPUTS..e * INPUTS];
-                        forward(net, x, n, &mut ws.fwd);
-                        // e = V - K; loss += e^2; V_bar = 2 e / N_t; S_L_hat = V_bar W_1^T;
-                        // W_1_grad += S_L^T V_bar; b_1_grad += sum V_bar.
-                        let lay = &net.layout;
-                        let top = lay.layers.len();
-                        let wf = &net.params[lay.wf..lay.wf + w];
-                        for i in 0..n {
-                            let err = ws.fwd.v[i] - terminal.target[s + i];
-                            lt += err.as_f64() * err.as_f64();
-                            let vb = T::of(st) * err;
-                            ws.fwd.v[i] = vb; // reuse as V_bar
-                            let row = &mut ws.adj.s_hat[top][i * w..(i + 1) * w];
-                            for (o, wv) in row.iter_mut().zip(wf) {
-                                *o = vb * *wv;
-                            }
-                            g[lay.bf] = g[lay.bf] + vb;
-                        }
-                        mm_at(n, w, 1, &ws.fwd.s[top], w, &ws.fwd.v, 1, &mut g[lay.wf..]);
-                        reverse_forward(net, x, n, &ws.fwd, &mut ws.adj, false, &mut g);
-                    }
-                }
-            }
+            let job = Group {
+                net,
+                interior,
+                terminal,
+                tasks: group,
+                si,
+                st,
+            };
+            let (li, lt) = job.run(&mut ws, &mut g);
             (li, lt, g)
         })
         .collect();
@@ -685,6 +732,76 @@ pub fn loss_and_gradient<T: Real>(
     LossParts {
         interior: li / ni.max(1) as f64,
         terminal: lt / nt.max(1) as f64,
+    }
+}
+
+/// One fixed group of chunks of a batch, processed on one thread.
+struct Group<'a, T> {
+    net: &'a DgmNet<T>,
+    interior: &'a InteriorBatch<T>,
+    terminal: &'a TerminalBatch<T>,
+    tasks: &'a [(Part, usize, usize)],
+    si: f64,
+    st: f64,
+}
+
+impl<T: Real> Group<'_, T> {
+    /// Processes every chunk of the group: returns the interior and terminal squared-error sums
+    /// and adds the group's gradient to `g`.
+    fn run(&self, ws: &mut Workspace<T>, g: &mut [T]) -> (f64, f64) {
+        let Group {
+            net,
+            interior,
+            terminal,
+            tasks,
+            si,
+            st,
+        } = *self;
+        let w = net.arch.width;
+        let (mut li, mut lt) = (0.0, 0.0);
+        for &(part, s, e) in tasks {
+            let n = e - s;
+            match part {
+                Part::Interior => {
+                    let x = &interior.x[s * INPUTS..e * INPUTS];
+                    forward(net, x, n, &mut ws.fwd);
+                    input_gradient(net, n, &ws.fwd, &mut ws.bwd);
+                    li += residual_and_adjoint(
+                        &ws.bwd.gx,
+                        &interior.d[s * INPUTS..e * INPUTS],
+                        &interior.c[s..e],
+                        n,
+                        si,
+                        &mut ws.adj.gx_bar,
+                    );
+                    reverse_input_gradient(net, n, &ws.fwd, &ws.bwd, &mut ws.adj, g);
+                    reverse_forward(net, x, n, &ws.fwd, &mut ws.adj, true, g);
+                }
+                Part::Terminal => {
+                    let x = &terminal.x[s * INPUTS..e * INPUTS];
+                    forward(net, x, n, &mut ws.fwd);
+                    // e = V - K; loss += e^2; V_bar = 2 e / N_t; S_L_hat = V_bar W_1^T;
+                    // W_1_grad += S_L^T V_bar; b_1_grad += sum V_bar.
+                    let lay = &net.layout;
+                    let top = lay.layers.len();
+                    let wf = &net.params[lay.wf..lay.wf + w];
+                    for i in 0..n {
+                        let err = ws.fwd.v[i] - terminal.target[s + i];
+                        lt += err.as_f64() * err.as_f64();
+                        let vb = T::of(st) * err;
+                        ws.fwd.v[i] = vb; // reuse as V_bar
+                        let row = &mut ws.adj.s_hat[top][i * w..(i + 1) * w];
+                        for (o, wv) in row.iter_mut().zip(wf) {
+                            *o = vb * *wv;
+                        }
+                        g[lay.bf] = g[lay.bf] + vb;
+                    }
+                    mm_at(n, w, 1, &ws.fwd.s[top], w, &ws.fwd.v, 1, &mut g[lay.wf..]);
+                    reverse_forward(net, x, n, &ws.fwd, &mut ws.adj, false, g);
+                }
+            }
+        }
+        (li, lt)
     }
 }
 

@@ -173,7 +173,10 @@ fn tanh_f32_one(x: f32) -> f32 {
         + r * (1.0
             + r * (0.5
                 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
-    let scale = f32::from_bits(((kf as i32 + 127) as u32) << 23);
+    // 2^k from the bits of kf + MAGIC, whose low mantissa bits hold the integer k (integer
+    // operations only, so the loop vectorises).
+    let k = (kf + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits());
+    let scale = f32::from_bits(k.wrapping_add(127) << 23);
     let e = p * scale;
     let large = 1.0 - 2.0 / (e + 1.0);
     let t = if ax <= 1.5 { small } else { large };
