@@ -10,18 +10,21 @@ use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Composite Simpson's rule on possibly uneven nodes `x` (as `scipy.integrate.simpson`): for each
-/// pair of intervals `h0, h1`,
-/// `(h0 + h1)/6 [(2 - h1/h0) y0 + (h0 + h1)^2/(h0 h1) y1 + (2 - h0/h1) y2]`; an odd last
-/// interval is integrated with the parabola through the last three nodes.
-pub fn simpson(y: &[f64], x: &[f64]) -> f64 {
-    assert_eq!(y.len(), x.len(), "simpson: y and x differ in length");
-    let n = y.len();
+/// Weights `w` of composite Simpson's rule on possibly uneven nodes `x` (as
+/// `scipy.integrate.simpson`), so that the integral of samples `y` is `sum_k w_k y_k`: each pair
+/// of intervals `h0, h1` contributes `(h0 + h1)/6 [(2 - h1/h0) y0 + (h0 + h1)^2/(h0 h1) y1 +
+/// (2 - h0/h1) y2]`; an odd last interval is integrated with the parabola through the last three
+/// nodes.
+pub fn simpson_weights(x: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    let mut w = vec![0.0; n];
     if n < 2 {
-        return 0.0;
+        return w;
     }
     if n == 2 {
-        return 0.5 * (x[1] - x[0]) * (y[0] + y[1]);
+        w[0] = 0.5 * (x[1] - x[0]);
+        w[1] = w[0];
+        return w;
     }
     let intervals = n - 1;
     let even_end = if intervals.is_multiple_of(2) {
@@ -29,26 +32,28 @@ pub fn simpson(y: &[f64], x: &[f64]) -> f64 {
     } else {
         n - 2
     };
-    let mut sum = 0.0;
     let mut i = 0;
     while i + 2 <= even_end {
         let (h0, h1) = (x[i + 1] - x[i], x[i + 2] - x[i + 1]);
         let hs = h0 + h1;
-        sum += hs / 6.0
-            * (y[i] * (2.0 - h1 / h0)
-                + y[i + 1] * hs * hs / (h0 * h1)
-                + y[i + 2] * (2.0 - h0 / h1));
+        w[i] += hs / 6.0 * (2.0 - h1 / h0);
+        w[i + 1] += hs / 6.0 * hs * hs / (h0 * h1);
+        w[i + 2] += hs / 6.0 * (2.0 - h0 / h1);
         i += 2;
     }
     if !intervals.is_multiple_of(2) {
-        // Integral over [x_{n-2}, x_{n-1}] of the parabola through the last three nodes.
         let (h0, h1) = (x[n - 2] - x[n - 3], x[n - 1] - x[n - 2]);
-        let alpha = (2.0 * h1 * h1 + 3.0 * h0 * h1) / (6.0 * (h0 + h1));
-        let beta = (h1 * h1 + 3.0 * h0 * h1) / (6.0 * h0);
-        let eta = h1 * h1 * h1 / (6.0 * h0 * (h0 + h1));
-        sum += alpha * y[n - 1] + beta * y[n - 2] - eta * y[n - 3];
+        w[n - 1] += (2.0 * h1 * h1 + 3.0 * h0 * h1) / (6.0 * (h0 + h1));
+        w[n - 2] += (h1 * h1 + 3.0 * h0 * h1) / (6.0 * h0);
+        w[n - 3] -= h1 * h1 * h1 / (6.0 * h0 * (h0 + h1));
     }
-    sum
+    w
+}
+
+/// Composite Simpson's rule: `sum_k w_k y_k` with [`simpson_weights`].
+pub fn simpson(y: &[f64], x: &[f64]) -> f64 {
+    assert_eq!(y.len(), x.len(), "simpson: y and x differ in length");
+    simpson_weights(x).iter().zip(y).map(|(w, v)| w * v).sum()
 }
 
 /// Surrogate cost of a trajectory (Table 1): `L` at the initial state and after each step,
@@ -85,6 +90,32 @@ pub struct Comparison {
     pub J_dgm: Vec<f64>,
     /// Per-state costs of the baseline.
     pub J_baseline: Vec<f64>,
+    /// Mean optimal cost (with `--optimal`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_J_optimal: Option<f64>,
+    /// Per-state optimal costs (with `--optimal`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub J_optimal: Option<Vec<f64>>,
+    /// `mean J_dgm - mean J_optimal` (with `--optimal`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gap_dgm: Option<f64>,
+    /// `gap_dgm / |mean J_optimal|`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relative_gap_dgm: Option<f64>,
+    /// `mean J_baseline - mean J_optimal`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gap_baseline: Option<f64>,
+    /// `gap_baseline / |mean J_optimal|`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relative_gap_baseline: Option<f64>,
+    /// Share of the baseline's gap that DGM closes:
+    /// `(mean J_baseline - mean J_dgm) / (mean J_baseline - mean J_optimal)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gap_closed_dgm: Option<f64>,
+    /// States where the optimum is worse than a policy by more than 1e-6 (a missed optimum;
+    /// reported, not hidden).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lower_bound_violations: Option<Vec<usize>>,
 }
 
 #[allow(non_snake_case)]
@@ -101,7 +132,34 @@ impl Comparison {
             improvement_proportion: diffs.iter().filter(|d| **d <= 0.0).count() as f64 / n,
             J_dgm,
             J_baseline,
+            mean_J_optimal: None,
+            J_optimal: None,
+            gap_dgm: None,
+            relative_gap_dgm: None,
+            gap_baseline: None,
+            relative_gap_baseline: None,
+            gap_closed_dgm: None,
+            lower_bound_violations: None,
         }
+    }
+
+    /// Adds the optimum's statistics.
+    pub fn with_optimal(mut self, J_optimal: Vec<f64>) -> Self {
+        let n = J_optimal.len().max(1) as f64;
+        let mo = J_optimal.iter().sum::<f64>() / n;
+        let violations: Vec<usize> = (0..J_optimal.len())
+            .filter(|&i| J_optimal[i] > self.J_dgm[i].min(self.J_baseline[i]) + 1e-6)
+            .collect();
+        self.mean_J_optimal = Some(mo);
+        self.gap_dgm = Some(self.mean_J_dgm - mo);
+        self.gap_baseline = Some(self.mean_J_baseline - mo);
+        self.relative_gap_dgm = Some((self.mean_J_dgm - mo) / mo.abs());
+        self.relative_gap_baseline = Some((self.mean_J_baseline - mo) / mo.abs());
+        self.gap_closed_dgm =
+            Some((self.mean_J_baseline - self.mean_J_dgm) / (self.mean_J_baseline - mo));
+        self.lower_bound_violations = Some(violations);
+        self.J_optimal = Some(J_optimal);
+        self
     }
 }
 

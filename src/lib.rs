@@ -18,6 +18,7 @@ pub mod error;
 pub mod evaluate;
 pub mod fsutil;
 pub mod net;
+pub mod optimal;
 pub mod plots;
 pub mod policy;
 pub mod problem;

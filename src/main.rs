@@ -79,6 +79,28 @@ enum Command {
         /// Optional per-state CSV.
         #[arg(long)]
         csv: Option<PathBuf>,
+        /// Also compute the true optimum of both problems and the gaps to it.
+        #[arg(long)]
+        optimal: bool,
+    },
+    /// The true optimum of both problems for each initial state, by direct optimisation over the
+    /// whole control sequence (adjoint gradients, L-BFGS, multi-start).
+    Optimal {
+        /// Disturbance field.
+        #[arg(long, value_enum)]
+        disturbance: DisturbanceName,
+        /// CSV of initial states (x,y,vx,vy).
+        #[arg(long)]
+        initial_states: PathBuf,
+        /// Output JSON: surrogate and original, each with J_optimal and controls.
+        #[arg(long)]
+        json: PathBuf,
+        /// A network whose closed-loop controls serve as an extra warm start.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Plan one DGM trajectory from a state: time, state, control and cost so far.
     Plan {
@@ -120,6 +142,21 @@ enum Command {
         /// No progress bars.
         #[arg(long)]
         quiet: bool,
+        /// Skip the true optimum (computed by default).
+        #[arg(long)]
+        no_optimal: bool,
+    },
+    /// Draw initial states as the paper does (x, y ~ U[-8, 8] m, vx, vy ~ U[-2, 2] m/s) into a CSV.
+    SampleStates {
+        /// Number of states.
+        #[arg(long, default_value_t = 100)]
+        count: usize,
+        /// Seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output CSV (columns x,y,vx,vy).
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Time full training steps (forward, derivatives, loss, gradients, Adam).
     Bench {
@@ -258,12 +295,19 @@ fn run(command: Command) -> Result<()> {
             disturbance,
             json,
             csv,
+            optimal,
         } => {
             let (policy, dynamics, cfg) = load_model(&model, disturbance)?;
             let states = read_initial_states(&initial_states)?;
             warn_outside(&states, cfg.as_ref(), &initial_states);
-            let run = evaluate(&states, &Protocol::paper(dynamics), &policy);
-            let ev = &run.evaluation;
+            let protocol = Protocol::paper(dynamics);
+            let run = evaluate(&states, &protocol, &policy);
+            let ev = if optimal {
+                auv_dgm::optimal::add_optimum(run.evaluation, &states, &protocol, &policy, true).0
+            } else {
+                run.evaluation
+            };
+            let ev = &ev;
             let text = serde_json::to_string_pretty(ev).context("serialising the evaluation")?;
             write_atomic(&json, text.as_bytes())?;
             if let Some(c) = csv {
@@ -277,7 +321,73 @@ fn run(command: Command) -> Result<()> {
                     "{name}: mean J DGM {:.4}, baseline {:.4}, e {:.4}, improvement proportion {:.2}",
                     c.mean_J_dgm, c.mean_J_baseline, c.e, c.improvement_proportion
                 );
+                if let (Some(mo), Some(gd), Some(gb), Some(cl), Some(v)) = (
+                    c.mean_J_optimal,
+                    c.relative_gap_dgm,
+                    c.relative_gap_baseline,
+                    c.gap_closed_dgm,
+                    &c.lower_bound_violations,
+                ) {
+                    println!(
+                        "  optimum {mo:.4}: DGM {:+.1}% above it, baseline {:+.1}%, DGM closes {:.0}% of the baseline's gap",
+                        100.0 * gd,
+                        100.0 * gb,
+                        100.0 * cl
+                    );
+                    if !v.is_empty() {
+                        eprintln!(
+                            "warning: {name}: the optimiser missed the optimum at states {v:?} (a policy did better)"
+                        );
+                    }
+                }
             }
+            Ok(())
+        }
+        Command::Optimal {
+            disturbance,
+            initial_states,
+            json,
+            model,
+            quiet,
+        } => {
+            let states = read_initial_states(&initial_states)?;
+            let protocol = Protocol::paper(Dynamics::new(Disturbance::preset(disturbance)));
+            let policies: Vec<DgmPolicy> = match &model {
+                Some(m) => vec![load_model(m, Some(disturbance))?.0],
+                None => vec![],
+            };
+            let refs: Vec<&dyn auv_dgm::policy::Policy> = policies
+                .iter()
+                .map(|p| p as &dyn auv_dgm::policy::Policy)
+                .collect();
+            let bar = (!quiet).then(|| indicatif::ProgressBar::new(states.len() as u64));
+            let tick = || {
+                if let Some(b) = &bar {
+                    b.inc(1);
+                }
+            };
+            let t = std::time::Instant::now();
+            let opt =
+                auv_dgm::optimal::optimise(&states, &protocol, &refs, &Default::default(), &tick);
+            if let Some(b) = &bar {
+                b.finish_and_clear();
+            }
+            let o = auv_dgm::optimal::Optimum::from_states(&opt);
+            write_atomic(
+                &json,
+                serde_json::to_string(&o)
+                    .context("serialising the optimum")?
+                    .as_bytes(),
+            )?;
+            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+            println!(
+                "{} states in {:.1} s: mean optimal surrogate cost {:.4}, mean minimum reach time {:.4} s -> {}",
+                states.len(),
+                t.elapsed().as_secs_f64(),
+                mean(&o.surrogate.J_optimal),
+                mean(&o.original.J_optimal),
+                json.display()
+            );
             Ok(())
         }
         Command::Plan {
@@ -361,6 +471,7 @@ fn run(command: Command) -> Result<()> {
             config,
             out,
             quiet,
+            no_optimal,
         } => {
             let opts = auv_dgm::report::ReproduceOptions {
                 preset,
@@ -370,9 +481,25 @@ fn run(command: Command) -> Result<()> {
                 config,
                 out,
                 progress: !quiet,
+                optimal: !no_optimal,
             };
             let report = auv_dgm::report::reproduce(&opts)?;
             println!("report -> {}", report.display());
+            Ok(())
+        }
+        Command::SampleStates { count, seed, out } => {
+            if count == 0 {
+                bail!("--count must be at least 1");
+            }
+            let mut text = String::from("x,y,vx,vy\n");
+            for st in auv_dgm::report::paper_initial_states(count, seed) {
+                text.push_str(&format!(
+                    "{:.17},{:.17},{:.17},{:.17}\n",
+                    st[0], st[1], st[2], st[3]
+                ));
+            }
+            write_atomic(&out, text.as_bytes())?;
+            println!("{count} states (seed {seed}) -> {}", out.display());
             Ok(())
         }
         Command::Bench {

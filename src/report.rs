@@ -55,6 +55,8 @@ pub struct ReproduceOptions {
     pub out: PathBuf,
     /// Show progress bars.
     pub progress: bool,
+    /// Compute the true optimum of both problems and show every gap to it.
+    pub optimal: bool,
 }
 
 /// 100 initial states drawn as the paper describes (x, y in [-8, 8] m, vx, vy in [-2, 2] m/s).
@@ -82,6 +84,7 @@ struct Entry {
     evaluation: Evaluation,
     train_seconds: Option<f64>,
     eval_seconds: f64,
+    optimal_seconds: Option<f64>,
     config: Option<Config>,
     losses: Option<LossCurve>,
     figures: Vec<PathBuf>,
@@ -166,8 +169,39 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         );
         let policy = DgmPolicy::new(net, "DGM");
         let te = Instant::now();
-        let run = evaluate(&states, &Protocol::paper(dynamics.clone()), &policy);
+        let protocol = Protocol::paper(dynamics.clone());
+        let mut run = evaluate(&states, &protocol, &policy);
         let eval_seconds = te.elapsed().as_secs_f64();
+        let to = Instant::now();
+        let mut optimal_trajectories = Vec::new();
+        let mut optimal_seconds = None;
+        if opts.optimal {
+            if opts.progress {
+                eprintln!("optimum for {name}");
+            }
+            let (ev, per_state) = crate::optimal::add_optimum(
+                run.evaluation.clone(),
+                &states,
+                &protocol,
+                &policy,
+                opts.progress,
+            );
+            run.evaluation = ev;
+            optimal_trajectories = per_state
+                .iter()
+                .zip(&states)
+                .map(|(o, s)| crate::simulate::Trajectory {
+                    states: crate::simulate::simulate_controls(
+                        s,
+                        &o.surrogate_controls,
+                        &dynamics,
+                        protocol.grid.dt,
+                    ),
+                    controls: o.surrogate_controls.clone(),
+                })
+                .collect();
+            optimal_seconds = Some(to.elapsed().as_secs_f64());
+        }
         let mut figures = Vec::new();
         let times = [1e-10, 2.5, 5.0, 7.5];
         figures.extend(plots::value_figure(
@@ -186,20 +220,28 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             &figdir.join(format!("control_{name}")),
         )?);
         let k = states.len().min(8);
+        let mut sets = vec![
+            TrajectorySet {
+                label: "DGM".into(),
+                color: RGBColor(210, 30, 30),
+                trajectories: &run.policy[..k],
+            },
+            TrajectorySet {
+                label: "baseline".into(),
+                color: RGBColor(30, 60, 210),
+                trajectories: &run.baseline[..k],
+            },
+        ];
+        if !optimal_trajectories.is_empty() {
+            sets.push(TrajectorySet {
+                label: "optimal (surrogate)".into(),
+                color: RGBColor(20, 150, 60),
+                trajectories: &optimal_trajectories[..k],
+            });
+        }
         figures.extend(plots::trajectory_figure(
             &dynamics.disturbance,
-            &[
-                TrajectorySet {
-                    label: "DGM".into(),
-                    color: RGBColor(210, 30, 30),
-                    trajectories: &run.policy[..k],
-                },
-                TrajectorySet {
-                    label: "baseline".into(),
-                    color: RGBColor(30, 60, 210),
-                    trajectories: &run.baseline[..k],
-                },
-            ],
+            &sets,
             10.0,
             &format!("Trajectories, {name} (first {k} initial states)"),
             &figdir.join(format!("trajectories_{name}")),
@@ -229,6 +271,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             evaluation: run.evaluation,
             train_seconds,
             eval_seconds,
+            optimal_seconds,
             config,
             losses,
             figures,
@@ -331,6 +374,15 @@ fn write_report(
             "e",
             "Improvement proportion",
         ];
+        type Getter = fn(&crate::evaluate::Comparison) -> Option<f64>;
+        let optimal_rows: [(&str, Getter); 4] = [
+            ("Average J optimal", |c| c.mean_J_optimal),
+            ("DGM above optimal", |c| c.relative_gap_dgm),
+            ("baseline above optimal", |c| c.relative_gap_baseline),
+            ("share of the baseline's gap DGM closes", |c| {
+                c.gap_closed_dgm
+            }),
+        ];
         for (k, row) in rows.iter().enumerate() {
             let cells: Vec<String> = entries
                 .iter()
@@ -358,20 +410,73 @@ fn write_report(
                 .collect();
             let _ = writeln!(r, "| {row} | {} |", cells.join(" | "));
         }
+        for (k, (row, get)) in optimal_rows.iter().enumerate() {
+            let cells: Vec<String> = entries
+                .iter()
+                .filter_map(|e| {
+                    get(if pick == 0 {
+                        &e.evaluation.surrogate
+                    } else {
+                        &e.evaluation.original
+                    })
+                })
+                .map(|v| {
+                    if k == 0 {
+                        format!("{v:.2}")
+                    } else {
+                        format!("{:.1}%", 100.0 * v)
+                    }
+                })
+                .collect();
+            if cells.len() == entries.len() {
+                let _ = writeln!(r, "| {row} | {} |", cells.join(" | "));
+            }
+        }
+        let missed: Vec<String> = entries
+            .iter()
+            .filter_map(|e| {
+                let c = if pick == 0 {
+                    &e.evaluation.surrogate
+                } else {
+                    &e.evaluation.original
+                };
+                c.lower_bound_violations
+                    .as_ref()
+                    .filter(|v| !v.is_empty())
+                    .map(|v| format!("{}: states {v:?}", e.name))
+            })
+            .collect();
+        if !missed.is_empty() {
+            let _ = writeln!(
+                r,
+                "\n**The optimiser missed the optimum** (a policy did better) at {}.",
+                missed.join("; ")
+            );
+        }
+    }
+    if entries
+        .iter()
+        .any(|e| e.evaluation.surrogate.mean_J_optimal.is_some())
+    {
+        let _ = writeln!(
+            r,
+            "\nThe optimum is computed per state by direct optimisation over all 1000 controls (exact adjoint gradients, L-BFGS, starts from the DGM, baseline and straight-line controls): `auv-dgm optimal`."
+        );
     }
     let _ = writeln!(r, "\n## Timings\n");
     let _ = writeln!(
         r,
-        "| Disturbance | training (s) | evaluation (s) |\n|---|---|---|"
+        "| Disturbance | training (s) | evaluation (s) | optimum (s) |\n|---|---|---|---|"
     );
     for e in entries {
         let _ = writeln!(
             r,
-            "| {} | {} | {:.1} |",
+            "| {} | {} | {:.1} | {} |",
             e.name,
             e.train_seconds
                 .map_or("— (loaded)".into(), |s| format!("{s:.1}")),
-            e.eval_seconds
+            e.eval_seconds,
+            e.optimal_seconds.map_or("—".into(), |s| format!("{s:.1}"))
         );
     }
     let _ = writeln!(r, "\nMachine: {} threads.", rayon::current_num_threads());

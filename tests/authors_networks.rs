@@ -131,3 +131,41 @@ fn authors_tables_reproduce() {
         }
     }
 }
+
+/// The optimum is a lower bound for the baseline and the authors' networks on every reference
+/// state (a violation would be a bug or a missed optimum), and it is well below both.
+#[test]
+fn optimum_bounds_the_authors_networks_and_the_baseline_on_the_reference_states() {
+    use auv_dgm::evaluate::{Protocol, evaluate, read_initial_states};
+    use auv_dgm::policy::DgmPolicy;
+    use auv_dgm::vehicle::Dynamics;
+    let dir = common::reference_dir();
+    let states = read_initial_states(&dir.join("initial_states.csv")).unwrap();
+    for name in auv_dgm::disturbance::DisturbanceName::PAPER {
+        let net = checkpoint::load(&dir.join(format!("authors_dgm_{name}.safetensors")))
+            .unwrap()
+            .net;
+        let protocol = Protocol::paper(Dynamics::new(auv_dgm::disturbance::Disturbance::preset(
+            name,
+        )));
+        let policy = DgmPolicy::new(net, "dgm");
+        let run = evaluate(&states, &protocol, &policy);
+        let (ev, _) =
+            auv_dgm::optimal::add_optimum(run.evaluation, &states, &protocol, &policy, false);
+        for (part, c) in [("surrogate", &ev.surrogate), ("original", &ev.original)] {
+            let v = c.lower_bound_violations.as_ref().unwrap();
+            println!(
+                "{name} {part}: optimum {:.4}, DGM {:+.1}%, baseline {:+.1}%, closed {:.0}%",
+                c.mean_J_optimal.unwrap(),
+                100.0 * c.relative_gap_dgm.unwrap(),
+                100.0 * c.relative_gap_baseline.unwrap(),
+                100.0 * c.gap_closed_dgm.unwrap()
+            );
+            assert!(
+                v.is_empty(),
+                "{name} {part}: the optimum is above a policy at states {v:?}"
+            );
+            assert!(c.mean_J_optimal.unwrap() < c.mean_J_dgm, "{name} {part}");
+        }
+    }
+}

@@ -358,3 +358,102 @@ fn bench_prints_a_median() {
         "{line}"
     );
 }
+
+#[test]
+fn sample_states_writes_a_reproducible_csv() {
+    let d = common::temp_dir("cli_states");
+    let (a, b) = (d.join("a.csv"), d.join("b.csv"));
+    ok(&auv(&[
+        "sample-states",
+        "--count",
+        "7",
+        "--seed",
+        "4",
+        "--out",
+        &s(&a),
+    ]));
+    ok(&auv(&[
+        "sample-states",
+        "--count",
+        "7",
+        "--seed",
+        "4",
+        "--out",
+        &s(&b),
+    ]));
+    let text = std::fs::read_to_string(&a).unwrap();
+    assert_eq!(text, std::fs::read_to_string(&b).unwrap());
+    let states = auv_dgm::evaluate::read_initial_states(&a).unwrap();
+    assert_eq!(states.len(), 7);
+    assert!(
+        states.iter().all(|s| s[0].abs() <= 8.0
+            && s[1].abs() <= 8.0
+            && s[2].abs() <= 2.0
+            && s[3].abs() <= 2.0)
+    );
+}
+
+#[test]
+fn optimal_and_evaluate_with_optimum() {
+    let r = common::reference_dir();
+    let d = common::temp_dir("cli_optimal");
+    let states = d.join("s.csv");
+    std::fs::write(&states, "x,y,vx,vy\n3,-2,0.5,0.5\n-1,4,0,-1\n").unwrap();
+    let json = d.join("opt.json");
+    let model = r.join("authors_dgm_swirl.safetensors");
+    let out = ok(&auv(&[
+        "optimal",
+        "--disturbance",
+        "swirl",
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+        "--model",
+        &s(&model),
+        "--quiet",
+    ]));
+    assert!(out.contains("mean optimal surrogate cost"), "{out}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for part in ["surrogate", "original"] {
+        assert_eq!(v[part]["J_optimal"].as_array().unwrap().len(), 2);
+        assert_eq!(v[part]["controls"].as_array().unwrap().len(), 2);
+    }
+    assert_eq!(
+        v["surrogate"]["controls"][0].as_array().unwrap().len(),
+        1000
+    );
+    let ej = d.join("eval.json");
+    let out = ok(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--disturbance",
+        "swirl",
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&ej),
+        "--optimal",
+    ]));
+    assert!(out.contains("closes"), "{out}");
+    let e: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&ej).unwrap()).unwrap();
+    for part in ["surrogate", "original"] {
+        for key in [
+            "mean_J_optimal",
+            "J_optimal",
+            "gap_dgm",
+            "relative_gap_dgm",
+            "gap_baseline",
+            "relative_gap_baseline",
+        ] {
+            assert!(!e[part][key].is_null(), "{part}.{key}");
+        }
+        assert_eq!(
+            e[part]["lower_bound_violations"].as_array().unwrap().len(),
+            0
+        );
+    }
+}

@@ -1,0 +1,522 @@
+//! The true optimum of exactly the problems that `evaluate` scores, by direct optimisation over
+//! the whole control sequence: the oracle every policy is measured against.
+//!
+//! - **Surrogate optimum**: `min over theta_0..theta_{N-1}` of `sum_k w_k L(s_k)` (Simpson
+//!   weights `w` over the evaluation grid, `s_{k+1}` the Euler step of eq. 16), with the exact
+//!   gradient from the discrete adjoint
+//!   `lambda_N = w_N dL/ds(s_N)`, `lambda_k = w_k dL/ds(s_k) + (I + dt df/ds(s_k))^T lambda_{k+1}`,
+//!   `dJ/dtheta_k = dt lambda_{k+1} . (0, 0, -sin theta_k, cos theta_k)`, and L-BFGS (`argmin`).
+//! - **Minimum time**: the fewest steps `M` after which some control sequence has `d < r`
+//!   (reach time `t_{M-1}`, the evaluation's rule), found by bisection on `M` between an
+//!   infeasible and a feasible count, each count decided by minimising the final squared
+//!   distance `x_M^2 + y_M^2` with L-BFGS until it falls below `r^2`.
+//!
+//! Both are multi-start: the closed-loop control sequences of the baseline and of every given
+//! policy, and the open-loop "full thrust at the initial bearing of the origin"; the best is kept.
+
+use crate::evaluate::{Protocol, reach_time, simpson_weights, surrogate_cost};
+use crate::policy::{Baseline, Policy};
+use crate::simulate::{Trajectory, rollout, simulate_controls};
+use crate::vehicle::{Dynamics, State};
+use argmin::core::{CostFunction, Executor, Gradient, State as _};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::LBFGS;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// What is minimised over a control sequence.
+#[derive(Debug, Clone)]
+pub enum Objective {
+    /// `sum_k w_k L(s_k)` over the `N + 1` states of `N` controls.
+    Surrogate {
+        /// Simpson weights of the `N + 1` nodes.
+        weights: Vec<f64>,
+        /// Running cost.
+        cost: crate::problem::RunningCost,
+    },
+    /// `x_M^2 + y_M^2` after the `M` controls given.
+    FinalDistance,
+}
+
+/// An open-loop optimal control problem from one initial state.
+#[derive(Debug, Clone)]
+pub struct ControlProblem {
+    /// Vehicle and disturbance.
+    pub dynamics: Dynamics,
+    /// Initial state.
+    pub initial: State,
+    /// Euler step.
+    pub dt: f64,
+    /// The objective.
+    pub objective: Objective,
+}
+
+impl ControlProblem {
+    /// Objective and its exact gradient by the discrete adjoint (see the module docs).
+    pub fn cost_and_gradient(&self, controls: &[f64]) -> (f64, Vec<f64>) {
+        let states = simulate_controls(&self.initial, controls, &self.dynamics, self.dt);
+        let n = controls.len();
+        let kf = self.dynamics.friction;
+        // dJ/ds_k of the running part at node k.
+        let local = |k: usize| -> (f64, [f64; 4]) {
+            let s = &states[k];
+            match &self.objective {
+                Objective::Surrogate { weights, cost } => {
+                    let d = s[0].hypot(s[1]);
+                    let l = cost.at(s);
+                    let dl = if d > 0.0 {
+                        cost.gain * (1.0 - l * l) / d
+                    } else {
+                        0.0
+                    };
+                    let w = weights[k];
+                    (w * l, [w * dl * s[0], w * dl * s[1], 0.0, 0.0])
+                }
+                Objective::FinalDistance => {
+                    if k == n {
+                        (
+                            s[0] * s[0] + s[1] * s[1],
+                            [2.0 * s[0], 2.0 * s[1], 0.0, 0.0],
+                        )
+                    } else {
+                        (0.0, [0.0; 4])
+                    }
+                }
+            }
+        };
+        let (mut j, mut lam) = local(n);
+        let mut grad = vec![0.0; n];
+        for k in (0..n).rev() {
+            let u = controls[k];
+            grad[k] = self.dt * (-lam[2] * u.sin() + lam[3] * u.cos());
+            let s = &states[k];
+            let jac = self.dynamics.disturbance.jacobian(s[0], s[1]);
+            let dt = self.dt;
+            let back = [
+                lam[0] + dt * (jac[0][0] * lam[2] + jac[1][0] * lam[3]),
+                lam[1] + dt * (jac[0][1] * lam[2] + jac[1][1] * lam[3]),
+                lam[2] + dt * (lam[0] - kf * lam[2]),
+                lam[3] + dt * (lam[1] - kf * lam[3]),
+            ];
+            let (jk, gk) = local(k);
+            j += jk;
+            lam = [
+                back[0] + gk[0],
+                back[1] + gk[1],
+                back[2] + gk[2],
+                back[3] + gk[3],
+            ];
+        }
+        (j, grad)
+    }
+
+    /// L-BFGS from `start`: the best controls found and their objective (never worse than
+    /// `start`'s).
+    pub fn minimise(&self, start: &[f64], max_iters: u64, target: Option<f64>) -> (Vec<f64>, f64) {
+        let start_cost = self.cost_and_gradient(start).0;
+        let solver = LBFGS::new(MoreThuenteLineSearch::new(), 10)
+            .with_tolerance_grad(1e-12)
+            .and_then(|s| s.with_tolerance_cost(1e-15));
+        let result = solver.ok().and_then(|solver| {
+            Executor::new(Wrapper(self), solver)
+                .configure(|s| {
+                    let s = s.param(start.to_vec()).max_iters(max_iters);
+                    match target {
+                        Some(t) => s.target_cost(t),
+                        None => s,
+                    }
+                })
+                .run()
+                .ok()
+        });
+        match result {
+            Some(r) => {
+                let st = r.state();
+                match st.get_best_param() {
+                    Some(p) if st.get_best_cost() < start_cost => (p.clone(), st.get_best_cost()),
+                    _ => (start.to_vec(), start_cost),
+                }
+            }
+            None => (start.to_vec(), start_cost),
+        }
+    }
+}
+
+struct Wrapper<'a>(&'a ControlProblem);
+
+impl CostFunction for Wrapper<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        Ok(self.0.cost_and_gradient(p).0)
+    }
+}
+
+impl Gradient for Wrapper<'_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, p: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
+        Ok(self.0.cost_and_gradient(p).1)
+    }
+}
+
+/// The optimum for one initial state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateOptimum {
+    /// Optimal surrogate cost (as `evaluate` computes it for the returned controls).
+    pub surrogate: f64,
+    /// Its control sequence (`steps` values).
+    pub surrogate_controls: Vec<f64>,
+    /// Minimum reach time (as `evaluate` computes it; `t_{steps-1}` when unreachable).
+    pub reach_time: f64,
+    /// Its control sequence (up to the reach).
+    pub reach_controls: Vec<f64>,
+}
+
+/// Per-state optima of both problems, shaped for `optimal --json`.
+#[allow(non_snake_case)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OptimalPart {
+    /// Optimal costs in the order of the initial states.
+    pub J_optimal: Vec<f64>,
+    /// The optimal control sequences.
+    pub controls: Vec<Vec<f64>>,
+}
+
+/// `optimal --json`: the surrogate and the original problem.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Optimum {
+    /// Table 1's problem.
+    pub surrogate: OptimalPart,
+    /// Table 2's problem (minimum time).
+    pub original: OptimalPart,
+}
+
+/// Settings of the optimiser.
+#[derive(Debug, Clone, Copy)]
+pub struct OptimiserSettings {
+    /// L-BFGS iterations per start, surrogate problem.
+    pub surrogate_iters: u64,
+    /// L-BFGS iterations per start and step count, minimum time.
+    pub reach_iters: u64,
+}
+
+impl Default for OptimiserSettings {
+    fn default() -> Self {
+        OptimiserSettings {
+            surrogate_iters: 300,
+            reach_iters: 150,
+        }
+    }
+}
+
+fn traj(initial: &State, controls: &[f64], dynamics: &Dynamics, dt: f64) -> Trajectory {
+    Trajectory {
+        states: simulate_controls(initial, controls, dynamics, dt),
+        controls: controls.to_vec(),
+    }
+}
+
+/// The optimum of both problems for one state, from the given starting control sequences.
+pub fn optimise_state(
+    initial: &State,
+    starts: &[Vec<f64>],
+    protocol: &Protocol,
+    settings: &OptimiserSettings,
+) -> StateOptimum {
+    let grid = &protocol.grid;
+    let dt = grid.dt;
+    let dynamics = &protocol.dynamics;
+    // Surrogate problem.
+    let sp = ControlProblem {
+        dynamics: dynamics.clone(),
+        initial: *initial,
+        dt,
+        objective: Objective::Surrogate {
+            weights: simpson_weights(&grid.nodes()),
+            cost: protocol.cost,
+        },
+    };
+    let mut best: Option<(Vec<f64>, f64)> = None;
+    for s in starts {
+        let (u, _) = sp.minimise(s, settings.surrogate_iters, None);
+        let j = surrogate_cost(&traj(initial, &u, dynamics, dt), &protocol.cost, grid);
+        if best.as_ref().is_none_or(|b| j < b.1) {
+            best = Some((u, j));
+        }
+    }
+    let (surrogate_controls, surrogate) = best.expect("at least one start");
+    // Minimum time: M steps are feasible when some controls bring d(s_M) below the radius.
+    let r2 = protocol.radius * protocol.radius;
+    let reach_steps = |u: &[f64]| -> Option<usize> {
+        simulate_controls(initial, u, dynamics, dt)[1..]
+            .iter()
+            .position(|s| s[0] * s[0] + s[1] * s[1] < r2)
+            .map(|k| k + 1)
+    };
+    let mut pool: Vec<Vec<f64>> = starts.to_vec();
+    pool.push(surrogate_controls.clone());
+    let mut feasible: Option<(usize, Vec<f64>)> = pool
+        .iter()
+        .filter_map(|u| reach_steps(u).map(|m| (m, u[..m].to_vec())))
+        .min_by_key(|(m, _)| *m);
+    let try_steps = |m: usize, pool: &[Vec<f64>]| -> Option<Vec<f64>> {
+        let p = ControlProblem {
+            dynamics: dynamics.clone(),
+            initial: *initial,
+            dt,
+            objective: Objective::FinalDistance,
+        };
+        for s in pool {
+            let mut u: Vec<f64> = s.iter().take(m).cloned().collect();
+            let last = u.last().copied().unwrap_or(0.0);
+            u.resize(m, last);
+            let (u, _) = p.minimise(&u, settings.reach_iters, Some(r2 * (1.0 - 1e-9)));
+            if reach_steps(&u).is_some_and(|k| k <= m) {
+                return Some(u);
+            }
+        }
+        None
+    };
+    if feasible.is_none()
+        && let Some(u) = try_steps(grid.steps, &pool)
+    {
+        let m = reach_steps(&u).expect("feasible");
+        feasible = Some((m, u[..m].to_vec()));
+    }
+    let (reach_controls, reach) = match feasible {
+        None => (surrogate_controls.clone(), grid.step_time(grid.steps - 1)),
+        Some((mut hi, mut hu)) => {
+            // Bisection on the number of steps: lo infeasible, hi feasible.
+            let mut lo = 0usize;
+            while hi - lo > 1 {
+                let mid = (lo + hi) / 2;
+                let mut p2 = vec![hu.clone()];
+                p2.extend(pool.iter().cloned());
+                match try_steps(mid, &p2) {
+                    Some(u) => {
+                        let m = reach_steps(&u).expect("feasible").min(mid);
+                        hi = m;
+                        hu = u[..m].to_vec();
+                    }
+                    None => lo = mid,
+                }
+            }
+            let t = reach_time(
+                &traj(initial, &hu, dynamics, dt),
+                protocol.radius,
+                &crate::simulate::TimeGrid {
+                    steps: hu.len().max(1),
+                    ..*grid
+                },
+            );
+            (hu, t)
+        }
+    };
+    StateOptimum {
+        surrogate,
+        surrogate_controls,
+        reach_time: reach,
+        reach_controls,
+    }
+}
+
+/// Optima for many states, in parallel; `policies` supply warm starts (their closed-loop control
+/// sequences), the baseline always does. `progress` is called after each state.
+pub fn optimise(
+    initial: &[State],
+    protocol: &Protocol,
+    policies: &[&dyn Policy],
+    settings: &OptimiserSettings,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<StateOptimum> {
+    let mut all: Vec<Vec<Trajectory>> = vec![rollout(
+        initial,
+        &protocol.dynamics,
+        &Baseline,
+        &protocol.grid,
+    )];
+    for p in policies {
+        all.push(rollout(initial, &protocol.dynamics, *p, &protocol.grid));
+    }
+    initial
+        .par_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let mut starts: Vec<Vec<f64>> = all.iter().map(|t| t[i].controls.clone()).collect();
+            starts.push(vec![(-s[1]).atan2(-s[0]); protocol.grid.steps]);
+            let o = optimise_state(s, &starts, protocol, settings);
+            progress();
+            o
+        })
+        .collect()
+}
+
+impl Optimum {
+    /// Collects per-state optima.
+    pub fn from_states(states: &[StateOptimum]) -> Self {
+        Optimum {
+            surrogate: OptimalPart {
+                J_optimal: states.iter().map(|s| s.surrogate).collect(),
+                controls: states
+                    .iter()
+                    .map(|s| s.surrogate_controls.clone())
+                    .collect(),
+            },
+            original: OptimalPart {
+                J_optimal: states.iter().map(|s| s.reach_time).collect(),
+                controls: states.iter().map(|s| s.reach_controls.clone()).collect(),
+            },
+        }
+    }
+}
+
+/// Computes the optimum for `initial` with `policy` and the baseline as warm starts (with a
+/// progress bar when `progress`), and adds it to `evaluation`.
+pub fn add_optimum(
+    evaluation: crate::evaluate::Evaluation,
+    initial: &[State],
+    protocol: &Protocol,
+    policy: &dyn Policy,
+    progress: bool,
+) -> (crate::evaluate::Evaluation, Vec<StateOptimum>) {
+    let bar = progress.then(|| {
+        let b = indicatif::ProgressBar::new(initial.len() as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} optimum [{elapsed_precise}] {bar:30} {pos}/{len} states (eta {eta})",
+            )
+            .expect("valid template"),
+        );
+        b
+    });
+    let tick = || {
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    };
+    let states = optimise(
+        initial,
+        protocol,
+        &[policy],
+        &OptimiserSettings::default(),
+        &tick,
+    );
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let o = Optimum::from_states(&states);
+    let ev = crate::evaluate::Evaluation {
+        surrogate: evaluation.surrogate.with_optimal(o.surrogate.J_optimal),
+        original: evaluation.original.with_optimal(o.original.J_optimal),
+    };
+    (ev, states)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::disturbance::{Disturbance, DisturbanceName};
+
+    #[test]
+    fn adjoint_gradient_matches_finite_differences() {
+        for name in [
+            DisturbanceName::Swirl,
+            DisturbanceName::Current,
+            DisturbanceName::Constant,
+        ] {
+            let protocol = Protocol::paper(Dynamics::new(Disturbance::preset(name)));
+            let grid = protocol.grid;
+            for objective in [
+                Objective::Surrogate {
+                    weights: simpson_weights(&grid.nodes()),
+                    cost: protocol.cost,
+                },
+                Objective::FinalDistance,
+            ] {
+                let p = ControlProblem {
+                    dynamics: protocol.dynamics.clone(),
+                    initial: [1.5, 1.0, 0.3, -0.2],
+                    dt: 0.01,
+                    objective,
+                };
+                // Roughly towards the origin, where L is not saturated and the gradient is large.
+                let u: Vec<f64> = (0..1000)
+                    .map(|k| -2.55 + 0.3 * (0.01 * k as f64).sin())
+                    .collect();
+                let (_, g) = p.cost_and_gradient(&u);
+                let scale = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for k in [0, 1, 457, 998, 999] {
+                    // Five-point stencil: truncation O(h^4) and round-off both far below 1e-6.
+                    let h = 1e-3;
+                    let at = |d: f64| {
+                        let mut v = u.clone();
+                        v[k] += d;
+                        p.cost_and_gradient(&v).0
+                    };
+                    let fd = (8.0 * (at(h) - at(-h)) - (at(2.0 * h) - at(-2.0 * h))) / (12.0 * h);
+                    let err = (fd - g[k]).abs() / g[k].abs().max(1e-3 * scale);
+                    assert!(err < 1e-6, "{name:?} step {k}: fd {fd} vs adjoint {}", g[k]);
+                }
+            }
+        }
+    }
+
+    /// Closed form: no disturbance, zero initial velocity at distance D, full thrust towards
+    /// the origin. With `v_{k+1} = (1 - kf dt) v_k + dt` and `d_{k+1} = d_k - dt v_k`, the first
+    /// `M` with `d_M < 0.5` is the minimum (thrust along the line of sight is optimal for a
+    /// double integrator with linear drag starting at rest).
+    fn closed_form_steps(distance: f64, kf: f64, dt: f64) -> usize {
+        let (mut d, mut v) = (distance, 0.0);
+        let mut m = 0;
+        while d >= 0.5 {
+            d -= dt * v;
+            v = (1.0 - kf * dt) * v + dt;
+            m += 1;
+        }
+        m
+    }
+
+    #[test]
+    fn minimum_time_matches_the_closed_form() {
+        for kf in [0.5, 0.0] {
+            let dynamics = Dynamics {
+                friction: kf,
+                disturbance: Disturbance::None,
+            };
+            let protocol = Protocol::paper(dynamics);
+            for s in [[4.0f64, 3.0, 0.0, 0.0], [-2.0, 0.5, 0.0, 0.0]] {
+                let m = closed_form_steps(s[0].hypot(s[1]), kf, 0.01);
+                let want = protocol.grid.step_time(m - 1);
+                let o = optimise(&[s], &protocol, &[], &OptimiserSettings::default(), &|| {});
+                assert!(
+                    (o[0].reach_time - want).abs() < 1e-9,
+                    "kf {kf} {s:?}: {} vs closed form {want}",
+                    o[0].reach_time
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn optimum_is_no_worse_than_the_baseline() {
+        let protocol = Protocol::paper(Dynamics::new(Disturbance::preset(DisturbanceName::Swirl)));
+        let states = [[6.0, 2.0, -1.0, 1.5], [-3.0, -7.0, 0.5, 0.0]];
+        let o = optimise(
+            &states,
+            &protocol,
+            &[],
+            &OptimiserSettings::default(),
+            &|| {},
+        );
+        let b = crate::evaluate::evaluate(&states, &protocol, &Baseline);
+        for i in 0..2 {
+            assert!(o[i].surrogate <= b.evaluation.surrogate.J_baseline[i] + 1e-9);
+            assert!(o[i].reach_time <= b.evaluation.original.J_baseline[i] + 1e-9);
+            assert!(
+                o[i].surrogate < b.evaluation.surrogate.J_baseline[i] - 0.01,
+                "the optimiser should improve on the baseline"
+            );
+        }
+    }
+}
