@@ -116,3 +116,35 @@ mod tests {
         assert_eq!(step_flops(&Architecture::default(), 0, 1), 2.0 * 96_600.0);
     }
 }
+
+/// Median seconds of one control query (the value gradient at one state, through
+/// [`crate::policy::DgmPolicy`]) and of a batch of `batch` queries, default network.
+pub fn control_queries(batch: usize) -> (f64, f64) {
+    use crate::policy::{DgmPolicy, Policy};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let net: DgmNet<f64> = DgmNet::glorot(Architecture::default(), &mut rng);
+    let policy = DgmPolicy::new(net, "DGM");
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len() / 2]
+    };
+    let mut out = [0.0];
+    let single: Vec<f64> = (0..2000)
+        .map(|i| {
+            let s = [[1.0 + i as f64 * 1e-3, -2.0, 0.3, 0.1]];
+            let t = Instant::now();
+            policy.controls(&s, 2.0, &mut out);
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    let states: Vec<[f64; 4]> = (0..batch).map(|i| [i as f64 * 1e-3, 1.0, 0.0, -0.5]).collect();
+    let mut outs = vec![0.0; batch];
+    let batched: Vec<f64> = (0..10)
+        .map(|_| {
+            let t = Instant::now();
+            policy.controls(&states, 2.0, &mut outs);
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    (median(single[100..].to_vec()), median(batched))
+}

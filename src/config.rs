@@ -98,8 +98,12 @@ pub enum Precision {
 pub struct TrainingConfig {
     /// Total Adam steps.
     pub steps: u64,
-    /// Adam learning rate.
+    /// Adam learning rate (at the first step).
     pub learning_rate: f64,
+    /// Learning rate at the last step, reached by exponential decay
+    /// `lr_k = lr (final / lr)^(k / (steps - 1))`; absent: constant (the authors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_learning_rate: Option<f64>,
     /// Adam `beta1`.
     pub beta1: f64,
     /// Adam `beta2`.
@@ -117,6 +121,7 @@ impl Default for TrainingConfig {
         TrainingConfig {
             steps: 100_000,
             learning_rate: 1e-4,
+            final_learning_rate: None,
             beta1: 0.9,
             beta2: 0.999,
             epsilon: 1e-8,
@@ -174,6 +179,19 @@ impl Preset {
         match self {
             Preset::Quick => "quick",
             Preset::Paper => "paper",
+        }
+    }
+}
+
+impl TrainingConfig {
+    /// The learning rate of step `k` (0-based).
+    pub fn learning_rate_at(&self, k: u64) -> f64 {
+        match self.final_learning_rate {
+            Some(f) if self.steps > 1 => {
+                self.learning_rate
+                    * (f / self.learning_rate).powf(k as f64 / (self.steps - 1) as f64)
+            }
+            _ => self.learning_rate,
         }
     }
 }
@@ -281,6 +299,14 @@ impl Config {
             return Err(Error::invalid(
                 "training.learning_rate",
                 format!("must be > 0, got {}", t.learning_rate),
+            ));
+        }
+        if let Some(f) = t.final_learning_rate
+            && !(f.is_finite() && f > 0.0)
+        {
+            return Err(Error::invalid(
+                "training.final_learning_rate",
+                format!("must be > 0, got {f}"),
             ));
         }
         for (name, b) in [("training.beta1", t.beta1), ("training.beta2", t.beta2)] {
@@ -409,6 +435,20 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("tornado") && e.contains("line"), "{e}");
+    }
+
+    #[test]
+    fn learning_rate_decays_exponentially_to_its_final_value() {
+        let mut t = TrainingConfig {
+            steps: 101,
+            learning_rate: 1e-2,
+            ..TrainingConfig::default()
+        };
+        assert_eq!(t.learning_rate_at(50), 1e-2);
+        t.final_learning_rate = Some(1e-4);
+        assert!((t.learning_rate_at(0) - 1e-2).abs() < 1e-15);
+        assert!((t.learning_rate_at(50) - 1e-3).abs() < 1e-12);
+        assert!((t.learning_rate_at(100) - 1e-4).abs() < 1e-15);
     }
 
     #[test]

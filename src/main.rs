@@ -169,6 +169,9 @@ enum Command {
         /// Precision.
         #[arg(long, value_enum, default_value_t = auv_dgm::config::Precision::F32)]
         precision: auv_dgm::config::Precision,
+        /// Time control queries (one state; a batch of 10^4) instead of training steps.
+        #[arg(long)]
+        inference: bool,
     },
 }
 
@@ -506,7 +509,18 @@ fn run(command: Command) -> Result<()> {
             points,
             steps,
             precision,
+            inference,
         } => {
+            if inference {
+                let (one, batch) = auv_dgm::bench::control_queries(10_000);
+                println!(
+                    "bench: control query, one state: median {:.2} us; batch of 10000 states: median {:.2} ms ({} threads, f64)",
+                    one * 1e6,
+                    batch * 1e3,
+                    rayon::current_num_threads()
+                );
+                return Ok(());
+            }
             let line = auv_dgm::bench::training_step(points, steps.max(1), precision)?;
             println!("{line}");
             Ok(())

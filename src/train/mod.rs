@@ -179,6 +179,7 @@ impl<T: Real> Trainer<T> {
             }
             backup.copy_from_slice(&self.net.params);
             let adam_backup = self.adam.clone();
+            self.adam.learning_rate = self.config.training.learning_rate_at(k);
             self.adam.update(&mut self.net.params, &grad);
             if let Some((name, i)) = self.net.first_non_finite() {
                 self.net.params.copy_from_slice(&backup);
