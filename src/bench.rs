@@ -137,7 +137,9 @@ pub fn control_queries(batch: usize) -> (f64, f64) {
             t.elapsed().as_secs_f64()
         })
         .collect();
-    let states: Vec<[f64; 4]> = (0..batch).map(|i| [i as f64 * 1e-3, 1.0, 0.0, -0.5]).collect();
+    let states: Vec<[f64; 4]> = (0..batch)
+        .map(|i| [i as f64 * 1e-3, 1.0, 0.0, -0.5])
+        .collect();
     let mut outs = vec![0.0; batch];
     let batched: Vec<f64> = (0..10)
         .map(|_| {

@@ -67,6 +67,22 @@ pub struct SamplingConfig {
     pub position: [f64; 2],
     /// Range of `vx` and of `vy` (m/s).
     pub velocity: [f64; 2],
+    /// Share of interior points whose position is drawn uniformly in the disc of radius
+    /// `near_target_radius` around the target instead of in the box (0: the authors' uniform
+    /// sampling). Velocities and times are drawn as for the others.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub near_target_fraction: f64,
+    /// Radius (m) of that disc.
+    #[serde(default = "default_near_radius")]
+    pub near_target_radius: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+fn default_near_radius() -> f64 {
+    5.0
 }
 
 impl Default for SamplingConfig {
@@ -78,6 +94,8 @@ impl Default for SamplingConfig {
             time: [1e-10 - 0.1 * (10.0 - 1e-10), 10.0],
             position: [-20.0, 20.0],
             velocity: [-4.0, 4.0],
+            near_target_fraction: 0.0,
+            near_target_radius: default_near_radius(),
         }
     }
 }
@@ -293,6 +311,18 @@ impl Config {
                     format!("must be [low, high] with low < high, got {r:?}"),
                 ));
             }
+        }
+        if !(0.0..=1.0).contains(&s.near_target_fraction) {
+            return Err(Error::invalid(
+                "sampling.near_target_fraction",
+                format!("must be in [0, 1], got {}", s.near_target_fraction),
+            ));
+        }
+        if !(s.near_target_radius.is_finite() && s.near_target_radius > 0.0) {
+            return Err(Error::invalid(
+                "sampling.near_target_radius",
+                format!("must be > 0, got {}", s.near_target_radius),
+            ));
         }
         let t = &self.training;
         if !(t.learning_rate.is_finite() && t.learning_rate > 0.0) {

@@ -47,10 +47,18 @@ impl Sampler {
     pub fn points(&self, batch: u64) -> (Vec<Point>, Vec<Point>) {
         let mut rng = self.rng(batch);
         let c = &self.config;
+        let near = (c.near_target_fraction * c.interior_points as f64).round() as usize;
         let interior = (0..c.interior_points)
-            .map(|_| {
+            .map(|i| {
                 let t = rng.gen_range(c.time[0]..c.time[1]);
-                let s = self.state(&mut rng);
+                let mut s = self.state(&mut rng);
+                if i < near {
+                    // Uniform in the disc: radius R sqrt(u), angle uniform.
+                    let r = c.near_target_radius * rng.gen_range(0.0f64..1.0).sqrt();
+                    let a = rng.gen_range(0.0..std::f64::consts::TAU);
+                    s[0] = r * a.cos();
+                    s[1] = r * a.sin();
+                }
                 [t, s[0], s[1], s[2], s[3]]
             })
             .collect();
@@ -126,5 +134,22 @@ mod tests {
         assert_eq!(&ib.d[..5], &d);
         assert_eq!(ib.c[0], c);
         assert!(tb.target.iter().all(|v| *v == 0.0));
+    }
+
+    #[test]
+    fn near_target_share_lands_in_the_disc() {
+        let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        cfg.sampling.near_target_fraction = 0.25;
+        cfg.sampling.near_target_radius = 3.0;
+        let s = Sampler {
+            config: cfg.sampling,
+            problem: cfg.surrogate(),
+            seed: 1,
+        };
+        let (a, _) = s.points(0);
+        let inside = a.iter().filter(|p| p[1].hypot(p[2]) <= 3.0).count() as f64 / a.len() as f64;
+        // 25% by construction plus the box's own share of the disc (pi 9 / 1600 = 1.8%).
+        assert!((inside - (0.25 + 0.75 * 0.0177)).abs() < 0.03, "{inside}");
+        assert!(a[..500].iter().all(|p| p[1].hypot(p[2]) <= 3.0));
     }
 }
