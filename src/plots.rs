@@ -167,6 +167,7 @@ pub fn losses_figure(curves: &[LossCurve], stem: &Path) -> Result<[PathBuf; 2]> 
                 .configure_mesh()
                 .x_desc("Adam step")
                 .y_desc("loss")
+                .x_label_formatter(&|v| format!("{v:.0}"))
                 .label_style(font(13))
                 .axis_desc_style(font(15))
                 .y_label_formatter(&|v| format!("{v:.0e}"))
@@ -520,13 +521,17 @@ pub fn histogram_figure(panels: &[(String, Vec<f64>)], stem: &Path) -> Result<[P
     let cols = panels.len().max(1);
     render!(stem, (420 * cols as u32, 380), |root| {
         for (area, (title, d)) in root.split_evenly((1, cols)).iter().zip(panels) {
-            let lo = d.iter().cloned().fold(f64::INFINITY, f64::min).min(-0.1);
+            let lo0 = d.iter().cloned().fold(f64::INFINITY, f64::min).min(-0.1);
             let hi = d.iter().cloned().fold(f64::NEG_INFINITY, f64::max).max(0.1);
-            let bins = 25usize;
-            let w = (hi - lo) / bins as f64;
+            // Bins of width w with 0 on an edge; a bin holds (a, a + w], so ties (0) fall in
+            // the last bin of "DGM no worse" (red), as the improvement proportion counts them.
+            let w = (hi - lo0) / 24.0;
+            let lo = -(-lo0 / w).ceil() * w;
+            let bins = ((hi - lo) / w).ceil().max(1.0) as usize;
             let mut counts = vec![0u32; bins];
             for v in d {
-                counts[(((v - lo) / w) as usize).min(bins - 1)] += 1;
+                let k = ((v - lo) / w).ceil() as isize - 1;
+                counts[k.clamp(0, bins as isize - 1) as usize] += 1;
             }
             let cmax = counts.iter().cloned().max().unwrap_or(1).max(1);
             let mut chart = ChartBuilder::on(area)
@@ -547,7 +552,7 @@ pub fn histogram_figure(panels: &[(String, Vec<f64>)], stem: &Path) -> Result<[P
             chart
                 .draw_series(counts.iter().enumerate().map(|(i, c)| {
                     let x0 = lo + i as f64 * w;
-                    let color = if x0 + 0.5 * w <= 0.0 {
+                    let color = if x0 + w <= 1e-9 * w {
                         RGBColor(200, 40, 40)
                     } else {
                         RGBColor(40, 80, 200)
