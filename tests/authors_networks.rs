@@ -18,7 +18,7 @@ fn forward_pass_reproduces_authors_values() {
         assert!(rows.len() > 7000);
         let mut worst = 0.0f64;
         for r in &rows {
-            let v = net.value(r[0], &[r[1], r[2], 0.0, 0.0]);
+            let v = net.value(&[r[1], r[2], 0.0, 0.0], r[0]);
             worst = worst.max((v - r[3]).abs());
         }
         println!(
@@ -40,7 +40,7 @@ fn control_reproduces_authors_controls() {
         assert_eq!(rows.len(), 4400);
         let (mut worst, mut checked) = (0.0f64, 0);
         for r in &rows {
-            let (_, g) = net.value_and_gradient(r[0], &[r[1], r[2], 0.0, 0.0]);
+            let (_, g) = net.value_and_gradient(&[r[1], r[2], 0.0, 0.0], r[0]);
             if g[3].hypot(g[4]) < 1e-4 {
                 continue;
             }

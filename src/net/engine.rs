@@ -931,15 +931,15 @@ mod tests {
             for _ in 0..20 {
                 let t = rng.gen_range(-1.0..10.0);
                 let s: [f64; 4] = std::array::from_fn(|_| rng.gen_range(-5.0..5.0));
-                let (_, g) = net.value_and_gradient(t, &s);
+                let (_, g) = net.value_and_gradient(&s, t);
                 let x = [t, s[0], s[1], s[2], s[3]];
                 for k in 0..5 {
                     let h = 1e-5;
                     let (mut xp, mut xm) = (x, x);
                     xp[k] += h;
                     xm[k] -= h;
-                    let fd = (net.value(xp[0], &[xp[1], xp[2], xp[3], xp[4]])
-                        - net.value(xm[0], &[xm[1], xm[2], xm[3], xm[4]]))
+                    let fd = (net.value(&[xp[1], xp[2], xp[3], xp[4]], xp[0])
+                        - net.value(&[xm[1], xm[2], xm[3], xm[4]], xm[0]))
                         / (2.0 * h);
                     assert!(
                         rel(fd, g[k]) < 1e-6,
@@ -1029,7 +1029,7 @@ mod tests {
         let v2 = values(&net, &ib.x);
         for i in [0, 77, 299] {
             let x = &ib.x[i * 5..i * 5 + 5];
-            let (v1, g1) = net.value_and_gradient(x[0], &[x[1], x[2], x[3], x[4]]);
+            let (v1, g1) = net.value_and_gradient(&[x[1], x[2], x[3], x[4]], x[0]);
             assert!((v[i] - v1).abs() < 1e-12 && (v2[i] - v1).abs() < 1e-12);
             for k in 0..5 {
                 assert!((g[i * 5 + k] - g1[k]).abs() < 1e-12);
