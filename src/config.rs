@@ -184,8 +184,9 @@ fn default_disturbance() -> Disturbance {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Preset {
-    /// The default: a short recipe (2,000 + 2,000 points, 4,000 Adam steps at learning rate
-    /// 1e-3 decaying... see [`Config::preset`]) that trains in minutes on two cores.
+    /// The default: a short recipe that trains in about 3 minutes per disturbance on two cores
+    /// and beats the baseline: 1,000 + 1,000 points resampled every 10 steps, 16,000 Adam steps
+    /// at learning rate 1e-3 (see `docs/recipes.md` for how it was found).
     Quick,
     /// The authors' full recipe: 10^4 resamplings x 10 Adam steps at lr 1e-4, 10^4 + 10^4 points.
     Paper,
@@ -229,12 +230,12 @@ impl Config {
         match preset {
             Preset::Paper => {}
             Preset::Quick => {
-                c.sampling.interior_points = 2_000;
-                c.sampling.terminal_points = 2_000;
+                c.sampling.interior_points = 1_000;
+                c.sampling.terminal_points = 1_000;
                 c.sampling.resample_every = 10;
-                c.training.steps = 4_000;
+                c.training.steps = 16_000;
                 c.training.learning_rate = 1e-3;
-                c.training.checkpoint_every = 500;
+                c.training.checkpoint_every = 2_000;
             }
         }
         c

@@ -7,11 +7,12 @@
 //! *that* pass and through the forward pass ([`reverse_input_gradient`], [`reverse_forward`]),
 //! as TensorFlow and JAX do for the authors' code. Per point and DGM layer of width `m` this costs
 //! `4 m^2` multiply-adds (forward) + `4 m^2` (input gradient) + `16 m^2` (loss gradient) for an
-//! interior point, `12 m^2` for a terminal point: `(24 + 12) * 3 * 2500 = 270,000` multiply-adds
-//! per interior+terminal pair at the default size (plus the `5 x m` input matrices). Forward
-//! tangents along the three directions the residual needs would cost `16 m^2` forward and
-//! `32 m^2` reverse per interior point, `(48 + 12) * 3 * 2500 = 450,000`: 1.67x more, so the
-//! reverse-over-reverse method is used.
+//! interior point, `12 m^2` for a terminal point (plus the thin `5 x m` input products; the full
+//! count is [`crate::bench::step_flops`]): `(24 + 12) * 3 * 2500 = 270,000` multiply-adds per
+//! interior+terminal pair at the default size. Forward tangents along the three directions the
+//! residual needs would cost `16 m^2` forward and `32 m^2` reverse per interior point,
+//! `(48 + 12) * 3 * 2500 = 450,000` per pair: 1.67x more (2x on the interior points alone), so
+//! the reverse-over-reverse method is used. (Counted, not timed: only this method is built.)
 //!
 //! # Notation
 //! Per layer: forward `Z, G, R, H, Q = S*R, S' = (1-G)*H + Z*S`; input-gradient pass:
