@@ -142,8 +142,11 @@ enum Command {
         /// No progress bars.
         #[arg(long)]
         quiet: bool,
-        /// Skip the true optimum (computed by default).
-        #[arg(long)]
+        /// Compute the true optimum of both problems and the gaps to it (the default).
+        #[arg(long, overrides_with = "no_optimal")]
+        optimal: bool,
+        /// Skip the true optimum.
+        #[arg(long, overrides_with = "optimal")]
         no_optimal: bool,
     },
     /// Draw initial states as the paper does (x, y ~ U[-8, 8] m, vx, vy ~ U[-2, 2] m/s) into a CSV.
@@ -474,6 +477,7 @@ fn run(command: Command) -> Result<()> {
             config,
             out,
             quiet,
+            optimal: _,
             no_optimal,
         } => {
             let opts = auv_dgm::report::ReproduceOptions {
