@@ -105,18 +105,6 @@ pub fn training_step(points: usize, steps: usize, precision: Precision) -> Resul
     ))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn flop_count_by_hand() {
-        // m = 50, L = 3: interior 3 (60000 + 5000) + 1350 = 196350, terminal 3 (30000 + 2000) + 600 = 96600.
-        assert_eq!(step_flops(&Architecture::default(), 1, 0), 2.0 * 196_350.0);
-        assert_eq!(step_flops(&Architecture::default(), 0, 1), 2.0 * 96_600.0);
-    }
-}
-
 /// Median seconds of one control query (the value gradient at one state, through
 /// [`crate::policy::DgmPolicy`]) and of a batch of `batch` queries, default network.
 pub fn control_queries(batch: usize) -> (f64, f64) {
@@ -149,4 +137,16 @@ pub fn control_queries(batch: usize) -> (f64, f64) {
         })
         .collect();
     (median(single[100..].to_vec()), median(batched))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flop_count_by_hand() {
+        // m = 50, L = 3: interior 3 (60000 + 5000) + 1350 = 196350, terminal 3 (30000 + 2000) + 600 = 96600.
+        assert_eq!(step_flops(&Architecture::default(), 1, 0), 2.0 * 196_350.0);
+        assert_eq!(step_flops(&Architecture::default(), 0, 1), 2.0 * 96_600.0);
+    }
 }
