@@ -139,6 +139,7 @@ mod tests {
     #[test]
     fn near_target_share_lands_in_the_disc() {
         let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        cfg.sampling.interior_points = 2_000;
         cfg.sampling.near_target_fraction = 0.25;
         cfg.sampling.near_target_radius = 3.0;
         let s = Sampler {
