@@ -396,7 +396,7 @@ pub fn control_figure(
                 )
             });
         for (k, f) in fields.iter().enumerate() {
-            let c = ViridisRGB::get_color((times[k] / tmax) as f32 * 0.9);
+            let c = ViridisRGB::get_color((times[k] / tmax) as f32);
             chart
                 .draw_series(pts.iter().zip(f).map(|(p, th)| {
                     PathElement::new(arrow((p[0], p[1]), *th, 0.8 * h), c.stroke_width(1))
@@ -410,7 +410,7 @@ pub fn control_figure(
             .border_style(BLACK)
             .draw()
             .map_err(e2s)?;
-        colorbar(&bar, 0.0, tmax * 0.9 / 0.9, "t (s) of the DGM arrows")
+        colorbar(&bar, 0.0, tmax, "t (s) of the DGM arrows")
     })
 }
 

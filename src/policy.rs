@@ -79,31 +79,6 @@ impl Policy for DgmPolicy {
     }
 }
 
-/// A fixed open-loop control sequence (e.g. an optimiser's answer), indexed by step.
-#[derive(Debug, Clone)]
-pub struct OpenLoop {
-    /// `controls[i][k]`: control of state `i` at step `k`.
-    pub controls: Vec<Vec<f64>>,
-    /// Start of the time grid.
-    pub t0: f64,
-    /// Step length.
-    pub dt: f64,
-}
-
-impl Policy for OpenLoop {
-    fn name(&self) -> &str {
-        "open-loop"
-    }
-    /// Applies to the states in the order given at the start (state `i` of the batch uses
-    /// sequence `i`).
-    fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
-        let k = ((time - self.t0) / self.dt).round().max(0.0) as usize;
-        for i in 0..states.len() {
-            out[i] = self.controls[i].get(k).copied().unwrap_or(0.0);
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -113,7 +113,6 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
     let figdir = out.join("figures");
     let mut entries = Vec::new();
     for name in DisturbanceName::PAPER {
-        let t0 = Instant::now();
         let (net, config, losses, train_seconds) = match &opts.authors {
             Some(dir) => {
                 let p = dir.join(format!("authors_dgm_{name}.safetensors"));
@@ -162,7 +161,6 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                 (net, Some(cfg), Some(curve), Some(result.seconds))
             }
         };
-        let _ = t0;
         let dynamics = config.as_ref().map_or_else(
             || Dynamics::new(Disturbance::preset(name)),
             |c| c.dynamics(),
