@@ -11,6 +11,7 @@ use crate::simulate::Trajectory;
 use crate::{Error, Result};
 use base64::Engine;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 use std::path::{Path, PathBuf};
@@ -134,6 +135,22 @@ pub fn read_losses(path: &Path, label: &str) -> Result<LossCurve> {
 
 fn font(size: u32) -> TextStyle<'static> {
     TextStyle::from((FONT, size).into_font()).color(&BLACK)
+}
+
+/// Axes of a chart over positions: `x (m)`, `y (m)`, no grid.
+fn position_axes<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    desc_size: u32,
+) -> DrawResult {
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style(font(12))
+        .axis_desc_style(font(desc_size))
+        .draw()
+        .map_err(e2s)
 }
 
 /// Figure 2: training losses (log scale) of several runs, one panel each.
@@ -293,15 +310,7 @@ pub fn value_figure(
                 .y_label_area_size(40)
                 .build_cartesian_2d(-extent..extent, -extent..extent)
                 .map_err(e2s)?;
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_desc("x (m)")
-                .y_desc("y (m)")
-                .label_style(font(12))
-                .axis_desc_style(font(13))
-                .draw()
-                .map_err(e2s)?;
+            position_axes(&mut chart, 13)?;
             let g = &grids[k];
             chart
                 .draw_series((0..n * n).map(|idx| {
@@ -371,15 +380,7 @@ pub fn control_figure(
             .y_label_area_size(45)
             .build_cartesian_2d(-extent - h..extent + h, -extent - h..extent + h)
             .map_err(e2s)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("x (m)")
-            .y_desc("y (m)")
-            .label_style(font(12))
-            .axis_desc_style(font(14))
-            .draw()
-            .map_err(e2s)?;
+        position_axes(&mut chart, 14)?;
         chart
             .draw_series(pts.iter().map(|p| {
                 PathElement::new(
@@ -440,15 +441,7 @@ pub fn trajectory_figure(
             .y_label_area_size(45)
             .build_cartesian_2d(-extent..extent, -extent..extent)
             .map_err(e2s)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("x (m)")
-            .y_desc("y (m)")
-            .label_style(font(12))
-            .axis_desc_style(font(14))
-            .draw()
-            .map_err(e2s)?;
+        position_axes(&mut chart, 14)?;
         let n = 17;
         let h = 2.0 * extent / (n - 1) as f64;
         let grid: Vec<(f64, f64, [f64; 2])> = (0..n * n)
