@@ -105,19 +105,39 @@ pub fn training_step(points: usize, steps: usize, precision: Precision) -> Resul
     ))
 }
 
-/// Median seconds of one control query (the value gradient at one state, through
-/// [`crate::policy::DgmPolicy`]) and of a batch of `batch` queries, default network.
-pub fn control_queries(batch: usize) -> (f64, f64) {
+/// Median seconds of control queries, default network, f64:
+/// `(single, single_through_policy, batch)`: one value gradient at one state through
+/// [`crate::net::query::QueryNet`] with a reused workspace (what a vehicle's control loop
+/// does), one control through [`crate::policy::DgmPolicy`] (allocating its workspace), and a
+/// batch of `batch` controls through the policy (in parallel on the current thread pool).
+pub fn control_queries(batch: usize) -> (f64, f64, f64) {
+    use crate::net::query::QueryNet;
     use crate::policy::{DgmPolicy, Policy};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let net: DgmNet<f64> = DgmNet::glorot(Architecture::default(), &mut rng);
+    // f32 weights, as every trained network (ours and the authors') has.
+    let net: DgmNet<f64> = DgmNet::<f32>::glorot(Architecture::default(), &mut rng).cast();
+    let query = QueryNet::new(&net);
     let policy = DgmPolicy::new(net, "DGM");
     let median = |mut v: Vec<f64>| {
         v.sort_by(|a, b| a.total_cmp(b));
         v[v.len() / 2]
     };
+    // Each sample times 100 queries (a single one is near the clock's resolution).
+    let mut ws = query.workspace();
+    let mut sink = 0.0;
+    let single: Vec<f64> = (0..300)
+        .map(|i| {
+            let t = Instant::now();
+            for j in 0..100 {
+                let s = [1.0 + (i * 100 + j) as f64 * 1e-5, -2.0, 0.3, 0.1];
+                sink += query.value_and_gradient(&s, 2.0, &mut ws).1[3];
+            }
+            t.elapsed().as_secs_f64() / 100.0
+        })
+        .collect();
+    std::hint::black_box(sink);
     let mut out = [0.0];
-    let single: Vec<f64> = (0..2000)
+    let through_policy: Vec<f64> = (0..2000)
         .map(|i| {
             let s = [[1.0 + i as f64 * 1e-3, -2.0, 0.3, 0.1]];
             let t = Instant::now();
@@ -136,7 +156,11 @@ pub fn control_queries(batch: usize) -> (f64, f64) {
             t.elapsed().as_secs_f64()
         })
         .collect();
-    (median(single[100..].to_vec()), median(batched))
+    (
+        median(single[30..].to_vec()),
+        median(through_policy[100..].to_vec()),
+        median(batched),
+    )
 }
 
 #[cfg(test)]

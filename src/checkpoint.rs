@@ -9,7 +9,7 @@
 
 use crate::config::Config;
 use crate::fsutil::write_atomic;
-use crate::net::{Architecture, DgmNet, INPUTS, Real};
+use crate::net::{Architecture, DgmNet, INPUTS, Output, Real};
 use crate::{Error, Result};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use std::collections::HashMap;
@@ -38,6 +38,8 @@ pub struct AdamState<T> {
     pub m: Vec<T>,
     /// Second moments.
     pub v: Vec<T>,
+    /// Moving average of the iterates (`training.average_decay`); empty when not used.
+    pub average: Vec<T>,
 }
 
 /// A loaded file: the network (in f64; exact for f32 files), its info and, for training
@@ -88,6 +90,13 @@ pub fn save<T: Real>(
     if let Some(a) = adam {
         buffers.push(("adam.m".into(), vec![a.m.len()], to_bytes(&a.m)));
         buffers.push(("adam.v".into(), vec![a.v.len()], to_bytes(&a.v)));
+        if !a.average.is_empty() {
+            buffers.push((
+                "adam.average".into(),
+                vec![a.average.len()],
+                to_bytes(&a.average),
+            ));
+        }
     }
     let views: Vec<(String, TensorView<'_>)> = buffers
         .iter()
@@ -197,7 +206,11 @@ pub fn load(path: &Path) -> Result<Loaded> {
             "missing tensor `Uz` (first DGM layer): not a DGM network",
         ));
     }
-    let arch = Architecture { width, layers };
+    let mut arch = Architecture {
+        width,
+        layers,
+        output: Output::Value,
+    };
     arch.validate()
         .map_err(|e| Error::checkpoint(path, e.to_string()))?;
     let mut params = vec![0.0f64; arch.parameter_count()];
@@ -220,7 +233,7 @@ pub fn load(path: &Path) -> Result<Loaded> {
                     format!("metadata field `auv_dgm.config` is invalid: {e}"),
                 )
             })?;
-            if c.network != arch {
+            if (c.network.width, c.network.layers) != (width, layers) {
                 return Err(Error::checkpoint(
                     path,
                     format!(
@@ -232,6 +245,14 @@ pub fn load(path: &Path) -> Result<Loaded> {
             Some(c)
         }
         None => None,
+    };
+    // The output form is not in the tensors: our metadata says it (the authors': plain value).
+    let net = match &config {
+        Some(c) => {
+            arch.output = c.network.output;
+            DgmNet { arch, ..net }
+        }
+        None => net,
     };
     let num = |key: &str| -> Result<f64> {
         match metadata.get(key) {
@@ -255,6 +276,10 @@ pub fn load(path: &Path) -> Result<Loaded> {
         (Ok(m), Ok(v)) => Some(AdamState {
             m: read_floats(path, "adam.m", &m, &[n])?,
             v: read_floats(path, "adam.v", &v, &[n])?,
+            average: match st.tensor("adam.average") {
+                Ok(a) => read_floats(path, "adam.average", &a, &[n])?,
+                Err(_) => Vec::new(),
+            },
         }),
         _ => None,
     };
@@ -291,6 +316,7 @@ mod tests {
         let adam = AdamState {
             m: vec![0.25f32; net.params.len()],
             v: vec![0.5f32; net.params.len()],
+            average: vec![-0.75f32; net.params.len()],
         };
         let p = tmp("rt");
         save(&p, &net, &cfg, 42, 1.5, Some(&adam)).unwrap();
@@ -298,7 +324,8 @@ mod tests {
         assert_eq!(l.net.cast::<f32>().params, net.params);
         assert_eq!(l.info.config.as_ref(), Some(&cfg));
         assert_eq!(l.info.step, 42);
-        assert_eq!(l.adam.unwrap().m[7], 0.25);
+        let a = l.adam.unwrap();
+        assert_eq!((a.m[7], a.average[9]), (0.25, -0.75));
         let net64: DgmNet<f64> = DgmNet::glorot(cfg.network, &mut rng);
         save(&p, &net64, &cfg, 1, 0.0, None).unwrap();
         let l = load(&p).unwrap();

@@ -5,7 +5,7 @@
 //! changes: it is laid over the chosen preset.
 
 use crate::disturbance::{Disturbance, DisturbanceName};
-use crate::net::Architecture;
+use crate::net::{Architecture, Output};
 use crate::problem::{MinimumTimeProblem, RunningCost, SurrogateProblem};
 use crate::vehicle::Dynamics;
 use crate::{Error, Result};
@@ -122,6 +122,11 @@ pub struct TrainingConfig {
     /// `lr_k = lr (final / lr)^(k / (steps - 1))`; absent: constant (the authors).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub final_learning_rate: Option<f64>,
+    /// Exponential moving average of the iterates, `a = decay a + (1 - decay) p` after every
+    /// step (Polyak-Ruppert averaging in optax's `ema` form); the written model holds `a`.
+    /// Absent: the last iterate (the authors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub average_decay: Option<f64>,
     /// Adam `beta1`.
     pub beta1: f64,
     /// Adam `beta2`.
@@ -140,6 +145,7 @@ impl Default for TrainingConfig {
             steps: 100_000,
             learning_rate: 1e-4,
             final_learning_rate: None,
+            average_decay: None,
             beta1: 0.9,
             beta2: 0.999,
             epsilon: 1e-8,
@@ -289,10 +295,37 @@ impl Config {
         self.surrogate().validate()?;
         self.network.validate()?;
         let s = &self.sampling;
-        if s.interior_points == 0 || s.terminal_points == 0 {
+        if s.interior_points == 0 {
             return Err(Error::invalid(
-                "sampling.interior_points / sampling.terminal_points",
-                "must both be at least 1",
+                "sampling.interior_points",
+                "must be at least 1",
+            ));
+        }
+        match self.network.output {
+            Output::Value if s.terminal_points == 0 => {
+                return Err(Error::invalid(
+                    "sampling.terminal_points",
+                    "must be at least 1 with network.output.kind = \"value\" (the terminal \
+                     condition is learnt from them); set it, or use kind = \"time_to_go\"",
+                ));
+            }
+            Output::TimeToGo { horizon } if horizon != self.problem.horizon => {
+                return Err(Error::invalid(
+                    "network.output.horizon",
+                    format!(
+                        "is {horizon} but problem.horizon is {}: they must be equal",
+                        self.problem.horizon
+                    ),
+                ));
+            }
+            _ => {}
+        }
+        if let Some(d) = self.training.average_decay
+            && !(d > 0.0 && d < 1.0)
+        {
+            return Err(Error::invalid(
+                "training.average_decay",
+                format!("must be in (0, 1), got {d}"),
             ));
         }
         if s.resample_every == 0 {
@@ -466,6 +499,31 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("tornado") && e.contains("line"), "{e}");
+    }
+
+    #[test]
+    fn output_form_terminal_points_and_averaging_are_checked() {
+        let base = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        let p = Path::new("r.toml");
+        let tg = "[network.output]\nkind = \"time_to_go\"\nhorizon = 10.0\n";
+        let c = Config::overlay_str(&base, &format!("{tg}[sampling]\nterminal_points = 0\n"), p)
+            .unwrap();
+        assert_eq!(c.network.output, Output::TimeToGo { horizon: 10.0 });
+        assert_eq!((c.network.width, c.network.layers), (50, 3));
+        // The plain value output needs terminal points.
+        let e = Config::overlay_str(&base, "[sampling]\nterminal_points = 0\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sampling.terminal_points"), "{e}");
+        // The output's horizon must be the problem's.
+        let e = Config::overlay_str(&base, &format!("{tg}[problem]\nhorizon = 5.0\n"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("network.output.horizon"), "{e}");
+        let e = Config::overlay_str(&base, "[training]\naverage_decay = 1.0\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("training.average_decay"), "{e}");
     }
 
     #[test]

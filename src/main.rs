@@ -516,10 +516,12 @@ fn run(command: Command) -> Result<()> {
             inference,
         } => {
             if inference {
-                let (one, batch) = auv_dgm::bench::control_queries(10_000);
+                let (one, policy, batch) = auv_dgm::bench::control_queries(10_000);
                 println!(
-                    "bench: control query, one state: median {:.2} us; batch of 10000 states: median {:.2} ms ({} threads, f64)",
+                    "bench: control query, one state: median {:.2} us ({} kernel, 1 thread); through the policy: {:.2} us; batch of 10000 states: median {:.2} ms ({} threads, f64)",
                     one * 1e6,
+                    auv_dgm::net::query::kernel_name(),
+                    policy * 1e6,
                     batch * 1e3,
                     rayon::current_num_threads()
                 );

@@ -1,8 +1,8 @@
 //! Feedback policies `theta = pi(t, s)`. The simulator only knows this trait, so adding a
 //! policy never touches it.
 
-use crate::net::engine::{self, Workspace};
-use crate::net::{DgmNet, INPUTS};
+use crate::net::DgmNet;
+use crate::net::query::QueryNet;
 use crate::problem::optimal_control;
 use crate::vehicle::State;
 
@@ -30,41 +30,46 @@ impl Policy for Baseline {
 }
 
 /// The DGM policy, eq. (15): `theta = atan2(-dV/dvy, -dV/dvx)` at `(t, s)`, with the exact
-/// input gradient of the network (no finite differences). Evaluated in f64.
+/// input gradient of the network (no finite differences). Evaluated in f64 through the
+/// single-point query path ([`QueryNet`]).
 #[derive(Debug, Clone)]
 pub struct DgmPolicy {
     /// The value network.
     pub net: DgmNet<f64>,
     /// Name shown in tables.
     pub label: String,
+    query: QueryNet,
 }
 
 impl DgmPolicy {
     /// A policy from a network.
     pub fn new(net: DgmNet<f64>, label: impl Into<String>) -> Self {
         DgmPolicy {
+            query: QueryNet::new(&net),
             net,
             label: label.into(),
         }
     }
 
-    /// `(dV/dvx, dV/dvy)` for a batch of states at one time.
+    /// `(dV/dvx, dV/dvy)` for a batch of states at one time (in parallel for large batches).
     pub fn velocity_gradients(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
-        let mut ws = Workspace::new(&self.net.arch, engine::CHUNK.min(states.len().max(1)));
-        let mut out = Vec::with_capacity(states.len());
-        let mut x = vec![0.0; ws.cap * INPUTS];
-        for chunk in states.chunks(ws.cap) {
-            for (i, s) in chunk.iter().enumerate() {
-                x[i * INPUTS..(i + 1) * INPUTS].copy_from_slice(&[time, s[0], s[1], s[2], s[3]]);
-            }
-            let n = chunk.len();
-            engine::forward(&self.net, &x, n, &mut ws.fwd);
-            engine::input_gradient(&self.net, n, &ws.fwd, &mut ws.bwd);
-            for i in 0..n {
-                out.push([ws.bwd.gx[i * INPUTS + 3], ws.bwd.gx[i * INPUTS + 4]]);
-            }
+        use rayon::prelude::*;
+        let part = |chunk: &[State]| -> Vec<[f64; 2]> {
+            let mut ws = self.query.workspace();
+            chunk
+                .iter()
+                .map(|s| {
+                    let (_, g) = self.query.value_and_gradient(s, time, &mut ws);
+                    [g[3], g[4]]
+                })
+                .collect()
+        };
+        const PARALLEL_FROM: usize = 512;
+        if states.len() < PARALLEL_FROM {
+            part(states)
+        } else {
+            states.par_chunks(256).flat_map_iter(part).collect()
         }
-        out
     }
 }
 

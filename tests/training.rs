@@ -5,6 +5,7 @@ mod common;
 use auv_dgm::checkpoint;
 use auv_dgm::config::{Config, Precision, Preset};
 use auv_dgm::disturbance::DisturbanceName;
+use auv_dgm::net::Output;
 use auv_dgm::train::{RunOptions, resume_dir, train_to_dir};
 
 fn tiny(precision: Precision) -> Config {
@@ -23,8 +24,16 @@ fn tiny(precision: Precision) -> Config {
 
 #[test]
 fn resume_gives_the_same_result_as_an_uninterrupted_run() {
-    for precision in [Precision::F64, Precision::F32] {
-        let cfg = tiny(precision);
+    let mut variants: Vec<Config> = [Precision::F64, Precision::F32].map(tiny).to_vec();
+    // The time-to-go output (no terminal points) with iterate averaging, whose average must
+    // survive the checkpoint too.
+    let mut tg = tiny(Precision::F32);
+    tg.network.output = Output::TimeToGo { horizon: 10.0 };
+    tg.sampling.terminal_points = 0;
+    tg.training.average_decay = Some(0.9);
+    variants.push(tg);
+    for cfg in variants {
+        let precision = cfg.training.precision;
         let a = common::temp_dir(&format!("full_{precision:?}"));
         let b = common::temp_dir(&format!("split_{precision:?}"));
         let ra = train_to_dir(&cfg, &a, RunOptions::default()).unwrap();
@@ -53,6 +62,17 @@ fn resume_gives_the_same_result_as_an_uninterrupted_run() {
         assert_eq!(ma.info.config.unwrap(), cfg);
         assert_eq!(ma.info.step, 30);
         assert!(a.join("config.toml").exists());
+        assert_eq!(ma.net.arch.output, cfg.network.output);
+        // With averaging, the model holds the average, the checkpoint the last iterate too.
+        let ck = checkpoint::load(&a.join("checkpoint.safetensors")).unwrap();
+        let avg = ck.adam.unwrap().average;
+        if cfg.training.average_decay.is_some() {
+            assert_eq!(ma.net.params, avg);
+            assert_ne!(ma.net.params, ck.net.params);
+        } else {
+            assert!(avg.is_empty());
+            assert_eq!(ma.net.params, ck.net.params);
+        }
     }
 }
 

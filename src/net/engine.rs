@@ -22,7 +22,7 @@
 //! Adjoints of backward quantities carry a `bar`, adjoints of forward quantities a `hat`.
 //! Each pass's formulas are written beside its code. All matrices are row-major, one row a point.
 
-use super::{DgmNet, INPUTS, Real};
+use super::{DgmNet, INPUTS, Output, Real};
 use rayon::prelude::*;
 
 /// Points per chunk: a chunk's intermediates stay in the core's cache.
@@ -646,9 +646,19 @@ impl LossParts {
     }
 }
 
-/// The residual and its adjoint for one chunk: returns the sum of squared residuals and fills
-/// `gx_bar = scale * r * (d - (0, 0, 0, g_3, g_4) / |(g_3, g_4)|)` (zero where `|g_v| = 0`).
+/// The residual and its adjoints for one chunk; returns the sum of squared residuals.
+///
+/// With the raw output `N`, its input gradient `gN` and the factor `s` of the output form
+/// ([`Output::scale`]: `s = 1` for [`Output::Value`], `s = T - t` for [`Output::TimeToGo`]), the
+/// residual of `V = s N` is `r = s gN . d - |s| |(gN_3, gN_4)| - [TimeToGo] N d_0 + c` (as
+/// `dV/ds = s dN/ds` and `dV/dt = s dN/dt - N`). Fills the adjoints of `scale r^2 / 2`:
+/// `gx_bar = scale r (s d - |s| (0, 0, 0, gN_3, gN_4) / |gN_v|)` (no normalised part where
+/// `|gN_v| = 0`) and, for `TimeToGo`, `v_bar = -scale r d_0` (overwriting `v`, which holds `N`).
+#[allow(clippy::too_many_arguments)]
 fn residual_and_adjoint<T: Real>(
+    output: Output,
+    x: &[T],
+    v: &mut [T],
     gx: &[T],
     d: &[T],
     c: &[T],
@@ -662,19 +672,52 @@ fn residual_and_adjoint<T: Real>(
         let dd = &d[i * INPUTS..(i + 1) * INPUTS];
         let norm = g[3].hypot(g[4]);
         let lin: T = (0..INPUTS).map(|k| g[k] * dd[k]).sum();
-        let r = lin - norm + c[i];
+        let (sf, r) = match output {
+            Output::Value => (T::one(), lin - norm + c[i]),
+            Output::TimeToGo { horizon } => {
+                let sf = T::of(horizon) - x[i * INPUTS];
+                (sf, sf * lin - sf.abs() * norm - v[i] * dd[0] + c[i])
+            }
+        };
         sum += r.as_f64() * r.as_f64();
         let sr = T::of(scale) * r;
+        if let Output::TimeToGo { .. } = output {
+            v[i] = -sr * dd[0];
+        }
+        let (srl, srn) = (sr * sf, sr * sf.abs());
         let gb = &mut gx_bar[i * INPUTS..(i + 1) * INPUTS];
         for k in 0..INPUTS {
-            gb[k] = sr * dd[k];
+            gb[k] = srl * dd[k];
         }
         if norm > T::zero() {
-            gb[3] = gb[3] - sr * g[3] / norm;
-            gb[4] = gb[4] - sr * g[4] / norm;
+            gb[3] = gb[3] - srn * g[3] / norm;
+            gb[4] = gb[4] - srn * g[4] / norm;
         }
     }
     sum
+}
+
+/// Seeds the reverse of the output layer `N = S_L W_1 + b_1` with `N_bar` (`n` values):
+/// `S_L_hat += N_bar W_1^T`, `W_1_grad += S_L^T N_bar`, `b_1_grad += sum N_bar`.
+fn seed_output_adjoint<T: Real>(
+    net: &DgmNet<T>,
+    n: usize,
+    s_top: &[T],
+    v_bar: &[T],
+    s_hat_top: &mut [T],
+    grad: &mut [T],
+) {
+    let (w, lay) = (net.arch.width, &net.layout);
+    let wf = &net.params[lay.wf..lay.wf + w];
+    for i in 0..n {
+        let vb = v_bar[i];
+        let row = &mut s_hat_top[i * w..(i + 1) * w];
+        for (o, wv) in row.iter_mut().zip(wf) {
+            *o = *o + vb * *wv;
+        }
+        grad[lay.bf] = grad[lay.bf] + vb;
+    }
+    mm_at(n, w, 1, s_top, w, v_bar, 1, &mut grad[lay.wf..]);
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -768,6 +811,9 @@ impl<T: Real> Group<'_, T> {
                     forward(net, x, n, &mut ws.fwd);
                     input_gradient(net, n, &ws.fwd, &mut ws.bwd);
                     li += residual_and_adjoint(
+                        net.arch.output,
+                        x,
+                        &mut ws.fwd.v,
                         &ws.bwd.gx,
                         &interior.d[s * INPUTS..e * INPUTS],
                         &interior.c[s..e],
@@ -776,28 +822,40 @@ impl<T: Real> Group<'_, T> {
                         &mut ws.adj.gx_bar,
                     );
                     reverse_input_gradient(net, n, &ws.fwd, &ws.bwd, &mut ws.adj, g);
+                    if let Output::TimeToGo { .. } = net.arch.output {
+                        // ws.fwd.v now holds N_bar = -scale r d_0.
+                        let top = net.layout.layers.len();
+                        seed_output_adjoint(
+                            net,
+                            n,
+                            &ws.fwd.s[top],
+                            &ws.fwd.v,
+                            &mut ws.adj.s_hat[top],
+                            g,
+                        );
+                    }
                     reverse_forward(net, x, n, &ws.fwd, &mut ws.adj, true, g);
                 }
                 Part::Terminal => {
                     let x = &terminal.x[s * INPUTS..e * INPUTS];
                     forward(net, x, n, &mut ws.fwd);
-                    // e = V - K; loss += e^2; V_bar = 2 e / N_t; S_L_hat = V_bar W_1^T;
-                    // W_1_grad += S_L^T V_bar; b_1_grad += sum V_bar.
-                    let lay = &net.layout;
-                    let top = lay.layers.len();
-                    let wf = &net.params[lay.wf..lay.wf + w];
+                    // e = s N - K (s from the output form); loss += e^2; N_bar = 2 e s / N_t.
+                    let top = net.layout.layers.len();
                     for i in 0..n {
-                        let err = ws.fwd.v[i] - terminal.target[s + i];
+                        let sf = T::of(net.arch.output.scale(x[i * INPUTS].as_f64()));
+                        let err = sf * ws.fwd.v[i] - terminal.target[s + i];
                         lt += err.as_f64() * err.as_f64();
-                        let vb = T::of(st) * err;
-                        ws.fwd.v[i] = vb; // reuse as V_bar
-                        let row = &mut ws.adj.s_hat[top][i * w..(i + 1) * w];
-                        for (o, wv) in row.iter_mut().zip(wf) {
-                            *o = vb * *wv;
-                        }
-                        g[lay.bf] = g[lay.bf] + vb;
+                        ws.fwd.v[i] = T::of(st) * err * sf; // reuse as N_bar
                     }
-                    mm_at(n, w, 1, &ws.fwd.s[top], w, &ws.fwd.v, 1, &mut g[lay.wf..]);
+                    ws.adj.s_hat[top][..n * w].fill(T::zero());
+                    seed_output_adjoint(
+                        net,
+                        n,
+                        &ws.fwd.s[top],
+                        &ws.fwd.v,
+                        &mut ws.adj.s_hat[top],
+                        g,
+                    );
                     reverse_forward(net, x, n, &ws.fwd, &mut ws.adj, false, g);
                 }
             }
@@ -818,9 +876,13 @@ pub fn loss<T: Real>(
     for s in (0..ni).step_by(CHUNK) {
         let e = (s + CHUNK).min(ni);
         let n = e - s;
-        forward(net, &interior.x[s * INPUTS..e * INPUTS], n, &mut ws.fwd);
+        let x = &interior.x[s * INPUTS..e * INPUTS];
+        forward(net, x, n, &mut ws.fwd);
         input_gradient(net, n, &ws.fwd, &mut ws.bwd);
         li += residual_and_adjoint(
+            net.arch.output,
+            x,
+            &mut ws.fwd.v,
             &ws.bwd.gx,
             &interior.d[s * INPUTS..e * INPUTS],
             &interior.c[s..e],
@@ -831,9 +893,11 @@ pub fn loss<T: Real>(
     }
     for s in (0..nt).step_by(CHUNK) {
         let e = (s + CHUNK).min(nt);
-        forward(net, &terminal.x[s * INPUTS..e * INPUTS], e - s, &mut ws.fwd);
+        let x = &terminal.x[s * INPUTS..e * INPUTS];
+        forward(net, x, e - s, &mut ws.fwd);
         for i in 0..e - s {
-            let err = (ws.fwd.v[i] - terminal.target[s + i]).as_f64();
+            let sf = net.arch.output.scale(x[i * INPUTS].as_f64());
+            let err = sf * ws.fwd.v[i].as_f64() - terminal.target[s + i].as_f64();
             lt += err * err;
         }
     }
@@ -861,6 +925,10 @@ pub fn values_and_gradients<T: Real>(net: &DgmNet<T>, x: &[T], chunk: usize) -> 
                 input_gradient(net, m, &ws.fwd, &mut ws.bwd);
                 vo.copy_from_slice(&ws.fwd.v[..m]);
                 go.copy_from_slice(&ws.bwd.gx[..m * INPUTS]);
+                for i in 0..m {
+                    let g = &mut go[i * INPUTS..(i + 1) * INPUTS];
+                    net.arch.output.apply(xi[i * INPUTS], &mut vo[i], g);
+                }
             },
         );
     (v, gx)
@@ -877,7 +945,10 @@ pub fn values<T: Real>(net: &DgmNet<T>, x: &[T]) -> Vec<T> {
             |ws, (vo, xi)| {
                 let m = vo.len();
                 forward(net, xi, m, &mut ws.fwd);
-                vo.copy_from_slice(&ws.fwd.v[..m]);
+                for i in 0..m {
+                    let sf = T::of(net.arch.output.scale(xi[i * INPUTS].as_f64()));
+                    vo[i] = sf * ws.fwd.v[i];
+                }
             },
         );
     v
@@ -925,6 +996,11 @@ mod tests {
             Architecture {
                 width: 7,
                 layers: 2,
+                output: Output::Value,
+            },
+            Architecture {
+                output: TIME_TO_GO,
+                ..Architecture::default()
             },
         ] {
             let net = random_net(arch, 3);
@@ -951,6 +1027,8 @@ mod tests {
             }
         }
     }
+
+    const TIME_TO_GO: Output = Output::TimeToGo { horizon: 1.5 };
 
     fn check_all_parameter_gradients(arch: Architecture, n: usize, every: usize) {
         let mut net = random_net(arch, 5);
@@ -990,10 +1068,57 @@ mod tests {
             Architecture {
                 width: 6,
                 layers: 2,
+                output: Output::Value,
             },
             CHUNK + 9,
             1,
         );
+    }
+
+    #[test]
+    fn every_parameter_gradient_matches_finite_differences_time_to_go() {
+        // V = (T - t) N with T = 1.5 inside the sampled times [-2, 2]: both signs of T - t, and
+        // terminal points away from T so the terminal term is not identically zero.
+        check_all_parameter_gradients(
+            Architecture {
+                width: 6,
+                layers: 2,
+                output: TIME_TO_GO,
+            },
+            CHUNK + 9,
+            1,
+        );
+    }
+
+    #[test]
+    fn time_to_go_output_is_zero_at_the_horizon_and_scales_the_raw_network() {
+        let raw = random_net(Architecture::default(), 8);
+        let net = DgmNet {
+            arch: Architecture {
+                output: TIME_TO_GO,
+                ..raw.arch
+            },
+            ..raw.clone()
+        };
+        let s = [1.0, -2.0, 0.5, 0.25];
+        assert_eq!(net.value(&s, 1.5), 0.0);
+        let (n, gn) = raw.value_and_gradient(&s, 0.25);
+        let (v, gv) = net.value_and_gradient(&s, 0.25);
+        assert!((v - 1.25 * n).abs() < 1e-14);
+        assert!((gv[0] - (1.25 * gn[0] - n)).abs() < 1e-14);
+        assert!((gv[3] - 1.25 * gn[3]).abs() < 1e-14);
+        // The residual of the time-to-go loss is the plain residual of V.
+        let (ib, tb) = random_batches(50, 3);
+        let l = loss(&net, &ib, &tb).interior;
+        let mut want = 0.0;
+        for i in 0..50 {
+            let x = &ib.x[i * 5..i * 5 + 5];
+            let (_, g) = net.value_and_gradient(&[x[1], x[2], x[3], x[4]], x[0]);
+            let d = &ib.d[i * 5..i * 5 + 5];
+            let r: f64 = (0..5).map(|k| g[k] * d[k]).sum::<f64>() - g[3].hypot(g[4]) + ib.c[i];
+            want += r * r / 50.0;
+        }
+        assert!(rel(l, want) < 1e-12, "{l} vs {want}");
     }
 
     #[test]
@@ -1024,7 +1149,8 @@ mod tests {
 
     #[test]
     fn batched_values_match_single_points() {
-        let net = random_net(Architecture::default(), 4);
+        let mut net = random_net(Architecture::default(), 4);
+        net.arch.output = TIME_TO_GO;
         let (ib, _) = random_batches(300, 6);
         let (v, g) = values_and_gradients(&net, &ib.x, 64);
         let v2 = values(&net, &ib.x);

@@ -11,6 +11,7 @@
 //! The batched passes (value, input gradient, loss gradients) are in [`engine`].
 
 pub mod engine;
+pub mod query;
 pub mod real;
 
 pub use real::Real;
@@ -24,14 +25,56 @@ pub const INPUTS: usize = 5;
 /// Gate order inside a DGM layer.
 pub const GATES: [&str; 4] = ["z", "g", "r", "h"];
 
-/// Width and depth of a DGM network.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// What the network's last layer `N = S_L W_1 + b_1` stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Output {
+    /// `V = N` (the authors): the terminal condition is learnt from terminal points (eq. 9).
+    #[default]
+    Value,
+    /// `V(t, s) = (T - t) N(t, s)`: the terminal condition `V(T, s) = 0` of the surrogate
+    /// problem holds exactly, so no terminal points are needed. Derivatives:
+    /// `dV/dt = -N + (T - t) dN/dt`, `dV/ds = (T - t) dN/ds`.
+    TimeToGo {
+        /// The horizon `T` (s); must equal `problem.horizon`.
+        horizon: f64,
+    },
+}
+
+impl Output {
+    /// The factor `(T - t)` (or 1) that multiplies `N` at time `t`.
+    pub fn scale(&self, time: f64) -> f64 {
+        match *self {
+            Output::Value => 1.0,
+            Output::TimeToGo { horizon } => horizon - time,
+        }
+    }
+
+    /// Turns the raw `N` and `dN/dX` at input `X = (t, ...)` into `V` and `dV/dX` in place.
+    pub fn apply<T: Real>(&self, time: T, value: &mut T, gradient: &mut [T]) {
+        if let Output::TimeToGo { horizon } = *self {
+            let s = T::of(horizon) - time;
+            let n = *value;
+            *value = s * n;
+            for g in gradient.iter_mut() {
+                *g = s * *g;
+            }
+            gradient[0] = gradient[0] - n;
+        }
+    }
+}
+
+/// Width and depth of a DGM network, and what its output stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct Architecture {
     /// Units per layer (the authors: 50).
     pub width: usize,
     /// Number of DGM layers (the authors: 3).
     pub layers: usize,
+    /// The output form (the authors: [`Output::Value`]).
+    #[serde(default)]
+    pub output: Output,
 }
 
 impl Default for Architecture {
@@ -39,6 +82,7 @@ impl Default for Architecture {
         Architecture {
             width: 50,
             layers: 3,
+            output: Output::Value,
         }
     }
 }
@@ -95,6 +139,14 @@ impl Architecture {
             return Err(crate::Error::invalid(
                 "network.layers",
                 format!("must be between 1 and 64, got {}", self.layers),
+            ));
+        }
+        if let Output::TimeToGo { horizon } = self.output
+            && !(horizon.is_finite() && horizon > 0.0)
+        {
+            return Err(crate::Error::invalid(
+                "network.output.horizon",
+                format!("must be finite and > 0, got {horizon}"),
             ));
         }
         Ok(())
@@ -274,7 +326,7 @@ impl<T: Real> DgmNet<T> {
         let x = [time, state[0], state[1], state[2], state[3]].map(T::of);
         let mut ws = engine::Workspace::new(&self.arch, 1);
         engine::forward(self, &x, 1, &mut ws.fwd);
-        ws.fwd.v[0].as_f64()
+        self.arch.output.scale(time) * ws.fwd.v[0].as_f64()
     }
 
     /// `V` and its input gradient `dV/d(t, x, y, vx, vy)` at one point.
@@ -284,10 +336,10 @@ impl<T: Real> DgmNet<T> {
         engine::forward(self, &x, 1, &mut ws.fwd);
         engine::input_gradient(self, 1, &ws.fwd, &mut ws.bwd);
         let g = &ws.bwd.gx;
-        (
-            ws.fwd.v[0].as_f64(),
-            [g[0], g[1], g[2], g[3], g[4]].map(|v| v.as_f64()),
-        )
+        let mut v = ws.fwd.v[0].as_f64();
+        let mut grad = [g[0], g[1], g[2], g[3], g[4]].map(|v| v.as_f64());
+        self.arch.output.apply(time, &mut v, &mut grad);
+        (v, grad)
     }
 }
 

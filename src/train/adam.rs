@@ -18,6 +18,8 @@ pub struct Adam<T> {
     pub epsilon: f64,
     /// Steps taken.
     pub step: u64,
+    /// Decay of the moving average of the iterates kept in `state.average` (none: not kept).
+    pub average_decay: Option<f64>,
     /// Moments.
     pub state: AdamState<T>,
 }
@@ -31,9 +33,11 @@ impl<T: Real> Adam<T> {
             beta2,
             epsilon,
             step: 0,
+            average_decay: None,
             state: AdamState {
                 m: vec![T::zero(); n],
                 v: vec![T::zero(); n],
+                average: Vec::new(),
             },
         }
     }
@@ -46,12 +50,32 @@ impl<T: Real> Adam<T> {
         let c1 = T::of(1.0 / (1.0 - self.beta1.powi(t)));
         let c2 = T::of(1.0 / (1.0 - self.beta2.powi(t)));
         let (lr, eps, one) = (T::of(self.learning_rate), T::of(self.epsilon), T::one());
-        let AdamState { m, v } = &mut self.state;
+        let AdamState { m, v, average } = &mut self.state;
         for i in 0..params.len() {
             let g = grad[i];
             m[i] = b1 * m[i] + (one - b1) * g;
             v[i] = b2 * v[i] + (one - b2) * g * g;
             params[i] = params[i] - lr * (m[i] * c1) / ((v[i] * c2).sqrt() + eps);
+        }
+        // a = d a + (1 - d) p, started at the first iterate.
+        if let Some(d) = self.average_decay {
+            if average.is_empty() {
+                average.extend_from_slice(params);
+            } else {
+                let (d, e) = (T::of(d), T::of(1.0 - d));
+                for (a, p) in average.iter_mut().zip(params.iter()) {
+                    *a = d * *a + e * *p;
+                }
+            }
+        }
+    }
+
+    /// The parameters to hand out: the moving average when one is kept, else `params`.
+    pub fn output<'a>(&'a self, params: &'a [T]) -> &'a [T] {
+        if self.average_decay.is_some() && !self.state.average.is_empty() {
+            &self.state.average
+        } else {
+            params
         }
     }
 }
@@ -70,6 +94,26 @@ mod tests {
             (p[0] - 0.9).abs() < 1e-8 && (p[1] + 0.9).abs() < 1e-7,
             "{p:?}"
         );
+    }
+
+    #[test]
+    fn moving_average_of_the_iterates() {
+        // lr 0.1 on g = sign: iterates 0.9, 0.8, 0.7; a = 0.9, then 0.5*0.9 + 0.5*0.8 = 0.85,
+        // then 0.5*0.85 + 0.5*0.7 = 0.775 (Adam's steps are lr * sign(g) while g is constant).
+        let mut a = Adam::<f64>::new(1, 0.1, 0.9, 0.999, 1e-12);
+        a.average_decay = Some(0.5);
+        let mut p = vec![1.0];
+        for _ in 0..3 {
+            a.update(&mut p, &[1.0]);
+        }
+        assert!((p[0] - 0.7).abs() < 1e-9, "{p:?}");
+        assert!(
+            (a.output(&p)[0] - 0.775).abs() < 1e-9,
+            "{:?}",
+            a.state.average
+        );
+        a.average_decay = None;
+        assert_eq!(a.output(&p), &p[..]);
     }
 
     #[test]

@@ -95,13 +95,14 @@ impl<T: Real> Trainer<T> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
         let net = DgmNet::glorot(config.network, &mut rng);
         let t = &config.training;
-        let adam = Adam::new(
+        let mut adam = Adam::new(
             net.params.len(),
             t.learning_rate,
             t.beta1,
             t.beta2,
             t.epsilon,
         );
+        adam.average_decay = t.average_decay;
         Ok(Trainer {
             config,
             net,
@@ -127,6 +128,7 @@ impl<T: Real> Trainer<T> {
             t.beta2,
             t.epsilon,
         );
+        adam.average_decay = t.average_decay;
         adam.state = state;
         adam.step = step;
         Ok(Trainer {
@@ -317,6 +319,7 @@ pub fn resume_dir(dir: &Path, steps: Option<u64>, options: RunOptions) -> Result
             let st = AdamState {
                 m: adam.m.iter().map(|v| *v as f32).collect(),
                 v: adam.v.iter().map(|v| *v as f32).collect(),
+                average: adam.average.iter().map(|v| *v as f32).collect(),
             };
             run_with(
                 Trainer::resume(config, loaded.net.cast::<f32>(), st, step, seconds)?,

@@ -93,7 +93,15 @@ impl Checkpointer {
             r.seconds,
             Some(&r.adam.state),
         )?;
-        checkpoint::save(&self.run.model(), r.net, r.config, r.step, r.seconds, None)?;
+        // The model is the moving average of the iterates when one is kept.
+        let out = r.adam.output(&r.net.params);
+        if out.as_ptr() == r.net.params.as_ptr() {
+            checkpoint::save(&self.run.model(), r.net, r.config, r.step, r.seconds, None)?;
+        } else {
+            let mut net = r.net.clone();
+            net.params.copy_from_slice(out);
+            checkpoint::save(&self.run.model(), &net, r.config, r.step, r.seconds, None)?;
+        }
         self.last = Some(r.step);
         Ok(())
     }
