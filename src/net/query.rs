@@ -23,7 +23,7 @@ pub struct QueryNet {
     width: usize,
     output: Output,
     /// Initial layer `W` (`5 x w`) and `b` (`w`).
-    w0: Vec<f64>,
+    w0: Weights,
     b0: Vec<f64>,
     /// Per DGM layer: `[Uz | Ug | Ur | Uh]` (`5 x 4w`), `[bz | bg | br | bh]` (`4w`),
     /// `[Wz | Wg | Wr]` (`w x 3w`), `Wh` (`w x w`).
@@ -34,7 +34,7 @@ pub struct QueryNet {
 
 #[derive(Debug, Clone)]
 struct QueryLayer {
-    u: Vec<f64>,
+    u: Weights,
     b: Vec<f64>,
     wzgr: Weights,
     wh: Weights,
@@ -117,9 +117,9 @@ impl QueryNet {
                 }
                 let wh = p[lo.w[3]..lo.w[3] + w * w].to_vec();
                 QueryLayer {
+                    u: Weights::new(u, f32s),
                     wzgr_t: Weights::new(transpose(&wzgr, w, 3 * w), f32s),
                     wh_t: Weights::new(transpose(&wh, w, w), f32s),
-                    u,
                     b,
                     wzgr: Weights::new(wzgr, f32s),
                     wh: Weights::new(wh, f32s),
@@ -129,7 +129,7 @@ impl QueryNet {
         QueryNet {
             width: w,
             output: net.arch.output,
-            w0: p[lay.w0..lay.w0 + INPUTS * w].to_vec(),
+            w0: Weights::new(p[lay.w0..lay.w0 + INPUTS * w].to_vec(), f32s),
             b0: p[lay.b0..lay.b0 + w].to_vec(),
             layers,
             wf: p[lay.wf..lay.wf + w].to_vec(),
@@ -340,19 +340,28 @@ fn rows_acc<W: Copy + Into<f64>, const F: bool>(a: &[f64], m: &[W], y: &mut [f64
     }
 }
 
+/// Row `k` (of length `c`) of `m` dotted with `y`.
+#[inline(always)]
+fn dot_row<const F: bool>(m: &Weights, k: usize, c: usize, y: &[f64]) -> f64 {
+    match m {
+        Weights::F32(m) => dot::<f32, F>(&m[k * c..(k + 1) * c], y),
+        Weights::F64(m) => dot::<f64, F>(&m[k * c..(k + 1) * c], y),
+    }
+}
+
 /// `x . y` with eight partial sums (so the loop vectorises without reassociating floats).
 #[inline(always)]
-fn dot<const F: bool>(x: &[f64], y: &[f64]) -> f64 {
+fn dot<W: Copy + Into<f64>, const F: bool>(x: &[W], y: &[f64]) -> f64 {
     let mut acc = [0.0f64; 8];
     let n8 = x.len() / 8 * 8;
     for (xc, yc) in x[..n8].chunks_exact(8).zip(y[..n8].chunks_exact(8)) {
         for k in 0..8 {
-            acc[k] = madd::<F>(xc[k], yc[k], acc[k]);
+            acc[k] = madd::<F>(xc[k].into(), yc[k], acc[k]);
         }
     }
     let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
     for (a, b) in x[n8..].iter().zip(&y[n8..]) {
-        s = madd::<F>(*a, *b, s);
+        s = madd::<F>((*a).into(), *b, s);
     }
     s
 }
@@ -419,9 +428,7 @@ fn kernel<const F: bool, const A: bool>(
     {
         let s0 = &mut ws.s[0];
         s0.copy_from_slice(&net.b0);
-        for k in 0..INPUTS {
-            axpy::<f64, F>(x[k], &net.w0[k * w..(k + 1) * w], s0);
-        }
+        rows::<F, A>(x, &net.w0, s0);
         tanh_inplace::<F>(s0);
     }
     for (l, lay) in net.layers.iter().enumerate() {
@@ -430,9 +437,7 @@ fn kernel<const F: bool, const A: bool>(
         let gates = &mut ws.gates[l];
         // (z, g, r, h)_pre = X U + b; (z, g, r)_pre += S Wzgr
         gates.copy_from_slice(&lay.b);
-        for k in 0..INPUTS {
-            axpy::<f64, F>(x[k], &lay.u[k * 4 * w..(k + 1) * 4 * w], gates);
-        }
+        rows::<F, A>(x, &lay.u, gates);
         rows::<F, A>(s, &lay.wzgr, &mut gates[..3 * w]);
         tanh_inplace::<F>(&mut gates[..3 * w]);
         // Q = S R; h_pre += Q Wh; H = tanh
@@ -447,7 +452,7 @@ fn kernel<const F: bool, const A: bool>(
             s_next[i] = madd::<F>(1.0 - zgr[w + i], h[i], zgr[i] * s[i]);
         }
     }
-    let v = dot::<F>(&ws.s[nl], &net.wf) + net.bf;
+    let v = dot::<f64, F>(&ws.s[nl], &net.wf) + net.bf;
     // Input gradient: sigma_L = W_1.
     let mut gx = [0.0f64; INPUTS];
     ws.sig.copy_from_slice(&net.wf);
@@ -479,7 +484,7 @@ fn kernel<const F: bool, const A: bool>(
         rows::<F, A>(&d[..3 * w], &lay.wzgr_t, &mut ws.sig_next);
         // g += (dz, dg, dr, dh) U^T
         for (k, gk) in gx.iter_mut().enumerate() {
-            *gk += dot::<F>(&lay.u[k * 4 * w..(k + 1) * 4 * w], d);
+            *gk += dot_row::<F>(&lay.u, k, 4 * w, d);
         }
         std::mem::swap(&mut ws.sig, &mut ws.sig_next);
     }
@@ -489,7 +494,7 @@ fn kernel<const F: bool, const A: bool>(
         ws.q[i] = ws.sig[i] * (1.0 - s0[i] * s0[i]);
     }
     for (k, gk) in gx.iter_mut().enumerate() {
-        *gk += dot::<F>(&net.w0[k * w..(k + 1) * w], &ws.q);
+        *gk += dot_row::<F>(&net.w0, k, w, &ws.q);
     }
     (v, gx)
 }
