@@ -190,9 +190,11 @@ fn default_disturbance() -> Disturbance {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Preset {
-    /// The default: a short recipe that trains in about 3 minutes per disturbance on two cores
-    /// and beats the baseline: 1,000 + 1,000 points resampled every 10 steps, 16,000 Adam steps
-    /// at learning rate 1e-3 (see `docs/recipes.md` for how it was found).
+    /// The default: a short recipe that trains in about 4 minutes per disturbance on two cores
+    /// and beats the baseline: 1,000 + 1,000 points resampled every 10 steps, 10% of the
+    /// interior positions in the 2 m disc around the target, 28,000 Adam steps at learning rate
+    /// 1e-3, the model the moving average of the iterates (decay 0.999) (see `docs/recipes.md`
+    /// for how it was found).
     Quick,
     /// The authors' full recipe: 10^4 resamplings x 10 Adam steps at lr 1e-4, 10^4 + 10^4 points.
     Paper,
@@ -239,8 +241,11 @@ impl Config {
                 c.sampling.interior_points = 1_000;
                 c.sampling.terminal_points = 1_000;
                 c.sampling.resample_every = 10;
-                c.training.steps = 16_000;
+                c.sampling.near_target_fraction = 0.1;
+                c.sampling.near_target_radius = 2.0;
+                c.training.steps = 28_000;
                 c.training.learning_rate = 1e-3;
+                c.training.average_decay = Some(0.999);
                 c.training.checkpoint_every = 2_000;
             }
         }

@@ -147,3 +147,27 @@ fn default_network_gradient_matches_the_plain_implementation() {
         assert!((a - b).abs() <= 1e-10 * scale, "parameter {i}: {a} vs {b}");
     }
 }
+
+#[test]
+fn gradient_over_many_chunks_per_work_group_matches_the_plain_implementation() {
+    // 4,000 interior + 300 terminal points: 32 + 3 chunks of 128 in 16 groups, so each
+    // group's workspace is reused across chunks.
+    let mut cfg = small(Output::Value, 300);
+    cfg.sampling.interior_points = 4_000;
+    let sampler = Sampler {
+        config: cfg.sampling,
+        problem: cfg.surrogate(),
+        seed: 9,
+    };
+    let (ib, tb) = sampler.batch::<f64>(0);
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(4);
+    let net = DgmNet::<f64>::glorot(cfg.network, &mut rng);
+    let mut g = vec![0.0; net.params.len()];
+    let l = loss_and_gradient(&net, &ib, &tb, &mut g);
+    let (li, lt, gp) = plain::loss_and_gradient(cfg.network, &net.params, &ib, &tb);
+    assert!(rel(l.interior, li, 1e-300) < 1e-12 && rel(l.terminal, lt, 1e-300) < 1e-12);
+    let scale = gp.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for (i, (a, b)) in g.iter().zip(&gp).enumerate() {
+        assert!((a - b).abs() <= 1e-10 * scale, "parameter {i}: {a} vs {b}");
+    }
+}

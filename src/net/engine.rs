@@ -395,6 +395,10 @@ pub fn reverse_input_gradient<T: Real>(
     let nl = lay.layers.len();
     let two = T::of(2.0);
     let one = T::one();
+    // S_hat_l (l >= 1) is only accumulated into below: clear what an earlier chunk left.
+    for sh in &mut a.s_hat[1..] {
+        sh[..n * w].fill(T::zero());
+    }
     let gb = &a.gx_bar;
     let [sigbar, sigbar_next, zb, gbr, rb, hb, qb] = &mut a.t;
     // From g += d0 W^T: d0_bar = g_bar W; W_grad += g_bar^T d0.
