@@ -284,7 +284,7 @@ pub fn value_figure(
                     x.extend_from_slice(&[t, px, py, 0.0, 0.0]);
                 }
             }
-            crate::net::engine::values(&policy.net, &x)
+            crate::net::engine::values(policy.net(), &x)
         })
         .collect();
     let lo = grids

@@ -34,8 +34,8 @@ impl Policy for Baseline {
 /// single-point query path ([`QueryNet`]).
 #[derive(Debug, Clone)]
 pub struct DgmPolicy {
-    /// The value network.
-    pub net: DgmNet<f64>,
+    /// The value network (private: the query layout is derived from it).
+    net: DgmNet<f64>,
     /// Name shown in tables.
     pub label: String,
     query: QueryNet,
@@ -49,6 +49,11 @@ impl DgmPolicy {
             net,
             label: label.into(),
         }
+    }
+
+    /// The value network.
+    pub fn net(&self) -> &DgmNet<f64> {
+        &self.net
     }
 
     /// `(dV/dvx, dV/dvy)` for a batch of states at one time (in parallel for large batches).
