@@ -124,19 +124,16 @@ fn f32_training_losses_match_the_plain_implementation_to_1e_4() {
     println!("worst relative difference of the f32 losses: {worst:.2e}");
 }
 
-#[test]
-fn default_network_gradient_matches_the_plain_implementation() {
-    // The authors' size, one batch of a few points (the plain tape is slow).
-    let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
-    cfg.sampling.interior_points = 3;
-    cfg.sampling.terminal_points = 2;
+/// One gradient of the engine against the plain implementation, on batch 0 of `sampler_seed`
+/// for a Glorot network from `net_seed`.
+fn check_gradient(cfg: &Config, sampler_seed: u64, net_seed: u64) {
     let sampler = Sampler {
         config: cfg.sampling,
         problem: cfg.surrogate(),
-        seed: 5,
+        seed: sampler_seed,
     };
     let (ib, tb) = sampler.batch::<f64>(0);
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(net_seed);
     let net = DgmNet::<f64>::glorot(cfg.network, &mut rng);
     let mut g = vec![0.0; net.params.len()];
     let l = loss_and_gradient(&net, &ib, &tb, &mut g);
@@ -149,25 +146,19 @@ fn default_network_gradient_matches_the_plain_implementation() {
 }
 
 #[test]
+fn default_network_gradient_matches_the_plain_implementation() {
+    // The authors' size, one batch of a few points (the plain tape is slow).
+    let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+    cfg.sampling.interior_points = 3;
+    cfg.sampling.terminal_points = 2;
+    check_gradient(&cfg, 5, 1);
+}
+
+#[test]
 fn gradient_over_many_chunks_per_work_group_matches_the_plain_implementation() {
     // 4,000 interior + 300 terminal points: 32 + 3 chunks of 128 in 16 groups, so each
     // group's workspace is reused across chunks.
     let mut cfg = small(Output::Value, 300);
     cfg.sampling.interior_points = 4_000;
-    let sampler = Sampler {
-        config: cfg.sampling,
-        problem: cfg.surrogate(),
-        seed: 9,
-    };
-    let (ib, tb) = sampler.batch::<f64>(0);
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(4);
-    let net = DgmNet::<f64>::glorot(cfg.network, &mut rng);
-    let mut g = vec![0.0; net.params.len()];
-    let l = loss_and_gradient(&net, &ib, &tb, &mut g);
-    let (li, lt, gp) = plain::loss_and_gradient(cfg.network, &net.params, &ib, &tb);
-    assert!(rel(l.interior, li, 1e-300) < 1e-12 && rel(l.terminal, lt, 1e-300) < 1e-12);
-    let scale = gp.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    for (i, (a, b)) in g.iter().zip(&gp).enumerate() {
-        assert!((a - b).abs() <= 1e-10 * scale, "parameter {i}: {a} vs {b}");
-    }
+    check_gradient(&cfg, 9, 4);
 }

@@ -172,41 +172,48 @@ fn dispatch(net: &QueryNet, x: &[f64; INPUTS], ws: &mut QueryWorkspace) -> (f64,
     k(net, x, ws)
 }
 
-fn select() -> Kernel {
+/// The kernel variants, best first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Isa {
+    Avx512,
+    Avx2Fma,
+    Portable,
+}
+
+/// The best variant this CPU runs.
+fn detect() -> Isa {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-            && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the features were detected on this CPU.
-            return |n, x, w| unsafe { x86::avx512(n, x, w) };
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx512f") && has!("avx512vl") && has!("fma") {
+            return Isa::Avx512;
         }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the features were detected on this CPU.
-            return |n, x, w| unsafe { x86::avx2(n, x, w) };
+        if has!("avx2") && has!("fma") {
+            return Isa::Avx2Fma;
         }
     }
-    kernel::<false, false>
+    Isa::Portable
+}
+
+fn select() -> Kernel {
+    match detect() {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the features were detected on this CPU.
+        Isa::Avx512 => |n, x, w| unsafe { x86::avx512(n, x, w) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the features were detected on this CPU.
+        Isa::Avx2Fma => |n, x, w| unsafe { x86::avx2(n, x, w) },
+        _ => kernel::<false, false>,
+    }
 }
 
 /// The name of the kernel this CPU uses (for benchmarks).
 pub fn kernel_name() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-            && std::arch::is_x86_feature_detected!("fma")
-        {
-            return "avx512";
-        }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            return "avx2+fma";
-        }
+    match detect() {
+        Isa::Avx512 => "avx512",
+        Isa::Avx2Fma => "avx2+fma",
+        Isa::Portable => "portable",
     }
-    "portable"
 }
 
 #[cfg(target_arch = "x86_64")]
