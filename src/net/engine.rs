@@ -61,41 +61,6 @@ fn mm<T: Real>(n: usize, k: usize, m: usize, a: &[T], lda: usize, b: &[T], c: &m
     }
 }
 
-/// `C[n x m] (+)= A[n x k] B^T` with `B` stored row-major as `m x k`.
-#[allow(clippy::too_many_arguments)]
-fn mm_bt<T: Real>(
-    n: usize,
-    k: usize,
-    m: usize,
-    a: &[T],
-    lda: usize,
-    b: &[T],
-    c: &mut [T],
-    acc: bool,
-) {
-    assert!(a.len() >= (n - 1) * lda + k && b.len() >= k * m && c.len() >= n * m);
-    let beta = if acc { T::one() } else { T::zero() };
-    // SAFETY: as in `mm`; B^T is read with strides (1, k).
-    unsafe {
-        T::gemm(
-            n,
-            k,
-            m,
-            T::one(),
-            a.as_ptr(),
-            lda as isize,
-            1,
-            b.as_ptr(),
-            1,
-            k as isize,
-            beta,
-            c.as_mut_ptr(),
-            m as isize,
-            1,
-        )
-    }
-}
-
 /// `C[k x m] += A^T B` with `A` `n x k` (row stride `lda`) and `B` `n x m` (row stride `ldb`):
 /// the weight-gradient product, summed over the points.
 #[allow(clippy::too_many_arguments)]
@@ -132,6 +97,7 @@ fn mm_at<T: Real>(
 }
 
 /// `out[j] += sum_i a[i, j]` (bias gradients).
+#[inline(always)]
 fn colsum_acc<T: Real>(n: usize, m: usize, a: &[T], out: &mut [T]) {
     for row in a[..n * m].chunks_exact(m) {
         for (o, v) in out[..m].iter_mut().zip(row) {
@@ -141,6 +107,7 @@ fn colsum_acc<T: Real>(n: usize, m: usize, a: &[T], out: &mut [T]) {
 }
 
 /// Sets every row of `c[n x m]` to `bias`.
+#[inline(always)]
 fn fill_rows<T: Real>(n: usize, m: usize, bias: &[T], c: &mut [T]) {
     for row in c[..n * m].chunks_exact_mut(m) {
         row.copy_from_slice(&bias[..m]);
@@ -149,6 +116,35 @@ fn fill_rows<T: Real>(n: usize, m: usize, bias: &[T], c: &mut [T]) {
 
 fn tanh_inplace<T: Real>(a: &mut [T]) {
     T::tanh_inplace(a)
+}
+
+/// The network's parameters with every weight matrix `W` (`rows x cols`) replaced by `W^T`
+/// (`cols x rows`) at the same offset: the reverse passes multiply by `W^T`, and one copy per
+/// step is cheaper than a strided operand in every product.
+#[derive(Debug, Clone)]
+pub struct Transposed<T>(Vec<T>);
+
+impl<T: Real> Transposed<T> {
+    /// The transposes of `net`'s weights (`W`, `U*`, `W*`; biases and `W_1` copied as they are).
+    pub fn of(net: &DgmNet<T>) -> Self {
+        let (w, p, lay) = (net.arch.width, &net.params[..], &net.layout);
+        let mut t = p.to_vec();
+        let mut tr = |off: usize, rows: usize, cols: usize| {
+            for i in 0..rows {
+                for j in 0..cols {
+                    t[off + j * rows + i] = p[off + i * cols + j];
+                }
+            }
+        };
+        tr(lay.w0, INPUTS, w);
+        for lo in &lay.layers {
+            for k in 0..4 {
+                tr(lo.u[k], INPUTS, w);
+                tr(lo.w[k], w, w);
+            }
+        }
+        Transposed(t)
+    }
 }
 
 /// Values of the forward pass, kept for the reverse passes.
@@ -262,6 +258,7 @@ impl<T: Real> Workspace<T> {
 }
 
 /// Forward pass on `n` points `x` (`n x 5`, row-major): fills the tape and `V`.
+#[inline(always)]
 pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<T>) {
     let (w, p, lay) = (net.arch.width, &net.params[..], &net.layout);
     // S_0 = tanh(X W + b)
@@ -311,13 +308,15 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
 }
 
 /// Input-gradient pass seeded with `dV = 1`: fills `b.gx = dV/dX` (`n x 5`) and the tape.
+#[inline(always)]
 pub fn input_gradient<T: Real>(
     net: &DgmNet<T>,
+    wt: &Transposed<T>,
     n: usize,
     f: &ForwardTape<T>,
     b: &mut BackwardTape<T>,
 ) {
-    let (w, p, lay) = (net.arch.width, &net.params[..], &net.layout);
+    let (w, p, pt, lay) = (net.arch.width, &net.params[..], &wt.0[..], &net.layout);
     let nl = lay.layers.len();
     // sigma_L = W_1^T for every point.
     fill_rows(n, w, &p[lay.wf..lay.wf + w], &mut b.sig[nl]);
@@ -340,7 +339,7 @@ pub fn input_gradient<T: Real>(
             }
         }
         // dQ = dh Wh^T; dr = dQ S (1 - R^2)
-        mm_bt(n, w, w, dh, w, &p[lo.w[3]..], &mut b.dq[l], false);
+        mm(n, w, w, dh, w, &pt[lo.w[3]..], &mut b.dq[l], false);
         let (dq, dr) = (&b.dq[l], &mut b.dr[l]);
         {
             let nw = n * w;
@@ -359,12 +358,12 @@ pub fn input_gradient<T: Real>(
                 sig[i] = sp[i] * z[i] + dq[i] * r[i];
             }
         }
-        mm_bt(n, w, w, dz, w, &p[lo.w[0]..], sig, true);
-        mm_bt(n, w, w, dg, w, &p[lo.w[1]..], sig, true);
-        mm_bt(n, w, w, dr, w, &p[lo.w[2]..], sig, true);
+        mm(n, w, w, dz, w, &pt[lo.w[0]..], sig, true);
+        mm(n, w, w, dg, w, &pt[lo.w[1]..], sig, true);
+        mm(n, w, w, dr, w, &pt[lo.w[2]..], sig, true);
         // g += dz Uz^T + dg Ug^T + dr Ur^T + dh Uh^T
         for (k, d) in [&*dz, &*dg, &*dr, &*dh].into_iter().enumerate() {
-            mm_bt(n, w, INPUTS, d, w, &p[lo.u[k]..], &mut b.gx, true);
+            mm(n, w, INPUTS, d, w, &pt[lo.u[k]..], &mut b.gx, true);
         }
     }
     // d0 = sigma_0 (1 - S_0^2); g += d0 W^T
@@ -377,12 +376,13 @@ pub fn input_gradient<T: Real>(
             d0[i] = sig0[i] * (T::one() - s0[i] * s0[i]);
         }
     }
-    mm_bt(n, w, INPUTS, &b.d0, w, &p[lay.w0..], &mut b.gx, true);
+    mm(n, w, INPUTS, &b.d0, w, &pt[lay.w0..], &mut b.gx, true);
 }
 
 /// Reverse of [`input_gradient`] for the adjoint `a.gx_bar` of the input gradient: adds the
 /// parameter gradients reached through the input-gradient pass to `grad`, and leaves in `a` the
 /// adjoints of the forward values (`S_hat, Z_hat, G_hat, R_hat, H_hat`) for [`reverse_forward`].
+#[inline(always)]
 pub fn reverse_input_gradient<T: Real>(
     net: &DgmNet<T>,
     n: usize,
@@ -503,8 +503,10 @@ pub fn reverse_input_gradient<T: Real>(
 /// `with_extras`, the adjoints left by [`reverse_input_gradient`], adds every parameter
 /// gradient to `grad`. With `with_extras == false` the extra adjoints are taken as zero
 /// (plain backpropagation, used for terminal points).
+#[inline(always)]
 pub fn reverse_forward<T: Real>(
     net: &DgmNet<T>,
+    wt: &Transposed<T>,
     x: &[T],
     n: usize,
     f: &ForwardTape<T>,
@@ -512,7 +514,7 @@ pub fn reverse_forward<T: Real>(
     with_extras: bool,
     grad: &mut [T],
 ) {
-    let (w, p, lay) = (net.arch.width, &net.params[..], &net.layout);
+    let (w, pt, lay) = (net.arch.width, &wt.0[..], &net.layout);
     let one = T::one();
     let [az, ag, ar, ah, qh, _, _] = &mut a.t;
     for (l, lo) in lay.layers.iter().enumerate().rev() {
@@ -540,16 +542,21 @@ pub fn reverse_forward<T: Real>(
                 &mut ag[..nw],
                 &mut az[..nw],
             );
-            for i in 0..nw {
-                let (eh, eg, ez, es) = if with_extras {
-                    (xh[i], xg[i], xz[i], s_hat[i])
-                } else {
-                    (T::zero(), T::zero(), T::zero(), T::zero())
-                };
-                ah[i] = (eh + sp_hat[i] * (one - g[i])) * (one - h[i] * h[i]);
-                ag[i] = (eg - sp_hat[i] * h[i]) * (one - g[i] * g[i]);
-                az[i] = (ez + sp_hat[i] * s[i]) * (one - z[i] * z[i]);
-                s_hat[i] = es + sp_hat[i] * z[i];
+            // Two copies of the loop so that each is branch-free and vectorises.
+            if with_extras {
+                for i in 0..nw {
+                    ah[i] = (xh[i] + sp_hat[i] * (one - g[i])) * (one - h[i] * h[i]);
+                    ag[i] = (xg[i] - sp_hat[i] * h[i]) * (one - g[i] * g[i]);
+                    az[i] = (xz[i] + sp_hat[i] * s[i]) * (one - z[i] * z[i]);
+                    s_hat[i] = s_hat[i] + sp_hat[i] * z[i];
+                }
+            } else {
+                for i in 0..nw {
+                    ah[i] = (sp_hat[i] * (one - g[i])) * (one - h[i] * h[i]);
+                    ag[i] = (-(sp_hat[i] * h[i])) * (one - g[i] * g[i]);
+                    az[i] = (sp_hat[i] * s[i]) * (one - z[i] * z[i]);
+                    s_hat[i] = sp_hat[i] * z[i];
+                }
             }
         }
         // From H = tanh(X Uh + Q Wh + bh): Wh_grad += Q^T a_h; Uh_grad += X^T a_h; bh_grad += sum a_h;
@@ -557,15 +564,21 @@ pub fn reverse_forward<T: Real>(
         mm_at(n, w, w, q, w, ah, w, &mut grad[lo.w[3]..]);
         mm_at(n, INPUTS, w, x, INPUTS, ah, w, &mut grad[lo.u[3]..]);
         colsum_acc(n, w, ah, &mut grad[lo.b[3]..]);
-        mm_bt(n, w, w, ah, w, &p[lo.w[3]..], qh, false);
+        mm(n, w, w, ah, w, &pt[lo.w[3]..], qh, false);
         {
             let nw = n * w;
             let (qh, r, s, xr) = (&qh[..nw], &r[..nw], &s[..nw], &xr[..nw]);
             let (s_hat, ar) = (&mut s_hat[..nw], &mut ar[..nw]);
-            for i in 0..nw {
-                let er = if with_extras { xr[i] } else { T::zero() };
-                s_hat[i] = s_hat[i] + qh[i] * r[i];
-                ar[i] = (er + qh[i] * s[i]) * (one - r[i] * r[i]);
+            if with_extras {
+                for i in 0..nw {
+                    s_hat[i] = s_hat[i] + qh[i] * r[i];
+                    ar[i] = (xr[i] + qh[i] * s[i]) * (one - r[i] * r[i]);
+                }
+            } else {
+                for i in 0..nw {
+                    s_hat[i] = s_hat[i] + qh[i] * r[i];
+                    ar[i] = (qh[i] * s[i]) * (one - r[i] * r[i]);
+                }
             }
         }
         // From * = tanh(X U* + S W* + b*): W*_grad += S^T a_*; U*_grad += X^T a_*;
@@ -574,7 +587,7 @@ pub fn reverse_forward<T: Real>(
             mm_at(n, w, w, s, w, ak, w, &mut grad[lo.w[k]..]);
             mm_at(n, INPUTS, w, x, INPUTS, ak, w, &mut grad[lo.u[k]..]);
             colsum_acc(n, w, ak, &mut grad[lo.b[k]..]);
-            mm_bt(n, w, w, ak, w, &p[lo.w[k]..], s_hat, true);
+            mm(n, w, w, ak, w, &pt[lo.w[k]..], s_hat, true);
         }
     }
     // From S_0 = tanh(X W + b): a_0 = S_0_hat (1 - S_0^2); W_grad += X^T a_0; b_grad += sum a_0.
@@ -659,6 +672,7 @@ impl LossParts {
 /// `gx_bar = scale r (s d - |s| (0, 0, 0, gN_3, gN_4) / |gN_v|)` (no normalised part where
 /// `|gN_v| = 0`) and, for `TimeToGo`, `v_bar = -scale r d_0` (overwriting `v`, which holds `N`).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn residual_and_adjoint<T: Real>(
     output: Output,
     x: &[T],
@@ -703,6 +717,7 @@ fn residual_and_adjoint<T: Real>(
 
 /// Seeds the reverse of the output layer `N = S_L W_1 + b_1` with `N_bar` (`n` values):
 /// `S_L_hat += N_bar W_1^T`, `W_1_grad += S_L^T N_bar`, `b_1_grad += sum N_bar`.
+#[inline(always)]
 fn seed_output_adjoint<T: Real>(
     net: &DgmNet<T>,
     n: usize,
@@ -751,6 +766,7 @@ pub fn loss_and_gradient<T: Real>(
     let per = tasks.len().div_ceil(groups);
     let plen = net.params.len();
     let (si, st) = (2.0 / ni.max(1) as f64, 2.0 / nt.max(1) as f64);
+    let wt = Transposed::of(net);
     let partials: Vec<(f64, f64, Vec<T>)> = tasks
         .par_chunks(per.max(1))
         .map(|group| {
@@ -758,6 +774,7 @@ pub fn loss_and_gradient<T: Real>(
             let mut g = zeros::<T>(plen);
             let job = Group {
                 net,
+                wt: &wt,
                 interior,
                 terminal,
                 tasks: group,
@@ -786,6 +803,7 @@ pub fn loss_and_gradient<T: Real>(
 /// One fixed group of chunks of a batch, processed on one thread.
 struct Group<'a, T> {
     net: &'a DgmNet<T>,
+    wt: &'a Transposed<T>,
     interior: &'a InteriorBatch<T>,
     terminal: &'a TerminalBatch<T>,
     tasks: &'a [(Part, usize, usize)],
@@ -797,8 +815,28 @@ impl<T: Real> Group<'_, T> {
     /// Processes every chunk of the group: returns the interior and terminal squared-error sums
     /// and adds the group's gradient to `g`.
     fn run(&self, ws: &mut Workspace<T>, g: &mut [T]) -> (f64, f64) {
+        #[cfg(target_arch = "x86_64")]
+        if super::gemm::kernel_name() == "avx512" {
+            // SAFETY: AVX-512F was detected on this processor.
+            return unsafe { self.run_avx512(ws, g) };
+        }
+        self.run_body(ws, g)
+    }
+
+    /// [`Group::run`] compiled for AVX-512: the passes are inlined here, so their elementwise
+    /// loops vectorise 16 (f32) or 8 (f64) wide. The arithmetic is the same, element by element
+    /// (no contraction into fused multiply-adds), so results do not depend on the build.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn run_avx512(&self, ws: &mut Workspace<T>, g: &mut [T]) -> (f64, f64) {
+        self.run_body(ws, g)
+    }
+
+    #[inline(always)]
+    fn run_body(&self, ws: &mut Workspace<T>, g: &mut [T]) -> (f64, f64) {
         let Group {
             net,
+            wt,
             interior,
             terminal,
             tasks,
@@ -813,7 +851,7 @@ impl<T: Real> Group<'_, T> {
                 Part::Interior => {
                     let x = &interior.x[s * INPUTS..e * INPUTS];
                     forward(net, x, n, &mut ws.fwd);
-                    input_gradient(net, n, &ws.fwd, &mut ws.bwd);
+                    input_gradient(net, wt, n, &ws.fwd, &mut ws.bwd);
                     li += residual_and_adjoint(
                         net.arch.output,
                         x,
@@ -838,7 +876,7 @@ impl<T: Real> Group<'_, T> {
                             g,
                         );
                     }
-                    reverse_forward(net, x, n, &ws.fwd, &mut ws.adj, true, g);
+                    reverse_forward(net, wt, x, n, &ws.fwd, &mut ws.adj, true, g);
                 }
                 Part::Terminal => {
                     let x = &terminal.x[s * INPUTS..e * INPUTS];
@@ -860,7 +898,7 @@ impl<T: Real> Group<'_, T> {
                         &mut ws.adj.s_hat[top],
                         g,
                     );
-                    reverse_forward(net, x, n, &ws.fwd, &mut ws.adj, false, g);
+                    reverse_forward(net, wt, x, n, &ws.fwd, &mut ws.adj, false, g);
                 }
             }
         }
@@ -876,13 +914,14 @@ pub fn loss<T: Real>(
 ) -> LossParts {
     let (ni, nt) = (interior.len(), terminal.len());
     let mut ws = Workspace::new(&net.arch, CHUNK);
+    let wt = &Transposed::of(net);
     let (mut li, mut lt) = (0.0, 0.0);
     for s in (0..ni).step_by(CHUNK) {
         let e = (s + CHUNK).min(ni);
         let n = e - s;
         let x = &interior.x[s * INPUTS..e * INPUTS];
         forward(net, x, n, &mut ws.fwd);
-        input_gradient(net, n, &ws.fwd, &mut ws.bwd);
+        input_gradient(net, wt, n, &ws.fwd, &mut ws.bwd);
         li += residual_and_adjoint(
             net.arch.output,
             x,
@@ -918,6 +957,7 @@ pub fn values_and_gradients<T: Real>(net: &DgmNet<T>, x: &[T], chunk: usize) -> 
     let chunk = chunk.max(1);
     let mut v = zeros::<T>(n);
     let mut gx = zeros::<T>(n * INPUTS);
+    let wt = Transposed::of(net);
     v.par_chunks_mut(chunk)
         .zip(gx.par_chunks_mut(chunk * INPUTS))
         .zip(x.par_chunks(chunk * INPUTS))
@@ -926,7 +966,7 @@ pub fn values_and_gradients<T: Real>(net: &DgmNet<T>, x: &[T], chunk: usize) -> 
             |ws, ((vo, go), xi)| {
                 let m = vo.len();
                 forward(net, xi, m, &mut ws.fwd);
-                input_gradient(net, m, &ws.fwd, &mut ws.bwd);
+                input_gradient(net, &wt, m, &ws.fwd, &mut ws.bwd);
                 vo.copy_from_slice(&ws.fwd.v[..m]);
                 go.copy_from_slice(&ws.bwd.gx[..m * INPUTS]);
                 for i in 0..m {

@@ -11,6 +11,7 @@
 //! The batched passes (value, input gradient, loss gradients) are in [`engine`].
 
 pub mod engine;
+pub mod gemm;
 pub mod query;
 pub mod real;
 
@@ -334,7 +335,7 @@ impl<T: Real> DgmNet<T> {
         let x = [time, state[0], state[1], state[2], state[3]].map(T::of);
         let mut ws = engine::Workspace::new(&self.arch, 1);
         engine::forward(self, &x, 1, &mut ws.fwd);
-        engine::input_gradient(self, 1, &ws.fwd, &mut ws.bwd);
+        engine::input_gradient(self, &engine::Transposed::of(self), 1, &ws.fwd, &mut ws.bwd);
         let g = &ws.bwd.gx;
         let mut v = ws.fwd.v[0].as_f64();
         let mut grad = [g[0], g[1], g[2], g[3], g[4]].map(|v| v.as_f64());

@@ -1,5 +1,6 @@
 //! Floating-point precisions the engine runs in (f32 for speed, f64 for checks), with the GEMM
-//! of each (`matrixmultiply`, which picks AVX/FMA kernels at run time and falls back cleanly).
+//! of each (f32: [`super::gemm::sgemm`], unpacked AVX-512 tiles where the processor has them;
+//! f64 and the fallback: `matrixmultiply`, which picks AVX/FMA kernels at run time).
 
 /// A floating-point type usable by the network engine.
 pub trait Real:
@@ -78,9 +79,7 @@ impl Real for f32 {
         csc: isize,
     ) {
         // SAFETY: forwarded from the caller's contract.
-        unsafe {
-            matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc)
-        }
+        unsafe { super::gemm::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
     }
 }
 
@@ -121,7 +120,7 @@ impl Real for f64 {
     }
 }
 
-/// `tanh` on a slice of f32, branch-free so that it vectorises; picks an AVX2+FMA build at run
+/// `tanh` on a slice of f32, branch-free so that it vectorises; picks an AVX-512 or AVX2+FMA build at run
 /// time where the processor has it.
 ///
 /// Method: for `|x| <= 1.5` the [7/6] Padé approximant of the continued fraction of tanh,
@@ -133,6 +132,11 @@ impl Real for f64 {
 pub fn tanh_f32(a: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the feature was detected on this processor.
+            unsafe { tanh_f32_avx512(a) };
+            return;
+        }
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: the features were detected on this processor.
@@ -141,6 +145,12 @@ pub fn tanh_f32(a: &mut [f32]) {
         }
     }
     tanh_f32_generic(a);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
+unsafe fn tanh_f32_avx512(a: &mut [f32]) {
+    tanh_f32_generic(a)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -193,14 +203,35 @@ mod tests {
             .map(|i| i as f32 * 1e-5)
             .chain([-50.0, 1e-30, -1e-30, 0.0, 20.0])
             .collect();
-        let mut ys = xs.clone();
-        tanh_f32(&mut ys);
-        for (x, y) in xs.iter().zip(&ys) {
+        // Every build this processor can run, and the dispatching entry point.
+        let mut builds: Vec<(&str, fn(&mut [f32]))> =
+            vec![("dispatch", tanh_f32), ("generic", tanh_f32_generic)];
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx2") && has!("fma") {
+                // SAFETY: the features were detected.
+                builds.push(("avx2", |a| unsafe { tanh_f32_avx2(a) }));
+            }
+            if has!("avx512f") && has!("fma") {
+                // SAFETY: the features were detected.
+                builds.push(("avx512", |a| unsafe { tanh_f32_avx512(a) }));
+            }
+        }
+        for (name, f) in builds {
+            let mut ys = xs.clone();
+            f(&mut ys);
+            check(name, &xs, &ys);
+        }
+    }
+
+    fn check(name: &str, xs: &[f32], ys: &[f32]) {
+        for (x, y) in xs.iter().zip(ys) {
             let t = (*x as f64).tanh();
             let err = (*y as f64 - t).abs();
             assert!(
                 err <= 3.0 * f32::EPSILON as f64 * t.abs().max(1e-38),
-                "tanh({x}) = {y}, want {t}"
+                "{name}: tanh({x}) = {y}, want {t}"
             );
         }
         let mut z = [0.0f32, -0.0];

@@ -1,0 +1,336 @@
+//! The f32 matrix product of the training engine, for its skinny shapes (a chunk of 128 points
+//! times a 50 x 50 weight, 5-wide input products, 50 x 50 weight gradients summed over 128
+//! points).
+//!
+//! `C[m x n] = A[m x k] B[k x n]` (or `C += A B`). On a processor with AVX-512 the product is
+//! computed without packing: `C` is cut into tiles of up to 4 rows x 64 columns held in 16 zmm
+//! accumulators; for each `p < k` the tile's row of `B` (`B[p, j0..j0 + 64]`, contiguous, the
+//! last vector masked) is loaded once and every row `i` of the tile adds
+//! `A[i, p] * B[p, j0..j0 + 64]` with one broadcast and fused multiply-adds. `A` is read with any
+//! strides (so `A^T`, the weight-gradient operand, costs nothing); a `B` stored transposed (the
+//! engine's `W^T` products) is first copied into a thread-local row-major buffer, which for
+//! these shapes is at most a few thousand elements against a product of hundreds of thousands
+//! of multiply-adds. `matrixmultiply`, by contrast, packs both operands into freshly allocated
+//! buffers on every call, which at these sizes cost a fifth of the step (measured with `perf`).
+//!
+//! Everything else (f64, other processors, `alpha != 1`, other `beta`, strided `C`) goes to
+//! `matrixmultiply::sgemm`. Which path runs is decided once per process ([`kernel_name`]).
+
+use std::sync::OnceLock;
+
+/// The largest transposed `B` (in elements) that is copied into a row-major buffer.
+const MAX_TRANSPOSE: usize = 1 << 16;
+
+fn has_avx512() -> bool {
+    static HAS: OnceLock<bool> = OnceLock::new();
+    *HAS.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::arch::is_x86_feature_detected!("avx512f")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    })
+}
+
+/// Which f32 product the engine uses on this processor: `"avx512"` (this module's tiles) or
+/// `"matrixmultiply"`.
+pub fn kernel_name() -> &'static str {
+    if has_avx512() {
+        "avx512"
+    } else {
+        "matrixmultiply"
+    }
+}
+
+/// `C = alpha A B + beta C`, the contract of `matrixmultiply::sgemm`: `A` is `m x k` with strides
+/// `(rsa, csa)`, `B` `k x n` with `(rsb, csb)`, `C` `m x n` with `(rsc, csc)`.
+///
+/// # Safety
+/// The pointers and strides must describe valid memory; `C` must not overlap `A` or `B`.
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn sgemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f32,
+    a: *const f32,
+    rsa: isize,
+    csa: isize,
+    b: *const f32,
+    rsb: isize,
+    csb: isize,
+    beta: f32,
+    c: *mut f32,
+    rsc: isize,
+    csc: isize,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx512() && alpha == 1.0 && (beta == 0.0 || beta == 1.0) && csc == 1 {
+        let acc = beta == 1.0;
+        if csb == 1 {
+            // SAFETY: AVX-512F was detected; the memory contract is the caller's.
+            unsafe { x86::gemm(m, k, n, a, rsa, csa, b, rsb, c, rsc, acc) };
+            return;
+        }
+        if k * n <= MAX_TRANSPOSE {
+            thread_local! {
+                static BUF: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+            }
+            BUF.with(|buf| {
+                let mut buf = buf.borrow_mut();
+                buf.clear();
+                buf.reserve(k * n);
+                for p in 0..k {
+                    for j in 0..n {
+                        // SAFETY: (p, j) is inside B by the caller's contract.
+                        buf.push(unsafe { *b.offset(p as isize * rsb + j as isize * csb) });
+                    }
+                }
+                // SAFETY: as above, with B now row-major in `buf`.
+                unsafe { x86::gemm(m, k, n, a, rsa, csa, buf.as_ptr(), n as isize, c, rsc, acc) };
+            });
+            return;
+        }
+    }
+    // SAFETY: forwarded from the caller's contract.
+    unsafe { matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::arch::x86_64::*;
+
+    /// Rows per tile.
+    const MR: usize = 4;
+    /// zmm vectors (16 columns each) per tile.
+    const NV: usize = 4;
+
+    /// `C (+)= A B` with `B` rows contiguous (row stride `ldb`) and `C` rows contiguous (`ldc`).
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn gemm(
+        m: usize,
+        k: usize,
+        n: usize,
+        a: *const f32,
+        rsa: isize,
+        csa: isize,
+        b: *const f32,
+        ldb: isize,
+        c: *mut f32,
+        ldc: isize,
+        acc: bool,
+    ) {
+        let mut j0 = 0;
+        while j0 < n {
+            let cols = (n - j0).min(16 * NV);
+            let nv = cols.div_ceil(16);
+            let mut mask = [0u16; NV];
+            for (v, mk) in mask.iter_mut().enumerate().take(nv) {
+                let left = cols - 16 * v;
+                *mk = if left >= 16 { u16::MAX } else { (1u16 << left) - 1 };
+            }
+            let mut i0 = 0;
+            while i0 < m {
+                let rows = (m - i0).min(MR);
+                // SAFETY: the tile lies inside A, B and C by the caller's contract.
+                unsafe {
+                    let ap = a.offset(i0 as isize * rsa);
+                    let bp = b.add(j0);
+                    let cp = c.offset(i0 as isize * ldc).add(j0);
+                    macro_rules! go {
+                        ($r:literal, $v:literal) => {
+                            tile::<$r, $v>(
+                                k,
+                                ap,
+                                rsa,
+                                csa,
+                                bp,
+                                ldb,
+                                cp,
+                                ldc,
+                                mask,
+                                acc,
+                            )
+                        };
+                    }
+                    match (rows, nv) {
+                        (4, 4) => go!(4, 4),
+                        (4, 3) => go!(4, 3),
+                        (4, 2) => go!(4, 2),
+                        (4, 1) => go!(4, 1),
+                        (3, 4) => go!(3, 4),
+                        (3, 3) => go!(3, 3),
+                        (3, 2) => go!(3, 2),
+                        (3, 1) => go!(3, 1),
+                        (2, 4) => go!(2, 4),
+                        (2, 3) => go!(2, 3),
+                        (2, 2) => go!(2, 2),
+                        (2, 1) => go!(2, 1),
+                        (1, 4) => go!(1, 4),
+                        (1, 3) => go!(1, 3),
+                        (1, 2) => go!(1, 2),
+                        _ => go!(1, 1),
+                    }
+                }
+                i0 += rows;
+            }
+            j0 += cols;
+        }
+    }
+
+    /// One tile of `R` rows and `V` vectors: `C[i, j] (+)= sum_p A[i, p] B[p, j]`, the columns
+    /// of vector `v` limited by `mask[v]` (loads and stores outside it do not touch memory).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn tile<const R: usize, const V: usize>(
+        k: usize,
+        a: *const f32,
+        rsa: isize,
+        csa: isize,
+        b: *const f32,
+        ldb: isize,
+        c: *mut f32,
+        ldc: isize,
+        mask: [u16; NV],
+        acc: bool,
+    ) {
+        // SAFETY: the caller guarantees every unmasked access is in bounds.
+        unsafe {
+            let mut s = [[_mm512_setzero_ps(); V]; R];
+            let (mut ap, mut bp) = (a, b);
+            for _ in 0..k {
+                let mut bv = [_mm512_setzero_ps(); V];
+                for v in 0..V {
+                    bv[v] = _mm512_maskz_loadu_ps(mask[v], bp.add(16 * v));
+                }
+                for (r, sr) in s.iter_mut().enumerate() {
+                    let x = _mm512_set1_ps(*ap.offset(r as isize * rsa));
+                    for v in 0..V {
+                        sr[v] = _mm512_fmadd_ps(x, bv[v], sr[v]);
+                    }
+                }
+                ap = ap.offset(csa);
+                bp = bp.offset(ldb);
+            }
+            for (r, sr) in s.iter().enumerate() {
+                let cr = c.offset(r as isize * ldc);
+                for v in 0..V {
+                    let mut y = sr[v];
+                    if acc {
+                        y = _mm512_add_ps(y, _mm512_maskz_loadu_ps(mask[v], cr.add(16 * v)));
+                    }
+                    _mm512_mask_storeu_ps(cr.add(16 * v), mask[v], y);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Naive triple loop in f64 on the same strided views.
+    #[allow(clippy::too_many_arguments)]
+    fn naive(
+        m: usize,
+        k: usize,
+        n: usize,
+        a: &[f32],
+        (rsa, csa): (usize, usize),
+        b: &[f32],
+        (rsb, csb): (usize, usize),
+        c: &mut [f32],
+        ldc: usize,
+        acc: bool,
+    ) {
+        for i in 0..m {
+            for j in 0..n {
+                let mut s = 0.0f64;
+                for p in 0..k {
+                    s += a[i * rsa + p * csa] as f64 * b[p * rsb + j * csb] as f64;
+                }
+                let old = if acc { c[i * ldc + j] as f64 } else { 0.0 };
+                c[i * ldc + j] = (old + s) as f32;
+            }
+        }
+    }
+
+    /// Every shape class of the engine (and the tile remainders) against the naive product, with
+    /// `A` plain and transposed, `B` plain and transposed, `C` overwritten and accumulated, and
+    /// a sentinel past the end of every `C` row that must stay untouched.
+    #[test]
+    fn matches_the_naive_product_on_every_engine_shape() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let shapes = [
+            (128, 50, 50),
+            (128, 5, 50),
+            (128, 50, 5),
+            (50, 128, 50),
+            (5, 128, 50),
+            (128, 50, 150),
+            (128, 50, 1),
+            (7, 3, 17),
+            (1, 1, 1),
+            (3, 0, 4),
+            (61, 9, 65),
+        ];
+        for &(m, k, n) in &shapes {
+            for a_t in [false, true] {
+                for b_t in [false, true] {
+                    for acc in [false, true] {
+                        let a: Vec<f32> = (0..m * k).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                        let b: Vec<f32> = (0..k * n).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                        let (rsa, csa) = if a_t { (1, m) } else { (k, 1) };
+                        let (rsb, csb) = if b_t { (1, k) } else { (n, 1) };
+                        let ldc = n + 3;
+                        let c0: Vec<f32> =
+                            (0..m * ldc).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                        let mut want = c0.clone();
+                        naive(m, k, n, &a, (rsa, csa), &b, (rsb, csb), &mut want, ldc, acc);
+                        let mut got = c0.clone();
+                        // SAFETY: the buffers hold exactly the strided views.
+                        unsafe {
+                            sgemm(
+                                m,
+                                k,
+                                n,
+                                1.0,
+                                a.as_ptr(),
+                                rsa as isize,
+                                csa as isize,
+                                b.as_ptr(),
+                                rsb as isize,
+                                csb as isize,
+                                if acc { 1.0 } else { 0.0 },
+                                got.as_mut_ptr(),
+                                ldc as isize,
+                                1,
+                            )
+                        };
+                        for i in 0..m {
+                            for j in 0..ldc {
+                                let (g, w) = (got[i * ldc + j], want[i * ldc + j]);
+                                if j >= n {
+                                    assert_eq!(g, c0[i * ldc + j], "padding touched at ({i}, {j})");
+                                } else {
+                                    assert!(
+                                        (g - w).abs() <= 1e-5 * (1.0 + k as f32),
+                                        "{m}x{k}x{n} a_t {a_t} b_t {b_t} acc {acc} ({i}, {j}): {g} vs {w} [{}]",
+                                        kernel_name()
+                                    );
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
