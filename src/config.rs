@@ -75,6 +75,10 @@ pub struct SamplingConfig {
     /// Radius (m) of that disc.
     #[serde(default = "default_near_radius")]
     pub near_target_radius: f64,
+    /// When set, the velocities of those near-target points are drawn uniformly in the disc of
+    /// this radius (m/s) instead of the box: the slow states of holding position at the target.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub near_target_speed: Option<f64>,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -96,6 +100,7 @@ impl Default for SamplingConfig {
             velocity: [-4.0, 4.0],
             near_target_fraction: 0.0,
             near_target_radius: default_near_radius(),
+            near_target_speed: None,
         }
     }
 }
@@ -355,6 +360,14 @@ impl Config {
             return Err(Error::invalid(
                 "sampling.near_target_fraction",
                 format!("must be in [0, 1], got {}", s.near_target_fraction),
+            ));
+        }
+        if let Some(v) = s.near_target_speed
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(Error::invalid(
+                "sampling.near_target_speed",
+                format!("must be > 0, got {v}"),
             ));
         }
         if !(s.near_target_radius.is_finite() && s.near_target_radius > 0.0) {

@@ -58,6 +58,12 @@ impl Sampler {
                     let a = rng.gen_range(0.0..std::f64::consts::TAU);
                     s[0] = r * a.cos();
                     s[1] = r * a.sin();
+                    if let Some(vmax) = c.near_target_speed {
+                        let r = vmax * rng.gen_range(0.0f64..1.0).sqrt();
+                        let a = rng.gen_range(0.0..std::f64::consts::TAU);
+                        s[2] = r * a.cos();
+                        s[3] = r * a.sin();
+                    }
                 }
                 [t, s[0], s[1], s[2], s[3]]
             })
@@ -152,5 +158,15 @@ mod tests {
         // 25% by construction plus the box's own share of the disc (pi 9 / 1600 = 1.8%).
         assert!((inside - (0.25 + 0.75 * 0.0177)).abs() < 0.03, "{inside}");
         assert!(a[..500].iter().all(|p| p[1].hypot(p[2]) <= 3.0));
+        // Velocities of those points span the box unless a speed limit is set.
+        assert!(a[..500].iter().any(|p| p[3].hypot(p[4]) > 2.0));
+        let mut slow = s.clone();
+        slow.config.near_target_speed = Some(0.5);
+        let (b, _) = slow.points(0);
+        assert!(b[..500].iter().all(|p| p[3].hypot(p[4]) <= 0.5));
+        assert!(b[500..].iter().any(|p| p[3].hypot(p[4]) > 2.0));
+        // Uniform in the disc: a quarter of them within half the radius.
+        let half = b[..500].iter().filter(|p| p[3].hypot(p[4]) <= 0.25).count() as f64 / 500.0;
+        assert!((half - 0.25).abs() < 0.06, "{half}");
     }
 }

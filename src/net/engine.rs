@@ -22,6 +22,7 @@
 //! Adjoints of backward quantities carry a `bar`, adjoints of forward quantities a `hat`.
 //! Each pass's formulas are written beside its code. All matrices are row-major, one row a point.
 
+use super::gemm::{Init, Term};
 use super::{DgmNet, INPUTS, Output, Real};
 use rayon::prelude::*;
 
@@ -59,6 +60,49 @@ fn mm<T: Real>(n: usize, k: usize, m: usize, a: &[T], lda: usize, b: &[T], c: &m
             1,
         )
     }
+}
+
+/// What [`mm_sum`] starts `C` from.
+#[derive(Clone, Copy)]
+enum Start<'a, T> {
+    Zero,
+    Keep,
+    Bias(&'a [T]),
+}
+
+/// `C[n x m] = start + sum_t A_t B_t` in one pass over `C`, each term `(A_t, lda_t, k_t, B_t)`
+/// with `A_t` `n x k_t` (row stride `lda_t`) and `B_t` `k_t x m` row-major (at most 4 terms).
+fn mm_sum<T: Real>(n: usize, m: usize, terms: &[(&[T], usize, usize, &[T])], c: &mut [T], start: Start<'_, T>) {
+    assert!(terms.len() <= 4 && c.len() >= n * m);
+    let mut ts = [Term {
+        a: std::ptr::null::<T>(),
+        rsa: 0,
+        csa: 0,
+        b: std::ptr::null::<T>(),
+        ldb: 0,
+        k: 0,
+    }; 4];
+    for (t, &(a, lda, k, b)) in ts.iter_mut().zip(terms) {
+        assert!((n == 0 || a.len() >= (n - 1) * lda + k) && b.len() >= k * m);
+        *t = Term {
+            a: a.as_ptr(),
+            rsa: lda as isize,
+            csa: 1,
+            b: b.as_ptr(),
+            ldb: m as isize,
+            k,
+        };
+    }
+    let init = match start {
+        Start::Zero => Init::Zero,
+        Start::Keep => Init::Keep,
+        Start::Bias(b) => {
+            assert!(b.len() >= m);
+            Init::Bias(b.as_ptr())
+        }
+    };
+    // SAFETY: the asserts above bound every access of the strided views.
+    unsafe { T::gemm_sum(n, m, &ts[..terms.len()], c.as_mut_ptr(), m as isize, init) }
 }
 
 /// `C[k x m] += A^T B` with `A` `n x k` (row stride `lda`) and `B` `n x m` (row stride `ldb`):
@@ -262,8 +306,8 @@ impl<T: Real> Workspace<T> {
 pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<T>) {
     let (w, p, lay) = (net.arch.width, &net.params[..], &net.layout);
     // S_0 = tanh(X W + b)
-    fill_rows(n, w, &p[lay.b0..], &mut f.s[0]);
-    mm(n, INPUTS, w, x, INPUTS, &p[lay.w0..], &mut f.s[0], true);
+    let terms = [(x, INPUTS, INPUTS, &p[lay.w0..])];
+    mm_sum(n, w, &terms, &mut f.s[0], Start::Bias(&p[lay.b0..]));
     tanh_inplace(&mut f.s[0][..n * w]);
     for (l, lo) in lay.layers.iter().enumerate() {
         let (s_lo, s_hi) = f.s.split_at_mut(l + 1);
@@ -273,9 +317,8 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
             .into_iter()
             .enumerate()
         {
-            fill_rows(n, w, &p[lo.b[k]..], out);
-            mm(n, INPUTS, w, x, INPUTS, &p[lo.u[k]..], out, true);
-            mm(n, w, w, s, w, &p[lo.w[k]..], out, true);
+            let terms = [(x, INPUTS, INPUTS, &p[lo.u[k]..]), (&s[..], w, w, &p[lo.w[k]..])];
+            mm_sum(n, w, &terms, out, Start::Bias(&p[lo.b[k]..]));
             tanh_inplace(&mut out[..n * w]);
         }
         // Q = S * R; H = tanh(X Uh + Q Wh + bh)
@@ -284,9 +327,8 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
             *qv = *sv * *rv;
         }
         let h = &mut f.h[l];
-        fill_rows(n, w, &p[lo.b[3]..], h);
-        mm(n, INPUTS, w, x, INPUTS, &p[lo.u[3]..], h, true);
-        mm(n, w, w, q, w, &p[lo.w[3]..], h, true);
+        let terms = [(x, INPUTS, INPUTS, &p[lo.u[3]..]), (&q[..], w, w, &p[lo.w[3]..])];
+        mm_sum(n, w, &terms, h, Start::Bias(&p[lo.b[3]..]));
         tanh_inplace(&mut h[..n * w]);
         // S' = (1 - G) * H + Z * S
         let (z, g) = (&f.z[l], &f.g[l]);
@@ -358,13 +400,20 @@ pub fn input_gradient<T: Real>(
                 sig[i] = sp[i] * z[i] + dq[i] * r[i];
             }
         }
-        mm(n, w, w, dz, w, &pt[lo.w[0]..], sig, true);
-        mm(n, w, w, dg, w, &pt[lo.w[1]..], sig, true);
-        mm(n, w, w, dr, w, &pt[lo.w[2]..], sig, true);
+        let terms = [
+            (&dz[..], w, w, &pt[lo.w[0]..]),
+            (&dg[..], w, w, &pt[lo.w[1]..]),
+            (&dr[..], w, w, &pt[lo.w[2]..]),
+        ];
+        mm_sum(n, w, &terms, sig, Start::Keep);
         // g += dz Uz^T + dg Ug^T + dr Ur^T + dh Uh^T
-        for (k, d) in [&*dz, &*dg, &*dr, &*dh].into_iter().enumerate() {
-            mm(n, w, INPUTS, d, w, &pt[lo.u[k]..], &mut b.gx, true);
-        }
+        let terms = [
+            (&dz[..], w, w, &pt[lo.u[0]..]),
+            (&dg[..], w, w, &pt[lo.u[1]..]),
+            (&dr[..], w, w, &pt[lo.u[2]..]),
+            (&dh[..], w, w, &pt[lo.u[3]..]),
+        ];
+        mm_sum(n, INPUTS, &terms, &mut b.gx, Start::Keep);
     }
     // d0 = sigma_0 (1 - S_0^2); g += d0 W^T
     let (s0, sig0, d0) = (&f.s[0], &b.sig[0], &mut b.d0);
@@ -431,13 +480,12 @@ pub fn reverse_input_gradient<T: Real>(
             .into_iter()
             .enumerate()
         {
-            mm(n, w, w, sigbar, w, &p[lo.w[k]..], db, false);
-            mm(n, INPUTS, w, gb, INPUTS, &p[lo.u[k]..], db, true);
+            let terms = [(&sigbar[..], w, w, &p[lo.w[k]..]), (&gb[..], INPUTS, INPUTS, &p[lo.u[k]..])];
+            mm_sum(n, w, &terms, db, Start::Zero);
             mm_at(n, w, w, sigbar, w, d, w, &mut grad[lo.w[k]..]);
             mm_at(n, INPUTS, w, gb, INPUTS, d, w, &mut grad[lo.u[k]..]);
         }
-        // From g += dh Uh^T: dh_bar = g_bar Uh; Uh_grad += g_bar^T dh.
-        mm(n, INPUTS, w, gb, INPUTS, &p[lo.u[3]..], hb, false);
+        // From g += dh Uh^T: dh_bar = g_bar Uh (added below); Uh_grad += g_bar^T dh.
         mm_at(n, INPUTS, w, gb, INPUTS, dh, w, &mut grad[lo.u[3]..]);
         // From sigma += dQ R: dQ_bar = sigma_bar R; R_hat = sigma_bar dQ.
         // From dr = dQ S (1 - R^2): dQ_bar += dr_bar S (1 - R^2); S_hat += dr_bar dQ (1 - R^2);
@@ -454,8 +502,9 @@ pub fn reverse_input_gradient<T: Real>(
                 s_hat[i] = s_hat[i] + drr * dq[i];
             }
         }
-        // From dQ = dh Wh^T: dh_bar += dQ_bar Wh; Wh_grad += dQ_bar^T dh.
-        mm(n, w, w, qb, w, &p[lo.w[3]..], hb, true);
+        // From dQ = dh Wh^T: dh_bar = g_bar Uh + dQ_bar Wh; Wh_grad += dQ_bar^T dh.
+        let terms = [(&gb[..], INPUTS, INPUTS, &p[lo.u[3]..]), (&qb[..], w, w, &p[lo.w[3]..])];
+        mm_sum(n, w, &terms, hb, Start::Zero);
         mm_at(n, w, w, qb, w, dh, w, &mut grad[lo.w[3]..]);
         // From dz = sigma' S (1 - Z^2), dg = -sigma' H (1 - G^2), dh = sigma' (1 - G) (1 - H^2)
         // and sigma = sigma' Z + ...: the adjoints of Z, G, H, S and sigma'.
@@ -587,8 +636,13 @@ pub fn reverse_forward<T: Real>(
             mm_at(n, w, w, s, w, ak, w, &mut grad[lo.w[k]..]);
             mm_at(n, INPUTS, w, x, INPUTS, ak, w, &mut grad[lo.u[k]..]);
             colsum_acc(n, w, ak, &mut grad[lo.b[k]..]);
-            mm(n, w, w, ak, w, &pt[lo.w[k]..], s_hat, true);
         }
+        let terms = [
+            (&az[..], w, w, &pt[lo.w[0]..]),
+            (&ag[..], w, w, &pt[lo.w[1]..]),
+            (&ar[..], w, w, &pt[lo.w[2]..]),
+        ];
+        mm_sum(n, w, &terms, s_hat, Start::Keep);
     }
     // From S_0 = tanh(X W + b): a_0 = S_0_hat (1 - S_0^2); W_grad += X^T a_0; b_grad += sum a_0.
     let (s0, sh0) = (&f.s[0], &a.s_hat[0]);

@@ -3,7 +3,7 @@
 //! points).
 //!
 //! `C[m x n] = A[m x k] B[k x n]` (or `C += A B`). On a processor with AVX-512 the product is
-//! computed without packing: `C` is cut into tiles of up to 4 rows x 64 columns held in 16 zmm
+//! computed without packing: `C` is cut into tiles of up to 6 rows x 64 columns held in 24 zmm
 //! accumulators; for each `p < k` the tile's row of `B` (`B[p, j0..j0 + 64]`, contiguous, the
 //! last vector masked) is loaded once and every row `i` of the tile adds
 //! `A[i, p] * B[p, j0..j0 + 64]` with one broadcast and fused multiply-adds. `A` is read with any
@@ -99,14 +99,103 @@ pub unsafe fn sgemm(
     unsafe { matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
 }
 
+/// One product `A B` of a sum `C = init + sum_t A_t B_t` ([`sgemm_sum`]): `A` is `m x k` with
+/// strides `(rsa, csa)`, `B` `k x n` row-major with row stride `ldb`.
+#[derive(Debug, Clone, Copy)]
+pub struct Term<T> {
+    /// `A`.
+    pub a: *const T,
+    /// Row stride of `A`.
+    pub rsa: isize,
+    /// Column stride of `A`.
+    pub csa: isize,
+    /// `B` (rows contiguous).
+    pub b: *const T,
+    /// Row stride of `B`.
+    pub ldb: isize,
+    /// Inner dimension.
+    pub k: usize,
+}
+
+/// What `C` starts from in [`sgemm_sum`].
+#[derive(Debug, Clone, Copy)]
+pub enum Init<T> {
+    /// `C = sum`.
+    Zero,
+    /// `C += sum`.
+    Keep,
+    /// `C = bias + sum`, the same `n`-vector `bias` on every row.
+    Bias(*const T),
+}
+
+/// `C[m x n] = init + sum_t A_t B_t` in one pass over `C` (`C` rows contiguous, stride `ldc`):
+/// a layer's pre-activation `X U + S W + b` or an adjoint `sigma_bar W + g_bar U` costs one
+/// read and one write of `C` instead of one per product (and no separate bias pass).
+///
+/// # Safety
+/// Every term's pointers and strides must describe valid memory; `C` must not overlap them.
+pub unsafe fn sgemm_sum(m: usize, n: usize, terms: &[Term<f32>], c: *mut f32, ldc: isize, init: Init<f32>) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx512() {
+        // SAFETY: AVX-512F was detected; the memory contract is the caller's.
+        unsafe { x86::gemm_sum(m, n, terms, c, ldc, init) };
+        return;
+    }
+    // SAFETY: forwarded from the caller's contract.
+    unsafe { sum_by_products(m, n, terms, c, ldc, init, |m, k, n, a, rsa, csa, b, ldb, c, ldc| {
+        matrixmultiply::sgemm(m, k, n, 1.0, a, rsa, csa, b, ldb, 1, 1.0, c, ldc, 1)
+    }) }
+}
+
+/// [`sgemm_sum`] as an initialisation of `C` followed by one accumulating product per term
+/// (`gemm(m, k, n, a, rsa, csa, b, ldb, c, ldc)` computes `C += A B`).
+///
+/// # Safety
+/// As [`sgemm_sum`]; `gemm` must honour the same contract.
+#[allow(clippy::type_complexity)]
+pub unsafe fn sum_by_products<T: Copy + num_traits::Zero>(
+    m: usize,
+    n: usize,
+    terms: &[Term<T>],
+    c: *mut T,
+    ldc: isize,
+    init: Init<T>,
+    gemm: impl Fn(usize, usize, usize, *const T, isize, isize, *const T, isize, *mut T, isize),
+) {
+    // SAFETY: rows of C and the bias are in bounds by the caller's contract.
+    unsafe {
+        match init {
+            Init::Keep => {}
+            Init::Zero => {
+                for i in 0..m {
+                    std::slice::from_raw_parts_mut(c.offset(i as isize * ldc), n).fill(T::zero());
+                }
+            }
+            Init::Bias(b) => {
+                let b = std::slice::from_raw_parts(b, n);
+                for i in 0..m {
+                    std::slice::from_raw_parts_mut(c.offset(i as isize * ldc), n).copy_from_slice(b);
+                }
+            }
+        }
+        for t in terms {
+            if t.k > 0 && m > 0 && n > 0 {
+                gemm(m, t.k, n, t.a, t.rsa, t.csa, t.b, t.ldb, c, ldc);
+            }
+        }
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::*;
 
     /// Rows per tile.
-    const MR: usize = 4;
+    const MR: usize = 6;
     /// zmm vectors (16 columns each) per tile.
     const NV: usize = 4;
+
+    use super::{Init, Term};
 
     /// `C (+)= A B` with `B` rows contiguous (row stride `ldb`) and `C` rows contiguous (`ldc`).
     #[allow(clippy::too_many_arguments)]
@@ -124,6 +213,22 @@ mod x86 {
         ldc: isize,
         acc: bool,
     ) {
+        let t = Term { a, rsa, csa, b, ldb, k };
+        let init = if acc { Init::Keep } else { Init::Zero };
+        // SAFETY: the caller's contract.
+        unsafe { gemm_sum(m, n, &[t], c, ldc, init) }
+    }
+
+    /// `C = init + sum_t A_t B_t`, tile by tile.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn gemm_sum(
+        m: usize,
+        n: usize,
+        terms: &[Term<f32>],
+        c: *mut f32,
+        ldc: isize,
+        init: Init<f32>,
+    ) {
         let mut j0 = 0;
         while j0 < n {
             let cols = (n - j0).min(16 * NV);
@@ -136,28 +241,23 @@ mod x86 {
             let mut i0 = 0;
             while i0 < m {
                 let rows = (m - i0).min(MR);
-                // SAFETY: the tile lies inside A, B and C by the caller's contract.
+                // SAFETY: the tile lies inside every A, B and C by the caller's contract.
                 unsafe {
-                    let ap = a.offset(i0 as isize * rsa);
-                    let bp = b.add(j0);
                     let cp = c.offset(i0 as isize * ldc).add(j0);
                     macro_rules! go {
                         ($r:literal, $v:literal) => {
-                            tile::<$r, $v>(
-                                k,
-                                ap,
-                                rsa,
-                                csa,
-                                bp,
-                                ldb,
-                                cp,
-                                ldc,
-                                mask,
-                                acc,
-                            )
+                            tile::<$r, $v>(terms, i0, j0, cp, ldc, mask, init)
                         };
                     }
                     match (rows, nv) {
+                        (6, 4) => go!(6, 4),
+                        (6, 3) => go!(6, 3),
+                        (6, 2) => go!(6, 2),
+                        (6, 1) => go!(6, 1),
+                        (5, 4) => go!(5, 4),
+                        (5, 3) => go!(5, 3),
+                        (5, 2) => go!(5, 2),
+                        (5, 1) => go!(5, 1),
                         (4, 4) => go!(4, 4),
                         (4, 3) => go!(4, 3),
                         (4, 2) => go!(4, 2),
@@ -182,49 +282,64 @@ mod x86 {
         }
     }
 
-    /// One tile of `R` rows and `V` vectors: `C[i, j] (+)= sum_p A[i, p] B[p, j]`, the columns
-    /// of vector `v` limited by `mask[v]` (loads and stores outside it do not touch memory).
-    #[allow(clippy::too_many_arguments)]
+    /// One tile of `R` rows (from `i0`) and `V` vectors (from column `j0`):
+    /// `C[i, j] = init + sum_t sum_p A_t[i, p] B_t[p, j]`, the columns of vector `v` limited by
+    /// `mask[v]` (loads and stores outside it do not touch memory). `c` points at `C[i0, j0]`.
     #[inline]
     #[target_feature(enable = "avx512f")]
     unsafe fn tile<const R: usize, const V: usize>(
-        k: usize,
-        a: *const f32,
-        rsa: isize,
-        csa: isize,
-        b: *const f32,
-        ldb: isize,
+        terms: &[Term<f32>],
+        i0: usize,
+        j0: usize,
         c: *mut f32,
         ldc: isize,
         mask: [u16; NV],
-        acc: bool,
+        init: Init<f32>,
     ) {
         // SAFETY: the caller guarantees every unmasked access is in bounds.
         unsafe {
             let mut s = [[_mm512_setzero_ps(); V]; R];
-            let (mut ap, mut bp) = (a, b);
-            for _ in 0..k {
-                let mut bv = [_mm512_setzero_ps(); V];
-                for v in 0..V {
-                    bv[v] = _mm512_maskz_loadu_ps(mask[v], bp.add(16 * v));
-                }
-                for (r, sr) in s.iter_mut().enumerate() {
-                    let x = _mm512_set1_ps(*ap.offset(r as isize * rsa));
-                    for v in 0..V {
-                        sr[v] = _mm512_fmadd_ps(x, bv[v], sr[v]);
+            match init {
+                Init::Zero => {}
+                Init::Keep => {
+                    for (r, sr) in s.iter_mut().enumerate() {
+                        let cr = c.offset(r as isize * ldc);
+                        for v in 0..V {
+                            sr[v] = _mm512_maskz_loadu_ps(mask[v], cr.add(16 * v));
+                        }
                     }
                 }
-                ap = ap.offset(csa);
-                bp = bp.offset(ldb);
+                Init::Bias(b) => {
+                    for v in 0..V {
+                        let bv = _mm512_maskz_loadu_ps(mask[v], b.add(j0 + 16 * v));
+                        for sr in s.iter_mut() {
+                            sr[v] = bv;
+                        }
+                    }
+                }
+            }
+            for t in terms {
+                let mut ap = t.a.offset(i0 as isize * t.rsa);
+                let mut bp = t.b.add(j0);
+                for _ in 0..t.k {
+                    let mut bv = [_mm512_setzero_ps(); V];
+                    for v in 0..V {
+                        bv[v] = _mm512_maskz_loadu_ps(mask[v], bp.add(16 * v));
+                    }
+                    for (r, sr) in s.iter_mut().enumerate() {
+                        let x = _mm512_set1_ps(*ap.offset(r as isize * t.rsa));
+                        for v in 0..V {
+                            sr[v] = _mm512_fmadd_ps(x, bv[v], sr[v]);
+                        }
+                    }
+                    ap = ap.offset(t.csa);
+                    bp = bp.offset(t.ldb);
+                }
             }
             for (r, sr) in s.iter().enumerate() {
                 let cr = c.offset(r as isize * ldc);
                 for v in 0..V {
-                    let mut y = sr[v];
-                    if acc {
-                        y = _mm512_add_ps(y, _mm512_maskz_loadu_ps(mask[v], cr.add(16 * v)));
-                    }
-                    _mm512_mask_storeu_ps(cr.add(16 * v), mask[v], y);
+                    _mm512_mask_storeu_ps(cr.add(16 * v), mask[v], sr[v]);
                 }
             }
         }

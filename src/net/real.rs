@@ -2,6 +2,8 @@
 //! of each (f32: [`super::gemm::sgemm`], unpacked AVX-512 tiles where the processor has them;
 //! f64 and the fallback: `matrixmultiply`, which picks AVX/FMA kernels at run time).
 
+use super::gemm::{Init, Term, sum_by_products};
+
 /// A floating-point type usable by the network engine.
 pub trait Real:
     num_traits::Float
@@ -48,6 +50,28 @@ pub trait Real:
         rsc: isize,
         csc: isize,
     );
+
+    /// `C[m x n] = init + sum_t A_t B_t` (see [`super::gemm::sgemm_sum`]); by default an
+    /// initialisation and one [`Real::gemm`] per term.
+    ///
+    /// # Safety
+    /// As [`super::gemm::sgemm_sum`].
+    unsafe fn gemm_sum(
+        m: usize,
+        n: usize,
+        terms: &[Term<Self>],
+        c: *mut Self,
+        ldc: isize,
+        init: Init<Self>,
+    ) {
+        let one = Self::one();
+        // SAFETY: forwarded from the caller's contract.
+        unsafe {
+            sum_by_products(m, n, terms, c, ldc, init, |m, k, n, a, rsa, csa, b, ldb, c, ldc| {
+                Self::gemm(m, k, n, one, a, rsa, csa, b, ldb, 1, one, c, ldc, 1)
+            })
+        }
+    }
 }
 
 impl Real for f32 {
@@ -80,6 +104,17 @@ impl Real for f32 {
     ) {
         // SAFETY: forwarded from the caller's contract.
         unsafe { super::gemm::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
+    }
+    unsafe fn gemm_sum(
+        m: usize,
+        n: usize,
+        terms: &[Term<Self>],
+        c: *mut Self,
+        ldc: isize,
+        init: Init<Self>,
+    ) {
+        // SAFETY: forwarded from the caller's contract.
+        unsafe { super::gemm::sgemm_sum(m, n, terms, c, ldc, init) }
     }
 }
 
@@ -144,45 +179,50 @@ pub fn tanh_f32(a: &mut [f32]) {
             return;
         }
     }
-    tanh_f32_generic(a);
+    tanh_f32_generic::<false>(a);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,fma")]
 unsafe fn tanh_f32_avx512(a: &mut [f32]) {
-    tanh_f32_generic(a)
+    tanh_f32_generic::<true>(a)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn tanh_f32_avx2(a: &mut [f32]) {
-    tanh_f32_generic(a)
+    tanh_f32_generic::<true>(a)
 }
 
 #[inline(always)]
-fn tanh_f32_generic(a: &mut [f32]) {
+fn tanh_f32_generic<const FMA: bool>(a: &mut [f32]) {
     for v in a.iter_mut() {
-        *v = tanh_f32_one(*v);
+        *v = tanh_f32_one::<FMA>(*v);
     }
 }
 
+/// `a b + c`: one fused multiply-add in the builds for processors that have it (`FMA`), a
+/// multiply and an add otherwise (where `mul_add` would be a slow library call).
 #[inline(always)]
-fn tanh_f32_one(x: f32) -> f32 {
+fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
+    if FMA { a.mul_add(b, c) } else { a * b + c }
+}
+
+#[inline(always)]
+fn tanh_f32_one<const FMA: bool>(x: f32) -> f32 {
+    let f = madd::<FMA>;
     let ax = x.abs().min(9.0);
     // Padé branch.
     let x2 = ax * ax;
-    let num = ax * (135135.0 + x2 * (17325.0 + x2 * (378.0 + x2)));
-    let den = 135135.0 + x2 * (62370.0 + x2 * (3150.0 + x2 * 28.0));
+    let num = ax * f(x2, f(x2, x2 + 378.0, 17325.0), 135135.0);
+    let den = f(x2, f(x2, f(x2, 28.0, 3150.0), 62370.0), 135135.0);
     let small = num / den;
     // exp branch: y = 2|x| = k ln2 + r.
     let y = 2.0 * ax;
     const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer
-    let kf = (y * std::f32::consts::LOG2_E + MAGIC) - MAGIC;
-    let r = (y - kf * 0.693_145_75) - kf * 1.428_606_8e-6;
-    let p = 1.0
-        + r * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let kf = f(y, std::f32::consts::LOG2_E, MAGIC) - MAGIC;
+    let r = f(-kf, 1.428_606_8e-6, f(-kf, 0.693_145_75, y));
+    let p = f(r, f(r, f(r, f(r, f(r, f(r, 1.0 / 720.0, 1.0 / 120.0), 1.0 / 24.0), 1.0 / 6.0), 0.5), 1.0), 1.0);
     // 2^k from the bits of kf + MAGIC, whose low mantissa bits hold the integer k (integer
     // operations only, so the loop vectorises).
     let k = (kf + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits());
@@ -205,7 +245,7 @@ mod tests {
             .collect();
         // Every build this processor can run, and the dispatching entry point.
         let mut builds: Vec<(&str, fn(&mut [f32]))> =
-            vec![("dispatch", tanh_f32), ("generic", tanh_f32_generic)];
+            vec![("dispatch", tanh_f32), ("generic", tanh_f32_generic::<false>)];
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::is_x86_feature_detected as has;
