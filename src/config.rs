@@ -79,6 +79,18 @@ pub struct SamplingConfig {
     /// this radius (m/s) instead of the box: the slow states of holding position at the target.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub near_target_speed: Option<f64>,
+    /// Share of the near-target points that get those slow velocities (the rest keep the box's
+    /// velocities); only with `near_target_speed`.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub near_target_slow_share: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn is_one(v: &f64) -> bool {
+    *v == 1.0
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -101,6 +113,7 @@ impl Default for SamplingConfig {
             near_target_fraction: 0.0,
             near_target_radius: default_near_radius(),
             near_target_speed: None,
+            near_target_slow_share: 1.0,
         }
     }
 }
@@ -203,6 +216,11 @@ pub enum Preset {
     Quick,
     /// The authors' full recipe: 10^4 resamplings x 10 Adam steps at lr 1e-4, 10^4 + 10^4 points.
     Paper,
+    /// The recipe closest to the optimum (issue #6): `quick` run for 200,000 steps, with the
+    /// velocities of the near-target points drawn in the 1 m/s disc (the slow states of holding
+    /// position), checkpoints every 20,000 steps; about 20-25 minutes per disturbance on two
+    /// cores (see `docs/recipes.md`).
+    Best,
 }
 
 impl Preset {
@@ -211,6 +229,7 @@ impl Preset {
         match self {
             Preset::Quick => "quick",
             Preset::Paper => "paper",
+            Preset::Best => "best",
         }
     }
 }
@@ -252,6 +271,12 @@ impl Config {
                 c.training.learning_rate = 1e-3;
                 c.training.average_decay = Some(0.999);
                 c.training.checkpoint_every = 2_000;
+            }
+            Preset::Best => {
+                c = Config::preset(Preset::Quick, disturbance);
+                c.sampling.near_target_speed = Some(1.0);
+                c.training.steps = 200_000;
+                c.training.checkpoint_every = 20_000;
             }
         }
         c
@@ -368,6 +393,12 @@ impl Config {
             return Err(Error::invalid(
                 "sampling.near_target_speed",
                 format!("must be > 0, got {v}"),
+            ));
+        }
+        if !(0.0..=1.0).contains(&s.near_target_slow_share) {
+            return Err(Error::invalid(
+                "sampling.near_target_slow_share",
+                format!("must be in [0, 1], got {}", s.near_target_slow_share),
             ));
         }
         if !(s.near_target_radius.is_finite() && s.near_target_radius > 0.0) {
@@ -542,6 +573,35 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("training.average_decay"), "{e}");
+        for (field, text) in [
+            (
+                "sampling.near_target_speed",
+                "[sampling]\nnear_target_speed = 0.0\n",
+            ),
+            (
+                "sampling.near_target_slow_share",
+                "[sampling]\nnear_target_slow_share = 1.5\n",
+            ),
+        ] {
+            let e = Config::overlay_str(&base, text, p).unwrap_err().to_string();
+            assert!(e.contains(field), "{e}");
+        }
+    }
+
+    #[test]
+    fn best_preset_is_the_quick_recipe_longer_with_slow_near_target_points() {
+        let q = Config::preset(Preset::Quick, DisturbanceName::Current);
+        let b = Config::preset(Preset::Best, DisturbanceName::Current);
+        assert_eq!(b.training.steps, 200_000);
+        assert_eq!(b.sampling.near_target_speed, Some(1.0));
+        assert_eq!(b.sampling.near_target_slow_share, 1.0);
+        // Everything else is the quick preset's.
+        let mut same = b.clone();
+        same.training.steps = q.training.steps;
+        same.training.checkpoint_every = q.training.checkpoint_every;
+        same.sampling.near_target_speed = None;
+        assert_eq!(same, q);
+        assert_eq!(Config::from_toml(&b.to_toml(), Path::new("m")).unwrap(), b);
     }
 
     #[test]

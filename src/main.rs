@@ -309,7 +309,8 @@ fn run(command: Command) -> Result<()> {
             let protocol = Protocol::paper(dynamics);
             let run = evaluate(&states, &protocol, &policy);
             let ev = if optimal {
-                auv_dgm::optimal::add_optimum(run.evaluation, &states, &protocol, &policy, true).0
+                auv_dgm::optimal::add_optimum(run.evaluation, &states, &protocol, &[&policy], true)
+                    .0
             } else {
                 run.evaluation
             };

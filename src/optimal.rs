@@ -377,7 +377,7 @@ pub fn add_optimum(
     evaluation: crate::evaluate::Evaluation,
     initial: &[State],
     protocol: &Protocol,
-    policy: &dyn Policy,
+    policies: &[&dyn Policy],
     progress: bool,
 ) -> (crate::evaluate::Evaluation, Vec<StateOptimum>) {
     let bar = progress.then(|| {
@@ -398,7 +398,7 @@ pub fn add_optimum(
     let states = optimise(
         initial,
         protocol,
-        &[policy],
+        policies,
         &OptimiserSettings::default(),
         &tick,
     );

@@ -82,6 +82,8 @@ pub fn default_reference_dir() -> PathBuf {
 struct Entry {
     name: DisturbanceName,
     evaluation: Evaluation,
+    /// The authors' network on the same states (when ours were trained here).
+    authors: Option<Evaluation>,
     train_seconds: Option<f64>,
     eval_seconds: f64,
     optimal_seconds: Option<f64>,
@@ -156,6 +158,15 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                         },
                     )?
                 };
+                // The trained model also goes to OUT/models/{preset}_{name}.safetensors (its
+                // metadata carries the whole configuration, seed and training time).
+                let models = out.join("models");
+                std::fs::create_dir_all(&models).map_err(|e| Error::io(&models, e))?;
+                let bytes = std::fs::read(run.model()).map_err(|e| Error::io(run.model(), e))?;
+                write_atomic(
+                    &models.join(format!("{}_{name}.safetensors", opts.preset.as_str())),
+                    &bytes,
+                )?;
                 let net = checkpoint::load(&run.model())?.net;
                 let curve = plots::read_losses(&run.losses(), &format!("{name}: training losses"))?;
                 (net, Some(cfg), Some(curve), Some(result.seconds))
@@ -170,6 +181,22 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         let protocol = Protocol::paper(dynamics.clone());
         let mut run = evaluate(&states, &protocol, &policy);
         let eval_seconds = te.elapsed().as_secs_f64();
+        // Beside networks trained here: the authors' network for the same field, when the
+        // reference directory has it, on the same states.
+        let authors_policy = match &opts.authors {
+            Some(_) => None,
+            None => {
+                let p = default_reference_dir().join(format!("authors_dgm_{name}.safetensors"));
+                if p.exists() {
+                    Some(DgmPolicy::new(checkpoint::load(&p)?.net, "authors' DGM"))
+                } else {
+                    None
+                }
+            }
+        };
+        let mut authors = authors_policy
+            .as_ref()
+            .map(|a| evaluate(&states, &protocol, a).evaluation);
         let to = Instant::now();
         let mut optimal_trajectories = Vec::new();
         let mut optimal_seconds = None;
@@ -177,13 +204,27 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             if opts.progress {
                 eprintln!("optimum for {name}");
             }
+            let mut warm: Vec<&dyn crate::policy::Policy> = vec![&policy];
+            if let Some(a) = &authors_policy {
+                warm.push(a);
+            }
             let (ev, per_state) = crate::optimal::add_optimum(
                 run.evaluation.clone(),
                 &states,
                 &protocol,
-                &policy,
+                &warm,
                 opts.progress,
             );
+            if let Some(a) = authors.take() {
+                authors = Some(Evaluation {
+                    surrogate: a
+                        .surrogate
+                        .with_optimal(ev.surrogate.J_optimal.clone().unwrap_or_default()),
+                    original: a
+                        .original
+                        .with_optimal(ev.original.J_optimal.clone().unwrap_or_default()),
+                });
+            }
             run.evaluation = ev;
             optimal_trajectories = per_state
                 .iter()
@@ -267,6 +308,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         entries.push(Entry {
             name,
             evaluation: run.evaluation,
+            authors,
             train_seconds,
             eval_seconds,
             optimal_seconds,
@@ -290,6 +332,48 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
     write_atomic(&out.join("results.json"), json.as_bytes())?;
     let report = write_report(opts, &entries, &states_origin, loss_fig.as_ref(), out)?;
     Ok(report)
+}
+
+/// Ours, the authors' networks, the baseline and the optimum side by side (both problems).
+fn write_beside_authors(r: &mut String, entries: &[Entry]) {
+    if !entries.iter().any(|e| e.authors.is_some()) {
+        return;
+    }
+    let _ = writeln!(
+        r,
+        "\n## Ours beside the authors' networks and the optimum (same states, same protocol)\n"
+    );
+    let _ = writeln!(
+        r,
+        "| Disturbance | problem | mean J ours | mean J authors | mean J baseline | mean J optimal | ours above optimal | authors above optimal | gap closed, ours | gap closed, authors |\n|---|---|---|---|---|---|---|---|---|---|"
+    );
+    let pct = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.1}%", 100.0 * v));
+    for e in entries {
+        let Some(a) = &e.authors else { continue };
+        for (label, ours, theirs) in [
+            ("surrogate", &e.evaluation.surrogate, &a.surrogate),
+            ("reach time", &e.evaluation.original, &a.original),
+        ] {
+            let _ = writeln!(
+                r,
+                "| {} | {label} | {:.3} | {:.3} | {:.3} | {} | {} | {} | {} | {} |",
+                e.name,
+                ours.mean_J_dgm,
+                theirs.mean_J_dgm,
+                ours.mean_J_baseline,
+                ours.mean_J_optimal
+                    .map_or("-".to_string(), |v| format!("{v:.3}")),
+                pct(ours.relative_gap_dgm),
+                pct(theirs.relative_gap_dgm),
+                pct(ours.gap_closed_dgm),
+                pct(theirs.gap_closed_dgm),
+            );
+        }
+    }
+    let _ = writeln!(
+        r,
+        "\nThe authors' networks are those of the reference directory; the optimum used both networks' closed-loop controls as warm starts. \"gap closed\": the share of the baseline's mean-cost gap to the optimum that the network closes."
+    );
 }
 
 fn rel(p: &Path, base: &Path) -> String {
@@ -461,6 +545,7 @@ fn write_report(
             "\nThe optimum is computed per state by direct optimisation over all 1000 controls (exact adjoint gradients, L-BFGS, starts from the DGM, baseline and straight-line controls): `auv-dgm optimal`."
         );
     }
+    write_beside_authors(&mut r, entries);
     let _ = writeln!(r, "\n## Timings\n");
     let _ = writeln!(
         r,

@@ -48,6 +48,11 @@ impl Sampler {
         let mut rng = self.rng(batch);
         let c = &self.config;
         let near = (c.near_target_fraction * c.interior_points as f64).round() as usize;
+        // The last `slow` of the near-target points get slow velocities.
+        let slow = match c.near_target_speed {
+            Some(_) => (c.near_target_slow_share * near as f64).round() as usize,
+            None => 0,
+        };
         let interior = (0..c.interior_points)
             .map(|i| {
                 let t = rng.gen_range(c.time[0]..c.time[1]);
@@ -58,7 +63,7 @@ impl Sampler {
                     let a = rng.gen_range(0.0..std::f64::consts::TAU);
                     s[0] = r * a.cos();
                     s[1] = r * a.sin();
-                    if let Some(vmax) = c.near_target_speed {
+                    if let Some(vmax) = c.near_target_speed.filter(|_| i >= near - slow) {
                         let r = vmax * rng.gen_range(0.0f64..1.0).sqrt();
                         let a = rng.gen_range(0.0..std::f64::consts::TAU);
                         s[2] = r * a.cos();
@@ -165,6 +170,12 @@ mod tests {
         let (b, _) = slow.points(0);
         assert!(b[..500].iter().all(|p| p[3].hypot(p[4]) <= 0.5));
         assert!(b[500..].iter().any(|p| p[3].hypot(p[4]) > 2.0));
+        // Half of them slow: the first half keep the box's velocities.
+        let mut half_slow = slow.clone();
+        half_slow.config.near_target_slow_share = 0.5;
+        let (h, _) = half_slow.points(0);
+        assert!(h[250..500].iter().all(|p| p[3].hypot(p[4]) <= 0.5));
+        assert!(h[..250].iter().any(|p| p[3].hypot(p[4]) > 2.0));
         // Uniform in the disc: a quarter of them within half the radius.
         let half = b[..500].iter().filter(|p| p[3].hypot(p[4]) <= 0.25).count() as f64 / 500.0;
         assert!((half - 0.25).abs() < 0.06, "{half}");

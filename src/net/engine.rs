@@ -72,7 +72,13 @@ enum Start<'a, T> {
 
 /// `C[n x m] = start + sum_t A_t B_t` in one pass over `C`, each term `(A_t, lda_t, k_t, B_t)`
 /// with `A_t` `n x k_t` (row stride `lda_t`) and `B_t` `k_t x m` row-major (at most 4 terms).
-fn mm_sum<T: Real>(n: usize, m: usize, terms: &[(&[T], usize, usize, &[T])], c: &mut [T], start: Start<'_, T>) {
+fn mm_sum<T: Real>(
+    n: usize,
+    m: usize,
+    terms: &[(&[T], usize, usize, &[T])],
+    c: &mut [T],
+    start: Start<'_, T>,
+) {
     assert!(terms.len() <= 4 && c.len() >= n * m);
     let mut ts = [Term {
         a: std::ptr::null::<T>(),
@@ -317,7 +323,10 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
             .into_iter()
             .enumerate()
         {
-            let terms = [(x, INPUTS, INPUTS, &p[lo.u[k]..]), (&s[..], w, w, &p[lo.w[k]..])];
+            let terms = [
+                (x, INPUTS, INPUTS, &p[lo.u[k]..]),
+                (&s[..], w, w, &p[lo.w[k]..]),
+            ];
             mm_sum(n, w, &terms, out, Start::Bias(&p[lo.b[k]..]));
             tanh_inplace(&mut out[..n * w]);
         }
@@ -327,7 +336,10 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
             *qv = *sv * *rv;
         }
         let h = &mut f.h[l];
-        let terms = [(x, INPUTS, INPUTS, &p[lo.u[3]..]), (&q[..], w, w, &p[lo.w[3]..])];
+        let terms = [
+            (x, INPUTS, INPUTS, &p[lo.u[3]..]),
+            (&q[..], w, w, &p[lo.w[3]..]),
+        ];
         mm_sum(n, w, &terms, h, Start::Bias(&p[lo.b[3]..]));
         tanh_inplace(&mut h[..n * w]);
         // S' = (1 - G) * H + Z * S
@@ -480,7 +492,10 @@ pub fn reverse_input_gradient<T: Real>(
             .into_iter()
             .enumerate()
         {
-            let terms = [(&sigbar[..], w, w, &p[lo.w[k]..]), (&gb[..], INPUTS, INPUTS, &p[lo.u[k]..])];
+            let terms = [
+                (&sigbar[..], w, w, &p[lo.w[k]..]),
+                (&gb[..], INPUTS, INPUTS, &p[lo.u[k]..]),
+            ];
             mm_sum(n, w, &terms, db, Start::Zero);
             mm_at(n, w, w, sigbar, w, d, w, &mut grad[lo.w[k]..]);
             mm_at(n, INPUTS, w, gb, INPUTS, d, w, &mut grad[lo.u[k]..]);
@@ -503,7 +518,10 @@ pub fn reverse_input_gradient<T: Real>(
             }
         }
         // From dQ = dh Wh^T: dh_bar = g_bar Uh + dQ_bar Wh; Wh_grad += dQ_bar^T dh.
-        let terms = [(&gb[..], INPUTS, INPUTS, &p[lo.u[3]..]), (&qb[..], w, w, &p[lo.w[3]..])];
+        let terms = [
+            (&gb[..], INPUTS, INPUTS, &p[lo.u[3]..]),
+            (&qb[..], w, w, &p[lo.w[3]..]),
+        ];
         mm_sum(n, w, &terms, hb, Start::Zero);
         mm_at(n, w, w, qb, w, dh, w, &mut grad[lo.w[3]..]);
         // From dz = sigma' S (1 - Z^2), dg = -sigma' H (1 - G^2), dh = sigma' (1 - G) (1 - H^2)
@@ -553,6 +571,7 @@ pub fn reverse_input_gradient<T: Real>(
 /// gradient to `grad`. With `with_extras == false` the extra adjoints are taken as zero
 /// (plain backpropagation, used for terminal points).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub fn reverse_forward<T: Real>(
     net: &DgmNet<T>,
     wt: &Transposed<T>,

@@ -134,7 +134,14 @@ pub enum Init<T> {
 ///
 /// # Safety
 /// Every term's pointers and strides must describe valid memory; `C` must not overlap them.
-pub unsafe fn sgemm_sum(m: usize, n: usize, terms: &[Term<f32>], c: *mut f32, ldc: isize, init: Init<f32>) {
+pub unsafe fn sgemm_sum(
+    m: usize,
+    n: usize,
+    terms: &[Term<f32>],
+    c: *mut f32,
+    ldc: isize,
+    init: Init<f32>,
+) {
     #[cfg(target_arch = "x86_64")]
     if has_avx512() {
         // SAFETY: AVX-512F was detected; the memory contract is the caller's.
@@ -142,9 +149,19 @@ pub unsafe fn sgemm_sum(m: usize, n: usize, terms: &[Term<f32>], c: *mut f32, ld
         return;
     }
     // SAFETY: forwarded from the caller's contract.
-    unsafe { sum_by_products(m, n, terms, c, ldc, init, |m, k, n, a, rsa, csa, b, ldb, c, ldc| {
-        matrixmultiply::sgemm(m, k, n, 1.0, a, rsa, csa, b, ldb, 1, 1.0, c, ldc, 1)
-    }) }
+    unsafe {
+        sum_by_products(
+            m,
+            n,
+            terms,
+            c,
+            ldc,
+            init,
+            |m, k, n, a, rsa, csa, b, ldb, c, ldc| {
+                matrixmultiply::sgemm(m, k, n, 1.0, a, rsa, csa, b, ldb, 1, 1.0, c, ldc, 1)
+            },
+        )
+    }
 }
 
 /// [`sgemm_sum`] as an initialisation of `C` followed by one accumulating product per term
@@ -174,7 +191,8 @@ pub unsafe fn sum_by_products<T: Copy + num_traits::Zero>(
             Init::Bias(b) => {
                 let b = std::slice::from_raw_parts(b, n);
                 for i in 0..m {
-                    std::slice::from_raw_parts_mut(c.offset(i as isize * ldc), n).copy_from_slice(b);
+                    std::slice::from_raw_parts_mut(c.offset(i as isize * ldc), n)
+                        .copy_from_slice(b);
                 }
             }
         }
@@ -213,7 +231,14 @@ mod x86 {
         ldc: isize,
         acc: bool,
     ) {
-        let t = Term { a, rsa, csa, b, ldb, k };
+        let t = Term {
+            a,
+            rsa,
+            csa,
+            b,
+            ldb,
+            k,
+        };
         let init = if acc { Init::Keep } else { Init::Zero };
         // SAFETY: the caller's contract.
         unsafe { gemm_sum(m, n, &[t], c, ldc, init) }
@@ -236,7 +261,11 @@ mod x86 {
             let mut mask = [0u16; NV];
             for (v, mk) in mask.iter_mut().enumerate().take(nv) {
                 let left = cols - 16 * v;
-                *mk = if left >= 16 { u16::MAX } else { (1u16 << left) - 1 };
+                *mk = if left >= 16 {
+                    u16::MAX
+                } else {
+                    (1u16 << left) - 1
+                };
             }
             let mut i0 = 0;
             while i0 < m {
@@ -405,8 +434,7 @@ mod tests {
                         let (rsa, csa) = if a_t { (1, m) } else { (k, 1) };
                         let (rsb, csb) = if b_t { (1, k) } else { (n, 1) };
                         let ldc = n + 3;
-                        let c0: Vec<f32> =
-                            (0..m * ldc).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                        let c0: Vec<f32> = (0..m * ldc).map(|_| rng.gen_range(-1.0..1.0)).collect();
                         let mut want = c0.clone();
                         naive(m, k, n, &a, (rsa, csa), &b, (rsb, csb), &mut want, ldc, acc);
                         let mut got = c0.clone();
@@ -444,6 +472,95 @@ mod tests {
                             }
                         }
                     }
+                }
+            }
+        }
+    }
+
+    /// Sums of products with each start (zero, keep, bias), on the engine's shapes: a
+    /// pre-activation `X U + S W + b`, the three-gate adjoint sum, and the 5-wide input gradient.
+    #[test]
+    fn sums_of_products_match_the_naive_sums() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for &(m, n, ks) in &[
+            (128usize, 50usize, &[5usize, 50][..]),
+            (128, 50, &[50, 50, 50][..]),
+            (128, 5, &[50, 50, 50, 50][..]),
+            (13, 70, &[3, 0, 17][..]),
+        ] {
+            for start in 0..3 {
+                let mats: Vec<(Vec<f32>, Vec<f32>)> = ks
+                    .iter()
+                    .map(|&k| {
+                        (
+                            (0..m * k).map(|_| rng.gen_range(-1.0..1.0)).collect(),
+                            (0..k * n).map(|_| rng.gen_range(-1.0..1.0)).collect(),
+                        )
+                    })
+                    .collect();
+                let bias: Vec<f32> = (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                let c0: Vec<f32> = (0..m * n).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                let mut want = vec![0.0f64; m * n];
+                for i in 0..m {
+                    for j in 0..n {
+                        let mut v = match start {
+                            0 => 0.0,
+                            1 => c0[i * n + j] as f64,
+                            _ => bias[j] as f64,
+                        };
+                        for ((a, b), &k) in mats.iter().zip(ks) {
+                            for p in 0..k {
+                                v += a[i * k + p] as f64 * b[p * n + j] as f64;
+                            }
+                        }
+                        want[i * n + j] = v;
+                    }
+                }
+                let terms: Vec<Term<f32>> = mats
+                    .iter()
+                    .zip(ks)
+                    .map(|((a, b), &k)| Term {
+                        a: a.as_ptr(),
+                        rsa: k as isize,
+                        csa: 1,
+                        b: b.as_ptr(),
+                        ldb: n as isize,
+                        k,
+                    })
+                    .collect();
+                let init = match start {
+                    0 => Init::Zero,
+                    1 => Init::Keep,
+                    _ => Init::Bias(bias.as_ptr()),
+                };
+                let mut got = c0.clone();
+                // SAFETY: the buffers hold exactly the views described.
+                unsafe { sgemm_sum(m, n, &terms, got.as_mut_ptr(), n as isize, init) };
+                // The portable path (what processors without AVX-512 run), on every machine.
+                let mut fallback = c0.clone();
+                // SAFETY: as above.
+                unsafe {
+                    sum_by_products(
+                        m,
+                        n,
+                        &terms,
+                        fallback.as_mut_ptr(),
+                        n as isize,
+                        init,
+                        |m, k, n, a, rsa, csa, b, ldb, c, ldc| {
+                            matrixmultiply::sgemm(
+                                m, k, n, 1.0, a, rsa, csa, b, ldb, 1, 1.0, c, ldc, 1,
+                            )
+                        },
+                    )
+                };
+                let ktot: usize = ks.iter().sum();
+                for (g, w) in got.iter().chain(&fallback).zip(want.iter().chain(&want)) {
+                    assert!(
+                        (*g as f64 - w).abs() <= 1e-5 * (1.0 + ktot as f64),
+                        "{m}x{n} {ks:?} start {start}: {g} vs {w} [{}]",
+                        kernel_name()
+                    );
                 }
             }
         }

@@ -67,9 +67,17 @@ pub trait Real:
         let one = Self::one();
         // SAFETY: forwarded from the caller's contract.
         unsafe {
-            sum_by_products(m, n, terms, c, ldc, init, |m, k, n, a, rsa, csa, b, ldb, c, ldc| {
-                Self::gemm(m, k, n, one, a, rsa, csa, b, ldb, 1, one, c, ldc, 1)
-            })
+            sum_by_products(
+                m,
+                n,
+                terms,
+                c,
+                ldc,
+                init,
+                |m, k, n, a, rsa, csa, b, ldb, c, ldc| {
+                    Self::gemm(m, k, n, one, a, rsa, csa, b, ldb, 1, one, c, ldc, 1)
+                },
+            )
         }
     }
 }
@@ -222,7 +230,23 @@ fn tanh_f32_one<const FMA: bool>(x: f32) -> f32 {
     const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer
     let kf = f(y, std::f32::consts::LOG2_E, MAGIC) - MAGIC;
     let r = f(-kf, 1.428_606_8e-6, f(-kf, 0.693_145_75, y));
-    let p = f(r, f(r, f(r, f(r, f(r, f(r, 1.0 / 720.0, 1.0 / 120.0), 1.0 / 24.0), 1.0 / 6.0), 0.5), 1.0), 1.0);
+    let p = f(
+        r,
+        f(
+            r,
+            f(
+                r,
+                f(
+                    r,
+                    f(r, f(r, 1.0 / 720.0, 1.0 / 120.0), 1.0 / 24.0),
+                    1.0 / 6.0,
+                ),
+                0.5,
+            ),
+            1.0,
+        ),
+        1.0,
+    );
     // 2^k from the bits of kf + MAGIC, whose low mantissa bits hold the integer k (integer
     // operations only, so the loop vectorises).
     let k = (kf + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits());
@@ -244,8 +268,11 @@ mod tests {
             .chain([-50.0, 1e-30, -1e-30, 0.0, 20.0])
             .collect();
         // Every build this processor can run, and the dispatching entry point.
-        let mut builds: Vec<(&str, fn(&mut [f32]))> =
-            vec![("dispatch", tanh_f32), ("generic", tanh_f32_generic::<false>)];
+        type Build = (&'static str, fn(&mut [f32]));
+        let mut builds: Vec<Build> = vec![
+            ("dispatch", tanh_f32),
+            ("generic", tanh_f32_generic::<false>),
+        ];
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::is_x86_feature_detected as has;
