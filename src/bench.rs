@@ -95,10 +95,11 @@ pub fn training_step(points: usize, steps: usize, precision: Precision) -> Resul
     let max = t.seconds.iter().cloned().fold(0.0, f64::max);
     let mem = peak_memory_mib().map_or("n/a".to_string(), |m| format!("{m:.0} MiB"));
     Ok(format!(
-        "bench: {points} interior + {points} terminal points, width 50 x 3 layers, {:?}, {} threads, {steps} steps: \
+        "bench: {points} interior + {points} terminal points, width 50 x 3 layers, {:?}, {} threads, {} f32 GEMM, {steps} steps: \
          {:.1} GFLOP/s ({:.2} GFLOP/step), peak memory {mem}, min {min:.4} s, max {max:.4} s, median {:.4} s/step",
         precision,
         rayon::current_num_threads(),
+        crate::net::gemm::kernel_name(),
         flops / t.median / 1e9,
         flops / 1e9,
         t.median

@@ -387,12 +387,16 @@ fn run(command: Command) -> Result<()> {
                     .as_bytes(),
             )?;
             let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+            let min_reach = mean(&o.original.J_optimal);
+            let surrogate_reach = mean(o.surrogate.reach_time.as_deref().unwrap_or_default());
             println!(
-                "{} states in {:.1} s: mean optimal surrogate cost {:.4}, mean minimum reach time {:.4} s -> {}",
+                "{} states in {:.1} s: mean optimal surrogate cost {:.4}, mean minimum reach time {:.4} s (the surrogate-optimal controls reach in {:.4} s, {:+.2}%) -> {}",
                 states.len(),
                 t.elapsed().as_secs_f64(),
                 mean(&o.surrogate.J_optimal),
-                mean(&o.original.J_optimal),
+                min_reach,
+                surrogate_reach,
+                100.0 * (surrogate_reach / min_reach - 1.0),
                 json.display()
             );
             Ok(())

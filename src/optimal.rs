@@ -167,6 +167,9 @@ pub struct StateOptimum {
     pub surrogate: f64,
     /// Its control sequence (`steps` values).
     pub surrogate_controls: Vec<f64>,
+    /// Reach time of the surrogate-optimal trajectory: how good a stand-in for minimum time the
+    /// surrogate is (never below `reach_time`, which also searches from these controls).
+    pub surrogate_reach_time: f64,
     /// Minimum reach time (as `evaluate` computes it; `t_{steps-1}` when unreachable).
     pub reach_time: f64,
     /// Its control sequence (up to the reach).
@@ -181,6 +184,9 @@ pub struct OptimalPart {
     pub J_optimal: Vec<f64>,
     /// The optimal control sequences.
     pub controls: Vec<Vec<f64>>,
+    /// Surrogate part only: the reach time of each surrogate-optimal trajectory.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reach_time: Option<Vec<f64>>,
 }
 
 /// `optimal --json`: the surrogate and the original problem.
@@ -313,9 +319,15 @@ pub fn optimise_state(
             (hu, t)
         }
     };
+    let surrogate_reach_time = crate::evaluate::reach_time(
+        &traj(initial, &surrogate_controls, dynamics, dt),
+        protocol.radius,
+        grid,
+    );
     StateOptimum {
         surrogate,
         surrogate_controls,
+        surrogate_reach_time,
         reach_time: reach,
         reach_controls,
     }
@@ -362,10 +374,12 @@ impl Optimum {
                     .iter()
                     .map(|s| s.surrogate_controls.clone())
                     .collect(),
+                reach_time: Some(states.iter().map(|s| s.surrogate_reach_time).collect()),
             },
             original: OptimalPart {
                 J_optimal: states.iter().map(|s| s.reach_time).collect(),
                 controls: states.iter().map(|s| s.reach_controls.clone()).collect(),
+                reach_time: None,
             },
         }
     }
@@ -513,6 +527,21 @@ mod tests {
         for i in 0..2 {
             assert!(o[i].surrogate <= b.evaluation.surrogate.J_baseline[i] + 1e-9);
             assert!(o[i].reach_time <= b.evaluation.original.J_baseline[i] + 1e-9);
+            // The reach time of the surrogate-optimal controls, recomputed independently, is
+            // what the optimum records, and the minimum reach time is no later.
+            let t = crate::evaluate::reach_time(
+                &traj(
+                    &states[i],
+                    &o[i].surrogate_controls,
+                    &protocol.dynamics,
+                    0.01,
+                ),
+                0.5,
+                &protocol.grid,
+            );
+            assert_eq!(o[i].surrogate_reach_time, t);
+            assert!(t > 0.5 && t < 9.99, "{t}");
+            assert!(o[i].reach_time <= t + 1e-12);
             assert!(
                 o[i].surrogate < b.evaluation.surrogate.J_baseline[i] - 0.01,
                 "the optimiser should improve on the baseline"

@@ -84,6 +84,8 @@ struct Entry {
     evaluation: Evaluation,
     /// The authors' network on the same states (when ours were trained here).
     authors: Option<Evaluation>,
+    /// Mean reach time of the surrogate-optimal trajectories (with the optimum).
+    surrogate_reach: Option<f64>,
     train_seconds: Option<f64>,
     eval_seconds: f64,
     optimal_seconds: Option<f64>,
@@ -200,6 +202,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         let to = Instant::now();
         let mut optimal_trajectories = Vec::new();
         let mut optimal_seconds = None;
+        let mut surrogate_reach = None;
         if opts.optimal {
             if opts.progress {
                 eprintln!("optimum for {name}");
@@ -214,6 +217,14 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                 &protocol,
                 &warm,
                 opts.progress,
+            );
+            let n = per_state.len().max(1) as f64;
+            surrogate_reach = Some(
+                per_state
+                    .iter()
+                    .map(|o| o.surrogate_reach_time)
+                    .sum::<f64>()
+                    / n,
             );
             if let Some(a) = authors.take() {
                 authors = Some(Evaluation {
@@ -309,6 +320,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             name,
             evaluation: run.evaluation,
             authors,
+            surrogate_reach,
             train_seconds,
             eval_seconds,
             optimal_seconds,
@@ -513,6 +525,21 @@ fn write_report(
             if cells.len() == entries.len() {
                 let _ = writeln!(r, "| {row} | {} |", cells.join(" | "));
             }
+        }
+        if pick == 1 && entries.iter().all(|e| e.surrogate_reach.is_some()) {
+            let cells: Vec<String> = entries
+                .iter()
+                .map(|e| {
+                    let t = e.surrogate_reach.unwrap_or(f64::NAN);
+                    let m = e.evaluation.original.mean_J_optimal.unwrap_or(f64::NAN);
+                    format!("{t:.3} (+{:.1}%)", 100.0 * (t / m - 1.0))
+                })
+                .collect();
+            let _ = writeln!(
+                r,
+                "| Average reach time of the surrogate-optimal controls | {} |",
+                cells.join(" | ")
+            );
         }
         let missed: Vec<String> = entries
             .iter()

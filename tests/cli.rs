@@ -347,6 +347,26 @@ fn reproduce_with_authors_and_with_tiny_training() {
     );
     assert!(d.join("tiny/figures/losses.png").exists());
     assert!(d.join("tiny/results.json").exists());
+    // The trained models are collected under models/, loadable, with their recipe.
+    for name in ["swirl", "current", "constant"] {
+        let m = d.join(format!("tiny/models/quick_{name}.safetensors"));
+        let loaded = auv_dgm::checkpoint::load(&m).unwrap();
+        assert_eq!(
+            loaded.info.config.unwrap().network.width,
+            6,
+            "{}",
+            m.display()
+        );
+    }
+    // Beside networks trained here: the authors' networks (when the reference data is where
+    // `reproduce` looks for it) and the reach time of the surrogate optimum.
+    if std::path::Path::new("../shared/reference/authors_dgm_swirl.safetensors").exists() {
+        assert!(report.contains("beside the authors' networks"), "{report}");
+    }
+    assert!(
+        report.contains("reach time of the surrogate-optimal controls"),
+        "{report}"
+    );
 }
 
 #[test]
