@@ -1,0 +1,45 @@
+//! The pretrained models shipped in `models/` (issue #6.4): each loads, carries the `best`
+//! recipe, its seed and its training time in its metadata, and beats the baseline in closed loop
+//! on initial states it was never scored on during development (drawn here with a seed of its
+//! own).
+
+use auv_dgm::checkpoint;
+use auv_dgm::config::{Config, Preset};
+use auv_dgm::disturbance::DisturbanceName;
+use auv_dgm::evaluate::{Protocol, evaluate};
+use auv_dgm::policy::DgmPolicy;
+use auv_dgm::report::paper_initial_states;
+use std::path::Path;
+
+#[test]
+fn shipped_best_models_carry_their_recipe_and_beat_the_baseline() {
+    // 40 states drawn as the paper does, with a seed used nowhere else.
+    let states = paper_initial_states(40, 4242);
+    for name in DisturbanceName::PAPER {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("models")
+            .join(format!("best_{name}.safetensors"));
+        let loaded = checkpoint::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let config = loaded
+            .info
+            .config
+            .expect("our models carry their configuration");
+        // The recipe is exactly the `best` preset for this field, seed 0.
+        assert_eq!(config, Config::preset(Preset::Best, name), "{name}");
+        assert_eq!(loaded.info.step, config.training.steps);
+        assert!(loaded.info.seconds > 60.0, "training time recorded");
+        assert!(loaded.adam.is_none(), "a model, not a training checkpoint");
+        let protocol = Protocol::paper(config.dynamics());
+        let run = evaluate(&states, &protocol, &DgmPolicy::new(loaded.net, "best"));
+        let (s, o) = (&run.evaluation.surrogate, &run.evaluation.original);
+        eprintln!(
+            "{name}: surrogate e {:+.3} (proportion {:.2}), reach time e {:+.3} s ({:.2})",
+            s.e, s.improvement_proportion, o.e, o.improvement_proportion
+        );
+        assert!(
+            s.e < 0.0 && s.improvement_proportion >= 0.7,
+            "{name}: {s:?}"
+        );
+        assert!(o.e < 0.0, "{name}: reach time e {}", o.e);
+    }
+}
