@@ -208,7 +208,7 @@ fn default_disturbance() -> Disturbance {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Preset {
-    /// The default: a short recipe that trains in about 4 minutes per disturbance on two cores
+    /// The default: a short recipe that trains in under 3 minutes per disturbance on two cores
     /// and beats the baseline: 1,000 + 1,000 points resampled every 10 steps, 10% of the
     /// interior positions in the 2 m disc around the target, 28,000 Adam steps at learning rate
     /// 1e-3, the model the moving average of the iterates (decay 0.999) (see `docs/recipes.md`
