@@ -7,11 +7,13 @@
 //! accumulators; for each `p < k` the tile's row of `B` (`B[p, j0..j0 + 64]`, contiguous, the
 //! last vector masked) is loaded once and every row `i` of the tile adds
 //! `A[i, p] * B[p, j0..j0 + 64]` with one broadcast and fused multiply-adds. `A` is read with any
-//! strides (so `A^T`, the weight-gradient operand, costs nothing); a `B` stored transposed (the
-//! engine's `W^T` products) is first copied into a thread-local row-major buffer, which for
-//! these shapes is at most a few thousand elements against a product of hundreds of thousands
-//! of multiply-adds. `matrixmultiply`, by contrast, packs both operands into freshly allocated
-//! buffers on every call, which at these sizes cost a fifth of the step (measured with `perf`).
+//! strides (so `A^T`, the weight-gradient operand, costs nothing). A `B` stored transposed is
+//! copied into a thread-local row-major buffer first; that copy costs about as much as the
+//! product at these sizes (measured), so the engine transposes its weights once per step
+//! instead (`engine::Transposed`) and never takes this path. `matrixmultiply`, by contrast,
+//! packs both operands into freshly allocated buffers on every call, which at these sizes cost a
+//! fifth of the step (measured with `perf`). [`sgemm_sum`] adds several products into one
+//! output in one pass.
 //!
 //! Everything else (f64, other processors, `alpha != 1`, other `beta`, strided `C`) goes to
 //! `matrixmultiply::sgemm`. Which path runs is decided once per process ([`kernel_name`]).
