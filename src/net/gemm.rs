@@ -7,21 +7,18 @@
 //! accumulators; for each `p < k` the tile's row of `B` (`B[p, j0..j0 + 64]`, contiguous, the
 //! last vector masked) is loaded once and every row `i` of the tile adds
 //! `A[i, p] * B[p, j0..j0 + 64]` with one broadcast and fused multiply-adds. `A` is read with any
-//! strides (so `A^T`, the weight-gradient operand, costs nothing). A `B` stored transposed is
-//! copied into a thread-local row-major buffer first; that copy costs about as much as the
-//! product at these sizes (measured), so the engine transposes its weights once per step
-//! instead (`engine::Transposed`) and never takes this path. `matrixmultiply`, by contrast,
+//! strides (so `A^T`, the weight-gradient operand, costs nothing). `B` must have contiguous
+//! rows: the engine transposes its weights once per step (`engine::Transposed`) rather than
+//! pass `W^T` as a strided operand (copying a 50 x 50 `W^T` per product cost about as much as
+//! the product itself, measured). `matrixmultiply`, by contrast,
 //! packs both operands into freshly allocated buffers on every call, which at these sizes cost a
 //! fifth of the step (measured with `perf`). [`sgemm_sum`] adds several products into one
 //! output in one pass.
 //!
-//! Everything else (f64, other processors, `alpha != 1`, other `beta`, strided `C`) goes to
+//! Everything else (f64, other processors, `alpha != 1`, other `beta`, strided `B` columns or `C`) goes to
 //! `matrixmultiply::sgemm`. Which path runs is decided once per process ([`kernel_name`]).
 
 use std::sync::OnceLock;
-
-/// The largest transposed `B` (in elements) that is copied into a row-major buffer.
-const MAX_TRANSPOSE: usize = 1 << 16;
 
 fn has_avx512() -> bool {
     static HAS: OnceLock<bool> = OnceLock::new();
@@ -70,32 +67,10 @@ pub unsafe fn sgemm(
     csc: isize,
 ) {
     #[cfg(target_arch = "x86_64")]
-    if has_avx512() && alpha == 1.0 && (beta == 0.0 || beta == 1.0) && csc == 1 {
-        let acc = beta == 1.0;
-        if csb == 1 {
-            // SAFETY: AVX-512F was detected; the memory contract is the caller's.
-            unsafe { x86::gemm(m, k, n, a, rsa, csa, b, rsb, c, rsc, acc) };
-            return;
-        }
-        if k * n <= MAX_TRANSPOSE {
-            thread_local! {
-                static BUF: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
-            }
-            BUF.with(|buf| {
-                let mut buf = buf.borrow_mut();
-                buf.clear();
-                buf.reserve(k * n);
-                for p in 0..k {
-                    for j in 0..n {
-                        // SAFETY: (p, j) is inside B by the caller's contract.
-                        buf.push(unsafe { *b.offset(p as isize * rsb + j as isize * csb) });
-                    }
-                }
-                // SAFETY: as above, with B now row-major in `buf`.
-                unsafe { x86::gemm(m, k, n, a, rsa, csa, buf.as_ptr(), n as isize, c, rsc, acc) };
-            });
-            return;
-        }
+    if has_avx512() && alpha == 1.0 && (beta == 0.0 || beta == 1.0) && csb == 1 && csc == 1 {
+        // SAFETY: AVX-512F was detected; the memory contract is the caller's.
+        unsafe { x86::gemm(m, k, n, a, rsa, csa, b, rsb, c, rsc, beta == 1.0) };
+        return;
     }
     // SAFETY: forwarded from the caller's contract.
     unsafe { matrixmultiply::sgemm(m, k, n, alpha, a, rsa, csa, b, rsb, csb, beta, c, rsc, csc) }
