@@ -106,12 +106,118 @@ pub fn training_step(points: usize, steps: usize, precision: Precision) -> Resul
     ))
 }
 
+/// Multiply-adds of one control query (value and input gradient at one point, no parameter
+/// gradient), width `m`, `L` layers: `L (8 m^2 + 40 m) + 12 m` (forward and input gradient
+/// `4 m^2 + 20 m` each per layer, `10 m` initial layer, `2 m` output), as in [`step_flops`].
+pub fn query_flops(arch: &Architecture) -> f64 {
+    let (m, l) = (arch.width as f64, arch.layers as f64);
+    2.0 * (l * (8.0 * m * m + 40.0 * m) + 12.0 * m)
+}
+
+/// The machine's peak f32 multiply-add rate in GFLOP/s on the current thread pool (every
+/// thread running independent fused multiply-adds on registers, the widest vector unit found
+/// at run time), and that unit's name; `None` off x86-64 or without FMA. A ceiling for the
+/// engine's GFLOP/s figures.
+pub fn peak_f32_gflops() -> Option<(f64, &'static str)> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use rayon::prelude::*;
+        let unit = if std::arch::is_x86_feature_detected!("avx512f") {
+            "avx512"
+        } else if std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            "avx2+fma"
+        } else {
+            return None;
+        };
+        const ITERS: u64 = 20_000_000;
+        let threads = rayon::current_num_threads();
+        let run = || -> f64 {
+            let t = Instant::now();
+            let sink: f32 = (0..threads)
+                .into_par_iter()
+                .map(|i| {
+                    // SAFETY: the feature was detected above.
+                    unsafe {
+                        if unit == "avx512" {
+                            peak::fma512(ITERS, i as f32)
+                        } else {
+                            peak::fma256(ITERS, i as f32)
+                        }
+                    }
+                })
+                .sum();
+            std::hint::black_box(sink);
+            t.elapsed().as_secs_f64()
+        };
+        let lanes = if unit == "avx512" { 16.0 } else { 8.0 };
+        let flops = threads as f64 * ITERS as f64 * peak::CHAINS as f64 * lanes * 2.0;
+        let mut times: Vec<f64> = (0..5).map(|_| run()).collect();
+        times.sort_by(f64::total_cmp);
+        Some((flops / times[0] / 1e9, unit))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        None
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod peak {
+    use std::arch::x86_64::*;
+
+    /// Independent accumulator chains: enough to cover the FMA latency on two ports.
+    pub const CHAINS: usize = 12;
+
+    /// `iters` rounds of `CHAINS` 16-wide fused multiply-adds.
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn fma512(iters: u64, seed: f32) -> f32 {
+        let a = _mm512_set1_ps(0.999_999);
+        let b = _mm512_set1_ps(1e-7);
+        let mut acc = [_mm512_set1_ps(seed); CHAINS];
+        for _ in 0..iters {
+            for c in acc.iter_mut() {
+                *c = _mm512_fmadd_ps(*c, a, b);
+            }
+        }
+        let mut s = _mm512_setzero_ps();
+        for c in acc {
+            s = _mm512_add_ps(s, c);
+        }
+        _mm512_reduce_add_ps(s)
+    }
+
+    /// `iters` rounds of `CHAINS` 8-wide fused multiply-adds.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn fma256(iters: u64, seed: f32) -> f32 {
+        let a = _mm256_set1_ps(0.999_999);
+        let b = _mm256_set1_ps(1e-7);
+        let mut acc = [_mm256_set1_ps(seed); CHAINS];
+        for _ in 0..iters {
+            for c in acc.iter_mut() {
+                *c = _mm256_fmadd_ps(*c, a, b);
+            }
+        }
+        let mut s = _mm256_setzero_ps();
+        for c in acc {
+            s = _mm256_add_ps(s, c);
+        }
+        let mut out = [0.0f32; 8];
+        // SAFETY: `out` holds exactly the 8 lanes written.
+        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), s) };
+        out.iter().sum()
+    }
+}
+
 /// Median seconds of control queries, default network, f64:
-/// `(single, single_through_policy, batch)`: one value gradient at one state through
+/// `(single, single_through_policy, batch, batch_f32)`: one value gradient at one state through
 /// [`crate::net::query::QueryNet`] with a reused workspace (what a vehicle's control loop
 /// does), one control through [`crate::policy::DgmPolicy`] (allocating its workspace), and a
-/// batch of `batch` controls through the policy (in parallel on the current thread pool).
-pub fn control_queries(batch: usize) -> (f64, f64, f64) {
+/// batch of `batch` controls through the policy (in parallel on the current thread pool), and
+/// the same batch's velocity gradients through the batched f32 engine
+/// ([`crate::policy::DgmPolicy::velocity_gradients_f32`]).
+pub fn control_queries(batch: usize) -> (f64, f64, f64, f64) {
     use crate::net::query::QueryNet;
     use crate::policy::{DgmPolicy, Policy};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
@@ -149,6 +255,13 @@ pub fn control_queries(batch: usize) -> (f64, f64, f64) {
     let states: Vec<[f64; 4]> = (0..batch)
         .map(|i| [i as f64 * 1e-3, 1.0, 0.0, -0.5])
         .collect();
+    let batched_f32: Vec<f64> = (0..41)
+        .map(|_| {
+            let t = Instant::now();
+            std::hint::black_box(policy.velocity_gradients_f32(&states, 2.0));
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
     let mut outs = vec![0.0; batch];
     let batched: Vec<f64> = (0..10)
         .map(|_| {
@@ -161,6 +274,7 @@ pub fn control_queries(batch: usize) -> (f64, f64, f64) {
         median(single[30..].to_vec()),
         median(through_policy[100..].to_vec()),
         median(batched),
+        median(batched_f32[1..].to_vec()),
     )
 }
 

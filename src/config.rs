@@ -83,6 +83,27 @@ pub struct SamplingConfig {
     /// velocities); only with `near_target_speed`.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub near_target_slow_share: f64,
+    /// Share of interior points (after the near-target ones) whose position is drawn uniformly
+    /// in the square `focus_position x focus_position` instead of the whole box: more points
+    /// where the evaluated trajectories run, while the box still holds where they may go
+    /// (0: none). Velocities and times are drawn as for the others.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub focus_fraction: f64,
+    /// Range of `x` and of `y` (m) of those points.
+    #[serde(default = "default_focus", skip_serializing_if = "is_default_focus")]
+    pub focus_position: [f64; 2],
+}
+
+fn default_focus() -> [f64; 2] {
+    [-10.0, 10.0]
+}
+
+fn is_default_focus(v: &[f64; 2]) -> bool {
+    *v == default_focus()
+}
+
+fn is_zero_u64(v: &u64) -> bool {
+    *v == 0
 }
 
 fn one() -> f64 {
@@ -114,6 +135,8 @@ impl Default for SamplingConfig {
             near_target_radius: default_near_radius(),
             near_target_speed: None,
             near_target_slow_share: 1.0,
+            focus_fraction: 0.0,
+            focus_position: default_focus(),
         }
     }
 }
@@ -137,9 +160,14 @@ pub struct TrainingConfig {
     /// Adam learning rate (at the first step).
     pub learning_rate: f64,
     /// Learning rate at the last step, reached by exponential decay
-    /// `lr_k = lr (final / lr)^(k / (steps - 1))`; absent: constant (the authors).
+    /// `lr_k = lr (final / lr)^((k - k0) / (steps - 1 - k0))` for `k >= k0 = decay_start`
+    /// (`lr` before it); absent: constant (the authors).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub final_learning_rate: Option<f64>,
+    /// Step `k0` at which the decay to `final_learning_rate` starts (0: from the first step; a
+    /// run of at most `k0 + 1` steps, `--steps` shortened, keeps the rate constant).
+    #[serde(default, skip_serializing_if = "is_zero_u64")]
+    pub decay_start: u64,
     /// Exponential moving average of the iterates, `a = decay a + (1 - decay) p` after every
     /// step (Polyak-Ruppert averaging in optax's `ema` form); the written model holds `a`.
     /// Absent: the last iterate (the authors).
@@ -163,6 +191,7 @@ impl Default for TrainingConfig {
             steps: 100_000,
             learning_rate: 1e-4,
             final_learning_rate: None,
+            decay_start: 0,
             average_decay: None,
             beta1: 0.9,
             beta2: 0.999,
@@ -208,18 +237,19 @@ fn default_disturbance() -> Disturbance {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum Preset {
-    /// The default: a short recipe that trains in under 3 minutes per disturbance on two cores
-    /// and beats the baseline: 1,000 + 1,000 points resampled every 10 steps, 10% of the
-    /// interior positions in the 2 m disc around the target, 28,000 Adam steps at learning rate
-    /// 1e-3, the model the moving average of the iterates (decay 0.999) (see `docs/recipes.md`
-    /// for how it was found).
+    /// The default: a short recipe that trains in about 3-4 minutes per disturbance on two
+    /// cores and beats the baseline: 1,000 + 1,000 points resampled every 10 steps, 10% of the
+    /// interior positions in the 2 m disc around the target, 36,000 Adam steps, at learning
+    /// rate 1e-3 for 28,000 and then decaying exponentially to 1e-4, the model the moving
+    /// average of the iterates (decay 0.999) (see `docs/recipes.md` for how it was found).
     Quick,
     /// The authors' full recipe: 10^4 resamplings x 10 Adam steps at lr 1e-4, 10^4 + 10^4 points.
     Paper,
-    /// The recipe closest to the optimum (issue #6): `quick` run for 200,000 steps, with the
+    /// The recipe closest to the optimum (issue #6): `quick` run for 240,000 steps, with the
     /// velocities of the near-target points drawn in the 1 m/s disc (the slow states of holding
-    /// position), checkpoints every 20,000 steps; about 20-25 minutes per disturbance on two
-    /// cores (see `docs/recipes.md`).
+    /// position), the learning rate 1e-3 for 200,000 steps and then decaying exponentially to
+    /// 1e-4 at the last, checkpoints every 20,000 steps; about 20 minutes per disturbance on
+    /// two cores (see `docs/recipes.md`).
     Best,
 }
 
@@ -238,12 +268,31 @@ impl TrainingConfig {
     /// The learning rate of step `k` (0-based).
     pub fn learning_rate_at(&self, k: u64) -> f64 {
         match self.final_learning_rate {
-            Some(f) if self.steps > 1 => {
+            Some(f) if self.steps > self.decay_start + 1 && k >= self.decay_start => {
+                let span = (self.steps - 1 - self.decay_start) as f64;
                 self.learning_rate
-                    * (f / self.learning_rate).powf(k as f64 / (self.steps - 1) as f64)
+                    * (f / self.learning_rate).powf((k - self.decay_start) as f64 / span)
             }
             _ => self.learning_rate,
         }
+    }
+}
+
+impl TrainingConfig {
+    /// Whether a run of `self` that has done `done` steps is also the first `done` steps of a
+    /// run of `longer`: the same optimiser and precision and the same learning rate at every
+    /// step so far, with at least as many steps in all (only the schedule ahead and the
+    /// checkpoint interval may differ).
+    pub fn is_prefix_of(&self, longer: &TrainingConfig, done: u64) -> bool {
+        let same_optimiser = self.beta1 == longer.beta1
+            && self.beta2 == longer.beta2
+            && self.epsilon == longer.epsilon
+            && self.average_decay == longer.average_decay
+            && self.precision == longer.precision;
+        same_optimiser
+            && done <= self.steps
+            && done <= longer.steps
+            && (0..done).all(|k| self.learning_rate_at(k) == longer.learning_rate_at(k))
     }
 }
 
@@ -267,15 +316,19 @@ impl Config {
                 c.sampling.resample_every = 10;
                 c.sampling.near_target_fraction = 0.1;
                 c.sampling.near_target_radius = 2.0;
-                c.training.steps = 28_000;
+                c.training.steps = 36_000;
                 c.training.learning_rate = 1e-3;
+                c.training.final_learning_rate = Some(1e-4);
+                c.training.decay_start = 28_000;
                 c.training.average_decay = Some(0.999);
                 c.training.checkpoint_every = 2_000;
             }
             Preset::Best => {
                 c = Config::preset(Preset::Quick, disturbance);
                 c.sampling.near_target_speed = Some(1.0);
-                c.training.steps = 200_000;
+                c.training.steps = 240_000;
+                c.training.final_learning_rate = Some(1e-4);
+                c.training.decay_start = 200_000;
                 c.training.checkpoint_every = 20_000;
             }
         }
@@ -401,6 +454,24 @@ impl Config {
                 format!("must be in [0, 1], got {}", s.near_target_slow_share),
             ));
         }
+        if !(0.0..=1.0).contains(&s.focus_fraction)
+            || s.focus_fraction + s.near_target_fraction > 1.0
+        {
+            return Err(Error::invalid(
+                "sampling.focus_fraction",
+                format!(
+                    "must be in [0, 1] with focus_fraction + near_target_fraction <= 1, got {} (near_target_fraction {})",
+                    s.focus_fraction, s.near_target_fraction
+                ),
+            ));
+        }
+        let [flo, fhi] = s.focus_position;
+        if !(flo.is_finite() && fhi.is_finite() && flo < fhi) {
+            return Err(Error::invalid(
+                "sampling.focus_position",
+                format!("must be [lo, hi] with lo < hi, got [{flo}, {fhi}]"),
+            ));
+        }
         if !(s.near_target_radius.is_finite() && s.near_target_radius > 0.0) {
             return Err(Error::invalid(
                 "sampling.near_target_radius",
@@ -420,6 +491,15 @@ impl Config {
             return Err(Error::invalid(
                 "training.final_learning_rate",
                 format!("must be > 0, got {f}"),
+            ));
+        }
+        if t.decay_start > 0 && t.final_learning_rate.is_none() {
+            return Err(Error::invalid(
+                "training.decay_start",
+                format!(
+                    "is {} but no training.final_learning_rate is set to decay to",
+                    t.decay_start
+                ),
             ));
         }
         for (name, b) in [("training.beta1", t.beta1), ("training.beta2", t.beta2)] {
@@ -582,23 +662,42 @@ mod tests {
                 "sampling.near_target_slow_share",
                 "[sampling]\nnear_target_slow_share = 1.5\n",
             ),
+            // The quick preset already puts 10% near the target.
+            (
+                "sampling.focus_fraction",
+                "[sampling]\nfocus_fraction = 0.95\n",
+            ),
+            (
+                "sampling.focus_position",
+                "[sampling]\nfocus_fraction = 0.2\nfocus_position = [3.0, -3.0]\n",
+            ),
         ] {
             let e = Config::overlay_str(&base, text, p).unwrap_err().to_string();
             assert!(e.contains(field), "{e}");
         }
+        // A decay start needs a rate to decay to (the paper's recipe has none).
+        let paper = Config::preset(Preset::Paper, DisturbanceName::Swirl);
+        let e = Config::overlay_str(&paper, "[training]\ndecay_start = 10\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("training.decay_start"), "{e}");
     }
 
     #[test]
     fn best_preset_is_the_quick_recipe_longer_with_slow_near_target_points() {
         let q = Config::preset(Preset::Quick, DisturbanceName::Current);
         let b = Config::preset(Preset::Best, DisturbanceName::Current);
-        assert_eq!(b.training.steps, 200_000);
+        assert_eq!(b.training.steps, 240_000);
+        assert_eq!(b.training.final_learning_rate, Some(1e-4));
+        assert_eq!(b.training.decay_start, 200_000);
         assert_eq!(b.sampling.near_target_speed, Some(1.0));
         assert_eq!(b.sampling.near_target_slow_share, 1.0);
         // Everything else is the quick preset's.
         let mut same = b.clone();
         same.training.steps = q.training.steps;
         same.training.checkpoint_every = q.training.checkpoint_every;
+        same.training.final_learning_rate = q.training.final_learning_rate;
+        same.training.decay_start = q.training.decay_start;
         same.sampling.near_target_speed = None;
         assert_eq!(same, q);
         assert_eq!(Config::from_toml(&b.to_toml(), Path::new("m")).unwrap(), b);
@@ -616,6 +715,29 @@ mod tests {
         assert!((t.learning_rate_at(0) - 1e-2).abs() < 1e-15);
         assert!((t.learning_rate_at(50) - 1e-3).abs() < 1e-12);
         assert!((t.learning_rate_at(100) - 1e-4).abs() < 1e-15);
+        // A late decay: constant up to step 60, then 1e-2 -> 1e-4 over steps 60..=100.
+        t.decay_start = 60;
+        assert_eq!(t.learning_rate_at(59), 1e-2);
+        assert!((t.learning_rate_at(60) - 1e-2).abs() < 1e-15);
+        assert!((t.learning_rate_at(80) - 1e-3).abs() < 1e-12);
+        assert!((t.learning_rate_at(100) - 1e-4).abs() < 1e-15);
+        // A constant-rate run of 60 steps is the start of that one, at any point, but not of
+        // a run that decays from the start, nor of one with another optimiser.
+        let constant = TrainingConfig {
+            steps: 60,
+            learning_rate: 1e-2,
+            ..TrainingConfig::default()
+        };
+        assert!(constant.is_prefix_of(&t, 60));
+        assert!(constant.is_prefix_of(&t, 10));
+        assert!(!t.is_prefix_of(&constant, 61));
+        let mut early = t;
+        early.decay_start = 0;
+        assert!(!constant.is_prefix_of(&early, 60));
+        assert!(constant.is_prefix_of(&early, 1));
+        let mut other = t;
+        other.beta2 = 0.99;
+        assert!(!constant.is_prefix_of(&other, 60));
     }
 
     #[test]

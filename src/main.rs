@@ -40,7 +40,9 @@ enum Command {
         /// Recipe: `quick` (default, minutes) or `paper` (the authors' full recipe).
         #[arg(long, value_enum, default_value_t = Preset::Quick)]
         preset: Preset,
-        /// TOML file laid over the preset (only the fields it names change).
+        /// TOML file laid over the preset (only the fields it names change); with --resume,
+        /// laid over the run's own configuration, and only its [training] table may change
+        /// (for example a late learning-rate decay).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Total Adam steps (overrides preset and config).
@@ -53,7 +55,7 @@ enum Command {
         #[arg(long, required_unless_present = "resume")]
         out: Option<PathBuf>,
         /// Continue the run in this directory from its checkpoint.
-        #[arg(long, conflicts_with_all = ["out", "config", "seed", "preset"])]
+        #[arg(long, conflicts_with_all = ["out", "seed", "preset"])]
         resume: Option<PathBuf>,
         /// Replace an existing run in --out.
         #[arg(long)]
@@ -268,7 +270,7 @@ fn run(command: Command) -> Result<()> {
                 force,
             };
             let (result, dir) = if let Some(dir) = resume {
-                (resume_dir(&dir, steps, options)?, dir)
+                (resume_dir(&dir, steps, config.as_deref(), options)?, dir)
             } else {
                 let mut cfg = Config::preset(preset, disturbance);
                 if let Some(path) = &config {
@@ -521,15 +523,28 @@ fn run(command: Command) -> Result<()> {
             inference,
         } => {
             if inference {
-                let (one, policy, batch) = auv_dgm::bench::control_queries(10_000);
+                let (one, policy, batch, batch32) = auv_dgm::bench::control_queries(10_000);
                 println!(
-                    "bench: control query, one state: median {:.2} us ({} kernel, 1 thread); through the policy: {:.2} us; batch of 10000 states: median {:.2} ms ({} threads, f64)",
+                    "bench: control query, one state: median {:.2} us ({} kernel, 1 thread); through the policy: {:.2} us; batch of 10000 states: median {:.2} ms ({} threads, f64), {:.2} ms through the batched f32 engine ({} GEMM)",
                     one * 1e6,
                     auv_dgm::net::query::kernel_name(),
                     policy * 1e6,
                     batch * 1e3,
-                    rayon::current_num_threads()
+                    rayon::current_num_threads(),
+                    batch32 * 1e3,
+                    auv_dgm::net::gemm::kernel_name()
                 );
+                let q = 10_000.0 * auv_dgm::bench::query_flops(&Default::default());
+                match auv_dgm::bench::peak_f32_gflops() {
+                    Some((peak, unit)) => println!(
+                        "batch of 10000: {:.2} GFLOP (counted), {:.0} GFLOP/s in f32; this machine's f32 peak {peak:.0} GFLOP/s ({unit} FMA, {} threads): at peak the batch would take {:.2} ms",
+                        q / 1e9,
+                        q / batch32 / 1e9,
+                        rayon::current_num_threads(),
+                        q / peak / 1e6
+                    ),
+                    None => println!("batch of 10000: {:.2} GFLOP (counted)", q / 1e9),
+                }
                 return Ok(());
             }
             let line = auv_dgm::bench::training_step(points, steps.max(1), precision)?;

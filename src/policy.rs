@@ -39,6 +39,8 @@ pub struct DgmPolicy {
     /// Name shown in tables.
     pub label: String,
     query: QueryNet,
+    /// The network in f32 for [`DgmPolicy::velocity_gradients_f32`].
+    net32: DgmNet<f32>,
 }
 
 impl DgmPolicy {
@@ -46,6 +48,7 @@ impl DgmPolicy {
     pub fn new(net: DgmNet<f64>, label: impl Into<String>) -> Self {
         DgmPolicy {
             query: QueryNet::new(&net),
+            net32: net.cast(),
             net,
             label: label.into(),
         }
@@ -75,6 +78,27 @@ impl DgmPolicy {
         } else {
             states.par_chunks(256).flat_map_iter(part).collect()
         }
+    }
+}
+
+impl DgmPolicy {
+    /// `(dV/dvx, dV/dvy)` for a batch of states at one time through the batched f32 engine
+    /// ([`crate::net::engine::values_and_gradients`]: register-tiled GEMMs over chunks of 128
+    /// states, in parallel): about four times the throughput of
+    /// [`DgmPolicy::velocity_gradients`] for large batches, with f32 rounding (relative error
+    /// of order `1e-6` in the gradient). For throughput work (value maps, many candidate
+    /// states); `evaluate`, `plan` and the tables stay on the f64 path, which reproduces the
+    /// authors' numbers.
+    pub fn velocity_gradients_f32(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
+        let mut x = Vec::with_capacity(states.len() * crate::net::INPUTS);
+        for s in states {
+            x.push(time as f32);
+            x.extend(s.iter().map(|v| *v as f32));
+        }
+        let (_, g) = crate::net::engine::values_and_gradients(&self.net32, &x, 128);
+        g.chunks_exact(crate::net::INPUTS)
+            .map(|g| [f64::from(g[3]), f64::from(g[4])])
+            .collect()
     }
 }
 
@@ -108,5 +132,40 @@ mod tests {
         assert!((out[0].abs() - std::f64::consts::PI).abs() < 1e-15);
         assert!((out[1] + std::f64::consts::FRAC_PI_2).abs() < 1e-15);
         assert!((out[2] - std::f64::consts::FRAC_PI_4).abs() < 1e-15);
+    }
+
+    #[test]
+    fn f32_batch_gradients_match_the_f64_queries() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let net: DgmNet<f64> =
+            DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
+        let policy = DgmPolicy::new(net, "DGM");
+        let states: Vec<State> = (0..700)
+            .map(|_| std::array::from_fn(|_| rng.gen_range(-5.0..5.0)))
+            .collect();
+        let exact = policy.velocity_gradients(&states, 1.5);
+        let fast = policy.velocity_gradients_f32(&states, 1.5);
+        assert_eq!(fast.len(), states.len());
+        let scale = exact
+            .iter()
+            .flat_map(|g| g.iter())
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        for (a, b) in exact.iter().zip(&fast) {
+            for k in 0..2 {
+                assert!(
+                    (a[k] - b[k]).abs() < 1e-4 * scale,
+                    "{a:?} against {b:?} (scale {scale})"
+                );
+            }
+        }
+        // The time is an input: another time gives other gradients.
+        let later = policy.velocity_gradients_f32(&states, 7.0);
+        assert!(
+            later
+                .iter()
+                .zip(&fast)
+                .any(|(a, b)| (a[0] - b[0]).abs() > 1e-3 * scale)
+        );
     }
 }

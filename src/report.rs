@@ -8,7 +8,7 @@ use crate::evaluate::{Evaluation, Protocol, evaluate, read_initial_states};
 use crate::fsutil::write_atomic;
 use crate::plots::{self, LossCurve, TrajectorySet};
 use crate::policy::DgmPolicy;
-use crate::train::{RunDir, RunOptions, resume_dir, train_to_dir};
+use crate::train::{RunDir, RunOptions, extend_dir, train_to_dir};
 use crate::vehicle::{Dynamics, State};
 use crate::{Error, Result};
 use plotters::style::RGBColor;
@@ -143,13 +143,10 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                         opts.seed
                     );
                 }
-                // Reuse or continue an earlier run of the same configuration; replace others.
-                let same = checkpoint::load(&run.checkpoint())
-                    .ok()
-                    .and_then(|l| l.info.config)
-                    == Some(cfg.clone());
-                let result = if same {
-                    resume_dir(&run.dir, None, options)?
+                // Reuse or continue an earlier run of the same configuration, or one that is
+                // its beginning (an earlier, shorter schedule); replace others.
+                let result = if let Some(r) = extend_dir(&run.dir, &cfg, options)? {
+                    r
                 } else {
                     train_to_dir(
                         &cfg,

@@ -53,6 +53,7 @@ impl Sampler {
             Some(_) => (c.near_target_slow_share * near as f64).round() as usize,
             None => 0,
         };
+        let focus = (c.focus_fraction * c.interior_points as f64).round() as usize;
         let interior = (0..c.interior_points)
             .map(|i| {
                 let t = rng.gen_range(c.time[0]..c.time[1]);
@@ -69,6 +70,10 @@ impl Sampler {
                         s[2] = r * a.cos();
                         s[3] = r * a.sin();
                     }
+                } else if i < near + focus {
+                    let [lo, hi] = c.focus_position;
+                    s[0] = rng.gen_range(lo..hi);
+                    s[1] = rng.gen_range(lo..hi);
                 }
                 [t, s[0], s[1], s[2], s[3]]
             })
@@ -179,5 +184,33 @@ mod tests {
         // Uniform in the disc: a quarter of them within half the radius.
         let half = b[..500].iter().filter(|p| p[3].hypot(p[4]) <= 0.25).count() as f64 / 500.0;
         assert!((half - 0.25).abs() < 0.06, "{half}");
+    }
+
+    #[test]
+    fn focus_share_lands_in_the_focus_square() {
+        let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        cfg.sampling.interior_points = 2_000;
+        cfg.sampling.near_target_fraction = 0.1;
+        cfg.sampling.focus_fraction = 0.3;
+        cfg.sampling.focus_position = [-4.0, 6.0];
+        let s = Sampler {
+            config: cfg.sampling,
+            problem: cfg.surrogate(),
+            seed: 2,
+        };
+        let (a, _) = s.points(0);
+        let in_square = |p: &Point| (-4.0..6.0).contains(&p[1]) && (-4.0..6.0).contains(&p[2]);
+        // Points 200..800 are the focus share; the box's points are not confined to it.
+        assert!(a[200..800].iter().all(in_square));
+        assert!(a[800..].iter().filter(|p| !in_square(p)).count() > 1_000);
+        // Uniform over the square: a half of them have x above its middle.
+        let right = a[200..800].iter().filter(|p| p[1] > 1.0).count() as f64 / 600.0;
+        assert!((right - 0.5).abs() < 0.07, "{right}");
+        // Velocities keep the box's range.
+        assert!(a[200..800].iter().any(|p| p[3].abs() > 3.0));
+        // Without a focus share the same positions come from the box.
+        let mut plain = s.clone();
+        plain.config.focus_fraction = 0.0;
+        assert!(plain.points(0).0[200..800].iter().any(|p| !in_square(p)));
     }
 }

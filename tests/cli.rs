@@ -89,6 +89,43 @@ fn train_resume_evaluate_plan() {
             .count(),
         9
     );
+    // Continued with a late learning-rate decay laid over its [training] table.
+    let late = d.join("late.toml");
+    std::fs::write(
+        &late,
+        "[training]\nsteps = 12\nfinal_learning_rate = 1e-5\ndecay_start = 8\n",
+    )
+    .unwrap();
+    let out = ok(&auv(&[
+        "train",
+        "--resume",
+        &s(&run),
+        "--config",
+        &s(&late),
+        "--quiet",
+    ]));
+    assert!(out.contains("trained 12 steps"), "{out}");
+    assert!(
+        std::fs::read_to_string(run.join("config.toml"))
+            .unwrap()
+            .contains("decay_start = 8")
+    );
+    // Changing what the run solves is refused with the file named.
+    std::fs::write(&late, "[sampling]\ninterior_points = 9\n").unwrap();
+    let err = fails(&auv(&[
+        "train",
+        "--resume",
+        &s(&run),
+        "--config",
+        &s(&late),
+        "--steps",
+        "14",
+        "--quiet",
+    ]));
+    assert!(
+        err.contains("late.toml") && err.contains("[training]"),
+        "{err}"
+    );
 
     let states = d.join("states.csv");
     std::fs::write(&states, "x,y,vx,vy\n1,2,0,0\n-3,4,0.5,-0.5\n30,0,0,0\n").unwrap();
@@ -375,6 +412,14 @@ fn bench_prints_a_median() {
     let line = out.lines().find(|l| l.starts_with("bench:")).unwrap();
     assert!(
         line.ends_with("s/step") && line.contains("median") && line.contains("GFLOP/s"),
+        "{line}"
+    );
+    let out = ok(&auv(&["--threads", "1", "bench", "--inference"]));
+    let line = out.lines().find(|l| l.starts_with("bench:")).unwrap();
+    assert!(
+        line.contains("one state: median")
+            && line.contains("batch of 10000 states")
+            && line.contains("through the batched f32 engine"),
         "{line}"
     );
 }

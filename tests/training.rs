@@ -6,7 +6,7 @@ use auv_dgm::checkpoint;
 use auv_dgm::config::{Config, Precision, Preset};
 use auv_dgm::disturbance::DisturbanceName;
 use auv_dgm::net::Output;
-use auv_dgm::train::{RunOptions, resume_dir, train_to_dir};
+use auv_dgm::train::{RunOptions, extend_dir, resume_dir, train_to_dir};
 
 fn tiny(precision: Precision) -> Config {
     let mut c = Config::preset(Preset::Quick, DisturbanceName::Swirl);
@@ -44,7 +44,7 @@ fn resume_gives_the_same_result_as_an_uninterrupted_run() {
         let mut log = std::fs::read_to_string(b.join("losses.csv")).unwrap();
         log.push_str("21,1,1,2\n");
         std::fs::write(b.join("losses.csv"), log).unwrap();
-        let rb = resume_dir(&b, Some(30), RunOptions::default()).unwrap();
+        let rb = resume_dir(&b, Some(30), None, RunOptions::default()).unwrap();
         assert_eq!(ra.steps, 30);
         assert_eq!(rb.steps, 30);
         assert_eq!(ra.last, rb.last, "{precision:?}");
@@ -74,6 +74,90 @@ fn resume_gives_the_same_result_as_an_uninterrupted_run() {
             assert_eq!(ma.net.params, ck.net.params);
         }
     }
+}
+
+#[test]
+fn a_late_decay_added_on_resume_equals_the_run_planned_with_it() {
+    // Planned from the start: constant lr for 20 steps, then decay to lr / 10 by step 30.
+    let mut planned = tiny(Precision::F32);
+    planned.training.final_learning_rate = Some(planned.training.learning_rate / 10.0);
+    planned.training.decay_start = 20;
+    let a = common::temp_dir("late_decay_planned");
+    let ra = train_to_dir(&planned, &a, RunOptions::default()).unwrap();
+    // Added later: 20 steps at constant lr, then resumed with the schedule laid over.
+    let mut first = tiny(Precision::F32);
+    first.training.steps = 20;
+    let b = common::temp_dir("late_decay_added");
+    train_to_dir(&first, &b, RunOptions::default()).unwrap();
+    let overlay = b.join("late.toml");
+    std::fs::write(
+        &overlay,
+        format!(
+            "[training]\nsteps = 30\nfinal_learning_rate = {}\ndecay_start = 20\n",
+            planned.training.learning_rate / 10.0
+        ),
+    )
+    .unwrap();
+    let rb = resume_dir(&b, None, Some(&overlay), RunOptions::default()).unwrap();
+    assert_eq!((ra.steps, rb.steps), (30, 30));
+    assert_eq!(ra.last, rb.last);
+    let ma = checkpoint::load(&a.join("model.safetensors")).unwrap();
+    let mb = checkpoint::load(&b.join("model.safetensors")).unwrap();
+    assert_eq!(ma.net.params, mb.net.params);
+    assert_eq!(mb.info.config.unwrap(), planned);
+    // The decay changed something: without it the last 10 steps end elsewhere.
+    let c = common::temp_dir("late_decay_none");
+    let rc = train_to_dir(&tiny(Precision::F32), &c, RunOptions::default()).unwrap();
+    assert_ne!(rc.last, ra.last);
+    // Anything but [training] is refused, naming the file, and the run is left as it was.
+    let bad = b.join("bad.toml");
+    std::fs::write(&bad, "[sampling]\ninterior_points = 99\n").unwrap();
+    let before = std::fs::read(b.join("checkpoint.safetensors")).unwrap();
+    let e = resume_dir(&b, Some(40), Some(&bad), RunOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bad.toml") && e.contains("[training]"), "{e}");
+    // A schedule that rewrites the steps already done is refused too.
+    let early = b.join("early.toml");
+    std::fs::write(
+        &early,
+        "[training]\nsteps = 40\nfinal_learning_rate = 1e-5\ndecay_start = 10\n",
+    )
+    .unwrap();
+    let e = resume_dir(&b, None, Some(&early), RunOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("early.toml") && e.contains("decay_start >= 30"),
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read(b.join("checkpoint.safetensors")).unwrap(),
+        before
+    );
+    // `extend_dir` continues a run that is the start of the given configuration, and leaves
+    // others alone.
+    let mut longer = planned.clone();
+    longer.training.steps = 35;
+    assert!(
+        extend_dir(&b, &longer, RunOptions::default())
+            .unwrap()
+            .is_none()
+    );
+    let mut more = planned.clone();
+    more.training.steps = 30;
+    more.training.checkpoint_every = 5;
+    let r = extend_dir(&b, &more, RunOptions::default())
+        .unwrap()
+        .unwrap();
+    assert_eq!(r.steps, 30);
+    let mut other = planned;
+    other.sampling.interior_points = 99;
+    assert!(
+        extend_dir(&b, &other, RunOptions::default())
+            .unwrap()
+            .is_none()
+    );
 }
 
 #[test]

@@ -289,8 +289,16 @@ pub fn train_to_dir(config: &Config, dir: &Path, options: RunOptions) -> Result<
 }
 
 /// Continues the run in `dir` from its checkpoint; `steps` (if given) replaces the total.
-/// The result equals that of an uninterrupted run with the same configuration.
-pub fn resume_dir(dir: &Path, steps: Option<u64>, options: RunOptions) -> Result<TrainResult> {
+/// The result equals that of an uninterrupted run with the same configuration. An `overlay`
+/// TOML file may change the `[training]` table (nothing else), as long as the steps already
+/// done keep their learning rates ([`crate::config::TrainingConfig::is_prefix_of`]): for
+/// example a late learning-rate decay (`final_learning_rate`, `decay_start`) and more steps.
+pub fn resume_dir(
+    dir: &Path,
+    steps: Option<u64>,
+    overlay: Option<&Path>,
+    options: RunOptions,
+) -> Result<TrainResult> {
     let run = RunDir {
         dir: dir.to_path_buf(),
     };
@@ -302,15 +310,72 @@ pub fn resume_dir(dir: &Path, steps: Option<u64>, options: RunOptions) -> Result
             "metadata field `auv_dgm.config` is missing: not a checkpoint of ours",
         )
     })?;
+    if let Some(file) = overlay {
+        let mut changed = Config::overlay_file(&config, file)?;
+        if let Some(s) = steps {
+            changed.training.steps = s;
+        }
+        check_extension(&config, &changed, loaded.info.step).map_err(|message| Error::Config {
+            path: file.to_path_buf(),
+            message,
+        })?;
+        config = changed;
+    }
+    if let Some(s) = steps {
+        config.training.steps = s;
+    }
+    continue_run(&run, loaded, config, options)
+}
+
+/// Whether a run of `old` with `done` steps may go on as a run of `new`: the same problem,
+/// network and sampling, and a training table whose first `done` steps are those done.
+fn check_extension(old: &Config, new: &Config, done: u64) -> std::result::Result<(), String> {
+    let mut same = new.clone();
+    same.training = old.training;
+    if same != *old {
+        return Err("a resumed run can change only its [training] table (steps, learning-rate schedule, checkpoints); start a new run with --out to change the problem, network or sampling".into());
+    }
+    if !old.training.is_prefix_of(&new.training, done) {
+        return Err(format!(
+            "the new [training] table must keep the {done} steps already done as they were (the same optimiser and the same learning rate at each; a decay must start at decay_start >= {done}) and have at least {done} steps"
+        ));
+    }
+    Ok(())
+}
+
+/// When the run in `dir` is the beginning of a run of `config` (see [`resume_dir`]'s overlay
+/// rule), continues it as such and returns `Some`; `None` when there is no such run there
+/// (no checkpoint, or one of something else), leaving `dir` untouched.
+pub fn extend_dir(dir: &Path, config: &Config, options: RunOptions) -> Result<Option<TrainResult>> {
+    let run = RunDir {
+        dir: dir.to_path_buf(),
+    };
+    let Ok(loaded) = crate::checkpoint::load(&run.checkpoint()) else {
+        return Ok(None);
+    };
+    match &loaded.info.config {
+        Some(old) if check_extension(old, config, loaded.info.step).is_ok() => {
+            let config = config.clone();
+            continue_run(&run, loaded, config, options).map(Some)
+        }
+        _ => Ok(None),
+    }
+}
+
+fn continue_run(
+    run: &RunDir,
+    loaded: crate::checkpoint::Loaded,
+    config: Config,
+    options: RunOptions,
+) -> Result<TrainResult> {
+    let path = run.checkpoint();
     let adam = loaded.adam.ok_or_else(|| {
         Error::checkpoint(
             &path,
             "tensors `adam.m`/`adam.v` are missing: not a training checkpoint",
         )
     })?;
-    if let Some(s) = steps {
-        config.training.steps = s;
-    }
+    config.validate()?;
     crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes())?;
     let step = loaded.info.step;
     let seconds = loaded.info.seconds;
@@ -323,14 +388,14 @@ pub fn resume_dir(dir: &Path, steps: Option<u64>, options: RunOptions) -> Result
             };
             run_with(
                 Trainer::resume(config, loaded.net.cast::<f32>(), st, step, seconds)?,
-                &run,
+                run,
                 options,
                 step,
             )
         }
         Precision::F64 => run_with(
             Trainer::resume(config, loaded.net, adam, step, seconds)?,
-            &run,
+            run,
             options,
             step,
         ),

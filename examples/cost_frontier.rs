@@ -1,0 +1,236 @@
+//! Experiment: how good a stand-in for minimum time is the exact optimum of a training cost
+//! `tanh(k (d - d_th))`? For each field and each `(k, d_th)`, the open-loop optimum of that cost
+//! from every reference state, scored with the authors' surrogate cost (closure of the
+//! baseline-optimum gap) and the reach time (above the minimum time).
+//!
+//! `cargo run --release --example cost_frontier -- MODEL_DIR|MODEL FIELD k:d_th ...` (env
+//! `STATES=file.csv` for other initial states, `TWO=1` for the two-phase bound)
+use auv_dgm::disturbance::{Disturbance, DisturbanceName};
+use auv_dgm::evaluate::{Protocol, reach_time, read_initial_states, surrogate_cost};
+use auv_dgm::optimal::{ControlProblem, Objective, optimise};
+use auv_dgm::policy::{Baseline, DgmPolicy};
+use auv_dgm::problem::RunningCost;
+use auv_dgm::simulate::{Trajectory, rollout, simulate_controls};
+use auv_dgm::vehicle::Dynamics;
+use rayon::prelude::*;
+use std::path::Path;
+
+fn main() -> anyhow::Result<()> {
+    use anyhow::{Context, bail};
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() < 3 {
+        bail!("usage: cost_frontier MODEL_DIR|MODEL swirl|current|constant [k:d_th ...]");
+    }
+    let model_dir = Path::new(&args[1]);
+    let field = <DisturbanceName as clap::ValueEnum>::from_str(&args[2], true)
+        .map_err(|e| anyhow::anyhow!("field `{}`: {e}", args[2]))?;
+    let costs: Vec<(f64, f64)> = args[3..]
+        .iter()
+        .map(|a| -> anyhow::Result<(f64, f64)> {
+            let (k, d) = a
+                .split_once(':')
+                .with_context(|| format!("`{a}`: expected k:d_th, e.g. 10:0.5"))?;
+            Ok((
+                k.parse().with_context(|| format!("`{a}`: gain"))?,
+                d.parse().with_context(|| format!("`{a}`: threshold"))?,
+            ))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let states = read_initial_states(Path::new(
+        &std::env::var("STATES").unwrap_or("../shared/reference/initial_states.csv".into()),
+    ))?;
+    let protocol = Protocol::paper(Dynamics::new(Disturbance::preset(field)));
+    let model = if model_dir.is_dir() {
+        model_dir.join(format!("best_{field}.safetensors"))
+    } else {
+        model_dir.to_path_buf()
+    };
+    let loaded = auv_dgm::checkpoint::load(&model)?;
+    let policy = DgmPolicy::new(loaded.net, "best");
+    let t0 = std::time::Instant::now();
+    let opt = optimise(&states, &protocol, &[&policy], &Default::default(), &|| {});
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let j_opt = mean(&opt.iter().map(|o| o.surrogate).collect::<Vec<_>>());
+    let t_min = mean(&opt.iter().map(|o| o.reach_time).collect::<Vec<_>>());
+    let base = rollout(&states, &protocol.dynamics, &Baseline, &protocol.grid);
+    let dgm = rollout(&states, &protocol.dynamics, &policy, &protocol.grid);
+    let (jb, _) = protocol.scores(&base);
+    let (jd, td) = protocol.scores(&dgm);
+    let j_base = mean(&jb);
+    println!(
+        "{field}: optimum in {:.0} s; J_base {j_base:.4} J_opt {j_opt:.4} T_min {t_min:.4}; best net: closure {:.1}% reach {:+.2}%",
+        t0.elapsed().as_secs_f64(),
+        100.0 * (j_base - mean(&jd)) / (j_base - j_opt),
+        100.0 * (mean(&td) / t_min - 1.0)
+    );
+    {
+        let mut d: Vec<(usize, f64, f64, f64)> = (0..states.len())
+            .map(|i| {
+                (
+                    i,
+                    td[i] - opt[i].surrogate_reach_time,
+                    jd[i] - opt[i].surrogate,
+                    opt[i].reach_time,
+                )
+            })
+            .collect();
+        d.sort_by(|a, b| b.1.abs().partial_cmp(&a.1.abs()).unwrap());
+        let tot: f64 = d.iter().map(|x| x.1).sum();
+        println!("  DGM reach minus surrogate-optimum reach, total {tot:.3} s; largest:");
+        for x in d.iter().take(12) {
+            println!(
+                "    state {:3} {:+.3} s (J {:+.3}, T_min {:.2}) {:?}",
+                x.0, x.1, x.2, x.3, states[x.0]
+            );
+        }
+    }
+    if let Ok(i) = std::env::var("TRACE") {
+        let i: usize = i.parse().context("TRACE: a state index")?;
+        if i >= states.len() {
+            bail!("TRACE={i}: there are {} states", states.len());
+        }
+        let opt_states = simulate_controls(
+            &states[i],
+            &opt[i].surrogate_controls,
+            &protocol.dynamics,
+            protocol.grid.dt,
+        );
+        let mt_states = simulate_controls(
+            &states[i],
+            &opt[i].reach_controls,
+            &protocol.dynamics,
+            protocol.grid.dt,
+        );
+        println!("  k    t   | DGM x y vx vy theta | optimum x y vx vy theta | min-time x y theta");
+        for k in (0..protocol.grid.steps).step_by(25) {
+            let a = dgm[i].states[k];
+            let b = opt_states[k];
+            let m = mt_states.get(k).copied().unwrap_or([f64::NAN; 4]);
+            println!(
+                "  {k:4} {:.2} | {:6.2} {:6.2} {:5.2} {:5.2} {:6.2} | {:6.2} {:6.2} {:5.2} {:5.2} {:6.2} | {:6.2} {:6.2} {:6.2}",
+                k as f64 * protocol.grid.dt,
+                a[0],
+                a[1],
+                a[2],
+                a[3],
+                dgm[i].controls[k],
+                b[0],
+                b[1],
+                b[2],
+                b[3],
+                opt[i].surrogate_controls[k],
+                m[0],
+                m[1],
+                opt[i].reach_controls.get(k).copied().unwrap_or(f64::NAN)
+            );
+        }
+    }
+    let grid = protocol.grid;
+    let two_phase = std::env::var("TWO").is_ok();
+    // Two phases: the minimum-time controls up to the reach, then the surrogate optimum over
+    // the rest of the horizon from the state reached.
+    let two: Vec<(f64, f64)> = states[..if two_phase { states.len() } else { 0 }]
+        .par_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let head = &opt[i].reach_controls;
+            let m = head.len().min(grid.steps);
+            let traj_head = simulate_controls(s, head, &protocol.dynamics, grid.dt);
+            let s_m = traj_head[m];
+            let rest = grid.steps - m;
+            let mut u = head[..m].to_vec();
+            if rest > 0 {
+                let nodes: Vec<f64> = (0..=rest).map(|k| k as f64 * grid.dt).collect();
+                let p = ControlProblem {
+                    dynamics: protocol.dynamics.clone(),
+                    initial: s_m,
+                    dt: grid.dt,
+                    objective: Objective::Surrogate {
+                        weights: auv_dgm::evaluate::simpson_weights(&nodes),
+                        cost: protocol.cost,
+                    },
+                };
+                let starts = [
+                    opt[i].surrogate_controls[grid.steps - rest..].to_vec(),
+                    vec![(-s_m[1]).atan2(-s_m[0]); rest],
+                    vec![(s_m[3]).atan2(s_m[2]) + std::f64::consts::PI; rest],
+                ];
+                let mut best: Option<(Vec<f64>, f64)> = None;
+                for st in &starts {
+                    let (v, j) = p.minimise(st, 300, None);
+                    if best.as_ref().is_none_or(|b| j < b.1) {
+                        best = Some((v, j));
+                    }
+                }
+                u.extend(best.unwrap().0);
+            }
+            let tr = Trajectory {
+                states: simulate_controls(s, &u, &protocol.dynamics, grid.dt),
+                controls: u,
+            };
+            (
+                surrogate_cost(&tr, &protocol.cost, &grid),
+                reach_time(&tr, protocol.radius, &grid),
+            )
+        })
+        .collect();
+    if two_phase {
+        let j = mean(&two.iter().map(|r| r.0).collect::<Vec<_>>());
+        let t = mean(&two.iter().map(|r| r.1).collect::<Vec<_>>());
+        println!(
+            "  minimum time, then the surrogate optimum: closure {:.1}%  reach {:+.2}%",
+            100.0 * (j_base - j) / (j_base - j_opt),
+            100.0 * (t / t_min - 1.0)
+        );
+    }
+    for (k, d) in costs {
+        let cost = RunningCost {
+            gain: k,
+            threshold: d,
+        };
+        let res: Vec<(f64, f64)> = states
+            .par_iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let p = ControlProblem {
+                    dynamics: protocol.dynamics.clone(),
+                    initial: *s,
+                    dt: grid.dt,
+                    objective: Objective::Surrogate {
+                        weights: auv_dgm::evaluate::simpson_weights(&grid.nodes()),
+                        cost,
+                    },
+                };
+                let starts = [
+                    opt[i].surrogate_controls.clone(),
+                    dgm[i].controls.clone(),
+                    base[i].controls.clone(),
+                ];
+                let mut best: Option<(Vec<f64>, f64)> = None;
+                for st in &starts {
+                    let (u, j) = p.minimise(st, 300, None);
+                    if best.as_ref().is_none_or(|b| j < b.1) {
+                        best = Some((u, j));
+                    }
+                }
+                let u = best.unwrap().0;
+                let tr = Trajectory {
+                    states: simulate_controls(s, &u, &protocol.dynamics, grid.dt),
+                    controls: u,
+                };
+                (
+                    surrogate_cost(&tr, &protocol.cost, &grid),
+                    reach_time(&tr, protocol.radius, &grid),
+                )
+            })
+            .collect();
+        let j = mean(&res.iter().map(|r| r.0).collect::<Vec<_>>());
+        let t = mean(&res.iter().map(|r| r.1).collect::<Vec<_>>());
+        println!(
+            "  tanh({k} (d - {d})): closure {:.1}%  reach {:+.2}%",
+            100.0 * (j_base - j) / (j_base - j_opt),
+            100.0 * (t / t_min - 1.0)
+        );
+    }
+    Ok(())
+}
