@@ -11,9 +11,43 @@ use auv_dgm::optimal::{ControlProblem, Objective, optimise};
 use auv_dgm::policy::{Baseline, DgmPolicy};
 use auv_dgm::problem::RunningCost;
 use auv_dgm::simulate::{Trajectory, rollout, simulate_controls};
-use auv_dgm::vehicle::Dynamics;
+use auv_dgm::vehicle::{Dynamics, State};
 use rayon::prelude::*;
 use std::path::Path;
+
+/// The best of L-BFGS runs of `problem` from each start.
+fn best_from(problem: &ControlProblem, starts: &[Vec<f64>]) -> Vec<f64> {
+    starts
+        .iter()
+        .map(|st| problem.minimise(st, 300, None))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("at least one start")
+        .0
+}
+
+/// The authors' surrogate cost and the reach time of `controls` from `initial`.
+fn score(initial: &State, controls: Vec<f64>, protocol: &Protocol) -> (f64, f64) {
+    let grid = &protocol.grid;
+    let tr = Trajectory {
+        states: simulate_controls(initial, &controls, &protocol.dynamics, grid.dt),
+        controls,
+    };
+    (
+        surrogate_cost(&tr, &protocol.cost, grid),
+        reach_time(&tr, protocol.radius, grid),
+    )
+}
+
+/// Closure of the baseline's gap and reach time above the minimum, in percent, of the means.
+fn summary(scores: &[(f64, f64)], j_base: f64, j_opt: f64, t_min: f64) -> (f64, f64) {
+    let n = scores.len() as f64;
+    let j = scores.iter().map(|r| r.0).sum::<f64>() / n;
+    let t = scores.iter().map(|r| r.1).sum::<f64>() / n;
+    (
+        100.0 * (j_base - j) / (j_base - j_opt),
+        100.0 * (t / t_min - 1.0),
+    )
+}
 
 fn main() -> anyhow::Result<()> {
     use anyhow::{Context, bail};
@@ -155,33 +189,14 @@ fn main() -> anyhow::Result<()> {
                     vec![(-s_m[1]).atan2(-s_m[0]); rest],
                     vec![(s_m[3]).atan2(s_m[2]) + std::f64::consts::PI; rest],
                 ];
-                let mut best: Option<(Vec<f64>, f64)> = None;
-                for st in &starts {
-                    let (v, j) = p.minimise(st, 300, None);
-                    if best.as_ref().is_none_or(|b| j < b.1) {
-                        best = Some((v, j));
-                    }
-                }
-                u.extend(best.unwrap().0);
+                u.extend(best_from(&p, &starts));
             }
-            let tr = Trajectory {
-                states: simulate_controls(s, &u, &protocol.dynamics, grid.dt),
-                controls: u,
-            };
-            (
-                surrogate_cost(&tr, &protocol.cost, &grid),
-                reach_time(&tr, protocol.radius, &grid),
-            )
+            score(s, u, &protocol)
         })
         .collect();
     if two_phase {
-        let j = mean(&two.iter().map(|r| r.0).collect::<Vec<_>>());
-        let t = mean(&two.iter().map(|r| r.1).collect::<Vec<_>>());
-        println!(
-            "  minimum time, then the surrogate optimum: closure {:.1}%  reach {:+.2}%",
-            100.0 * (j_base - j) / (j_base - j_opt),
-            100.0 * (t / t_min - 1.0)
-        );
+        let (c, r) = summary(&two, j_base, j_opt, t_min);
+        println!("  minimum time, then the surrogate optimum: closure {c:.1}%  reach {r:+.2}%");
     }
     for (k, d) in costs {
         let cost = RunningCost {
@@ -206,31 +221,11 @@ fn main() -> anyhow::Result<()> {
                     dgm[i].controls.clone(),
                     base[i].controls.clone(),
                 ];
-                let mut best: Option<(Vec<f64>, f64)> = None;
-                for st in &starts {
-                    let (u, j) = p.minimise(st, 300, None);
-                    if best.as_ref().is_none_or(|b| j < b.1) {
-                        best = Some((u, j));
-                    }
-                }
-                let u = best.unwrap().0;
-                let tr = Trajectory {
-                    states: simulate_controls(s, &u, &protocol.dynamics, grid.dt),
-                    controls: u,
-                };
-                (
-                    surrogate_cost(&tr, &protocol.cost, &grid),
-                    reach_time(&tr, protocol.radius, &grid),
-                )
+                score(s, best_from(&p, &starts), &protocol)
             })
             .collect();
-        let j = mean(&res.iter().map(|r| r.0).collect::<Vec<_>>());
-        let t = mean(&res.iter().map(|r| r.1).collect::<Vec<_>>());
-        println!(
-            "  tanh({k} (d - {d})): closure {:.1}%  reach {:+.2}%",
-            100.0 * (j_base - j) / (j_base - j_opt),
-            100.0 * (t / t_min - 1.0)
-        );
+        let (c, r) = summary(&res, j_base, j_opt, t_min);
+        println!("  tanh({k} (d - {d})): closure {c:.1}%  reach {r:+.2}%");
     }
     Ok(())
 }
