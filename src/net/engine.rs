@@ -1031,12 +1031,21 @@ pub fn values_and_gradients<T: Real>(net: &DgmNet<T>, x: &[T], chunk: usize) -> 
     let mut v = zeros::<T>(n);
     let mut gx = zeros::<T>(n * INPUTS);
     let wt = Transposed::of(net);
-    v.par_chunks_mut(chunk)
-        .zip(gx.par_chunks_mut(chunk * INPUTS))
-        .zip(x.par_chunks(chunk * INPUTS))
-        .for_each_init(
-            || Workspace::new(&net.arch, chunk),
-            |ws, ((vo, go), xi)| {
+    // One contiguous run of chunks per thread, each with one workspace (allocated once per
+    // thread and call, not once per rayon job); every chunk is computed alone, so the result
+    // does not depend on the split.
+    let chunks = n.div_ceil(chunk);
+    let per = chunks.div_ceil(rayon::current_num_threads().max(1)).max(1) * chunk;
+    v.par_chunks_mut(per)
+        .zip(gx.par_chunks_mut(per * INPUTS))
+        .zip(x.par_chunks(per * INPUTS))
+        .for_each(|((vp, gp), xp)| {
+            let mut ws = Workspace::new(&net.arch, chunk);
+            for ((vo, go), xi) in vp
+                .chunks_mut(chunk)
+                .zip(gp.chunks_mut(chunk * INPUTS))
+                .zip(xp.chunks(chunk * INPUTS))
+            {
                 let m = vo.len();
                 forward(net, xi, m, &mut ws.fwd);
                 input_gradient(net, &wt, m, &ws.fwd, &mut ws.bwd);
@@ -1046,8 +1055,8 @@ pub fn values_and_gradients<T: Real>(net: &DgmNet<T>, x: &[T], chunk: usize) -> 
                     let g = &mut go[i * INPUTS..(i + 1) * INPUTS];
                     net.arch.output.apply(xi[i * INPUTS], &mut vo[i], g);
                 }
-            },
-        );
+            }
+        });
     (v, gx)
 }
 
