@@ -276,9 +276,7 @@ impl TrainingConfig {
             _ => self.learning_rate,
         }
     }
-}
 
-impl TrainingConfig {
     /// Whether a run of `self` that has done `done` steps is also the first `done` steps of a
     /// run of `longer`: the same optimiser and precision and the same learning rate at every
     /// step so far, with at least as many steps in all (only the schedule ahead and the

@@ -79,9 +79,7 @@ impl DgmPolicy {
             states.par_chunks(256).flat_map_iter(part).collect()
         }
     }
-}
 
-impl DgmPolicy {
     /// `(dV/dvx, dV/dvy)` for a batch of states at one time through the batched f32 engine
     /// ([`crate::net::engine::values_and_gradients`]: register-tiled GEMMs over chunks of 128
     /// states, in parallel): about four times the throughput of

@@ -126,6 +126,22 @@ pub unsafe fn sgemm_sum(
         return;
     }
     // SAFETY: forwarded from the caller's contract.
+    unsafe { sgemm_sum_portable(m, n, terms, c, ldc, init) }
+}
+
+/// [`sgemm_sum`] on any processor: one `matrixmultiply` product per term (the path taken
+/// without AVX-512).
+///
+/// # Safety
+/// As [`sgemm_sum`].
+pub unsafe fn sgemm_sum_portable(
+    m: usize,
+    n: usize,
+    terms: &[Term<f32>],
+    c: *mut f32,
+    ldc: isize,
+    init: Init<f32>,
+) {
     unsafe {
         sum_by_products(
             m,
@@ -517,19 +533,7 @@ mod tests {
                 let mut fallback = c0.clone();
                 // SAFETY: as above.
                 unsafe {
-                    sum_by_products(
-                        m,
-                        n,
-                        &terms,
-                        fallback.as_mut_ptr(),
-                        n as isize,
-                        init,
-                        |m, k, n, a, rsa, csa, b, ldb, c, ldc| {
-                            matrixmultiply::sgemm(
-                                m, k, n, 1.0, a, rsa, csa, b, ldb, 1, 1.0, c, ldc, 1,
-                            )
-                        },
-                    )
+                    sgemm_sum_portable(m, n, &terms, fallback.as_mut_ptr(), n as isize, init)
                 };
                 let ktot: usize = ks.iter().sum();
                 for (g, w) in got.iter().chain(&fallback).zip(want.iter().chain(&want)) {

@@ -304,27 +304,26 @@ pub fn resume_dir(
     };
     let path = run.checkpoint();
     let loaded = crate::checkpoint::load(&path)?;
-    let mut config = loaded.info.config.clone().ok_or_else(|| {
+    let config = loaded.info.config.clone().ok_or_else(|| {
         Error::checkpoint(
             &path,
             "metadata field `auv_dgm.config` is missing: not a checkpoint of ours",
         )
     })?;
+    let mut next = match overlay {
+        Some(file) => Config::overlay_file(&config, file)?,
+        None => config.clone(),
+    };
+    if let Some(s) = steps {
+        next.training.steps = s;
+    }
     if let Some(file) = overlay {
-        let mut changed = Config::overlay_file(&config, file)?;
-        if let Some(s) = steps {
-            changed.training.steps = s;
-        }
-        check_extension(&config, &changed, loaded.info.step).map_err(|message| Error::Config {
+        check_extension(&config, &next, loaded.info.step).map_err(|message| Error::Config {
             path: file.to_path_buf(),
             message,
         })?;
-        config = changed;
     }
-    if let Some(s) = steps {
-        config.training.steps = s;
-    }
-    continue_run(&run, loaded, config, options)
+    continue_run(&run, loaded, next, options)
 }
 
 /// Whether a run of `old` with `done` steps may go on as a run of `new`: the same problem,
