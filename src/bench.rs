@@ -114,6 +114,15 @@ pub fn query_flops(arch: &Architecture) -> f64 {
     2.0 * (l * (8.0 * m * m + 40.0 * m) + 12.0 * m)
 }
 
+/// Multiply-adds of one velocity-gradient query in the lane engine ([`crate::net::lanes`]),
+/// times 2: `L (8 m^2 + 24 m) + 6 m` per point (per layer: gates `3m (m + 4)`, `H` `m (m + 4)`
+/// with the time input folded into the biases; `dQ` `m^2`, `sigma` `3 m^2`, the two velocity
+/// rows of the input gradient `8 m`; initial layer `4 m` forward and `2 m` back).
+pub fn lane_query_flops(arch: &Architecture) -> f64 {
+    let (m, l) = (arch.width as f64, arch.layers as f64);
+    2.0 * (l * (8.0 * m * m + 24.0 * m) + 6.0 * m)
+}
+
 /// The machine's peak f32 multiply-add rate in GFLOP/s on the current thread pool (every
 /// thread running independent fused multiply-adds on registers, the widest vector unit found
 /// at run time), and that unit's name; `None` off x86-64 or without FMA. A ceiling for the
@@ -210,14 +219,28 @@ mod peak {
     }
 }
 
-/// Median seconds of control queries, default network, f64:
-/// `(single, single_through_policy, batch, batch_f32)`: one value gradient at one state through
-/// [`crate::net::query::QueryNet`] with a reused workspace (what a vehicle's control loop
-/// does), one control through [`crate::policy::DgmPolicy`] (allocating its workspace), and a
-/// batch of `batch` controls through the policy (in parallel on the current thread pool), and
-/// the same batch's velocity gradients through the batched f32 engine
-/// ([`crate::policy::DgmPolicy::velocity_gradients_f32`]).
-pub fn control_queries(batch: usize) -> (f64, f64, f64, f64) {
+/// Median seconds of control queries on the default network ([`control_queries`]).
+#[derive(Debug, Clone, Copy)]
+pub struct QueryTimes {
+    /// One value gradient at one state through [`crate::net::query::QueryNet`] (f64) with a
+    /// reused workspace: what a vehicle's control loop does.
+    pub single: f64,
+    /// One control through [`crate::policy::DgmPolicy`] (allocating its workspace).
+    pub single_policy: f64,
+    /// A batch of controls through the policy's f64 path (in parallel on the thread pool).
+    pub batch_f64: f64,
+    /// The batch's velocity gradients through the lane engine
+    /// ([`crate::policy::DgmPolicy::velocity_gradients_f32`], [`crate::net::lanes`]).
+    pub batch_lanes: f64,
+    /// The same through the training engine's row-major passes
+    /// ([`crate::net::engine::values_and_gradients`], chunks of 128): the reference the lane
+    /// engine is measured against, in the same process.
+    pub batch_rows: f64,
+}
+
+/// Times control queries ([`QueryTimes`]) with a batch of `batch` states; the two f32 batch
+/// paths are timed alternately.
+pub fn control_queries(batch: usize) -> QueryTimes {
     use crate::net::query::QueryNet;
     use crate::policy::{DgmPolicy, Policy};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
@@ -255,13 +278,20 @@ pub fn control_queries(batch: usize) -> (f64, f64, f64, f64) {
     let states: Vec<[f64; 4]> = (0..batch)
         .map(|i| [i as f64 * 1e-3, 1.0, 0.0, -0.5])
         .collect();
-    let batched_f32: Vec<f64> = (0..41)
-        .map(|_| {
-            let t = Instant::now();
-            std::hint::black_box(policy.velocity_gradients_f32(&states, 2.0));
-            t.elapsed().as_secs_f64()
-        })
+    let net32: DgmNet<f32> = policy.net().cast();
+    let x: Vec<f32> = states
+        .iter()
+        .flat_map(|s| std::iter::once(2.0).chain(s.iter().map(|v| *v as f32)))
         .collect();
+    let (mut lanes, mut rows) = (Vec::new(), Vec::new());
+    for _ in 0..41 {
+        let t = Instant::now();
+        std::hint::black_box(policy.velocity_gradients_f32(&states, 2.0));
+        lanes.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        std::hint::black_box(crate::net::engine::values_and_gradients(&net32, &x, 128));
+        rows.push(t.elapsed().as_secs_f64());
+    }
     let mut outs = vec![0.0; batch];
     let batched: Vec<f64> = (0..10)
         .map(|_| {
@@ -270,12 +300,13 @@ pub fn control_queries(batch: usize) -> (f64, f64, f64, f64) {
             t.elapsed().as_secs_f64()
         })
         .collect();
-    (
-        median(single[30..].to_vec()),
-        median(through_policy[100..].to_vec()),
-        median(batched),
-        median(batched_f32[1..].to_vec()),
-    )
+    QueryTimes {
+        single: median(single[30..].to_vec()),
+        single_policy: median(through_policy[100..].to_vec()),
+        batch_f64: median(batched),
+        batch_lanes: median(lanes[1..].to_vec()),
+        batch_rows: median(rows[1..].to_vec()),
+    }
 }
 
 #[cfg(test)]

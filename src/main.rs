@@ -523,27 +523,32 @@ fn run(command: Command) -> Result<()> {
             inference,
         } => {
             if inference {
-                let (one, policy, batch, batch32) = auv_dgm::bench::control_queries(10_000);
+                let t = auv_dgm::bench::control_queries(10_000);
+                let threads = rayon::current_num_threads();
                 println!(
-                    "bench: control query, one state: median {:.2} us ({} kernel, 1 thread); through the policy: {:.2} us; batch of 10000 states: median {:.2} ms ({} threads, f64), {:.2} ms through the batched f32 engine ({} GEMM)",
-                    one * 1e6,
+                    "bench: control query, one state: median {:.2} us ({} kernel, 1 thread); through the policy: {:.2} us",
+                    t.single * 1e6,
                     auv_dgm::net::query::kernel_name(),
-                    policy * 1e6,
-                    batch * 1e3,
-                    rayon::current_num_threads(),
-                    batch32 * 1e3,
-                    auv_dgm::net::gemm::kernel_name()
+                    t.single_policy * 1e6,
                 );
-                let q = 10_000.0 * auv_dgm::bench::query_flops(&Default::default());
+                println!(
+                    "batch of 10000 states ({threads} threads): f64 policy path median {:.2} ms; f32 lane engine ({} build) median {:.2} ms; f32 row engine ({} GEMM, reference) median {:.2} ms; lanes / rows {:.3}",
+                    t.batch_f64 * 1e3,
+                    auv_dgm::net::lanes::LaneNet::kernel_name(),
+                    t.batch_lanes * 1e3,
+                    auv_dgm::net::gemm::kernel_name(),
+                    t.batch_rows * 1e3,
+                    t.batch_lanes / t.batch_rows
+                );
+                let q = 10_000.0 * auv_dgm::bench::lane_query_flops(&Default::default());
                 match auv_dgm::bench::peak_f32_gflops() {
                     Some((peak, unit)) => println!(
-                        "batch of 10000: {:.2} GFLOP (counted), {:.0} GFLOP/s in f32; this machine's f32 peak {peak:.0} GFLOP/s ({unit} FMA, {} threads): at peak the batch would take {:.2} ms",
+                        "lane engine: {:.2} GFLOP per batch (counted), {:.0} GFLOP/s; this machine's f32 peak {peak:.0} GFLOP/s ({unit} FMA, {threads} threads): at peak the batch would take {:.2} ms",
                         q / 1e9,
-                        q / batch32 / 1e9,
-                        rayon::current_num_threads(),
+                        q / t.batch_lanes / 1e9,
                         q / peak / 1e6
                     ),
-                    None => println!("batch of 10000: {:.2} GFLOP (counted)", q / 1e9),
+                    None => println!("lane engine: {:.2} GFLOP per batch (counted)", q / 1e9),
                 }
                 return Ok(());
             }

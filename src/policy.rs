@@ -2,6 +2,7 @@
 //! policy never touches it.
 
 use crate::net::DgmNet;
+use crate::net::lanes::LaneNet;
 use crate::net::query::QueryNet;
 use crate::problem::optimal_control;
 use crate::vehicle::State;
@@ -39,8 +40,8 @@ pub struct DgmPolicy {
     /// Name shown in tables.
     pub label: String,
     query: QueryNet,
-    /// The network in f32 for [`DgmPolicy::velocity_gradients_f32`].
-    net32: DgmNet<f32>,
+    /// The network laid out for [`DgmPolicy::velocity_gradients_f32`].
+    lanes: LaneNet,
 }
 
 impl DgmPolicy {
@@ -48,7 +49,7 @@ impl DgmPolicy {
     pub fn new(net: DgmNet<f64>, label: impl Into<String>) -> Self {
         DgmPolicy {
             query: QueryNet::new(&net),
-            net32: net.cast(),
+            lanes: LaneNet::new(&net),
             net,
             label: label.into(),
         }
@@ -80,23 +81,14 @@ impl DgmPolicy {
         }
     }
 
-    /// `(dV/dvx, dV/dvy)` for a batch of states at one time through the batched f32 engine
-    /// ([`crate::net::engine::values_and_gradients`]: register-tiled GEMMs over chunks of 128
-    /// states, in parallel): about four times the throughput of
+    /// `(dV/dvx, dV/dvy)` for a batch of states at one time in f32, with the states on the SIMD
+    /// lanes ([`LaneNet`]: blocks of 64 states, in parallel): several times the throughput of
     /// [`DgmPolicy::velocity_gradients`] for large batches, with f32 rounding (relative error
     /// of order `1e-6` in the gradient). For throughput work (value maps, many candidate
     /// states); `evaluate`, `plan` and the tables stay on the f64 path, which reproduces the
     /// authors' numbers.
     pub fn velocity_gradients_f32(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
-        let mut x = Vec::with_capacity(states.len() * crate::net::INPUTS);
-        for s in states {
-            x.push(time as f32);
-            x.extend(s.iter().map(|v| *v as f32));
-        }
-        let (_, g) = crate::net::engine::values_and_gradients(&self.net32, &x, 128);
-        g.chunks_exact(crate::net::INPUTS)
-            .map(|g| [f64::from(g[3]), f64::from(g[4])])
-            .collect()
+        self.lanes.velocity_gradients(states, time)
     }
 }
 

@@ -416,11 +416,14 @@ fn bench_prints_a_median() {
     );
     let out = ok(&auv(&["--threads", "1", "bench", "--inference"]));
     let line = out.lines().find(|l| l.starts_with("bench:")).unwrap();
+    assert!(line.contains("one state: median"), "{line}");
+    let batch = out
+        .lines()
+        .find(|l| l.starts_with("batch of 10000 states"))
+        .unwrap_or_else(|| panic!("no batch line in {out}"));
     assert!(
-        line.contains("one state: median")
-            && line.contains("batch of 10000 states")
-            && line.contains("through the batched f32 engine"),
-        "{line}"
+        batch.contains("f32 lane engine") && batch.contains("lanes / rows"),
+        "{batch}"
     );
 }
 

@@ -20,7 +20,8 @@
 
 use std::sync::OnceLock;
 
-fn has_avx512() -> bool {
+/// Whether this processor has AVX-512F (detected once per process).
+pub(crate) fn has_avx512() -> bool {
     static HAS: OnceLock<bool> = OnceLock::new();
     *HAS.get_or_init(|| {
         #[cfg(target_arch = "x86_64")]

@@ -12,6 +12,7 @@
 
 pub mod engine;
 pub mod gemm;
+pub mod lanes;
 pub mod query;
 pub mod real;
 

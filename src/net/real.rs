@@ -202,8 +202,11 @@ unsafe fn tanh_f32_avx2(a: &mut [f32]) {
     tanh_f32_generic::<true>(a)
 }
 
+/// `tanh` of every element with [`tanh_f32`]'s formulas, compiled into the caller (so inside a
+/// function with AVX-512 enabled it vectorises to zmm registers); `FMA` selects fused
+/// multiply-adds.
 #[inline(always)]
-fn tanh_f32_generic<const FMA: bool>(a: &mut [f32]) {
+pub(crate) fn tanh_f32_generic<const FMA: bool>(a: &mut [f32]) {
     for v in a.iter_mut() {
         *v = tanh_f32_one::<FMA>(*v);
     }
@@ -224,7 +227,6 @@ fn tanh_f32_one<const FMA: bool>(x: f32) -> f32 {
     let x2 = ax * ax;
     let num = ax * f(x2, f(x2, x2 + 378.0, 17325.0), 135135.0);
     let den = f(x2, f(x2, f(x2, 28.0, 3150.0), 62370.0), 135135.0);
-    let small = num / den;
     // exp branch: y = 2|x| = k ln2 + r.
     let y = 2.0 * ax;
     const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer
@@ -252,8 +254,9 @@ fn tanh_f32_one<const FMA: bool>(x: f32) -> f32 {
     let k = (kf + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits());
     let scale = f32::from_bits(k.wrapping_add(127) << 23);
     let e = p * scale;
-    let large = 1.0 - 2.0 / (e + 1.0);
-    let t = if ax <= 1.5 { small } else { large };
+    // One division for both branches: tanh = num / den (Padé) or (e - 1) / (e + 1).
+    let small = ax <= 1.5;
+    let t = if small { num } else { e - 1.0 } / if small { den } else { e + 1.0 };
     t.copysign(x)
 }
 

@@ -1,0 +1,933 @@
+//! Batched f32 control queries with the points on the SIMD lanes (issue #4, point 4: a batch of
+//! `10^4` queries).
+//!
+//! The training engine ([`super::engine`]) stores a chunk of points as rows (`points x width`
+//! matrices). At width 50 a row fills 3 1/8 of the 16-lane AVX-512 vectors and the 5-wide input
+//! gradient 5 of 16, so about a quarter of its multiply-adds work on padding. Here a block of
+//! [`BLOCK`] = 64 points is stored *feature-major* (`features x 64`, one row per unit): every
+//! vector holds 16 points, every multiply-add is useful, the three gates `z, g, r` are one
+//! product with `3 width` output rows, and only the two velocity components of the input
+//! gradient are accumulated (what the control `theta = atan2(-dV/dvy, -dV/dvx)`, eq. (15),
+//! needs).
+//!
+//! The maths are those of [`super::engine::forward`] and [`super::engine::input_gradient`],
+//! transposed. With `X` the input block (`5 x 64`) and products `A B` of a weight matrix `A`
+//! (rows: output units) and a `k x 64` block `B`:
+//! - forward: `S_0 = tanh(W0^T X + b0)`; per layer `[Z; G; R] = tanh([Uz Ug Ur]^T X +
+//!   [Wz Wg Wr]^T S + b)`, `Q = S R`, `H = tanh(Uh^T X + Wh^T Q + bh)`, `S' = (1 - G) H + Z S`;
+//! - reverse, seeded with `sigma_L = W_1` on every lane: `dz = sigma' S (1 - Z^2)`,
+//!   `dg = -sigma' H (1 - G^2)`, `dh = sigma' (1 - G) (1 - H^2)`, `dQ = Wh dh`,
+//!   `dr = dQ S (1 - R^2)`, `sigma = sigma' Z + dQ R + [Wz Wg Wr] [dz; dg; dr]`, and the velocity
+//!   rows of the input gradient `g_v += [Uz Ug Ur Uh]_v [dz; dg; dr; dh]`; finally
+//!   `g_v += (W0)_v (sigma_0 (1 - S_0^2))`.
+//!
+//! A product is cut into tiles of 5 output rows x 64 lanes (20 zmm accumulators); for each
+//! inner index `p` the tile loads the block's row `p` (4 vectors) once and adds
+//! `A[i, p] * B[p, :]` for its 5 rows with broadcast fused multiply-adds (about 175 GFLOP/s on
+//! one core of the 2-core Xeon, 83% of its measured FMA peak; 6 x 4, 3 x 8, 3 x 6, 2 x 8 tiles and
+//! unrolling by two were slower). The elementwise steps run on each tile right after it is
+//! written ([`block`]), and the time input, one value for the whole batch, is folded into the
+//! biases. On processors without AVX-512 the same code runs with a scalar tile (the compiler
+//! vectorises its lane loop) and the exp-based `tanh`; both builds are tested against the f64
+//! engine.
+
+use super::{DgmNet, INPUTS, Output, real::tanh_f32_generic};
+
+/// Points per block: the SIMD lanes of one tile row (4 AVX-512 vectors of 16).
+pub const BLOCK: usize = 64;
+/// Output rows per tile.
+const ROWS: usize = 5;
+
+/// 16 lanes aligned to a cache line, so every row of a block starts on one.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Lanes16([f32; 16]);
+
+/// A zeroed, 64-byte aligned f32 buffer of `rows x BLOCK`.
+#[derive(Debug, Clone)]
+struct Buf(Vec<Lanes16>);
+
+impl Buf {
+    fn new(rows: usize) -> Self {
+        Buf(vec![Lanes16([0.0; 16]); rows * BLOCK / 16])
+    }
+    fn f(&self) -> &[f32] {
+        // SAFETY: `Lanes16` is `repr(C)` over `[f32; 16]`, so the vector is `16 len` f32s.
+        unsafe { std::slice::from_raw_parts(self.0.as_ptr().cast(), self.0.len() * 16) }
+    }
+    fn m(&mut self) -> &mut [f32] {
+        // SAFETY: as in `f`, uniquely borrowed.
+        unsafe { std::slice::from_raw_parts_mut(self.0.as_mut_ptr().cast(), self.0.len() * 16) }
+    }
+}
+
+/// One DGM layer's weights, arranged for feature-major products (`A[i, p]` row-major, `i` the
+/// output unit).
+#[derive(Debug, Clone)]
+struct LaneLayer {
+    /// `[Uz Ug Ur]^T` (`3w x 5`).
+    uzgr_t: Vec<f32>,
+    /// `[Wz Wg Wr]^T` (`3w x w`).
+    wzgr_t: Vec<f32>,
+    /// `[bz; bg; br]` (`3w`).
+    bzgr: Vec<f32>,
+    /// `Uh^T` (`w x 5`).
+    uh_t: Vec<f32>,
+    /// `Wh^T` (`w x w`).
+    wh_t: Vec<f32>,
+    /// `bh` (`w`).
+    bh: Vec<f32>,
+    /// `Wh` (`w x w`), for `dQ = Wh dh`.
+    wh: Vec<f32>,
+    /// `[Wz Wg Wr]` (`w x 3w`), for `sigma += [Wz Wg Wr] [dz; dg; dr]`.
+    wzgr: Vec<f32>,
+    /// Velocity rows (inputs 3, 4) of `[Uz Ug Ur]` (`2 x 3w`).
+    uzgr_v: Vec<f32>,
+    /// Velocity rows of `Uh` (`2 x w`).
+    uh_v: Vec<f32>,
+}
+
+/// A network laid out for batches of control queries with points on the SIMD lanes.
+#[derive(Debug, Clone)]
+pub struct LaneNet {
+    width: usize,
+    output: Output,
+    /// `W0^T` (`w x 5`) and `b0`.
+    w0_t: Vec<f32>,
+    b0: Vec<f32>,
+    /// Velocity rows of `W0` (`2 x w`).
+    w0_v: Vec<f32>,
+    /// `W_1` (`w`).
+    wf: Vec<f32>,
+    layers: Vec<LaneLayer>,
+}
+
+/// What a product's output starts from.
+#[derive(Clone, Copy)]
+enum Init<'a> {
+    /// `C = A B`.
+    Zero,
+    /// `C += A B`.
+    Keep,
+    /// `C = bias + A B`, `bias[i]` on every lane of row `i`.
+    Bias(&'a [f32]),
+}
+
+/// One product `A B` of a sum: `A` is `rows x k` with row stride `lda`, `B` is `k x BLOCK`.
+#[derive(Clone, Copy)]
+struct Term<'a> {
+    a: &'a [f32],
+    lda: usize,
+    k: usize,
+    b: &'a [f32],
+}
+
+impl<'a> Term<'a> {
+    /// `A` (`rows x k`, row-major, contiguous) times `B`.
+    fn new(a: &'a [f32], k: usize, b: &'a [f32]) -> Self {
+        Term { a, lda: k, k, b }
+    }
+    /// The state columns (inputs 1..5) of `A` (`rows x 5`) times the block's states `x`: the
+    /// time column, the same for the whole batch, is folded into the biases ([`Biases`]).
+    fn state(a: &'a [f32], x: &'a [f32]) -> Self {
+        Term {
+            a: &a[1..],
+            lda: INPUTS,
+            k: STATE,
+            b: x,
+        }
+    }
+}
+
+/// Inputs other than time: `(x, y, vx, vy)`.
+const STATE: usize = INPUTS - 1;
+
+/// The biases with the time input folded in, `b + t A[:, 0]`, for one batch (one time).
+struct Biases {
+    b0: Vec<f32>,
+    zgr: Vec<Vec<f32>>,
+    h: Vec<Vec<f32>>,
+}
+
+impl Biases {
+    fn new(net: &LaneNet, time: f64) -> Self {
+        let t = time as f32;
+        let fold = |b: &[f32], a: &[f32]| -> Vec<f32> {
+            b.iter()
+                .zip(a.chunks_exact(INPUTS))
+                .map(|(b, a)| t.mul_add(a[0], *b))
+                .collect()
+        };
+        Biases {
+            b0: fold(&net.b0, &net.w0_t),
+            zgr: net
+                .layers
+                .iter()
+                .map(|ly| fold(&ly.bzgr, &ly.uzgr_t))
+                .collect(),
+            h: net.layers.iter().map(|ly| fold(&ly.bh, &ly.uh_t)).collect(),
+        }
+    }
+}
+
+/// The per-thread buffers of one block.
+struct Workspace {
+    x: Buf,
+    s: Vec<Buf>,
+    zgr: Vec<Buf>,
+    h: Vec<Buf>,
+    q: Buf,
+    sig: Buf,
+    sig_next: Buf,
+    /// `[dz; dg; dr]` and `dh`, two of each: the pass of layer `l` reads one while the next
+    /// layer's are being made ([`block`]).
+    dzgr: [Buf; 2],
+    dh: [Buf; 2],
+    dq: Buf,
+    d0: Buf,
+    gv: Buf,
+}
+
+impl LaneNet {
+    /// The lane layout of a network (weights rounded to f32).
+    pub fn new<T: super::Real>(net: &DgmNet<T>) -> Self {
+        let w = net.arch.width;
+        let p: Vec<f32> = net.params.iter().map(|v| v.as_f64() as f32).collect();
+        let p = &p[..];
+        let lay = &net.layout;
+        // `M[r][c]` of a row-major `rows x cols` tensor at `off`.
+        let at = |off: usize, cols: usize, r: usize, c: usize| p[off + r * cols + c];
+        let w0_t = (0..w)
+            .flat_map(|i| (0..INPUTS).map(move |q| (i, q)))
+            .map(|(i, q)| at(lay.w0, w, q, i))
+            .collect();
+        let w0_v = (3..5)
+            .flat_map(|v| (0..w).map(move |i| (v, i)))
+            .map(|(v, i)| at(lay.w0, w, v, i))
+            .collect();
+        let layers = lay
+            .layers
+            .iter()
+            .map(|lo| {
+                let gates = 0..3;
+                let uzgr_t = gates
+                    .clone()
+                    .flat_map(|k| (0..w).map(move |i| (k, i)))
+                    .flat_map(|(k, i)| (0..INPUTS).map(move |q| (k, i, q)))
+                    .map(|(k, i, q)| at(lo.u[k], w, q, i))
+                    .collect();
+                let wzgr_t = gates
+                    .clone()
+                    .flat_map(|k| (0..w).map(move |i| (k, i)))
+                    .flat_map(|(k, i)| (0..w).map(move |q| (k, i, q)))
+                    .map(|(k, i, q)| at(lo.w[k], w, q, i))
+                    .collect();
+                let bzgr = gates
+                    .clone()
+                    .flat_map(|k| (0..w).map(move |i| p[lo.b[k] + i]))
+                    .collect();
+                let uh_t = (0..w)
+                    .flat_map(|i| (0..INPUTS).map(move |q| (i, q)))
+                    .map(|(i, q)| at(lo.u[3], w, q, i))
+                    .collect();
+                let wh_t = (0..w)
+                    .flat_map(|i| (0..w).map(move |q| (i, q)))
+                    .map(|(i, q)| at(lo.w[3], w, q, i))
+                    .collect();
+                let wh = p[lo.w[3]..lo.w[3] + w * w].to_vec();
+                let wzgr = (0..w)
+                    .flat_map(|r| {
+                        gates
+                            .clone()
+                            .flat_map(move |k| (0..w).map(move |i| (r, k, i)))
+                    })
+                    .map(|(r, k, i)| at(lo.w[k], w, r, i))
+                    .collect();
+                let uzgr_v = (3..5)
+                    .flat_map(|v| {
+                        gates
+                            .clone()
+                            .flat_map(move |k| (0..w).map(move |i| (v, k, i)))
+                    })
+                    .map(|(v, k, i)| at(lo.u[k], w, v, i))
+                    .collect();
+                let uh_v = (3..5)
+                    .flat_map(|v| (0..w).map(move |i| (v, i)))
+                    .map(|(v, i)| at(lo.u[3], w, v, i))
+                    .collect();
+                LaneLayer {
+                    uzgr_t,
+                    wzgr_t,
+                    bzgr,
+                    uh_t,
+                    wh_t,
+                    bh: p[lo.b[3]..lo.b[3] + w].to_vec(),
+                    wh,
+                    wzgr,
+                    uzgr_v,
+                    uh_v,
+                }
+            })
+            .collect();
+        LaneNet {
+            width: w,
+            output: net.arch.output,
+            w0_t,
+            b0: p[lay.b0..lay.b0 + w].to_vec(),
+            w0_v,
+            wf: p[lay.wf..lay.wf + w].to_vec(),
+            layers,
+        }
+    }
+
+    /// Which build runs on this processor: `"avx512"` or `"portable"`.
+    pub fn kernel_name() -> &'static str {
+        if super::gemm::has_avx512() {
+            "avx512"
+        } else {
+            "portable"
+        }
+    }
+
+    /// Runs `f` with this thread's workspace, made (or remade) for this network's sizes. Every
+    /// buffer is written before it is read in a block, so a reused workspace needs no clearing.
+    fn with_workspace<R>(&self, f: impl FnOnce(&mut Workspace) -> R) -> R {
+        thread_local! {
+            static WS: std::cell::RefCell<Option<((usize, usize), Workspace)>> =
+                const { std::cell::RefCell::new(None) };
+        }
+        let dims = (self.width, self.layers.len());
+        WS.with(|cell| {
+            let mut cell = cell.borrow_mut();
+            if cell.as_ref().is_none_or(|(d, _)| *d != dims) {
+                *cell = Some((dims, self.workspace()));
+            }
+            let (_, ws) = cell.as_mut().expect("the workspace was just made");
+            f(ws)
+        })
+    }
+
+    fn workspace(&self) -> Workspace {
+        let (w, nl) = (self.width, self.layers.len());
+        Workspace {
+            x: Buf::new(STATE),
+            s: (0..=nl).map(|_| Buf::new(w)).collect(),
+            zgr: (0..nl).map(|_| Buf::new(3 * w)).collect(),
+            h: (0..nl).map(|_| Buf::new(w)).collect(),
+            q: Buf::new(w),
+            sig: Buf::new(w),
+            sig_next: Buf::new(w),
+            dzgr: [Buf::new(3 * w), Buf::new(3 * w)],
+            dh: [Buf::new(w), Buf::new(w)],
+            dq: Buf::new(w),
+            d0: Buf::new(w),
+            gv: Buf::new(2),
+        }
+    }
+
+    /// `(dV/dvx, dV/dvy)` at `(time, s)` for every state, in f32 arithmetic (relative error of
+    /// order `1e-6` against the f64 path), in parallel over blocks of [`BLOCK`] states.
+    pub fn velocity_gradients(&self, states: &[[f64; 4]], time: f64) -> Vec<[f64; 2]> {
+        self.velocity_gradients_with(states, time, super::gemm::has_avx512())
+    }
+
+    /// [`LaneNet::velocity_gradients`] with the build chosen by the caller (`simd` needs
+    /// AVX-512; the tests run both).
+    fn velocity_gradients_with(&self, states: &[[f64; 4]], time: f64, simd: bool) -> Vec<[f64; 2]> {
+        use rayon::prelude::*;
+        let mut out = vec![[0.0; 2]; states.len()];
+        let scale = self.output.scale(time);
+        let biases = Biases::new(self, time);
+        // Jobs of a few blocks, so that a core slowed by another process takes fewer of them
+        // (work stealing); each thread keeps its workspace between jobs and calls.
+        const JOB: usize = 4 * BLOCK;
+        out.par_chunks_mut(JOB)
+            .zip(states.par_chunks(JOB))
+            .for_each(|(out, states)| {
+                self.with_workspace(|ws| {
+                    for (out, states) in out.chunks_mut(BLOCK).zip(states.chunks(BLOCK)) {
+                        let x = ws.x.m();
+                        x.fill(0.0);
+                        for (j, s) in states.iter().enumerate() {
+                            for (q, v) in s.iter().enumerate() {
+                                x[q * BLOCK + j] = *v as f32;
+                            }
+                        }
+                        #[cfg(target_arch = "x86_64")]
+                        if simd {
+                            // SAFETY: `simd` is only set where AVX-512F was detected.
+                            unsafe { block_avx512(self, &biases, ws) };
+                        } else {
+                            block::<false>(self, &biases, ws);
+                        }
+                        #[cfg(not(target_arch = "x86_64"))]
+                        {
+                            let _ = simd;
+                            block::<false>(self, &biases, ws);
+                        }
+                        let gv = ws.gv.f();
+                        for (j, o) in out.iter_mut().enumerate() {
+                            *o = [scale * f64::from(gv[j]), scale * f64::from(gv[BLOCK + j])];
+                        }
+                    }
+                })
+            });
+        out
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
+unsafe fn block_avx512(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
+    block::<true>(net, biases, ws)
+}
+
+/// `tanh` of every element: [`tanh_avx512`] in the AVX-512 build, the exp-based
+/// [`super::real::tanh_f32`] formulas otherwise.
+#[inline(always)]
+fn tanh<const SIMD: bool>(a: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if SIMD {
+        // SAFETY: SIMD is only instantiated inside `block_avx512` (AVX-512F detected).
+        unsafe { tanh_avx512(a) };
+        return;
+    }
+    tanh_f32_generic::<false>(a)
+}
+
+/// `a b + c`: one fused multiply-add in the AVX-512 build (which has FMA), a multiply and an
+/// add in the portable one (where `mul_add` may be a slow library call).
+#[inline(always)]
+fn fma<const SIMD: bool>(a: f32, b: f32, c: f32) -> f32 {
+    if SIMD { a.mul_add(b, c) } else { a * b + c }
+}
+
+/// The adjoints of layer `l`'s gates from `sigma'` (the adjoint of its output `S'`), for the
+/// lanes `range` of the block (`sp` holds just those):
+/// `dz = sigma' S (1 - Z^2)`, `dg = -sigma' H (1 - G^2)`, `dh = sigma' (1 - G) (1 - H^2)`.
+#[inline(always)]
+fn gate_adjoints<const SIMD: bool>(
+    range: std::ops::Range<usize>,
+    sp: &[f32],
+    (s, zgr, h): (&[f32], &[f32], &[f32]),
+    dzgr: &mut [f32],
+    dh: &mut [f32],
+    nw: usize,
+) {
+    let (s, h) = (&s[range.clone()], &h[range.clone()]);
+    let (z, g) = (&zgr[range.clone()], &zgr[nw + range.start..nw + range.end]);
+    let dh = &mut dh[range.clone()];
+    let (dz, dg) = dzgr.split_at_mut(nw);
+    let (dz, dg) = (&mut dz[range.clone()], &mut dg[range]);
+    for i in 0..sp.len() {
+        dz[i] = sp[i] * s[i] * fma::<SIMD>(-z[i], z[i], 1.0);
+        dg[i] = -sp[i] * h[i] * fma::<SIMD>(-g[i], g[i], 1.0);
+        dh[i] = sp[i] * (1.0 - g[i]) * fma::<SIMD>(-h[i], h[i], 1.0);
+    }
+}
+
+/// The forward and reverse passes of one block (`ws.x` filled); leaves `dN/dvx`, `dN/dvy` in
+/// rows 0 and 1 of `ws.gv`.
+///
+/// Every elementwise step runs in the epilogue of the product that makes its input, on the
+/// tile just written (still in L1): `tanh` and `Q = S R` after the gate product, `tanh` and
+/// `S'` after the `H` product, `dr` and the start of `sigma` after `dQ = Wh dh`, and the next
+/// layer's gate adjoints (or `sigma_0 (1 - S_0^2)`) after the `sigma` product.
+#[inline(always)]
+fn block<const SIMD: bool>(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
+    let w = net.width;
+    let nw = w * BLOCK;
+    let nl = net.layers.len();
+    let x = ws.x.f();
+    // S_0 = tanh(W0^T X + b0)
+    product::<SIMD>(
+        w,
+        &[Term::state(&net.w0_t, x)],
+        ws.s[0].m(),
+        Init::Bias(&biases.b0),
+        |_, c| tanh::<SIMD>(c),
+    );
+    for (l, ly) in net.layers.iter().enumerate() {
+        let (s_lo, s_hi) = ws.s.split_at_mut(l + 1);
+        let (s, s_next) = (s_lo[l].f(), s_hi[0].m());
+        // [Z; G; R] = tanh([Uz Ug Ur]^T X + [Wz Wg Wr]^T S + b); Q = S R row by row.
+        let q = ws.q.m();
+        product::<SIMD>(
+            3 * w,
+            &[Term::state(&ly.uzgr_t, x), Term::new(&ly.wzgr_t, w, s)],
+            ws.zgr[l].m(),
+            Init::Bias(&biases.zgr[l]),
+            |i0, c| {
+                tanh::<SIMD>(c);
+                for (j, r) in c.chunks_exact(BLOCK).enumerate() {
+                    if let Some(f) = (i0 + j).checked_sub(2 * w) {
+                        let lanes = f * BLOCK..(f + 1) * BLOCK;
+                        let (q, s) = (&mut q[lanes.clone()], &s[lanes]);
+                        for i in 0..BLOCK {
+                            q[i] = s[i] * r[i];
+                        }
+                    }
+                }
+            },
+        );
+        let zgr = ws.zgr[l].f();
+        let (z, g) = (&zgr[..nw], &zgr[nw..2 * nw]);
+        // H = tanh(Uh^T X + Wh^T Q + bh); S' = (1 - G) H + Z S.
+        product::<SIMD>(
+            w,
+            &[Term::state(&ly.uh_t, x), Term::new(&ly.wh_t, w, ws.q.f())],
+            ws.h[l].m(),
+            Init::Bias(&biases.h[l]),
+            |i0, h| {
+                tanh::<SIMD>(h);
+                let lanes = i0 * BLOCK..i0 * BLOCK + h.len();
+                let (sn, z, g, s) = (
+                    &mut s_next[lanes.clone()],
+                    &z[lanes.clone()],
+                    &g[lanes.clone()],
+                    &s[lanes],
+                );
+                for i in 0..h.len() {
+                    sn[i] = fma::<SIMD>(z[i], s[i], fma::<SIMD>(-g[i], h[i], h[i]));
+                }
+            },
+        );
+    }
+    // sigma_L = W_1 on every lane; the top layer's gate adjoints; g_v = 0.
+    {
+        let sp = ws.sig.m();
+        for (i, wf) in net.wf.iter().enumerate() {
+            sp[i * BLOCK..(i + 1) * BLOCK].fill(*wf);
+        }
+        let top = nl - 1;
+        let [dzgr, _] = &mut ws.dzgr;
+        let [dh, _] = &mut ws.dh;
+        gate_adjoints::<SIMD>(
+            0..nw,
+            &sp[..nw],
+            (ws.s[top].f(), ws.zgr[top].f(), ws.h[top].f()),
+            dzgr.m(),
+            dh.m(),
+            nw,
+        );
+    }
+    ws.gv.m().fill(0.0);
+    for (l, ly) in net.layers.iter().enumerate().rev() {
+        let (s, zgr) = (ws.s[l].f(), ws.zgr[l].f());
+        let (z, r) = (&zgr[..nw], &zgr[2 * nw..3 * nw]);
+        let sp = ws.sig.f();
+        // This layer's adjoints are in buffer `(nl - 1 - l) % 2` (the top layer's in 0); the
+        // layer below's go to the other.
+        let cur = (nl - 1 - l) % 2;
+        let [da, db] = &mut ws.dzgr;
+        let (dzgr, dzgr_next) = if cur == 0 { (da, db) } else { (db, da) };
+        let [ha, hb] = &mut ws.dh;
+        let (dh, dh_next) = if cur == 0 { (&*ha, hb) } else { (&*hb, ha) };
+        // dQ = Wh dh; then row by row dr = dQ S (1 - R^2) and sigma = sigma' Z + dQ R.
+        let sig = ws.sig_next.m();
+        {
+            let (_, dr) = dzgr.m().split_at_mut(2 * nw);
+            product::<SIMD>(
+                w,
+                &[Term::new(&ly.wh, w, dh.f())],
+                ws.dq.m(),
+                Init::Zero,
+                |i0, dq| {
+                    let lanes = i0 * BLOCK..i0 * BLOCK + dq.len();
+                    let (dr, sig) = (&mut dr[lanes.clone()], &mut sig[lanes.clone()]);
+                    let (s, r, z, sp) = (
+                        &s[lanes.clone()],
+                        &r[lanes.clone()],
+                        &z[lanes.clone()],
+                        &sp[lanes],
+                    );
+                    for i in 0..dq.len() {
+                        dr[i] = dq[i] * s[i] * fma::<SIMD>(-r[i], r[i], 1.0);
+                        sig[i] = fma::<SIMD>(sp[i], z[i], dq[i] * r[i]);
+                    }
+                },
+            );
+        }
+        let dzgr = dzgr.f();
+        // sigma += [Wz Wg Wr] [dz; dg; dr]; then row by row the next layer's gate adjoints, or
+        // d0 = sigma_0 (1 - S_0^2) after the first layer.
+        {
+            let below = l.checked_sub(1);
+            let tape = below.map(|b| (ws.s[b].f(), ws.zgr[b].f(), ws.h[b].f()));
+            let (dzn, dhn) = (dzgr_next.m(), dh_next.m());
+            let (s0, d0) = (ws.s[0].f(), ws.d0.m());
+            product::<SIMD>(
+                w,
+                &[Term::new(&ly.wzgr, 3 * w, dzgr)],
+                sig,
+                Init::Keep,
+                |i0, sg| {
+                    let lanes = i0 * BLOCK..i0 * BLOCK + sg.len();
+                    match tape {
+                        Some(tape) => gate_adjoints::<SIMD>(lanes, sg, tape, dzn, dhn, nw),
+                        None => {
+                            let (d0, s0) = (&mut d0[lanes.clone()], &s0[lanes]);
+                            for i in 0..sg.len() {
+                                d0[i] = sg[i] * fma::<SIMD>(-s0[i], s0[i], 1.0);
+                            }
+                        }
+                    }
+                },
+            );
+        }
+        // g_v += [Uz Ug Ur]_v [dz; dg; dr] + (Uh)_v dh
+        product::<SIMD>(
+            2,
+            &[
+                Term::new(&ly.uzgr_v, 3 * w, dzgr),
+                Term::new(&ly.uh_v, w, dh.f()),
+            ],
+            ws.gv.m(),
+            Init::Keep,
+            |_, _| {},
+        );
+        std::mem::swap(&mut ws.sig, &mut ws.sig_next);
+    }
+    // g_v += (W0)_v d0
+    product::<SIMD>(
+        2,
+        &[Term::new(&net.w0_v, w, ws.d0.f())],
+        ws.gv.m(),
+        Init::Keep,
+        |_, _| {},
+    );
+}
+
+/// `C[rows x BLOCK] = init + sum_t A_t B_t`, tile by tile ([`ROWS`] rows at a time); after each
+/// tile, `epilogue(i0, rows i0 .. i0 + n of C)`.
+#[inline(always)]
+fn product<const SIMD: bool>(
+    rows: usize,
+    terms: &[Term],
+    c: &mut [f32],
+    init: Init,
+    mut epilogue: impl FnMut(usize, &mut [f32]),
+) {
+    assert!(c.len() >= rows * BLOCK);
+    for t in terms {
+        assert!(
+            t.k <= t.lda
+                && (rows == 0 || t.a.len() >= (rows - 1) * t.lda + t.k)
+                && t.b.len() >= t.k * BLOCK
+        );
+    }
+    if let Init::Bias(b) = init {
+        assert!(b.len() >= rows);
+    }
+    let mut i0 = 0;
+    while i0 < rows {
+        let n = (rows - i0).min(ROWS);
+        macro_rules! go {
+            ($r:literal) => {
+                tile::<SIMD, $r>(terms, i0, &mut c[i0 * BLOCK..(i0 + $r) * BLOCK], init)
+            };
+        }
+        const _: () = assert!(ROWS == 5, "one match arm per tile height up to ROWS");
+        match n {
+            5 => go!(5),
+            4 => go!(4),
+            3 => go!(3),
+            2 => go!(2),
+            _ => go!(1),
+        }
+        epilogue(i0, &mut c[i0 * BLOCK..(i0 + n) * BLOCK]);
+        i0 += n;
+    }
+}
+
+/// One tile: rows `i0 .. i0 + R` of the product into `c` (`R x BLOCK`).
+#[inline(always)]
+fn tile<const SIMD: bool, const R: usize>(terms: &[Term], i0: usize, c: &mut [f32], init: Init) {
+    #[cfg(target_arch = "x86_64")]
+    if SIMD {
+        // SAFETY: SIMD is only instantiated inside `block_avx512` (AVX-512F detected); the
+        // bounds were checked by `product`.
+        unsafe { tile_avx512::<R>(terms, i0, c, init) };
+        return;
+    }
+    let mut acc = [[0.0f32; BLOCK]; R];
+    for (r, a) in acc.iter_mut().enumerate() {
+        match init {
+            Init::Zero => {}
+            Init::Keep => a.copy_from_slice(&c[r * BLOCK..(r + 1) * BLOCK]),
+            Init::Bias(b) => a.fill(b[i0 + r]),
+        }
+    }
+    for t in terms {
+        for p in 0..t.k {
+            let bp = &t.b[p * BLOCK..(p + 1) * BLOCK];
+            for (r, a) in acc.iter_mut().enumerate() {
+                let x = t.a[(i0 + r) * t.lda + p];
+                for j in 0..BLOCK {
+                    a[j] += x * bp[j];
+                }
+            }
+        }
+    }
+    for (r, a) in acc.iter().enumerate() {
+        c[r * BLOCK..(r + 1) * BLOCK].copy_from_slice(a);
+    }
+}
+
+/// [`tile`] in 4 R zmm accumulators.
+///
+/// # Safety
+/// AVX-512F must be available; `c`, every `A_t` (rows `i0 .. i0 + R`) and `B_t` must be in
+/// bounds (checked by [`product`]).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn tile_avx512<const R: usize>(terms: &[Term], i0: usize, c: &mut [f32], init: Init) {
+    use std::arch::x86_64::*;
+    const V: usize = BLOCK / 16;
+    // SAFETY: in bounds by the caller's contract.
+    unsafe {
+        let cp = c.as_mut_ptr();
+        let mut acc = [[_mm512_setzero_ps(); V]; R];
+        for (r, a) in acc.iter_mut().enumerate() {
+            for (v, a) in a.iter_mut().enumerate() {
+                *a = match init {
+                    Init::Zero => _mm512_setzero_ps(),
+                    Init::Keep => _mm512_loadu_ps(cp.add(r * BLOCK + 16 * v)),
+                    Init::Bias(b) => _mm512_set1_ps(*b.get_unchecked(i0 + r)),
+                };
+            }
+        }
+        for t in terms {
+            let ap = t.a.as_ptr().add(i0 * t.lda);
+            let mut bp = t.b.as_ptr();
+            for p in 0..t.k {
+                let mut bv = [_mm512_setzero_ps(); V];
+                for (v, b) in bv.iter_mut().enumerate() {
+                    *b = _mm512_loadu_ps(bp.add(16 * v));
+                }
+                for (r, a) in acc.iter_mut().enumerate() {
+                    let x = _mm512_set1_ps(*ap.add(r * t.lda + p));
+                    for v in 0..V {
+                        a[v] = _mm512_fmadd_ps(x, bv[v], a[v]);
+                    }
+                }
+                bp = bp.add(BLOCK);
+            }
+        }
+        for (r, a) in acc.iter().enumerate() {
+            for (v, a) in a.iter().enumerate() {
+                _mm512_storeu_ps(cp.add(r * BLOCK + 16 * v), *a);
+            }
+        }
+    }
+}
+
+/// `tanh` of every element (`a.len()` a multiple of 16) as a rational function of the clamped
+/// argument: with `c = clamp(x, -9, 9)` and `u = c^2`, `tanh x ~ c P(u) / Q(u)`, `P` and `Q` of
+/// degree 4 ([`TANH_P`], [`TANH_Q`]: our fit, relative error `3.6e-8` on `[0, 9]` in exact
+/// arithmetic, under 4 f32 ulps after rounding, tested; beyond 9, `tanh` is 1 within `3.1e-8`).
+/// The division is a 14-bit reciprocal (`vrcp14ps`) refined by one Newton step
+/// `r' = r (2 - Q r)` (relative error of order `2^-28` before rounding); the result is clamped
+/// to `[-1, 1]`, and NaN propagates. 18 vector operations per 16 values, against about 35 with
+/// a `vdivps` for the exp-based formulas of [`super::real::tanh_f32`], which took a quarter of a
+/// batch's time (measured, one thread: 12.2 ms against 9.4 ms with `tanh` skipped; 10.6 ms
+/// with this one).
+///
+/// # Safety
+/// AVX-512F must be available.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn tanh_avx512(a: &mut [f32]) {
+    use std::arch::x86_64::*;
+    debug_assert_eq!(a.len() % 16, 0);
+    let c = _mm512_set1_ps;
+    for v in a.chunks_exact_mut(16) {
+        // SAFETY: `v` holds 16 f32s.
+        unsafe {
+            let x = _mm512_loadu_ps(v.as_ptr());
+            // max/min return their second operand when one is NaN: x, then the NaN.
+            let x = _mm512_min_ps(c(TANH_CLAMP), _mm512_max_ps(c(-TANH_CLAMP), x));
+            let u = _mm512_mul_ps(x, x);
+            let mut p = c(TANH_P[4]);
+            let mut q = c(TANH_Q[4]);
+            for k in (0..4).rev() {
+                p = _mm512_fmadd_ps(p, u, c(TANH_P[k]));
+                q = _mm512_fmadd_ps(q, u, c(TANH_Q[k]));
+            }
+            let r0 = _mm512_rcp14_ps(q);
+            let r1 = _mm512_mul_ps(r0, _mm512_fnmadd_ps(q, r0, c(2.0)));
+            let t = _mm512_mul_ps(_mm512_mul_ps(x, p), r1);
+            // Rounding can leave |t| a few ulps above 1: clamp (NaN kept, as above).
+            let t = _mm512_min_ps(c(1.0), _mm512_max_ps(c(-1.0), t));
+            _mm512_storeu_ps(v.as_mut_ptr(), t);
+        }
+    }
+}
+
+/// Where [`tanh_avx512`] clamps its argument.
+const TANH_CLAMP: f32 = 9.0;
+/// Numerator of [`tanh_avx512`]: `P(u) = sum_k TANH_P[k] u^k` (a linearised least-squares fit
+/// with Lawson reweighting towards minimax relative error of `c P(c^2) / Q(c^2)` on 22,000
+/// points of `[1e-6, 9]`, in f64 with numpy; the script's result, rounded to f32).
+const TANH_P: [f32; 5] = [
+    0.999_999_99,
+    0.133_810_09,
+    3.495_605_e-3,
+    2.061_128_2e-5,
+    1.336_198_3e-8,
+];
+/// Denominator of [`tanh_avx512`]: `Q(u) = sum_k TANH_Q[k] u^k`.
+const TANH_Q: [f32; 5] = [
+    1.0,
+    0.467_143_26,
+    2.587_694_5e-2,
+    3.285_740_5e-4,
+    7.778_618e-7,
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::net::{Architecture, engine};
+    use rand::{Rng, SeedableRng};
+
+    fn states(n: usize, seed: u64) -> Vec<[f64; 4]> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| std::array::from_fn(|_| rng.gen_range(-4.0..4.0)))
+            .collect()
+    }
+
+    /// Both builds against the f64 engine's input gradient (an independent layout: points in
+    /// rows), on the default network, a narrow one whose width leaves partial tiles, and the
+    /// time-to-go output; batch sizes below, at and across block boundaries.
+    #[test]
+    fn velocity_gradients_match_the_f64_engine() {
+        let archs = [
+            Architecture::default(),
+            Architecture {
+                width: 7,
+                layers: 2,
+                output: Output::Value,
+            },
+            Architecture {
+                output: Output::TimeToGo { horizon: 10.0 },
+                ..Architecture::default()
+            },
+        ];
+        for (a, arch) in archs.into_iter().enumerate() {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(a as u64);
+            let mut net = DgmNet::<f32>::glorot(arch, &mut rng);
+            for p in &mut net.params {
+                *p *= 1.3;
+            }
+            let net64: DgmNet<f64> = net.cast();
+            let lanes = LaneNet::new(&net);
+            for n in [1, 63, 64, 65, 300] {
+                let st = states(n, 7 + n as u64);
+                let time = 2.5;
+                let x: Vec<f64> = st
+                    .iter()
+                    .flat_map(|s| std::iter::once(time).chain(s.iter().copied()))
+                    .collect();
+                let (_, g) = engine::values_and_gradients(&net64, &x, 16);
+                let mut builds = vec![("portable", false)];
+                if crate::net::gemm::has_avx512() {
+                    builds.push(("avx512", true));
+                }
+                let scale = g
+                    .chunks(INPUTS)
+                    .flat_map(|g| [g[3].abs(), g[4].abs()])
+                    .fold(0.0f64, f64::max);
+                for (name, simd) in builds {
+                    let got = lanes.velocity_gradients_with(&st, time, simd);
+                    assert_eq!(got.len(), n);
+                    for (i, (got, want)) in got.iter().zip(g.chunks(INPUTS)).enumerate() {
+                        for v in 0..2 {
+                            let err = (got[v] - want[3 + v]).abs();
+                            assert!(
+                                err <= 2e-5 * scale.max(1e-3) + 1e-5 * want[3 + v].abs(),
+                                "{name} arch {a} n {n} state {i} v {v}: {} vs {}",
+                                got[v],
+                                want[3 + v]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The two builds agree closely with each other (same f32 operations, different order).
+    #[test]
+    fn builds_agree() {
+        if !crate::net::gemm::has_avx512() {
+            return;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let net = DgmNet::<f32>::glorot(Architecture::default(), &mut rng);
+        let lanes = LaneNet::new(&net);
+        let st = states(200, 1);
+        let a = lanes.velocity_gradients_with(&st, 1.0, false);
+        let b = lanes.velocity_gradients_with(&st, 1.0, true);
+        for (a, b) in a.iter().zip(&b) {
+            for v in 0..2 {
+                assert!(
+                    (a[v] - b[v]).abs() <= 1e-5 * (1.0 + a[v].abs()),
+                    "{a:?} vs {b:?}"
+                );
+            }
+        }
+    }
+
+    /// The AVX-512 `tanh` against f64 over the range and at the edges.
+    #[test]
+    fn avx512_tanh_is_accurate() {
+        if !crate::net::gemm::has_avx512() {
+            return;
+        }
+        let mut xs: Vec<f32> = (-1_000_000..1_000_000).map(|i| i as f32 * 1.2e-5).collect();
+        xs.extend([
+            -50.0,
+            1e-30,
+            -1e-30,
+            0.0,
+            -0.0,
+            20.0,
+            1.5,
+            -1.5,
+            9.0,
+            8.99,
+            f32::INFINITY,
+        ]);
+        xs.extend([f32::NEG_INFINITY, 1e-40, -1e-40]);
+        while !xs.len().is_multiple_of(16) {
+            xs.push(0.25);
+        }
+        let mut ys = xs.clone();
+        // SAFETY: AVX-512F was detected.
+        unsafe { tanh_avx512(&mut ys) };
+        for (x, y) in xs.iter().zip(&ys) {
+            let t = (*x as f64).tanh();
+            assert!(
+                (*y as f64 - t).abs() <= 4.0 * f32::EPSILON as f64 * t.abs().max(1e-38),
+                "tanh({x}) = {y}, want {t}"
+            );
+            assert_eq!(
+                y.is_sign_negative(),
+                x.is_sign_negative(),
+                "sign of tanh({x})"
+            );
+            assert!(y.abs() <= 1.0, "|tanh({x})| = {y} > 1");
+        }
+        let mut nan = [f32::NAN; 16];
+        // SAFETY: as above.
+        unsafe { tanh_avx512(&mut nan) };
+        assert!(
+            nan.iter().all(|v| v.is_nan()),
+            "NaN must propagate: {nan:?}"
+        );
+    }
+}
