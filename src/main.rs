@@ -181,6 +181,14 @@ enum Command {
 }
 
 fn main() {
+    // Output piped into a reader that stops early (`auv-dgm ... | head -1`) ends the process
+    // quietly, as for any Unix tool, instead of a panic on the broken pipe: Rust ignores
+    // SIGPIPE by default, so every `println!` after the reader left would fail.
+    #[cfg(unix)]
+    // SAFETY: restores the default action of one signal before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     if let Some(t) = cli.threads
         && let Err(e) = rayon::ThreadPoolBuilder::new()

@@ -427,6 +427,30 @@ fn bench_prints_a_median() {
     );
 }
 
+/// A reader that leaves early (`auv-dgm ... | head -1`) ends the process by SIGPIPE, as for any
+/// Unix tool, not by a panic on the broken pipe.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_the_process_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_auv-dgm"))
+        .args(["--threads", "1", "bench", "--points", "50", "--steps", "1"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(
+        out.status.signal(),
+        Some(libc::SIGPIPE),
+        "{:?}: {stderr}",
+        out.status
+    );
+}
+
 #[test]
 fn sample_states_writes_a_reproducible_csv() {
     let d = common::temp_dir("cli_states");
