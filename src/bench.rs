@@ -53,7 +53,7 @@ pub fn time_steps<T: Real>(points: usize, steps: usize) -> StepTimings {
         problem: cfg.surrogate(),
         seed: 0,
     };
-    let (ib, tb) = sampler.batch::<T>(0);
+    let (ib, tb) = sampler.batch::<T>(0, None);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let mut net: DgmNet<T> = DgmNet::glorot(cfg.network, &mut rng);
     let mut adam = Adam::<T>::new(net.params.len(), 1e-4, 0.9, 0.999, 1e-8);

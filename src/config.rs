@@ -92,6 +92,45 @@ pub struct SamplingConfig {
     /// Range of `x` and of `y` (m) of those points.
     #[serde(default = "default_focus", skip_serializing_if = "is_default_focus")]
     pub focus_position: [f64; 2],
+    /// Share of interior points (after the near-target and focus ones) drawn on the closed-loop
+    /// trajectories of the network being trained (on-policy sampling): the time and state of a
+    /// random step of one of [`SamplingConfig::trajectory_starts`] trajectories, moved by a
+    /// uniform jitter of up to 0.25 m, 0.1 m/s and 0.05 s per coordinate (0: none). The
+    /// trajectories start from states drawn as the paper's evaluation states are (`x, y` in
+    /// `[-8, 8]`, `vx, vy` in `[-2, 2]`, fresh ones at every refresh, never the reference
+    /// states) and run the evaluation grid (1000 steps of 0.01 s).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub trajectory_fraction: f64,
+    /// Adam steps between refreshes of those trajectories from the current model (the moving
+    /// average when one is kept). `training.checkpoint_every` must be a multiple of it, so a
+    /// resumed run rebuilds exactly the trajectories the uninterrupted one used.
+    #[serde(
+        default = "default_trajectory_refresh",
+        skip_serializing_if = "is_default_refresh"
+    )]
+    pub trajectory_refresh: u64,
+    /// Trajectories per refresh.
+    #[serde(
+        default = "default_trajectory_starts",
+        skip_serializing_if = "is_default_starts"
+    )]
+    pub trajectory_starts: usize,
+}
+
+fn default_trajectory_refresh() -> u64 {
+    2_000
+}
+
+fn is_default_refresh(v: &u64) -> bool {
+    *v == default_trajectory_refresh()
+}
+
+fn default_trajectory_starts() -> usize {
+    64
+}
+
+fn is_default_starts(v: &usize) -> bool {
+    *v == default_trajectory_starts()
 }
 
 fn default_focus() -> [f64; 2] {
@@ -137,6 +176,9 @@ impl Default for SamplingConfig {
             near_target_slow_share: 1.0,
             focus_fraction: 0.0,
             focus_position: default_focus(),
+            trajectory_fraction: 0.0,
+            trajectory_refresh: default_trajectory_refresh(),
+            trajectory_starts: default_trajectory_starts(),
         }
     }
 }
@@ -463,6 +505,41 @@ impl Config {
                 ),
             ));
         }
+        if !(0.0..=1.0).contains(&s.trajectory_fraction)
+            || s.trajectory_fraction + s.focus_fraction + s.near_target_fraction > 1.0
+        {
+            return Err(Error::invalid(
+                "sampling.trajectory_fraction",
+                format!(
+                    "must be in [0, 1] with trajectory_fraction + focus_fraction + near_target_fraction <= 1, got {} (focus {}, near target {})",
+                    s.trajectory_fraction, s.focus_fraction, s.near_target_fraction
+                ),
+            ));
+        }
+        if s.trajectory_fraction > 0.0 {
+            if s.trajectory_refresh == 0 || s.trajectory_starts == 0 {
+                return Err(Error::invalid(
+                    "sampling.trajectory_refresh",
+                    format!(
+                        "trajectory_refresh and trajectory_starts must be at least 1, got {} and {}",
+                        s.trajectory_refresh, s.trajectory_starts
+                    ),
+                ));
+            }
+            if !self
+                .training
+                .checkpoint_every
+                .is_multiple_of(s.trajectory_refresh)
+            {
+                return Err(Error::invalid(
+                    "sampling.trajectory_refresh",
+                    format!(
+                        "training.checkpoint_every ({}) must be a multiple of it ({}), so that a resumed run rebuilds the same trajectories",
+                        self.training.checkpoint_every, s.trajectory_refresh
+                    ),
+                ));
+            }
+        }
         let [flo, fhi] = s.focus_position;
         if !(flo.is_finite() && fhi.is_finite() && flo < fhi) {
             return Err(Error::invalid(
@@ -669,10 +746,25 @@ mod tests {
                 "sampling.focus_position",
                 "[sampling]\nfocus_fraction = 0.2\nfocus_position = [3.0, -3.0]\n",
             ),
+            (
+                "sampling.trajectory_fraction",
+                "[sampling]\ntrajectory_fraction = 0.95\n",
+            ),
+            // The quick preset checkpoints every 2,000 steps: not a multiple of 3,000.
+            (
+                "sampling.trajectory_refresh",
+                "[sampling]\ntrajectory_fraction = 0.2\ntrajectory_refresh = 3000\n",
+            ),
+            (
+                "sampling.trajectory_refresh",
+                "[sampling]\ntrajectory_fraction = 0.2\ntrajectory_starts = 0\n",
+            ),
         ] {
             let e = Config::overlay_str(&base, text, p).unwrap_err().to_string();
             assert!(e.contains(field), "{e}");
         }
+        let c = Config::overlay_str(&base, "[sampling]\ntrajectory_fraction = 0.2\n", p).unwrap();
+        assert_eq!(c.sampling.trajectory_refresh, 2_000);
         // A decay start needs a rate to decay to (the paper's recipe has none).
         let paper = Config::preset(Preset::Paper, DisturbanceName::Swirl);
         let e = Config::overlay_str(&paper, "[training]\ndecay_start = 10\n", p)

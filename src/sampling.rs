@@ -43,8 +43,10 @@ impl Sampler {
         ]
     }
 
-    /// The interior and terminal points of batch `batch`.
-    pub fn points(&self, batch: u64) -> (Vec<Point>, Vec<Point>) {
+    /// The interior and terminal points of batch `batch`; `pool` holds the trajectory points of
+    /// on-policy sampling ([`trajectory_pool`]; without one, those points are drawn like the
+    /// others).
+    pub fn points(&self, batch: u64, pool: Option<&[Point]>) -> (Vec<Point>, Vec<Point>) {
         let mut rng = self.rng(batch);
         let c = &self.config;
         let near = (c.near_target_fraction * c.interior_points as f64).round() as usize;
@@ -54,6 +56,12 @@ impl Sampler {
             None => 0,
         };
         let focus = (c.focus_fraction * c.interior_points as f64).round() as usize;
+        let on_policy = match pool {
+            Some(p) if !p.is_empty() => {
+                (c.trajectory_fraction * c.interior_points as f64).round() as usize
+            }
+            _ => 0,
+        };
         let interior = (0..c.interior_points)
             .map(|i| {
                 let t = rng.gen_range(c.time[0]..c.time[1]);
@@ -74,6 +82,17 @@ impl Sampler {
                     let [lo, hi] = c.focus_position;
                     s[0] = rng.gen_range(lo..hi);
                     s[1] = rng.gen_range(lo..hi);
+                } else if i < near + focus + on_policy {
+                    let pool = pool.expect("on_policy > 0 only with a pool");
+                    let p = pool[rng.gen_range(0..pool.len())];
+                    let j = TRAJECTORY_JITTER;
+                    return [
+                        p[0] + rng.gen_range(-j[0]..j[0]),
+                        p[1] + rng.gen_range(-j[1]..j[1]),
+                        p[2] + rng.gen_range(-j[1]..j[1]),
+                        p[3] + rng.gen_range(-j[2]..j[2]),
+                        p[4] + rng.gen_range(-j[2]..j[2]),
+                    ];
                 }
                 [t, s[0], s[1], s[2], s[3]]
             })
@@ -89,8 +108,12 @@ impl Sampler {
 
     /// Batch `batch` as engine inputs: interior points with their residual coefficients and
     /// terminal points with the terminal cost as target.
-    pub fn batch<T: Real>(&self, batch: u64) -> (InteriorBatch<T>, TerminalBatch<T>) {
-        let (ip, tp) = self.points(batch);
+    pub fn batch<T: Real>(
+        &self,
+        batch: u64,
+        pool: Option<&[Point]>,
+    ) -> (InteriorBatch<T>, TerminalBatch<T>) {
+        let (ip, tp) = self.points(batch, pool);
         let mut ib = InteriorBatch {
             x: Vec::with_capacity(ip.len() * 5),
             d: Vec::with_capacity(ip.len() * 5),
@@ -116,6 +139,48 @@ impl Sampler {
     }
 }
 
+/// Half-widths of the uniform jitter of on-policy points: time (s), position (m), velocity (m/s).
+pub const TRAJECTORY_JITTER: [f64; 3] = [0.05, 0.25, 0.1];
+
+/// The points of on-policy sampling for refresh `refresh` of a run with seed `seed`: every
+/// `(t_k, s_k)` of the closed-loop trajectories of `net` (the DGM policy, eq. (15), on the
+/// evaluation grid under `dynamics`) from `config.trajectory_starts` initial states drawn as the
+/// paper's evaluation states (`x, y ~ U[-8, 8]`, `vx, vy ~ U[-2, 2]`) from a stream of their
+/// own. The same network, seed and refresh give the same pool.
+pub fn trajectory_pool(
+    net: &crate::net::DgmNet<f64>,
+    dynamics: &crate::vehicle::Dynamics,
+    config: &SamplingConfig,
+    seed: u64,
+    refresh: u64,
+) -> Vec<Point> {
+    use crate::simulate::{TimeGrid, rollout};
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7A0_0000_0000_0000);
+    rng.set_stream(refresh + 1);
+    let starts: Vec<[f64; 4]> = (0..config.trajectory_starts)
+        .map(|_| {
+            [
+                rng.gen_range(-8.0..8.0),
+                rng.gen_range(-8.0..8.0),
+                rng.gen_range(-2.0..2.0),
+                rng.gen_range(-2.0..2.0),
+            ]
+        })
+        .collect();
+    let policy = crate::policy::DgmPolicy::new(net.clone(), "on-policy");
+    let grid = TimeGrid::default();
+    let nodes = grid.nodes();
+    rollout(&starts, dynamics, &policy, &grid)
+        .iter()
+        .flat_map(|tr| {
+            tr.states
+                .iter()
+                .zip(&nodes)
+                .map(|(s, t)| [*t, s[0], s[1], s[2], s[3]])
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -130,9 +195,9 @@ mod tests {
             problem: cfg.surrogate(),
             seed: 3,
         };
-        let (a, b) = s.points(5);
-        assert_eq!(s.points(5), (a.clone(), b.clone()));
-        assert_ne!(s.points(6).0, a);
+        let (a, b) = s.points(5, None);
+        assert_eq!(s.points(5, None), (a.clone(), b.clone()));
+        assert_ne!(s.points(6, None).0, a);
         assert_eq!(a.len(), 10_000);
         assert!(
             a.iter()
@@ -144,7 +209,7 @@ mod tests {
         assert!((mt - 4.5).abs() < 0.15, "{mt}");
         let q = a.iter().filter(|p| p[1] < -10.0).count() as f64 / a.len() as f64;
         assert!((q - 0.25).abs() < 0.02, "{q}");
-        let (ib, tb) = s.batch::<f64>(5);
+        let (ib, tb) = s.batch::<f64>(5, None);
         let st = [a[0][1], a[0][2], a[0][3], a[0][4]];
         let (d, c) = s.problem.residual_coefficients(&st);
         assert_eq!(&ib.d[..5], &d);
@@ -163,7 +228,7 @@ mod tests {
             problem: cfg.surrogate(),
             seed: 1,
         };
-        let (a, _) = s.points(0);
+        let (a, _) = s.points(0, None);
         let inside = a.iter().filter(|p| p[1].hypot(p[2]) <= 3.0).count() as f64 / a.len() as f64;
         // 25% by construction plus the box's own share of the disc (pi 9 / 1600 = 1.8%).
         assert!((inside - (0.25 + 0.75 * 0.0177)).abs() < 0.03, "{inside}");
@@ -172,13 +237,13 @@ mod tests {
         assert!(a[..500].iter().any(|p| p[3].hypot(p[4]) > 2.0));
         let mut slow = s.clone();
         slow.config.near_target_speed = Some(0.5);
-        let (b, _) = slow.points(0);
+        let (b, _) = slow.points(0, None);
         assert!(b[..500].iter().all(|p| p[3].hypot(p[4]) <= 0.5));
         assert!(b[500..].iter().any(|p| p[3].hypot(p[4]) > 2.0));
         // Half of them slow: the first half keep the box's velocities.
         let mut half_slow = slow.clone();
         half_slow.config.near_target_slow_share = 0.5;
-        let (h, _) = half_slow.points(0);
+        let (h, _) = half_slow.points(0, None);
         assert!(h[250..500].iter().all(|p| p[3].hypot(p[4]) <= 0.5));
         assert!(h[..250].iter().any(|p| p[3].hypot(p[4]) > 2.0));
         // Uniform in the disc: a quarter of them within half the radius.
@@ -198,7 +263,7 @@ mod tests {
             problem: cfg.surrogate(),
             seed: 2,
         };
-        let (a, _) = s.points(0);
+        let (a, _) = s.points(0, None);
         let in_square = |p: &Point| (-4.0..6.0).contains(&p[1]) && (-4.0..6.0).contains(&p[2]);
         // Points 200..800 are the focus share; the box's points are not confined to it.
         assert!(a[200..800].iter().all(in_square));
@@ -211,6 +276,73 @@ mod tests {
         // Without a focus share the same positions come from the box.
         let mut plain = s.clone();
         plain.config.focus_fraction = 0.0;
-        assert!(plain.points(0).0[200..800].iter().any(|p| !in_square(p)));
+        assert!(
+            plain.points(0, None).0[200..800]
+                .iter()
+                .any(|p| !in_square(p))
+        );
+    }
+
+    /// On-policy points: the share after the near-target ones lies within the jitter of a pool
+    /// point; without a pool they come from the box; the pool is the closed-loop trajectories
+    /// (reproducible, every step of every trajectory, starting in the evaluation box at t0).
+    #[test]
+    fn on_policy_share_lies_on_the_trajectories() {
+        let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        cfg.network.width = 6;
+        cfg.network.layers = 1;
+        cfg.sampling.interior_points = 1_000;
+        cfg.sampling.near_target_fraction = 0.1;
+        cfg.sampling.trajectory_fraction = 0.2;
+        cfg.sampling.trajectory_starts = 5;
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let net = crate::net::DgmNet::<f64>::glorot(cfg.network, &mut rng);
+        let pool = trajectory_pool(&net, &cfg.dynamics(), &cfg.sampling, 3, 0);
+        assert_eq!(pool.len(), 5 * 1001);
+        assert_eq!(
+            pool,
+            trajectory_pool(&net, &cfg.dynamics(), &cfg.sampling, 3, 0)
+        );
+        assert_ne!(
+            pool,
+            trajectory_pool(&net, &cfg.dynamics(), &cfg.sampling, 3, 1)
+        );
+        for tr in pool.chunks(1001) {
+            assert_eq!(tr[0][0], 1e-10);
+            assert!(tr[0][1..3].iter().all(|v| v.abs() <= 8.0));
+            assert!(tr[0][3..5].iter().all(|v| v.abs() <= 2.0));
+            assert!((tr[1000][0] - 10.0).abs() < 1e-12);
+            // Consecutive states one Euler step of the DGM control apart.
+            use crate::policy::Policy;
+            let policy = crate::policy::DgmPolicy::new(net.clone(), "p");
+            for k in [0, 500] {
+                let st = [tr[k][1], tr[k][2], tr[k][3], tr[k][4]];
+                let mut u = [0.0];
+                policy.controls(&[st], tr[k][0], &mut u);
+                let next = cfg.dynamics().euler_step(&st, u[0], 0.01);
+                assert_eq!(
+                    next,
+                    [tr[k + 1][1], tr[k + 1][2], tr[k + 1][3], tr[k + 1][4]]
+                );
+            }
+        }
+        let s = Sampler {
+            config: cfg.sampling,
+            problem: cfg.surrogate(),
+            seed: 2,
+        };
+        let (a, _) = s.points(0, Some(&pool));
+        let j = TRAJECTORY_JITTER;
+        let near = |p: &Point| {
+            pool.iter().any(|q| {
+                (p[0] - q[0]).abs() <= j[0]
+                    && (1..3).all(|k| (p[k] - q[k]).abs() <= j[1])
+                    && (3..5).all(|k| (p[k] - q[k]).abs() <= j[2])
+            })
+        };
+        assert!(a[100..300].iter().all(near));
+        assert!(a[300..].iter().filter(|p| near(p)).count() < 50);
+        let (b, _) = s.points(0, None);
+        assert!(b[100..300].iter().filter(|p| near(p)).count() < 20);
     }
 }

@@ -47,7 +47,7 @@ fn plain_run(cfg: &Config, mut params: Vec<f64>) -> (Vec<(f64, f64)>, Vec<f64>) 
     let mut adam = plain::PlainAdam::new(params.len());
     let mut losses = Vec::new();
     for k in 0..t.steps {
-        let (ib, tb) = sampler.batch::<f64>(k / cfg.sampling.resample_every);
+        let (ib, tb) = sampler.batch::<f64>(k / cfg.sampling.resample_every, None);
         let (li, lt, g) = plain::loss_and_gradient(cfg.network, &params, &ib, &tb);
         losses.push((li, lt));
         adam.step(
@@ -132,7 +132,7 @@ fn check_gradient(cfg: &Config, sampler_seed: u64, net_seed: u64) {
         problem: cfg.surrogate(),
         seed: sampler_seed,
     };
-    let (ib, tb) = sampler.batch::<f64>(0);
+    let (ib, tb) = sampler.batch::<f64>(0, None);
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(net_seed);
     let net = DgmNet::<f64>::glorot(cfg.network, &mut rng);
     let mut g = vec![0.0; net.params.len()];

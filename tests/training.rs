@@ -32,10 +32,18 @@ fn resume_gives_the_same_result_as_an_uninterrupted_run() {
     tg.sampling.terminal_points = 0;
     tg.training.average_decay = Some(0.9);
     variants.push(tg);
-    for cfg in variants {
+    // On-policy sampling: the trajectories rebuilt on resume from the checkpoint's model must
+    // be those the uninterrupted run used (refreshes at steps 0, 5, ..., 25).
+    let mut op = tiny(Precision::F64);
+    op.sampling.trajectory_fraction = 0.3;
+    op.sampling.trajectory_refresh = 5;
+    op.sampling.trajectory_starts = 3;
+    op.training.average_decay = Some(0.9);
+    variants.push(op);
+    for (v, cfg) in variants.into_iter().enumerate() {
         let precision = cfg.training.precision;
-        let a = common::temp_dir(&format!("full_{precision:?}"));
-        let b = common::temp_dir(&format!("split_{precision:?}"));
+        let a = common::temp_dir(&format!("full_{v}_{precision:?}"));
+        let b = common::temp_dir(&format!("split_{v}_{precision:?}"));
         let ra = train_to_dir(&cfg, &a, RunOptions::default()).unwrap();
         let mut short = cfg.clone();
         short.training.steps = 20;

@@ -151,14 +151,36 @@ impl<T: Real> Trainer<T> {
         let mut grad = vec![T::zero(); self.net.params.len()];
         let mut backup = self.net.params.clone();
         let mut current: Option<(u64, InteriorBatch<T>, TerminalBatch<T>)> = None;
+        // On-policy sampling: the trajectory points of refresh `k / trajectory_refresh`.
+        let on_policy = self.config.sampling.trajectory_fraction > 0.0;
+        let refresh_every = self.config.sampling.trajectory_refresh.max(1);
+        let mut pool: Option<(u64, Vec<crate::sampling::Point>)> = None;
         let start = Instant::now();
         let mut last = LossParts::default();
         let mut stop = StopReason::Completed;
         while self.adam.step < total {
             let k = self.adam.step;
             let b = k / every;
+            if on_policy && pool.as_ref().map(|p| p.0) != Some(k / refresh_every) {
+                let r = k / refresh_every;
+                let model = DgmNet {
+                    arch: self.net.arch,
+                    layout: self.net.layout.clone(),
+                    params: self.adam.output(&self.net.params).to_vec(),
+                };
+                let points = crate::sampling::trajectory_pool(
+                    &model.cast(),
+                    &self.config.dynamics(),
+                    &self.config.sampling,
+                    self.config.seed,
+                    r,
+                );
+                pool = Some((r, points));
+                // The batch in use was drawn from the previous pool.
+                current = None;
+            }
             if current.as_ref().map(|c| c.0) != Some(b) {
-                let (ib, tb) = sampler.batch::<T>(b);
+                let (ib, tb) = sampler.batch::<T>(b, pool.as_ref().map(|p| &p.1[..]));
                 current = Some((b, ib, tb));
             }
             let (_, ib, tb) = current.as_ref().expect("batch drawn above");
