@@ -366,9 +366,10 @@ impl Config {
             Preset::Best => {
                 c = Config::preset(Preset::Quick, disturbance);
                 c.sampling.near_target_speed = Some(1.0);
-                c.training.steps = 240_000;
+                c.sampling.trajectory_fraction = 0.2;
+                c.training.steps = 80_000;
                 c.training.final_learning_rate = Some(1e-4);
-                c.training.decay_start = 200_000;
+                c.training.decay_start = 60_000;
                 c.training.checkpoint_every = 20_000;
             }
         }
@@ -774,14 +775,17 @@ mod tests {
     }
 
     #[test]
-    fn best_preset_is_the_quick_recipe_longer_with_slow_near_target_points() {
+    fn best_preset_is_the_quick_recipe_longer_with_slow_near_target_and_on_policy_points() {
         let q = Config::preset(Preset::Quick, DisturbanceName::Current);
         let b = Config::preset(Preset::Best, DisturbanceName::Current);
-        assert_eq!(b.training.steps, 240_000);
+        assert_eq!(b.training.steps, 80_000);
         assert_eq!(b.training.final_learning_rate, Some(1e-4));
-        assert_eq!(b.training.decay_start, 200_000);
+        assert_eq!(b.training.decay_start, 60_000);
         assert_eq!(b.sampling.near_target_speed, Some(1.0));
         assert_eq!(b.sampling.near_target_slow_share, 1.0);
+        assert_eq!(b.sampling.trajectory_fraction, 0.2);
+        assert_eq!(b.sampling.trajectory_refresh, 2_000);
+        assert_eq!(b.sampling.trajectory_starts, 64);
         // Everything else is the quick preset's.
         let mut same = b.clone();
         same.training.steps = q.training.steps;
@@ -789,6 +793,7 @@ mod tests {
         same.training.final_learning_rate = q.training.final_learning_rate;
         same.training.decay_start = q.training.decay_start;
         same.sampling.near_target_speed = None;
+        same.sampling.trajectory_fraction = 0.0;
         assert_eq!(same, q);
         assert_eq!(Config::from_toml(&b.to_toml(), Path::new("m")).unwrap(), b);
     }
