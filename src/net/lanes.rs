@@ -282,7 +282,7 @@ impl LaneNet {
 
     /// Which build runs on this processor: `"avx512"` or `"portable"`.
     pub fn kernel_name() -> &'static str {
-        if super::gemm::has_avx512() {
+        if simd_build() {
             "avx512"
         } else {
             "portable"
@@ -328,7 +328,7 @@ impl LaneNet {
     /// `(dV/dvx, dV/dvy)` at `(time, s)` for every state, in f32 arithmetic (relative error of
     /// order `1e-6` against the f64 path), in parallel over blocks of [`BLOCK`] states.
     pub fn velocity_gradients(&self, states: &[[f64; 4]], time: f64) -> Vec<[f64; 2]> {
-        self.velocity_gradients_with(states, time, super::gemm::has_avx512())
+        self.velocity_gradients_with(states, time, simd_build())
     }
 
     /// [`LaneNet::velocity_gradients`] with the build chosen by the caller (`simd` needs
@@ -355,7 +355,7 @@ impl LaneNet {
                         }
                         #[cfg(target_arch = "x86_64")]
                         if simd {
-                            // SAFETY: `simd` is only set where AVX-512F was detected.
+                            // SAFETY: `simd` is only set where AVX-512F and FMA were detected.
                             unsafe { block_avx512(self, &biases, ws) };
                         } else {
                             block::<false>(self, &biases, ws);
@@ -373,6 +373,18 @@ impl LaneNet {
                 })
             });
         out
+    }
+}
+
+/// Whether this processor runs the AVX-512 build (AVX-512F and FMA, detected once).
+fn simd_build() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        super::gemm::has_avx512() && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
@@ -834,7 +846,7 @@ mod tests {
                     .collect();
                 let (_, g) = engine::values_and_gradients(&net64, &x, 16);
                 let mut builds = vec![("portable", false)];
-                if crate::net::gemm::has_avx512() {
+                if simd_build() {
                     builds.push(("avx512", true));
                 }
                 let scale = g
@@ -863,7 +875,7 @@ mod tests {
     /// The two builds agree closely with each other (same f32 operations, different order).
     #[test]
     fn builds_agree() {
-        if !crate::net::gemm::has_avx512() {
+        if !simd_build() {
             return;
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
@@ -885,7 +897,7 @@ mod tests {
     /// The AVX-512 `tanh` against f64 over the range and at the edges.
     #[test]
     fn avx512_tanh_is_accurate() {
-        if !crate::net::gemm::has_avx512() {
+        if !simd_build() {
             return;
         }
         let mut xs: Vec<f32> = (-1_000_000..1_000_000).map(|i| i as f32 * 1.2e-5).collect();
