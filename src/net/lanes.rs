@@ -282,11 +282,7 @@ impl LaneNet {
 
     /// Which build runs on this processor: `"avx512"` or `"portable"`.
     pub fn kernel_name() -> &'static str {
-        if simd_build() {
-            "avx512"
-        } else {
-            "portable"
-        }
+        if simd_build() { "avx512" } else { "portable" }
     }
 
     /// Runs `f` with this thread's workspace, made (or remade) for this network's sizes. Every
