@@ -195,87 +195,49 @@ impl LaneNet {
         let p: Vec<f32> = net.params.iter().map(|v| v.as_f64() as f32).collect();
         let p = &p[..];
         let lay = &net.layout;
-        // `M[r][c]` of a row-major `rows x cols` tensor at `off`.
-        let at = |off: usize, cols: usize, r: usize, c: usize| p[off + r * cols + c];
-        let w0_t = (0..w)
-            .flat_map(|i| (0..INPUTS).map(move |q| (i, q)))
-            .map(|(i, q)| at(lay.w0, w, q, i))
-            .collect();
-        let w0_v = (3..5)
-            .flat_map(|v| (0..w).map(move |i| (v, i)))
-            .map(|(v, i)| at(lay.w0, w, v, i))
-            .collect();
+        // The `rows x w` tensors at `offs` (row-major), transposed and stacked: row `k w + i`
+        // holds unit `i` of tensor `k` over its `rows` inputs.
+        let transposed = |offs: &[usize], rows: usize| -> Vec<f32> {
+            offs.iter()
+                .flat_map(|&o| (0..w).flat_map(move |i| (0..rows).map(move |q| p[o + q * w + i])))
+                .collect()
+        };
+        // Rows `rows` of the tensors at `offs` side by side: row `r` is `[M_0[r] | M_1[r] | ..]`.
+        let side_by_side = |offs: &[usize], rows: std::ops::Range<usize>| -> Vec<f32> {
+            rows.flat_map(|r| {
+                offs.iter()
+                    .flat_map(move |&o| &p[o + r * w..o + (r + 1) * w])
+            })
+            .copied()
+            .collect()
+        };
+        let biases = |offs: &[usize]| -> Vec<f32> {
+            offs.iter().flat_map(|&o| &p[o..o + w]).copied().collect()
+        };
+        let velocity = 3..INPUTS;
         let layers = lay
             .layers
             .iter()
-            .map(|lo| {
-                let gates = 0..3;
-                let uzgr_t = gates
-                    .clone()
-                    .flat_map(|k| (0..w).map(move |i| (k, i)))
-                    .flat_map(|(k, i)| (0..INPUTS).map(move |q| (k, i, q)))
-                    .map(|(k, i, q)| at(lo.u[k], w, q, i))
-                    .collect();
-                let wzgr_t = gates
-                    .clone()
-                    .flat_map(|k| (0..w).map(move |i| (k, i)))
-                    .flat_map(|(k, i)| (0..w).map(move |q| (k, i, q)))
-                    .map(|(k, i, q)| at(lo.w[k], w, q, i))
-                    .collect();
-                let bzgr = gates
-                    .clone()
-                    .flat_map(|k| (0..w).map(move |i| p[lo.b[k] + i]))
-                    .collect();
-                let uh_t = (0..w)
-                    .flat_map(|i| (0..INPUTS).map(move |q| (i, q)))
-                    .map(|(i, q)| at(lo.u[3], w, q, i))
-                    .collect();
-                let wh_t = (0..w)
-                    .flat_map(|i| (0..w).map(move |q| (i, q)))
-                    .map(|(i, q)| at(lo.w[3], w, q, i))
-                    .collect();
-                let wh = p[lo.w[3]..lo.w[3] + w * w].to_vec();
-                let wzgr = (0..w)
-                    .flat_map(|r| {
-                        gates
-                            .clone()
-                            .flat_map(move |k| (0..w).map(move |i| (r, k, i)))
-                    })
-                    .map(|(r, k, i)| at(lo.w[k], w, r, i))
-                    .collect();
-                let uzgr_v = (3..5)
-                    .flat_map(|v| {
-                        gates
-                            .clone()
-                            .flat_map(move |k| (0..w).map(move |i| (v, k, i)))
-                    })
-                    .map(|(v, k, i)| at(lo.u[k], w, v, i))
-                    .collect();
-                let uh_v = (3..5)
-                    .flat_map(|v| (0..w).map(move |i| (v, i)))
-                    .map(|(v, i)| at(lo.u[3], w, v, i))
-                    .collect();
-                LaneLayer {
-                    uzgr_t,
-                    wzgr_t,
-                    bzgr,
-                    uh_t,
-                    wh_t,
-                    bh: p[lo.b[3]..lo.b[3] + w].to_vec(),
-                    wh,
-                    wzgr,
-                    uzgr_v,
-                    uh_v,
-                }
+            .map(|lo| LaneLayer {
+                uzgr_t: transposed(&lo.u[..3], INPUTS),
+                wzgr_t: transposed(&lo.w[..3], w),
+                bzgr: biases(&lo.b[..3]),
+                uh_t: transposed(&lo.u[3..], INPUTS),
+                wh_t: transposed(&lo.w[3..], w),
+                bh: biases(&lo.b[3..]),
+                wh: side_by_side(&lo.w[3..], 0..w),
+                wzgr: side_by_side(&lo.w[..3], 0..w),
+                uzgr_v: side_by_side(&lo.u[..3], velocity.clone()),
+                uh_v: side_by_side(&lo.u[3..], velocity.clone()),
             })
             .collect();
         LaneNet {
             width: w,
             output: net.arch.output,
-            w0_t,
-            b0: p[lay.b0..lay.b0 + w].to_vec(),
-            w0_v,
-            wf: p[lay.wf..lay.wf + w].to_vec(),
+            w0_t: transposed(&[lay.w0], INPUTS),
+            b0: biases(&[lay.b0]),
+            w0_v: side_by_side(&[lay.w0], velocity),
+            wf: biases(&[lay.wf]),
             layers,
         }
     }

@@ -161,15 +161,18 @@ impl<T: Real> Trainer<T> {
         while self.adam.step < total {
             let k = self.adam.step;
             let b = k / every;
-            if on_policy && pool.as_ref().map(|p| p.0) != Some(k / refresh_every) {
-                let r = k / refresh_every;
+            let r = k / refresh_every;
+            if on_policy && pool.as_ref().map(|p| p.0) != Some(r) {
+                // The model (the moving average when kept), in f64 for the policy.
                 let model = DgmNet {
                     arch: self.net.arch,
                     layout: self.net.layout.clone(),
-                    params: self.adam.output(&self.net.params).to_vec(),
+                    params: (self.adam.output(&self.net.params).iter())
+                        .map(|v| v.as_f64())
+                        .collect(),
                 };
                 let points = crate::sampling::trajectory_pool(
-                    &model.cast(),
+                    &model,
                     &self.config.dynamics(),
                     &self.config.sampling,
                     self.config.seed,
