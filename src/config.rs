@@ -225,6 +225,23 @@ pub struct TrainingConfig {
     pub precision: Precision,
     /// Steps between checkpoints (a checkpoint is also written at the end).
     pub checkpoint_every: u64,
+    /// Continuation in the running cost's gain: the batches of step `k` carry the cost
+    /// `tanh(k_k (d - d_th))` with `k_k = from (k_final / from)^(min(k, steps) / steps)`, rising
+    /// geometrically from `from` to `problem.cost_gain` over the first `steps` steps and held
+    /// there (absent: `problem.cost_gain` from the first step). A sharp cost is hard to learn
+    /// from scratch; starting from the smooth one lets the network follow it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost_gain_ramp: Option<GainRamp>,
+}
+
+/// A geometric ramp of the running cost's gain (see [`TrainingConfig::cost_gain_ramp`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainRamp {
+    /// Gain at step 0.
+    pub from: f64,
+    /// Steps over which the gain rises to `problem.cost_gain`.
+    pub steps: u64,
 }
 
 impl Default for TrainingConfig {
@@ -240,6 +257,7 @@ impl Default for TrainingConfig {
             epsilon: 1e-8,
             precision: Precision::F32,
             checkpoint_every: 1000,
+            cost_gain_ramp: None,
         }
     }
 }
@@ -319,6 +337,17 @@ impl TrainingConfig {
         }
     }
 
+    /// The running cost's gain for the batches of step `k` (0-based), `problem.cost_gain =
+    /// target` at the end of [`TrainingConfig::cost_gain_ramp`].
+    pub fn cost_gain_at(&self, k: u64, target: f64) -> f64 {
+        match self.cost_gain_ramp {
+            Some(r) if r.steps > 0 && k < r.steps => {
+                r.from * (target / r.from).powf(k as f64 / r.steps as f64)
+            }
+            _ => target,
+        }
+    }
+
     /// Whether a run of `self` that has done `done` steps is also the first `done` steps of a
     /// run of `longer`: the same optimiser and precision and the same learning rate at every
     /// step so far, with at least as many steps in all (only the schedule ahead and the
@@ -328,7 +357,8 @@ impl TrainingConfig {
             && self.beta2 == longer.beta2
             && self.epsilon == longer.epsilon
             && self.average_decay == longer.average_decay
-            && self.precision == longer.precision;
+            && self.precision == longer.precision
+            && self.cost_gain_ramp == longer.cost_gain_ramp;
         same_optimiser
             && done <= self.steps
             && done <= longer.steps
@@ -578,6 +608,20 @@ impl Config {
                 ),
             ));
         }
+        if let Some(r) = t.cost_gain_ramp {
+            if !(r.from.is_finite() && r.from > 0.0) {
+                return Err(Error::invalid(
+                    "training.cost_gain_ramp.from",
+                    format!("must be finite and > 0, got {}", r.from),
+                ));
+            }
+            if r.steps == 0 {
+                return Err(Error::invalid(
+                    "training.cost_gain_ramp.steps",
+                    "must be at least 1 (or leave cost_gain_ramp out for a fixed gain)",
+                ));
+            }
+        }
         for (name, b) in [("training.beta1", t.beta1), ("training.beta2", t.beta2)] {
             if !(0.0..1.0).contains(&b) {
                 return Err(Error::invalid(name, format!("must be in [0, 1), got {b}")));
@@ -624,6 +668,28 @@ impl Config {
         }
     }
 
+    /// The running cost a run trains on, in words, when it is not the authors' `tanh(d - 0.5)`
+    /// from the first step (`None` when it is): the report says what was changed (issue #6.5).
+    pub fn training_cost_change(&self) -> Option<String> {
+        let (k, th) = (self.problem.cost_gain, self.problem.distance_threshold);
+        let ramp = self.training.cost_gain_ramp.filter(|r| r.from != k);
+        if k == 1.0 && th == 0.5 && ramp.is_none() {
+            return None;
+        }
+        let mut text = if k == 1.0 {
+            format!("tanh(d - {th})")
+        } else {
+            format!("tanh({k} (d - {th}))")
+        };
+        if let Some(r) = ramp {
+            text.push_str(&format!(
+                ", its gain rising geometrically from {} to {k} over the first {} steps",
+                r.from, r.steps
+            ));
+        }
+        Some(text)
+    }
+
     /// The minimum-time problem.
     pub fn minimum_time(&self) -> MinimumTimeProblem {
         MinimumTimeProblem {
@@ -650,6 +716,103 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The ramp's gains against values worked out by hand: `2 (8 / 2)^(k / 4)`.
+    #[test]
+    fn cost_gain_ramp_is_geometric_then_held() {
+        let mut t = TrainingConfig {
+            cost_gain_ramp: Some(GainRamp {
+                from: 2.0,
+                steps: 4,
+            }),
+            ..TrainingConfig::default()
+        };
+        let want = [
+            2.0,
+            2.0 * 2f64.sqrt(),
+            4.0,
+            4.0 * 2f64.sqrt(),
+            8.0,
+            8.0,
+            8.0,
+        ];
+        for (k, w) in want.iter().enumerate() {
+            let g = t.cost_gain_at(k as u64, 8.0);
+            assert!((g - w).abs() < 1e-12, "step {k}: {g} vs {w}");
+        }
+        t.cost_gain_ramp = None;
+        assert_eq!(t.cost_gain_at(0, 8.0), 8.0);
+    }
+
+    #[test]
+    fn the_training_cost_is_described_when_changed() {
+        let mut c = Config::preset(Preset::Quick, DisturbanceName::Current);
+        assert_eq!(c.training_cost_change(), None);
+        c.problem.cost_gain = 10.0;
+        assert_eq!(
+            c.training_cost_change().as_deref(),
+            Some("tanh(10 (d - 0.5))")
+        );
+        c.training.cost_gain_ramp = Some(GainRamp {
+            from: 1.0,
+            steps: 40_000,
+        });
+        assert_eq!(
+            c.training_cost_change().as_deref(),
+            Some(
+                "tanh(10 (d - 0.5)), its gain rising geometrically from 1 to 10 over the first 40000 steps"
+            )
+        );
+        c.problem.cost_gain = 1.0;
+        c.training.cost_gain_ramp = None;
+        c.problem.distance_threshold = 0.3;
+        assert_eq!(c.training_cost_change().as_deref(), Some("tanh(d - 0.3)"));
+    }
+
+    #[test]
+    fn cost_gain_ramp_is_validated_and_part_of_the_resumable_prefix() {
+        let mut c = Config::preset(Preset::Best, DisturbanceName::Swirl);
+        c.training.cost_gain_ramp = Some(GainRamp {
+            from: 0.0,
+            steps: 10,
+        });
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("training.cost_gain_ramp.from"), "{e}");
+        c.training.cost_gain_ramp = Some(GainRamp {
+            from: 1.0,
+            steps: 0,
+        });
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("training.cost_gain_ramp.steps"), "{e}");
+        c.training.cost_gain_ramp = Some(GainRamp {
+            from: 1.0,
+            steps: 10,
+        });
+        c.validate().unwrap();
+        let mut other = c.training;
+        other.cost_gain_ramp = Some(GainRamp {
+            from: 1.0,
+            steps: 20,
+        });
+        assert!(
+            !c.training.is_prefix_of(&other, 5),
+            "another ramp is another run"
+        );
+        assert!(c.training.is_prefix_of(&c.training, 5));
+        // From TOML, with an unknown field refused.
+        let t: TrainingConfig =
+            toml::from_str("[cost_gain_ramp]\nfrom = 1.0\nsteps = 40000\n").unwrap();
+        assert_eq!(
+            t.cost_gain_ramp,
+            Some(GainRamp {
+                from: 1.0,
+                steps: 40_000
+            })
+        );
+        assert!(
+            toml::from_str::<TrainingConfig>("[cost_gain_ramp]\nfrom = 1.0\nstep = 4\n").is_err()
+        );
+    }
 
     #[test]
     fn overlay_changes_only_named_fields() {

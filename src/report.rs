@@ -416,6 +416,20 @@ fn write_report(
             .first()
             .map_or(0, |e| e.evaluation.surrogate.J_dgm.len())
     );
+    let changes: Vec<String> = entries
+        .iter()
+        .filter_map(|e| {
+            let c = e.config.as_ref()?.training_cost_change()?;
+            Some(format!("{}: {c}", e.name))
+        })
+        .collect();
+    if !changes.is_empty() {
+        let _ = writeln!(
+            r,
+            "Training cost (changed from the authors' `tanh(d - 0.5)`, a sharper stand-in for minimum time): {}. Every score below uses the authors' cost.\n",
+            changes.join("; ")
+        );
+    }
     let _ = writeln!(
         r,
         "Evaluation: the authors' protocol (Euler dt = 0.01 s, kf = 0.5, 1000 steps from t = 1e-10, surrogate cost tanh(d - 0.5) by Simpson's rule, reach time of d < 0.5 m, 9.99 s when never reached).\n"

@@ -3,7 +3,7 @@
 mod common;
 
 use auv_dgm::checkpoint;
-use auv_dgm::config::{Config, Precision, Preset};
+use auv_dgm::config::{Config, GainRamp, Precision, Preset};
 use auv_dgm::disturbance::DisturbanceName;
 use auv_dgm::net::Output;
 use auv_dgm::train::{RunOptions, extend_dir, resume_dir, train_to_dir};
@@ -40,6 +40,14 @@ fn resume_gives_the_same_result_as_an_uninterrupted_run() {
     op.sampling.trajectory_starts = 3;
     op.training.average_decay = Some(0.9);
     variants.push(op);
+    // A cost-gain ramp that is still rising at the resume point (step 20).
+    let mut ramp = tiny(Precision::F64);
+    ramp.problem.cost_gain = 6.0;
+    ramp.training.cost_gain_ramp = Some(GainRamp {
+        from: 1.5,
+        steps: 25,
+    });
+    variants.push(ramp);
     for (v, cfg) in variants.into_iter().enumerate() {
         let precision = cfg.training.precision;
         let a = common::temp_dir(&format!("full_{v}_{precision:?}"));
@@ -166,6 +174,46 @@ fn a_late_decay_added_on_resume_equals_the_run_planned_with_it() {
             .unwrap()
             .is_none()
     );
+}
+
+/// With a cost-gain ramp, the first batch (steps 1-3) is trained on the starting gain exactly,
+/// as a run of that fixed gain is; the next batch (from step 4) on a higher gain.
+#[test]
+fn a_cost_gain_ramp_starts_from_its_first_gain() {
+    let mut fixed = tiny(Precision::F64);
+    fixed.training.steps = 6;
+    fixed.problem.cost_gain = 3.0;
+    let mut ramped = fixed.clone();
+    ramped.problem.cost_gain = 10.0;
+    ramped.training.cost_gain_ramp = Some(GainRamp {
+        from: 3.0,
+        steps: 6,
+    });
+    let (a, b) = (
+        common::temp_dir("ramp_fixed"),
+        common::temp_dir("ramp_ramped"),
+    );
+    train_to_dir(&fixed, &a, RunOptions::default()).unwrap();
+    train_to_dir(&ramped, &b, RunOptions::default()).unwrap();
+    let (la, lb) = (
+        common::read_csv(&a.join("losses.csv")),
+        common::read_csv(&b.join("losses.csv")),
+    );
+    assert_eq!(la.len(), 6);
+    assert_eq!(la[..3], lb[..3], "steps 1-3: the same batch, gain 3");
+    for k in 3..6 {
+        assert_ne!(
+            la[k][1],
+            lb[k][1],
+            "step {}: interior loss at a higher gain",
+            k + 1
+        );
+    }
+    // The written model records the final problem and the ramp.
+    let m = checkpoint::load(&b.join("model.safetensors")).unwrap();
+    let cfg = m.info.config.expect("config in the metadata");
+    assert_eq!(cfg.problem.cost_gain, 10.0);
+    assert_eq!(cfg.training.cost_gain_ramp, ramped.training.cost_gain_ramp);
 }
 
 #[test]

@@ -141,11 +141,12 @@ impl<T: Real> Trainer<T> {
 
     /// Runs until `config.training.steps` steps are done or training diverges.
     pub fn run(&mut self, observers: &mut [&mut dyn Observer<T>]) -> Result<TrainResult> {
-        let sampler = Sampler {
+        let mut sampler = Sampler {
             config: self.config.sampling,
             problem: self.config.surrogate(),
             seed: self.config.seed,
         };
+        let final_gain = sampler.problem.cost.gain;
         let total = self.config.training.steps;
         let every = self.config.sampling.resample_every;
         let mut grad = vec![T::zero(); self.net.params.len()];
@@ -183,6 +184,9 @@ impl<T: Real> Trainer<T> {
                 current = None;
             }
             if current.as_ref().map(|c| c.0) != Some(b) {
+                // The gain of the batch's first step (a continuation, when configured).
+                sampler.problem.cost.gain =
+                    (self.config.training).cost_gain_at(b * every, final_gain);
                 let (ib, tb) = sampler.batch::<T>(b, pool.as_ref().map(|p| &p.1[..]));
                 current = Some((b, ib, tb));
             }
