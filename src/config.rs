@@ -401,9 +401,30 @@ impl Config {
                 c.training.final_learning_rate = Some(1e-4);
                 c.training.decay_start = 60_000;
                 c.training.checkpoint_every = 20_000;
+                // A sharper training cost, `tanh(k (d - 0.5))`, a closer stand-in for minimum
+                // time (issue #6.5; evaluation keeps the authors' `k = 1`), reached by
+                // continuation from `k = 1` over the first 40,000 steps; `k` per field, the
+                // gain whose network arrived within 1.5% of the minimum time on three sets of
+                // initial states with the most closure left (docs/recipes.md, K).
+                c.problem.cost_gain = Self::best_cost_gain(disturbance);
+                c.training.cost_gain_ramp = Some(GainRamp {
+                    from: 1.0,
+                    steps: 40_000,
+                });
             }
         }
         c
+    }
+
+    /// The `best` recipe's training-cost gain for a field (docs/recipes.md, K): 20 on swirl, 5
+    /// on the current, 14 on the constant field; 10 for a field without a measured choice.
+    pub fn best_cost_gain(disturbance: DisturbanceName) -> f64 {
+        match disturbance {
+            DisturbanceName::Swirl => 20.0,
+            DisturbanceName::Current => 5.0,
+            DisturbanceName::Constant => 14.0,
+            DisturbanceName::None => 10.0,
+        }
     }
 
     /// Lays the TOML file at `path` over `base`: fields the file names replace those of `base`.
@@ -938,7 +959,8 @@ mod tests {
     }
 
     #[test]
-    fn best_preset_is_the_quick_recipe_longer_with_slow_near_target_and_on_policy_points() {
+    fn best_preset_is_the_quick_recipe_longer_with_slow_near_target_and_on_policy_points_and_a_sharper_cost()
+     {
         let q = Config::preset(Preset::Quick, DisturbanceName::Current);
         let b = Config::preset(Preset::Best, DisturbanceName::Current);
         assert_eq!(b.training.steps, 80_000);
@@ -949,8 +971,24 @@ mod tests {
         assert_eq!(b.sampling.trajectory_fraction, 0.2);
         assert_eq!(b.sampling.trajectory_refresh, 2_000);
         assert_eq!(b.sampling.trajectory_starts, 64);
+        assert_eq!(b.problem.cost_gain, 5.0);
+        assert_eq!(
+            b.training.cost_gain_ramp,
+            Some(GainRamp {
+                from: 1.0,
+                steps: 40_000
+            })
+        );
+        for (name, k) in [
+            (DisturbanceName::Swirl, 20.0),
+            (DisturbanceName::Constant, 14.0),
+        ] {
+            assert_eq!(Config::preset(Preset::Best, name).problem.cost_gain, k);
+        }
         // Everything else is the quick preset's.
         let mut same = b.clone();
+        same.problem.cost_gain = 1.0;
+        same.training.cost_gain_ramp = None;
         same.training.steps = q.training.steps;
         same.training.checkpoint_every = q.training.checkpoint_every;
         same.training.final_learning_rate = q.training.final_learning_rate;
