@@ -404,8 +404,9 @@ impl Config {
                 // A sharper training cost, `tanh(k (d - 0.5))`, a closer stand-in for minimum
                 // time (issue #6.5; evaluation keeps the authors' `k = 1`), reached by
                 // continuation from `k = 1` over the first 40,000 steps; `k` per field, the
-                // gain whose network arrived within 1.5% of the minimum time on three sets of
-                // initial states with the most closure left (docs/recipes.md, K).
+                // gain whose network arrived within 1.5% of the minimum time on the reference
+                // and seed-7 states with the most margin while closing >= 75% (a seed-8 set as
+                // a check; docs/recipes.md, K).
                 c.problem.cost_gain = Self::best_cost_gain(disturbance);
                 c.training.cost_gain_ramp = Some(GainRamp {
                     from: 1.0,
