@@ -186,7 +186,7 @@ impl<T: Real> Trainer<T> {
             if current.as_ref().map(|c| c.0) != Some(b) {
                 // The gain of the batch's first step (a continuation, when configured).
                 sampler.problem.cost.gain =
-                    (self.config.training).cost_gain_at(b * every, final_gain);
+                    self.config.training.cost_gain_at(b * every, final_gain);
                 let (ib, tb) = sampler.batch::<T>(b, pool.as_ref().map(|p| &p.1[..]));
                 current = Some((b, ib, tb));
             }
