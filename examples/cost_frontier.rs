@@ -3,7 +3,8 @@
 //! from every reference state, scored with the authors' surrogate cost (closure of the
 //! baseline-optimum gap) and the reach time (above the minimum time).
 //!
-//! `cargo run --release --example cost_frontier -- MODEL_DIR|MODEL FIELD k:d_th ...` (env
+//! `cargo run --release --example cost_frontier -- MODEL_DIR|MODEL FIELD k:d_th[:b[:tau]] ...`
+//! (the cost `tanh(k (d - d_th)) + b tanh(d - d_th)`, discounted by `exp(-t / tau)`; env
 //! `STATES=file.csv` for other initial states, `TWO=1` for the two-phase bound)
 use auv_dgm::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::evaluate::{Protocol, reach_time, read_initial_states, surrogate_cost};
@@ -58,16 +59,27 @@ fn main() -> anyhow::Result<()> {
     let model_dir = Path::new(&args[1]);
     let field = <DisturbanceName as clap::ValueEnum>::from_str(&args[2], true)
         .map_err(|e| anyhow::anyhow!("field `{}`: {e}", args[2]))?;
-    let costs: Vec<(f64, f64)> = args[3..]
+    // `k:d_th[:b[:tau]]`: the cost `tanh(k (d - d_th)) + b tanh(d - d_th)`, discounted by
+    // `exp(-t / tau)` when `tau` is given.
+    let costs: Vec<(RunningCost, f64)> = args[3..]
         .iter()
-        .map(|a| -> anyhow::Result<(f64, f64)> {
-            let (k, d) = a
-                .split_once(':')
-                .with_context(|| format!("`{a}`: expected k:d_th, e.g. 10:0.5"))?;
-            Ok((
-                k.parse().with_context(|| format!("`{a}`: gain"))?,
-                d.parse().with_context(|| format!("`{a}`: threshold"))?,
-            ))
+        .map(|a| -> anyhow::Result<(RunningCost, f64)> {
+            let parts: Vec<&str> = a.split(':').collect();
+            if !(2..=4).contains(&parts.len()) {
+                bail!("`{a}`: expected k:d_th[:b[:tau]], e.g. 10:0.5 or 14:0.5:0.25:5");
+            }
+            let num = |i: usize, what: &str| -> anyhow::Result<Option<f64>> {
+                parts
+                    .get(i)
+                    .map(|v| v.parse().with_context(|| format!("`{a}`: {what}")))
+                    .transpose()
+            };
+            let cost = RunningCost {
+                gain: num(0, "gain")?.unwrap_or(1.0),
+                threshold: num(1, "threshold")?.unwrap_or(0.5),
+                blend: num(2, "blend")?.unwrap_or(0.0),
+            };
+            Ok((cost, num(3, "tau")?.unwrap_or(f64::INFINITY)))
         })
         .collect::<anyhow::Result<_>>()?;
     let states = read_initial_states(Path::new(
@@ -198,11 +210,13 @@ fn main() -> anyhow::Result<()> {
         let (c, r) = summary(&two, j_base, j_opt, t_min);
         println!("  minimum time, then the surrogate optimum: closure {c:.1}%  reach {r:+.2}%");
     }
-    for (k, d) in costs {
-        let cost = RunningCost {
-            gain: k,
-            threshold: d,
-        };
+    for (cost, tau) in costs {
+        let nodes = grid.nodes();
+        let weights: Vec<f64> = auv_dgm::evaluate::simpson_weights(&nodes)
+            .iter()
+            .zip(&nodes)
+            .map(|(w, t)| w * (-t / tau).exp())
+            .collect();
         let res: Vec<(f64, f64)> = states
             .par_iter()
             .enumerate()
@@ -212,7 +226,7 @@ fn main() -> anyhow::Result<()> {
                     initial: *s,
                     dt: grid.dt,
                     objective: Objective::Surrogate {
-                        weights: auv_dgm::evaluate::simpson_weights(&grid.nodes()),
+                        weights: weights.clone(),
                         cost,
                     },
                 };
@@ -225,7 +239,10 @@ fn main() -> anyhow::Result<()> {
             })
             .collect();
         let (c, r) = summary(&res, j_base, j_opt, t_min);
-        println!("  tanh({k} (d - {d})): closure {c:.1}%  reach {r:+.2}%");
+        let (k, d, b) = (cost.gain, cost.threshold, cost.blend);
+        println!(
+            "  exp(-t / {tau}) [tanh({k} (d - {d})) + {b} tanh(d - {d})]: closure {c:.1}%  reach {r:+.2}%"
+        );
     }
     Ok(())
 }

@@ -34,6 +34,9 @@ pub struct ProblemConfig {
     pub cost_gain: f64,
     /// Threshold `d_th` (m) of the running cost.
     pub distance_threshold: f64,
+    /// Weight `b` of a smooth term `b tanh(d - d_th)` added to the running cost (0: the
+    /// authors' shape; see [`RunningCost`]).
+    pub cost_blend: f64,
     /// Horizon `T` (s).
     pub horizon: f64,
     /// Radius (m) of the target disc of the minimum-time problem.
@@ -45,6 +48,7 @@ impl Default for ProblemConfig {
         ProblemConfig {
             cost_gain: 1.0,
             distance_threshold: 0.5,
+            cost_blend: 0.0,
             horizon: 10.0,
             target_radius: 0.5,
         }
@@ -685,6 +689,7 @@ impl Config {
             cost: RunningCost {
                 gain: self.problem.cost_gain,
                 threshold: self.problem.distance_threshold,
+                blend: self.problem.cost_blend,
             },
             horizon: self.problem.horizon,
         }
@@ -694,8 +699,9 @@ impl Config {
     /// from the first step (`None` when it is): the report says what was changed (issue #6.5).
     pub fn training_cost_change(&self) -> Option<String> {
         let (k, th) = (self.problem.cost_gain, self.problem.distance_threshold);
+        let b = self.problem.cost_blend;
         let ramp = self.training.cost_gain_ramp.filter(|r| r.from != k);
-        if k == 1.0 && th == 0.5 && ramp.is_none() {
+        if k == 1.0 && th == 0.5 && b == 0.0 && ramp.is_none() {
             return None;
         }
         let mut text = if k == 1.0 {
@@ -703,6 +709,9 @@ impl Config {
         } else {
             format!("tanh({k} (d - {th}))")
         };
+        if b != 0.0 {
+            text.push_str(&format!(" + {b} tanh(d - {th})"));
+        }
         if let Some(r) = ramp {
             text.push_str(&format!(
                 ", its gain rising geometrically from {} to {k} over the first {} steps",
@@ -789,6 +798,33 @@ mod tests {
         c.training.cost_gain_ramp = None;
         c.problem.distance_threshold = 0.3;
         assert_eq!(c.training_cost_change().as_deref(), Some("tanh(d - 0.3)"));
+        c.problem.distance_threshold = 0.5;
+        c.problem.cost_gain = 14.0;
+        c.problem.cost_blend = 0.25;
+        assert_eq!(
+            c.training_cost_change().as_deref(),
+            Some("tanh(14 (d - 0.5)) + 0.25 tanh(d - 0.5)")
+        );
+        assert_eq!(c.surrogate().cost.blend, 0.25);
+    }
+
+    #[test]
+    fn cost_gain_and_blend_are_validated() {
+        let mut c = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        for (gain, blend, field) in [
+            (0.0, 0.0, "problem.cost_gain"),
+            (f64::NAN, 0.0, "problem.cost_gain"),
+            (1.0, -0.5, "problem.cost_blend"),
+            (1.0, f64::INFINITY, "problem.cost_blend"),
+        ] {
+            c.problem.cost_gain = gain;
+            c.problem.cost_blend = blend;
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(field), "{gain} {blend}: {e}");
+        }
+        c.problem.cost_gain = 14.0;
+        c.problem.cost_blend = 0.5;
+        c.validate().unwrap();
     }
 
     #[test]

@@ -161,6 +161,27 @@ impl Comparison {
         self.J_optimal = Some(J_optimal);
         self
     }
+
+    /// The `n` states where the DGM policy is furthest above the optimum, largest first: pairs
+    /// `(index, J_dgm[i] - J_optimal[i])` with a positive shortfall only; empty without the
+    /// optimum. On the reach time one state that misses the target disc by a little can carry
+    /// a large share of the mean's gap (the mean gap is `sum of shortfalls / states`).
+    pub fn largest_shortfalls(&self, n: usize) -> Vec<(usize, f64)> {
+        let Some(opt) = &self.J_optimal else {
+            return Vec::new();
+        };
+        let mut gaps: Vec<(usize, f64)> = self
+            .J_dgm
+            .iter()
+            .zip(opt)
+            .map(|(d, o)| d - o)
+            .enumerate()
+            .filter(|(_, g)| *g > 0.0)
+            .collect();
+        gaps.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        gaps.truncate(n);
+        gaps
+    }
 }
 
 /// The result of [`evaluate`], shaped like one disturbance entry of `authors_results.json`.
@@ -328,23 +349,34 @@ pub fn outside_domain(states: &[State], position: [f64; 2], velocity: [f64; 2]) 
         .collect()
 }
 
-/// Writes per-state results as CSV.
+/// Writes per-state results as CSV; with the optimum (`evaluate --optimal`) two more columns,
+/// `J_surrogate_optimal` and `T_reach_optimal`.
 pub fn per_state_csv(initial: &[State], evaluation: &Evaluation) -> String {
+    let (sur, ori) = (&evaluation.surrogate, &evaluation.original);
+    let optimum = sur.J_optimal.as_ref().zip(ori.J_optimal.as_ref());
     let mut out = String::from(
-        "index,x,y,vx,vy,J_surrogate_dgm,J_surrogate_baseline,T_reach_dgm,T_reach_baseline\n",
+        "index,x,y,vx,vy,J_surrogate_dgm,J_surrogate_baseline,T_reach_dgm,T_reach_baseline",
     );
+    if optimum.is_some() {
+        out.push_str(",J_surrogate_optimal,T_reach_optimal");
+    }
+    out.push('\n');
     for (i, s) in initial.iter().enumerate() {
         out.push_str(&format!(
-            "{i},{},{},{},{},{:.6},{:.6},{:.2},{:.2}\n",
+            "{i},{},{},{},{},{:.6},{:.6},{:.2},{:.2}",
             s[0],
             s[1],
             s[2],
             s[3],
-            evaluation.surrogate.J_dgm[i],
-            evaluation.surrogate.J_baseline[i],
-            evaluation.original.J_dgm[i],
-            evaluation.original.J_baseline[i]
+            sur.J_dgm[i],
+            sur.J_baseline[i],
+            ori.J_dgm[i],
+            ori.J_baseline[i]
         ));
+        if let Some((js, jo)) = optimum {
+            out.push_str(&format!(",{:.6},{:.2}", js[i], jo[i]));
+        }
+        out.push('\n');
     }
     out
 }
@@ -403,6 +435,45 @@ mod tests {
         assert_eq!(c.improvement_proportion, 0.5);
         assert!((c.e - 0.5).abs() < 1e-15);
         assert!((c.mean_J_dgm - 2.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn largest_shortfalls_are_the_biggest_positive_gaps_to_the_optimum() {
+        let c = Comparison::new(vec![1.0, 5.0, 2.5, 2.0], vec![9.0; 4]);
+        assert!(
+            c.largest_shortfalls(3).is_empty(),
+            "no optimum, no shortfalls"
+        );
+        // Gaps by hand: 0.5, 4.0, 0.5 (a tie, lower index first), -1.0 (not a shortfall).
+        let c = c.with_optimal(vec![0.5, 1.0, 2.0, 3.0]);
+        assert_eq!(c.largest_shortfalls(2), vec![(1, 4.0), (0, 0.5)]);
+        assert_eq!(c.largest_shortfalls(9), vec![(1, 4.0), (0, 0.5), (2, 0.5)]);
+    }
+
+    #[test]
+    fn per_state_csv_adds_the_optimum_when_there_is_one() {
+        let states = [[1.0, 2.0, 3.0, 4.0]];
+        let ev = Evaluation {
+            surrogate: Comparison::new(vec![-0.5], vec![0.25]),
+            original: Comparison::new(vec![3.0], vec![4.0]),
+        };
+        let text = per_state_csv(&states, &ev);
+        assert_eq!(
+            text,
+            "index,x,y,vx,vy,J_surrogate_dgm,J_surrogate_baseline,T_reach_dgm,T_reach_baseline\n\
+             0,1,2,3,4,-0.500000,0.250000,3.00,4.00\n"
+        );
+        let ev = Evaluation {
+            surrogate: ev.surrogate.with_optimal(vec![-0.75]),
+            original: ev.original.with_optimal(vec![2.5]),
+        };
+        let text = per_state_csv(&states, &ev);
+        let lines: Vec<&str> = text.lines().collect();
+        assert!(lines[0].ends_with(",T_reach_baseline,J_surrogate_optimal,T_reach_optimal"));
+        assert_eq!(
+            lines[1],
+            "0,1,2,3,4,-0.500000,0.250000,3.00,4.00,-0.750000,2.50"
+        );
     }
 
     #[test]

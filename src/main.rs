@@ -356,6 +356,18 @@ fn run(command: Command) -> Result<()> {
                             "warning: {name}: the optimiser missed the optimum at states {v:?} (a policy did better)"
                         );
                     }
+                    let total: f64 = c.largest_shortfalls(usize::MAX).iter().map(|g| g.1).sum();
+                    let worst = c.largest_shortfalls(3);
+                    if total > 0.0 {
+                        let list: Vec<String> = worst
+                            .iter()
+                            .map(|&(i, g)| format!("{i} (+{g:.3}, {:.0}%)", 100.0 * g / total))
+                            .collect();
+                        println!(
+                            "  largest shortfalls against the optimum (state, excess, share of all excess): {}",
+                            list.join(", ")
+                        );
+                    }
                 }
             }
             Ok(())

@@ -63,12 +63,9 @@ impl ControlProblem {
             match &self.objective {
                 Objective::Surrogate { weights, cost } => {
                     let d = s[0].hypot(s[1]);
-                    let l = cost.at(s);
-                    let dl = if d > 0.0 {
-                        cost.gain * (1.0 - l * l) / d
-                    } else {
-                        0.0
-                    };
+                    let l = cost.of_distance(d);
+                    // dL/dx = L'(d) x / d (and 0 at the origin, where L is at its minimum).
+                    let dl = if d > 0.0 { cost.slope(d) / d } else { 0.0 };
                     let w = weights[k];
                     (w * l, [w * dl * s[0], w * dl * s[1], 0.0, 0.0])
                 }
@@ -445,6 +442,15 @@ mod tests {
                 Objective::Surrogate {
                     weights: simpson_weights(&grid.nodes()),
                     cost: protocol.cost,
+                },
+                // A sharper training cost with the authors' smooth term blended in.
+                Objective::Surrogate {
+                    weights: simpson_weights(&grid.nodes()),
+                    cost: crate::problem::RunningCost {
+                        gain: 5.0,
+                        threshold: 0.5,
+                        blend: 0.5,
+                    },
                 },
                 Objective::FinalDistance,
             ] {

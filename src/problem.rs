@@ -4,9 +4,11 @@
 use crate::vehicle::{Dynamics, State, distance};
 use serde::{Deserialize, Serialize};
 
-/// The running cost of the surrogate problem: `L(s) = tanh(k (d - d_th))`, `d = sqrt(x^2 + y^2)`.
-/// The paper's text (eq. 12) has `tanh(d)`; the authors' code, and so their tables, use
-/// `k = 1`, `d_th = 0.5`.
+/// The running cost of the surrogate problem: `L(s) = tanh(k (d - d_th)) + b tanh(d - d_th)`,
+/// `d = sqrt(x^2 + y^2)`. The paper's text (eq. 12) has `tanh(d)`; the authors' code, and so
+/// their tables, use `k = 1`, `d_th = 0.5`, `b = 0`. A training cost may differ (issue #6.5):
+/// a sharp `k` for an earlier arrival, and a blend `b > 0` of the authors' smooth pull towards
+/// the centre on top of it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunningCost {
@@ -14,6 +16,10 @@ pub struct RunningCost {
     pub gain: f64,
     /// Distance threshold `d_th` (m) at which the cost changes sign.
     pub threshold: f64,
+    /// Weight `b` of the added smooth term `b tanh(d - d_th)` (0 in the authors' cost; absent
+    /// in files written before it existed).
+    #[serde(default)]
+    pub blend: f64,
 }
 
 impl Default for RunningCost {
@@ -21,14 +27,34 @@ impl Default for RunningCost {
         RunningCost {
             gain: 1.0,
             threshold: 0.5,
+            blend: 0.0,
         }
     }
 }
 
 impl RunningCost {
-    /// `L(s) = tanh(k (d - d_th))`.
+    /// `L(s) = tanh(k (d - d_th)) + b tanh(d - d_th)`.
     pub fn at(&self, state: &State) -> f64 {
-        (self.gain * (distance(state) - self.threshold)).tanh()
+        self.of_distance(distance(state))
+    }
+
+    /// `L` as a function of the distance `d`.
+    pub fn of_distance(&self, d: f64) -> f64 {
+        let x = d - self.threshold;
+        let sharp = (self.gain * x).tanh();
+        if self.blend == 0.0 {
+            sharp
+        } else {
+            sharp + self.blend * x.tanh()
+        }
+    }
+
+    /// `dL/dd = k (1 - tanh^2(k (d - d_th))) + b (1 - tanh^2(d - d_th))`.
+    pub fn slope(&self, d: f64) -> f64 {
+        let x = d - self.threshold;
+        let sharp = (self.gain * x).tanh();
+        let smooth = x.tanh();
+        self.gain * (1.0 - sharp * sharp) + self.blend * (1.0 - smooth * smooth)
     }
 }
 
@@ -123,6 +149,15 @@ impl SurrogateProblem {
                 format!("must be finite, got {}", self.cost.threshold),
             ));
         }
+        if !(self.cost.blend.is_finite() && self.cost.blend >= 0.0) {
+            return Err(crate::Error::invalid(
+                "problem.cost_blend",
+                format!(
+                    "must be finite and >= 0, got {} (0 leaves the cost tanh(k (d - d_th)))",
+                    self.cost.blend
+                ),
+            ));
+        }
         Ok(())
     }
 }
@@ -156,6 +191,31 @@ mod tests {
         // d = 0.5: 0; d = 0: tanh(-0.5) = -0.46211715726000974
         assert!(c.at(&[0.3, 0.4, 1.0, 1.0]).abs() < 1e-15);
         assert!((c.at(&[0.0; 4]) + 0.462_117_157_260_009_74).abs() < 1e-15);
+    }
+
+    #[test]
+    fn blended_cost_and_its_slope() {
+        let c = RunningCost {
+            gain: 14.0,
+            threshold: 0.5,
+            blend: 0.25,
+        };
+        // d = 0.6: tanh(1.4) + 0.25 tanh(0.1) = 0.8853516482022625 + 0.25 * 0.09966799462495582.
+        let want = 0.885_351_648_202_262_5 + 0.25 * 0.099_667_994_624_955_82;
+        assert!((c.at(&[0.36, 0.48, 0.0, 0.0]) - want).abs() < 1e-14);
+        // The slope against central differences in f64, inside, at and outside the threshold.
+        for d in [0.1, 0.45, 0.5, 0.55, 2.0] {
+            let h = 1e-6;
+            let fd = (c.of_distance(d + h) - c.of_distance(d - h)) / (2.0 * h);
+            assert!(
+                (c.slope(d) - fd).abs() < 1e-7,
+                "d = {d}: {} vs {fd}",
+                c.slope(d)
+            );
+        }
+        // Without the blend it is the authors' shape.
+        let plain = RunningCost { blend: 0.0, ..c };
+        assert!((plain.of_distance(0.6) - 0.885_351_648_202_262_5).abs() < 1e-14);
     }
 
     #[test]

@@ -527,9 +527,16 @@ fn optimal_and_evaluate_with_optimum() {
         &s(&states),
         "--json",
         &s(&ej),
+        "--csv",
+        &s(&d.join("eval.csv")),
         "--optimal",
     ]));
     assert!(out.contains("closes"), "{out}");
+    // A tiny network is above the optimum somewhere: the worst states are named.
+    assert!(
+        out.contains("largest shortfalls against the optimum"),
+        "{out}"
+    );
     let e: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&ej).unwrap()).unwrap();
     for part in ["surrogate", "original"] {
@@ -547,5 +554,22 @@ fn optimal_and_evaluate_with_optimum() {
             e[part]["lower_bound_violations"].as_array().unwrap().len(),
             0
         );
+    }
+    // The per-state CSV carries the optimum beside the two policies.
+    let csv = std::fs::read_to_string(d.join("eval.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert!(
+        lines
+            .next()
+            .unwrap()
+            .ends_with("T_reach_baseline,J_surrogate_optimal,T_reach_optimal")
+    );
+    for (i, line) in lines.enumerate() {
+        let cols: Vec<f64> = line.split(',').map(|c| c.parse().unwrap()).collect();
+        assert_eq!(cols.len(), 11, "{line}");
+        let opt = e["original"]["J_optimal"][i].as_f64().unwrap();
+        assert!((cols[10] - opt).abs() < 0.006, "{line} vs {opt}");
+        let opt = e["surrogate"]["J_optimal"][i].as_f64().unwrap();
+        assert!((cols[9] - opt).abs() < 1e-6, "{line} vs {opt}");
     }
 }
