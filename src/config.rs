@@ -400,18 +400,23 @@ impl Config {
             Preset::Best => {
                 c = Config::preset(Preset::Quick, disturbance);
                 c.sampling.near_target_speed = Some(1.0);
-                c.sampling.trajectory_fraction = 0.2;
+                // Most interior points on the closed-loop trajectories of the network being
+                // trained; the rest near the target (10%) and in the whole box (10%).
+                c.sampling.trajectory_fraction = 0.8;
                 c.training.steps = 80_000;
                 c.training.final_learning_rate = Some(1e-4);
                 c.training.decay_start = 60_000;
                 c.training.checkpoint_every = 20_000;
-                // A sharper training cost, `tanh(k (d - 0.5))`, a closer stand-in for minimum
-                // time (issue #6.5; evaluation keeps the authors' `k = 1`), reached by
-                // continuation from `k = 1` over the first 40,000 steps; `k` per field, the
-                // gain whose network arrived within 1.5% of the minimum time on the reference
-                // and seed-7 states with the most margin while closing >= 75% (a seed-8 set as
-                // a check; docs/recipes.md, K).
+                // A sharper training cost, `tanh(k (d - 0.5)) + 0.1 tanh(d - 0.5)`, a closer
+                // stand-in for minimum time (issue #6.5; evaluation keeps the authors'
+                // `tanh(d - 0.5)`): the sharp term for an early arrival, the small smooth one
+                // to keep the pull towards the centre that holding station needs. Its gain is
+                // reached by continuation from `k = 1` over the first 40,000 steps; `k` per
+                // field, the gain whose network arrived within 1.5% of the minimum time on the
+                // reference and seed-7 states with the most margin while closing >= 75% (a
+                // seed-8 set as a check; docs/recipes.md, K and L).
                 c.problem.cost_gain = Self::best_cost_gain(disturbance);
+                c.problem.cost_blend = 0.1;
                 c.training.cost_gain_ramp = Some(GainRamp {
                     from: 1.0,
                     steps: 40_000,
@@ -421,13 +426,13 @@ impl Config {
         c
     }
 
-    /// The `best` recipe's training-cost gain for a field (docs/recipes.md, K): 20 on swirl, 5
-    /// on the current, 14 on the constant field; 10 for a field without a measured choice.
+    /// The `best` recipe's training-cost gain for a field (docs/recipes.md, K and L): 20 on
+    /// swirl and on the constant field, 5 on the current; 10 for a field without a measured
+    /// choice.
     pub fn best_cost_gain(disturbance: DisturbanceName) -> f64 {
         match disturbance {
-            DisturbanceName::Swirl => 20.0,
+            DisturbanceName::Swirl | DisturbanceName::Constant => 20.0,
             DisturbanceName::Current => 5.0,
-            DisturbanceName::Constant => 14.0,
             DisturbanceName::None => 10.0,
         }
     }
@@ -1005,7 +1010,7 @@ mod tests {
         assert_eq!(b.training.decay_start, 60_000);
         assert_eq!(b.sampling.near_target_speed, Some(1.0));
         assert_eq!(b.sampling.near_target_slow_share, 1.0);
-        assert_eq!(b.sampling.trajectory_fraction, 0.2);
+        assert_eq!(b.sampling.trajectory_fraction, 0.8);
         assert_eq!(b.sampling.trajectory_refresh, 2_000);
         assert_eq!(b.sampling.trajectory_starts, 64);
         assert_eq!(b.problem.cost_gain, 5.0);
@@ -1018,13 +1023,16 @@ mod tests {
         );
         for (name, k) in [
             (DisturbanceName::Swirl, 20.0),
-            (DisturbanceName::Constant, 14.0),
+            (DisturbanceName::Current, 5.0),
+            (DisturbanceName::Constant, 20.0),
         ] {
-            assert_eq!(Config::preset(Preset::Best, name).problem.cost_gain, k);
+            let p = Config::preset(Preset::Best, name).problem;
+            assert_eq!((p.cost_gain, p.cost_blend), (k, 0.1), "{name}");
         }
         // Everything else is the quick preset's.
         let mut same = b.clone();
         same.problem.cost_gain = 1.0;
+        same.problem.cost_blend = 0.0;
         same.training.cost_gain_ramp = None;
         same.training.steps = q.training.steps;
         same.training.checkpoint_every = q.training.checkpoint_every;
