@@ -356,10 +356,10 @@ fn run(command: Command) -> Result<()> {
                             "warning: {name}: the optimiser missed the optimum at states {v:?} (a policy did better)"
                         );
                     }
-                    let total: f64 = c.largest_shortfalls(usize::MAX).iter().map(|g| g.1).sum();
-                    let worst = c.largest_shortfalls(3);
+                    let all = c.largest_shortfalls(usize::MAX);
+                    let total: f64 = all.iter().map(|g| g.1).sum();
                     if total > 0.0 {
-                        let list: Vec<String> = worst
+                        let list: Vec<String> = all[..all.len().min(3)]
                             .iter()
                             .map(|&(i, g)| format!("{i} (+{g:.3}, {:.0}%)", 100.0 * g / total))
                             .collect();
