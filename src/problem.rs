@@ -41,12 +41,7 @@ impl RunningCost {
     /// `L` as a function of the distance `d`.
     pub fn of_distance(&self, d: f64) -> f64 {
         let x = d - self.threshold;
-        let sharp = (self.gain * x).tanh();
-        if self.blend == 0.0 {
-            sharp
-        } else {
-            sharp + self.blend * x.tanh()
-        }
+        (self.gain * x).tanh() + self.blend * x.tanh()
     }
 
     /// `dL/dd = k (1 - tanh^2(k (d - d_th))) + b (1 - tanh^2(d - d_th))`.
