@@ -63,9 +63,9 @@ impl ControlProblem {
             match &self.objective {
                 Objective::Surrogate { weights, cost } => {
                     let d = s[0].hypot(s[1]);
-                    let l = cost.of_distance(d);
+                    let (l, slope) = cost.of_distance_and_slope(d);
                     // dL/dx = L'(d) x / d (and 0 at the origin, where L is at its minimum).
-                    let dl = if d > 0.0 { cost.slope(d) / d } else { 0.0 };
+                    let dl = if d > 0.0 { slope / d } else { 0.0 };
                     let w = weights[k];
                     (w * l, [w * dl * s[0], w * dl * s[1], 0.0, 0.0])
                 }

@@ -46,10 +46,18 @@ impl RunningCost {
 
     /// `dL/dd = k (1 - tanh^2(k (d - d_th))) + b (1 - tanh^2(d - d_th))`.
     pub fn slope(&self, d: f64) -> f64 {
+        self.of_distance_and_slope(d).1
+    }
+
+    /// `(L(d), dL/dd)` from one evaluation of each `tanh` (the optimiser's adjoint needs both).
+    pub fn of_distance_and_slope(&self, d: f64) -> (f64, f64) {
         let x = d - self.threshold;
         let sharp = (self.gain * x).tanh();
         let smooth = x.tanh();
-        self.gain * (1.0 - sharp * sharp) + self.blend * (1.0 - smooth * smooth)
+        (
+            sharp + self.blend * smooth,
+            self.gain * (1.0 - sharp * sharp) + self.blend * (1.0 - smooth * smooth),
+        )
     }
 }
 
