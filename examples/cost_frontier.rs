@@ -6,13 +6,13 @@
 //! `cargo run --release --example cost_frontier -- MODEL_DIR|MODEL FIELD k:d_th[:b[:tau]] ...`
 //! (the cost `tanh(k (d - d_th)) + b tanh(d - d_th)`, discounted by `exp(-t / tau)`; env
 //! `STATES=file.csv` for other initial states, `TWO=1` for the two-phase bound)
-use auv_dgm::disturbance::{Disturbance, DisturbanceName};
-use auv_dgm::evaluate::{Protocol, reach_time, read_initial_states, surrogate_cost};
-use auv_dgm::optimal::{ControlProblem, Objective, optimise};
-use auv_dgm::policy::{Baseline, DgmPolicy};
-use auv_dgm::problem::RunningCost;
-use auv_dgm::simulate::{Trajectory, rollout, simulate_controls};
-use auv_dgm::vehicle::{Dynamics, State};
+use auv_dgm::control::evaluate::{Protocol, reach_time, read_initial_states, surrogate_cost};
+use auv_dgm::control::optimal::{ControlProblem, Objective, optimise};
+use auv_dgm::control::policy::{Baseline, DgmPolicy};
+use auv_dgm::control::simulate::{Trajectory, rollout, simulate_controls};
+use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
+use auv_dgm::model::problem::RunningCost;
+use auv_dgm::model::vehicle::{Dynamics, State};
 use rayon::prelude::*;
 use std::path::Path;
 
@@ -91,7 +91,7 @@ fn main() -> anyhow::Result<()> {
     } else {
         model_dir.to_path_buf()
     };
-    let loaded = auv_dgm::checkpoint::load(&model)?;
+    let loaded = auv_dgm::train::checkpoint::load(&model)?;
     let policy = DgmPolicy::new(loaded.net, "best");
     let t0 = std::time::Instant::now();
     let opt = optimise(&states, &protocol, &[&policy], &Default::default(), &|| {});
@@ -192,7 +192,7 @@ fn main() -> anyhow::Result<()> {
                     initial: s_m,
                     dt: grid.dt,
                     objective: Objective::Surrogate {
-                        weights: auv_dgm::evaluate::simpson_weights(&nodes),
+                        weights: auv_dgm::control::evaluate::simpson_weights(&nodes),
                         cost: protocol.cost,
                     },
                 };
@@ -212,7 +212,7 @@ fn main() -> anyhow::Result<()> {
     }
     for (cost, tau) in costs {
         let nodes = grid.nodes();
-        let weights: Vec<f64> = auv_dgm::evaluate::simpson_weights(&nodes)
+        let weights: Vec<f64> = auv_dgm::control::evaluate::simpson_weights(&nodes)
             .iter()
             .zip(&nodes)
             .map(|(w, t)| w * (-t / tau).exp())

@@ -2,11 +2,11 @@
 
 use crate::Result;
 use crate::config::{Config, Precision, Preset, SamplingConfig};
-use crate::disturbance::DisturbanceName;
+use crate::model::disturbance::DisturbanceName;
 use crate::net::engine::loss_and_gradient;
 use crate::net::{Architecture, DgmNet, Real};
-use crate::sampling::Sampler;
 use crate::train::adam::Adam;
+use crate::train::sampling::Sampler;
 use rand::SeedableRng;
 use std::time::Instant;
 
@@ -225,12 +225,12 @@ pub struct QueryTimes {
     /// One value gradient at one state through [`crate::net::query::QueryNet`] (f64) with a
     /// reused workspace: what a vehicle's control loop does.
     pub single: f64,
-    /// One control through [`crate::policy::DgmPolicy`] (allocating its workspace).
+    /// One control through [`crate::control::policy::DgmPolicy`] (allocating its workspace).
     pub single_policy: f64,
     /// A batch of controls through the policy's f64 path (in parallel on the thread pool).
     pub batch_f64: f64,
     /// The batch's velocity gradients through the lane engine
-    /// ([`crate::policy::DgmPolicy::velocity_gradients_f32`], [`crate::net::lanes`]).
+    /// ([`crate::control::policy::DgmPolicy::velocity_gradients_f32`], [`crate::net::lanes`]).
     pub batch_lanes: f64,
     /// The same through the training engine's row-major passes
     /// ([`crate::net::engine::values_and_gradients`], chunks of 128): the reference the lane
@@ -241,8 +241,8 @@ pub struct QueryTimes {
 /// Times control queries ([`QueryTimes`]) with a batch of `batch` states; the two f32 batch
 /// paths are timed alternately.
 pub fn control_queries(batch: usize) -> QueryTimes {
+    use crate::control::policy::{DgmPolicy, Policy};
     use crate::net::query::QueryNet;
-    use crate::policy::{DgmPolicy, Policy};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     // f32 weights, as every trained network (ours and the authors') has.
     let net: DgmNet<f64> = DgmNet::<f32>::glorot(Architecture::default(), &mut rng).cast();

@@ -11,21 +11,13 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod bench;
-pub mod checkpoint;
 pub mod config;
-pub mod disturbance;
+pub mod control;
 pub mod error;
-pub mod evaluate;
 pub mod fsutil;
+pub mod model;
 pub mod net;
-pub mod optimal;
-pub mod plots;
-pub mod policy;
-pub mod problem;
 pub mod report;
-pub mod sampling;
-pub mod simulate;
 pub mod train;
-pub mod vehicle;
 
 pub use error::{Error, Result};

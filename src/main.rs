@@ -2,17 +2,17 @@
 //! plan trajectories and reproduce the paper's study.
 
 use anyhow::{Context, Result, bail};
-use auv_dgm::checkpoint;
 use auv_dgm::config::{Config, Preset};
-use auv_dgm::disturbance::{Disturbance, DisturbanceName};
-use auv_dgm::evaluate::{
+use auv_dgm::control::evaluate::{
     Protocol, evaluate, outside_domain, per_state_csv, read_initial_states, surrogate_cost,
 };
+use auv_dgm::control::policy::DgmPolicy;
+use auv_dgm::control::simulate::rollout;
 use auv_dgm::fsutil::write_atomic;
-use auv_dgm::policy::DgmPolicy;
-use auv_dgm::simulate::rollout;
+use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
+use auv_dgm::model::vehicle::Dynamics;
+use auv_dgm::train::checkpoint;
 use auv_dgm::train::{RunOptions, resume_dir, train_to_dir};
-use auv_dgm::vehicle::Dynamics;
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
@@ -239,7 +239,7 @@ fn load_model(
     ))
 }
 
-fn warn_outside(states: &[auv_dgm::vehicle::State], config: Option<&Config>, path: &Path) {
+fn warn_outside(states: &[auv_dgm::model::vehicle::State], config: Option<&Config>, path: &Path) {
     let s = config.map(|c| c.sampling).unwrap_or_default();
     let out = outside_domain(states, s.position, s.velocity);
     if !out.is_empty() {
@@ -319,8 +319,14 @@ fn run(command: Command) -> Result<()> {
             let protocol = Protocol::paper(dynamics);
             let run = evaluate(&states, &protocol, &policy);
             let ev = if optimal {
-                auv_dgm::optimal::add_optimum(run.evaluation, &states, &protocol, &[&policy], true)
-                    .0
+                auv_dgm::control::optimal::add_optimum(
+                    run.evaluation,
+                    &states,
+                    &protocol,
+                    &[&policy],
+                    true,
+                )
+                .0
             } else {
                 run.evaluation
             };
@@ -385,9 +391,9 @@ fn run(command: Command) -> Result<()> {
                 Some(m) => vec![load_model(m, Some(disturbance))?.0],
                 None => vec![],
             };
-            let refs: Vec<&dyn auv_dgm::policy::Policy> = policies
+            let refs: Vec<&dyn auv_dgm::control::policy::Policy> = policies
                 .iter()
-                .map(|p| p as &dyn auv_dgm::policy::Policy)
+                .map(|p| p as &dyn auv_dgm::control::policy::Policy)
                 .collect();
             let bar = (!quiet).then(|| indicatif::ProgressBar::new(states.len() as u64));
             let tick = || {
@@ -396,12 +402,17 @@ fn run(command: Command) -> Result<()> {
                 }
             };
             let t = std::time::Instant::now();
-            let opt =
-                auv_dgm::optimal::optimise(&states, &protocol, &refs, &Default::default(), &tick);
+            let opt = auv_dgm::control::optimal::optimise(
+                &states,
+                &protocol,
+                &refs,
+                &Default::default(),
+                &tick,
+            );
             if let Some(b) = &bar {
                 b.finish_and_clear();
             }
-            let o = auv_dgm::optimal::Optimum::from_states(&opt);
+            let o = auv_dgm::control::optimal::Optimum::from_states(&opt);
             write_atomic(
                 &json,
                 serde_json::to_string(&o)
@@ -461,7 +472,7 @@ fn run(command: Command) -> Result<()> {
                     s[1],
                     s[2],
                     s[3],
-                    auv_dgm::vehicle::distance(s)
+                    auv_dgm::model::vehicle::distance(s)
                 ));
             }
             let j = surrogate_cost(&traj, &protocol.cost, &protocol.grid);

@@ -3,8 +3,8 @@
 
 mod common;
 
-use auv_dgm::checkpoint;
-use auv_dgm::problem::optimal_control;
+use auv_dgm::model::problem::optimal_control;
+use auv_dgm::train::checkpoint;
 
 #[test]
 fn forward_pass_reproduces_authors_values() {
@@ -61,22 +61,22 @@ fn control_reproduces_authors_controls() {
 
 #[test]
 fn authors_tables_reproduce() {
-    use auv_dgm::evaluate::{Protocol, evaluate, read_initial_states};
-    use auv_dgm::policy::DgmPolicy;
-    use auv_dgm::vehicle::Dynamics;
+    use auv_dgm::control::evaluate::{Protocol, evaluate, read_initial_states};
+    use auv_dgm::control::policy::DgmPolicy;
+    use auv_dgm::model::vehicle::Dynamics;
     let dir = common::reference_dir();
     let states = read_initial_states(&dir.join("initial_states.csv")).unwrap();
     assert_eq!(states.len(), 100);
     let want: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("authors_results.json")).unwrap())
             .unwrap();
-    for name in auv_dgm::disturbance::DisturbanceName::PAPER {
+    for name in auv_dgm::model::disturbance::DisturbanceName::PAPER {
         let net = checkpoint::load(&dir.join(format!("authors_dgm_{name}.safetensors")))
             .unwrap()
             .net;
-        let protocol = Protocol::paper(Dynamics::new(auv_dgm::disturbance::Disturbance::preset(
-            name,
-        )));
+        let protocol = Protocol::paper(Dynamics::new(
+            auv_dgm::model::disturbance::Disturbance::preset(name),
+        ));
         let run = evaluate(&states, &protocol, &DgmPolicy::new(net, "dgm"));
         for (part, got) in [
             ("surrogate", &run.evaluation.surrogate),
@@ -136,22 +136,27 @@ fn authors_tables_reproduce() {
 /// state (a violation would be a bug or a missed optimum), and it is well below both.
 #[test]
 fn optimum_bounds_the_authors_networks_and_the_baseline_on_the_reference_states() {
-    use auv_dgm::evaluate::{Protocol, evaluate, read_initial_states};
-    use auv_dgm::policy::DgmPolicy;
-    use auv_dgm::vehicle::Dynamics;
+    use auv_dgm::control::evaluate::{Protocol, evaluate, read_initial_states};
+    use auv_dgm::control::policy::DgmPolicy;
+    use auv_dgm::model::vehicle::Dynamics;
     let dir = common::reference_dir();
     let states = read_initial_states(&dir.join("initial_states.csv")).unwrap();
-    for name in auv_dgm::disturbance::DisturbanceName::PAPER {
+    for name in auv_dgm::model::disturbance::DisturbanceName::PAPER {
         let net = checkpoint::load(&dir.join(format!("authors_dgm_{name}.safetensors")))
             .unwrap()
             .net;
-        let protocol = Protocol::paper(Dynamics::new(auv_dgm::disturbance::Disturbance::preset(
-            name,
-        )));
+        let protocol = Protocol::paper(Dynamics::new(
+            auv_dgm::model::disturbance::Disturbance::preset(name),
+        ));
         let policy = DgmPolicy::new(net, "dgm");
         let run = evaluate(&states, &protocol, &policy);
-        let (ev, _) =
-            auv_dgm::optimal::add_optimum(run.evaluation, &states, &protocol, &[&policy], false);
+        let (ev, _) = auv_dgm::control::optimal::add_optimum(
+            run.evaluation,
+            &states,
+            &protocol,
+            &[&policy],
+            false,
+        );
         for (part, c) in [("surrogate", &ev.surrogate), ("original", &ev.original)] {
             let v = c.lower_bound_violations.as_ref().unwrap();
             println!(

@@ -387,7 +387,7 @@ fn reproduce_with_authors_and_with_tiny_training() {
     // The trained models are collected under models/, loadable, with their recipe.
     for name in ["swirl", "current", "constant"] {
         let m = d.join(format!("tiny/models/quick_{name}.safetensors"));
-        let loaded = auv_dgm::checkpoint::load(&m).unwrap();
+        let loaded = auv_dgm::train::checkpoint::load(&m).unwrap();
         assert_eq!(
             loaded.info.config.unwrap().network.width,
             6,
@@ -475,7 +475,7 @@ fn sample_states_writes_a_reproducible_csv() {
     ]));
     let text = std::fs::read_to_string(&a).unwrap();
     assert_eq!(text, std::fs::read_to_string(&b).unwrap());
-    let states = auv_dgm::evaluate::read_initial_states(&a).unwrap();
+    let states = auv_dgm::control::evaluate::read_initial_states(&a).unwrap();
     assert_eq!(states.len(), 7);
     assert!(
         states.iter().all(|s| s[0].abs() <= 8.0

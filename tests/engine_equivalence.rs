@@ -4,10 +4,10 @@
 mod plain;
 
 use auv_dgm::config::{Config, Precision, Preset};
-use auv_dgm::disturbance::DisturbanceName;
+use auv_dgm::model::disturbance::DisturbanceName;
 use auv_dgm::net::engine::loss_and_gradient;
 use auv_dgm::net::{Architecture, DgmNet, Output, Real};
-use auv_dgm::sampling::Sampler;
+use auv_dgm::train::sampling::Sampler;
 use auv_dgm::train::{Observer, StepReport, Trainer};
 
 /// Records every step's losses.

@@ -3,12 +3,12 @@
 //! on initial states it was never scored on during development (drawn here with a seed of its
 //! own).
 
-use auv_dgm::checkpoint;
 use auv_dgm::config::{Config, Preset};
-use auv_dgm::disturbance::DisturbanceName;
-use auv_dgm::evaluate::{Protocol, evaluate};
-use auv_dgm::policy::DgmPolicy;
+use auv_dgm::control::evaluate::{Protocol, evaluate};
+use auv_dgm::control::policy::DgmPolicy;
+use auv_dgm::model::disturbance::DisturbanceName;
 use auv_dgm::report::paper_initial_states;
+use auv_dgm::train::checkpoint;
 use std::path::Path;
 
 #[test]

@@ -2,10 +2,10 @@
 
 mod common;
 
-use auv_dgm::checkpoint;
 use auv_dgm::config::{Config, GainRamp, Precision, Preset};
-use auv_dgm::disturbance::DisturbanceName;
+use auv_dgm::model::disturbance::DisturbanceName;
 use auv_dgm::net::Output;
+use auv_dgm::train::checkpoint;
 use auv_dgm::train::{RunOptions, extend_dir, resume_dir, train_to_dir};
 
 fn tiny(precision: Precision) -> Config {

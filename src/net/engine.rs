@@ -678,7 +678,7 @@ pub fn reverse_forward<T: Real>(
 }
 
 /// Interior (collocation) points with the coefficients of their HJB residual
-/// `r = g . d - |(g_3, g_4)| + c` (see [`crate::problem::SurrogateProblem::residual_coefficients`]).
+/// `r = g . d - |(g_3, g_4)| + c` (see [`crate::model::problem::SurrogateProblem::residual_coefficients`]).
 #[derive(Debug, Clone, Default)]
 pub struct InteriorBatch<T> {
     /// Inputs `(t, x, y, vx, vy)`, `n x 5`.

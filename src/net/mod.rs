@@ -324,7 +324,7 @@ impl<T: Real> DgmNet<T> {
     }
 
     /// `V(t, s)` at one point (see [`engine`] for batches).
-    pub fn value(&self, state: &crate::vehicle::State, time: f64) -> f64 {
+    pub fn value(&self, state: &crate::model::vehicle::State, time: f64) -> f64 {
         let x = [time, state[0], state[1], state[2], state[3]].map(T::of);
         let mut ws = engine::Workspace::new(&self.arch, 1);
         engine::forward(self, &x, 1, &mut ws.fwd);
@@ -332,7 +332,11 @@ impl<T: Real> DgmNet<T> {
     }
 
     /// `V` and its input gradient `dV/d(t, x, y, vx, vy)` at one point.
-    pub fn value_and_gradient(&self, state: &crate::vehicle::State, time: f64) -> (f64, [f64; 5]) {
+    pub fn value_and_gradient(
+        &self,
+        state: &crate::model::vehicle::State,
+        time: f64,
+    ) -> (f64, [f64; 5]) {
         let x = [time, state[0], state[1], state[2], state[3]].map(T::of);
         let mut ws = engine::Workspace::new(&self.arch, 1);
         engine::forward(self, &x, 1, &mut ws.fwd);

@@ -1,5 +1,5 @@
 //! The control query: `V` and `dV/dX` at one point, in f64, as fast as one core allows
-//! (issue #4, point 4). This is the path of [`crate::policy::DgmPolicy`], hence of `plan`,
+//! (issue #4, point 4). This is the path of [`crate::control::policy::DgmPolicy`], hence of `plan`,
 //! `evaluate` and `reproduce`.
 //!
 //! The maths are those of [`super::engine::forward`] and [`super::engine::input_gradient`] for
@@ -153,7 +153,7 @@ impl QueryNet {
     /// `V(t, s)` and `dV/d(t, x, y, vx, vy)` at one point (the output form applied).
     pub fn value_and_gradient(
         &self,
-        state: &crate::vehicle::State,
+        state: &crate::model::vehicle::State,
         time: f64,
         ws: &mut QueryWorkspace,
     ) -> (f64, [f64; INPUTS]) {

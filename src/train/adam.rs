@@ -2,8 +2,19 @@
 //! `m = b1 m + (1 - b1) g`, `v = b2 v + (1 - b2) g^2`,
 //! `p -= lr (m / (1 - b1^t)) / (sqrt(v / (1 - b2^t)) + eps)`.
 
-use crate::checkpoint::AdamState;
 use crate::net::Real;
+
+/// Adam's state: the moments and the moving average of the iterates (what a checkpoint stores
+/// to resume a run exactly).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdamState<T> {
+    /// First moments.
+    pub m: Vec<T>,
+    /// Second moments.
+    pub v: Vec<T>,
+    /// Moving average of the iterates (`training.average_decay`); empty when not used.
+    pub average: Vec<T>,
+}
 
 /// Adam's hyper-parameters and state.
 #[derive(Debug, Clone, PartialEq)]

@@ -6,13 +6,15 @@
 //! why it stopped.
 
 pub mod adam;
+pub mod checkpoint;
 pub mod observers;
+pub mod sampling;
 
-use crate::checkpoint::AdamState;
 use crate::config::{Config, Precision};
 use crate::net::engine::{InteriorBatch, LossParts, TerminalBatch, loss_and_gradient};
 use crate::net::{DgmNet, Real};
-use crate::sampling::Sampler;
+use crate::train::adam::AdamState;
+use crate::train::sampling::Sampler;
 use crate::{Error, Result};
 use adam::Adam;
 use rand::SeedableRng;
@@ -155,7 +157,7 @@ impl<T: Real> Trainer<T> {
         // On-policy sampling: the trajectory points of refresh `k / trajectory_refresh`.
         let on_policy = self.config.sampling.trajectory_fraction > 0.0;
         let refresh_every = self.config.sampling.trajectory_refresh.max(1);
-        let mut pool: Option<(u64, Vec<crate::sampling::Point>)> = None;
+        let mut pool: Option<(u64, Vec<crate::train::sampling::Point>)> = None;
         let start = Instant::now();
         let mut last = LossParts::default();
         let mut stop = StopReason::Completed;
@@ -172,7 +174,7 @@ impl<T: Real> Trainer<T> {
                         .map(|v| v.as_f64())
                         .collect(),
                 };
-                let points = crate::sampling::trajectory_pool(
+                let points = crate::train::sampling::trajectory_pool(
                     &model,
                     &self.config.dynamics(),
                     &self.config.sampling,
@@ -332,7 +334,7 @@ pub fn resume_dir(
         dir: dir.to_path_buf(),
     };
     let path = run.checkpoint();
-    let loaded = crate::checkpoint::load(&path)?;
+    let loaded = crate::train::checkpoint::load(&path)?;
     let config = loaded.info.config.clone().ok_or_else(|| {
         Error::checkpoint(
             &path,
@@ -378,7 +380,7 @@ pub fn extend_dir(dir: &Path, config: &Config, options: RunOptions) -> Result<Op
     let run = RunDir {
         dir: dir.to_path_buf(),
     };
-    let Ok(loaded) = crate::checkpoint::load(&run.checkpoint()) else {
+    let Ok(loaded) = crate::train::checkpoint::load(&run.checkpoint()) else {
         return Ok(None);
     };
     match &loaded.info.config {
@@ -392,7 +394,7 @@ pub fn extend_dir(dir: &Path, config: &Config, options: RunOptions) -> Result<Op
 
 fn continue_run(
     run: &RunDir,
-    loaded: crate::checkpoint::Loaded,
+    loaded: crate::train::checkpoint::Loaded,
     config: Config,
     options: RunOptions,
 ) -> Result<TrainResult> {

@@ -1,8 +1,8 @@
 //! Observers of a training run: progress bar, loss log, checkpoints.
 
 use super::{Observer, RunDir, StepReport, StopReason};
-use crate::checkpoint;
 use crate::net::Real;
+use crate::train::checkpoint;
 use crate::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -1,11 +1,11 @@
 //! Feedback policies `theta = pi(t, s)`. The simulator only knows this trait, so adding a
 //! policy never touches it.
 
+use crate::model::problem::optimal_control;
+use crate::model::vehicle::State;
 use crate::net::DgmNet;
 use crate::net::lanes::LaneNet;
 use crate::net::query::QueryNet;
-use crate::problem::optimal_control;
-use crate::vehicle::State;
 
 /// A state-feedback control law.
 pub trait Policy: Sync {

@@ -4,10 +4,10 @@
 //! values as the [`Preset::Paper`] defaults. A configuration file only needs the fields it
 //! changes: it is laid over the chosen preset.
 
-use crate::disturbance::{Disturbance, DisturbanceName};
+use crate::model::disturbance::{Disturbance, DisturbanceName};
+use crate::model::problem::{MinimumTimeProblem, RunningCost, SurrogateProblem};
+use crate::model::vehicle::Dynamics;
 use crate::net::{Architecture, Output};
-use crate::problem::{MinimumTimeProblem, RunningCost, SurrogateProblem};
-use crate::vehicle::Dynamics;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;

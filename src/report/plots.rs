@@ -3,11 +3,11 @@
 //! per-state cost differences. The font (DejaVu Sans, in `assets/`) is compiled in and, in the
 //! SVG files, embedded as a data URL, so the figures render the same on a fresh machine.
 
-use crate::disturbance::Disturbance;
+use crate::control::policy::DgmPolicy;
+use crate::control::simulate::Trajectory;
 use crate::fsutil::write_atomic;
-use crate::policy::DgmPolicy;
-use crate::problem::optimal_control;
-use crate::simulate::Trajectory;
+use crate::model::disturbance::Disturbance;
+use crate::model::problem::optimal_control;
 use crate::{Error, Result};
 use base64::Engine;
 use plotters::coord::Shift;
@@ -19,7 +19,7 @@ use std::sync::Once;
 
 /// Font family name used by every figure.
 pub const FONT: &str = "DejaVu Sans";
-static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static FONT_BYTES: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
 fn register_font() {

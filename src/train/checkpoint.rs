@@ -10,6 +10,7 @@
 use crate::config::Config;
 use crate::fsutil::write_atomic;
 use crate::net::{Architecture, DgmNet, INPUTS, Output, Real};
+use crate::train::adam::AdamState;
 use crate::{Error, Result};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use std::collections::HashMap;
@@ -29,17 +30,6 @@ pub struct ModelInfo {
     pub seconds: f64,
     /// All metadata of the file, as stored.
     pub metadata: HashMap<String, String>,
-}
-
-/// Adam's state as stored in a training checkpoint.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AdamState<T> {
-    /// First moments.
-    pub m: Vec<T>,
-    /// Second moments.
-    pub v: Vec<T>,
-    /// Moving average of the iterates (`training.average_decay`); empty when not used.
-    pub average: Vec<T>,
 }
 
 /// A loaded file: the network (in f64; exact for f32 files), its info and, for training
@@ -299,7 +289,7 @@ pub fn load(path: &Path) -> Result<Loaded> {
 mod tests {
     use super::*;
     use crate::config::Preset;
-    use crate::disturbance::DisturbanceName;
+    use crate::model::disturbance::DisturbanceName;
     use rand::SeedableRng;
 
     fn tmp(name: &str) -> std::path::PathBuf {

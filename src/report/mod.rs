@@ -1,16 +1,18 @@
 //! `reproduce`: the paper's whole study from one command, written up as `report.md` with
 //! Tables 1 and 2 beside the paper's own numbers, the figures, the settings and the timings.
 
-use crate::checkpoint;
+pub mod plots;
+
 use crate::config::{Config, Preset};
-use crate::disturbance::{Disturbance, DisturbanceName};
-use crate::evaluate::{Evaluation, Protocol, evaluate, read_initial_states};
+use crate::control::evaluate::{Evaluation, Protocol, evaluate, read_initial_states};
+use crate::control::policy::DgmPolicy;
 use crate::fsutil::write_atomic;
-use crate::plots::{self, LossCurve, TrajectorySet};
-use crate::policy::DgmPolicy;
+use crate::model::disturbance::{Disturbance, DisturbanceName};
+use crate::model::vehicle::{Dynamics, State};
+use crate::train::checkpoint;
 use crate::train::{RunDir, RunOptions, extend_dir, train_to_dir};
-use crate::vehicle::{Dynamics, State};
 use crate::{Error, Result};
+use plots::{LossCurve, TrajectorySet};
 use plotters::style::RGBColor;
 use rand::{Rng, SeedableRng};
 use std::collections::BTreeMap;
@@ -204,11 +206,11 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             if opts.progress {
                 eprintln!("optimum for {name}");
             }
-            let mut warm: Vec<&dyn crate::policy::Policy> = vec![&policy];
+            let mut warm: Vec<&dyn crate::control::policy::Policy> = vec![&policy];
             if let Some(a) = &authors_policy {
                 warm.push(a);
             }
-            let (ev, per_state) = crate::optimal::add_optimum(
+            let (ev, per_state) = crate::control::optimal::add_optimum(
                 run.evaluation.clone(),
                 &states,
                 &protocol,
@@ -237,8 +239,8 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             optimal_trajectories = per_state
                 .iter()
                 .zip(&states)
-                .map(|(o, s)| crate::simulate::Trajectory {
-                    states: crate::simulate::simulate_controls(
+                .map(|(o, s)| crate::control::simulate::Trajectory {
+                    states: crate::control::simulate::simulate_controls(
                         s,
                         &o.surrogate_controls,
                         &dynamics,
@@ -293,7 +295,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             &format!("Trajectories, {name} (first {k} initial states)"),
             &figdir.join(format!("trajectories_{name}")),
         )?);
-        let diffs = |c: &crate::evaluate::Comparison| {
+        let diffs = |c: &crate::control::evaluate::Comparison| {
             c.J_dgm
                 .iter()
                 .zip(&c.J_baseline)
@@ -437,7 +439,7 @@ fn write_report(
     let _ = writeln!(r, "## Verdict\n");
     for e in entries {
         let (s, o) = (&e.evaluation.surrogate, &e.evaluation.original);
-        let beat = |c: &crate::evaluate::Comparison| c.e < 0.0;
+        let beat = |c: &crate::control::evaluate::Comparison| c.e < 0.0;
         let _ = writeln!(
             r,
             "- **{}**: DGM {} the baseline on the surrogate cost (e = {:+.3}, improvement proportion {:.2}) and {} it on the reach time (e = {:+.3} s, proportion {:.2}).",
@@ -479,7 +481,7 @@ fn write_report(
             "e",
             "Improvement proportion",
         ];
-        type Getter = fn(&crate::evaluate::Comparison) -> Option<f64>;
+        type Getter = fn(&crate::control::evaluate::Comparison) -> Option<f64>;
         let optimal_rows: [(&str, Getter); 4] = [
             ("Average J optimal", |c| c.mean_J_optimal),
             ("DGM above optimal", |c| c.relative_gap_dgm),

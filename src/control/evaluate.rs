@@ -2,10 +2,10 @@
 //! closed-loop costs of a policy and of the baseline on many initial states, on the surrogate
 //! problem (Table 1) and on the original minimum-time problem (Table 2).
 
-use crate::policy::{Baseline, Policy};
-use crate::problem::{MinimumTimeProblem, RunningCost};
-use crate::simulate::{TimeGrid, Trajectory, rollout};
-use crate::vehicle::{Dynamics, State, distance};
+use crate::control::policy::{Baseline, Policy};
+use crate::control::simulate::{TimeGrid, Trajectory, rollout};
+use crate::model::problem::{MinimumTimeProblem, RunningCost};
+use crate::model::vehicle::{Dynamics, State, distance};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;

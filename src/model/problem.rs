@@ -1,7 +1,7 @@
 //! Optimal control problems: the surrogate fixed-horizon problem solved by DGM (eqs. 12–15) and
 //! the original minimum-time problem (eq. 10) that the controller is judged on.
 
-use crate::vehicle::{Dynamics, State, distance};
+use crate::model::vehicle::{Dynamics, State, distance};
 use serde::{Deserialize, Serialize};
 
 /// The running cost of the surrogate problem: `L(s) = tanh(k (d - d_th)) + b tanh(d - d_th)`,
@@ -184,7 +184,7 @@ impl MinimumTimeProblem {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::disturbance::{Disturbance, DisturbanceName};
+    use crate::model::disturbance::{Disturbance, DisturbanceName};
 
     #[test]
     fn running_cost_by_hand() {

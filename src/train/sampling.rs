@@ -6,9 +6,9 @@
 //! replaying the others (that is what makes `train --resume` exact).
 
 use crate::config::SamplingConfig;
+use crate::model::problem::SurrogateProblem;
 use crate::net::Real;
 use crate::net::engine::{InteriorBatch, TerminalBatch};
-use crate::problem::SurrogateProblem;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -149,12 +149,12 @@ pub const TRAJECTORY_JITTER: [f64; 3] = [0.05, 0.25, 0.1];
 /// own. The same network, seed and refresh give the same pool.
 pub fn trajectory_pool(
     net: &crate::net::DgmNet<f64>,
-    dynamics: &crate::vehicle::Dynamics,
+    dynamics: &crate::model::vehicle::Dynamics,
     config: &SamplingConfig,
     seed: u64,
     refresh: u64,
 ) -> Vec<Point> {
-    use crate::simulate::{TimeGrid, rollout};
+    use crate::control::simulate::{TimeGrid, rollout};
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7A0_0000_0000_0000);
     rng.set_stream(refresh + 1);
     let starts: Vec<[f64; 4]> = (0..config.trajectory_starts)
@@ -167,7 +167,7 @@ pub fn trajectory_pool(
             ]
         })
         .collect();
-    let policy = crate::policy::DgmPolicy::new(net.clone(), "on-policy");
+    let policy = crate::control::policy::DgmPolicy::new(net.clone(), "on-policy");
     let grid = TimeGrid::default();
     let nodes = grid.nodes();
     rollout(&starts, dynamics, &policy, &grid)
@@ -185,7 +185,7 @@ pub fn trajectory_pool(
 mod tests {
     use super::*;
     use crate::config::{Config, Preset};
-    use crate::disturbance::DisturbanceName;
+    use crate::model::disturbance::DisturbanceName;
 
     #[test]
     fn batches_are_reproducible_distinct_and_in_the_box() {
@@ -313,8 +313,8 @@ mod tests {
             assert!(tr[0][3..5].iter().all(|v| v.abs() <= 2.0));
             assert!((tr[1000][0] - 10.0).abs() < 1e-12);
             // Consecutive states one Euler step of the DGM control apart.
-            use crate::policy::Policy;
-            let policy = crate::policy::DgmPolicy::new(net.clone(), "p");
+            use crate::control::policy::Policy;
+            let policy = crate::control::policy::DgmPolicy::new(net.clone(), "p");
             for k in [0, 500] {
                 let st = [tr[k][1], tr[k][2], tr[k][3], tr[k][4]];
                 let mut u = [0.0];

@@ -3,9 +3,9 @@
 //! Following `hj_reachability`, the dynamics only state a *drift* and a *control effect*:
 //! `ds/dt = f(s) + B u(theta)` with `f(s) = (vx, vy, p_x - kf vx, p_y - kf vy)`,
 //! `B u = (0, 0, cos theta, sin theta)`. The Hamiltonian and the optimal control are derived from
-//! these once, in [`crate::problem`].
+//! these once, in [`crate::model::problem`].
 
-use crate::disturbance::Disturbance;
+use crate::model::disturbance::Disturbance;
 use serde::{Deserialize, Serialize};
 
 /// A vehicle state `(x, y, vx, vy)`: position (m) and velocity (m/s).
@@ -79,7 +79,7 @@ pub fn distance(state: &State) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::disturbance::DisturbanceName;
+    use crate::model::disturbance::DisturbanceName;
 
     #[test]
     fn euler_step_by_hand() {

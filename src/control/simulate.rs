@@ -1,8 +1,8 @@
 //! Closed-loop simulation: Euler steps of eq. (16) under a [`Policy`], in batch over many
 //! initial states, in parallel.
 
-use crate::policy::Policy;
-use crate::vehicle::{Dynamics, State};
+use crate::control::policy::Policy;
+use crate::model::vehicle::{Dynamics, State};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -123,8 +123,8 @@ pub fn simulate_controls(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::disturbance::Disturbance;
-    use crate::policy::Baseline;
+    use crate::control::policy::Baseline;
+    use crate::model::disturbance::Disturbance;
 
     #[test]
     fn grid_matches_the_authors() {
@@ -139,7 +139,7 @@ mod tests {
     #[test]
     fn batch_rollout_equals_one_by_one() {
         let d = Dynamics::new(Disturbance::preset(
-            crate::disturbance::DisturbanceName::Swirl,
+            crate::model::disturbance::DisturbanceName::Swirl,
         ));
         let init: Vec<State> = (0..13)
             .map(|i| [i as f64 - 6.0, 3.0 - i as f64 * 0.5, 0.1, -0.2])

@@ -14,10 +14,10 @@
 //! Both are multi-start: the closed-loop control sequences of the baseline and of every given
 //! policy, and the open-loop "full thrust at the initial bearing of the origin"; the best is kept.
 
-use crate::evaluate::{Protocol, reach_time, simpson_weights, surrogate_cost};
-use crate::policy::{Baseline, Policy};
-use crate::simulate::{Trajectory, rollout, simulate_controls};
-use crate::vehicle::{Dynamics, State};
+use crate::control::evaluate::{Protocol, reach_time, simpson_weights, surrogate_cost};
+use crate::control::policy::{Baseline, Policy};
+use crate::control::simulate::{Trajectory, rollout, simulate_controls};
+use crate::model::vehicle::{Dynamics, State};
 use argmin::core::{CostFunction, Executor, Gradient, State as _};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
@@ -32,7 +32,7 @@ pub enum Objective {
         /// Simpson weights of the `N + 1` nodes.
         weights: Vec<f64>,
         /// Running cost.
-        cost: crate::problem::RunningCost,
+        cost: crate::model::problem::RunningCost,
     },
     /// `x_M^2 + y_M^2` after the `M` controls given.
     FinalDistance,
@@ -308,7 +308,7 @@ pub fn optimise_state(
             let t = reach_time(
                 &traj(initial, &hu, dynamics, dt),
                 protocol.radius,
-                &crate::simulate::TimeGrid {
+                &crate::control::simulate::TimeGrid {
                     steps: hu.len().max(1),
                     ..*grid
                 },
@@ -316,7 +316,7 @@ pub fn optimise_state(
             (hu, t)
         }
     };
-    let surrogate_reach_time = crate::evaluate::reach_time(
+    let surrogate_reach_time = crate::control::evaluate::reach_time(
         &traj(initial, &surrogate_controls, dynamics, dt),
         protocol.radius,
         grid,
@@ -385,12 +385,12 @@ impl Optimum {
 /// Computes the optimum for `initial` with `policy` and the baseline as warm starts (with a
 /// progress bar when `progress`), and adds it to `evaluation`.
 pub fn add_optimum(
-    evaluation: crate::evaluate::Evaluation,
+    evaluation: crate::control::evaluate::Evaluation,
     initial: &[State],
     protocol: &Protocol,
     policies: &[&dyn Policy],
     progress: bool,
-) -> (crate::evaluate::Evaluation, Vec<StateOptimum>) {
+) -> (crate::control::evaluate::Evaluation, Vec<StateOptimum>) {
     let bar = progress.then(|| {
         let b = indicatif::ProgressBar::new(initial.len() as u64);
         b.set_style(
@@ -417,7 +417,7 @@ pub fn add_optimum(
         b.finish_and_clear();
     }
     let o = Optimum::from_states(&states);
-    let ev = crate::evaluate::Evaluation {
+    let ev = crate::control::evaluate::Evaluation {
         surrogate: evaluation.surrogate.with_optimal(o.surrogate.J_optimal),
         original: evaluation.original.with_optimal(o.original.J_optimal),
     };
@@ -427,7 +427,7 @@ pub fn add_optimum(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::disturbance::{Disturbance, DisturbanceName};
+    use crate::model::disturbance::{Disturbance, DisturbanceName};
 
     #[test]
     fn adjoint_gradient_matches_finite_differences() {
@@ -446,7 +446,7 @@ mod tests {
                 // A sharper training cost with the authors' smooth term blended in.
                 Objective::Surrogate {
                     weights: simpson_weights(&grid.nodes()),
-                    cost: crate::problem::RunningCost {
+                    cost: crate::model::problem::RunningCost {
                         gain: 5.0,
                         threshold: 0.5,
                         blend: 0.5,
@@ -529,13 +529,13 @@ mod tests {
             &OptimiserSettings::default(),
             &|| {},
         );
-        let b = crate::evaluate::evaluate(&states, &protocol, &Baseline);
+        let b = crate::control::evaluate::evaluate(&states, &protocol, &Baseline);
         for i in 0..2 {
             assert!(o[i].surrogate <= b.evaluation.surrogate.J_baseline[i] + 1e-9);
             assert!(o[i].reach_time <= b.evaluation.original.J_baseline[i] + 1e-9);
             // The reach time of the surrogate-optimal controls, recomputed independently, is
             // what the optimum records, and the minimum reach time is no later.
-            let t = crate::evaluate::reach_time(
+            let t = crate::control::evaluate::reach_time(
                 &traj(
                     &states[i],
                     &o[i].surrogate_controls,

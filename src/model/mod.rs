@@ -1,0 +1,6 @@
+//! The model of the world: the vehicle's dynamics (paper eq. 1), the disturbance fields
+//! (eqs. 2–4) and the optimal control problems posed on them (eqs. 10 and 12).
+
+pub mod disturbance;
+pub mod problem;
+pub mod vehicle;
