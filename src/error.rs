@@ -79,6 +79,14 @@ impl Error {
         }
     }
 
+    /// Shorthand for [`Error::Config`]: `message` about the configuration file `path`.
+    pub fn config(path: &std::path::Path, message: impl std::fmt::Display) -> Self {
+        Error::Config {
+            path: path.to_path_buf(),
+            message: message.to_string(),
+        }
+    }
+
     /// Shorthand for [`Error::Checkpoint`].
     pub fn checkpoint(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
         Error::Checkpoint {

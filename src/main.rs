@@ -2,7 +2,7 @@
 //! plan trajectories and reproduce the paper's study.
 
 use anyhow::{Context, Result, bail};
-use auv_dgm::config::{Config, Preset};
+use auv_dgm::config::{Config, Overrides, Preset};
 use auv_dgm::control::evaluate::{
     Protocol, evaluate, outside_domain, per_state_csv, read_initial_states, surrogate_cost,
 };
@@ -280,17 +280,15 @@ fn run(command: Command) -> Result<()> {
             let (result, dir) = if let Some(dir) = resume {
                 (resume_dir(&dir, steps, config.as_deref(), options)?, dir)
             } else {
-                let mut cfg = Config::preset(preset, disturbance);
-                if let Some(path) = &config {
-                    cfg = Config::overlay_file(&cfg, path)?;
-                }
-                if let Some(s) = steps {
-                    cfg.training.steps = s;
-                }
-                if let Some(s) = seed {
-                    cfg.seed = s;
-                }
-                cfg.validate()?;
+                let cfg = Config::assemble(
+                    &Config::preset(preset, disturbance),
+                    config.as_deref(),
+                    Overrides {
+                        steps,
+                        seed,
+                        ..Overrides::default()
+                    },
+                )?;
                 let dir = out.expect("clap requires --out without --resume");
                 (train_to_dir(&cfg, &dir, options)?, dir)
             };

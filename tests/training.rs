@@ -52,10 +52,10 @@ fn resume_gives_the_same_result_as_an_uninterrupted_run() {
         let precision = cfg.training.precision;
         let a = common::temp_dir(&format!("full_{v}_{precision:?}"));
         let b = common::temp_dir(&format!("split_{v}_{precision:?}"));
-        let ra = train_to_dir(&cfg, &a, RunOptions::default()).unwrap();
+        let ra = train_to_dir(&cfg.validated().unwrap(), &a, RunOptions::default()).unwrap();
         let mut short = cfg.clone();
         short.training.steps = 20;
-        train_to_dir(&short, &b, RunOptions::default()).unwrap();
+        train_to_dir(&short.validated().unwrap(), &b, RunOptions::default()).unwrap();
         // Simulate a crash after the checkpoint: extra log rows past step 20 must be dropped.
         let mut log = std::fs::read_to_string(b.join("losses.csv")).unwrap();
         log.push_str("21,1,1,2\n");
@@ -99,12 +99,12 @@ fn a_late_decay_added_on_resume_equals_the_run_planned_with_it() {
     planned.training.final_learning_rate = Some(planned.training.learning_rate / 10.0);
     planned.training.decay_start = 20;
     let a = common::temp_dir("late_decay_planned");
-    let ra = train_to_dir(&planned, &a, RunOptions::default()).unwrap();
+    let ra = train_to_dir(&planned.validated().unwrap(), &a, RunOptions::default()).unwrap();
     // Added later: 20 steps at constant lr, then resumed with the schedule laid over.
     let mut first = tiny(Precision::F32);
     first.training.steps = 20;
     let b = common::temp_dir("late_decay_added");
-    train_to_dir(&first, &b, RunOptions::default()).unwrap();
+    train_to_dir(&first.validated().unwrap(), &b, RunOptions::default()).unwrap();
     let overlay = b.join("late.toml");
     std::fs::write(
         &overlay,
@@ -123,7 +123,12 @@ fn a_late_decay_added_on_resume_equals_the_run_planned_with_it() {
     assert_eq!(mb.info.config.unwrap(), planned);
     // The decay changed something: without it the last 10 steps end elsewhere.
     let c = common::temp_dir("late_decay_none");
-    let rc = train_to_dir(&tiny(Precision::F32), &c, RunOptions::default()).unwrap();
+    let rc = train_to_dir(
+        &tiny(Precision::F32).validated().unwrap(),
+        &c,
+        RunOptions::default(),
+    )
+    .unwrap();
     assert_ne!(rc.last, ra.last);
     // Anything but [training] is refused, naming the file, and the run is left as it was.
     let bad = b.join("bad.toml");
@@ -156,21 +161,21 @@ fn a_late_decay_added_on_resume_equals_the_run_planned_with_it() {
     let mut longer = planned.clone();
     longer.training.steps = 35;
     assert!(
-        extend_dir(&b, &longer, RunOptions::default())
+        extend_dir(&b, &longer.validated().unwrap(), RunOptions::default())
             .unwrap()
             .is_none()
     );
     let mut more = planned.clone();
     more.training.steps = 30;
     more.training.checkpoint_every = 5;
-    let r = extend_dir(&b, &more, RunOptions::default())
+    let r = extend_dir(&b, &more.validated().unwrap(), RunOptions::default())
         .unwrap()
         .unwrap();
     assert_eq!(r.steps, 30);
     let mut other = planned;
     other.sampling.interior_points = 99;
     assert!(
-        extend_dir(&b, &other, RunOptions::default())
+        extend_dir(&b, &other.validated().unwrap(), RunOptions::default())
             .unwrap()
             .is_none()
     );
@@ -193,8 +198,8 @@ fn a_cost_gain_ramp_starts_from_its_first_gain() {
         common::temp_dir("ramp_fixed"),
         common::temp_dir("ramp_ramped"),
     );
-    train_to_dir(&fixed, &a, RunOptions::default()).unwrap();
-    train_to_dir(&ramped, &b, RunOptions::default()).unwrap();
+    train_to_dir(&fixed.validated().unwrap(), &a, RunOptions::default()).unwrap();
+    train_to_dir(&ramped.validated().unwrap(), &b, RunOptions::default()).unwrap();
     let (la, lb) = (
         common::read_csv(&a.join("losses.csv")),
         common::read_csv(&b.join("losses.csv")),
@@ -224,11 +229,11 @@ fn same_seed_same_run_other_seed_other_run() {
         common::temp_dir("s2"),
         common::temp_dir("s3"),
     );
-    train_to_dir(&cfg, &a, RunOptions::default()).unwrap();
-    train_to_dir(&cfg, &b, RunOptions::default()).unwrap();
+    train_to_dir(&cfg.validated().unwrap(), &a, RunOptions::default()).unwrap();
+    train_to_dir(&cfg.validated().unwrap(), &b, RunOptions::default()).unwrap();
     let mut other = cfg.clone();
     other.seed = 12;
-    train_to_dir(&other, &c, RunOptions::default()).unwrap();
+    train_to_dir(&other.validated().unwrap(), &c, RunOptions::default()).unwrap();
     let p = |d: &std::path::Path| {
         checkpoint::load(&d.join("model.safetensors"))
             .unwrap()
@@ -245,7 +250,7 @@ fn training_lowers_the_loss() {
     cfg.training.steps = 200;
     cfg.sampling.resample_every = 200;
     let d = common::temp_dir("lower");
-    train_to_dir(&cfg, &d, RunOptions::default()).unwrap();
+    train_to_dir(&cfg.validated().unwrap(), &d, RunOptions::default()).unwrap();
     let rows = common::read_csv(&d.join("losses.csv"));
     let first = rows[0][3];
     let last = rows[rows.len() - 1][3];
@@ -256,9 +261,9 @@ fn training_lowers_the_loss() {
 fn refuses_to_overwrite_an_existing_run() {
     let cfg = tiny(Precision::F32);
     let d = common::temp_dir("exists");
-    train_to_dir(&cfg, &d, RunOptions::default()).unwrap();
+    train_to_dir(&cfg.validated().unwrap(), &d, RunOptions::default()).unwrap();
     let before = std::fs::read(d.join("model.safetensors")).unwrap();
-    let e = train_to_dir(&cfg, &d, RunOptions::default())
+    let e = train_to_dir(&cfg.validated().unwrap(), &d, RunOptions::default())
         .unwrap_err()
         .to_string();
     assert!(
@@ -275,7 +280,7 @@ fn divergence_stops_with_a_clear_error_and_keeps_the_last_good_checkpoint() {
     cfg.training.checkpoint_every = 1;
     cfg.training.steps = 50;
     let d = common::temp_dir("diverge");
-    let e = train_to_dir(&cfg, &d, RunOptions::default()).unwrap_err();
+    let e = train_to_dir(&cfg.validated().unwrap(), &d, RunOptions::default()).unwrap_err();
     let msg = e.to_string();
     let auv_dgm::Error::Diverged { step, .. } = e else {
         panic!("expected divergence, got {msg}")

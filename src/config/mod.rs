@@ -12,259 +12,10 @@ use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Vehicle parameters.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct VehicleConfig {
-    /// Friction `kf` (1/s).
-    pub friction: f64,
-}
-
-impl Default for VehicleConfig {
-    fn default() -> Self {
-        VehicleConfig { friction: 0.5 }
-    }
-}
-
-/// The problems: surrogate running cost and horizon, and the minimum-time target radius.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ProblemConfig {
-    /// Gain `k` of the running cost `tanh(k (d - d_th))`.
-    pub cost_gain: f64,
-    /// Threshold `d_th` (m) of the running cost.
-    pub distance_threshold: f64,
-    /// Weight `b` of a smooth term `b tanh(d - d_th)` added to the running cost (0: the
-    /// authors' shape; see [`RunningCost`]).
-    pub cost_blend: f64,
-    /// Horizon `T` (s).
-    pub horizon: f64,
-    /// Radius (m) of the target disc of the minimum-time problem.
-    pub target_radius: f64,
-}
-
-impl Default for ProblemConfig {
-    fn default() -> Self {
-        ProblemConfig {
-            cost_gain: 1.0,
-            distance_threshold: 0.5,
-            cost_blend: 0.0,
-            horizon: 10.0,
-            target_radius: 0.5,
-        }
-    }
-}
-
-/// Where and how many training points are drawn.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SamplingConfig {
-    /// Interior (collocation) points per resampling.
-    pub interior_points: usize,
-    /// Terminal points (at `t = T`) per resampling.
-    pub terminal_points: usize,
-    /// Adam steps between resamplings.
-    pub resample_every: u64,
-    /// Interior time range `[t_min, t_max]` (the authors: `[1e-10 - 0.1 (T - 1e-10), T]` = `[-1, 10]`).
-    pub time: [f64; 2],
-    /// Range of `x` and of `y` (m).
-    pub position: [f64; 2],
-    /// Range of `vx` and of `vy` (m/s).
-    pub velocity: [f64; 2],
-    /// Share of interior points whose position is drawn uniformly in the disc of radius
-    /// `near_target_radius` around the target instead of in the box (0: the authors' uniform
-    /// sampling). Velocities and times are drawn as for the others.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub near_target_fraction: f64,
-    /// Radius (m) of that disc.
-    #[serde(default = "default_near_radius")]
-    pub near_target_radius: f64,
-    /// When set, the velocities of those near-target points are drawn uniformly in the disc of
-    /// this radius (m/s) instead of the box: the slow states of holding position at the target.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub near_target_speed: Option<f64>,
-    /// Share of the near-target points that get those slow velocities (the rest keep the box's
-    /// velocities); only with `near_target_speed`.
-    #[serde(default = "one", skip_serializing_if = "is_one")]
-    pub near_target_slow_share: f64,
-    /// Share of interior points (after the near-target ones) whose position is drawn uniformly
-    /// in the square `focus_position x focus_position` instead of the whole box: more points
-    /// where the evaluated trajectories run, while the box still holds where they may go
-    /// (0: none). Velocities and times are drawn as for the others.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub focus_fraction: f64,
-    /// Range of `x` and of `y` (m) of those points.
-    #[serde(default = "default_focus", skip_serializing_if = "is_default_focus")]
-    pub focus_position: [f64; 2],
-    /// Share of interior points (after the near-target and focus ones) drawn on the closed-loop
-    /// trajectories of the network being trained (on-policy sampling): the time and state of a
-    /// random step of one of [`SamplingConfig::trajectory_starts`] trajectories, moved by a
-    /// uniform jitter of up to 0.25 m, 0.1 m/s and 0.05 s per coordinate (0: none). The
-    /// trajectories start from states drawn as the paper's evaluation states are (`x, y` in
-    /// `[-8, 8]`, `vx, vy` in `[-2, 2]`, fresh ones at every refresh, never the reference
-    /// states) and run the evaluation grid (1000 steps of 0.01 s).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub trajectory_fraction: f64,
-    /// Adam steps between refreshes of those trajectories from the current model (the moving
-    /// average when one is kept). `training.checkpoint_every` must be a multiple of it, so a
-    /// resumed run rebuilds exactly the trajectories the uninterrupted one used.
-    #[serde(
-        default = "default_trajectory_refresh",
-        skip_serializing_if = "is_default_refresh"
-    )]
-    pub trajectory_refresh: u64,
-    /// Trajectories per refresh.
-    #[serde(
-        default = "default_trajectory_starts",
-        skip_serializing_if = "is_default_starts"
-    )]
-    pub trajectory_starts: usize,
-}
-
-fn default_trajectory_refresh() -> u64 {
-    2_000
-}
-
-fn is_default_refresh(v: &u64) -> bool {
-    *v == default_trajectory_refresh()
-}
-
-fn default_trajectory_starts() -> usize {
-    64
-}
-
-fn is_default_starts(v: &usize) -> bool {
-    *v == default_trajectory_starts()
-}
-
-fn default_focus() -> [f64; 2] {
-    [-10.0, 10.0]
-}
-
-fn is_default_focus(v: &[f64; 2]) -> bool {
-    *v == default_focus()
-}
-
-fn is_zero_u64(v: &u64) -> bool {
-    *v == 0
-}
-
-fn one() -> f64 {
-    1.0
-}
-
-fn is_one(v: &f64) -> bool {
-    *v == 1.0
-}
-
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
-}
-
-fn default_near_radius() -> f64 {
-    5.0
-}
-
-impl Default for SamplingConfig {
-    fn default() -> Self {
-        SamplingConfig {
-            interior_points: 10_000,
-            terminal_points: 10_000,
-            resample_every: 10,
-            time: [1e-10 - 0.1 * (10.0 - 1e-10), 10.0],
-            position: [-20.0, 20.0],
-            velocity: [-4.0, 4.0],
-            near_target_fraction: 0.0,
-            near_target_radius: default_near_radius(),
-            near_target_speed: None,
-            near_target_slow_share: 1.0,
-            focus_fraction: 0.0,
-            focus_position: default_focus(),
-            trajectory_fraction: 0.0,
-            trajectory_refresh: default_trajectory_refresh(),
-            trajectory_starts: default_trajectory_starts(),
-        }
-    }
-}
-
-/// Floating-point precision of training.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum Precision {
-    /// 32-bit (fast; the authors' TensorFlow precision).
-    F32,
-    /// 64-bit (for checks).
-    F64,
-}
-
-/// Optimiser and run length.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TrainingConfig {
-    /// Total Adam steps.
-    pub steps: u64,
-    /// Adam learning rate (at the first step).
-    pub learning_rate: f64,
-    /// Learning rate at the last step, reached by exponential decay
-    /// `lr_k = lr (final / lr)^((k - k0) / (steps - 1 - k0))` for `k >= k0 = decay_start`
-    /// (`lr` before it); absent: constant (the authors).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub final_learning_rate: Option<f64>,
-    /// Step `k0` at which the decay to `final_learning_rate` starts (0: from the first step; a
-    /// run of at most `k0 + 1` steps, `--steps` shortened, keeps the rate constant).
-    #[serde(default, skip_serializing_if = "is_zero_u64")]
-    pub decay_start: u64,
-    /// Exponential moving average of the iterates, `a = decay a + (1 - decay) p` after every
-    /// step (Polyak-Ruppert averaging in optax's `ema` form); the written model holds `a`.
-    /// Absent: the last iterate (the authors).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub average_decay: Option<f64>,
-    /// Adam `beta1`.
-    pub beta1: f64,
-    /// Adam `beta2`.
-    pub beta2: f64,
-    /// Adam `epsilon`.
-    pub epsilon: f64,
-    /// Precision of the training arithmetic.
-    pub precision: Precision,
-    /// Steps between checkpoints (a checkpoint is also written at the end).
-    pub checkpoint_every: u64,
-    /// Continuation in the running cost's gain: the batches of step `k` carry the cost
-    /// `tanh(k_k (d - d_th))` with `k_k = from (k_final / from)^(min(k, steps) / steps)`, rising
-    /// geometrically from `from` to `problem.cost_gain` over the first `steps` steps and held
-    /// there (absent: `problem.cost_gain` from the first step). A sharp cost is hard to learn
-    /// from scratch; starting from the smooth one lets the network follow it.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cost_gain_ramp: Option<GainRamp>,
-}
-
-/// A geometric ramp of the running cost's gain (see [`TrainingConfig::cost_gain_ramp`]).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GainRamp {
-    /// Gain at step 0.
-    pub from: f64,
-    /// Steps over which the gain rises to `problem.cost_gain`.
-    pub steps: u64,
-}
-
-impl Default for TrainingConfig {
-    fn default() -> Self {
-        TrainingConfig {
-            steps: 100_000,
-            learning_rate: 1e-4,
-            final_learning_rate: None,
-            decay_start: 0,
-            average_decay: None,
-            beta1: 0.9,
-            beta2: 0.999,
-            epsilon: 1e-8,
-            precision: Precision::F32,
-            checkpoint_every: 1000,
-            cost_gain_ramp: None,
-        }
-    }
-}
+mod sections;
+pub use sections::{
+    GainRamp, Precision, ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig,
+};
 
 /// A whole run: problem, network, sampling, training and seed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -291,6 +42,36 @@ pub struct Config {
     /// Optimiser and run length.
     #[serde(default)]
     pub training: TrainingConfig,
+}
+
+/// A configuration that passed [`Config::validate`]. Training takes only these, so a run's
+/// settings are checked once, where they are put together ([`Config::assemble`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Validated(Config);
+
+impl std::ops::Deref for Validated {
+    type Target = Config;
+    fn deref(&self) -> &Config {
+        &self.0
+    }
+}
+
+impl Validated {
+    /// The configuration itself.
+    pub fn into_inner(self) -> Config {
+        self.0
+    }
+}
+
+/// Settings given on the command line, which replace the configuration's.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// Total Adam steps.
+    pub steps: Option<u64>,
+    /// Seed.
+    pub seed: Option<u64>,
+    /// The disturbance field (`reproduce` trains each paper field whatever the file says).
+    pub disturbance: Option<Disturbance>,
 }
 
 fn default_disturbance() -> Disturbance {
@@ -325,48 +106,6 @@ impl Preset {
             Preset::Paper => "paper",
             Preset::Best => "best",
         }
-    }
-}
-
-impl TrainingConfig {
-    /// The learning rate of step `k` (0-based).
-    pub fn learning_rate_at(&self, k: u64) -> f64 {
-        match self.final_learning_rate {
-            Some(f) if self.steps > self.decay_start + 1 && k >= self.decay_start => {
-                let span = (self.steps - 1 - self.decay_start) as f64;
-                self.learning_rate
-                    * (f / self.learning_rate).powf((k - self.decay_start) as f64 / span)
-            }
-            _ => self.learning_rate,
-        }
-    }
-
-    /// The running cost's gain for the batches of step `k` (0-based), `problem.cost_gain =
-    /// target` at the end of [`TrainingConfig::cost_gain_ramp`].
-    pub fn cost_gain_at(&self, k: u64, target: f64) -> f64 {
-        match self.cost_gain_ramp {
-            Some(r) if r.steps > 0 && k < r.steps => {
-                r.from * (target / r.from).powf(k as f64 / r.steps as f64)
-            }
-            _ => target,
-        }
-    }
-
-    /// Whether a run of `self` that has done `done` steps is also the first `done` steps of a
-    /// run of `longer`: the same optimiser and precision and the same learning rate at every
-    /// step so far, with at least as many steps in all (only the schedule ahead and the
-    /// checkpoint interval may differ).
-    pub fn is_prefix_of(&self, longer: &TrainingConfig, done: u64) -> bool {
-        let same_optimiser = self.beta1 == longer.beta1
-            && self.beta2 == longer.beta2
-            && self.epsilon == longer.epsilon
-            && self.average_decay == longer.average_decay
-            && self.precision == longer.precision
-            && self.cost_gain_ramp == longer.cost_gain_ramp;
-        same_optimiser
-            && done <= self.steps
-            && done <= longer.steps
-            && (0..done).all(|k| self.learning_rate_at(k) == longer.learning_rate_at(k))
     }
 }
 
@@ -439,27 +178,59 @@ impl Config {
 
     /// Lays the TOML file at `path` over `base`: fields the file names replace those of `base`.
     /// Errors name the file, the line and the field.
-    pub fn overlay_file(base: &Config, path: &Path) -> Result<Config> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Self::overlay_str(base, &text, path)
+    pub fn overlay_file(base: &Config, path: &Path) -> Result<Validated> {
+        Self::assemble(base, Some(path), Overrides::default())
     }
 
     /// As [`Config::overlay_file`], from text; `origin` names the source in errors.
-    pub fn overlay_str(base: &Config, text: &str, origin: &Path) -> Result<Config> {
-        let cfg_err = |message: String| Error::Config {
-            path: origin.to_path_buf(),
-            message,
+    pub fn overlay_str(base: &Config, text: &str, origin: &Path) -> Result<Validated> {
+        Self::merge_str(base, text, origin)?
+            .validated()
+            .map_err(|e| Error::config(origin, e))
+    }
+
+    /// The configuration of a run: `base` with the TOML file `file` (if any) laid over it, then
+    /// the command line's `overrides`, checked once. Errors name the file, the line and the
+    /// field.
+    pub fn assemble(base: &Config, file: Option<&Path>, overrides: Overrides) -> Result<Validated> {
+        let mut cfg = match file {
+            Some(path) => {
+                let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+                Self::merge_str(base, &text, path)?
+            }
+            None => base.clone(),
         };
+        if let Some(s) = overrides.steps {
+            cfg.training.steps = s;
+        }
+        if let Some(s) = overrides.seed {
+            cfg.seed = s;
+        }
+        if let Some(d) = overrides.disturbance {
+            cfg.disturbance = d;
+        }
+        match file {
+            Some(path) => cfg.validated().map_err(|e| Error::config(path, e)),
+            None => cfg.validated(),
+        }
+    }
+
+    /// `base` with the TOML text laid over it, unchecked: errors on syntax, types and unknown
+    /// fields name `origin` and the line.
+    fn merge_str(base: &Config, text: &str, origin: &Path) -> Result<Config> {
+        let cfg_err = |e: &dyn std::fmt::Display| Error::config(origin, e);
         // First pass: the file alone, for line-accurate errors on unknown fields and types.
-        let _: Config = toml::from_str(text).map_err(|e| cfg_err(e.to_string()))?;
-        let file: toml::Table = toml::from_str(text).map_err(|e| cfg_err(e.to_string()))?;
-        let mut merged = toml::Table::try_from(base).map_err(|e| cfg_err(e.to_string()))?;
+        let _: Config = toml::from_str(text).map_err(|e| cfg_err(&e))?;
+        let file: toml::Table = toml::from_str(text).map_err(|e| cfg_err(&e))?;
+        let mut merged = toml::Table::try_from(base).map_err(|e| cfg_err(&e))?;
         merge(&mut merged, file);
-        let cfg: Config = merged
-            .try_into()
-            .map_err(|e: toml::de::Error| cfg_err(e.to_string()))?;
-        cfg.validate().map_err(|e| cfg_err(e.to_string()))?;
-        Ok(cfg)
+        merged.try_into().map_err(|e: toml::de::Error| cfg_err(&e))
+    }
+
+    /// This configuration, checked ([`Config::validate`]): what training takes.
+    pub fn validated(&self) -> Result<Validated> {
+        self.validate()?;
+        Ok(Validated(self.clone()))
     }
 
     /// The configuration as TOML text.
@@ -469,28 +240,27 @@ impl Config {
 
     /// Parses a whole configuration from TOML text (as stored in checkpoints).
     pub fn from_toml(text: &str, origin: &Path) -> Result<Config> {
-        let cfg: Config = toml::from_str(text).map_err(|e| Error::Config {
-            path: origin.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        cfg.validate().map_err(|e| Error::Config {
-            path: origin.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let cfg: Config = toml::from_str(text).map_err(|e| Error::config(origin, e))?;
+        cfg.validate().map_err(|e| Error::config(origin, e))?;
         Ok(cfg)
     }
 
-    /// Checks every value; the error names the field.
+    /// Checks every section ([`VehicleConfig::validate`], ..., each naming its fields), then
+    /// what ties the sections together; the error names the field.
     pub fn validate(&self) -> Result<()> {
-        self.surrogate().validate()?;
+        self.vehicle.validate()?;
+        self.disturbance.validate()?;
+        self.problem.validate()?;
         self.network.validate()?;
+        self.sampling.validate()?;
+        self.training.validate()?;
+        self.validate_links()
+    }
+
+    /// The checks across sections: the output form against the terminal points and the
+    /// horizon, the trajectory refresh against the checkpoint interval.
+    fn validate_links(&self) -> Result<()> {
         let s = &self.sampling;
-        if s.interior_points == 0 {
-            return Err(Error::invalid(
-                "sampling.interior_points",
-                "must be at least 1",
-            ));
-        }
         match self.network.output {
             Output::Value if s.terminal_points == 0 => {
                 return Err(Error::invalid(
@@ -510,170 +280,18 @@ impl Config {
             }
             _ => {}
         }
-        if let Some(d) = self.training.average_decay
-            && !(d > 0.0 && d < 1.0)
-        {
-            return Err(Error::invalid(
-                "training.average_decay",
-                format!("must be in (0, 1), got {d}"),
-            ));
-        }
-        if s.resample_every == 0 {
-            return Err(Error::invalid(
-                "sampling.resample_every",
-                "must be at least 1",
-            ));
-        }
-        for (name, r) in [
-            ("sampling.time", s.time),
-            ("sampling.position", s.position),
-            ("sampling.velocity", s.velocity),
-        ] {
-            if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
-                return Err(Error::invalid(
-                    name,
-                    format!("must be [low, high] with low < high, got {r:?}"),
-                ));
-            }
-        }
-        if !(0.0..=1.0).contains(&s.near_target_fraction) {
-            return Err(Error::invalid(
-                "sampling.near_target_fraction",
-                format!("must be in [0, 1], got {}", s.near_target_fraction),
-            ));
-        }
-        if let Some(v) = s.near_target_speed
-            && !(v.is_finite() && v > 0.0)
-        {
-            return Err(Error::invalid(
-                "sampling.near_target_speed",
-                format!("must be > 0, got {v}"),
-            ));
-        }
-        if !(0.0..=1.0).contains(&s.near_target_slow_share) {
-            return Err(Error::invalid(
-                "sampling.near_target_slow_share",
-                format!("must be in [0, 1], got {}", s.near_target_slow_share),
-            ));
-        }
-        if !(0.0..=1.0).contains(&s.focus_fraction)
-            || s.focus_fraction + s.near_target_fraction > 1.0
-        {
-            return Err(Error::invalid(
-                "sampling.focus_fraction",
-                format!(
-                    "must be in [0, 1] with focus_fraction + near_target_fraction <= 1, got {} (near_target_fraction {})",
-                    s.focus_fraction, s.near_target_fraction
-                ),
-            ));
-        }
-        if !(0.0..=1.0).contains(&s.trajectory_fraction)
-            || s.trajectory_fraction + s.focus_fraction + s.near_target_fraction > 1.0
-        {
-            return Err(Error::invalid(
-                "sampling.trajectory_fraction",
-                format!(
-                    "must be in [0, 1] with trajectory_fraction + focus_fraction + near_target_fraction <= 1, got {} (focus {}, near target {})",
-                    s.trajectory_fraction, s.focus_fraction, s.near_target_fraction
-                ),
-            ));
-        }
-        if s.trajectory_fraction > 0.0 {
-            if s.trajectory_refresh == 0 || s.trajectory_starts == 0 {
-                return Err(Error::invalid(
-                    "sampling.trajectory_refresh",
-                    format!(
-                        "trajectory_refresh and trajectory_starts must be at least 1, got {} and {}",
-                        s.trajectory_refresh, s.trajectory_starts
-                    ),
-                ));
-            }
-            if !self
+        if s.trajectory_fraction > 0.0
+            && !self
                 .training
                 .checkpoint_every
                 .is_multiple_of(s.trajectory_refresh)
-            {
-                return Err(Error::invalid(
-                    "sampling.trajectory_refresh",
-                    format!(
-                        "training.checkpoint_every ({}) must be a multiple of it ({}), so that a resumed run rebuilds the same trajectories",
-                        self.training.checkpoint_every, s.trajectory_refresh
-                    ),
-                ));
-            }
-        }
-        let [flo, fhi] = s.focus_position;
-        if !(flo.is_finite() && fhi.is_finite() && flo < fhi) {
-            return Err(Error::invalid(
-                "sampling.focus_position",
-                format!("must be [lo, hi] with lo < hi, got [{flo}, {fhi}]"),
-            ));
-        }
-        if !(s.near_target_radius.is_finite() && s.near_target_radius > 0.0) {
-            return Err(Error::invalid(
-                "sampling.near_target_radius",
-                format!("must be > 0, got {}", s.near_target_radius),
-            ));
-        }
-        let t = &self.training;
-        if !(t.learning_rate.is_finite() && t.learning_rate > 0.0) {
-            return Err(Error::invalid(
-                "training.learning_rate",
-                format!("must be > 0, got {}", t.learning_rate),
-            ));
-        }
-        if let Some(f) = t.final_learning_rate
-            && !(f.is_finite() && f > 0.0)
         {
             return Err(Error::invalid(
-                "training.final_learning_rate",
-                format!("must be > 0, got {f}"),
-            ));
-        }
-        if t.decay_start > 0 && t.final_learning_rate.is_none() {
-            return Err(Error::invalid(
-                "training.decay_start",
+                "sampling.trajectory_refresh",
                 format!(
-                    "is {} but no training.final_learning_rate is set to decay to",
-                    t.decay_start
+                    "training.checkpoint_every ({}) must be a multiple of it ({}), so that a resumed run rebuilds the same trajectories",
+                    self.training.checkpoint_every, s.trajectory_refresh
                 ),
-            ));
-        }
-        if let Some(r) = t.cost_gain_ramp {
-            if !(r.from.is_finite() && r.from > 0.0) {
-                return Err(Error::invalid(
-                    "training.cost_gain_ramp.from",
-                    format!("must be finite and > 0, got {}", r.from),
-                ));
-            }
-            if r.steps == 0 {
-                return Err(Error::invalid(
-                    "training.cost_gain_ramp.steps",
-                    "must be at least 1 (or leave cost_gain_ramp out for a fixed gain)",
-                ));
-            }
-        }
-        for (name, b) in [("training.beta1", t.beta1), ("training.beta2", t.beta2)] {
-            if !(0.0..1.0).contains(&b) {
-                return Err(Error::invalid(name, format!("must be in [0, 1), got {b}")));
-            }
-        }
-        if !(t.epsilon.is_finite() && t.epsilon > 0.0) {
-            return Err(Error::invalid(
-                "training.epsilon",
-                format!("must be > 0, got {}", t.epsilon),
-            ));
-        }
-        if t.checkpoint_every == 0 {
-            return Err(Error::invalid(
-                "training.checkpoint_every",
-                "must be at least 1",
-            ));
-        }
-        if !(self.problem.target_radius.is_finite() && self.problem.target_radius > 0.0) {
-            return Err(Error::invalid(
-                "problem.target_radius",
-                format!("must be > 0, got {}", self.problem.target_radius),
             ));
         }
         Ok(())
@@ -753,33 +371,6 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 mod tests {
     use super::*;
 
-    /// The ramp's gains against values worked out by hand: `2 (8 / 2)^(k / 4)`.
-    #[test]
-    fn cost_gain_ramp_is_geometric_then_held() {
-        let mut t = TrainingConfig {
-            cost_gain_ramp: Some(GainRamp {
-                from: 2.0,
-                steps: 4,
-            }),
-            ..TrainingConfig::default()
-        };
-        let want = [
-            2.0,
-            2.0 * 2f64.sqrt(),
-            4.0,
-            4.0 * 2f64.sqrt(),
-            8.0,
-            8.0,
-            8.0,
-        ];
-        for (k, w) in want.iter().enumerate() {
-            let g = t.cost_gain_at(k as u64, 8.0);
-            assert!((g - w).abs() < 1e-12, "step {k}: {g} vs {w}");
-        }
-        t.cost_gain_ramp = None;
-        assert_eq!(t.cost_gain_at(0, 8.0), 8.0);
-    }
-
     #[test]
     fn the_training_cost_is_described_when_changed() {
         let mut c = Config::preset(Preset::Quick, DisturbanceName::Current);
@@ -833,7 +424,7 @@ mod tests {
     }
 
     #[test]
-    fn cost_gain_ramp_is_validated_and_part_of_the_resumable_prefix() {
+    fn cost_gain_ramp_is_validated() {
         let mut c = Config::preset(Preset::Best, DisturbanceName::Swirl);
         c.training.cost_gain_ramp = Some(GainRamp {
             from: 0.0,
@@ -852,16 +443,6 @@ mod tests {
             steps: 10,
         });
         c.validate().unwrap();
-        let mut other = c.training;
-        other.cost_gain_ramp = Some(GainRamp {
-            from: 1.0,
-            steps: 20,
-        });
-        assert!(
-            !c.training.is_prefix_of(&other, 5),
-            "another ramp is another run"
-        );
-        assert!(c.training.is_prefix_of(&c.training, 5));
         // From TOML, with an unknown field refused.
         let t: TrainingConfig =
             toml::from_str("[cost_gain_ramp]\nfrom = 1.0\nsteps = 40000\n").unwrap();
@@ -1044,41 +625,31 @@ mod tests {
         assert_eq!(Config::from_toml(&b.to_toml(), Path::new("m")).unwrap(), b);
     }
 
+    /// The command line's settings win over the file's, and a value the checks refuse names
+    /// the file and the field.
     #[test]
-    fn learning_rate_decays_exponentially_to_its_final_value() {
-        let mut t = TrainingConfig {
-            steps: 101,
-            learning_rate: 1e-2,
-            ..TrainingConfig::default()
+    fn assemble_lays_file_then_overrides_and_checks_once() {
+        let dir = std::env::temp_dir().join(format!("auv_dgm_assemble_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("run.toml");
+        std::fs::write(&file, "seed = 4\n[training]\nsteps = 17\n").unwrap();
+        let base = Config::preset(Preset::Quick, DisturbanceName::Current);
+        let c = Config::assemble(&base, Some(&file), Overrides::default()).unwrap();
+        assert_eq!((c.seed, c.training.steps), (4, 17));
+        let over = Overrides {
+            steps: Some(5),
+            seed: Some(9),
+            disturbance: Some(Disturbance::preset(DisturbanceName::Swirl)),
         };
-        assert_eq!(t.learning_rate_at(50), 1e-2);
-        t.final_learning_rate = Some(1e-4);
-        assert!((t.learning_rate_at(0) - 1e-2).abs() < 1e-15);
-        assert!((t.learning_rate_at(50) - 1e-3).abs() < 1e-12);
-        assert!((t.learning_rate_at(100) - 1e-4).abs() < 1e-15);
-        // A late decay: constant up to step 60, then 1e-2 -> 1e-4 over steps 60..=100.
-        t.decay_start = 60;
-        assert_eq!(t.learning_rate_at(59), 1e-2);
-        assert!((t.learning_rate_at(60) - 1e-2).abs() < 1e-15);
-        assert!((t.learning_rate_at(80) - 1e-3).abs() < 1e-12);
-        assert!((t.learning_rate_at(100) - 1e-4).abs() < 1e-15);
-        // A constant-rate run of 60 steps is the start of that one, at any point, but not of
-        // a run that decays from the start, nor of one with another optimiser.
-        let constant = TrainingConfig {
-            steps: 60,
-            learning_rate: 1e-2,
-            ..TrainingConfig::default()
-        };
-        assert!(constant.is_prefix_of(&t, 60));
-        assert!(constant.is_prefix_of(&t, 10));
-        assert!(!t.is_prefix_of(&constant, 61));
-        let mut early = t;
-        early.decay_start = 0;
-        assert!(!constant.is_prefix_of(&early, 60));
-        assert!(constant.is_prefix_of(&early, 1));
-        let mut other = t;
-        other.beta2 = 0.99;
-        assert!(!constant.is_prefix_of(&other, 60));
+        let c = Config::assemble(&base, Some(&file), over).unwrap();
+        assert_eq!((c.seed, c.training.steps), (9, 5));
+        assert_eq!(c.disturbance, Disturbance::preset(DisturbanceName::Swirl));
+        std::fs::write(&file, "[vehicle]\nfriction = -1.0\n").unwrap();
+        let e = Config::assemble(&base, Some(&file), Overrides::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("run.toml") && e.contains("vehicle.friction"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

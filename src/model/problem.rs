@@ -130,39 +130,6 @@ impl SurrogateProblem {
         let f = self.dynamics.drift(state);
         ([1.0, f[0], f[1], f[2], f[3]], self.cost.at(state))
     }
-
-    /// Checks the problem's parameters.
-    pub fn validate(&self) -> crate::Result<()> {
-        self.dynamics.validate()?;
-        if !(self.horizon.is_finite() && self.horizon > 0.0) {
-            return Err(crate::Error::invalid(
-                "problem.horizon",
-                format!("must be finite and > 0, got {}", self.horizon),
-            ));
-        }
-        if !(self.cost.gain.is_finite() && self.cost.gain > 0.0) {
-            return Err(crate::Error::invalid(
-                "problem.cost_gain",
-                format!("must be finite and > 0, got {}", self.cost.gain),
-            ));
-        }
-        if !self.cost.threshold.is_finite() {
-            return Err(crate::Error::invalid(
-                "problem.distance_threshold",
-                format!("must be finite, got {}", self.cost.threshold),
-            ));
-        }
-        if !(self.cost.blend.is_finite() && self.cost.blend >= 0.0) {
-            return Err(crate::Error::invalid(
-                "problem.cost_blend",
-                format!(
-                    "must be finite and >= 0, got {} (0 leaves the cost tanh(k (d - d_th)))",
-                    self.cost.blend
-                ),
-            ));
-        }
-        Ok(())
-    }
 }
 
 /// The original problem (eq. 10): reach the target, `d < radius`, in minimum time.

@@ -58,17 +58,6 @@ impl Dynamics {
             state[3] + dt * d[3],
         ]
     }
-
-    /// Checks friction and disturbance parameters.
-    pub fn validate(&self) -> crate::Result<()> {
-        if !(self.friction.is_finite() && self.friction >= 0.0) {
-            return Err(crate::Error::invalid(
-                "vehicle.friction",
-                format!("must be finite and >= 0, got {}", self.friction),
-            ));
-        }
-        self.disturbance.validate()
-    }
 }
 
 /// Distance of a state's position to the origin, `d = sqrt(x^2 + y^2)`.

@@ -3,7 +3,7 @@
 
 pub mod plots;
 
-use crate::config::{Config, Preset};
+use crate::config::{Config, Overrides, Preset};
 use crate::control::evaluate::{Evaluation, Protocol, evaluate, read_initial_states};
 use crate::control::policy::DgmPolicy;
 use crate::fsutil::write_atomic;
@@ -125,12 +125,15 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                 (checkpoint::load(&p)?.net, None, None, None)
             }
             None => {
-                let mut cfg = Config::preset(opts.preset, name);
-                if let Some(p) = &opts.config {
-                    cfg = Config::overlay_file(&cfg, p)?;
-                    cfg.disturbance = Disturbance::preset(name);
-                }
-                cfg.seed = opts.seed;
+                let cfg = Config::assemble(
+                    &Config::preset(opts.preset, name),
+                    opts.config.as_deref(),
+                    Overrides {
+                        seed: Some(opts.seed),
+                        disturbance: Some(Disturbance::preset(name)),
+                        ..Overrides::default()
+                    },
+                )?;
                 let run = RunDir {
                     dir: out.join(format!("train_{name}")),
                 };
@@ -170,7 +173,12 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                 )?;
                 let net = checkpoint::load(&run.model())?.net;
                 let curve = plots::read_losses(&run.losses(), &format!("{name}: training losses"))?;
-                (net, Some(cfg), Some(curve), Some(result.seconds))
+                (
+                    net,
+                    Some(cfg.into_inner()),
+                    Some(curve),
+                    Some(result.seconds),
+                )
             }
         };
         let dynamics = config.as_ref().map_or_else(

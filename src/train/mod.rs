@@ -9,8 +9,9 @@ pub mod adam;
 pub mod checkpoint;
 pub mod observers;
 pub mod sampling;
+pub mod schedule;
 
-use crate::config::{Config, Precision};
+use crate::config::{Config, Overrides, Precision, Validated};
 use crate::net::engine::{InteriorBatch, LossParts, TerminalBatch, loss_and_gradient};
 use crate::net::{DgmNet, Real};
 use crate::train::adam::AdamState;
@@ -92,8 +93,8 @@ pub struct Trainer<T> {
 
 impl<T: Real> Trainer<T> {
     /// A fresh run: Glorot initialisation from the seed.
-    pub fn new(config: Config) -> Result<Self> {
-        config.validate()?;
+    pub fn new(config: Validated) -> Result<Self> {
+        let config = config.into_inner();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
         let net = DgmNet::glorot(config.network, &mut rng);
         let t = &config.training;
@@ -115,13 +116,13 @@ impl<T: Real> Trainer<T> {
 
     /// Continues a run from its parameters, Adam state and step count.
     pub fn resume(
-        config: Config,
+        config: Validated,
         net: DgmNet<T>,
         state: AdamState<T>,
         step: u64,
         seconds: f64,
     ) -> Result<Self> {
-        config.validate()?;
+        let config = config.into_inner();
         let t = &config.training;
         let mut adam = Adam::new(
             net.params.len(),
@@ -188,7 +189,7 @@ impl<T: Real> Trainer<T> {
             if current.as_ref().map(|c| c.0) != Some(b) {
                 // The gain of the batch's first step (a continuation, when configured).
                 sampler.problem.cost.gain =
-                    self.config.training.cost_gain_at(b * every, final_gain);
+                    schedule::cost_gain(&self.config.training, b * every, final_gain);
                 let (ib, tb) = sampler.batch::<T>(b, pool.as_ref().map(|p| &p.1[..]));
                 current = Some((b, ib, tb));
             }
@@ -212,7 +213,7 @@ impl<T: Real> Trainer<T> {
             }
             backup.copy_from_slice(&self.net.params);
             let adam_backup = self.adam.clone();
-            self.adam.learning_rate = self.config.training.learning_rate_at(k);
+            self.adam.learning_rate = schedule::learning_rate(&self.config.training, k);
             self.adam.update(&mut self.net.params, &grad);
             if let Some((name, i)) = self.net.first_non_finite() {
                 self.net.params.copy_from_slice(&backup);
@@ -296,7 +297,7 @@ pub struct RunOptions {
 
 /// Trains `config` into `dir` (fresh run), writing model, checkpoints, losses and config.
 /// Refuses to overwrite an existing run unless `options.force`.
-pub fn train_to_dir(config: &Config, dir: &Path, options: RunOptions) -> Result<TrainResult> {
+pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Result<TrainResult> {
     let run = RunDir {
         dir: dir.to_path_buf(),
     };
@@ -310,7 +311,6 @@ pub fn train_to_dir(config: &Config, dir: &Path, options: RunOptions) -> Result<
             ),
         ));
     }
-    config.validate()?;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes())?;
     match config.training.precision {
@@ -322,7 +322,7 @@ pub fn train_to_dir(config: &Config, dir: &Path, options: RunOptions) -> Result<
 /// Continues the run in `dir` from its checkpoint; `steps` (if given) replaces the total.
 /// The result equals that of an uninterrupted run with the same configuration. An `overlay`
 /// TOML file may change the `[training]` table (nothing else), as long as the steps already
-/// done keep their learning rates ([`crate::config::TrainingConfig::is_prefix_of`]): for
+/// done keep their learning rates ([`schedule::is_prefix`]): for
 /// example a late learning-rate decay (`final_learning_rate`, `decay_start`) and more steps.
 pub fn resume_dir(
     dir: &Path,
@@ -341,13 +341,14 @@ pub fn resume_dir(
             "metadata field `auv_dgm.config` is missing: not a checkpoint of ours",
         )
     })?;
-    let mut next = match overlay {
-        Some(file) => Config::overlay_file(&config, file)?,
-        None => config.clone(),
-    };
-    if let Some(s) = steps {
-        next.training.steps = s;
-    }
+    let next = Config::assemble(
+        &config,
+        overlay,
+        Overrides {
+            steps,
+            ..Overrides::default()
+        },
+    )?;
     if let Some(file) = overlay {
         check_extension(&config, &next, loaded.info.step).map_err(|message| Error::Config {
             path: file.to_path_buf(),
@@ -365,7 +366,7 @@ fn check_extension(old: &Config, new: &Config, done: u64) -> std::result::Result
     if same != *old {
         return Err("a resumed run can change only its [training] table (steps, learning-rate schedule, checkpoints); start a new run with --out to change the problem, network or sampling".into());
     }
-    if !old.training.is_prefix_of(&new.training, done) {
+    if !schedule::is_prefix(&old.training, &new.training, done) {
         return Err(format!(
             "the new [training] table must keep the {done} steps already done as they were (the same optimiser and the same learning rate at each; a decay must start at decay_start >= {done}) and have at least {done} steps"
         ));
@@ -376,7 +377,11 @@ fn check_extension(old: &Config, new: &Config, done: u64) -> std::result::Result
 /// When the run in `dir` is the beginning of a run of `config` (see [`resume_dir`]'s overlay
 /// rule), continues it as such and returns `Some`; `None` when there is no such run there
 /// (no checkpoint, or one of something else), leaving `dir` untouched.
-pub fn extend_dir(dir: &Path, config: &Config, options: RunOptions) -> Result<Option<TrainResult>> {
+pub fn extend_dir(
+    dir: &Path,
+    config: &Validated,
+    options: RunOptions,
+) -> Result<Option<TrainResult>> {
     let run = RunDir {
         dir: dir.to_path_buf(),
     };
@@ -395,7 +400,7 @@ pub fn extend_dir(dir: &Path, config: &Config, options: RunOptions) -> Result<Op
 fn continue_run(
     run: &RunDir,
     loaded: crate::train::checkpoint::Loaded,
-    config: Config,
+    config: Validated,
     options: RunOptions,
 ) -> Result<TrainResult> {
     let path = run.checkpoint();
@@ -405,7 +410,6 @@ fn continue_run(
             "tensors `adam.m`/`adam.v` are missing: not a training checkpoint",
         )
     })?;
-    config.validate()?;
     crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes())?;
     let step = loaded.info.step;
     let seconds = loaded.info.seconds;

@@ -1,0 +1,481 @@
+//! The sections of a run's configuration (`[vehicle]`, `[problem]`, `[sampling]`,
+//! `[training]`), each with its defaults (the authors' values) and its own checks. The
+//! `[disturbance]` and `[network]` sections are the model's [`crate::model::disturbance::Disturbance`]
+//! and the network's [`crate::net::Architecture`], which check themselves too.
+
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// Vehicle parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleConfig {
+    /// Friction `kf` (1/s).
+    pub friction: f64,
+}
+
+impl Default for VehicleConfig {
+    fn default() -> Self {
+        VehicleConfig { friction: 0.5 }
+    }
+}
+
+/// The problems: surrogate running cost and horizon, and the minimum-time target radius.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProblemConfig {
+    /// Gain `k` of the running cost `tanh(k (d - d_th))`.
+    pub cost_gain: f64,
+    /// Threshold `d_th` (m) of the running cost.
+    pub distance_threshold: f64,
+    /// Weight `b` of a smooth term `b tanh(d - d_th)` added to the running cost (0: the
+    /// authors' shape; see [`RunningCost`]).
+    pub cost_blend: f64,
+    /// Horizon `T` (s).
+    pub horizon: f64,
+    /// Radius (m) of the target disc of the minimum-time problem.
+    pub target_radius: f64,
+}
+
+impl Default for ProblemConfig {
+    fn default() -> Self {
+        ProblemConfig {
+            cost_gain: 1.0,
+            distance_threshold: 0.5,
+            cost_blend: 0.0,
+            horizon: 10.0,
+            target_radius: 0.5,
+        }
+    }
+}
+
+/// Where and how many training points are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SamplingConfig {
+    /// Interior (collocation) points per resampling.
+    pub interior_points: usize,
+    /// Terminal points (at `t = T`) per resampling.
+    pub terminal_points: usize,
+    /// Adam steps between resamplings.
+    pub resample_every: u64,
+    /// Interior time range `[t_min, t_max]` (the authors: `[1e-10 - 0.1 (T - 1e-10), T]` = `[-1, 10]`).
+    pub time: [f64; 2],
+    /// Range of `x` and of `y` (m).
+    pub position: [f64; 2],
+    /// Range of `vx` and of `vy` (m/s).
+    pub velocity: [f64; 2],
+    /// Share of interior points whose position is drawn uniformly in the disc of radius
+    /// `near_target_radius` around the target instead of in the box (0: the authors' uniform
+    /// sampling). Velocities and times are drawn as for the others.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub near_target_fraction: f64,
+    /// Radius (m) of that disc.
+    #[serde(default = "default_near_radius")]
+    pub near_target_radius: f64,
+    /// When set, the velocities of those near-target points are drawn uniformly in the disc of
+    /// this radius (m/s) instead of the box: the slow states of holding position at the target.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub near_target_speed: Option<f64>,
+    /// Share of the near-target points that get those slow velocities (the rest keep the box's
+    /// velocities); only with `near_target_speed`.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub near_target_slow_share: f64,
+    /// Share of interior points (after the near-target ones) whose position is drawn uniformly
+    /// in the square `focus_position x focus_position` instead of the whole box: more points
+    /// where the evaluated trajectories run, while the box still holds where they may go
+    /// (0: none). Velocities and times are drawn as for the others.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub focus_fraction: f64,
+    /// Range of `x` and of `y` (m) of those points.
+    #[serde(default = "default_focus", skip_serializing_if = "is_default_focus")]
+    pub focus_position: [f64; 2],
+    /// Share of interior points (after the near-target and focus ones) drawn on the closed-loop
+    /// trajectories of the network being trained (on-policy sampling): the time and state of a
+    /// random step of one of [`SamplingConfig::trajectory_starts`] trajectories, moved by a
+    /// uniform jitter of up to 0.25 m, 0.1 m/s and 0.05 s per coordinate (0: none). The
+    /// trajectories start from states drawn as the paper's evaluation states are (`x, y` in
+    /// `[-8, 8]`, `vx, vy` in `[-2, 2]`, fresh ones at every refresh, never the reference
+    /// states) and run the evaluation grid (1000 steps of 0.01 s).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub trajectory_fraction: f64,
+    /// Adam steps between refreshes of those trajectories from the current model (the moving
+    /// average when one is kept). `training.checkpoint_every` must be a multiple of it, so a
+    /// resumed run rebuilds exactly the trajectories the uninterrupted one used.
+    #[serde(
+        default = "default_trajectory_refresh",
+        skip_serializing_if = "is_default_refresh"
+    )]
+    pub trajectory_refresh: u64,
+    /// Trajectories per refresh.
+    #[serde(
+        default = "default_trajectory_starts",
+        skip_serializing_if = "is_default_starts"
+    )]
+    pub trajectory_starts: usize,
+}
+
+fn default_trajectory_refresh() -> u64 {
+    2_000
+}
+
+fn is_default_refresh(v: &u64) -> bool {
+    *v == default_trajectory_refresh()
+}
+
+fn default_trajectory_starts() -> usize {
+    64
+}
+
+fn is_default_starts(v: &usize) -> bool {
+    *v == default_trajectory_starts()
+}
+
+fn default_focus() -> [f64; 2] {
+    [-10.0, 10.0]
+}
+
+fn is_default_focus(v: &[f64; 2]) -> bool {
+    *v == default_focus()
+}
+
+fn is_zero_u64(v: &u64) -> bool {
+    *v == 0
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn is_one(v: &f64) -> bool {
+    *v == 1.0
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+fn default_near_radius() -> f64 {
+    5.0
+}
+
+impl Default for SamplingConfig {
+    fn default() -> Self {
+        SamplingConfig {
+            interior_points: 10_000,
+            terminal_points: 10_000,
+            resample_every: 10,
+            time: [1e-10 - 0.1 * (10.0 - 1e-10), 10.0],
+            position: [-20.0, 20.0],
+            velocity: [-4.0, 4.0],
+            near_target_fraction: 0.0,
+            near_target_radius: default_near_radius(),
+            near_target_speed: None,
+            near_target_slow_share: 1.0,
+            focus_fraction: 0.0,
+            focus_position: default_focus(),
+            trajectory_fraction: 0.0,
+            trajectory_refresh: default_trajectory_refresh(),
+            trajectory_starts: default_trajectory_starts(),
+        }
+    }
+}
+
+/// Floating-point precision of training.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// 32-bit (fast; the authors' TensorFlow precision).
+    F32,
+    /// 64-bit (for checks).
+    F64,
+}
+
+/// Optimiser and run length.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingConfig {
+    /// Total Adam steps.
+    pub steps: u64,
+    /// Adam learning rate (at the first step).
+    pub learning_rate: f64,
+    /// Learning rate at the last step, reached by exponential decay
+    /// `lr_k = lr (final / lr)^((k - k0) / (steps - 1 - k0))` for `k >= k0 = decay_start`
+    /// (`lr` before it); absent: constant (the authors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_learning_rate: Option<f64>,
+    /// Step `k0` at which the decay to `final_learning_rate` starts (0: from the first step; a
+    /// run of at most `k0 + 1` steps, `--steps` shortened, keeps the rate constant).
+    #[serde(default, skip_serializing_if = "is_zero_u64")]
+    pub decay_start: u64,
+    /// Exponential moving average of the iterates, `a = decay a + (1 - decay) p` after every
+    /// step (Polyak-Ruppert averaging in optax's `ema` form); the written model holds `a`.
+    /// Absent: the last iterate (the authors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub average_decay: Option<f64>,
+    /// Adam `beta1`.
+    pub beta1: f64,
+    /// Adam `beta2`.
+    pub beta2: f64,
+    /// Adam `epsilon`.
+    pub epsilon: f64,
+    /// Precision of the training arithmetic.
+    pub precision: Precision,
+    /// Steps between checkpoints (a checkpoint is also written at the end).
+    pub checkpoint_every: u64,
+    /// Continuation in the running cost's gain: the batches of step `k` carry the cost
+    /// `tanh(k_k (d - d_th))` with `k_k = from (k_final / from)^(min(k, steps) / steps)`, rising
+    /// geometrically from `from` to `problem.cost_gain` over the first `steps` steps and held
+    /// there (absent: `problem.cost_gain` from the first step). A sharp cost is hard to learn
+    /// from scratch; starting from the smooth one lets the network follow it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost_gain_ramp: Option<GainRamp>,
+}
+
+/// A geometric ramp of the running cost's gain (see [`TrainingConfig::cost_gain_ramp`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainRamp {
+    /// Gain at step 0.
+    pub from: f64,
+    /// Steps over which the gain rises to `problem.cost_gain`.
+    pub steps: u64,
+}
+
+impl Default for TrainingConfig {
+    fn default() -> Self {
+        TrainingConfig {
+            steps: 100_000,
+            learning_rate: 1e-4,
+            final_learning_rate: None,
+            decay_start: 0,
+            average_decay: None,
+            beta1: 0.9,
+            beta2: 0.999,
+            epsilon: 1e-8,
+            precision: Precision::F32,
+            checkpoint_every: 1000,
+            cost_gain_ramp: None,
+        }
+    }
+}
+
+impl VehicleConfig {
+    /// Checks the vehicle's parameters.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.friction.is_finite() && self.friction >= 0.0) {
+            return Err(Error::invalid(
+                "vehicle.friction",
+                format!("must be finite and >= 0, got {}", self.friction),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl ProblemConfig {
+    /// Checks the problems' parameters.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.horizon.is_finite() && self.horizon > 0.0) {
+            return Err(Error::invalid(
+                "problem.horizon",
+                format!("must be finite and > 0, got {}", self.horizon),
+            ));
+        }
+        if !(self.cost_gain.is_finite() && self.cost_gain > 0.0) {
+            return Err(Error::invalid(
+                "problem.cost_gain",
+                format!("must be finite and > 0, got {}", self.cost_gain),
+            ));
+        }
+        if !self.distance_threshold.is_finite() {
+            return Err(Error::invalid(
+                "problem.distance_threshold",
+                format!("must be finite, got {}", self.distance_threshold),
+            ));
+        }
+        if !(self.cost_blend.is_finite() && self.cost_blend >= 0.0) {
+            return Err(Error::invalid(
+                "problem.cost_blend",
+                format!(
+                    "must be finite and >= 0, got {} (0 leaves the cost tanh(k (d - d_th)))",
+                    self.cost_blend
+                ),
+            ));
+        }
+        if !(self.target_radius.is_finite() && self.target_radius > 0.0) {
+            return Err(Error::invalid(
+                "problem.target_radius",
+                format!("must be > 0, got {}", self.target_radius),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl SamplingConfig {
+    /// Checks the sampling section on its own (its consistency with the network and the
+    /// training schedule is checked by [`super::Config::validate`]).
+    pub fn validate(&self) -> Result<()> {
+        let s = self;
+        if s.interior_points == 0 {
+            return Err(Error::invalid(
+                "sampling.interior_points",
+                "must be at least 1",
+            ));
+        }
+        if s.resample_every == 0 {
+            return Err(Error::invalid(
+                "sampling.resample_every",
+                "must be at least 1",
+            ));
+        }
+        for (name, r) in [
+            ("sampling.time", s.time),
+            ("sampling.position", s.position),
+            ("sampling.velocity", s.velocity),
+        ] {
+            if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
+                return Err(Error::invalid(
+                    name,
+                    format!("must be [low, high] with low < high, got {r:?}"),
+                ));
+            }
+        }
+        if !(0.0..=1.0).contains(&s.near_target_fraction) {
+            return Err(Error::invalid(
+                "sampling.near_target_fraction",
+                format!("must be in [0, 1], got {}", s.near_target_fraction),
+            ));
+        }
+        if let Some(v) = s.near_target_speed
+            && !(v.is_finite() && v > 0.0)
+        {
+            return Err(Error::invalid(
+                "sampling.near_target_speed",
+                format!("must be > 0, got {v}"),
+            ));
+        }
+        if !(0.0..=1.0).contains(&s.near_target_slow_share) {
+            return Err(Error::invalid(
+                "sampling.near_target_slow_share",
+                format!("must be in [0, 1], got {}", s.near_target_slow_share),
+            ));
+        }
+        if !(0.0..=1.0).contains(&s.focus_fraction)
+            || s.focus_fraction + s.near_target_fraction > 1.0
+        {
+            return Err(Error::invalid(
+                "sampling.focus_fraction",
+                format!(
+                    "must be in [0, 1] with focus_fraction + near_target_fraction <= 1, got {} (near_target_fraction {})",
+                    s.focus_fraction, s.near_target_fraction
+                ),
+            ));
+        }
+        if !(0.0..=1.0).contains(&s.trajectory_fraction)
+            || s.trajectory_fraction + s.focus_fraction + s.near_target_fraction > 1.0
+        {
+            return Err(Error::invalid(
+                "sampling.trajectory_fraction",
+                format!(
+                    "must be in [0, 1] with trajectory_fraction + focus_fraction + near_target_fraction <= 1, got {} (focus {}, near target {})",
+                    s.trajectory_fraction, s.focus_fraction, s.near_target_fraction
+                ),
+            ));
+        }
+        if s.trajectory_fraction > 0.0 && (s.trajectory_refresh == 0 || s.trajectory_starts == 0) {
+            return Err(Error::invalid(
+                "sampling.trajectory_refresh",
+                format!(
+                    "trajectory_refresh and trajectory_starts must be at least 1, got {} and {}",
+                    s.trajectory_refresh, s.trajectory_starts
+                ),
+            ));
+        }
+        let [flo, fhi] = s.focus_position;
+        if !(flo.is_finite() && fhi.is_finite() && flo < fhi) {
+            return Err(Error::invalid(
+                "sampling.focus_position",
+                format!("must be [lo, hi] with lo < hi, got [{flo}, {fhi}]"),
+            ));
+        }
+        if !(s.near_target_radius.is_finite() && s.near_target_radius > 0.0) {
+            return Err(Error::invalid(
+                "sampling.near_target_radius",
+                format!("must be > 0, got {}", s.near_target_radius),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl TrainingConfig {
+    /// Checks the optimiser and schedule settings.
+    pub fn validate(&self) -> Result<()> {
+        let t = self;
+        if let Some(d) = t.average_decay
+            && !(d > 0.0 && d < 1.0)
+        {
+            return Err(Error::invalid(
+                "training.average_decay",
+                format!("must be in (0, 1), got {d}"),
+            ));
+        }
+        if !(t.learning_rate.is_finite() && t.learning_rate > 0.0) {
+            return Err(Error::invalid(
+                "training.learning_rate",
+                format!("must be > 0, got {}", t.learning_rate),
+            ));
+        }
+        if let Some(f) = t.final_learning_rate
+            && !(f.is_finite() && f > 0.0)
+        {
+            return Err(Error::invalid(
+                "training.final_learning_rate",
+                format!("must be > 0, got {f}"),
+            ));
+        }
+        if t.decay_start > 0 && t.final_learning_rate.is_none() {
+            return Err(Error::invalid(
+                "training.decay_start",
+                format!(
+                    "is {} but no training.final_learning_rate is set to decay to",
+                    t.decay_start
+                ),
+            ));
+        }
+        if let Some(r) = t.cost_gain_ramp {
+            if !(r.from.is_finite() && r.from > 0.0) {
+                return Err(Error::invalid(
+                    "training.cost_gain_ramp.from",
+                    format!("must be finite and > 0, got {}", r.from),
+                ));
+            }
+            if r.steps == 0 {
+                return Err(Error::invalid(
+                    "training.cost_gain_ramp.steps",
+                    "must be at least 1 (or leave cost_gain_ramp out for a fixed gain)",
+                ));
+            }
+        }
+        for (name, b) in [("training.beta1", t.beta1), ("training.beta2", t.beta2)] {
+            if !(0.0..1.0).contains(&b) {
+                return Err(Error::invalid(name, format!("must be in [0, 1), got {b}")));
+            }
+        }
+        if !(t.epsilon.is_finite() && t.epsilon > 0.0) {
+            return Err(Error::invalid(
+                "training.epsilon",
+                format!("must be > 0, got {}", t.epsilon),
+            ));
+        }
+        if t.checkpoint_every == 0 {
+            return Err(Error::invalid(
+                "training.checkpoint_every",
+                "must be at least 1",
+            ));
+        }
+        Ok(())
+    }
+}
