@@ -309,6 +309,39 @@ pub fn control_queries(batch: usize) -> QueryTimes {
     }
 }
 
+/// What `bench --inference` prints: [`control_queries`] on a batch of 10^4 states, the kernels
+/// that ran, and the lane engine's rate against this machine's f32 peak.
+pub fn inference_report() -> String {
+    let t = control_queries(10_000);
+    let threads = rayon::current_num_threads();
+    let mut text = format!(
+        "bench: control query, one state: median {:.2} us ({} kernel, 1 thread); through the policy: {:.2} us\n",
+        t.single * 1e6,
+        crate::net::query::kernel_name(),
+        t.single_policy * 1e6,
+    );
+    text.push_str(&format!(
+        "batch of 10000 states ({threads} threads): f64 policy path median {:.2} ms; f32 lane engine ({} build) median {:.2} ms; f32 row engine ({} GEMM, reference) median {:.2} ms; lanes / rows {:.3}\n",
+        t.batch_f64 * 1e3,
+        crate::net::lanes::LaneNet::kernel_name(),
+        t.batch_lanes * 1e3,
+        crate::net::gemm::kernel_name(),
+        t.batch_rows * 1e3,
+        t.batch_lanes / t.batch_rows
+    ));
+    let q = 10_000.0 * lane_query_flops(&Architecture::default());
+    text.push_str(&match peak_f32_gflops() {
+        Some((peak, unit)) => format!(
+            "lane engine: {:.2} GFLOP per batch (counted), {:.0} GFLOP/s; this machine's f32 peak {peak:.0} GFLOP/s ({unit} FMA, {threads} threads): at peak the batch would take {:.2} ms",
+            q / 1e9,
+            q / t.batch_lanes / 1e9,
+            q / peak / 1e6
+        ),
+        None => format!("lane engine: {:.2} GFLOP per batch (counted)", q / 1e9),
+    });
+    text
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

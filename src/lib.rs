@@ -11,12 +11,14 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod bench;
+pub mod cli;
 pub mod config;
 pub mod control;
 pub mod error;
 pub mod fsutil;
 pub mod model;
 pub mod net;
+pub mod progress;
 pub mod report;
 pub mod train;
 

@@ -150,13 +150,7 @@ fn optimum_bounds_the_authors_networks_and_the_baseline_on_the_reference_states(
         ));
         let policy = DgmPolicy::new(net, "dgm");
         let run = evaluate(&states, &protocol, &policy);
-        let (ev, _) = auv_dgm::control::optimal::add_optimum(
-            run.evaluation,
-            &states,
-            &protocol,
-            &[&policy],
-            false,
-        );
+        let (ev, _) = auv_dgm::control::optimal::add_optimum(&run, &states, &protocol, &[], false);
         for (part, c) in [("surrogate", &ev.surrogate), ("original", &ev.original)] {
             let v = c.lower_bound_violations.as_ref().unwrap();
             println!(

@@ -90,11 +90,13 @@ pub enum Preset {
     Quick,
     /// The authors' full recipe: 10^4 resamplings x 10 Adam steps at lr 1e-4, 10^4 + 10^4 points.
     Paper,
-    /// The recipe closest to the optimum (issue #6): `quick` run for 240,000 steps, with the
-    /// velocities of the near-target points drawn in the 1 m/s disc (the slow states of holding
-    /// position), the learning rate 1e-3 for 200,000 steps and then decaying exponentially to
-    /// 1e-4 at the last, checkpoints every 20,000 steps; about 20 minutes per disturbance on
-    /// two cores (see `docs/recipes.md`).
+    /// The recipe closest to the optimum: `quick` run for 80,000 steps with the velocities of
+    /// the near-target points drawn in the 1 m/s disc (the slow states of holding position),
+    /// 80% of the interior points on the closed-loop trajectories of the network being
+    /// trained, the learning rate 1e-3 for 60,000 steps and then decaying exponentially to
+    /// 1e-4, and the sharper training cost `tanh(k (d - 0.5)) + 0.1 tanh(d - 0.5)` reached by
+    /// continuation from `k = 1` over 40,000 steps; about 7 minutes per disturbance on two
+    /// cores (see `docs/recipes.md`).
     Best,
 }
 
@@ -648,7 +650,10 @@ mod tests {
         let e = Config::assemble(&base, Some(&file), Overrides::default())
             .unwrap_err()
             .to_string();
-        assert!(e.contains("run.toml") && e.contains("vehicle.friction"), "{e}");
+        assert!(
+            e.contains("run.toml") && e.contains("vehicle.friction"),
+            "{e}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -349,6 +349,96 @@ pub fn outside_domain(states: &[State], position: [f64; 2], velocity: [f64; 2]) 
         .collect()
 }
 
+/// A warning naming the states (index and CSV line) that lie outside the box the network was
+/// trained on (`config`'s sampling box, the authors' when `None`); `None` when all lie inside.
+pub fn outside_domain_warning(
+    states: &[State],
+    config: Option<&crate::config::Config>,
+    origin: &str,
+) -> Option<String> {
+    let s = config.map(|c| c.sampling).unwrap_or_default();
+    let out = outside_domain(states, s.position, s.velocity);
+    if out.is_empty() {
+        return None;
+    }
+    let list: Vec<String> = out
+        .iter()
+        .take(10)
+        .map(|i| format!("#{i} (line {})", i + 2))
+        .collect();
+    Some(format!(
+        "{origin}: {} state(s) lie outside the training domain x,y in {:?}, vx,vy in {:?}: {}{}; the network was not trained there",
+        out.len(),
+        s.position,
+        s.velocity,
+        list.join(", "),
+        if out.len() > 10 { ", ..." } else { "" }
+    ))
+}
+
+/// Initial states as CSV (`x,y,vx,vy`, full precision), as [`read_initial_states`] reads them.
+pub fn states_csv(states: &[State]) -> String {
+    let mut text = String::from("x,y,vx,vy\n");
+    for st in states {
+        text.push_str(&format!(
+            "{:.17},{:.17},{:.17},{:.17}\n",
+            st[0], st[1], st[2], st[3]
+        ));
+    }
+    text
+}
+
+impl Evaluation {
+    /// What `evaluate` prints: per problem the means, `e` and the improvement proportion and,
+    /// with the optimum, the gaps to it and the states that carry most of the excess; second,
+    /// warnings (states where a policy beat the optimiser).
+    pub fn summary(&self) -> (String, Vec<String>) {
+        let mut text = String::new();
+        let mut warnings = Vec::new();
+        for (name, c) in [
+            ("surrogate (Table 1)", &self.surrogate),
+            ("original (Table 2)", &self.original),
+        ] {
+            text.push_str(&format!(
+                "{name}: mean J DGM {:.4}, baseline {:.4}, e {:.4}, improvement proportion {:.2}\n",
+                c.mean_J_dgm, c.mean_J_baseline, c.e, c.improvement_proportion
+            ));
+            if let (Some(mo), Some(gd), Some(gb), Some(cl), Some(v)) = (
+                c.mean_J_optimal,
+                c.relative_gap_dgm,
+                c.relative_gap_baseline,
+                c.gap_closed_dgm,
+                &c.lower_bound_violations,
+            ) {
+                text.push_str(&format!(
+                    "  optimum {mo:.4}: DGM {:+.1}% above it, baseline {:+.1}%, DGM closes {:.0}% of the baseline's gap\n",
+                    100.0 * gd,
+                    100.0 * gb,
+                    100.0 * cl
+                ));
+                if !v.is_empty() {
+                    warnings.push(format!(
+                        "{name}: the optimiser missed the optimum at states {v:?} (a policy did better)"
+                    ));
+                }
+                let all = c.largest_shortfalls(usize::MAX);
+                let total: f64 = all.iter().map(|g| g.1).sum();
+                if total > 0.0 {
+                    let list: Vec<String> = all[..all.len().min(3)]
+                        .iter()
+                        .map(|&(i, g)| format!("{i} (+{g:.3}, {:.0}%)", 100.0 * g / total))
+                        .collect();
+                    text.push_str(&format!(
+                        "  largest shortfalls against the optimum (state, excess, share of all excess): {}\n",
+                        list.join(", ")
+                    ));
+                }
+            }
+        }
+        (text, warnings)
+    }
+}
+
 /// Writes per-state results as CSV; with the optimum (`evaluate --optimal`) two more columns,
 /// `J_surrogate_optimal` and `T_reach_optimal`.
 pub fn per_state_csv(initial: &[State], evaluation: &Evaluation) -> String {

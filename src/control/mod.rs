@@ -3,5 +3,6 @@
 
 pub mod evaluate;
 pub mod optimal;
+pub mod plan;
 pub mod policy;
 pub mod simulate;

@@ -14,7 +14,9 @@
 //! Both are multi-start: the closed-loop control sequences of the baseline and of every given
 //! policy, and the open-loop "full thrust at the initial bearing of the origin"; the best is kept.
 
-use crate::control::evaluate::{Protocol, reach_time, simpson_weights, surrogate_cost};
+use crate::control::evaluate::{
+    Evaluation, EvaluationRun, Protocol, reach_time, simpson_weights, surrogate_cost,
+};
 use crate::control::policy::{Baseline, Policy};
 use crate::control::simulate::{Trajectory, rollout, simulate_controls};
 use crate::model::vehicle::{Dynamics, State};
@@ -339,20 +341,39 @@ pub fn optimise(
     settings: &OptimiserSettings,
     progress: &(dyn Fn() + Sync),
 ) -> Vec<StateOptimum> {
-    let mut all: Vec<Vec<Trajectory>> = vec![rollout(
+    let mut runs: Vec<Vec<Trajectory>> = vec![rollout(
         initial,
         &protocol.dynamics,
         &Baseline,
         &protocol.grid,
     )];
     for p in policies {
-        all.push(rollout(initial, &protocol.dynamics, *p, &protocol.grid));
+        runs.push(rollout(initial, &protocol.dynamics, *p, &protocol.grid));
     }
+    let warm: Vec<&[Trajectory]> = runs.iter().map(|r| &r[..]).collect();
+    optimise_warm(initial, protocol, &warm, settings, progress)
+}
+
+/// Optima for many states, in parallel, from closed-loop trajectories already simulated:
+/// `warm[j][i]` is start `j`'s trajectory from state `i` (its controls are the start; the
+/// baseline's should be among them), followed by full thrust at the initial bearing of the
+/// origin. `progress` is called after each state.
+pub fn optimise_warm(
+    initial: &[State],
+    protocol: &Protocol,
+    warm: &[&[Trajectory]],
+    settings: &OptimiserSettings,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<StateOptimum> {
+    assert!(
+        warm.iter().all(|w| w.len() == initial.len()),
+        "one warm-start trajectory per state"
+    );
     initial
         .par_iter()
         .enumerate()
         .map(|(i, s)| {
-            let mut starts: Vec<Vec<f64>> = all.iter().map(|t| t[i].controls.clone()).collect();
+            let mut starts: Vec<Vec<f64>> = warm.iter().map(|t| t[i].controls.clone()).collect();
             starts.push(vec![(-s[1]).atan2(-s[0]); protocol.grid.steps]);
             let o = optimise_state(s, &starts, protocol, settings);
             progress();
@@ -361,7 +382,48 @@ pub fn optimise(
         .collect()
 }
 
+/// [`optimise_warm`] with the default settings and the tool's progress bar (when `progress`).
+pub fn optimise_with_progress(
+    initial: &[State],
+    protocol: &Protocol,
+    warm: &[&[Trajectory]],
+    progress: bool,
+) -> Vec<StateOptimum> {
+    let bar = crate::progress::bar(progress, "optimum ", initial.len() as u64, 0, "states");
+    let tick = || {
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    };
+    let states = optimise_warm(
+        initial,
+        protocol,
+        warm,
+        &OptimiserSettings::default(),
+        &tick,
+    );
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    states
+}
+
 impl Optimum {
+    /// What `optimal` prints: the mean optimal surrogate cost and minimum reach time over the
+    /// states, and how much later the surrogate-optimal controls reach.
+    pub fn summary(&self) -> String {
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let min_reach = mean(&self.original.J_optimal);
+        let surrogate_reach = mean(self.surrogate.reach_time.as_deref().unwrap_or_default());
+        format!(
+            "mean optimal surrogate cost {:.4}, mean minimum reach time {:.4} s (the surrogate-optimal controls reach in {:.4} s, {:+.2}%)",
+            mean(&self.surrogate.J_optimal),
+            min_reach,
+            surrogate_reach,
+            100.0 * (surrogate_reach / min_reach - 1.0),
+        )
+    }
+
     /// Collects per-state optima.
     pub fn from_states(states: &[StateOptimum]) -> Self {
         Optimum {
@@ -382,44 +444,31 @@ impl Optimum {
     }
 }
 
-/// Computes the optimum for `initial` with `policy` and the baseline as warm starts (with a
-/// progress bar when `progress`), and adds it to `evaluation`.
+/// The optimum for the states of `run`, warm-started from the closed-loop trajectories it
+/// already holds (the baseline's, then the policy's, then those of `more`), added to its
+/// evaluation; with a progress bar when `progress`.
 pub fn add_optimum(
-    evaluation: crate::control::evaluate::Evaluation,
+    run: &EvaluationRun,
     initial: &[State],
     protocol: &Protocol,
-    policies: &[&dyn Policy],
+    more: &[&[Trajectory]],
     progress: bool,
-) -> (crate::control::evaluate::Evaluation, Vec<StateOptimum>) {
-    let bar = progress.then(|| {
-        let b = indicatif::ProgressBar::new(initial.len() as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{spinner} optimum [{elapsed_precise}] {bar:30} {pos}/{len} states (eta {eta})",
-            )
-            .expect("valid template"),
-        );
-        b
-    });
-    let tick = || {
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-    };
-    let states = optimise(
-        initial,
-        protocol,
-        policies,
-        &OptimiserSettings::default(),
-        &tick,
-    );
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+) -> (Evaluation, Vec<StateOptimum>) {
+    let mut warm: Vec<&[Trajectory]> = vec![&run.baseline, &run.policy];
+    warm.extend_from_slice(more);
+    let states = optimise_with_progress(initial, protocol, &warm, progress);
     let o = Optimum::from_states(&states);
-    let ev = crate::control::evaluate::Evaluation {
-        surrogate: evaluation.surrogate.with_optimal(o.surrogate.J_optimal),
-        original: evaluation.original.with_optimal(o.original.J_optimal),
+    let ev = Evaluation {
+        surrogate: run
+            .evaluation
+            .surrogate
+            .clone()
+            .with_optimal(o.surrogate.J_optimal),
+        original: run
+            .evaluation
+            .original
+            .clone()
+            .with_optimal(o.original.J_optimal),
     };
     (ev, states)
 }

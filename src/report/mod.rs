@@ -203,9 +203,10 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                 }
             }
         };
-        let mut authors = authors_policy
+        let authors_run = authors_policy
             .as_ref()
-            .map(|a| evaluate(&states, &protocol, a).evaluation);
+            .map(|a| evaluate(&states, &protocol, a));
+        let mut authors = authors_run.as_ref().map(|r| r.evaluation.clone());
         let to = Instant::now();
         let mut optimal_trajectories = Vec::new();
         let mut optimal_seconds = None;
@@ -214,15 +215,13 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             if opts.progress {
                 eprintln!("optimum for {name}");
             }
-            let mut warm: Vec<&dyn crate::control::policy::Policy> = vec![&policy];
-            if let Some(a) = &authors_policy {
-                warm.push(a);
-            }
+            let more: Vec<&[crate::control::simulate::Trajectory]> =
+                authors_run.iter().map(|r| &r.policy[..]).collect();
             let (ev, per_state) = crate::control::optimal::add_optimum(
-                run.evaluation.clone(),
+                &run,
                 &states,
                 &protocol,
-                &warm,
+                &more,
                 opts.progress,
             );
             let n = per_state.len().max(1) as f64;

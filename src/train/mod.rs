@@ -50,6 +50,21 @@ pub struct TrainResult {
     pub stop: StopReason,
 }
 
+impl TrainResult {
+    /// What `train` prints: steps, seconds and the last losses, and where the model went.
+    pub fn summary(&self, model: &Path) -> String {
+        format!(
+            "trained {} steps in {:.1} s: loss {:.4e} (interior {:.4e}, terminal {:.4e}) -> {}",
+            self.steps,
+            self.seconds,
+            self.last.total(),
+            self.last.interior,
+            self.last.terminal,
+            model.display()
+        )
+    }
+}
+
 /// What observers see after each step.
 pub struct StepReport<'a, T> {
     /// Steps done (1-based index of the step just taken).

@@ -130,17 +130,7 @@ pub struct Progress {
 impl Progress {
     /// A bar for `total` steps starting at `start`; hidden when `show` is false.
     pub fn new(show: bool, total: u64, start: u64) -> Self {
-        let bar = show.then(|| {
-            let b = indicatif::ProgressBar::new(total);
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} steps  {msg}  (eta {eta})",
-                )
-                .expect("valid template"),
-            );
-            b.set_position(start);
-            b
-        });
+        let bar = crate::progress::bar(show, "", total, start, "steps");
         Progress { bar }
     }
 }

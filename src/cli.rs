@@ -1,0 +1,175 @@
+//! The command line's arguments (`clap`): one variant of [`Command`] per subcommand, with its
+//! help text. `main.rs` dispatches each to the library.
+
+use crate::config::{Precision, Preset};
+use crate::model::disturbance::DisturbanceName;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// `auv-dgm [--threads T] COMMAND ...`.
+#[derive(Parser)]
+#[command(
+    name = "auv-dgm",
+    version,
+    about = "Optimal AUV motion planning in ocean disturbances with the Deep Galerkin Method"
+)]
+pub struct Cli {
+    /// Worker threads (default: all cores).
+    #[arg(long, global = true)]
+    pub threads: Option<usize>,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Train a DGM value network on the surrogate problem.
+    Train {
+        /// Disturbance field (a [disturbance] table in --config replaces it).
+        #[arg(long, value_enum, default_value_t = DisturbanceName::Swirl)]
+        disturbance: DisturbanceName,
+        /// Recipe: `quick` (default, minutes), `best` (closest to the optimum) or `paper` (the
+        /// authors' full recipe).
+        #[arg(long, value_enum, default_value_t = Preset::Quick)]
+        preset: Preset,
+        /// TOML file laid over the preset (only the fields it names change); with --resume,
+        /// laid over the run's own configuration, and only its [training] table may change
+        /// (for example a late learning-rate decay).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Total Adam steps (overrides preset and config).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Seed of every random choice (overrides preset and config).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output directory: model.safetensors, checkpoint.safetensors, losses.csv, config.toml.
+        #[arg(long, required_unless_present = "resume")]
+        out: Option<PathBuf>,
+        /// Continue the run in this directory from its checkpoint.
+        #[arg(long, conflicts_with_all = ["out", "seed", "preset"])]
+        resume: Option<PathBuf>,
+        /// Replace an existing run in --out.
+        #[arg(long)]
+        force: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Evaluate a network in closed loop against the baseline (the paper's Tables 1 and 2).
+    Evaluate {
+        /// Network file (ours or the authors').
+        #[arg(long)]
+        model: PathBuf,
+        /// CSV of initial states with columns x,y,vx,vy.
+        #[arg(long)]
+        initial_states: PathBuf,
+        /// Disturbance, needed for networks whose metadata names none (the authors').
+        #[arg(long, value_enum)]
+        disturbance: Option<DisturbanceName>,
+        /// Output JSON (the shape of one entry of authors_results.json).
+        #[arg(long)]
+        json: PathBuf,
+        /// Optional per-state CSV.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Also compute the true optimum of both problems and the gaps to it.
+        #[arg(long)]
+        optimal: bool,
+    },
+    /// The true optimum of both problems for each initial state, by direct optimisation over the
+    /// whole control sequence (adjoint gradients, L-BFGS, multi-start).
+    Optimal {
+        /// Disturbance field.
+        #[arg(long, value_enum)]
+        disturbance: DisturbanceName,
+        /// CSV of initial states (x,y,vx,vy).
+        #[arg(long)]
+        initial_states: PathBuf,
+        /// Output JSON: surrogate and original, each with J_optimal and controls.
+        #[arg(long)]
+        json: PathBuf,
+        /// A network whose closed-loop controls serve as an extra warm start.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Plan one DGM trajectory from a state: time, state, control and cost so far.
+    Plan {
+        /// Network file.
+        #[arg(long)]
+        model: PathBuf,
+        /// Start state `x,y,vx,vy`.
+        #[arg(long, allow_hyphen_values = true)]
+        from: String,
+        /// Disturbance, for networks whose metadata names none.
+        #[arg(long, value_enum)]
+        disturbance: Option<DisturbanceName>,
+        /// Write the trajectory here instead of printing it.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+    },
+    /// Train (or load the authors' networks for) all three disturbances, evaluate, draw every
+    /// figure and write DIR/report.md.
+    Reproduce {
+        /// Recipe for training.
+        #[arg(long, value_enum, default_value_t = Preset::Quick)]
+        preset: Preset,
+        /// Use the authors' networks from this directory instead of training.
+        #[arg(long)]
+        authors: Option<PathBuf>,
+        /// Initial states (default: the reference states beside the authors' networks, or
+        /// ../shared/reference/initial_states.csv).
+        #[arg(long)]
+        initial_states: Option<PathBuf>,
+        /// Seed of the training runs.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// TOML file laid over the preset for every disturbance (its [disturbance] is ignored).
+        #[arg(long, conflicts_with = "authors")]
+        config: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// No progress bars.
+        #[arg(long)]
+        quiet: bool,
+        /// Compute the true optimum of both problems and the gaps to it (the default).
+        #[arg(long, overrides_with = "no_optimal")]
+        optimal: bool,
+        /// Skip the true optimum.
+        #[arg(long, overrides_with = "optimal")]
+        no_optimal: bool,
+    },
+    /// Draw initial states as the paper does (x, y ~ U[-8, 8] m, vx, vy ~ U[-2, 2] m/s) into a CSV.
+    SampleStates {
+        /// Number of states.
+        #[arg(long, default_value_t = 100)]
+        count: usize,
+        /// Seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output CSV (columns x,y,vx,vy).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Time full training steps (forward, derivatives, loss, gradients, Adam).
+    Bench {
+        /// Interior points (and as many terminal points).
+        #[arg(long, default_value_t = 10_000)]
+        points: usize,
+        /// Timed steps (after one warm-up step).
+        #[arg(long, default_value_t = 10)]
+        steps: usize,
+        /// Precision.
+        #[arg(long, value_enum, default_value_t = Precision::F32)]
+        precision: Precision,
+        /// Time control queries (one state; a batch of 10^4) instead of training steps.
+        #[arg(long)]
+        inference: bool,
+    },
+}
