@@ -82,9 +82,10 @@ fn main() -> anyhow::Result<()> {
             Ok((cost, num(3, "tau")?.unwrap_or(f64::INFINITY)))
         })
         .collect::<anyhow::Result<_>>()?;
-    let states = read_initial_states(Path::new(
-        &std::env::var("STATES").unwrap_or("../shared/reference/initial_states.csv".into()),
-    ))?;
+    let states = match std::env::var("STATES") {
+        Ok(path) => read_initial_states(Path::new(&path))?,
+        Err(_) => auv_dgm::reference::initial_states(),
+    };
     let protocol = Protocol::paper(Dynamics::new(Disturbance::preset(field)));
     let model = if model_dir.is_dir() {
         model_dir.join(format!("best_{field}.safetensors"))

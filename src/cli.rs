@@ -122,8 +122,8 @@ pub enum Command {
         /// Use the authors' networks from this directory instead of training.
         #[arg(long)]
         authors: Option<PathBuf>,
-        /// Initial states (default: the reference states beside the authors' networks, or
-        /// ../shared/reference/initial_states.csv).
+        /// Initial states (default: the `initial_states.csv` beside --authors' networks, else
+        /// the paper's 100 reference states, compiled in).
         #[arg(long)]
         initial_states: Option<PathBuf>,
         /// Seed of the training runs.

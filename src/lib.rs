@@ -19,6 +19,7 @@ pub mod fsutil;
 pub mod model;
 pub mod net;
 pub mod progress;
+pub mod reference;
 pub mod report;
 pub mod train;
 

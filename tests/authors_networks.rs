@@ -1,5 +1,5 @@
 //! The authors' trained networks load, and our forward pass and control reproduce their own
-//! TensorFlow outputs (`shared/reference/authors_values_*.csv`, `authors_controls_*.csv`).
+//! TensorFlow outputs (`reference/authors_values_*.csv`, `authors_controls_*.csv`).
 
 mod common;
 

@@ -395,11 +395,9 @@ fn reproduce_with_authors_and_with_tiny_training() {
             m.display()
         );
     }
-    // Beside networks trained here: the authors' networks (when the reference data is where
-    // `reproduce` looks for it) and the reach time of the surrogate optimum.
-    if std::path::Path::new("../shared/reference/authors_dgm_swirl.safetensors").exists() {
-        assert!(report.contains("beside the authors' networks"), "{report}");
-    }
+    // Beside networks trained here: the authors' networks (compiled in) and the reach time of
+    // the surrogate optimum.
+    assert!(report.contains("beside the authors' networks"), "{report}");
     assert!(
         report.contains("reach time of the surrogate-optimal controls"),
         "{report}"

@@ -1,6 +1,6 @@
 //! Run configuration (TOML), presets, and the problem it describes.
 //!
-//! Every setting of the authors' recipe (`shared/reference/README.md`) is here, with their
+//! Every setting of the authors' recipe (`reference/README.md`) is here, with their
 //! values as the [`Preset::Paper`] defaults. A configuration file only needs the fields it
 //! changes: it is laid over the chosen preset.
 

@@ -1,4 +1,4 @@
-//! Evaluation as in the paper's Section 4 and the authors' code (`shared/reference/README.md`):
+//! Evaluation as in the paper's Section 4 and the authors' code (`reference/README.md`):
 //! closed-loop costs of a policy and of the baseline on many initial states, on the surrogate
 //! problem (Table 1) and on the original minimum-time problem (Table 2).
 

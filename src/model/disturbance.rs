@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Machine epsilon of f64, added in the swirl field exactly as the authors' code does
-/// (`shared/reference/README.md`).
+/// (`reference/README.md`).
 pub const SWIRL_EPS: f64 = f64::EPSILON;
 
 /// A disturbance field. Parameters are named for what they mean; the paper's symbols are given.

@@ -1,5 +1,5 @@
 //! The DGM value network `V(t, x, y, vx, vy)` (paper Figure 1; Sirignano & Spiliopoulos 2018;
-//! exactly the authors' layers, `shared/reference/README.md`).
+//! exactly the authors' layers, `reference/README.md`).
 //!
 //! With `X = (t, x, y, vx, vy)` a row vector and `tanh` everywhere:
 //! - initial layer `S_1 = tanh(X W + b)`;

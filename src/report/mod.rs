@@ -76,11 +76,6 @@ pub fn paper_initial_states(n: usize, seed: u64) -> Vec<State> {
         .collect()
 }
 
-/// Default location of the reference data: `../shared/reference` from the working directory.
-pub fn default_reference_dir() -> PathBuf {
-    PathBuf::from("../shared/reference")
-}
-
 struct Entry {
     name: DisturbanceName,
     evaluation: Evaluation,
@@ -101,20 +96,16 @@ struct Entry {
 pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
     let out = &opts.out;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let (states, states_origin) = match &opts.initial_states {
-        Some(p) => (read_initial_states(p)?, p.display().to_string()),
-        None => {
-            let dir = opts.authors.clone().unwrap_or_else(default_reference_dir);
+    let (states, states_origin) = match (&opts.initial_states, &opts.authors) {
+        (Some(p), _) => (read_initial_states(p)?, p.display().to_string()),
+        (None, Some(dir)) if dir.join("initial_states.csv").exists() => {
             let p = dir.join("initial_states.csv");
-            if p.exists() {
-                (read_initial_states(&p)?, p.display().to_string())
-            } else {
-                (
-                    paper_initial_states(100, 2021),
-                    "100 states drawn as in the paper (x, y ~ U[-8, 8], vx, vy ~ U[-2, 2], seed 2021); no reference file was found".into(),
-                )
-            }
+            (read_initial_states(&p)?, p.display().to_string())
         }
+        (None, _) => (
+            crate::reference::initial_states(),
+            crate::reference::INITIAL_STATES_ORIGIN.to_string(),
+        ),
     };
     let figdir = out.join("figures");
     let mut entries = Vec::new();
@@ -194,14 +185,9 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         // reference directory has it, on the same states.
         let authors_policy = match &opts.authors {
             Some(_) => None,
-            None => {
-                let p = default_reference_dir().join(format!("authors_dgm_{name}.safetensors"));
-                if p.exists() {
-                    Some(DgmPolicy::new(checkpoint::load(&p)?.net, "authors' DGM"))
-                } else {
-                    None
-                }
-            }
+            None => crate::reference::authors_network(name)
+                .transpose()?
+                .map(|net| DgmPolicy::new(net, "authors' DGM")),
         };
         let authors_run = authors_policy
             .as_ref()
@@ -646,7 +632,7 @@ fn write_report(
             None => {
                 let _ = writeln!(
                     r,
-                    "### {}\n\nThe authors' network (their settings: `shared/reference/README.md`).\n",
+                    "### {}\n\nThe authors' network (their settings: `reference/README.md`).\n",
                     e.name
                 );
             }

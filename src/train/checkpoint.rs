@@ -152,7 +152,12 @@ fn read_floats(path: &Path, name: &str, view: &TensorView<'_>, want: &[usize]) -
 /// and checked against the metadata.
 pub fn load(path: &Path) -> Result<Loaded> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let st = SafeTensors::deserialize(&bytes).map_err(|e| {
+    load_bytes(&bytes, path)
+}
+
+/// [`load`] from the bytes of a file; `path` names it in errors.
+pub fn load_bytes(bytes: &[u8], path: &Path) -> Result<Loaded> {
+    let st = SafeTensors::deserialize(bytes).map_err(|e| {
         Error::checkpoint(
             path,
             format!(
@@ -160,7 +165,7 @@ pub fn load(path: &Path) -> Result<Loaded> {
             ),
         )
     })?;
-    let (_, header) = SafeTensors::read_metadata(&bytes)
+    let (_, header) = SafeTensors::read_metadata(bytes)
         .map_err(|e| Error::checkpoint(path, format!("unreadable header: {e}")))?;
     let metadata = header.metadata().clone().unwrap_or_default();
     let first = st.tensor("W").map_err(|_| {

@@ -3,14 +3,13 @@
 
 use std::path::PathBuf;
 
-/// `shared/reference`: `$AUV_DGM_REFERENCE`, else `../shared/reference` beside the checkout.
+/// The authors' reference files: the repository's `reference/`, or `$AUV_DGM_REFERENCE`
+/// ([`auv_dgm::reference::dir`]).
 pub fn reference_dir() -> PathBuf {
-    let dir = std::env::var_os("AUV_DGM_REFERENCE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference"));
+    let dir = auv_dgm::reference::dir();
     assert!(
         dir.join("authors_dgm_swirl.safetensors").exists(),
-        "the authors' reference data is not at {} (set AUV_DGM_REFERENCE)",
+        "the authors' reference data is not at {}",
         dir.display()
     );
     dir
