@@ -99,7 +99,7 @@ pub fn training_step(points: usize, steps: usize, precision: Precision) -> Resul
          {:.1} GFLOP/s ({:.2} GFLOP/step), peak memory {mem}, min {min:.4} s, max {max:.4} s, median {:.4} s/step",
         precision,
         rayon::current_num_threads(),
-        crate::net::gemm::kernel_name(),
+        crate::net::kernels::gemm::kernel_name(),
         flops / t.median / 1e9,
         flops / 1e9,
         t.median
@@ -130,15 +130,12 @@ pub fn lane_query_flops(arch: &Architecture) -> f64 {
 pub fn peak_f32_gflops() -> Option<(f64, &'static str)> {
     #[cfg(target_arch = "x86_64")]
     {
+        use crate::net::kernels::cpu::{Isa, isa};
         use rayon::prelude::*;
-        let unit = if std::arch::is_x86_feature_detected!("avx512f") {
-            "avx512"
-        } else if std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma")
-        {
-            "avx2+fma"
-        } else {
-            return None;
+        let unit = match isa() {
+            Isa::Avx512 => "avx512",
+            Isa::Avx2Fma => "avx2+fma",
+            Isa::Portable => return None,
         };
         const ITERS: u64 = 20_000_000;
         let threads = rayon::current_num_threads();
@@ -325,7 +322,7 @@ pub fn inference_report() -> String {
         t.batch_f64 * 1e3,
         crate::net::lanes::LaneNet::kernel_name(),
         t.batch_lanes * 1e3,
-        crate::net::gemm::kernel_name(),
+        crate::net::kernels::gemm::kernel_name(),
         t.batch_rows * 1e3,
         t.batch_lanes / t.batch_rows
     ));

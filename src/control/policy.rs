@@ -44,8 +44,8 @@ pub struct DgmPolicy {
     /// Name shown in tables.
     pub label: String,
     query: QueryNet,
-    /// The network laid out for [`DgmPolicy::velocity_gradients_f32`].
-    lanes: LaneNet,
+    /// The network laid out for [`DgmPolicy::velocity_gradients_f32`], made on first use.
+    lanes: std::sync::OnceLock<LaneNet>,
 }
 
 impl DgmPolicy {
@@ -53,7 +53,7 @@ impl DgmPolicy {
     pub fn new(net: DgmNet<f64>, label: impl Into<String>) -> Self {
         DgmPolicy {
             query: QueryNet::new(&net),
-            lanes: LaneNet::new(&net),
+            lanes: std::sync::OnceLock::new(),
             net,
             label: label.into(),
         }
@@ -89,10 +89,12 @@ impl DgmPolicy {
     /// lanes ([`LaneNet`]: blocks of 64 states, in parallel): several times the throughput of
     /// [`DgmPolicy::velocity_gradients`] for large batches, with f32 rounding (relative error
     /// of order `1e-6` in the gradient). For throughput work (value maps, many candidate
-    /// states); `evaluate`, `plan` and the tables stay on the f64 path, which reproduces the
-    /// authors' numbers.
+    /// states, the control maps of the report); `evaluate`, `plan` and the tables stay on the
+    /// f64 path, which reproduces the authors' numbers.
     pub fn velocity_gradients_f32(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
-        self.lanes.velocity_gradients(states, time)
+        self.lanes
+            .get_or_init(|| LaneNet::new(&self.net))
+            .velocity_gradients(states, time)
     }
 }
 

@@ -22,7 +22,8 @@
 //! Adjoints of backward quantities carry a `bar`, adjoints of forward quantities a `hat`.
 //! Each pass's formulas are written beside its code. All matrices are row-major, one row a point.
 
-use super::gemm::{Init, Term};
+use super::kernels::gemm::{self, Init, Term};
+use super::kernels::pack::stacked_transposes;
 use super::{DgmNet, INPUTS, Output, Real};
 use rayon::prelude::*;
 
@@ -39,76 +40,13 @@ fn zeros<T: Real>(n: usize) -> Vec<T> {
 /// `C[n x m] (+)= A[n x k] B[k x m]`, `A` with row stride `lda`, `B` row-major.
 #[allow(clippy::too_many_arguments)]
 fn mm<T: Real>(n: usize, k: usize, m: usize, a: &[T], lda: usize, b: &[T], c: &mut [T], acc: bool) {
-    assert!(a.len() >= (n - 1) * lda + k && b.len() >= k * m && c.len() >= n * m);
-    let beta = if acc { T::one() } else { T::zero() };
-    // SAFETY: the asserts above bound every access of the strided views.
-    unsafe {
-        T::gemm(
-            n,
-            k,
-            m,
-            T::one(),
-            a.as_ptr(),
-            lda as isize,
-            1,
-            b.as_ptr(),
-            m as isize,
-            1,
-            beta,
-            c.as_mut_ptr(),
-            m as isize,
-            1,
-        )
-    }
+    let init = if acc { Init::Keep } else { Init::Zero };
+    gemm::sum(n, m, &[Term::new(a, lda, k, b, m)], c, m, init);
 }
 
-/// What [`mm_sum`] starts `C` from.
-#[derive(Clone, Copy)]
-enum Start<'a, T> {
-    Zero,
-    Keep,
-    Bias(&'a [T]),
-}
-
-/// `C[n x m] = start + sum_t A_t B_t` in one pass over `C`, each term `(A_t, lda_t, k_t, B_t)`
-/// with `A_t` `n x k_t` (row stride `lda_t`) and `B_t` `k_t x m` row-major (at most 4 terms).
-fn mm_sum<T: Real>(
-    n: usize,
-    m: usize,
-    terms: &[(&[T], usize, usize, &[T])],
-    c: &mut [T],
-    start: Start<'_, T>,
-) {
-    assert!(terms.len() <= 4 && c.len() >= n * m);
-    let mut ts = [Term {
-        a: std::ptr::null::<T>(),
-        rsa: 0,
-        csa: 0,
-        b: std::ptr::null::<T>(),
-        ldb: 0,
-        k: 0,
-    }; 4];
-    for (t, &(a, lda, k, b)) in ts.iter_mut().zip(terms) {
-        assert!((n == 0 || a.len() >= (n - 1) * lda + k) && b.len() >= k * m);
-        *t = Term {
-            a: a.as_ptr(),
-            rsa: lda as isize,
-            csa: 1,
-            b: b.as_ptr(),
-            ldb: m as isize,
-            k,
-        };
-    }
-    let init = match start {
-        Start::Zero => Init::Zero,
-        Start::Keep => Init::Keep,
-        Start::Bias(b) => {
-            assert!(b.len() >= m);
-            Init::Bias(b.as_ptr())
-        }
-    };
-    // SAFETY: the asserts above bound every access of the strided views.
-    unsafe { T::gemm_sum(n, m, &ts[..terms.len()], c.as_mut_ptr(), m as isize, init) }
+/// `C[n x m] = init + sum_t A_t B_t` in one pass over `C` (`A_t` `n x k_t`, `B_t` `k_t x m`).
+fn mm_sum<T: Real>(n: usize, m: usize, terms: &[Term<'_, T>], c: &mut [T], init: Init<'_, T>) {
+    gemm::sum(n, m, terms, c, m, init);
 }
 
 /// `C[k x m] += A^T B` with `A` `n x k` (row stride `lda`) and `B` `n x m` (row stride `ldb`):
@@ -124,26 +62,14 @@ fn mm_at<T: Real>(
     ldb: usize,
     c: &mut [T],
 ) {
-    assert!(a.len() >= (n - 1) * lda + k && b.len() >= (n - 1) * ldb + m && c.len() >= k * m);
-    // SAFETY: A^T is read with strides (1, lda); bounds asserted above.
-    unsafe {
-        T::gemm(
-            k,
-            n,
-            m,
-            T::one(),
-            a.as_ptr(),
-            1,
-            lda as isize,
-            b.as_ptr(),
-            ldb as isize,
-            1,
-            T::one(),
-            c.as_mut_ptr(),
-            m as isize,
-            1,
-        )
-    }
+    gemm::sum(
+        k,
+        m,
+        &[Term::transposed(a, lda, n, b, ldb)],
+        c,
+        m,
+        Init::Keep,
+    );
 }
 
 /// `out[j] += sum_i a[i, j]` (bias gradients).
@@ -180,11 +106,7 @@ impl<T: Real> Transposed<T> {
         let (w, p, lay) = (net.arch.width, &net.params[..], &net.layout);
         let mut t = p.to_vec();
         let mut tr = |off: usize, rows: usize, cols: usize| {
-            for i in 0..rows {
-                for j in 0..cols {
-                    t[off + j * rows + i] = p[off + i * cols + j];
-                }
-            }
+            t[off..off + rows * cols].copy_from_slice(&stacked_transposes(p, &[off], rows, cols));
         };
         tr(lay.w0, INPUTS, w);
         for lo in &lay.layers {
@@ -312,8 +234,8 @@ impl<T: Real> Workspace<T> {
 pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<T>) {
     let (w, p, lay) = (net.arch.width, &net.params[..], &net.layout);
     // S_0 = tanh(X W + b)
-    let terms = [(x, INPUTS, INPUTS, &p[lay.w0..])];
-    mm_sum(n, w, &terms, &mut f.s[0], Start::Bias(&p[lay.b0..]));
+    let terms = [Term::new(x, INPUTS, INPUTS, &p[lay.w0..], w)];
+    mm_sum(n, w, &terms, &mut f.s[0], Init::ColumnBias(&p[lay.b0..]));
     tanh_inplace(&mut f.s[0][..n * w]);
     for (l, lo) in lay.layers.iter().enumerate() {
         let (s_lo, s_hi) = f.s.split_at_mut(l + 1);
@@ -324,10 +246,10 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
             .enumerate()
         {
             let terms = [
-                (x, INPUTS, INPUTS, &p[lo.u[k]..]),
-                (&s[..], w, w, &p[lo.w[k]..]),
+                Term::new(x, INPUTS, INPUTS, &p[lo.u[k]..], w),
+                Term::new(&s[..], w, w, &p[lo.w[k]..], w),
             ];
-            mm_sum(n, w, &terms, out, Start::Bias(&p[lo.b[k]..]));
+            mm_sum(n, w, &terms, out, Init::ColumnBias(&p[lo.b[k]..]));
             tanh_inplace(&mut out[..n * w]);
         }
         // Q = S * R; H = tanh(X Uh + Q Wh + bh)
@@ -337,10 +259,10 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
         }
         let h = &mut f.h[l];
         let terms = [
-            (x, INPUTS, INPUTS, &p[lo.u[3]..]),
-            (&q[..], w, w, &p[lo.w[3]..]),
+            Term::new(x, INPUTS, INPUTS, &p[lo.u[3]..], w),
+            Term::new(&q[..], w, w, &p[lo.w[3]..], w),
         ];
-        mm_sum(n, w, &terms, h, Start::Bias(&p[lo.b[3]..]));
+        mm_sum(n, w, &terms, h, Init::ColumnBias(&p[lo.b[3]..]));
         tanh_inplace(&mut h[..n * w]);
         // S' = (1 - G) * H + Z * S
         let (z, g) = (&f.z[l], &f.g[l]);
@@ -413,19 +335,19 @@ pub fn input_gradient<T: Real>(
             }
         }
         let terms = [
-            (&dz[..], w, w, &pt[lo.w[0]..]),
-            (&dg[..], w, w, &pt[lo.w[1]..]),
-            (&dr[..], w, w, &pt[lo.w[2]..]),
+            Term::new(&dz[..], w, w, &pt[lo.w[0]..], w),
+            Term::new(&dg[..], w, w, &pt[lo.w[1]..], w),
+            Term::new(&dr[..], w, w, &pt[lo.w[2]..], w),
         ];
-        mm_sum(n, w, &terms, sig, Start::Keep);
+        mm_sum(n, w, &terms, sig, Init::Keep);
         // g += dz Uz^T + dg Ug^T + dr Ur^T + dh Uh^T
         let terms = [
-            (&dz[..], w, w, &pt[lo.u[0]..]),
-            (&dg[..], w, w, &pt[lo.u[1]..]),
-            (&dr[..], w, w, &pt[lo.u[2]..]),
-            (&dh[..], w, w, &pt[lo.u[3]..]),
+            Term::new(&dz[..], w, w, &pt[lo.u[0]..], INPUTS),
+            Term::new(&dg[..], w, w, &pt[lo.u[1]..], INPUTS),
+            Term::new(&dr[..], w, w, &pt[lo.u[2]..], INPUTS),
+            Term::new(&dh[..], w, w, &pt[lo.u[3]..], INPUTS),
         ];
-        mm_sum(n, INPUTS, &terms, &mut b.gx, Start::Keep);
+        mm_sum(n, INPUTS, &terms, &mut b.gx, Init::Keep);
     }
     // d0 = sigma_0 (1 - S_0^2); g += d0 W^T
     let (s0, sig0, d0) = (&f.s[0], &b.sig[0], &mut b.d0);
@@ -493,10 +415,10 @@ pub fn reverse_input_gradient<T: Real>(
             .enumerate()
         {
             let terms = [
-                (&sigbar[..], w, w, &p[lo.w[k]..]),
-                (&gb[..], INPUTS, INPUTS, &p[lo.u[k]..]),
+                Term::new(&sigbar[..], w, w, &p[lo.w[k]..], w),
+                Term::new(&gb[..], INPUTS, INPUTS, &p[lo.u[k]..], w),
             ];
-            mm_sum(n, w, &terms, db, Start::Zero);
+            mm_sum(n, w, &terms, db, Init::Zero);
             mm_at(n, w, w, sigbar, w, d, w, &mut grad[lo.w[k]..]);
             mm_at(n, INPUTS, w, gb, INPUTS, d, w, &mut grad[lo.u[k]..]);
         }
@@ -519,10 +441,10 @@ pub fn reverse_input_gradient<T: Real>(
         }
         // From dQ = dh Wh^T: dh_bar = g_bar Uh + dQ_bar Wh; Wh_grad += dQ_bar^T dh.
         let terms = [
-            (&gb[..], INPUTS, INPUTS, &p[lo.u[3]..]),
-            (&qb[..], w, w, &p[lo.w[3]..]),
+            Term::new(&gb[..], INPUTS, INPUTS, &p[lo.u[3]..], w),
+            Term::new(&qb[..], w, w, &p[lo.w[3]..], w),
         ];
-        mm_sum(n, w, &terms, hb, Start::Zero);
+        mm_sum(n, w, &terms, hb, Init::Zero);
         mm_at(n, w, w, qb, w, dh, w, &mut grad[lo.w[3]..]);
         // From dz = sigma' S (1 - Z^2), dg = -sigma' H (1 - G^2), dh = sigma' (1 - G) (1 - H^2)
         // and sigma = sigma' Z + ...: the adjoints of Z, G, H, S and sigma'.
@@ -657,11 +579,11 @@ pub fn reverse_forward<T: Real>(
             colsum_acc(n, w, ak, &mut grad[lo.b[k]..]);
         }
         let terms = [
-            (&az[..], w, w, &pt[lo.w[0]..]),
-            (&ag[..], w, w, &pt[lo.w[1]..]),
-            (&ar[..], w, w, &pt[lo.w[2]..]),
+            Term::new(&az[..], w, w, &pt[lo.w[0]..], w),
+            Term::new(&ag[..], w, w, &pt[lo.w[1]..], w),
+            Term::new(&ar[..], w, w, &pt[lo.w[2]..], w),
         ];
-        mm_sum(n, w, &terms, s_hat, Start::Keep);
+        mm_sum(n, w, &terms, s_hat, Init::Keep);
     }
     // From S_0 = tanh(X W + b): a_0 = S_0_hat (1 - S_0^2); W_grad += X^T a_0; b_grad += sum a_0.
     let (s0, sh0) = (&f.s[0], &a.s_hat[0]);
@@ -889,7 +811,7 @@ impl<T: Real> Group<'_, T> {
     /// and adds the group's gradient to `g`.
     fn run(&self, ws: &mut Workspace<T>, g: &mut [T]) -> (f64, f64) {
         #[cfg(target_arch = "x86_64")]
-        if super::gemm::kernel_name() == "avx512" {
+        if super::kernels::cpu::isa() == super::kernels::cpu::Isa::Avx512 {
             // SAFETY: AVX-512F was detected on this processor.
             return unsafe { self.run_avx512(ws, g) };
         }

@@ -31,7 +31,14 @@
 //! vectorises its lane loop) and the exp-based `tanh`; both builds are tested against the f64
 //! engine.
 
-use super::{DgmNet, INPUTS, Output, real::tanh_f32_generic};
+use super::kernels::cpu::{Isa, isa};
+use super::kernels::gemm::{self, Init, Term};
+use super::kernels::madd;
+use super::kernels::pack::{side_by_side, stacked_transposes};
+use super::kernels::tanh::tanh_f32_generic;
+#[cfg(target_arch = "x86_64")]
+use super::kernels::tanh::tanh_f32_rational_avx512;
+use super::{DgmNet, INPUTS, Output};
 
 /// Points per block: the SIMD lanes of one tile row (4 AVX-512 vectors of 16).
 pub const BLOCK: usize = 64;
@@ -102,43 +109,6 @@ pub struct LaneNet {
     layers: Vec<LaneLayer>,
 }
 
-/// What a product's output starts from.
-#[derive(Clone, Copy)]
-enum Init<'a> {
-    /// `C = A B`.
-    Zero,
-    /// `C += A B`.
-    Keep,
-    /// `C = bias + A B`, `bias[i]` on every lane of row `i`.
-    Bias(&'a [f32]),
-}
-
-/// One product `A B` of a sum: `A` is `rows x k` with row stride `lda`, `B` is `k x BLOCK`.
-#[derive(Clone, Copy)]
-struct Term<'a> {
-    a: &'a [f32],
-    lda: usize,
-    k: usize,
-    b: &'a [f32],
-}
-
-impl<'a> Term<'a> {
-    /// `A` (`rows x k`, row-major, contiguous) times `B`.
-    fn new(a: &'a [f32], k: usize, b: &'a [f32]) -> Self {
-        Term { a, lda: k, k, b }
-    }
-    /// The state columns (inputs 1..5) of `A` (`rows x 5`) times the block's states `x`: the
-    /// time column, the same for the whole batch, is folded into the biases ([`Biases`]).
-    fn state(a: &'a [f32], x: &'a [f32]) -> Self {
-        Term {
-            a: &a[1..],
-            lda: INPUTS,
-            k: STATE,
-            b: x,
-        }
-    }
-}
-
 /// Inputs other than time: `(x, y, vx, vy)`.
 const STATE: usize = INPUTS - 1;
 
@@ -195,49 +165,30 @@ impl LaneNet {
         let p: Vec<f32> = net.params.iter().map(|v| v.as_f64() as f32).collect();
         let p = &p[..];
         let lay = &net.layout;
-        // The `rows x w` tensors at `offs` (row-major), transposed and stacked: row `k w + i`
-        // holds unit `i` of tensor `k` over its `rows` inputs.
-        let transposed = |offs: &[usize], rows: usize| -> Vec<f32> {
-            offs.iter()
-                .flat_map(|&o| (0..w).flat_map(move |i| (0..rows).map(move |q| p[o + q * w + i])))
-                .collect()
-        };
-        // Rows `rows` of the tensors at `offs` side by side: row `r` is `[M_0[r] | M_1[r] | ..]`.
-        let side_by_side = |offs: &[usize], rows: std::ops::Range<usize>| -> Vec<f32> {
-            rows.flat_map(|r| {
-                offs.iter()
-                    .flat_map(move |&o| &p[o + r * w..o + (r + 1) * w])
-            })
-            .copied()
-            .collect()
-        };
-        let biases = |offs: &[usize]| -> Vec<f32> {
-            offs.iter().flat_map(|&o| &p[o..o + w]).copied().collect()
-        };
         let velocity = 3..INPUTS;
         let layers = lay
             .layers
             .iter()
             .map(|lo| LaneLayer {
-                uzgr_t: transposed(&lo.u[..3], INPUTS),
-                wzgr_t: transposed(&lo.w[..3], w),
-                bzgr: biases(&lo.b[..3]),
-                uh_t: transposed(&lo.u[3..], INPUTS),
-                wh_t: transposed(&lo.w[3..], w),
-                bh: biases(&lo.b[3..]),
-                wh: side_by_side(&lo.w[3..], 0..w),
-                wzgr: side_by_side(&lo.w[..3], 0..w),
-                uzgr_v: side_by_side(&lo.u[..3], velocity.clone()),
-                uh_v: side_by_side(&lo.u[3..], velocity.clone()),
+                uzgr_t: stacked_transposes(p, &lo.u[..3], INPUTS, w),
+                wzgr_t: stacked_transposes(p, &lo.w[..3], w, w),
+                bzgr: side_by_side(p, &lo.b[..3], w, 0..1),
+                uh_t: stacked_transposes(p, &lo.u[3..], INPUTS, w),
+                wh_t: stacked_transposes(p, &lo.w[3..], w, w),
+                bh: side_by_side(p, &lo.b[3..], w, 0..1),
+                wh: side_by_side(p, &lo.w[3..], w, 0..w),
+                wzgr: side_by_side(p, &lo.w[..3], w, 0..w),
+                uzgr_v: side_by_side(p, &lo.u[..3], w, velocity.clone()),
+                uh_v: side_by_side(p, &lo.u[3..], w, velocity.clone()),
             })
             .collect();
         LaneNet {
             width: w,
             output: net.arch.output,
-            w0_t: transposed(&[lay.w0], INPUTS),
-            b0: biases(&[lay.b0]),
-            w0_v: side_by_side(&[lay.w0], velocity),
-            wf: biases(&[lay.wf]),
+            w0_t: stacked_transposes(p, &[lay.w0], INPUTS, w),
+            b0: side_by_side(p, &[lay.b0], w, 0..1),
+            w0_v: side_by_side(p, &[lay.w0], w, velocity),
+            wf: side_by_side(p, &[lay.wf], w, 0..1),
             layers,
         }
     }
@@ -334,42 +285,52 @@ impl LaneNet {
     }
 }
 
-/// Whether this processor runs the AVX-512 build (AVX-512F and FMA, detected once).
+/// Whether this processor runs the AVX-512 build.
 fn simd_build() -> bool {
+    isa() == Isa::Avx512
+}
+
+/// `tanh` of every element: the rational [`tanh_f32_rational_avx512`] in the AVX-512 build,
+/// [`tanh_f32_generic`] (the training engine's formulas) otherwise.
+#[inline(always)]
+fn tanh<const SIMD: bool>(a: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
-    {
-        super::gemm::has_avx512() && std::arch::is_x86_feature_detected!("fma")
+    if SIMD {
+        // SAFETY: SIMD is only instantiated inside `block_avx512` (AVX-512 detected).
+        unsafe { tanh_f32_rational_avx512(a) };
+        return;
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    tanh_f32_generic::<false>(a)
+}
+
+/// `C[rows x BLOCK] = init + sum_t A_t B_t` in tiles of [`ROWS`] rows ([`gemm::sum_rows`]),
+/// `epilogue(i0, rows)` on each group once it is final.
+#[inline(always)]
+fn product<const SIMD: bool>(
+    rows: usize,
+    terms: &[Term<'_, f32>],
+    c: &mut [f32],
+    init: Init<'_, f32>,
+    epilogue: impl FnMut(usize, &mut [f32]),
+) {
+    gemm::sum_rows::<SIMD, ROWS>(rows, BLOCK, terms, &mut c[..rows * BLOCK], init, epilogue)
+}
+
+/// `A` (`rows x k`, row-major, contiguous) times the block `b` (`k x BLOCK`).
+fn term<'a>(a: &'a [f32], k: usize, b: &'a [f32]) -> Term<'a, f32> {
+    Term::new(a, k, k, b, BLOCK)
+}
+
+/// The state columns (inputs 1..5) of `A` (`rows x 5`) times the block's states `x`: the time
+/// column, the same for the whole batch, is folded into the biases ([`Biases`]).
+fn state_term<'a>(a: &'a [f32], x: &'a [f32]) -> Term<'a, f32> {
+    Term::new(&a[1..], INPUTS, STATE, x, BLOCK)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,fma")]
 unsafe fn block_avx512(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
     block::<true>(net, biases, ws)
-}
-
-/// `tanh` of every element: [`tanh_avx512`] in the AVX-512 build, the exp-based
-/// [`super::real::tanh_f32`] formulas otherwise.
-#[inline(always)]
-fn tanh<const SIMD: bool>(a: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    if SIMD {
-        // SAFETY: SIMD is only instantiated inside `block_avx512` (AVX-512F detected).
-        unsafe { tanh_avx512(a) };
-        return;
-    }
-    tanh_f32_generic::<false>(a)
-}
-
-/// `a b + c`: one fused multiply-add in the AVX-512 build (which has FMA), a multiply and an
-/// add in the portable one (where `mul_add` may be a slow library call).
-#[inline(always)]
-fn fma<const SIMD: bool>(a: f32, b: f32, c: f32) -> f32 {
-    if SIMD { a.mul_add(b, c) } else { a * b + c }
 }
 
 /// The adjoints of layer `l`'s gates from `sigma'` (the adjoint of its output `S'`), for the
@@ -390,9 +351,9 @@ fn gate_adjoints<const SIMD: bool>(
     let (dz, dg) = dzgr.split_at_mut(nw);
     let (dz, dg) = (&mut dz[range.clone()], &mut dg[range]);
     for i in 0..sp.len() {
-        dz[i] = sp[i] * s[i] * fma::<SIMD>(-z[i], z[i], 1.0);
-        dg[i] = -sp[i] * h[i] * fma::<SIMD>(-g[i], g[i], 1.0);
-        dh[i] = sp[i] * (1.0 - g[i]) * fma::<SIMD>(-h[i], h[i], 1.0);
+        dz[i] = sp[i] * s[i] * madd::<f32, SIMD>(-z[i], z[i], 1.0);
+        dg[i] = -sp[i] * h[i] * madd::<f32, SIMD>(-g[i], g[i], 1.0);
+        dh[i] = sp[i] * (1.0 - g[i]) * madd::<f32, SIMD>(-h[i], h[i], 1.0);
     }
 }
 
@@ -412,9 +373,9 @@ fn block<const SIMD: bool>(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
     // S_0 = tanh(W0^T X + b0)
     product::<SIMD>(
         w,
-        &[Term::state(&net.w0_t, x)],
+        &[state_term(&net.w0_t, x)],
         ws.s[0].m(),
-        Init::Bias(&biases.b0),
+        Init::RowBias(&biases.b0),
         |_, c| tanh::<SIMD>(c),
     );
     for (l, ly) in net.layers.iter().enumerate() {
@@ -424,9 +385,9 @@ fn block<const SIMD: bool>(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
         let q = ws.q.m();
         product::<SIMD>(
             3 * w,
-            &[Term::state(&ly.uzgr_t, x), Term::new(&ly.wzgr_t, w, s)],
+            &[state_term(&ly.uzgr_t, x), term(&ly.wzgr_t, w, s)],
             ws.zgr[l].m(),
-            Init::Bias(&biases.zgr[l]),
+            Init::RowBias(&biases.zgr[l]),
             |i0, c| {
                 tanh::<SIMD>(c);
                 for (j, r) in c.chunks_exact(BLOCK).enumerate() {
@@ -445,9 +406,9 @@ fn block<const SIMD: bool>(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
         // H = tanh(Uh^T X + Wh^T Q + bh); S' = (1 - G) H + Z S.
         product::<SIMD>(
             w,
-            &[Term::state(&ly.uh_t, x), Term::new(&ly.wh_t, w, ws.q.f())],
+            &[state_term(&ly.uh_t, x), term(&ly.wh_t, w, ws.q.f())],
             ws.h[l].m(),
-            Init::Bias(&biases.h[l]),
+            Init::RowBias(&biases.h[l]),
             |i0, h| {
                 tanh::<SIMD>(h);
                 let lanes = i0 * BLOCK..i0 * BLOCK + h.len();
@@ -458,7 +419,7 @@ fn block<const SIMD: bool>(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
                     &s[lanes],
                 );
                 for i in 0..h.len() {
-                    sn[i] = fma::<SIMD>(z[i], s[i], fma::<SIMD>(-g[i], h[i], h[i]));
+                    sn[i] = madd::<f32, SIMD>(z[i], s[i], madd::<f32, SIMD>(-g[i], h[i], h[i]));
                 }
             },
         );
@@ -499,7 +460,7 @@ fn block<const SIMD: bool>(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
             let (_, dr) = dzgr.m().split_at_mut(2 * nw);
             product::<SIMD>(
                 w,
-                &[Term::new(&ly.wh, w, dh.f())],
+                &[term(&ly.wh, w, dh.f())],
                 ws.dq.m(),
                 Init::Zero,
                 |i0, dq| {
@@ -512,8 +473,8 @@ fn block<const SIMD: bool>(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
                         &sp[lanes],
                     );
                     for i in 0..dq.len() {
-                        dr[i] = dq[i] * s[i] * fma::<SIMD>(-r[i], r[i], 1.0);
-                        sig[i] = fma::<SIMD>(sp[i], z[i], dq[i] * r[i]);
+                        dr[i] = dq[i] * s[i] * madd::<f32, SIMD>(-r[i], r[i], 1.0);
+                        sig[i] = madd::<f32, SIMD>(sp[i], z[i], dq[i] * r[i]);
                     }
                 },
             );
@@ -528,7 +489,7 @@ fn block<const SIMD: bool>(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
             let (s0, d0) = (ws.s[0].f(), ws.d0.m());
             product::<SIMD>(
                 w,
-                &[Term::new(&ly.wzgr, 3 * w, dzgr)],
+                &[term(&ly.wzgr, 3 * w, dzgr)],
                 sig,
                 Init::Keep,
                 |i0, sg| {
@@ -538,7 +499,7 @@ fn block<const SIMD: bool>(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
                         None => {
                             let (d0, s0) = (&mut d0[lanes.clone()], &s0[lanes]);
                             for i in 0..sg.len() {
-                                d0[i] = sg[i] * fma::<SIMD>(-s0[i], s0[i], 1.0);
+                                d0[i] = sg[i] * madd::<f32, SIMD>(-s0[i], s0[i], 1.0);
                             }
                         }
                     }
@@ -548,10 +509,7 @@ fn block<const SIMD: bool>(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
         // g_v += [Uz Ug Ur]_v [dz; dg; dr] + (Uh)_v dh
         product::<SIMD>(
             2,
-            &[
-                Term::new(&ly.uzgr_v, 3 * w, dzgr),
-                Term::new(&ly.uh_v, w, dh.f()),
-            ],
+            &[term(&ly.uzgr_v, 3 * w, dzgr), term(&ly.uh_v, w, dh.f())],
             ws.gv.m(),
             Init::Keep,
             |_, _| {},
@@ -561,201 +519,12 @@ fn block<const SIMD: bool>(net: &LaneNet, biases: &Biases, ws: &mut Workspace) {
     // g_v += (W0)_v d0
     product::<SIMD>(
         2,
-        &[Term::new(&net.w0_v, w, ws.d0.f())],
+        &[term(&net.w0_v, w, ws.d0.f())],
         ws.gv.m(),
         Init::Keep,
         |_, _| {},
     );
 }
-
-/// `C[rows x BLOCK] = init + sum_t A_t B_t`, tile by tile ([`ROWS`] rows at a time); after each
-/// tile, `epilogue(i0, rows i0 .. i0 + n of C)`.
-#[inline(always)]
-fn product<const SIMD: bool>(
-    rows: usize,
-    terms: &[Term],
-    c: &mut [f32],
-    init: Init,
-    mut epilogue: impl FnMut(usize, &mut [f32]),
-) {
-    assert!(c.len() >= rows * BLOCK);
-    for t in terms {
-        assert!(
-            t.k <= t.lda
-                && (rows == 0 || t.a.len() >= (rows - 1) * t.lda + t.k)
-                && t.b.len() >= t.k * BLOCK
-        );
-    }
-    if let Init::Bias(b) = init {
-        assert!(b.len() >= rows);
-    }
-    let mut i0 = 0;
-    while i0 < rows {
-        let n = (rows - i0).min(ROWS);
-        macro_rules! go {
-            ($r:literal) => {
-                tile::<SIMD, $r>(terms, i0, &mut c[i0 * BLOCK..(i0 + $r) * BLOCK], init)
-            };
-        }
-        const _: () = assert!(ROWS == 5, "one match arm per tile height up to ROWS");
-        match n {
-            5 => go!(5),
-            4 => go!(4),
-            3 => go!(3),
-            2 => go!(2),
-            _ => go!(1),
-        }
-        epilogue(i0, &mut c[i0 * BLOCK..(i0 + n) * BLOCK]);
-        i0 += n;
-    }
-}
-
-/// One tile: rows `i0 .. i0 + R` of the product into `c` (`R x BLOCK`).
-#[inline(always)]
-fn tile<const SIMD: bool, const R: usize>(terms: &[Term], i0: usize, c: &mut [f32], init: Init) {
-    #[cfg(target_arch = "x86_64")]
-    if SIMD {
-        // SAFETY: SIMD is only instantiated inside `block_avx512` (AVX-512F detected); the
-        // bounds were checked by `product`.
-        unsafe { tile_avx512::<R>(terms, i0, c, init) };
-        return;
-    }
-    let mut acc = [[0.0f32; BLOCK]; R];
-    for (r, a) in acc.iter_mut().enumerate() {
-        match init {
-            Init::Zero => {}
-            Init::Keep => a.copy_from_slice(&c[r * BLOCK..(r + 1) * BLOCK]),
-            Init::Bias(b) => a.fill(b[i0 + r]),
-        }
-    }
-    for t in terms {
-        for p in 0..t.k {
-            let bp = &t.b[p * BLOCK..(p + 1) * BLOCK];
-            for (r, a) in acc.iter_mut().enumerate() {
-                let x = t.a[(i0 + r) * t.lda + p];
-                for j in 0..BLOCK {
-                    a[j] += x * bp[j];
-                }
-            }
-        }
-    }
-    for (r, a) in acc.iter().enumerate() {
-        c[r * BLOCK..(r + 1) * BLOCK].copy_from_slice(a);
-    }
-}
-
-/// [`tile`] in 4 R zmm accumulators.
-///
-/// # Safety
-/// AVX-512F must be available; `c`, every `A_t` (rows `i0 .. i0 + R`) and `B_t` must be in
-/// bounds (checked by [`product`]).
-#[cfg(target_arch = "x86_64")]
-#[inline]
-#[target_feature(enable = "avx512f")]
-unsafe fn tile_avx512<const R: usize>(terms: &[Term], i0: usize, c: &mut [f32], init: Init) {
-    use std::arch::x86_64::*;
-    const V: usize = BLOCK / 16;
-    // SAFETY: in bounds by the caller's contract.
-    unsafe {
-        let cp = c.as_mut_ptr();
-        let mut acc = [[_mm512_setzero_ps(); V]; R];
-        for (r, a) in acc.iter_mut().enumerate() {
-            for (v, a) in a.iter_mut().enumerate() {
-                *a = match init {
-                    Init::Zero => _mm512_setzero_ps(),
-                    Init::Keep => _mm512_loadu_ps(cp.add(r * BLOCK + 16 * v)),
-                    Init::Bias(b) => _mm512_set1_ps(*b.get_unchecked(i0 + r)),
-                };
-            }
-        }
-        for t in terms {
-            let ap = t.a.as_ptr().add(i0 * t.lda);
-            let mut bp = t.b.as_ptr();
-            for p in 0..t.k {
-                let mut bv = [_mm512_setzero_ps(); V];
-                for (v, b) in bv.iter_mut().enumerate() {
-                    *b = _mm512_loadu_ps(bp.add(16 * v));
-                }
-                for (r, a) in acc.iter_mut().enumerate() {
-                    let x = _mm512_set1_ps(*ap.add(r * t.lda + p));
-                    for v in 0..V {
-                        a[v] = _mm512_fmadd_ps(x, bv[v], a[v]);
-                    }
-                }
-                bp = bp.add(BLOCK);
-            }
-        }
-        for (r, a) in acc.iter().enumerate() {
-            for (v, a) in a.iter().enumerate() {
-                _mm512_storeu_ps(cp.add(r * BLOCK + 16 * v), *a);
-            }
-        }
-    }
-}
-
-/// `tanh` of every element (`a.len()` a multiple of 16) as a rational function of the clamped
-/// argument: with `c = clamp(x, -9, 9)` and `u = c^2`, `tanh x ~ c P(u) / Q(u)`, `P` and `Q` of
-/// degree 4 ([`TANH_P`], [`TANH_Q`]: our fit, relative error `3.6e-8` on `[0, 9]` in exact
-/// arithmetic, under 4 f32 ulps after rounding, tested; beyond 9, `tanh` is 1 within `3.1e-8`).
-/// The division is a 14-bit reciprocal (`vrcp14ps`) refined by one Newton step
-/// `r' = r (2 - Q r)` (relative error of order `2^-28` before rounding); the result is clamped
-/// to `[-1, 1]`, and NaN propagates. 18 vector operations per 16 values, against about 35 with
-/// a `vdivps` for the exp-based formulas of [`super::real::tanh_f32`], which took a quarter of a
-/// batch's time (measured, one thread: 12.2 ms against 9.4 ms with `tanh` skipped; 10.6 ms
-/// with this one).
-///
-/// # Safety
-/// AVX-512F must be available.
-#[cfg(target_arch = "x86_64")]
-#[inline]
-#[target_feature(enable = "avx512f")]
-unsafe fn tanh_avx512(a: &mut [f32]) {
-    use std::arch::x86_64::*;
-    debug_assert_eq!(a.len() % 16, 0);
-    let c = _mm512_set1_ps;
-    for v in a.chunks_exact_mut(16) {
-        // SAFETY: `v` holds 16 f32s.
-        unsafe {
-            let x = _mm512_loadu_ps(v.as_ptr());
-            // max/min return their second operand when one is NaN: x, then the NaN.
-            let x = _mm512_min_ps(c(TANH_CLAMP), _mm512_max_ps(c(-TANH_CLAMP), x));
-            let u = _mm512_mul_ps(x, x);
-            let mut p = c(TANH_P[4]);
-            let mut q = c(TANH_Q[4]);
-            for k in (0..4).rev() {
-                p = _mm512_fmadd_ps(p, u, c(TANH_P[k]));
-                q = _mm512_fmadd_ps(q, u, c(TANH_Q[k]));
-            }
-            let r0 = _mm512_rcp14_ps(q);
-            let r1 = _mm512_mul_ps(r0, _mm512_fnmadd_ps(q, r0, c(2.0)));
-            let t = _mm512_mul_ps(_mm512_mul_ps(x, p), r1);
-            // Rounding can leave |t| a few ulps above 1: clamp (NaN kept, as above).
-            let t = _mm512_min_ps(c(1.0), _mm512_max_ps(c(-1.0), t));
-            _mm512_storeu_ps(v.as_mut_ptr(), t);
-        }
-    }
-}
-
-/// Where [`tanh_avx512`] clamps its argument.
-const TANH_CLAMP: f32 = 9.0;
-/// Numerator of [`tanh_avx512`]: `P(u) = sum_k TANH_P[k] u^k` (a linearised least-squares fit
-/// with Lawson reweighting towards minimax relative error of `c P(c^2) / Q(c^2)` on 22,000
-/// points of `[1e-6, 9]`, in f64 with numpy; the script's result, rounded to f32).
-const TANH_P: [f32; 5] = [
-    0.999_999_99,
-    0.133_810_09,
-    3.495_605_e-3,
-    2.061_128_2e-5,
-    1.336_198_3e-8,
-];
-/// Denominator of [`tanh_avx512`]: `Q(u) = sum_k TANH_Q[k] u^k`.
-const TANH_Q: [f32; 5] = [
-    1.0,
-    0.467_143_26,
-    2.587_694_5e-2,
-    3.285_740_5e-4,
-    7.778_618e-7,
-];
 
 #[cfg(test)]
 mod tests {
@@ -850,54 +619,5 @@ mod tests {
                 );
             }
         }
-    }
-
-    /// The AVX-512 `tanh` against f64 over the range and at the edges.
-    #[test]
-    fn avx512_tanh_is_accurate() {
-        if !simd_build() {
-            return;
-        }
-        let mut xs: Vec<f32> = (-1_000_000..1_000_000).map(|i| i as f32 * 1.2e-5).collect();
-        xs.extend([
-            -50.0,
-            1e-30,
-            -1e-30,
-            0.0,
-            -0.0,
-            20.0,
-            1.5,
-            -1.5,
-            9.0,
-            8.99,
-            f32::INFINITY,
-        ]);
-        xs.extend([f32::NEG_INFINITY, 1e-40, -1e-40]);
-        while !xs.len().is_multiple_of(16) {
-            xs.push(0.25);
-        }
-        let mut ys = xs.clone();
-        // SAFETY: AVX-512F was detected.
-        unsafe { tanh_avx512(&mut ys) };
-        for (x, y) in xs.iter().zip(&ys) {
-            let t = (*x as f64).tanh();
-            assert!(
-                (*y as f64 - t).abs() <= 4.0 * f32::EPSILON as f64 * t.abs().max(1e-38),
-                "tanh({x}) = {y}, want {t}"
-            );
-            assert_eq!(
-                y.is_sign_negative(),
-                x.is_sign_negative(),
-                "sign of tanh({x})"
-            );
-            assert!(y.abs() <= 1.0, "|tanh({x})| = {y} > 1");
-        }
-        let mut nan = [f32::NAN; 16];
-        // SAFETY: as above.
-        unsafe { tanh_avx512(&mut nan) };
-        assert!(
-            nan.iter().all(|v| v.is_nan()),
-            "NaN must propagate: {nan:?}"
-        );
     }
 }

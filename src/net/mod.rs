@@ -11,7 +11,7 @@
 //! The batched passes (value, input gradient, loss gradients) are in [`engine`].
 
 pub mod engine;
-pub mod gemm;
+pub mod kernels;
 pub mod lanes;
 pub mod query;
 pub mod real;

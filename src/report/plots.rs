@@ -341,6 +341,7 @@ fn arrow(from: (f64, f64), angle: f64, len: f64) -> Vec<(f64, f64)> {
 
 /// Figure 4: the DGM control direction `theta(t, x, y, 0, 0)` on a 20 x 20 grid, one arrow
 /// colour per time (dark: `t -> 0`, light: `t -> T`), with the baseline's direction in grey.
+/// The gradients come from the batched f32 path ([`DgmPolicy::velocity_gradients_f32`]).
 pub fn control_figure(
     policy: &DgmPolicy,
     times: &[f64],
@@ -364,7 +365,7 @@ pub fn control_figure(
         .iter()
         .map(|&t| {
             policy
-                .velocity_gradients(&pts, t)
+                .velocity_gradients_f32(&pts, t)
                 .into_iter()
                 .map(|g| optimal_control(g[0], g[1]))
                 .collect()
