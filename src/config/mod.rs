@@ -149,8 +149,7 @@ impl Config {
                 c.training.decay_start = 60_000;
                 c.training.checkpoint_every = 20_000;
                 // A sharper training cost, `tanh(k (d - 0.5)) + 0.1 tanh(d - 0.5)`, a closer
-                // stand-in for minimum time (issue #6.5; evaluation keeps the authors'
-                // `tanh(d - 0.5)`): the sharp term for an early arrival, the small smooth one
+                // stand-in for minimum time (evaluation keeps the authors' `tanh(d - 0.5)`): the sharp term for an early arrival, the small smooth one
                 // to keep the pull towards the centre that holding station needs. Its gain is
                 // reached by continuation from `k = 1` over the first 40,000 steps; `k` per
                 // field, the gain whose network arrived within 1.5% of the minimum time on the
@@ -321,7 +320,7 @@ impl Config {
     }
 
     /// The running cost a run trains on, in words, when it is not the authors' `tanh(d - 0.5)`
-    /// from the first step (`None` when it is): the report says what was changed (issue #6.5).
+    /// from the first step (`None` when it is): the report says what was changed.
     pub fn training_cost_change(&self) -> Option<String> {
         let (k, th) = (self.problem.cost_gain, self.problem.distance_threshold);
         let b = self.problem.cost_blend;

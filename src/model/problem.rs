@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 /// The running cost of the surrogate problem: `L(s) = tanh(k (d - d_th)) + b tanh(d - d_th)`,
 /// `d = sqrt(x^2 + y^2)`. The paper's text (eq. 12) has `tanh(d)`; the authors' code, and so
-/// their tables, use `k = 1`, `d_th = 0.5`, `b = 0`. A training cost may differ (issue #6.5):
+/// their tables, use `k = 1`, `d_th = 0.5`, `b = 0`. A training cost may differ:
 /// a sharp `k` for an earlier arrival, and a blend `b > 0` of the authors' smooth pull towards
 /// the centre on top of it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -1,5 +1,5 @@
-//! Batched f32 control queries with the points on the SIMD lanes (issue #4, point 4: a batch of
-//! `10^4` queries).
+//! Batched f32 control queries with the points on the SIMD lanes: throughput for many states at
+//! one time (the report's control maps, batch queries of library users).
 //!
 //! The training engine ([`super::engine`]) stores a chunk of points as rows (`points x width`
 //! matrices). At width 50 a row fills 3 1/8 of the 16-lane AVX-512 vectors and the 5-wide input
@@ -21,15 +21,13 @@
 //!   rows of the input gradient `g_v += [Uz Ug Ur Uh]_v [dz; dg; dr; dh]`; finally
 //!   `g_v += (W0)_v (sigma_0 (1 - S_0^2))`.
 //!
-//! A product is cut into tiles of 5 output rows x 64 lanes (20 zmm accumulators); for each
-//! inner index `p` the tile loads the block's row `p` (4 vectors) once and adds
-//! `A[i, p] * B[p, :]` for its 5 rows with broadcast fused multiply-adds (about 175 GFLOP/s on
-//! one core of the 2-core Xeon, 83% of its measured FMA peak; 6 x 4, 3 x 8, 3 x 6, 2 x 8 tiles and
-//! unrolling by two were slower). The elementwise steps run on each tile right after it is
-//! written ([`block`]), and the time input, one value for the whole batch, is folded into the
-//! biases. On processors without AVX-512 the same code runs with a scalar tile (the compiler
-//! vectorises its lane loop) and the exp-based `tanh`; both builds are tested against the f64
-//! engine.
+//! The products are sums of [`Term`]s computed by [`gemm::sum_rows`] in register tiles of 5
+//! output rows x 64 lanes (20 zmm accumulators; for each inner index `p` the tile loads the
+//! block's row `p` once and adds `A[i, p] * B[p, :]` for its 5 rows with broadcast fused
+//! multiply-adds). The elementwise steps run on each group of rows right after it is written
+//! ([`block`]), and the time input, one value for the whole batch, is folded into the biases.
+//! On processors without AVX-512 the same code runs on the portable products and the
+//! training engine's `tanh`; both builds are tested against the f64 engine.
 
 use super::kernels::cpu::{Isa, isa};
 use super::kernels::gemm::{self, Init, Term};

@@ -1,6 +1,6 @@
-//! The control query: `V` and `dV/dX` at one point, in f64, as fast as one core allows
-//! (issue #4, point 4). This is the path of [`crate::control::policy::DgmPolicy`], hence of `plan`,
-//! `evaluate` and `reproduce`.
+//! The control query: `V` and `dV/dX` at one point, in f64, as fast as one core allows. This is
+//! the path of [`crate::control::policy::DgmPolicy`], hence of `plan`, `evaluate` and
+//! `reproduce`.
 //!
 //! The maths are those of [`super::engine::forward`] and [`super::engine::input_gradient`] for
 //! one point; what differs is the data layout and the kernels:

@@ -102,7 +102,7 @@ pub struct Trainer<T> {
     pub net: DgmNet<T>,
     /// Adam's state.
     pub adam: Adam<T>,
-    /// Training seconds before this session (after a resume).
+    /// Training seconds before this run was resumed (0 for a fresh run).
     pub seconds_before: f64,
 }
 
