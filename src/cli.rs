@@ -3,6 +3,7 @@
 
 use crate::config::{Precision, Preset};
 use crate::model::disturbance::DisturbanceName;
+use crate::report::ReproduceOptions;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -115,36 +116,7 @@ pub enum Command {
     },
     /// Train (or load the authors' networks for) all three disturbances, evaluate, draw every
     /// figure and write DIR/report.md.
-    Reproduce {
-        /// Recipe for training.
-        #[arg(long, value_enum, default_value_t = Preset::Quick)]
-        preset: Preset,
-        /// Use the authors' networks from this directory instead of training.
-        #[arg(long)]
-        authors: Option<PathBuf>,
-        /// Initial states (default: the `initial_states.csv` beside --authors' networks, else
-        /// the paper's 100 reference states, compiled in).
-        #[arg(long)]
-        initial_states: Option<PathBuf>,
-        /// Seed of the training runs.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// TOML file laid over the preset for every disturbance (its [disturbance] is ignored).
-        #[arg(long, conflicts_with = "authors")]
-        config: Option<PathBuf>,
-        /// Output directory.
-        #[arg(long)]
-        out: PathBuf,
-        /// No progress bars.
-        #[arg(long)]
-        quiet: bool,
-        /// Compute the true optimum of both problems and the gaps to it (the default).
-        #[arg(long, overrides_with = "no_optimal")]
-        optimal: bool,
-        /// Skip the true optimum.
-        #[arg(long, overrides_with = "optimal")]
-        no_optimal: bool,
-    },
+    Reproduce(ReproduceOptions),
     /// Draw initial states as the paper does (x, y ~ U[-8, 8] m, vx, vy ~ U[-2, 2] m/s) into a CSV.
     SampleStates {
         /// Number of states.

@@ -196,27 +196,7 @@ fn run(command: Command) -> Result<()> {
             }
             Ok(())
         }
-        Command::Reproduce {
-            preset,
-            authors,
-            initial_states,
-            seed,
-            config,
-            out,
-            quiet,
-            optimal: _,
-            no_optimal,
-        } => {
-            let opts = auv_dgm::report::ReproduceOptions {
-                preset,
-                authors,
-                initial_states,
-                seed,
-                config,
-                out,
-                progress: !quiet,
-                optimal: !no_optimal,
-            };
+        Command::Reproduce(opts) => {
             let report = auv_dgm::report::reproduce(&opts)?;
             println!("report -> {}", report.display());
             Ok(())

@@ -67,7 +67,7 @@ fn rel(a: f64, b: f64, floor: f64) -> f64 {
 }
 
 fn fast_run<T: Real>(cfg: &Config) -> (Vec<f64>, Vec<(f64, f64)>, Vec<f64>) {
-    let mut trainer = Trainer::<T>::new(cfg.validated().unwrap()).unwrap();
+    let mut trainer = Trainer::<T>::new(cfg.validated().unwrap());
     let init: Vec<f64> = trainer.net.params.iter().map(|p| p.as_f64()).collect();
     let mut rec = Losses(Vec::new());
     trainer.run(&mut [&mut rec]).unwrap();

@@ -542,19 +542,7 @@ mod tests {
     /// time-to-go output; batch sizes below, at and across block boundaries.
     #[test]
     fn velocity_gradients_match_the_f64_engine() {
-        let archs = [
-            Architecture::default(),
-            Architecture {
-                width: 7,
-                layers: 2,
-                output: Output::Value,
-            },
-            Architecture {
-                output: Output::TimeToGo { horizon: 10.0 },
-                ..Architecture::default()
-            },
-        ];
-        for (a, arch) in archs.into_iter().enumerate() {
+        for (a, arch) in crate::net::test_architectures(10.0).into_iter().enumerate() {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(a as u64);
             let mut net = DgmNet::<f32>::glorot(arch, &mut rng);
             for p in &mut net.params {

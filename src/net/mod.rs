@@ -349,6 +349,25 @@ impl<T: Real> DgmNet<T> {
     }
 }
 
+/// The architectures the evaluators' tests run on: the authors' (width 50, 3 layers), a
+/// narrow one whose width leaves partial tiles and vectors (7 wide, 2 layers), and the authors'
+/// with the time-to-go output of horizon `horizon`.
+#[cfg(test)]
+pub(crate) fn test_architectures(horizon: f64) -> [Architecture; 3] {
+    [
+        Architecture::default(),
+        Architecture {
+            width: 7,
+            layers: 2,
+            output: Output::Value,
+        },
+        Architecture {
+            output: Output::TimeToGo { horizon },
+            ..Architecture::default()
+        },
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

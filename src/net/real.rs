@@ -1,9 +1,28 @@
 //! Floating-point precisions the engine runs in (f32 for speed, f64 for checks), with each
-//! one's kernels from [`super::kernels`]: f32 uses the AVX-512 register tiles and the vectorised
-//! `tanh` where the processor has them; f64 the library `tanh`; both `matrixmultiply` (which
-//! picks AVX/FMA kernels at run time) for products elsewhere.
+//! one's kernels: f32 the vectorised `tanh` of [`super::kernels::tanh`] (and, in
+//! [`super::kernels::gemm::sum`], the AVX-512 register tiles where the processor has them);
+//! f64 the library `tanh`; both `matrixmultiply` (which picks AVX/FMA kernels at run time) for
+//! the other products.
 
-use super::kernels::gemm::{Init, Term, sum_by_products};
+/// `matrixmultiply`'s `C = alpha A B + beta C` with `A` `m x k`, `B` `k x n`, `C` `m x n`, each
+/// given by a pointer and row and column strides: `(m, k, n, alpha, a, rsa, csa, b, rsb, csb,
+/// beta, c, rsc, csc)`.
+pub type Gemm<T> = unsafe fn(
+    usize,
+    usize,
+    usize,
+    T,
+    *const T,
+    isize,
+    isize,
+    *const T,
+    isize,
+    isize,
+    T,
+    *mut T,
+    isize,
+    isize,
+);
 
 /// A floating-point type usable by the network engine.
 pub trait Real:
@@ -29,41 +48,9 @@ pub trait Real:
     /// Conversion to f64 (exact).
     fn as_f64(self) -> f64;
 
-    /// `C += A B` by `matrixmultiply`: `A` is `m x k` read at `a[i rsa + p csa]`, `B` is
-    /// `k x n` with rows at stride `ldb`, `C` `m x n` with rows at stride `ldc`.
-    ///
-    /// # Safety
-    /// The pointers and strides must describe valid memory; `C` must not overlap `A` or `B`.
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn gemm_acc(
-        m: usize,
-        k: usize,
-        n: usize,
-        a: *const Self,
-        rsa: usize,
-        csa: usize,
-        b: *const Self,
-        ldb: usize,
-        c: *mut Self,
-        ldc: usize,
-    );
-
-    /// `C[m x n] = init + sum_t A_t B_t` ([`super::kernels::gemm::sum`], which checks the
-    /// bounds and calls this); by default an initialisation and one [`Real::gemm_acc`] per term.
-    ///
-    /// # Safety
-    /// `c` (rows at stride `ldc`), every term and the bias must fit the `m x n` sum.
-    unsafe fn gemm_sum(
-        m: usize,
-        n: usize,
-        terms: &[Term<'_, Self>],
-        c: *mut Self,
-        ldc: usize,
-        init: Init<'_, Self>,
-    ) {
-        // SAFETY: forwarded from the caller's contract.
-        unsafe { sum_by_products(m, n, terms, c, ldc, init) }
-    }
+    /// `matrixmultiply`'s product for this precision (`sgemm`, `dgemm`), the path of every
+    /// product without the AVX-512 tiles.
+    const GEMM: Gemm<Self>;
 }
 
 impl Real for f32 {
@@ -78,56 +65,7 @@ impl Real for f32 {
     fn as_f64(self) -> f64 {
         self as f64
     }
-    unsafe fn gemm_acc(
-        m: usize,
-        k: usize,
-        n: usize,
-        a: *const Self,
-        rsa: usize,
-        csa: usize,
-        b: *const Self,
-        ldb: usize,
-        c: *mut Self,
-        ldc: usize,
-    ) {
-        // SAFETY: forwarded from the caller's contract.
-        unsafe {
-            matrixmultiply::sgemm(
-                m,
-                k,
-                n,
-                1.0,
-                a,
-                rsa as isize,
-                csa as isize,
-                b,
-                ldb as isize,
-                1,
-                1.0,
-                c,
-                ldc as isize,
-                1,
-            )
-        }
-    }
-    unsafe fn gemm_sum(
-        m: usize,
-        n: usize,
-        terms: &[Term<'_, Self>],
-        c: *mut Self,
-        ldc: usize,
-        init: Init<'_, Self>,
-    ) {
-        use super::kernels::cpu::{Isa, isa};
-        #[cfg(target_arch = "x86_64")]
-        if isa() == Isa::Avx512 {
-            // SAFETY: AVX-512 was detected; the memory contract is the caller's.
-            unsafe { super::kernels::gemm::sum_f32_avx512(m, n, terms, c, ldc, init) };
-            return;
-        }
-        // SAFETY: forwarded from the caller's contract.
-        unsafe { sum_by_products(m, n, terms, c, ldc, init) }
-    }
+    const GEMM: Gemm<Self> = matrixmultiply::sgemm;
 }
 
 impl Real for f64 {
@@ -144,36 +82,5 @@ impl Real for f64 {
     fn as_f64(self) -> f64 {
         self
     }
-    unsafe fn gemm_acc(
-        m: usize,
-        k: usize,
-        n: usize,
-        a: *const Self,
-        rsa: usize,
-        csa: usize,
-        b: *const Self,
-        ldb: usize,
-        c: *mut Self,
-        ldc: usize,
-    ) {
-        // SAFETY: forwarded from the caller's contract.
-        unsafe {
-            matrixmultiply::dgemm(
-                m,
-                k,
-                n,
-                1.0,
-                a,
-                rsa as isize,
-                csa as isize,
-                b,
-                ldb as isize,
-                1,
-                1.0,
-                c,
-                ldc as isize,
-                1,
-            )
-        }
-    }
+    const GEMM: Gemm<Self> = matrixmultiply::dgemm;
 }

@@ -40,25 +40,38 @@ pub const PAPER_TABLES: [(DisturbanceName, [f64; 4], [f64; 4]); 3] = [
     ),
 ];
 
-/// Options of [`reproduce`].
-#[derive(Debug, Clone)]
+/// Options of [`reproduce`] (the `reproduce` subcommand's arguments).
+#[derive(Debug, Clone, clap::Args)]
 pub struct ReproduceOptions {
-    /// Training recipe.
+    /// Recipe for training.
+    #[arg(long, value_enum, default_value_t = Preset::Quick)]
     pub preset: Preset,
-    /// Load the authors' networks (`authors_dgm_{name}.safetensors`) from here instead of training.
+    /// Use the authors' networks (`authors_dgm_{field}.safetensors`) from this directory
+    /// instead of training.
+    #[arg(long)]
     pub authors: Option<PathBuf>,
-    /// Initial states CSV; default: the reference states, else 100 states drawn as the paper does.
+    /// Initial states (default: the `initial_states.csv` beside --authors' networks, else the
+    /// paper's 100 reference states, compiled in).
+    #[arg(long)]
     pub initial_states: Option<PathBuf>,
     /// Seed of the training runs.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// TOML laid over the preset for every disturbance (its `[disturbance]` is ignored).
+    /// TOML file laid over the preset for every disturbance (its [disturbance] is ignored).
+    #[arg(long, conflicts_with = "authors")]
     pub config: Option<PathBuf>,
     /// Output directory.
+    #[arg(long)]
     pub out: PathBuf,
-    /// Show progress bars.
-    pub progress: bool,
-    /// Compute the true optimum of both problems and show every gap to it.
+    /// No progress bars.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Compute the true optimum of both problems and the gaps to it (the default).
+    #[arg(long, overrides_with = "no_optimal")]
     pub optimal: bool,
+    /// Skip the true optimum.
+    #[arg(long, overrides_with = "optimal")]
+    pub no_optimal: bool,
 }
 
 /// 100 initial states drawn as the paper describes (x, y in [-8, 8] m, vx, vy in [-2, 2] m/s).
@@ -129,10 +142,10 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                     dir: out.join(format!("train_{name}")),
                 };
                 let options = RunOptions {
-                    progress: opts.progress,
+                    progress: !opts.quiet,
                     force: false,
                 };
-                if opts.progress {
+                if !opts.quiet {
                     eprintln!(
                         "training {name} ({} preset, seed {})",
                         opts.preset.as_str(),
@@ -197,19 +210,14 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         let mut optimal_trajectories = Vec::new();
         let mut optimal_seconds = None;
         let mut surrogate_reach = None;
-        if opts.optimal {
-            if opts.progress {
+        if !opts.no_optimal {
+            if !opts.quiet {
                 eprintln!("optimum for {name}");
             }
             let more: Vec<&[crate::control::simulate::Trajectory]> =
                 authors_run.iter().map(|r| &r.policy[..]).collect();
-            let (ev, per_state) = crate::control::optimal::add_optimum(
-                &run,
-                &states,
-                &protocol,
-                &more,
-                opts.progress,
-            );
+            let (ev, per_state) =
+                crate::control::optimal::add_optimum(&run, &states, &protocol, &more, !opts.quiet);
             let n = per_state.len().max(1) as f64;
             surrogate_reach = Some(
                 per_state

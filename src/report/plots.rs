@@ -35,6 +35,21 @@ fn e2s<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
 
+/// The legend of a chart: labels of `size` pt on a white box of opacity `opacity`, framed.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    size: u32,
+    opacity: f64,
+) -> std::result::Result<(), String> {
+    chart
+        .configure_series_labels()
+        .label_font(font(size))
+        .background_style(WHITE.mix(opacity))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e2s)
+}
+
 /// Expands a drawing body once per backend (PNG and SVG) and renders both.
 macro_rules! render {
     ($stem:expr, $size:expr, |$root:ident| $body:block) => {
@@ -212,13 +227,7 @@ pub fn losses_figure(curves: &[LossCurve], stem: &Path) -> Result<[PathBuf; 2]> 
                         PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
                     });
             }
-            chart
-                .configure_series_labels()
-                .label_font(font(14))
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(e2s)?;
+            legend(&mut chart, 14, 0.8)?;
         }
         Ok(())
     })
@@ -405,13 +414,7 @@ pub fn control_figure(
                 }))
                 .map_err(e2s)?;
         }
-        chart
-            .configure_series_labels()
-            .label_font(font(13))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(e2s)?;
+        legend(&mut chart, 13, 0.8)?;
         colorbar(&bar, 0.0, tmax, "t (s) of the DGM arrows")
     })
 }
@@ -499,13 +502,7 @@ pub fn trajectory_figure(
                     .map_err(e2s)?;
             }
         }
-        chart
-            .configure_series_labels()
-            .label_font(font(13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(e2s)?;
+        legend(&mut chart, 13, 0.85)?;
         Ok(())
     })
 }

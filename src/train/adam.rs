@@ -16,6 +16,17 @@ pub struct AdamState<T> {
     pub average: Vec<T>,
 }
 
+impl<T: Real> AdamState<T> {
+    /// The state of a fresh run of `n` parameters: zero moments, no average yet.
+    pub fn zeros(n: usize) -> Self {
+        AdamState {
+            m: vec![T::zero(); n],
+            v: vec![T::zero(); n],
+            average: Vec::new(),
+        }
+    }
+}
+
 /// Adam's hyper-parameters and state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Adam<T> {
@@ -45,11 +56,7 @@ impl<T: Real> Adam<T> {
             epsilon,
             step: 0,
             average_decay: None,
-            state: AdamState {
-                m: vec![T::zero(); n],
-                v: vec![T::zero(); n],
-                average: Vec::new(),
-            },
+            state: AdamState::zeros(n),
         }
     }
 

@@ -108,25 +108,11 @@ pub struct Trainer<T> {
 
 impl<T: Real> Trainer<T> {
     /// A fresh run: Glorot initialisation from the seed.
-    pub fn new(config: Validated) -> Result<Self> {
-        let config = config.into_inner();
+    pub fn new(config: Validated) -> Self {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
         let net = DgmNet::glorot(config.network, &mut rng);
-        let t = &config.training;
-        let mut adam = Adam::new(
-            net.params.len(),
-            t.learning_rate,
-            t.beta1,
-            t.beta2,
-            t.epsilon,
-        );
-        adam.average_decay = t.average_decay;
-        Ok(Trainer {
-            config,
-            net,
-            adam,
-            seconds_before: 0.0,
-        })
+        let fresh = AdamState::zeros(net.params.len());
+        Self::resume(config, net, fresh, 0, 0.0)
     }
 
     /// Continues a run from its parameters, Adam state and step count.
@@ -136,7 +122,7 @@ impl<T: Real> Trainer<T> {
         state: AdamState<T>,
         step: u64,
         seconds: f64,
-    ) -> Result<Self> {
+    ) -> Self {
         let config = config.into_inner();
         let t = &config.training;
         let mut adam = Adam::new(
@@ -149,12 +135,12 @@ impl<T: Real> Trainer<T> {
         adam.average_decay = t.average_decay;
         adam.state = state;
         adam.step = step;
-        Ok(Trainer {
+        Trainer {
             config,
             net,
             adam,
             seconds_before: seconds,
-        })
+        }
     }
 
     /// Runs until `config.training.steps` steps are done or training diverges.
@@ -329,8 +315,8 @@ pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Resu
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes())?;
     match config.training.precision {
-        Precision::F32 => run_with::<f32>(Trainer::new(config.clone())?, &run, options, 0),
-        Precision::F64 => run_with::<f64>(Trainer::new(config.clone())?, &run, options, 0),
+        Precision::F32 => run_with::<f32>(Trainer::new(config.clone()), &run, options, 0),
+        Precision::F64 => run_with::<f64>(Trainer::new(config.clone()), &run, options, 0),
     }
 }
 
@@ -436,14 +422,14 @@ fn continue_run(
                 average: adam.average.iter().map(|v| *v as f32).collect(),
             };
             run_with(
-                Trainer::resume(config, loaded.net.cast::<f32>(), st, step, seconds)?,
+                Trainer::resume(config, loaded.net.cast::<f32>(), st, step, seconds),
                 run,
                 options,
                 step,
             )
         }
         Precision::F64 => run_with(
-            Trainer::resume(config, loaded.net, adam, step, seconds)?,
+            Trainer::resume(config, loaded.net, adam, step, seconds),
             run,
             options,
             step,

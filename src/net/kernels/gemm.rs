@@ -15,7 +15,7 @@
 //! one broadcast and fused multiply-adds. The training engine uses 6-row tiles ([`sum`]), the
 //! batched query 5-row tiles with work on each finished group of rows ([`sum_rows`]).
 //! Elsewhere (f64, other processors) `C` is initialised and each term is one `matrixmultiply`
-//! product ([`Real::gemm_acc`]).
+//! product ([`Real::GEMM`]).
 
 use super::cpu::{Isa, isa};
 use crate::net::Real;
@@ -125,8 +125,19 @@ pub fn sum<T: Real>(
     init: Init<'_, T>,
 ) {
     check(m, n, terms, c, ldc, init);
+    #[cfg(target_arch = "x86_64")]
+    if std::any::TypeId::of::<T>() == std::any::TypeId::of::<f32>() && isa() == Isa::Avx512 {
+        // SAFETY: `T` is `f32` (the same type, so the same layout); AVX-512 was detected;
+        // every access of the views was bounded by `check`.
+        unsafe {
+            let terms = &*(terms as *const [Term<'_, T>] as *const [Term<'_, f32>]);
+            let init: Init<'_, f32> = std::mem::transmute_copy(&init);
+            x86::gemm_sum(m, n, terms, c.as_mut_ptr().cast(), ldc, init);
+        }
+        return;
+    }
     // SAFETY: every access of the views was bounded by `check`.
-    unsafe { T::gemm_sum(m, n, terms, c.as_mut_ptr(), ldc, init) }
+    unsafe { sum_by_products(m, n, terms, c.as_mut_ptr(), ldc, init) }
 }
 
 /// [`sum`] computed `R` rows at a time in f32 (the register tiles when `TILES` is set and the
@@ -173,7 +184,7 @@ pub fn sum_rows<const TILES: bool, const R: usize>(
 }
 
 /// `C = init + sum_t A_t B_t` as an initialisation of `C` followed by one accumulating
-/// product per term ([`Real::gemm_acc`]): the path of f64 and of processors without AVX-512.
+/// product per term ([`Real::GEMM`]): the path of f64 and of processors without AVX-512.
 ///
 /// # Safety
 /// `c` (rows at stride `ldc`), every term and the bias must fit the `m x n` sum ([`check`]).
@@ -198,40 +209,30 @@ pub unsafe fn sum_by_products<T: Real>(
         }
         for t in terms {
             if t.k > 0 && m > 0 && n > 0 {
-                T::gemm_acc(
+                let (rsa, csa, ldb) = (t.rsa as isize, t.csa as isize, t.ldb as isize);
+                let (a, b, one) = (t.a.as_ptr(), t.b.as_ptr(), T::one());
+                (T::GEMM)(
                     m,
                     t.k,
                     n,
-                    t.a.as_ptr(),
-                    t.rsa,
-                    t.csa,
-                    t.b.as_ptr(),
-                    t.ldb,
+                    one,
+                    a,
+                    rsa,
+                    csa,
+                    b,
+                    ldb,
+                    1,
+                    one,
                     c,
-                    ldc,
+                    ldc as isize,
+                    1,
                 );
             }
         }
     }
 }
 
-/// The AVX-512 path of [`sum`] for f32: tiles of up to 6 rows, column blocks outermost.
-///
-/// # Safety
-/// As [`sum_by_products`]; the processor must have AVX-512F.
-#[cfg(target_arch = "x86_64")]
-pub(crate) unsafe fn sum_f32_avx512(
-    m: usize,
-    n: usize,
-    terms: &[Term<'_, f32>],
-    c: *mut f32,
-    ldc: usize,
-    init: Init<'_, f32>,
-) {
-    // SAFETY: forwarded from the caller's contract.
-    unsafe { x86::gemm_sum(m, n, terms, c, ldc, init) }
-}
-
+/// The AVX-512 register tiles.
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::*;
@@ -313,7 +314,7 @@ mod x86 {
         }
     }
 
-    /// `C = init + sum_t A_t B_t`, column blocks of 64 outermost, tiles of [`MR`] rows inside.
+    /// `C = init + sum_t A_t B_t`, in groups of [`MR`] rows.
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn gemm_sum(
         m: usize,
@@ -323,21 +324,12 @@ mod x86 {
         ldc: usize,
         init: Init<'_, f32>,
     ) {
-        let mut j0 = 0;
-        while j0 < n {
-            let cols = (n - j0).min(16 * NV);
-            let (nv, mask) = masks(cols);
-            let mut i0 = 0;
-            while i0 < m {
-                let rows = (m - i0).min(MR);
-                // SAFETY: the tile lies inside every A, B and C by the caller's contract.
-                unsafe {
-                    let cp = c.add(i0 * ldc).add(j0);
-                    dispatch(rows, nv, terms, i0, j0, cp, ldc, mask, init);
-                }
-                i0 += rows;
-            }
-            j0 += cols;
+        let mut i0 = 0;
+        while i0 < m {
+            let rows = (m - i0).min(MR);
+            // SAFETY: the rows lie inside every A, B and C by the caller's contract.
+            unsafe { row_group(rows, n, terms, i0, c, ldc, init) };
+            i0 += rows;
         }
     }
 
@@ -346,6 +338,7 @@ mod x86 {
     ///
     /// # Safety
     /// AVX-512F; the rows lie inside every operand.
+    #[inline]
     #[target_feature(enable = "avx512f")]
     #[allow(clippy::too_many_arguments)]
     pub(super) unsafe fn row_group(

@@ -1,0 +1,351 @@
+//! The training loss (mean squared HJB residual on interior points plus mean squared terminal
+//! value, eq. 9) and its gradient over a batch, in fixed groups of chunks summed in a fixed
+//! order (results independent of the thread count).
+
+use super::*;
+
+/// Interior (collocation) points with the coefficients of their HJB residual
+/// `r = g . d - |(g_3, g_4)| + c` (see [`crate::model::problem::SurrogateProblem::residual_coefficients`]).
+#[derive(Debug, Clone, Default)]
+pub struct InteriorBatch<T> {
+    /// Inputs `(t, x, y, vx, vy)`, `n x 5`.
+    pub x: Vec<T>,
+    /// Directions `d`, `n x 5`.
+    pub d: Vec<T>,
+    /// Constants `c` (the running cost), `n`.
+    pub c: Vec<T>,
+}
+
+/// Terminal points with their target `V(T, s) = K(s)`.
+#[derive(Debug, Clone, Default)]
+pub struct TerminalBatch<T> {
+    /// Inputs `(T, x, y, vx, vy)`, `n x 5`.
+    pub x: Vec<T>,
+    /// Targets `K(s)`, `n`.
+    pub target: Vec<T>,
+}
+
+impl<T> InteriorBatch<T> {
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.c.len()
+    }
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.c.is_empty()
+    }
+}
+
+impl<T> TerminalBatch<T> {
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.target.len()
+    }
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.target.is_empty()
+    }
+}
+
+/// The two loss terms (DeepXDE style: each logged by name).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LossParts {
+    /// Mean squared HJB residual over the interior points (eq. 8).
+    pub interior: f64,
+    /// Mean squared terminal error over the terminal points (eq. 9).
+    pub terminal: f64,
+}
+
+impl LossParts {
+    /// `interior + terminal`.
+    pub fn total(&self) -> f64 {
+        self.interior + self.terminal
+    }
+}
+
+/// The residual and its adjoints for one chunk; returns the sum of squared residuals.
+///
+/// With the raw output `N`, its input gradient `gN` and the factor `s` of the output form
+/// ([`Output::scale`]: `s = 1` for [`Output::Value`], `s = T - t` for [`Output::TimeToGo`]), the
+/// residual of `V = s N` is `r = s gN . d - |s| |(gN_3, gN_4)| - [TimeToGo] N d_0 + c` (as
+/// `dV/ds = s dN/ds` and `dV/dt = s dN/dt - N`). Fills the adjoints of `scale r^2 / 2`:
+/// `gx_bar = scale r (s d - |s| (0, 0, 0, gN_3, gN_4) / |gN_v|)` (no normalised part where
+/// `|gN_v| = 0`) and, for `TimeToGo`, `v_bar = -scale r d_0` (overwriting `v`, which holds `N`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn residual_and_adjoint<T: Real>(
+    output: Output,
+    x: &[T],
+    v: &mut [T],
+    gx: &[T],
+    d: &[T],
+    c: &[T],
+    n: usize,
+    scale: f64,
+    gx_bar: &mut [T],
+) -> f64 {
+    let mut sum = 0.0f64;
+    for i in 0..n {
+        let g = &gx[i * INPUTS..(i + 1) * INPUTS];
+        let dd = &d[i * INPUTS..(i + 1) * INPUTS];
+        let norm = g[3].hypot(g[4]);
+        let lin: T = (0..INPUTS).map(|k| g[k] * dd[k]).sum();
+        let (sf, r) = match output {
+            Output::Value => (T::one(), lin - norm + c[i]),
+            Output::TimeToGo { horizon } => {
+                let sf = T::of(horizon) - x[i * INPUTS];
+                (sf, sf * lin - sf.abs() * norm - v[i] * dd[0] + c[i])
+            }
+        };
+        sum += r.as_f64() * r.as_f64();
+        let sr = T::of(scale) * r;
+        if let Output::TimeToGo { .. } = output {
+            v[i] = -sr * dd[0];
+        }
+        let (srl, srn) = (sr * sf, sr * sf.abs());
+        let gb = &mut gx_bar[i * INPUTS..(i + 1) * INPUTS];
+        for k in 0..INPUTS {
+            gb[k] = srl * dd[k];
+        }
+        if norm > T::zero() {
+            gb[3] = gb[3] - srn * g[3] / norm;
+            gb[4] = gb[4] - srn * g[4] / norm;
+        }
+    }
+    sum
+}
+
+/// Seeds the reverse of the output layer `N = S_L W_1 + b_1` with `N_bar` (`n` values):
+/// `S_L_hat += N_bar W_1^T`, `W_1_grad += S_L^T N_bar`, `b_1_grad += sum N_bar`.
+#[inline(always)]
+fn seed_output_adjoint<T: Real>(
+    net: &DgmNet<T>,
+    n: usize,
+    s_top: &[T],
+    v_bar: &[T],
+    s_hat_top: &mut [T],
+    grad: &mut [T],
+) {
+    let (w, lay) = (net.arch.width, &net.layout);
+    let wf = &net.params[lay.wf..lay.wf + w];
+    for i in 0..n {
+        let vb = v_bar[i];
+        let row = &mut s_hat_top[i * w..(i + 1) * w];
+        for (o, wv) in row.iter_mut().zip(wf) {
+            *o = *o + vb * *wv;
+        }
+        grad[lay.bf] = grad[lay.bf] + vb;
+    }
+    mm_at(n, w, 1, s_top, w, v_bar, 1, &mut grad[lay.wf..]);
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Part {
+    Interior,
+    Terminal,
+}
+
+/// The training loss `mean(r^2) + mean((V(T, s) - K(s))^2)` and its exact gradient with respect
+/// to every parameter (written to `grad`, overwriting it). Deterministic: the same inputs give
+/// bit-identical results whatever the number of threads.
+pub fn loss_and_gradient<T: Real>(
+    net: &DgmNet<T>,
+    interior: &InteriorBatch<T>,
+    terminal: &TerminalBatch<T>,
+    grad: &mut [T],
+) -> LossParts {
+    let (ni, nt) = (interior.len(), terminal.len());
+    let mut tasks: Vec<(Part, usize, usize)> = Vec::new();
+    for s in (0..ni).step_by(CHUNK) {
+        tasks.push((Part::Interior, s, (s + CHUNK).min(ni)));
+    }
+    for s in (0..nt).step_by(CHUNK) {
+        tasks.push((Part::Terminal, s, (s + CHUNK).min(nt)));
+    }
+    let groups = GROUPS.min(tasks.len()).max(1);
+    let per = tasks.len().div_ceil(groups);
+    let plen = net.params.len();
+    let (si, st) = (2.0 / ni.max(1) as f64, 2.0 / nt.max(1) as f64);
+    let wt = Transposed::of(net);
+    let partials: Vec<(f64, f64, Vec<T>)> = tasks
+        .par_chunks(per.max(1))
+        .map(|group| {
+            let mut ws = Workspace::new(&net.arch, CHUNK);
+            let mut g = zeros::<T>(plen);
+            let job = Group {
+                net,
+                wt: &wt,
+                interior,
+                terminal,
+                tasks: group,
+                si,
+                st,
+            };
+            let (li, lt) = job.run(&mut ws, &mut g);
+            (li, lt, g)
+        })
+        .collect();
+    grad.fill(T::zero());
+    let (mut li, mut lt) = (0.0, 0.0);
+    for (a, b, g) in partials {
+        li += a;
+        lt += b;
+        for (o, v) in grad.iter_mut().zip(&g) {
+            *o = *o + *v;
+        }
+    }
+    LossParts {
+        interior: li / ni.max(1) as f64,
+        terminal: lt / nt.max(1) as f64,
+    }
+}
+
+/// One fixed group of chunks of a batch, processed on one thread.
+struct Group<'a, T> {
+    net: &'a DgmNet<T>,
+    wt: &'a Transposed<T>,
+    interior: &'a InteriorBatch<T>,
+    terminal: &'a TerminalBatch<T>,
+    tasks: &'a [(Part, usize, usize)],
+    si: f64,
+    st: f64,
+}
+
+impl<T: Real> Group<'_, T> {
+    /// Processes every chunk of the group: returns the interior and terminal squared-error sums
+    /// and adds the group's gradient to `g`.
+    fn run(&self, ws: &mut Workspace<T>, g: &mut [T]) -> (f64, f64) {
+        #[cfg(target_arch = "x86_64")]
+        if crate::net::kernels::cpu::isa() == crate::net::kernels::cpu::Isa::Avx512 {
+            // SAFETY: AVX-512F was detected on this processor.
+            return unsafe { self.run_avx512(ws, g) };
+        }
+        self.run_body(ws, g)
+    }
+
+    /// [`Group::run`] compiled for AVX-512: the passes are inlined here, so their elementwise
+    /// loops vectorise 16 (f32) or 8 (f64) wide. The arithmetic is the same, element by element
+    /// (no contraction into fused multiply-adds), so results do not depend on the build.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn run_avx512(&self, ws: &mut Workspace<T>, g: &mut [T]) -> (f64, f64) {
+        self.run_body(ws, g)
+    }
+
+    #[inline(always)]
+    fn run_body(&self, ws: &mut Workspace<T>, g: &mut [T]) -> (f64, f64) {
+        let Group {
+            net,
+            wt,
+            interior,
+            terminal,
+            tasks,
+            si,
+            st,
+        } = *self;
+        let w = net.arch.width;
+        let (mut li, mut lt) = (0.0, 0.0);
+        for &(part, s, e) in tasks {
+            let n = e - s;
+            match part {
+                Part::Interior => {
+                    let x = &interior.x[s * INPUTS..e * INPUTS];
+                    forward(net, x, n, &mut ws.fwd);
+                    input_gradient(net, wt, n, &ws.fwd, &mut ws.bwd);
+                    li += residual_and_adjoint(
+                        net.arch.output,
+                        x,
+                        &mut ws.fwd.v,
+                        &ws.bwd.gx,
+                        &interior.d[s * INPUTS..e * INPUTS],
+                        &interior.c[s..e],
+                        n,
+                        si,
+                        &mut ws.adj.gx_bar,
+                    );
+                    reverse_input_gradient(net, n, &ws.fwd, &ws.bwd, &mut ws.adj, g);
+                    if let Output::TimeToGo { .. } = net.arch.output {
+                        // ws.fwd.v now holds N_bar = -scale r d_0.
+                        let top = net.layout.layers.len();
+                        seed_output_adjoint(
+                            net,
+                            n,
+                            &ws.fwd.s[top],
+                            &ws.fwd.v,
+                            &mut ws.adj.s_hat[top],
+                            g,
+                        );
+                    }
+                    reverse_forward(net, wt, x, n, &ws.fwd, &mut ws.adj, true, g);
+                }
+                Part::Terminal => {
+                    let x = &terminal.x[s * INPUTS..e * INPUTS];
+                    forward(net, x, n, &mut ws.fwd);
+                    // e = s N - K (s from the output form); loss += e^2; N_bar = 2 e s / N_t.
+                    let top = net.layout.layers.len();
+                    for i in 0..n {
+                        let sf = T::of(net.arch.output.scale(x[i * INPUTS].as_f64()));
+                        let err = sf * ws.fwd.v[i] - terminal.target[s + i];
+                        lt += err.as_f64() * err.as_f64();
+                        ws.fwd.v[i] = T::of(st) * err * sf; // reuse as N_bar
+                    }
+                    ws.adj.s_hat[top][..n * w].fill(T::zero());
+                    seed_output_adjoint(
+                        net,
+                        n,
+                        &ws.fwd.s[top],
+                        &ws.fwd.v,
+                        &mut ws.adj.s_hat[top],
+                        g,
+                    );
+                    reverse_forward(net, wt, x, n, &ws.fwd, &mut ws.adj, false, g);
+                }
+            }
+        }
+        (li, lt)
+    }
+}
+
+/// The loss alone (forward and input-gradient passes only).
+pub fn loss<T: Real>(
+    net: &DgmNet<T>,
+    interior: &InteriorBatch<T>,
+    terminal: &TerminalBatch<T>,
+) -> LossParts {
+    let (ni, nt) = (interior.len(), terminal.len());
+    let mut ws = Workspace::new(&net.arch, CHUNK);
+    let wt = &Transposed::of(net);
+    let (mut li, mut lt) = (0.0, 0.0);
+    for s in (0..ni).step_by(CHUNK) {
+        let e = (s + CHUNK).min(ni);
+        let n = e - s;
+        let x = &interior.x[s * INPUTS..e * INPUTS];
+        forward(net, x, n, &mut ws.fwd);
+        input_gradient(net, wt, n, &ws.fwd, &mut ws.bwd);
+        li += residual_and_adjoint(
+            net.arch.output,
+            x,
+            &mut ws.fwd.v,
+            &ws.bwd.gx,
+            &interior.d[s * INPUTS..e * INPUTS],
+            &interior.c[s..e],
+            n,
+            0.0,
+            &mut ws.adj.gx_bar,
+        );
+    }
+    for s in (0..nt).step_by(CHUNK) {
+        let e = (s + CHUNK).min(nt);
+        let x = &terminal.x[s * INPUTS..e * INPUTS];
+        forward(net, x, e - s, &mut ws.fwd);
+        for i in 0..e - s {
+            let sf = net.arch.output.scale(x[i * INPUTS].as_f64());
+            let err = sf * ws.fwd.v[i].as_f64() - terminal.target[s + i].as_f64();
+            lt += err * err;
+        }
+    }
+    LossParts {
+        interior: li / ni.max(1) as f64,
+        terminal: lt / nt.max(1) as f64,
+    }
+}
