@@ -4,8 +4,19 @@
 //! Hamilton–Jacobi–Bellman equation with the Deep Galerkin Method (Parras, Apellániz, Zazo,
 //! *Sensors* 21(15):5011, 2021).
 //!
-//! The modules follow the data: vehicle model and disturbance fields → optimal control problems
-//! → value network → training → policies → closed-loop simulation → evaluation and reports.
+//! The folders follow the data:
+//! - [`model`]: the vehicle, the disturbance fields and the optimal control problems;
+//! - [`net`]: the DGM value network, its two evaluators (the batched training engine and the
+//!   single-point control query) and the kernel room they share;
+//! - [`config`]: a run's settings, section by section;
+//! - [`control`]: policies, closed-loop simulation, the paper's evaluation, the true optimum and
+//!   planning;
+//! - [`train`]: sampling, Adam, schedules, observers and the model files (training simulates its
+//!   own policy for on-policy points, so it builds on `control`);
+//! - [`report`]: the `reproduce` study and its figures; [`cli`]: the command line's arguments.
+//!
+//! Each layer imports only those above it in this list (`model` ← `net` ← `config` ← `control`
+//! ← `train` ← `report`), never the reverse.
 #![warn(missing_docs)]
 // Numeric kernels index several arrays in lock-step; index loops say that most plainly.
 #![allow(clippy::needless_range_loop)]

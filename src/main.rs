@@ -9,11 +9,12 @@ use auv_dgm::control::evaluate::{
 };
 use auv_dgm::control::optimal::{Optimum, add_optimum, optimise_with_progress};
 use auv_dgm::control::plan::plan;
-use auv_dgm::control::policy::{Baseline, LoadedModel, load_model};
+use auv_dgm::control::policy::Baseline;
 use auv_dgm::control::simulate::{Trajectory, rollout};
 use auv_dgm::fsutil::write_atomic;
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::vehicle::{Dynamics, State};
+use auv_dgm::train::checkpoint::{LoadedModel, load_model};
 use auv_dgm::train::{RunOptions, resume_dir, train_to_dir};
 use clap::Parser;
 use std::path::Path;

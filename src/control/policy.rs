@@ -1,15 +1,11 @@
 //! Feedback policies `theta = pi(t, s)`. The simulator only knows this trait, so adding a
 //! policy never touches it.
 
-use crate::config::Config;
-use crate::model::disturbance::{Disturbance, DisturbanceName};
 use crate::model::problem::optimal_control;
-use crate::model::vehicle::{Dynamics, State};
+use crate::model::vehicle::State;
 use crate::net::DgmNet;
 use crate::net::lanes::LaneNet;
 use crate::net::query::QueryNet;
-use crate::{Error, Result};
-use std::path::Path;
 
 /// A state-feedback control law.
 pub trait Policy: Sync {
@@ -107,55 +103,6 @@ impl Policy for DgmPolicy {
             *o = optimal_control(g[0], g[1]);
         }
     }
-}
-
-/// A network file loaded for control.
-#[derive(Debug, Clone)]
-pub struct LoadedModel {
-    /// Its feedback policy.
-    pub policy: DgmPolicy,
-    /// The dynamics it is run in: those it was trained for, or the field asked for.
-    pub dynamics: Dynamics,
-    /// The configuration it was trained with (`None` for foreign files such as the authors').
-    pub config: Option<Config>,
-    /// Set when the field asked for is not the one it was trained for.
-    pub warning: Option<String>,
-}
-
-/// Loads the network at `path` with the dynamics it is meant for: those of its metadata, or
-/// the preset field `disturbance` when given (needed for files whose metadata names none).
-pub fn load_model(path: &Path, disturbance: Option<DisturbanceName>) -> Result<LoadedModel> {
-    let loaded = crate::train::checkpoint::load(path)?;
-    let mut warning = None;
-    let dynamics = match (&loaded.info.config, disturbance) {
-        (Some(c), None) => c.dynamics(),
-        (Some(c), Some(d)) => {
-            if c.disturbance != Disturbance::preset(d) {
-                warning = Some(format!(
-                    "{} was trained for {:?}; evaluating it in the `{d}` field as asked",
-                    path.display(),
-                    c.disturbance
-                ));
-            }
-            Dynamics {
-                friction: c.vehicle.friction,
-                disturbance: Disturbance::preset(d),
-            }
-        }
-        (None, Some(d)) => Dynamics::new(Disturbance::preset(d)),
-        (None, None) => {
-            return Err(Error::checkpoint(
-                path,
-                "the file's metadata names no disturbance (an authors' network?); pass --disturbance swirl|current|constant|none",
-            ));
-        }
-    };
-    Ok(LoadedModel {
-        policy: DgmPolicy::new(loaded.net, "DGM"),
-        dynamics,
-        config: loaded.info.config,
-        warning,
-    })
 }
 
 #[cfg(test)]

@@ -5,10 +5,14 @@
 //! add metadata: `auv_dgm.format`, `auv_dgm.config` (the whole [`Config`] as TOML: architecture,
 //! disturbance, problem, sampling, training, seed), `auv_dgm.step`, `auv_dgm.seconds`; a
 //! training checkpoint also holds Adam's moments as tensors `adam.m` and `adam.v`. Writes are
-//! atomic.
+//! atomic. [`load_model`] turns a file into a feedback policy with the dynamics it was trained
+//! for (what `evaluate`, `plan` and `optimal --model` run).
 
 use crate::config::Config;
+use crate::control::policy::DgmPolicy;
 use crate::fsutil::write_atomic;
+use crate::model::disturbance::{Disturbance, DisturbanceName};
+use crate::model::vehicle::Dynamics;
 use crate::net::{Architecture, DgmNet, INPUTS, Output, Real};
 use crate::train::adam::AdamState;
 use crate::{Error, Result};
@@ -287,6 +291,55 @@ pub fn load_bytes(bytes: &[u8], path: &Path) -> Result<Loaded> {
             metadata,
         },
         adam,
+    })
+}
+
+/// A network file loaded for control.
+#[derive(Debug, Clone)]
+pub struct LoadedModel {
+    /// Its feedback policy.
+    pub policy: DgmPolicy,
+    /// The dynamics it is run in: those it was trained for, or the field asked for.
+    pub dynamics: Dynamics,
+    /// The configuration it was trained with (`None` for foreign files such as the authors').
+    pub config: Option<Config>,
+    /// Set when the field asked for is not the one it was trained for.
+    pub warning: Option<String>,
+}
+
+/// Loads the network at `path` with the dynamics it is meant for: those of its metadata, or
+/// the preset field `disturbance` when given (needed for files whose metadata names none).
+pub fn load_model(path: &Path, disturbance: Option<DisturbanceName>) -> Result<LoadedModel> {
+    let loaded = load(path)?;
+    let mut warning = None;
+    let dynamics = match (&loaded.info.config, disturbance) {
+        (Some(c), None) => c.dynamics(),
+        (Some(c), Some(d)) => {
+            if c.disturbance != Disturbance::preset(d) {
+                warning = Some(format!(
+                    "{} was trained for {:?}; evaluating it in the `{d}` field as asked",
+                    path.display(),
+                    c.disturbance
+                ));
+            }
+            Dynamics {
+                friction: c.vehicle.friction,
+                disturbance: Disturbance::preset(d),
+            }
+        }
+        (None, Some(d)) => Dynamics::new(Disturbance::preset(d)),
+        (None, None) => {
+            return Err(Error::checkpoint(
+                path,
+                "the file's metadata names no disturbance (an authors' network?); pass --disturbance swirl|current|constant|none",
+            ));
+        }
+    };
+    Ok(LoadedModel {
+        policy: DgmPolicy::new(loaded.net, "DGM"),
+        dynamics,
+        config: loaded.info.config,
+        warning,
     })
 }
 
