@@ -96,5 +96,15 @@ impl Error {
     }
 }
 
+/// `Ok(())` when `ok`, else [`Error::Invalid`]: `what` (a field, for example
+/// `"training.learning_rate"`) and the message that says what it must be.
+pub fn ensure(ok: bool, what: &str, message: impl Into<String>) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::invalid(what, message))
+    }
+}
+
 /// Result alias of the library.
 pub type Result<T, E = Error> = std::result::Result<T, E>;

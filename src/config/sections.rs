@@ -3,7 +3,8 @@
 //! `[disturbance]` and `[network]` sections are the model's [`crate::model::disturbance::Disturbance`]
 //! and the network's [`crate::net::Architecture`], which check themselves too.
 
-use crate::{Error, Result};
+use crate::Result;
+use crate::error::ensure;
 use serde::{Deserialize, Serialize};
 
 /// Vehicle parameters.
@@ -260,56 +261,73 @@ impl Default for TrainingConfig {
     }
 }
 
+/// `v` finite and above zero.
+fn positive(what: &str, v: f64) -> Result<()> {
+    ensure(
+        v.is_finite() && v > 0.0,
+        what,
+        format!("must be finite and > 0, got {v}"),
+    )
+}
+
+/// `v` finite and not below zero.
+fn non_negative(what: &str, v: f64) -> Result<()> {
+    ensure(
+        v.is_finite() && v >= 0.0,
+        what,
+        format!("must be finite and >= 0, got {v}"),
+    )
+}
+
+/// `v` a share, in `[0, 1]`.
+fn share(what: &str, v: f64) -> Result<()> {
+    ensure(
+        (0.0..=1.0).contains(&v),
+        what,
+        format!("must be in [0, 1], got {v}"),
+    )
+}
+
+/// A count of at least one.
+fn at_least_one(what: &str, n: u64) -> Result<()> {
+    ensure(n >= 1, what, "must be at least 1")
+}
+
+/// `[low, high]`, finite, with `low < high`.
+fn interval(what: &str, r: [f64; 2]) -> Result<()> {
+    ensure(
+        r[0].is_finite() && r[1].is_finite() && r[0] < r[1],
+        what,
+        format!("must be [low, high] with low < high, got {r:?}"),
+    )
+}
+
 impl VehicleConfig {
     /// Checks the vehicle's parameters.
     pub fn validate(&self) -> Result<()> {
-        if !(self.friction.is_finite() && self.friction >= 0.0) {
-            return Err(Error::invalid(
-                "vehicle.friction",
-                format!("must be finite and >= 0, got {}", self.friction),
-            ));
-        }
-        Ok(())
+        non_negative("vehicle.friction", self.friction)
     }
 }
 
 impl ProblemConfig {
     /// Checks the problems' parameters.
     pub fn validate(&self) -> Result<()> {
-        if !(self.horizon.is_finite() && self.horizon > 0.0) {
-            return Err(Error::invalid(
-                "problem.horizon",
-                format!("must be finite and > 0, got {}", self.horizon),
-            ));
-        }
-        if !(self.cost_gain.is_finite() && self.cost_gain > 0.0) {
-            return Err(Error::invalid(
-                "problem.cost_gain",
-                format!("must be finite and > 0, got {}", self.cost_gain),
-            ));
-        }
-        if !self.distance_threshold.is_finite() {
-            return Err(Error::invalid(
-                "problem.distance_threshold",
-                format!("must be finite, got {}", self.distance_threshold),
-            ));
-        }
-        if !(self.cost_blend.is_finite() && self.cost_blend >= 0.0) {
-            return Err(Error::invalid(
-                "problem.cost_blend",
-                format!(
-                    "must be finite and >= 0, got {} (0 leaves the cost tanh(k (d - d_th)))",
-                    self.cost_blend
-                ),
-            ));
-        }
-        if !(self.target_radius.is_finite() && self.target_radius > 0.0) {
-            return Err(Error::invalid(
-                "problem.target_radius",
-                format!("must be > 0, got {}", self.target_radius),
-            ));
-        }
-        Ok(())
+        positive("problem.horizon", self.horizon)?;
+        positive("problem.cost_gain", self.cost_gain)?;
+        ensure(
+            self.distance_threshold.is_finite(),
+            "problem.distance_threshold",
+            format!("must be finite, got {}", self.distance_threshold),
+        )?;
+        ensure(
+            self.cost_blend.is_finite() && self.cost_blend >= 0.0,
+            "problem.cost_blend",
+            format!(
+                "must be finite and >= 0, got {} (0 leaves the cost tanh(k (d - d_th)))",
+                self.cost_blend
+            ),
+        )?;
+        positive("problem.target_radius", self.target_radius)
     }
 }
 
@@ -318,95 +336,44 @@ impl SamplingConfig {
     /// training schedule is checked by [`super::Config::validate`]).
     pub fn validate(&self) -> Result<()> {
         let s = self;
-        if s.interior_points == 0 {
-            return Err(Error::invalid(
-                "sampling.interior_points",
-                "must be at least 1",
-            ));
+        at_least_one("sampling.interior_points", s.interior_points as u64)?;
+        at_least_one("sampling.resample_every", s.resample_every)?;
+        interval("sampling.time", s.time)?;
+        interval("sampling.position", s.position)?;
+        interval("sampling.velocity", s.velocity)?;
+        share("sampling.near_target_fraction", s.near_target_fraction)?;
+        positive("sampling.near_target_radius", s.near_target_radius)?;
+        if let Some(v) = s.near_target_speed {
+            positive("sampling.near_target_speed", v)?;
         }
-        if s.resample_every == 0 {
-            return Err(Error::invalid(
-                "sampling.resample_every",
-                "must be at least 1",
-            ));
-        }
-        for (name, r) in [
-            ("sampling.time", s.time),
-            ("sampling.position", s.position),
-            ("sampling.velocity", s.velocity),
-        ] {
-            if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
-                return Err(Error::invalid(
-                    name,
-                    format!("must be [low, high] with low < high, got {r:?}"),
-                ));
-            }
-        }
-        if !(0.0..=1.0).contains(&s.near_target_fraction) {
-            return Err(Error::invalid(
-                "sampling.near_target_fraction",
-                format!("must be in [0, 1], got {}", s.near_target_fraction),
-            ));
-        }
-        if let Some(v) = s.near_target_speed
-            && !(v.is_finite() && v > 0.0)
-        {
-            return Err(Error::invalid(
-                "sampling.near_target_speed",
-                format!("must be > 0, got {v}"),
-            ));
-        }
-        if !(0.0..=1.0).contains(&s.near_target_slow_share) {
-            return Err(Error::invalid(
-                "sampling.near_target_slow_share",
-                format!("must be in [0, 1], got {}", s.near_target_slow_share),
-            ));
-        }
-        if !(0.0..=1.0).contains(&s.focus_fraction)
-            || s.focus_fraction + s.near_target_fraction > 1.0
-        {
-            return Err(Error::invalid(
-                "sampling.focus_fraction",
-                format!(
-                    "must be in [0, 1] with focus_fraction + near_target_fraction <= 1, got {} (near_target_fraction {})",
-                    s.focus_fraction, s.near_target_fraction
-                ),
-            ));
-        }
-        if !(0.0..=1.0).contains(&s.trajectory_fraction)
-            || s.trajectory_fraction + s.focus_fraction + s.near_target_fraction > 1.0
-        {
-            return Err(Error::invalid(
-                "sampling.trajectory_fraction",
-                format!(
-                    "must be in [0, 1] with trajectory_fraction + focus_fraction + near_target_fraction <= 1, got {} (focus {}, near target {})",
-                    s.trajectory_fraction, s.focus_fraction, s.near_target_fraction
-                ),
-            ));
-        }
-        if s.trajectory_fraction > 0.0 && (s.trajectory_refresh == 0 || s.trajectory_starts == 0) {
-            return Err(Error::invalid(
-                "sampling.trajectory_refresh",
-                format!(
-                    "trajectory_refresh and trajectory_starts must be at least 1, got {} and {}",
-                    s.trajectory_refresh, s.trajectory_starts
-                ),
-            ));
-        }
-        let [flo, fhi] = s.focus_position;
-        if !(flo.is_finite() && fhi.is_finite() && flo < fhi) {
-            return Err(Error::invalid(
-                "sampling.focus_position",
-                format!("must be [lo, hi] with lo < hi, got [{flo}, {fhi}]"),
-            ));
-        }
-        if !(s.near_target_radius.is_finite() && s.near_target_radius > 0.0) {
-            return Err(Error::invalid(
-                "sampling.near_target_radius",
-                format!("must be > 0, got {}", s.near_target_radius),
-            ));
-        }
-        Ok(())
+        share("sampling.near_target_slow_share", s.near_target_slow_share)?;
+        share("sampling.focus_fraction", s.focus_fraction)?;
+        ensure(
+            s.focus_fraction + s.near_target_fraction <= 1.0,
+            "sampling.focus_fraction",
+            format!(
+                "focus_fraction + near_target_fraction must be <= 1, got {} + {}",
+                s.focus_fraction, s.near_target_fraction
+            ),
+        )?;
+        interval("sampling.focus_position", s.focus_position)?;
+        share("sampling.trajectory_fraction", s.trajectory_fraction)?;
+        ensure(
+            s.trajectory_fraction + s.focus_fraction + s.near_target_fraction <= 1.0,
+            "sampling.trajectory_fraction",
+            format!(
+                "trajectory_fraction + focus_fraction + near_target_fraction must be <= 1, got {} + {} + {}",
+                s.trajectory_fraction, s.focus_fraction, s.near_target_fraction
+            ),
+        )?;
+        ensure(
+            s.trajectory_fraction == 0.0 || (s.trajectory_refresh >= 1 && s.trajectory_starts >= 1),
+            "sampling.trajectory_refresh",
+            format!(
+                "trajectory_refresh and trajectory_starts must be at least 1, got {} and {}",
+                s.trajectory_refresh, s.trajectory_starts
+            ),
+        )
     }
 }
 
@@ -414,68 +381,41 @@ impl TrainingConfig {
     /// Checks the optimiser and schedule settings.
     pub fn validate(&self) -> Result<()> {
         let t = self;
-        if let Some(d) = t.average_decay
-            && !(d > 0.0 && d < 1.0)
-        {
-            return Err(Error::invalid(
+        positive("training.learning_rate", t.learning_rate)?;
+        if let Some(f) = t.final_learning_rate {
+            positive("training.final_learning_rate", f)?;
+        }
+        ensure(
+            t.decay_start == 0 || t.final_learning_rate.is_some(),
+            "training.decay_start",
+            format!(
+                "is {} but no training.final_learning_rate is set to decay to",
+                t.decay_start
+            ),
+        )?;
+        if let Some(d) = t.average_decay {
+            ensure(
+                d > 0.0 && d < 1.0,
                 "training.average_decay",
                 format!("must be in (0, 1), got {d}"),
-            ));
-        }
-        if !(t.learning_rate.is_finite() && t.learning_rate > 0.0) {
-            return Err(Error::invalid(
-                "training.learning_rate",
-                format!("must be > 0, got {}", t.learning_rate),
-            ));
-        }
-        if let Some(f) = t.final_learning_rate
-            && !(f.is_finite() && f > 0.0)
-        {
-            return Err(Error::invalid(
-                "training.final_learning_rate",
-                format!("must be > 0, got {f}"),
-            ));
-        }
-        if t.decay_start > 0 && t.final_learning_rate.is_none() {
-            return Err(Error::invalid(
-                "training.decay_start",
-                format!(
-                    "is {} but no training.final_learning_rate is set to decay to",
-                    t.decay_start
-                ),
-            ));
+            )?;
         }
         if let Some(r) = t.cost_gain_ramp {
-            if !(r.from.is_finite() && r.from > 0.0) {
-                return Err(Error::invalid(
-                    "training.cost_gain_ramp.from",
-                    format!("must be finite and > 0, got {}", r.from),
-                ));
-            }
-            if r.steps == 0 {
-                return Err(Error::invalid(
-                    "training.cost_gain_ramp.steps",
-                    "must be at least 1 (or leave cost_gain_ramp out for a fixed gain)",
-                ));
-            }
+            positive("training.cost_gain_ramp.from", r.from)?;
+            ensure(
+                r.steps >= 1,
+                "training.cost_gain_ramp.steps",
+                "must be at least 1 (or leave cost_gain_ramp out for a fixed gain)",
+            )?;
         }
         for (name, b) in [("training.beta1", t.beta1), ("training.beta2", t.beta2)] {
-            if !(0.0..1.0).contains(&b) {
-                return Err(Error::invalid(name, format!("must be in [0, 1), got {b}")));
-            }
+            ensure(
+                (0.0..1.0).contains(&b),
+                name,
+                format!("must be in [0, 1), got {b}"),
+            )?;
         }
-        if !(t.epsilon.is_finite() && t.epsilon > 0.0) {
-            return Err(Error::invalid(
-                "training.epsilon",
-                format!("must be > 0, got {}", t.epsilon),
-            ));
-        }
-        if t.checkpoint_every == 0 {
-            return Err(Error::invalid(
-                "training.checkpoint_every",
-                "must be at least 1",
-            ));
-        }
-        Ok(())
+        positive("training.epsilon", t.epsilon)?;
+        at_least_one("training.checkpoint_every", t.checkpoint_every)
     }
 }

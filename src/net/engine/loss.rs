@@ -249,20 +249,8 @@ impl<T: Real> Group<'_, T> {
             let n = e - s;
             match part {
                 Part::Interior => {
+                    li += interior_chunk(net, wt, interior, s..e, si, ws);
                     let x = &interior.x[s * INPUTS..e * INPUTS];
-                    forward(net, x, n, &mut ws.fwd);
-                    input_gradient(net, wt, n, &ws.fwd, &mut ws.bwd);
-                    li += residual_and_adjoint(
-                        net.arch.output,
-                        x,
-                        &mut ws.fwd.v,
-                        &ws.bwd.gx,
-                        &interior.d[s * INPUTS..e * INPUTS],
-                        &interior.c[s..e],
-                        n,
-                        si,
-                        &mut ws.adj.gx_bar,
-                    );
                     reverse_input_gradient(net, n, &ws.fwd, &ws.bwd, &mut ws.adj, g);
                     if let Output::TimeToGo { .. } = net.arch.output {
                         // ws.fwd.v now holds N_bar = -scale r d_0.
@@ -306,6 +294,36 @@ impl<T: Real> Group<'_, T> {
     }
 }
 
+/// The forward and input-gradient passes on the interior points `range` and their squared
+/// residuals: returns their sum and leaves the adjoints of `scale r^2 / 2` in `ws.adj.gx_bar`
+/// (and, for the time-to-go output, in `ws.fwd.v`) as [`residual_and_adjoint`] does.
+#[inline(always)]
+fn interior_chunk<T: Real>(
+    net: &DgmNet<T>,
+    wt: &Transposed<T>,
+    interior: &InteriorBatch<T>,
+    range: std::ops::Range<usize>,
+    scale: f64,
+    ws: &mut Workspace<T>,
+) -> f64 {
+    let (s, e) = (range.start, range.end);
+    let n = e - s;
+    let x = &interior.x[s * INPUTS..e * INPUTS];
+    forward(net, x, n, &mut ws.fwd);
+    input_gradient(net, wt, n, &ws.fwd, &mut ws.bwd);
+    residual_and_adjoint(
+        net.arch.output,
+        x,
+        &mut ws.fwd.v,
+        &ws.bwd.gx,
+        &interior.d[s * INPUTS..e * INPUTS],
+        &interior.c[s..e],
+        n,
+        scale,
+        &mut ws.adj.gx_bar,
+    )
+}
+
 /// The loss alone (forward and input-gradient passes only).
 pub fn loss<T: Real>(
     net: &DgmNet<T>,
@@ -317,22 +335,7 @@ pub fn loss<T: Real>(
     let wt = &Transposed::of(net);
     let (mut li, mut lt) = (0.0, 0.0);
     for s in (0..ni).step_by(CHUNK) {
-        let e = (s + CHUNK).min(ni);
-        let n = e - s;
-        let x = &interior.x[s * INPUTS..e * INPUTS];
-        forward(net, x, n, &mut ws.fwd);
-        input_gradient(net, wt, n, &ws.fwd, &mut ws.bwd);
-        li += residual_and_adjoint(
-            net.arch.output,
-            x,
-            &mut ws.fwd.v,
-            &ws.bwd.gx,
-            &interior.d[s * INPUTS..e * INPUTS],
-            &interior.c[s..e],
-            n,
-            0.0,
-            &mut ws.adj.gx_bar,
-        );
+        li += interior_chunk(net, wt, interior, s..(s + CHUNK).min(ni), 0.0, &mut ws);
     }
     for s in (0..nt).step_by(CHUNK) {
         let e = (s + CHUNK).min(nt);

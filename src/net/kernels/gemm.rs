@@ -171,8 +171,15 @@ pub fn sum_rows<const TILES: bool, const R: usize>(
             // query) take one tile shape, which inlines into the caller's AVX-512 build.
             if rows == R && n.is_multiple_of(64) {
                 for j0 in (0..n).step_by(64) {
-                    let cp = unsafe { c.as_mut_ptr().add(i0 * n + j0) };
-                    unsafe { x86::tile::<R, 4>(terms, i0, j0, cp, n, [u16::MAX; 4], init) };
+                    let c = unsafe { c.as_mut_ptr().add(i0 * n + j0) };
+                    let at = x86::At {
+                        i0,
+                        j0,
+                        c,
+                        ldc: n,
+                        mask: [u16::MAX; 4],
+                    };
+                    unsafe { x86::tile::<R, 4>(terms, at, init) };
                 }
             } else {
                 unsafe { x86::row_group(rows, n, terms, i0, c.as_mut_ptr(), n, init) };
@@ -259,28 +266,33 @@ mod x86 {
         (nv, mask)
     }
 
-    /// One tile of `rows` (at most 6) rows from `i0` and the columns `j0 .. j0 + 16 nv` under
-    /// `mask`.
+    /// Where a tile lies: rows from `i0`, columns from `j0` (vector `v` limited to the columns
+    /// of `mask[v]`), `c` pointing at `C[i0, j0]`, rows of `C` at stride `ldc`.
+    #[derive(Clone, Copy)]
+    pub(super) struct At {
+        pub(super) i0: usize,
+        pub(super) j0: usize,
+        pub(super) c: *mut f32,
+        pub(super) ldc: usize,
+        pub(super) mask: [u16; NV],
+    }
+
+    /// One tile of `rows` (at most 6) rows and `nv` vectors at `at`.
     ///
     /// # Safety
     /// AVX-512F; the tile lies inside every operand.
     #[inline]
     #[target_feature(enable = "avx512f")]
-    #[allow(clippy::too_many_arguments)]
     unsafe fn dispatch(
         rows: usize,
         nv: usize,
         terms: &[Term<'_, f32>],
-        i0: usize,
-        j0: usize,
-        cp: *mut f32,
-        ldc: usize,
-        mask: [u16; NV],
+        at: At,
         init: Init<'_, f32>,
     ) {
         macro_rules! go {
             ($r:literal, $v:literal) => {
-                tile::<$r, $v>(terms, i0, j0, cp, ldc, mask, init)
+                tile::<$r, $v>(terms, at, init)
             };
         }
         // SAFETY: the caller's contract.
@@ -356,15 +368,18 @@ mod x86 {
             let (nv, mask) = masks(cols);
             // SAFETY: the caller's contract.
             unsafe {
+                let c = c.add(i0 * ldc + j0);
                 dispatch(
                     rows,
                     nv,
                     terms,
-                    i0,
-                    j0,
-                    c.add(i0 * ldc + j0),
-                    ldc,
-                    mask,
+                    At {
+                        i0,
+                        j0,
+                        c,
+                        ldc,
+                        mask,
+                    },
                     init,
                 )
             };
@@ -372,20 +387,23 @@ mod x86 {
         }
     }
 
-    /// One tile of `R` rows (from `i0`) and `V` vectors (from column `j0`):
+    /// One tile of `R` rows and `V` vectors at `at`:
     /// `C[i, j] = init + sum_t sum_p A_t[i, p] B_t[p, j]`, the columns of vector `v` limited by
-    /// `mask[v]` (loads and stores outside it do not touch memory). `c` points at `C[i0, j0]`.
+    /// `mask[v]` (loads and stores outside it do not touch memory).
     #[inline]
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn tile<const R: usize, const V: usize>(
         terms: &[Term<'_, f32>],
-        i0: usize,
-        j0: usize,
-        c: *mut f32,
-        ldc: usize,
-        mask: [u16; NV],
+        at: At,
         init: Init<'_, f32>,
     ) {
+        let At {
+            i0,
+            j0,
+            c,
+            ldc,
+            mask,
+        } = at;
         // SAFETY: the caller guarantees every unmasked access is in bounds.
         unsafe {
             let mut s = [[_mm512_setzero_ps(); V]; R];
