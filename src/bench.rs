@@ -83,9 +83,19 @@ pub fn time_steps<T: Real>(points: usize, steps: usize) -> StepTimings {
 
 /// The `auv-dgm bench` line: ends with `median <seconds> s/step`.
 pub fn training_step(points: usize, steps: usize, precision: Precision) -> Result<String> {
-    if points == 0 {
-        return Err(crate::Error::invalid("--points", "must be at least 1"));
-    }
+    crate::error::ensure(
+        (1..=crate::config::MAX_POINTS).contains(&points),
+        "--points",
+        format!(
+            "must be between 1 and {}, got {points}",
+            crate::config::MAX_POINTS
+        ),
+    )?;
+    crate::error::ensure(
+        (1..=10_000).contains(&steps),
+        "--steps",
+        format!("must be between 1 and 10000, got {steps}"),
+    )?;
     let t = match precision {
         Precision::F32 => time_steps::<f32>(points, steps),
         Precision::F64 => time_steps::<f64>(points, steps),

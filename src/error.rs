@@ -6,12 +6,12 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A file could not be read or written.
-    #[error("{path}: {source} (check that the path exists and is readable/writable)")]
+    #[error("{path}: {cause}{}", io_hint(cause))]
     Io {
         /// The file concerned.
         path: PathBuf,
-        /// The operating-system error.
-        source: std::io::Error,
+        /// The operating-system error (shown in the message, not repeated as a source).
+        cause: std::io::Error,
     },
     /// A configuration file (TOML) is malformed or holds a bad value.
     #[error("{path}: {message}")]
@@ -72,10 +72,10 @@ impl Error {
     }
 
     /// Shorthand for [`Error::Io`].
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    pub fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
-            source,
+            cause,
         }
     }
 
@@ -96,6 +96,19 @@ impl Error {
     }
 }
 
+/// What to do about an I/O error of this kind (empty where the system's message says it all).
+fn io_hint(e: &std::io::Error) -> &'static str {
+    use std::io::ErrorKind as K;
+    match e.kind() {
+        K::NotFound => " (check that the path exists)",
+        K::PermissionDenied => " (check the file's permissions)",
+        K::InvalidData => " (the file is not UTF-8 text: is it the right file?)",
+        K::StorageFull => " (free some space or write elsewhere)",
+        K::IsADirectory => " (a file is expected here)",
+        _ => "",
+    }
+}
+
 /// `Ok(())` when `ok`, else [`Error::Invalid`]: `what` (a field, for example
 /// `"training.learning_rate"`) and the message that says what it must be.
 pub fn ensure(ok: bool, what: &str, message: impl Into<String>) -> Result<()> {
@@ -108,3 +121,26 @@ pub fn ensure(ok: bool, what: &str, message: impl Into<String>) -> Result<()> {
 
 /// Result alias of the library.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::ErrorKind;
+
+    /// The system's message appears once (not again as a source in a `{:#}` chain), with the
+    /// hint of its kind and no other.
+    #[test]
+    fn io_errors_say_the_cause_once_with_the_hint_of_its_kind() {
+        let utf8 =
+            std::io::Error::new(ErrorKind::InvalidData, "stream did not contain valid UTF-8");
+        let chain = format!("{:#}", anyhow::Error::from(Error::io("a.csv", utf8)));
+        assert_eq!(chain.matches("valid UTF-8").count(), 1, "{chain}");
+        assert!(
+            chain.starts_with("a.csv: ") && chain.contains("not UTF-8 text"),
+            "{chain}"
+        );
+        assert!(!chain.contains("path exists"), "{chain}");
+        let missing = Error::io("b.toml", std::io::Error::from(ErrorKind::NotFound)).to_string();
+        assert!(missing.contains("check that the path exists"), "{missing}");
+    }
+}

@@ -1,9 +1,38 @@
 //! Atomic file writes: write to a temporary file beside the target, then rename, so a reader
-//! never sees a half-written file and a failed write leaves the old file in place.
+//! never sees a half-written file and a failed write leaves the old file in place; and the
+//! check that no output of a command replaces one of its inputs.
 
 use crate::{Error, Result};
 use std::io::Write;
 use std::path::Path;
+
+/// Refuses a command whose output paths name one of its inputs or each other (compared after
+/// resolving links and `..`): `outputs` and `inputs` are `(option, path)` pairs, for example
+/// `("--json", path)`, and the error names both options.
+pub fn refuse_overwriting_inputs(
+    outputs: &[(&str, &Path)],
+    inputs: &[(&str, &Path)],
+) -> Result<()> {
+    // An output that does not exist yet can only collide with another output of the same name.
+    let resolve = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    for (k, (flag, out)) in outputs.iter().enumerate() {
+        let out_r = resolve(out);
+        let clash = inputs
+            .iter()
+            .chain(&outputs[..k])
+            .find(|(_, other)| resolve(other) == out_r);
+        if let Some((other_flag, _)) = clash {
+            return Err(Error::invalid(
+                *flag,
+                format!(
+                    "{} is also {other_flag}: writing it would replace that file; choose another path",
+                    out.display()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
 
 /// Writes `bytes` to `path` atomically.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {

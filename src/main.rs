@@ -11,13 +11,16 @@ use auv_dgm::control::optimal::{Optimum, add_optimum, optimise_with_progress};
 use auv_dgm::control::plan::plan;
 use auv_dgm::control::policy::Baseline;
 use auv_dgm::control::simulate::{Trajectory, rollout};
-use auv_dgm::fsutil::write_atomic;
+use auv_dgm::fsutil::{refuse_overwriting_inputs, write_atomic};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::vehicle::{Dynamics, State};
 use auv_dgm::train::checkpoint::{LoadedModel, load_model};
 use auv_dgm::train::{RunOptions, resume_dir, train_to_dir};
 use clap::Parser;
 use std::path::Path;
+
+/// The most worker threads `--threads` may ask for.
+const MAX_THREADS: usize = 1024;
 
 fn main() {
     // Output piped into a reader that stops early (`auv-dgm ... | head -1`) ends the process
@@ -29,13 +32,18 @@ fn main() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
-    if let Some(t) = cli.threads
-        && let Err(e) = rayon::ThreadPoolBuilder::new()
-            .num_threads(t.max(1))
+    if let Some(t) = cli.threads {
+        if !(1..=MAX_THREADS).contains(&t) {
+            eprintln!("error: --threads must be between 1 and {MAX_THREADS}, got {t}");
+            std::process::exit(2);
+        }
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
             .build_global()
-    {
-        eprintln!("error: cannot set up {t} threads: {e}");
-        std::process::exit(2);
+        {
+            eprintln!("error: cannot set up {t} threads: {e}");
+            std::process::exit(2);
+        }
     }
     if let Err(e) = run(cli.command) {
         eprintln!("error: {e:#}");
@@ -57,6 +65,25 @@ fn warn_outside(states: &[State], config: Option<&Config>, origin: &str) {
     if let Some(w) = outside_domain_warning(states, config, origin) {
         eprintln!("warning: {w}");
     }
+}
+
+/// `println!` that returns an error instead of panicking when standard output cannot be
+/// written (a full disk, a closed file).
+macro_rules! say {
+    ($($t:tt)*) => {
+        say_raw!("{}\n", format_args!($($t)*))
+    };
+}
+
+/// `print!` that returns an error instead of panicking.
+macro_rules! say_raw {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let mut out = std::io::stdout().lock();
+        out.write_fmt(format_args!($($t)*))
+            .and_then(|()| out.flush())
+            .context("cannot write to standard output")?;
+    }};
 }
 
 fn run(command: Command) -> Result<()> {
@@ -91,7 +118,7 @@ fn run(command: Command) -> Result<()> {
                 let dir = out.expect("clap requires --out without --resume");
                 (train_to_dir(&cfg, &dir, options)?, dir)
             };
-            println!("{}", result.summary(&dir.join("model.safetensors")));
+            say!("{}", result.summary(&dir.join("model.safetensors")));
             Ok(())
         }
         Command::Evaluate {
@@ -102,6 +129,13 @@ fn run(command: Command) -> Result<()> {
             csv,
             optimal,
         } => {
+            let mut outputs = vec![("--json", json.as_path())];
+            outputs.extend(csv.as_deref().map(|c| ("--csv", c)));
+            let inputs = [
+                ("--model", model.as_path()),
+                ("--initial-states", &initial_states),
+            ];
+            refuse_overwriting_inputs(&outputs, &inputs)?;
             let m = load(&model, disturbance)?;
             let states = read_initial_states(&initial_states)?;
             warn_outside(
@@ -122,7 +156,7 @@ fn run(command: Command) -> Result<()> {
                 write_atomic(&c, per_state_csv(&states, &ev).as_bytes())?;
             }
             let (summary, warnings) = ev.summary();
-            print!("{summary}");
+            say_raw!("{summary}");
             for w in warnings {
                 eprintln!("warning: {w}");
             }
@@ -135,6 +169,9 @@ fn run(command: Command) -> Result<()> {
             model,
             quiet,
         } => {
+            let mut inputs = vec![("--initial-states", initial_states.as_path())];
+            inputs.extend(model.as_deref().map(|m| ("--model", m)));
+            refuse_overwriting_inputs(&[("--json", &json)], &inputs)?;
             let states = read_initial_states(&initial_states)?;
             let protocol = Protocol::paper(Dynamics::new(Disturbance::preset(disturbance)));
             let t = std::time::Instant::now();
@@ -158,7 +195,7 @@ fn run(command: Command) -> Result<()> {
                 Optimum::from_states(&optimise_with_progress(&states, &protocol, &warm, !quiet));
             let text = serde_json::to_string(&o).context("serialising the optimum")?;
             write_atomic(&json, text.as_bytes())?;
-            println!(
+            say!(
                 "{} states in {:.1} s: {} -> {}",
                 states.len(),
                 t.elapsed().as_secs_f64(),
@@ -182,16 +219,19 @@ fn run(command: Command) -> Result<()> {
                 bail!("--from `{from}`: expected four finite numbers x,y,vx,vy");
             }
             let s0 = [vals[0], vals[1], vals[2], vals[3]];
+            if let Some(c) = &csv {
+                refuse_overwriting_inputs(&[("--csv", c)], &[("--model", &model)])?;
+            }
             let m = load(&model, disturbance)?;
             warn_outside(&[s0], m.config.as_ref(), "--from");
             let p = plan(&s0, &Protocol::paper(m.dynamics), &m.policy);
             match csv {
                 Some(path) => {
                     write_atomic(&path, p.csv().as_bytes())?;
-                    println!("{}; trajectory -> {}", p.summary(), path.display());
+                    say!("{}; trajectory -> {}", p.summary(), path.display());
                 }
                 None => {
-                    print!("{}", p.csv());
+                    say_raw!("{}", p.csv());
                     eprintln!("{} (cost_so_far is the trapezoid running sum)", p.summary());
                 }
             }
@@ -199,16 +239,19 @@ fn run(command: Command) -> Result<()> {
         }
         Command::Reproduce(opts) => {
             let report = auv_dgm::report::reproduce(&opts)?;
-            println!("report -> {}", report.display());
+            say!("report -> {}", report.display());
             Ok(())
         }
         Command::SampleStates { count, seed, out } => {
-            if count == 0 {
-                bail!("--count must be at least 1");
+            if !(1..=auv_dgm::config::MAX_POINTS).contains(&count) {
+                bail!(
+                    "--count must be between 1 and {}, got {count}",
+                    auv_dgm::config::MAX_POINTS
+                );
             }
             let text = states_csv(&auv_dgm::report::paper_initial_states(count, seed));
             write_atomic(&out, text.as_bytes())?;
-            println!("{count} states (seed {seed}) -> {}", out.display());
+            say!("{count} states (seed {seed}) -> {}", out.display());
             Ok(())
         }
         Command::Bench {
@@ -218,11 +261,11 @@ fn run(command: Command) -> Result<()> {
             inference,
         } => {
             if inference {
-                println!("{}", auv_dgm::bench::inference_report());
+                say!("{}", auv_dgm::bench::inference_report());
                 return Ok(());
             }
-            let line = auv_dgm::bench::training_step(points, steps.max(1), precision)?;
-            println!("{line}");
+            let line = auv_dgm::bench::training_step(points, steps, precision)?;
+            say!("{line}");
             Ok(())
         }
     }

@@ -571,3 +571,146 @@ fn optimal_and_evaluate_with_optimum() {
         assert!((cols[9] - opt).abs() < 1e-6, "{line} vs {opt}");
     }
 }
+
+/// Command lines that used to crash, hang or destroy an input: each fails at once with a
+/// message naming the option, and every input is left as it was.
+#[test]
+fn hostile_command_lines_fail_cleanly_and_keep_their_inputs() {
+    let d = common::temp_dir("cli_hostile");
+    let e = fails(&auv(&["--threads", "100000", "bench", "--points", "10"]));
+    assert!(e.contains("--threads") && e.contains("1024"), "{e}");
+    let out = s(&d.join("s.csv"));
+    let e = fails(&auv(&[
+        "sample-states",
+        "--count",
+        "1000000000000",
+        "--out",
+        &out,
+    ]));
+    assert!(e.contains("--count") && e.contains("10000000"), "{e}");
+    let e = fails(&auv(&["bench", "--points", "1000000000000"]));
+    assert!(e.contains("--points"), "{e}");
+    // A full standard output is an error, not a panic.
+    if Path::new("/dev/full").exists() {
+        let full = std::fs::File::create("/dev/full").unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_auv-dgm"))
+            .args(["sample-states", "--count", "3", "--out", &out])
+            .stdout(full)
+            .output()
+            .unwrap();
+        let e = fails(&o);
+        assert!(e.contains("standard output"), "{e}");
+    }
+    // Outputs that name an input.
+    let model = d.join("model.safetensors");
+    std::fs::copy(
+        common::reference_dir().join("authors_dgm_swirl.safetensors"),
+        &model,
+    )
+    .unwrap();
+    let states = d.join("states.csv");
+    std::fs::write(&states, "x,y,vx,vy\n1,2,0,0\n").unwrap();
+    let before = (
+        std::fs::read(&model).unwrap(),
+        std::fs::read(&states).unwrap(),
+    );
+    let (m, st) = (s(&model), s(&states));
+    let linked = d.join("link.safetensors");
+    std::os::unix::fs::symlink(&model, &linked).unwrap();
+    for (args, flag) in [
+        (
+            vec![
+                "evaluate",
+                "--model",
+                &m,
+                "--disturbance",
+                "swirl",
+                "--initial-states",
+                &st,
+                "--json",
+                &m,
+            ],
+            "--json",
+        ),
+        (
+            vec![
+                "evaluate",
+                "--model",
+                &m,
+                "--disturbance",
+                "swirl",
+                "--initial-states",
+                &st,
+                "--json",
+                &out,
+                "--csv",
+                &st,
+            ],
+            "--csv",
+        ),
+        (
+            vec![
+                "evaluate",
+                "--model",
+                &m,
+                "--disturbance",
+                "swirl",
+                "--initial-states",
+                &st,
+                "--json",
+                &out,
+                "--csv",
+                &out,
+            ],
+            "--csv",
+        ),
+        (
+            vec![
+                "plan",
+                "--model",
+                &m,
+                "--disturbance",
+                "swirl",
+                "--from",
+                "1,2,0,0",
+                "--csv",
+                &s(&linked),
+            ],
+            "--csv",
+        ),
+        (
+            vec![
+                "optimal",
+                "--disturbance",
+                "swirl",
+                "--initial-states",
+                &st,
+                "--json",
+                &st,
+            ],
+            "--json",
+        ),
+    ] {
+        let e = fails(&auv(&args));
+        assert!(e.contains(flag) && e.contains("replace"), "{args:?}: {e}");
+    }
+    assert_eq!(
+        (
+            std::fs::read(&model).unwrap(),
+            std::fs::read(&states).unwrap()
+        ),
+        before
+    );
+    // A CSV that is not text is said to be so.
+    std::fs::write(&states, b"x,y,vx,vy\n\xff\xfe,1,2,3\n").unwrap();
+    let e = fails(&auv(&[
+        "optimal",
+        "--disturbance",
+        "swirl",
+        "--initial-states",
+        &st,
+        "--json",
+        &out,
+    ]));
+    assert!(e.contains("not UTF-8") && !e.contains("path exists"), "{e}");
+}

@@ -14,7 +14,8 @@ use std::path::Path;
 
 mod sections;
 pub use sections::{
-    GainRamp, Precision, ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig,
+    GainRamp, MAX_POINTS, MAX_STEPS, MAX_TRAJECTORIES, Precision, ProblemConfig, SamplingConfig,
+    TrainingConfig, VehicleConfig,
 };
 
 /// A whole run: problem, network, sampling, training and seed.
@@ -280,6 +281,16 @@ impl Config {
                 ));
             }
             _ => {}
+        }
+        let [t_low, t_high] = s.time;
+        if !(t_low <= 0.0 && t_high >= self.problem.horizon) {
+            return Err(Error::invalid(
+                "sampling.time",
+                format!(
+                    "must cover [0, problem.horizon] = [0, {}] (the times the policy is used at), got {:?}",
+                    self.problem.horizon, s.time
+                ),
+            ));
         }
         if s.trajectory_fraction > 0.0
             && !self
@@ -654,6 +665,52 @@ mod tests {
             "{e}"
         );
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Sizes beyond the stated limits and settings that contradict each other are refused by
+    /// field, before anything is allocated for them.
+    #[test]
+    fn limits_and_inconsistencies_are_refused_by_field() {
+        let base = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        let p = Path::new("r.toml");
+        for (text, field, says) in [
+            (
+                "[sampling]\ninterior_points = 1000000000000\n",
+                "sampling.interior_points",
+                "at most 10000000",
+            ),
+            (
+                "[sampling]\nterminal_points = 1000000000000\n",
+                "sampling.terminal_points",
+                "at most",
+            ),
+            (
+                "[sampling]\ntrajectory_fraction = 0.2\ntrajectory_starts = 1000000000000\n",
+                "sampling.trajectory_starts",
+                "at most",
+            ),
+            ("[network]\nwidth = 4096\n", "network.width", "1024"),
+            ("[network]\nlayers = 64\n", "network.layers", "16"),
+            ("[training]\nsteps = 0\n", "training.steps", "at least 1"),
+            ("[sampling]\ntime = [-1.0, 5.0]\n", "sampling.time", "cover"),
+            ("[sampling]\ntime = [1.0, 10.0]\n", "sampling.time", "cover"),
+            (
+                "[problem]\ndistance_threshold = -0.5\n",
+                "problem.distance_threshold",
+                ">= 0",
+            ),
+            (
+                "[disturbance]\nkind = \"sum\"\nterms = []\n",
+                "disturbance.terms",
+                "at least one",
+            ),
+        ] {
+            let e = Config::overlay_str(&base, text, p).unwrap_err().to_string();
+            assert!(
+                e.contains("r.toml") && e.contains(field) && e.contains(says),
+                "{text}: {e}"
+            );
+        }
     }
 
     #[test]

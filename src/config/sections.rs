@@ -261,6 +261,18 @@ impl Default for TrainingConfig {
     }
 }
 
+/// The most points of each kind in one batch (`sampling.interior_points`, `terminal_points`).
+pub const MAX_POINTS: usize = 10_000_000;
+/// The most on-policy trajectories per refresh (`sampling.trajectory_starts`).
+pub const MAX_TRAJECTORIES: usize = 100_000;
+/// The most Adam steps of one run (`training.steps`).
+pub const MAX_STEPS: usize = 1_000_000_000;
+
+/// A count no larger than `max` (the limit that keeps memory and time bounded).
+fn at_most(what: &str, n: usize, max: usize) -> Result<()> {
+    ensure(n <= max, what, format!("must be at most {max}, got {n}"))
+}
+
 /// `v` finite and above zero.
 fn positive(what: &str, v: f64) -> Result<()> {
     ensure(
@@ -314,11 +326,7 @@ impl ProblemConfig {
     pub fn validate(&self) -> Result<()> {
         positive("problem.horizon", self.horizon)?;
         positive("problem.cost_gain", self.cost_gain)?;
-        ensure(
-            self.distance_threshold.is_finite(),
-            "problem.distance_threshold",
-            format!("must be finite, got {}", self.distance_threshold),
-        )?;
+        non_negative("problem.distance_threshold", self.distance_threshold)?;
         ensure(
             self.cost_blend.is_finite() && self.cost_blend >= 0.0,
             "problem.cost_blend",
@@ -336,6 +344,13 @@ impl SamplingConfig {
     /// training schedule is checked by [`super::Config::validate`]).
     pub fn validate(&self) -> Result<()> {
         let s = self;
+        at_most("sampling.interior_points", s.interior_points, MAX_POINTS)?;
+        at_most("sampling.terminal_points", s.terminal_points, MAX_POINTS)?;
+        at_most(
+            "sampling.trajectory_starts",
+            s.trajectory_starts,
+            MAX_TRAJECTORIES,
+        )?;
         at_least_one("sampling.interior_points", s.interior_points as u64)?;
         at_least_one("sampling.resample_every", s.resample_every)?;
         interval("sampling.time", s.time)?;
@@ -381,6 +396,8 @@ impl TrainingConfig {
     /// Checks the optimiser and schedule settings.
     pub fn validate(&self) -> Result<()> {
         let t = self;
+        at_least_one("training.steps", t.steps)?;
+        at_most("training.steps", t.steps as usize, MAX_STEPS)?;
         positive("training.learning_rate", t.learning_rate)?;
         if let Some(f) = t.final_learning_rate {
             positive("training.final_learning_rate", f)?;

@@ -255,6 +255,10 @@ impl Disturbance {
                 }
                 Ok(())
             }
+            Disturbance::Sum { terms } if terms.is_empty() => Err(crate::Error::invalid(
+                "disturbance.terms",
+                "a sum needs at least one term (or use kind = \"none\")",
+            )),
             Disturbance::Sum { terms } => terms.iter().try_for_each(|t| t.validate()),
         }
     }

@@ -24,6 +24,12 @@ use serde::{Deserialize, Serialize};
 /// Number of network inputs: `(t, x, y, vx, vy)`.
 pub const INPUTS: usize = 5;
 
+/// The widest network the tool builds or loads (units per layer).
+pub const MAX_WIDTH: usize = 1024;
+/// The deepest network the tool builds or loads (DGM layers): with [`MAX_WIDTH`], at most
+/// about 68 million parameters (270 MB in f32 per copy).
+pub const MAX_LAYERS: usize = 16;
+
 /// Gate order inside a DGM layer.
 pub const GATES: [&str; 4] = ["z", "g", "r", "h"];
 
@@ -131,16 +137,16 @@ pub struct TensorSpec {
 impl Architecture {
     /// Checks that the sizes are usable.
     pub fn validate(&self) -> crate::Result<()> {
-        if self.width == 0 || self.width > 4096 {
+        if self.width == 0 || self.width > MAX_WIDTH {
             return Err(crate::Error::invalid(
                 "network.width",
-                format!("must be between 1 and 4096, got {}", self.width),
+                format!("must be between 1 and {MAX_WIDTH}, got {}", self.width),
             ));
         }
-        if self.layers == 0 || self.layers > 64 {
+        if self.layers == 0 || self.layers > MAX_LAYERS {
             return Err(crate::Error::invalid(
                 "network.layers",
-                format!("must be between 1 and 64, got {}", self.layers),
+                format!("must be between 1 and {MAX_LAYERS}, got {}", self.layers),
             ));
         }
         if let Output::TimeToGo { horizon } = self.output

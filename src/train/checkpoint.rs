@@ -20,6 +20,11 @@ use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use std::collections::HashMap;
 use std::path::Path;
 
+/// The largest file [`load`] reads, 3 GiB: the largest network ([`crate::net::MAX_WIDTH`],
+/// [`crate::net::MAX_LAYERS`]: 68 million parameters) with Adam's three vectors, in f64, is
+/// 2.2 GB.
+pub const MAX_FILE_BYTES: u64 = 3 << 30;
+
 /// Value of `auv_dgm.format` in files we write.
 pub const FORMAT: &str = "auv-dgm/1";
 
@@ -155,6 +160,19 @@ fn read_floats(path: &Path, name: &str, view: &TensorView<'_>, want: &[usize]) -
 /// Reads a network file: ours or the authors'. The architecture is read off the tensor shapes
 /// and checked against the metadata.
 pub fn load(path: &Path) -> Result<Loaded> {
+    let size = std::fs::metadata(path)
+        .map_err(|e| Error::io(path, e))?
+        .len();
+    if size > MAX_FILE_BYTES {
+        return Err(Error::checkpoint(
+            path,
+            format!(
+                "the file is {size} bytes; a checkpoint of the largest network (width {}, {} layers) in f64 takes less than {MAX_FILE_BYTES}: not a model file",
+                crate::net::MAX_WIDTH,
+                crate::net::MAX_LAYERS
+            ),
+        ));
+    }
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     load_bytes(&bytes, path)
 }
@@ -212,7 +230,35 @@ pub fn load_bytes(bytes: &[u8], path: &Path) -> Result<Loaded> {
     };
     arch.validate()
         .map_err(|e| Error::checkpoint(path, e.to_string()))?;
-    let mut params = vec![0.0f64; arch.parameter_count()];
+    // The shapes are the file's claim: it must hold at least 4 bytes (f32) per parameter
+    // before anything is allocated for them.
+    let count = arch.parameter_count();
+    if count.saturating_mul(4) > bytes.len() {
+        return Err(Error::checkpoint(
+            path,
+            format!(
+                "the tensor shapes claim a network of width {width} and {layers} layers ({count} parameters), but the file holds only {} bytes: it is truncated or not a DGM network",
+                bytes.len()
+            ),
+        ));
+    }
+    for (key, known) in [
+        ("auv_dgm.format", &[FORMAT][..]),
+        ("auv_dgm.precision", &["f32", "f64"][..]),
+    ] {
+        if let Some(v) = metadata.get(key)
+            && !known.contains(&v.as_str())
+        {
+            return Err(Error::checkpoint(
+                path,
+                format!(
+                    "metadata field `{key}` = `{v}` is not one this version reads ({}); a newer auv-dgm may have written it",
+                    known.join(", ")
+                ),
+            ));
+        }
+    }
+    let mut params = vec![0.0f64; count];
     for t in arch.tensors() {
         let view = st.tensor(&t.name).map_err(|_| {
             Error::checkpoint(
@@ -268,13 +314,33 @@ pub fn load_bytes(bytes: &[u8], path: &Path) -> Result<Loaded> {
                 }),
         }
     };
-    let step = num("auv_dgm.step")? as u64;
+    let step = match metadata.get("auv_dgm.step") {
+        None => 0,
+        Some(v) => v.parse::<u64>().map_err(|_| {
+            Error::checkpoint(
+                path,
+                format!("metadata field `auv_dgm.step` = `{v}` is not a whole number of steps"),
+            )
+        })?,
+    };
     let seconds = num("auv_dgm.seconds")?;
     let n = arch.parameter_count();
     let adam = match (st.tensor("adam.m"), st.tensor("adam.v")) {
         (Ok(m), Ok(v)) => Some(AdamState {
             m: read_floats(path, "adam.m", &m, &[n])?,
-            v: read_floats(path, "adam.v", &v, &[n])?,
+            v: {
+                let v = read_floats(path, "adam.v", &v, &[n])?;
+                if let Some(i) = v.iter().position(|x| *x < 0.0) {
+                    return Err(Error::checkpoint(
+                        path,
+                        format!(
+                            "tensor `adam.v` (Adam's second moments, never negative) holds {} at flat index {i}",
+                            v[i]
+                        ),
+                    ));
+                }
+                v
+            },
             average: match st.tensor("adam.average") {
                 Ok(a) => read_floats(path, "adam.average", &a, &[n])?,
                 Err(_) => Vec::new(),
@@ -413,6 +479,68 @@ mod tests {
         save(&p, &net, &other, 0, 0.0, None).unwrap();
         let e = load(&p).unwrap_err().to_string();
         assert!(e.contains("auv_dgm.config"), "{e}");
+        std::fs::remove_dir_all(p.parent().unwrap()).unwrap();
+    }
+
+    /// Files that claim more than they hold, or metadata this version cannot trust, are refused
+    /// with the field named, before anything is sized by them.
+    #[test]
+    fn hostile_files_are_refused_before_anything_is_sized_by_them() {
+        // Shapes that claim the largest network (width 1024, 16 layers: 68 million parameters,
+        // 272 MB in f32) in a 20 kB file; and shapes beyond the largest.
+        let claim = |width: usize, layers: usize| {
+            let w = vec![0u8; 5 * width * 4];
+            let one = vec![0u8; 4];
+            let mut views = vec![(
+                "W".to_string(),
+                TensorView::new(Dtype::F32, vec![5, width], &w).unwrap(),
+            )];
+            for l in 0..layers {
+                let name = if l == 0 {
+                    "Uz".into()
+                } else {
+                    format!("Uz_{l}")
+                };
+                views.push((name, TensorView::new(Dtype::F32, vec![1, 1], &one).unwrap()));
+            }
+            let bytes = safetensors::serialize(views, None).unwrap();
+            load_bytes(&bytes, Path::new("huge.safetensors"))
+                .unwrap_err()
+                .to_string()
+        };
+        let e = claim(1024, 16);
+        assert!(e.contains("huge.safetensors") && e.contains("claim"), "{e}");
+        let e = claim(4096, 64);
+        assert!(e.contains("network.width") && e.contains("1024"), "{e}");
+        // Metadata: a step that is not a whole number, an unknown format, negative moments.
+        let cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        let mut small = cfg.clone();
+        small.network.width = 4;
+        small.network.layers = 1;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let net: DgmNet<f32> = DgmNet::glorot(small.network, &mut rng);
+        let p = tmp("hostile");
+        let n = net.params.len();
+        let mut adam = AdamState::<f32>::zeros(n);
+        adam.v[7] = -1.0;
+        save(&p, &net, &small, 3, 1.0, Some(&adam)).unwrap();
+        let e = load(&p).unwrap_err().to_string();
+        assert!(e.contains("adam.v") && e.contains("index 7"), "{e}");
+        save(&p, &net, &small, 3, 1.0, None).unwrap();
+        let good = std::fs::read(&p).unwrap();
+        let st = SafeTensors::deserialize(&good).unwrap();
+        let (_, header) = SafeTensors::read_metadata(&good).unwrap();
+        for (key, value) in [
+            ("auv_dgm.step", "1e300"),
+            ("auv_dgm.format", "auv-dgm/9"),
+            ("auv_dgm.precision", "f16"),
+        ] {
+            let mut meta = header.metadata().clone().unwrap();
+            meta.insert(key.to_string(), value.to_string());
+            let bytes = safetensors::serialize(st.tensors(), Some(meta)).unwrap();
+            let e = load_bytes(&bytes, &p).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains(value), "{key}: {e}");
+        }
         std::fs::remove_dir_all(p.parent().unwrap()).unwrap();
     }
 }
