@@ -267,9 +267,30 @@ pub fn evaluate(initial: &[State], protocol: &Protocol, policy: &dyn Policy) -> 
     }
 }
 
-/// Reads initial states from a CSV with a header naming the columns `x,y,vx,vy` (any order,
-/// other columns ignored). Errors name the file, the line and the column.
+/// The most states a CSV may hold.
+pub const MAX_STATES: usize = 10_000_000;
+/// The largest magnitude of a state's coordinate (m) or velocity (m/s) in a CSV.
+pub const MAX_STATE_MAGNITUDE: f64 = 1e6;
+/// The largest states CSV read (1 GiB).
+pub const MAX_CSV_BYTES: u64 = 1 << 30;
+
+/// Reads initial states from a CSV with a header naming the columns `x,y,vx,vy` (any order;
+/// other columns allowed, each named once; every row as many fields as the header; a leading
+/// byte-order mark ignored). Limits: [`MAX_CSV_BYTES`], [`MAX_STATES`],
+/// [`MAX_STATE_MAGNITUDE`]. Errors name the file, the line and the column.
 pub fn read_initial_states(path: &Path) -> Result<Vec<State>> {
+    let size = std::fs::metadata(path)
+        .map_err(|e| Error::io(path, e))?
+        .len();
+    if size > MAX_CSV_BYTES {
+        return Err(Error::Csv {
+            path: path.to_path_buf(),
+            line: 1,
+            message: format!(
+                "the file is {size} bytes, more than the {MAX_CSV_BYTES} a states file may have"
+            ),
+        });
+    }
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     parse_initial_states(&text, path)
 }
@@ -281,6 +302,8 @@ pub fn parse_initial_states(text: &str, origin: &Path) -> Result<Vec<State>> {
         line,
         message,
     };
+    // A byte-order mark (as some spreadsheet programs write) is not part of the header.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text
         .lines()
         .enumerate()
@@ -289,6 +312,20 @@ pub fn parse_initial_states(text: &str, origin: &Path) -> Result<Vec<State>> {
         .next()
         .ok_or_else(|| err(1, "empty file: expected a header `x,y,vx,vy`".into()))?;
     let names: Vec<&str> = header.split(',').map(|s| s.trim()).collect();
+    if let Some((k, n)) = names
+        .iter()
+        .enumerate()
+        .find(|(k, n)| names[..*k].contains(n))
+    {
+        return Err(err(
+            1,
+            format!(
+                "column `{n}` appears twice in the header (fields {} and {})",
+                names.iter().position(|m| m == n).unwrap_or(0) + 1,
+                k + 1
+            ),
+        ));
+    }
     let mut cols = [0usize; 4];
     for (k, want) in ["x", "y", "vx", "vy"].iter().enumerate() {
         cols[k] = names.iter().position(|n| n == want).ok_or_else(|| {
@@ -303,6 +340,9 @@ pub fn parse_initial_states(text: &str, origin: &Path) -> Result<Vec<State>> {
     let mut states = Vec::new();
     for (i, line) in lines {
         let fields: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
+        if states.len() >= MAX_STATES {
+            return Err(err(i + 1, format!("more than {MAX_STATES} states")));
+        }
         let mut s = [0.0; 4];
         for (k, name) in ["x", "y", "vx", "vy"].iter().enumerate() {
             let raw = fields.get(cols[k]).ok_or_else(|| {
@@ -317,13 +357,25 @@ pub fn parse_initial_states(text: &str, origin: &Path) -> Result<Vec<State>> {
             let v: f64 = raw
                 .parse()
                 .map_err(|_| err(i + 1, format!("column `{name}`: `{raw}` is not a number")))?;
-            if !v.is_finite() {
+            if !(v.is_finite() && v.abs() <= MAX_STATE_MAGNITUDE) {
                 return Err(err(
                     i + 1,
-                    format!("column `{name}`: `{raw}` is not a finite number"),
+                    format!(
+                        "column `{name}`: `{raw}` is not a finite number within ±{MAX_STATE_MAGNITUDE:e} (m, m/s)"
+                    ),
                 ));
             }
             s[k] = v;
+        }
+        if fields.len() != names.len() {
+            return Err(err(
+                i + 1,
+                format!(
+                    "the row has {} fields but the header names {} columns",
+                    fields.len(),
+                    names.len()
+                ),
+            ));
         }
         states.push(s);
     }
@@ -598,5 +650,24 @@ mod tests {
             ),
             vec![1]
         );
+    }
+
+    /// Rows with a field too many, a header that names a column twice and coordinates far
+    /// beyond any sea are refused by line and column; a byte-order mark is not part of the
+    /// header.
+    #[test]
+    fn csv_shapes_and_magnitudes_are_checked() {
+        let o = Path::new("s.csv");
+        let bad = |text: &str| parse_initial_states(text, o).unwrap_err().to_string();
+        let e = bad("x,y,vx,vy\n1,2,3,4,5\n");
+        assert!(e.contains("s.csv:2") && e.contains("5 fields"), "{e}");
+        let e = bad("x,y,vx,vy,x\n1,2,3,4,5\n");
+        assert!(e.contains("s.csv:1") && e.contains("`x` appears twice"), "{e}");
+        let e = bad("x,y,vx,vy\n1e160,2,3,4\n");
+        assert!(e.contains("s.csv:2") && e.contains("`x`") && e.contains("1e6"), "{e}");
+        let ok = parse_initial_states("\u{feff}x,y,vx,vy\n1,2,3,4\n", o).unwrap();
+        assert_eq!(ok, vec![[1.0, 2.0, 3.0, 4.0]]);
+        let extra = parse_initial_states("id,x,y,vx,vy\n7,1,2,3,4\n", o).unwrap();
+        assert_eq!(extra, vec![[1.0, 2.0, 3.0, 4.0]]);
     }
 }
