@@ -50,7 +50,7 @@ pub enum Command {
         #[arg(long, required_unless_present = "resume")]
         out: Option<PathBuf>,
         /// Continue the run in this directory from its checkpoint.
-        #[arg(long, conflicts_with_all = ["out", "seed", "preset"])]
+        #[arg(long, conflicts_with_all = ["out", "seed", "preset", "disturbance"])]
         resume: Option<PathBuf>,
         /// Replace an existing run in --out.
         #[arg(long)]

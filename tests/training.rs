@@ -293,3 +293,57 @@ fn divergence_stops_with_a_clear_error_and_keeps_the_last_good_checkpoint() {
     assert_eq!(kept.info.step, step - 1, "{msg}");
     assert!(kept.net.params.iter().all(|p| p.is_finite()));
 }
+
+/// A run directory belongs to one process at a time; a lock or temporary files left by a
+/// killed process do not block it; `--force` puts the previous run back when the new one fails
+/// before its first checkpoint; `--resume` refuses fewer steps than done and survives a deleted
+/// loss log.
+#[test]
+fn run_directories_are_owned_restored_and_resumable() {
+    let cfg = tiny(Precision::F32);
+    let d = common::temp_dir("owned");
+    train_to_dir(&cfg.validated().unwrap(), &d, RunOptions::default()).unwrap();
+    let model = std::fs::read(d.join("model.safetensors")).unwrap();
+    let config = std::fs::read(d.join("config.toml")).unwrap();
+    // A lock held by a live process (pid 1 always runs) is respected.
+    std::fs::write(d.join(".lock"), "1").unwrap();
+    let force = RunOptions {
+        force: true,
+        ..RunOptions::default()
+    };
+    let e = train_to_dir(&cfg.validated().unwrap(), &d, force)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("in use by another auv-dgm process (pid 1)"),
+        "{e}"
+    );
+    let e = resume_dir(&d, Some(40), None, RunOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("in use"), "{e}");
+    // A lock and a temporary file of a process that is gone are cleaned up.
+    std::fs::write(d.join(".lock"), "999999999").unwrap();
+    std::fs::write(d.join(".model.safetensors.tmp.999999999"), "half").unwrap();
+    // --force with a run that diverges before its first checkpoint: the old run comes back.
+    let mut diverging = cfg.clone();
+    diverging.training.learning_rate = 1e30;
+    diverging.training.checkpoint_every = 1000;
+    diverging.training.steps = 50;
+    let e = train_to_dir(&diverging.validated().unwrap(), &d, force).unwrap_err();
+    assert!(matches!(e, auv_dgm::Error::Diverged { .. }), "{e}");
+    assert_eq!(std::fs::read(d.join("model.safetensors")).unwrap(), model);
+    assert_eq!(std::fs::read(d.join("config.toml")).unwrap(), config);
+    assert!(!d.join(".lock").exists() && !d.join(".replaced").exists());
+    assert!(!d.join(".model.safetensors.tmp.999999999").exists());
+    // Fewer steps than done; then a resume without its loss log.
+    let e = resume_dir(&d, Some(10), None, RunOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--steps") && e.contains("30"), "{e}");
+    std::fs::remove_file(d.join("losses.csv")).unwrap();
+    let r = resume_dir(&d, Some(33), None, RunOptions::default()).unwrap();
+    assert_eq!(r.steps, 33);
+    let log = std::fs::read_to_string(d.join("losses.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1 + 3, "{log}");
+}

@@ -662,9 +662,15 @@ mod tests {
         let e = bad("x,y,vx,vy\n1,2,3,4,5\n");
         assert!(e.contains("s.csv:2") && e.contains("5 fields"), "{e}");
         let e = bad("x,y,vx,vy,x\n1,2,3,4,5\n");
-        assert!(e.contains("s.csv:1") && e.contains("`x` appears twice"), "{e}");
+        assert!(
+            e.contains("s.csv:1") && e.contains("`x` appears twice"),
+            "{e}"
+        );
         let e = bad("x,y,vx,vy\n1e160,2,3,4\n");
-        assert!(e.contains("s.csv:2") && e.contains("`x`") && e.contains("1e6"), "{e}");
+        assert!(
+            e.contains("s.csv:2") && e.contains("`x`") && e.contains("1e6"),
+            "{e}"
+        );
         let ok = parse_initial_states("\u{feff}x,y,vx,vy\n1,2,3,4\n", o).unwrap();
         assert_eq!(ok, vec![[1.0, 2.0, 3.0, 4.0]]);
         let extra = parse_initial_states("id,x,y,vx,vy\n7,1,2,3,4\n", o).unwrap();

@@ -8,6 +8,7 @@
 pub mod adam;
 pub mod checkpoint;
 pub mod observers;
+pub mod run_dir;
 pub mod sampling;
 pub mod schedule;
 
@@ -19,7 +20,9 @@ use crate::train::sampling::Sampler;
 use crate::{Error, Result};
 use adam::Adam;
 use rand::SeedableRng;
-use std::path::{Path, PathBuf};
+pub use run_dir::RunDir;
+use run_dir::{RunLock, Stash};
+use std::path::Path;
 use std::time::Instant;
 
 /// Why a training run stopped.
@@ -261,32 +264,6 @@ impl<T: Real> Trainer<T> {
     }
 }
 
-/// Files of a run directory.
-#[derive(Debug, Clone)]
-pub struct RunDir {
-    /// The directory.
-    pub dir: PathBuf,
-}
-
-impl RunDir {
-    /// `DIR/model.safetensors`: the trained network with its metadata.
-    pub fn model(&self) -> PathBuf {
-        self.dir.join("model.safetensors")
-    }
-    /// `DIR/checkpoint.safetensors`: network, Adam state and step, for `--resume`.
-    pub fn checkpoint(&self) -> PathBuf {
-        self.dir.join("checkpoint.safetensors")
-    }
-    /// `DIR/losses.csv`: `step,interior,terminal,total` for every step.
-    pub fn losses(&self) -> PathBuf {
-        self.dir.join("losses.csv")
-    }
-    /// `DIR/config.toml`: the run's full configuration.
-    pub fn config(&self) -> PathBuf {
-        self.dir.join("config.toml")
-    }
-}
-
 /// Options of [`train_to_dir`].
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RunOptions {
@@ -302,7 +279,7 @@ pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Resu
     let run = RunDir {
         dir: dir.to_path_buf(),
     };
-    if !options.force && (run.model().exists() || run.checkpoint().exists()) {
+    if !options.force && run.holds_a_run() {
         return Err(Error::invalid(
             "--out",
             format!(
@@ -312,12 +289,26 @@ pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Resu
             ),
         ));
     }
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes())?;
-    match config.training.precision {
-        Precision::F32 => run_with::<f32>(Trainer::new(config.clone()), &run, options, 0),
-        Precision::F64 => run_with::<f64>(Trainer::new(config.clone()), &run, options, 0),
+    let _lock = RunLock::acquire(dir)?;
+    // With --force the previous run stays whole until the new one has a checkpoint.
+    let stash = if run.holds_a_run() || run.config().exists() {
+        Some(Stash::take(&run)?)
+    } else {
+        None
+    };
+    let result =
+        crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes()).and_then(|()| {
+            match config.training.precision {
+                Precision::F32 => run_with::<f32>(Trainer::new(config.clone()), &run, options, 0),
+                Precision::F64 => run_with::<f64>(Trainer::new(config.clone()), &run, options, 0),
+            }
+        });
+    match stash {
+        Some(s) if result.is_err() && !run.checkpoint().exists() => s.restore()?,
+        Some(s) => s.discard()?,
+        None => {}
     }
+    result
 }
 
 /// Continues the run in `dir` from its checkpoint; `steps` (if given) replaces the total.
@@ -342,6 +333,18 @@ pub fn resume_dir(
             "metadata field `auv_dgm.config` is missing: not a checkpoint of ours",
         )
     })?;
+    let done = loaded.info.step;
+    if let Some(s) = steps
+        && s < done
+    {
+        return Err(Error::invalid(
+            "--steps",
+            format!(
+                "is {s} but the run in {} has already done {done} steps: give at least {done}",
+                dir.display()
+            ),
+        ));
+    }
     let next = Config::assemble(
         &config,
         overlay,
@@ -404,6 +407,7 @@ fn continue_run(
     config: Validated,
     options: RunOptions,
 ) -> Result<TrainResult> {
+    let _lock = RunLock::acquire(&run.dir)?;
     let path = run.checkpoint();
     let adam = loaded.adam.ok_or_else(|| {
         Error::checkpoint(

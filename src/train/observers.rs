@@ -20,7 +20,11 @@ impl LossLog {
         let header = "step,interior,terminal,total\n";
         let mut kept = String::from(header);
         if resume_step > 0 {
-            let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            // A log deleted since leaves the earlier steps unrecorded; the run goes on.
+            let text = match std::fs::read_to_string(path) {
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+                other => other.map_err(|e| Error::io(path, e))?,
+            };
             for line in text.lines().skip(1) {
                 match line.split(',').next().and_then(|s| s.parse::<u64>().ok()) {
                     Some(s) if s <= resume_step => {
