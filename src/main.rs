@@ -215,8 +215,9 @@ fn run(command: Command) -> Result<()> {
                 .map(|v| v.trim().parse::<f64>())
                 .collect::<std::result::Result<_, _>>()
                 .with_context(|| format!("--from `{from}`: expected four numbers x,y,vx,vy"))?;
-            if vals.len() != 4 || vals.iter().any(|v| !v.is_finite()) {
-                bail!("--from `{from}`: expected four finite numbers x,y,vx,vy");
+            let bound = auv_dgm::control::evaluate::MAX_STATE_MAGNITUDE;
+            if vals.len() != 4 || vals.iter().any(|v| !(v.is_finite() && v.abs() <= bound)) {
+                bail!("--from `{from}`: expected four finite numbers x,y,vx,vy within ±{bound:e}");
             }
             let s0 = [vals[0], vals[1], vals[2], vals[3]];
             if let Some(c) = &csv {

@@ -714,3 +714,24 @@ fn hostile_command_lines_fail_cleanly_and_keep_their_inputs() {
     ]));
     assert!(e.contains("not UTF-8") && !e.contains("path exists"), "{e}");
 }
+
+/// The last command-line defects: a start state far beyond any sea, `--resume` with a field
+/// it would ignore, and the `best` preset's help (it described an older recipe).
+#[test]
+fn plan_resume_and_help_say_what_is_true() {
+    let e = fails(&auv(&["plan", "--model", "m", "--from", "1e160,0,0,0"]));
+    assert!(e.contains("--from") && e.contains("1e6"), "{e}");
+    let e = fails(&auv(&[
+        "train",
+        "--resume",
+        "dir",
+        "--disturbance",
+        "swirl",
+    ]));
+    assert!(e.contains("--resume") && e.contains("--disturbance"), "{e}");
+    let help = ok(&auv(&["train", "--help"]));
+    assert!(
+        help.contains("80,000 steps") && !help.contains("240,000"),
+        "{help}"
+    );
+}

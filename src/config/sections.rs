@@ -263,8 +263,8 @@ impl Default for TrainingConfig {
 
 /// The most points of each kind in one batch (`sampling.interior_points`, `terminal_points`).
 pub const MAX_POINTS: usize = 10_000_000;
-/// The most on-policy trajectories per refresh (`sampling.trajectory_starts`).
-pub const MAX_TRAJECTORIES: usize = 100_000;
+/// The most on-policy trajectories per refresh (`sampling.trajectory_starts`; 40 kB each).
+pub const MAX_TRAJECTORIES: usize = 10_000;
 /// The most Adam steps of one run (`training.steps`).
 pub const MAX_STEPS: usize = 1_000_000_000;
 

@@ -267,8 +267,8 @@ pub fn evaluate(initial: &[State], protocol: &Protocol, policy: &dyn Policy) -> 
     }
 }
 
-/// The most states a CSV may hold.
-pub const MAX_STATES: usize = 10_000_000;
+/// The most states a CSV may hold (an evaluation keeps two trajectories of 80 kB per state).
+pub const MAX_STATES: usize = 100_000;
 /// The largest magnitude of a state's coordinate (m) or velocity (m/s) in a CSV.
 pub const MAX_STATE_MAGNITUDE: f64 = 1e6;
 /// The largest states CSV read (1 GiB).
