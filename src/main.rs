@@ -15,7 +15,7 @@ use auv_dgm::fsutil::{refuse_overwriting_inputs, write_atomic};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::vehicle::{Dynamics, State};
 use auv_dgm::train::checkpoint::{LoadedModel, load_model};
-use auv_dgm::train::{RunOptions, resume_dir, train_to_dir};
+use auv_dgm::train::{RunDir, RunOptions, resume_dir, train_to_dir};
 use clap::Parser;
 use std::path::Path;
 
@@ -103,6 +103,13 @@ fn run(command: Command) -> Result<()> {
                 progress: !quiet,
                 force,
             };
+            // The run rewrites its own files: none of them may be the --config read.
+            if let (Some(c), Some(dir)) = (&config, resume.as_ref().or(out.as_ref())) {
+                let files = RunDir { dir: dir.clone() }.files();
+                let outputs: Vec<(&str, &Path)> =
+                    files.iter().map(|f| ("run file", f.as_path())).collect();
+                refuse_overwriting_inputs(&outputs, &[("--config", c)])?;
+            }
             let (result, dir) = if let Some(dir) = resume {
                 (resume_dir(&dir, steps, config.as_deref(), options)?, dir)
             } else {

@@ -729,6 +729,21 @@ fn plan_resume_and_help_say_what_is_true() {
         "swirl",
     ]));
     assert!(e.contains("--resume") && e.contains("--disturbance"), "{e}");
+    // A run's own files are outputs: the --config read may not be one of them.
+    let d = common::temp_dir("cli_own_config");
+    let own = d.join("config.toml");
+    std::fs::write(&own, TINY).unwrap();
+    let e = fails(&auv(&[
+        "train",
+        "--config",
+        &s(&own),
+        "--out",
+        &s(&d),
+        "--steps",
+        "2",
+    ]));
+    assert!(e.contains("--config") && e.contains("replace"), "{e}");
+    assert_eq!(std::fs::read_to_string(&own).unwrap(), TINY);
     let help = ok(&auv(&["train", "--help"]));
     assert!(
         help.contains("80,000 steps") && !help.contains("240,000"),

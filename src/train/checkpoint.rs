@@ -512,6 +512,15 @@ mod tests {
         assert!(e.contains("huge.safetensors") && e.contains("claim"), "{e}");
         let e = claim(4096, 64);
         assert!(e.contains("network.width") && e.contains("1024"), "{e}");
+        // A file larger than any model (sparse: no disk used) is refused before it is read.
+        let big = tmp("big");
+        std::fs::File::create(&big)
+            .unwrap()
+            .set_len(MAX_FILE_BYTES + 1)
+            .unwrap();
+        let e = load(&big).unwrap_err().to_string();
+        assert!(e.contains("bytes") && e.contains("not a model file"), "{e}");
+        std::fs::remove_dir_all(big.parent().unwrap()).unwrap();
         // Metadata: a step that is not a whole number, an unknown format, negative moments.
         let cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
         let mut small = cfg.clone();
