@@ -617,80 +617,53 @@ fn hostile_command_lines_fail_cleanly_and_keep_their_inputs() {
     let (m, st) = (s(&model), s(&states));
     let linked = d.join("link.safetensors");
     std::os::unix::fs::symlink(&model, &linked).unwrap();
-    for (args, flag) in [
+    let evaluate = |tail: &[&str]| -> Vec<String> {
+        let head = [
+            "evaluate",
+            "--model",
+            &m,
+            "--disturbance",
+            "swirl",
+            "--initial-states",
+            &st,
+        ];
+        head.iter().chain(tail).map(|a| a.to_string()).collect()
+    };
+    let plan = [
+        "plan",
+        "--model",
+        &m,
+        "--disturbance",
+        "swirl",
+        "--from",
+        "1,2,0,0",
+        "--csv",
+    ];
+    let optimal = [
+        "optimal",
+        "--disturbance",
+        "swirl",
+        "--initial-states",
+        &st,
+        "--json",
+        &st,
+    ];
+    let link = s(&linked);
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (evaluate(&["--json", &m]), "--json"),
+        (evaluate(&["--json", &out, "--csv", &st]), "--csv"),
+        (evaluate(&["--json", &out, "--csv", &out]), "--csv"),
         (
-            vec![
-                "evaluate",
-                "--model",
-                &m,
-                "--disturbance",
-                "swirl",
-                "--initial-states",
-                &st,
-                "--json",
-                &m,
-            ],
-            "--json",
-        ),
-        (
-            vec![
-                "evaluate",
-                "--model",
-                &m,
-                "--disturbance",
-                "swirl",
-                "--initial-states",
-                &st,
-                "--json",
-                &out,
-                "--csv",
-                &st,
-            ],
+            plan.iter()
+                .chain([&link.as_str()])
+                .map(|a| a.to_string())
+                .collect(),
             "--csv",
         ),
-        (
-            vec![
-                "evaluate",
-                "--model",
-                &m,
-                "--disturbance",
-                "swirl",
-                "--initial-states",
-                &st,
-                "--json",
-                &out,
-                "--csv",
-                &out,
-            ],
-            "--csv",
-        ),
-        (
-            vec![
-                "plan",
-                "--model",
-                &m,
-                "--disturbance",
-                "swirl",
-                "--from",
-                "1,2,0,0",
-                "--csv",
-                &s(&linked),
-            ],
-            "--csv",
-        ),
-        (
-            vec![
-                "optimal",
-                "--disturbance",
-                "swirl",
-                "--initial-states",
-                &st,
-                "--json",
-                &st,
-            ],
-            "--json",
-        ),
-    ] {
+        (optimal.iter().map(|a| a.to_string()).collect(), "--json"),
+    ];
+    for (args, flag) in cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let e = fails(&auv(&args));
         assert!(e.contains(flag) && e.contains("replace"), "{args:?}: {e}");
     }
