@@ -105,6 +105,7 @@ fn io_hint(e: &std::io::Error) -> &'static str {
         K::InvalidData => " (the file is not UTF-8 text: is it the right file?)",
         K::StorageFull => " (free some space or write elsewhere)",
         K::IsADirectory => " (a file is expected here)",
+        K::AlreadyExists => " (a file stands where a directory is expected, or the reverse)",
         _ => "",
     }
 }

@@ -140,7 +140,7 @@ pub fn sum<T: Real>(
     unsafe { sum_by_products(m, n, terms, c.as_mut_ptr(), ldc, init) }
 }
 
-/// [`sum`] computed `R` rows at a time in f32 (the register tiles when `TILES` is set and the
+/// [`sum`] computed `R` (1 to 6) rows at a time in f32 (the register tiles when `TILES` is set and the
 /// processor has AVX-512; otherwise the whole sum first), calling `epilogue(i0, rows)` on each
 /// group of `R` rows (`C` rows `i0 ..`, at most `R` of them, `ldc = n`) once it is final, while
 /// it is still in L1. The epilogue may read and write those rows and any memory that no term
@@ -154,6 +154,12 @@ pub fn sum_rows<const TILES: bool, const R: usize>(
     init: Init<'_, f32>,
     mut epilogue: impl FnMut(usize, &mut [f32]),
 ) {
+    const {
+        assert!(
+            R >= 1 && R <= 6,
+            "row groups of 1 to 6 rows (the tiles' heights)"
+        )
+    };
     check(m, n, terms, c, n, init);
     let tiles = cfg!(target_arch = "x86_64") && TILES && isa() == Isa::Avx512;
     if !tiles {
