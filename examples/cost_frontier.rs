@@ -95,7 +95,7 @@ fn main() -> anyhow::Result<()> {
     let loaded = auv_dgm::train::checkpoint::load(&model)?;
     let policy = DgmPolicy::new(loaded.net, "best");
     let t0 = std::time::Instant::now();
-    let opt = optimise(&states, &protocol, &[&policy], &Default::default(), &|| {});
+    let opt = optimise(&states, &protocol, &[&policy], &Default::default(), false);
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let j_opt = mean(&opt.iter().map(|o| o.surrogate).collect::<Vec<_>>());
     let t_min = mean(&opt.iter().map(|o| o.reach_time).collect::<Vec<_>>());

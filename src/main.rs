@@ -7,10 +7,9 @@ use auv_dgm::config::{Config, Overrides};
 use auv_dgm::control::evaluate::{
     Protocol, evaluate, outside_domain_warning, per_state_csv, read_initial_states, states_csv,
 };
-use auv_dgm::control::optimal::{Optimum, add_optimum, optimise_with_progress};
+use auv_dgm::control::optimal::{OptimiserSettings, Optimum, add_optimum, optimise};
 use auv_dgm::control::plan::plan;
-use auv_dgm::control::policy::Baseline;
-use auv_dgm::control::simulate::{Trajectory, rollout};
+use auv_dgm::control::policy::{DgmPolicy, Policy};
 use auv_dgm::fsutil::{refuse_overwriting_inputs, write_atomic};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::vehicle::{Dynamics, State};
@@ -182,24 +181,13 @@ fn run(command: Command) -> Result<()> {
             let states = read_initial_states(&initial_states)?;
             let protocol = Protocol::paper(Dynamics::new(Disturbance::preset(disturbance)));
             let t = std::time::Instant::now();
-            let mut runs = vec![rollout(
-                &states,
-                &protocol.dynamics,
-                &Baseline,
-                &protocol.grid,
-            )];
-            if let Some(m) = &model {
-                let policy = load(m, Some(disturbance))?.policy;
-                runs.push(rollout(
-                    &states,
-                    &protocol.dynamics,
-                    &policy,
-                    &protocol.grid,
-                ));
-            }
-            let warm: Vec<&[Trajectory]> = runs.iter().map(|r| &r[..]).collect();
-            let o =
-                Optimum::from_states(&optimise_with_progress(&states, &protocol, &warm, !quiet));
+            let policies: Vec<DgmPolicy> = match &model {
+                Some(m) => vec![load(m, Some(disturbance))?.policy],
+                None => vec![],
+            };
+            let refs: Vec<&dyn Policy> = policies.iter().map(|p| p as &dyn Policy).collect();
+            let settings = OptimiserSettings::default();
+            let o = Optimum::from_states(&optimise(&states, &protocol, &refs, &settings, !quiet));
             let text = serde_json::to_string(&o).context("serialising the optimum")?;
             write_atomic(&json, text.as_bytes())?;
             say!(

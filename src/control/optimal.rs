@@ -333,13 +333,13 @@ pub fn optimise_state(
 }
 
 /// Optima for many states, in parallel; `policies` supply warm starts (their closed-loop control
-/// sequences), the baseline always does. `progress` is called after each state.
+/// sequences), the baseline always does; with the tool's progress bar when `progress`.
 pub fn optimise(
     initial: &[State],
     protocol: &Protocol,
     policies: &[&dyn Policy],
     settings: &OptimiserSettings,
-    progress: &(dyn Fn() + Sync),
+    progress: bool,
 ) -> Vec<StateOptimum> {
     let mut runs: Vec<Vec<Trajectory>> = vec![rollout(
         initial,
@@ -357,51 +357,32 @@ pub fn optimise(
 /// Optima for many states, in parallel, from closed-loop trajectories already simulated:
 /// `warm[j][i]` is start `j`'s trajectory from state `i` (its controls are the start; the
 /// baseline's should be among them), followed by full thrust at the initial bearing of the
-/// origin. `progress` is called after each state.
+/// origin; with the tool's progress bar when `progress`.
 pub fn optimise_warm(
     initial: &[State],
     protocol: &Protocol,
     warm: &[&[Trajectory]],
     settings: &OptimiserSettings,
-    progress: &(dyn Fn() + Sync),
+    progress: bool,
 ) -> Vec<StateOptimum> {
     assert!(
         warm.iter().all(|w| w.len() == initial.len()),
         "one warm-start trajectory per state"
     );
-    initial
+    let bar = crate::progress::bar(progress, "optimum ", initial.len() as u64, 0, "states");
+    let states = initial
         .par_iter()
         .enumerate()
         .map(|(i, s)| {
             let mut starts: Vec<Vec<f64>> = warm.iter().map(|t| t[i].controls.clone()).collect();
             starts.push(vec![(-s[1]).atan2(-s[0]); protocol.grid.steps]);
             let o = optimise_state(s, &starts, protocol, settings);
-            progress();
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
             o
         })
-        .collect()
-}
-
-/// [`optimise_warm`] with the default settings and the tool's progress bar (when `progress`).
-pub fn optimise_with_progress(
-    initial: &[State],
-    protocol: &Protocol,
-    warm: &[&[Trajectory]],
-    progress: bool,
-) -> Vec<StateOptimum> {
-    let bar = crate::progress::bar(progress, "optimum ", initial.len() as u64, 0, "states");
-    let tick = || {
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-    };
-    let states = optimise_warm(
-        initial,
-        protocol,
-        warm,
-        &OptimiserSettings::default(),
-        &tick,
-    );
+        .collect();
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -456,7 +437,13 @@ pub fn add_optimum(
 ) -> (Evaluation, Vec<StateOptimum>) {
     let mut warm: Vec<&[Trajectory]> = vec![&run.baseline, &run.policy];
     warm.extend_from_slice(more);
-    let states = optimise_with_progress(initial, protocol, &warm, progress);
+    let states = optimise_warm(
+        initial,
+        protocol,
+        &warm,
+        &OptimiserSettings::default(),
+        progress,
+    );
     let o = Optimum::from_states(&states);
     let ev = Evaluation {
         surrogate: run
@@ -557,7 +544,7 @@ mod tests {
             for s in [[4.0f64, 3.0, 0.0, 0.0], [-2.0, 0.5, 0.0, 0.0]] {
                 let m = closed_form_steps(s[0].hypot(s[1]), kf, 0.01);
                 let want = protocol.grid.step_time(m - 1);
-                let o = optimise(&[s], &protocol, &[], &OptimiserSettings::default(), &|| {});
+                let o = optimise(&[s], &protocol, &[], &OptimiserSettings::default(), false);
                 assert!(
                     (o[0].reach_time - want).abs() < 1e-9,
                     "kf {kf} {s:?}: {} vs closed form {want}",
@@ -576,7 +563,7 @@ mod tests {
             &protocol,
             &[],
             &OptimiserSettings::default(),
-            &|| {},
+            false,
         );
         let b = crate::control::evaluate::evaluate(&states, &protocol, &Baseline);
         for i in 0..2 {

@@ -290,8 +290,9 @@ pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Resu
         ));
     }
     let _lock = RunLock::acquire(dir)?;
-    // With --force the previous run stays whole until the new one has a checkpoint.
-    let stash = if run.holds_a_run() || run.config().exists() {
+    // Files of an earlier run (replaced with --force, or left by one that failed early) stay
+    // whole until the new run has a checkpoint.
+    let stash = if run.files().iter().any(|f| f.exists()) {
         Some(Stash::take(&run)?)
     } else {
         None
@@ -354,7 +355,7 @@ pub fn resume_dir(
         },
     )?;
     if let Some(file) = overlay {
-        check_extension(&config, &next, loaded.info.step).map_err(|message| Error::Config {
+        check_extension(&config, &next, done).map_err(|message| Error::Config {
             path: file.to_path_buf(),
             message,
         })?;
