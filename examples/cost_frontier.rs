@@ -8,8 +8,8 @@
 //! `STATES=file.csv` for other initial states, `TWO=1` for the two-phase bound)
 use auv_dgm::control::evaluate::{Protocol, reach_time, read_initial_states, surrogate_cost};
 use auv_dgm::control::optimal::{ControlProblem, Objective, optimise};
-use auv_dgm::control::policy::{Baseline, DgmPolicy};
-use auv_dgm::control::simulate::{Trajectory, rollout, simulate_controls};
+use auv_dgm::control::policy::DgmPolicy;
+use auv_dgm::control::simulate::{Trajectory, simulate_controls};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::problem::RunningCost;
 use auv_dgm::model::vehicle::{Dynamics, State};
@@ -32,10 +32,11 @@ fn score(initial: &State, controls: Vec<f64>, protocol: &Protocol) -> (f64, f64)
     let tr = Trajectory {
         states: simulate_controls(initial, &controls, &protocol.dynamics, grid.dt),
         controls,
+        collision: None,
     };
     (
-        surrogate_cost(&tr, &protocol.cost, grid),
-        reach_time(&tr, protocol.radius, grid),
+        surrogate_cost(&tr, &protocol.cost, protocol.target, grid),
+        reach_time(&tr, protocol.target, protocol.radius, grid),
     )
 }
 
@@ -99,8 +100,8 @@ fn main() -> anyhow::Result<()> {
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let j_opt = mean(&opt.iter().map(|o| o.surrogate).collect::<Vec<_>>());
     let t_min = mean(&opt.iter().map(|o| o.reach_time).collect::<Vec<_>>());
-    let base = rollout(&states, &protocol.dynamics, &Baseline, &protocol.grid);
-    let dgm = rollout(&states, &protocol.dynamics, &policy, &protocol.grid);
+    let base = protocol.rollout(&states, &protocol.baseline());
+    let dgm = protocol.rollout(&states, &policy);
     let (jb, _) = protocol.scores(&base);
     let (jd, td) = protocol.scores(&dgm);
     let j_base = mean(&jb);
@@ -192,6 +193,8 @@ fn main() -> anyhow::Result<()> {
                     dynamics: protocol.dynamics.clone(),
                     initial: s_m,
                     dt: grid.dt,
+                    target: protocol.target,
+                    barrier: Default::default(),
                     objective: Objective::Surrogate {
                         weights: auv_dgm::control::evaluate::simpson_weights(&nodes),
                         cost: protocol.cost,
@@ -226,6 +229,8 @@ fn main() -> anyhow::Result<()> {
                     dynamics: protocol.dynamics.clone(),
                     initial: *s,
                     dt: grid.dt,
+                    target: protocol.target,
+                    barrier: Default::default(),
                     objective: Objective::Surrogate {
                         weights: weights.clone(),
                         cost,

@@ -50,8 +50,8 @@ pub fn time_steps<T: Real>(points: usize, steps: usize) -> StepTimings {
             terminal_points: points,
             ..cfg.sampling
         },
-        problem: cfg.surrogate(),
         seed: 0,
+        ..Sampler::of(&cfg)
     };
     let (ib, tb) = sampler.batch::<T>(0, None);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);

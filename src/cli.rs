@@ -4,6 +4,7 @@
 use crate::config::{Precision, Preset};
 use crate::model::disturbance::DisturbanceName;
 use crate::report::ReproduceOptions;
+use crate::report::study::StudyOptions;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -117,7 +118,12 @@ pub enum Command {
     /// Train (or load the authors' networks for) all three disturbances, evaluate, draw every
     /// figure and write DIR/report.md.
     Reproduce(ReproduceOptions),
-    /// Draw initial states as the paper does (x, y ~ U[-8, 8] m, vx, vy ~ U[-2, 2] m/s) into a CSV.
+    /// The general form of `reproduce` for one problem (any target, units, field, obstacles):
+    /// train from --config (or take --model), evaluate against the baseline and the optimum,
+    /// draw every figure and write DIR/report.md.
+    Study(StudyOptions),
+    /// Draw initial states as the paper does (x, y ~ U[-8, 8] m, vx, vy ~ U[-2, 2] m/s) into a CSV;
+    /// with --config, in that problem's units around its target and outside its obstacles.
     SampleStates {
         /// Number of states.
         #[arg(long, default_value_t = 100)]
@@ -125,6 +131,10 @@ pub enum Command {
         /// Seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// A problem (TOML, as for `train --config`): states `x - x_T, y - y_T ~ U[-8 L, 8 L]`,
+        /// `vx, vy ~ U[-2 V, 2 V]` in its scales, drawn again while inside an obstacle.
+        #[arg(long)]
+        config: Option<PathBuf>,
         /// Output CSV (columns x,y,vx,vy).
         #[arg(long)]
         out: PathBuf,

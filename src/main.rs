@@ -3,13 +3,14 @@
 
 use anyhow::{Context, Result, bail};
 use auv_dgm::cli::{Cli, Command};
-use auv_dgm::config::{Config, Overrides};
+use auv_dgm::config::{Config, Overrides, Preset};
 use auv_dgm::control::evaluate::{
-    Protocol, evaluate, outside_domain_warning, per_state_csv, read_initial_states, states_csv,
+    Protocol, evaluate, outside_domain_warning, per_state_csv, read_initial_states_with_lines,
+    states_csv,
 };
 use auv_dgm::control::optimal::{OptimiserSettings, Optimum, add_optimum, optimise};
 use auv_dgm::control::plan::plan;
-use auv_dgm::control::policy::{DgmPolicy, Policy};
+use auv_dgm::control::policy::Policy;
 use auv_dgm::fsutil::{refuse_overwriting_inputs, write_atomic};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::vehicle::{Dynamics, State};
@@ -143,13 +144,15 @@ fn run(command: Command) -> Result<()> {
             ];
             refuse_overwriting_inputs(&outputs, &inputs)?;
             let m = load(&model, disturbance)?;
-            let states = read_initial_states(&initial_states)?;
+            let (states, lines) = read_initial_states_with_lines(&initial_states)?;
+            m.protocol
+                .check_initial_states(&states, &lines, &initial_states)?;
             warn_outside(
                 &states,
                 m.config.as_ref(),
                 &initial_states.display().to_string(),
             );
-            let protocol = Protocol::paper(m.dynamics);
+            let protocol = m.protocol;
             let run = evaluate(&states, &protocol, &m.policy);
             let ev = if optimal {
                 add_optimum(&run, &states, &protocol, &[], true).0
@@ -178,13 +181,20 @@ fn run(command: Command) -> Result<()> {
             let mut inputs = vec![("--initial-states", initial_states.as_path())];
             inputs.extend(model.as_deref().map(|m| ("--model", m)));
             refuse_overwriting_inputs(&[("--json", &json)], &inputs)?;
-            let states = read_initial_states(&initial_states)?;
-            let protocol = Protocol::paper(Dynamics::new(Disturbance::preset(disturbance)));
-            let t = std::time::Instant::now();
-            let policies: Vec<DgmPolicy> = match &model {
-                Some(m) => vec![load(m, Some(disturbance))?.policy],
-                None => vec![],
+            let (states, lines) = read_initial_states_with_lines(&initial_states)?;
+            // With a model, its problem in the field asked for; without, the paper's.
+            let (protocol, policies) = match &model {
+                Some(m) => {
+                    let m = load(m, Some(disturbance))?;
+                    (m.protocol, vec![m.policy])
+                }
+                None => (
+                    Protocol::paper(Dynamics::new(Disturbance::preset(disturbance))),
+                    vec![],
+                ),
             };
+            protocol.check_initial_states(&states, &lines, &initial_states)?;
+            let t = std::time::Instant::now();
             let refs: Vec<&dyn Policy> = policies.iter().map(|p| p as &dyn Policy).collect();
             let settings = OptimiserSettings::default();
             let o = Optimum::from_states(&optimise(&states, &protocol, &refs, &settings, !quiet));
@@ -219,8 +229,15 @@ fn run(command: Command) -> Result<()> {
                 refuse_overwriting_inputs(&[("--csv", c)], &[("--model", &model)])?;
             }
             let m = load(&model, disturbance)?;
+            if let Some(i) =
+                auv_dgm::model::obstacle::containing(&m.protocol.obstacles, [s0[0], s0[1]])
+            {
+                bail!(
+                    "--from `{from}`: the position lies inside obstacle {i} of the model's problem (problem.obstacles[{i}])"
+                );
+            }
             warn_outside(&[s0], m.config.as_ref(), "--from");
-            let p = plan(&s0, &Protocol::paper(m.dynamics), &m.policy);
+            let p = plan(&s0, &m.protocol, &m.policy);
             match csv {
                 Some(path) => {
                     write_atomic(&path, p.csv().as_bytes())?;
@@ -233,19 +250,54 @@ fn run(command: Command) -> Result<()> {
             }
             Ok(())
         }
+        Command::Study(opts) => {
+            let mut inputs = vec![("--initial-states", opts.initial_states.as_path())];
+            inputs.extend(opts.config.as_deref().map(|c| ("--config", c)));
+            inputs.extend(opts.model.as_deref().map(|m| ("--model", m)));
+            let outputs = [
+                ("report", opts.out.join("report.md")),
+                ("results", opts.out.join("results.json")),
+                ("per-state CSV", opts.out.join("per_state.csv")),
+            ];
+            let outs: Vec<(&str, &std::path::Path)> =
+                outputs.iter().map(|(n, p)| (*n, p.as_path())).collect();
+            refuse_overwriting_inputs(&outs, &inputs)?;
+            let report = auv_dgm::report::study::study(&opts)?;
+            say!("report -> {}", report.display());
+            Ok(())
+        }
         Command::Reproduce(opts) => {
             let report = auv_dgm::report::reproduce(&opts)?;
             say!("report -> {}", report.display());
             Ok(())
         }
-        Command::SampleStates { count, seed, out } => {
+        Command::SampleStates {
+            count,
+            seed,
+            out,
+            config,
+        } => {
             if !(1..=auv_dgm::config::MAX_POINTS).contains(&count) {
                 bail!(
                     "--count must be between 1 and {}, got {count}",
                     auv_dgm::config::MAX_POINTS
                 );
             }
-            let text = states_csv(&auv_dgm::report::paper_initial_states(count, seed));
+            if let Some(c) = &config {
+                refuse_overwriting_inputs(&[("--out", &out)], &[("--config", c)])?;
+            }
+            let states = match &config {
+                Some(c) => {
+                    let cfg = Config::assemble(
+                        &Config::preset(Preset::Quick, DisturbanceName::None),
+                        Some(c),
+                        Overrides::default(),
+                    )?;
+                    auv_dgm::report::problem_initial_states(&cfg, count, seed)?
+                }
+                None => auv_dgm::report::paper_initial_states(count, seed),
+            };
+            let text = states_csv(&states);
             write_atomic(&out, text.as_bytes())?;
             say!("{count} states (seed {seed}) -> {}", out.display());
             Ok(())

@@ -564,11 +564,13 @@ fn optimal_and_evaluate_with_optimum() {
     );
     for (i, line) in lines.enumerate() {
         let cols: Vec<f64> = line.split(',').map(|c| c.parse().unwrap()).collect();
-        assert_eq!(cols.len(), 11, "{line}");
+        assert_eq!(cols.len(), 13, "{line}");
+        // No obstacles: no collisions.
+        assert_eq!((cols[9], cols[10]), (0.0, 0.0), "{line}");
         let opt = e["original"]["J_optimal"][i].as_f64().unwrap();
-        assert!((cols[10] - opt).abs() < 0.006, "{line} vs {opt}");
+        assert!((cols[12] - opt).abs() < 0.006, "{line} vs {opt}");
         let opt = e["surrogate"]["J_optimal"][i].as_f64().unwrap();
-        assert!((cols[9] - opt).abs() < 1e-6, "{line} vs {opt}");
+        assert!((cols[11] - opt).abs() < 1e-6, "{line} vs {opt}");
     }
 }
 

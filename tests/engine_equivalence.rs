@@ -38,11 +38,7 @@ fn small(output: Output, terminal_points: usize) -> Config {
 
 /// Runs the plain implementation from `params` for `cfg.training.steps` steps.
 fn plain_run(cfg: &Config, mut params: Vec<f64>) -> (Vec<(f64, f64)>, Vec<f64>) {
-    let sampler = Sampler {
-        config: cfg.sampling,
-        problem: cfg.surrogate(),
-        seed: cfg.seed,
-    };
+    let sampler = Sampler::of(cfg);
     let t = &cfg.training;
     let mut adam = plain::PlainAdam::new(params.len());
     let mut losses = Vec::new();
@@ -128,9 +124,8 @@ fn f32_training_losses_match_the_plain_implementation_to_1e_4() {
 /// for a Glorot network from `net_seed`.
 fn check_gradient(cfg: &Config, sampler_seed: u64, net_seed: u64) {
     let sampler = Sampler {
-        config: cfg.sampling,
-        problem: cfg.surrogate(),
         seed: sampler_seed,
+        ..Sampler::of(cfg)
     };
     let (ib, tb) = sampler.batch::<f64>(0, None);
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(net_seed);

@@ -5,17 +5,19 @@
 //! changes: it is laid over the chosen preset.
 
 use crate::model::disturbance::{Disturbance, DisturbanceName};
+use crate::model::obstacle::containing;
 use crate::model::problem::{MinimumTimeProblem, RunningCost, SurrogateProblem};
+use crate::model::scales::Scales;
 use crate::model::vehicle::Dynamics;
-use crate::net::{Architecture, Output};
+use crate::net::{Architecture, Normalisation, Output};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 mod sections;
 pub use sections::{
-    GainRamp, MAX_POINTS, MAX_STEPS, MAX_TRAJECTORIES, Precision, ProblemConfig, SamplingConfig,
-    TrainingConfig, VehicleConfig,
+    GainRamp, MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS, MAX_TRAJECTORIES, Precision,
+    ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig,
 };
 
 /// A whole run: problem, network, sampling, training and seed.
@@ -194,6 +196,11 @@ impl Config {
     /// The configuration of a run: `base` with the TOML file `file` (if any) laid over it, then
     /// the command line's `overrides`, checked once. Errors name the file, the line and the
     /// field.
+    ///
+    /// When the file changes the problem's units ([`Scales`]: horizon, thrust, friction) or its
+    /// target, every length, speed, time and per-length gain of `base` that the file does not
+    /// set is carried over into the new units first ([`Config::rescaled`]): a preset's recipe,
+    /// written for the paper's problem, is the same recipe for the same problem in other units.
     pub fn assemble(base: &Config, file: Option<&Path>, overrides: Overrides) -> Result<Validated> {
         let mut cfg = match file {
             Some(path) => {
@@ -218,15 +225,93 @@ impl Config {
     }
 
     /// `base` with the TOML text laid over it, unchecked: errors on syntax, types and unknown
-    /// fields name `origin` and the line.
+    /// fields name `origin` and the line. The base is first carried into the units and target
+    /// of the merged problem ([`Config::rescaled`]).
     fn merge_str(base: &Config, text: &str, origin: &Path) -> Result<Config> {
         let cfg_err = |e: &dyn std::fmt::Display| Error::config(origin, e);
         // First pass: the file alone, for line-accurate errors on unknown fields and types.
         let _: Config = toml::from_str(text).map_err(|e| cfg_err(&e))?;
         let file: toml::Table = toml::from_str(text).map_err(|e| cfg_err(&e))?;
-        let mut merged = toml::Table::try_from(base).map_err(|e| cfg_err(&e))?;
-        merge(&mut merged, file);
-        merged.try_into().map_err(|e: toml::de::Error| cfg_err(&e))
+        let lay = |base: &Config| -> Result<Config> {
+            let mut merged = toml::Table::try_from(base).map_err(|e| cfg_err(&e))?;
+            merge(&mut merged, file.clone());
+            merged.try_into().map_err(|e: toml::de::Error| cfg_err(&e))
+        };
+        let first = lay(base)?;
+        let (from, to) = (base.units(), first.units());
+        // Units that cannot be formed (a zero horizon or thrust) are left to validation.
+        let usable = |s: &Scales| {
+            [s.time, s.speed, s.length]
+                .iter()
+                .all(|v| v.is_finite() && *v > 0.0)
+        };
+        if (from.0 == to.0 && from.1 == to.1) || !usable(&from.0) || !usable(&to.0) {
+            return Ok(first);
+        }
+        let mut moved = base.rescaled(to.0, to.1);
+        let sampling = file.get("sampling").and_then(|v| v.as_table());
+        if sampling.is_some_and(|t| t.contains_key("position")) {
+            // The file's own `position` then applies to both axes.
+            moved.sampling.position_x = None;
+            moved.sampling.position_y = None;
+        }
+        lay(&moved)
+    }
+
+    /// The problem's scales and target.
+    fn units(&self) -> (Scales, [f64; 2]) {
+        (self.scales(), self.problem.target)
+    }
+
+    /// This configuration with its lengths, speeds, times and per-length gains carried from
+    /// its own units and target into `scales` and `target` (the horizon, the vehicle and the
+    /// disturbance, which define the problem, are kept): with the ratios `l`, `v`, `s` of length,
+    /// speed and time scales, lengths are multiplied by `l` (positions about the target: the
+    /// sampling box becomes `target + l (box - old target)`), speeds by `v`, times by `s`, the
+    /// cost gains (1/m) divided by `l`. The running cost, the penalty weight and every count
+    /// and share are dimensionless and kept.
+    pub fn rescaled(&self, scales: Scales, target: [f64; 2]) -> Config {
+        let (l, v, t) = self.scales().ratios(&scales);
+        let old = self.problem.target;
+        let mut c = self.clone();
+        let p = &mut c.problem;
+        p.target = target;
+        p.cost_gain /= l;
+        p.distance_threshold *= l;
+        p.target_radius *= l;
+        p.time_step *= t;
+        p.avoidance.margin *= l;
+        p.avoidance.smoothing *= l;
+        let s = &mut c.sampling;
+        s.time = s.time.map(|x| x * t);
+        let [bx, by] = self.sampling.position_box();
+        let about = |r: [f64; 2], k: usize| r.map(|x| target[k] + l * (x - old[k]));
+        s.position_x = Some(about(bx, 0));
+        s.position_y = Some(about(by, 1));
+        s.position = s.position.map(|x| x * l);
+        s.velocity = s.velocity.map(|x| x * v);
+        s.near_target_radius *= l;
+        s.near_target_speed = s.near_target_speed.map(|x| x * v);
+        s.focus_position = s.focus_position.map(|x| x * l);
+        s.obstacle_band *= l;
+        if let Some(r) = &mut c.training.cost_gain_ramp {
+            r.from /= l;
+        }
+        c
+    }
+
+    /// The problem's units ([`Scales`]), from its horizon and vehicle.
+    pub fn scales(&self) -> Scales {
+        Scales::from_parts(
+            self.problem.horizon,
+            self.vehicle.thrust,
+            self.vehicle.friction,
+        )
+    }
+
+    /// The network's units for this problem ([`Normalisation::of`] its scales and target).
+    pub fn normalisation(&self) -> Normalisation {
+        Normalisation::of(&self.scales(), self.problem.target)
     }
 
     /// This configuration, checked ([`Config::validate`]): what training takes.
@@ -271,17 +356,33 @@ impl Config {
                      condition is learnt from them); set it, or use kind = \"time_to_go\"",
                 ));
             }
-            Output::TimeToGo { horizon } if horizon != self.problem.horizon => {
+            Output::TimeToGo { horizon }
+                if horizon != self.normalisation().time(self.problem.horizon) =>
+            {
                 return Err(Error::invalid(
                     "network.output.horizon",
                     format!(
-                        "is {horizon} but problem.horizon is {}: they must be equal",
-                        self.problem.horizon
+                        "is {horizon} but must be problem.horizon in the network's time unit, {} (problem.horizon {} over the time scale {})",
+                        self.normalisation().time(self.problem.horizon),
+                        self.problem.horizon,
+                        self.scales().time
                     ),
                 ));
             }
             _ => {}
         }
+        let [[x0, x1], [y0, y1]] = s.position_box();
+        let [tx, ty] = self.problem.target;
+        if !(x0 <= tx && tx <= x1 && y0 <= ty && ty <= y1) {
+            return Err(Error::invalid(
+                "problem.target",
+                format!(
+                    "{:?} lies outside the sampling box x in [{x0}, {x1}], y in [{y0}, {y1}] (sampling.position_x, position_y): the network would never see it; move the box or the target",
+                    self.problem.target
+                ),
+            ));
+        }
+        self.validate_obstacles()?;
         let [t_low, t_high] = s.time;
         if !(t_low <= 0.0 && t_high >= self.problem.horizon) {
             return Err(Error::invalid(
@@ -309,10 +410,58 @@ impl Config {
         Ok(())
     }
 
+    /// The obstacles against the target and the sampling box: the target (and its disc) must
+    /// be free, and some of the box must be.
+    fn validate_obstacles(&self) -> Result<()> {
+        let obstacles = &self.problem.obstacles;
+        if obstacles.is_empty() {
+            return Ok(());
+        }
+        // Some of the box must be free: a grid of 64 x 64 cell centres.
+        let [[x0, x1], [y0, y1]] = self.sampling.position_box();
+        let n = 64;
+        let free = (0..n * n).any(|k| {
+            let p = [
+                x0 + (x1 - x0) * ((k % n) as f64 + 0.5) / n as f64,
+                y0 + (y1 - y0) * ((k / n) as f64 + 0.5) / n as f64,
+            ];
+            containing(obstacles, p).is_none()
+        });
+        if !free {
+            return Err(Error::invalid(
+                "problem.obstacles",
+                format!(
+                    "cover the whole sampling box x in [{x0}, {x1}], y in [{y0}, {y1}]: nothing is left to move in"
+                ),
+            ));
+        }
+        let target = self.problem.target;
+        if let Some(i) = containing(obstacles, target) {
+            return Err(Error::invalid(
+                format!("problem.obstacles[{i}]"),
+                format!("holds the target {target:?}: it could never be reached; move one of them"),
+            ));
+        }
+        if let Some(i) = obstacles
+            .iter()
+            .position(|o| o.signed_distance(target) < self.problem.target_radius)
+        {
+            return Err(Error::invalid(
+                format!("problem.obstacles[{i}]"),
+                format!(
+                    "reaches into the target disc (radius problem.target_radius = {} around {target:?}): keep obstacles clear of it",
+                    self.problem.target_radius
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// The vehicle dynamics.
     pub fn dynamics(&self) -> Dynamics {
         Dynamics {
             friction: self.vehicle.friction,
+            thrust: self.vehicle.thrust,
             disturbance: self.disturbance.clone(),
         }
     }
@@ -327,6 +476,9 @@ impl Config {
                 blend: self.problem.cost_blend,
             },
             horizon: self.problem.horizon,
+            target: self.problem.target,
+            obstacles: self.problem.obstacles.clone(),
+            avoidance: self.problem.avoidance,
         }
     }
 
@@ -360,6 +512,7 @@ impl Config {
     pub fn minimum_time(&self) -> MinimumTimeProblem {
         MinimumTimeProblem {
             dynamics: self.dynamics(),
+            target: self.problem.target,
             radius: self.problem.target_radius,
         }
     }
@@ -539,11 +692,17 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("sampling.terminal_points"), "{e}");
-        // The output's horizon must be the problem's.
-        let e = Config::overlay_str(&base, &format!("{tg}[problem]\nhorizon = 5.0\n"), p)
-            .unwrap_err()
-            .to_string();
+        // The output's horizon must be the problem's in the network's time unit, always 10; a
+        // problem of another horizon carries it along.
+        let e = Config::overlay_str(
+            &base,
+            "[network.output]\nkind = \"time_to_go\"\nhorizon = 5.0\n",
+            p,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("network.output.horizon"), "{e}");
+        Config::overlay_str(&base, &format!("{tg}[problem]\nhorizon = 5.0\n"), p).unwrap();
         let e = Config::overlay_str(&base, "[training]\naverage_decay = 1.0\n", p)
             .unwrap_err()
             .to_string();

@@ -5,27 +5,50 @@
 
 use crate::Result;
 use crate::error::ensure;
+use crate::model::obstacle::{Avoidance, Obstacle};
 use serde::{Deserialize, Serialize};
 
-/// Vehicle parameters.
+/// Vehicle parameters: `dv/dt = thrust (cos theta, sin theta) - friction v + p(x, y)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VehicleConfig {
     /// Friction `kf` (1/s).
     pub friction: f64,
+    /// Thrust `a` (m/s^2): the acceleration of the control (the paper: 1).
+    pub thrust: f64,
 }
 
 impl Default for VehicleConfig {
     fn default() -> Self {
-        VehicleConfig { friction: 0.5 }
+        VehicleConfig {
+            friction: 0.5,
+            thrust: 1.0,
+        }
     }
 }
 
-/// The problems: surrogate running cost and horizon, and the minimum-time target radius.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+fn is_default_target(v: &[f64; 2]) -> bool {
+    *v == [0.0, 0.0]
+}
+
+fn default_time_step() -> f64 {
+    0.01
+}
+
+fn is_default_avoidance(a: &Avoidance) -> bool {
+    *a == Avoidance::default()
+}
+
+/// The problems: target, horizon and time step, the surrogate running cost, the minimum-time
+/// target radius, and the obstacles. Lengths in m, times in s.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ProblemConfig {
-    /// Gain `k` of the running cost `tanh(k (d - d_th))`.
+    /// The target point `[x, y]` (m); the distance `d` of the running cost and of the reach
+    /// rule is measured to it (the paper: the origin).
+    #[serde(skip_serializing_if = "is_default_target")]
+    pub target: [f64; 2],
+    /// Gain `k` (1/m) of the running cost `tanh(k (d - d_th))`.
     pub cost_gain: f64,
     /// Threshold `d_th` (m) of the running cost.
     pub distance_threshold: f64,
@@ -36,16 +59,31 @@ pub struct ProblemConfig {
     pub horizon: f64,
     /// Radius (m) of the target disc of the minimum-time problem.
     pub target_radius: f64,
+    /// The Euler step (s) of evaluation, planning, the optimum and on-policy trajectories; it
+    /// must divide the horizon (the paper: 0.01).
+    #[serde(default = "default_time_step")]
+    pub time_step: f64,
+    /// Regions to keep out of (`[[problem.obstacles]]` tables, `kind = "circle"` or
+    /// `"polygon"`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<Obstacle>,
+    /// How the HJB problem penalises them (see [`Avoidance`]).
+    #[serde(skip_serializing_if = "is_default_avoidance")]
+    pub avoidance: Avoidance,
 }
 
 impl Default for ProblemConfig {
     fn default() -> Self {
         ProblemConfig {
+            target: [0.0, 0.0],
             cost_gain: 1.0,
             distance_threshold: 0.5,
             cost_blend: 0.0,
             horizon: 10.0,
             target_radius: 0.5,
+            time_step: default_time_step(),
+            obstacles: Vec::new(),
+            avoidance: Avoidance::default(),
         }
     }
 }
@@ -62,10 +100,30 @@ pub struct SamplingConfig {
     pub resample_every: u64,
     /// Interior time range `[t_min, t_max]` (the authors: `[1e-10 - 0.1 (T - 1e-10), T]` = `[-1, 10]`).
     pub time: [f64; 2],
-    /// Range of `x` and of `y` (m).
+    /// Range of `x` and of `y` (m), where `position_x` / `position_y` are not given.
     pub position: [f64; 2],
+    /// Range of `x` (m); absent: `position`. A preset's box is centred on the target.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_x: Option<[f64; 2]>,
+    /// Range of `y` (m); absent: `position`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_y: Option<[f64; 2]>,
     /// Range of `vx` and of `vy` (m/s).
     pub velocity: [f64; 2],
+    /// Share of the box's interior points (those not near the target, in the focus square or
+    /// on-policy) drawn near the obstacles' boundaries instead, within `obstacle_band` of them
+    /// inside or out (only with obstacles; every preset: 0.2).
+    #[serde(
+        default = "default_obstacle_fraction",
+        skip_serializing_if = "is_default_obstacle_fraction"
+    )]
+    pub obstacle_fraction: f64,
+    /// Half-width (m) of that band.
+    #[serde(
+        default = "default_obstacle_band",
+        skip_serializing_if = "is_default_band"
+    )]
+    pub obstacle_band: f64,
     /// Share of interior points whose position is drawn uniformly in the disc of radius
     /// `near_target_radius` around the target instead of in the box (0: the authors' uniform
     /// sampling). Velocities and times are drawn as for the others.
@@ -88,16 +146,18 @@ pub struct SamplingConfig {
     /// (0: none). Velocities and times are drawn as for the others.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub focus_fraction: f64,
-    /// Range of `x` and of `y` (m) of those points.
+    /// Range of `x - x_target` and of `y - y_target` (m) of those points.
     #[serde(default = "default_focus", skip_serializing_if = "is_default_focus")]
     pub focus_position: [f64; 2],
     /// Share of interior points (after the near-target and focus ones) drawn on the closed-loop
     /// trajectories of the network being trained (on-policy sampling): the time and state of a
     /// random step of one of [`SamplingConfig::trajectory_starts`] trajectories, moved by a
-    /// uniform jitter of up to 0.25 m, 0.1 m/s and 0.05 s per coordinate (0: none). The
-    /// trajectories start from states drawn as the paper's evaluation states are (`x, y` in
-    /// `[-8, 8]`, `vx, vy` in `[-2, 2]`, fresh ones at every refresh, never the reference
-    /// states) and run the evaluation grid (1000 steps of 0.01 s).
+    /// uniform jitter of up to `0.25 L`, `0.1 V` and `0.05 tau` per coordinate (0: none; `L`,
+    /// `V`, `tau` the problem's [`crate::model::scales::Scales`], 1 m, 1 m/s and 1 s in the
+    /// paper's problem). The trajectories start from states drawn as the paper's evaluation
+    /// states are (`x, y` within `8 L` of the target, `vx, vy` in `[-2 V, 2 V]`, outside the
+    /// obstacles, fresh ones at every refresh, never the reference states) and run the
+    /// evaluation grid (the horizon in steps of `problem.time_step`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub trajectory_fraction: f64,
     /// Adam steps between refreshes of those trajectories from the current model (the moving
@@ -160,6 +220,22 @@ fn default_near_radius() -> f64 {
     5.0
 }
 
+fn default_obstacle_fraction() -> f64 {
+    0.2
+}
+
+fn is_default_obstacle_fraction(v: &f64) -> bool {
+    *v == default_obstacle_fraction()
+}
+
+fn default_obstacle_band() -> f64 {
+    0.5
+}
+
+fn is_default_band(v: &f64) -> bool {
+    *v == default_obstacle_band()
+}
+
 impl Default for SamplingConfig {
     fn default() -> Self {
         SamplingConfig {
@@ -168,7 +244,11 @@ impl Default for SamplingConfig {
             resample_every: 10,
             time: [1e-10 - 0.1 * (10.0 - 1e-10), 10.0],
             position: [-20.0, 20.0],
+            position_x: None,
+            position_y: None,
             velocity: [-4.0, 4.0],
+            obstacle_fraction: default_obstacle_fraction(),
+            obstacle_band: default_obstacle_band(),
             near_target_fraction: 0.0,
             near_target_radius: default_near_radius(),
             near_target_speed: None,
@@ -317,14 +397,62 @@ fn interval(what: &str, r: [f64; 2]) -> Result<()> {
 impl VehicleConfig {
     /// Checks the vehicle's parameters.
     pub fn validate(&self) -> Result<()> {
-        non_negative("vehicle.friction", self.friction)
+        non_negative("vehicle.friction", self.friction)?;
+        positive("vehicle.thrust", self.thrust)
     }
 }
 
+/// The most Euler steps over one horizon (`problem.horizon / problem.time_step`): an
+/// evaluation keeps two trajectories of `32 (steps + 1)` bytes per state.
+pub const MAX_TIME_STEPS: usize = 1_000_000;
+/// The most obstacles of one problem.
+pub const MAX_OBSTACLES: usize = 1_000;
+
 impl ProblemConfig {
+    /// The number of Euler steps over the horizon, `T / dt` (checked by [`ProblemConfig::validate`]
+    /// to be a whole number).
+    pub fn time_steps(&self) -> usize {
+        (self.horizon / self.time_step).round() as usize
+    }
+
     /// Checks the problems' parameters.
     pub fn validate(&self) -> Result<()> {
+        ensure(
+            self.target.iter().all(|v| v.is_finite()),
+            "problem.target",
+            format!("must be two finite numbers [x, y], got {:?}", self.target),
+        )?;
         positive("problem.horizon", self.horizon)?;
+        positive("problem.time_step", self.time_step)?;
+        let n = self.horizon / self.time_step;
+        ensure(
+            n <= MAX_TIME_STEPS as f64,
+            "problem.time_step",
+            format!(
+                "gives {n:.0} steps over problem.horizon = {}; at most {MAX_TIME_STEPS} are allowed: take a longer step",
+                self.horizon
+            ),
+        )?;
+        ensure(
+            n >= 2.0 && (n - n.round()).abs() <= 1e-9 * n.max(1.0),
+            "problem.time_step",
+            format!(
+                "must divide problem.horizon = {} into a whole number (at least 2) of steps, got {} ({n} steps)",
+                self.horizon, self.time_step
+            ),
+        )?;
+        ensure(
+            self.obstacles.len() <= MAX_OBSTACLES,
+            "problem.obstacles",
+            format!(
+                "at most {MAX_OBSTACLES} obstacles, got {}",
+                self.obstacles.len()
+            ),
+        )?;
+        for (i, o) in self.obstacles.iter().enumerate() {
+            o.validate(&format!("problem.obstacles[{i}]"))?;
+        }
+        self.avoidance.validate("problem.avoidance")?;
         positive("problem.cost_gain", self.cost_gain)?;
         non_negative("problem.distance_threshold", self.distance_threshold)?;
         ensure(
@@ -340,6 +468,14 @@ impl ProblemConfig {
 }
 
 impl SamplingConfig {
+    /// The box of training positions, `[[x_lo, x_hi], [y_lo, y_hi]]`.
+    pub fn position_box(&self) -> [[f64; 2]; 2] {
+        [
+            self.position_x.unwrap_or(self.position),
+            self.position_y.unwrap_or(self.position),
+        ]
+    }
+
     /// Checks the sampling section on its own (its consistency with the network and the
     /// training schedule is checked by [`super::Config::validate`]).
     pub fn validate(&self) -> Result<()> {
@@ -355,7 +491,15 @@ impl SamplingConfig {
         at_least_one("sampling.resample_every", s.resample_every)?;
         interval("sampling.time", s.time)?;
         interval("sampling.position", s.position)?;
+        if let Some(r) = s.position_x {
+            interval("sampling.position_x", r)?;
+        }
+        if let Some(r) = s.position_y {
+            interval("sampling.position_y", r)?;
+        }
         interval("sampling.velocity", s.velocity)?;
+        share("sampling.obstacle_fraction", s.obstacle_fraction)?;
+        positive("sampling.obstacle_band", s.obstacle_band)?;
         share("sampling.near_target_fraction", s.near_target_fraction)?;
         positive("sampling.near_target_radius", s.near_target_radius)?;
         if let Some(v) = s.near_target_speed {
@@ -379,6 +523,18 @@ impl SamplingConfig {
             format!(
                 "trajectory_fraction + focus_fraction + near_target_fraction must be <= 1, got {} + {} + {}",
                 s.trajectory_fraction, s.focus_fraction, s.near_target_fraction
+            ),
+        )?;
+        ensure(
+            s.obstacle_fraction + s.trajectory_fraction + s.focus_fraction + s.near_target_fraction
+                <= 1.0,
+            "sampling.obstacle_fraction",
+            format!(
+                "obstacle_fraction + trajectory_fraction + focus_fraction + near_target_fraction must be <= 1, got {} + {} + {} + {}",
+                s.obstacle_fraction,
+                s.trajectory_fraction,
+                s.focus_fraction,
+                s.near_target_fraction
             ),
         )?;
         ensure(

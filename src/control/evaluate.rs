@@ -4,8 +4,9 @@
 
 use crate::control::policy::{Baseline, Policy};
 use crate::control::simulate::{TimeGrid, Trajectory, rollout};
+use crate::model::obstacle::{Obstacle, Point, containing};
 use crate::model::problem::{MinimumTimeProblem, RunningCost};
-use crate::model::vehicle::{Dynamics, State, distance};
+use crate::model::vehicle::{Dynamics, State, distance_to};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -56,21 +57,70 @@ pub fn simpson(y: &[f64], x: &[f64]) -> f64 {
     simpson_weights(x).iter().zip(y).map(|(w, v)| w * v).sum()
 }
 
-/// Surrogate cost of a trajectory (Table 1): `L` at the initial state and after each step,
-/// integrated with Simpson's rule over the grid's nodes.
-pub fn surrogate_cost(trajectory: &Trajectory, cost: &RunningCost, grid: &TimeGrid) -> f64 {
-    let y: Vec<f64> = trajectory.states.iter().map(|s| cost.at(s)).collect();
+/// Surrogate cost of a trajectory (Table 1): `L` (distance to `target`) at the initial state
+/// and after each step, integrated with Simpson's rule over the grid's nodes. After a collision
+/// (from the node after the point of contact on) `L` counts its supremum `1 + b` (`1` for the
+/// evaluation's cost): a vehicle stopped on an obstacle is scored as one that never arrives.
+pub fn surrogate_cost(
+    trajectory: &Trajectory,
+    cost: &RunningCost,
+    target: Point,
+    grid: &TimeGrid,
+) -> f64 {
+    let stop = trajectory.contact_index().unwrap_or(usize::MAX);
+    let y: Vec<f64> = (trajectory.states.iter().enumerate())
+        .map(|(k, s)| {
+            if k > stop {
+                cost.supremum()
+            } else {
+                cost.at(s, target)
+            }
+        })
+        .collect();
     simpson(&y, &grid.nodes())
 }
 
-/// Reach time (Table 2): the start time `t_k` of the first step after which `d < radius`;
-/// `t_{steps-1}` (9.99 for the authors' grid) when that never happens.
-pub fn reach_time(trajectory: &Trajectory, radius: f64, grid: &TimeGrid) -> f64 {
+/// Reach time (Table 2): the start time `t_k` of the first step after which `d < radius`
+/// (`d` the distance to `target`); `t_{steps-1}` (9.99 for the authors' grid) when that never
+/// happens, a collision first included (the vehicle then rests on the obstacle, outside the
+/// target disc).
+pub fn reach_time(trajectory: &Trajectory, target: Point, radius: f64, grid: &TimeGrid) -> f64 {
     let k = trajectory.states[1..]
         .iter()
-        .position(|s| distance(s) < radius)
+        .position(|s| distance_to(s, target) < radius)
         .unwrap_or(grid.steps - 1);
     grid.step_time(k)
+}
+
+/// How many trajectories of each policy hit an obstacle, and which.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Collisions {
+    /// Collisions of the DGM policy.
+    pub dgm: usize,
+    /// Collisions of the baseline.
+    pub baseline: usize,
+    /// The states (indices in input order) whose DGM trajectory collided.
+    #[serde(default)]
+    pub dgm_states: Vec<usize>,
+    /// The states whose baseline trajectory collided.
+    #[serde(default)]
+    pub baseline_states: Vec<usize>,
+}
+
+impl Collisions {
+    /// Counts the collided trajectories of both policies.
+    pub fn of(dgm: &[Trajectory], baseline: &[Trajectory]) -> Self {
+        let which = |t: &[Trajectory]| -> Vec<usize> {
+            (0..t.len()).filter(|&i| t[i].collision.is_some()).collect()
+        };
+        let (d, b) = (which(dgm), which(baseline));
+        Collisions {
+            dgm: d.len(),
+            baseline: b.len(),
+            dgm_states: d,
+            baseline_states: b,
+        }
+    }
 }
 
 /// One table column: a policy against the baseline on one problem. Field names are those of
@@ -184,13 +234,17 @@ impl Comparison {
     }
 }
 
-/// The result of [`evaluate`], shaped like one disturbance entry of `authors_results.json`.
+/// The result of [`evaluate`], shaped like one disturbance entry of `authors_results.json`
+/// (with the collisions beside them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Evaluation {
     /// Table 1: the surrogate problem.
     pub surrogate: Comparison,
     /// Table 2: the original minimum-time problem.
     pub original: Comparison,
+    /// Trajectories that touched an obstacle (none without obstacles).
+    #[serde(default)]
+    pub collisions: Collisions,
 }
 
 /// Closed-loop trajectories of the policy and of the baseline.
@@ -204,18 +258,25 @@ pub struct EvaluationRun {
     pub baseline: Vec<Trajectory>,
 }
 
-/// What an evaluation scores: always the authors' surrogate cost and reach rule (so results
-/// stay comparable with the paper's tables), on the given dynamics.
+/// What an evaluation scores: the problem's reach rule and the authors' surrogate cost in the
+/// problem's units, `tanh((d - d_th) / L)` with `L` the problem's length scale
+/// ([`crate::model::scales::Scales`]) and `d` the distance to the target, whatever cost the
+/// network was trained on (so results stay comparable with the paper's tables, where `L = 1 m`,
+/// `d_th = 0.5 m`), on the problem's dynamics, obstacles and time grid.
 #[derive(Debug, Clone)]
 pub struct Protocol {
     /// Vehicle and disturbance.
     pub dynamics: Dynamics,
+    /// The target point (m).
+    pub target: Point,
     /// Running cost of the score (the authors': `k = 1`, `d_th = 0.5`).
     pub cost: RunningCost,
     /// Target radius of the reach rule (0.5 m).
     pub radius: f64,
     /// Time grid.
     pub grid: TimeGrid,
+    /// Regions a trajectory may not touch.
+    pub obstacles: Vec<Obstacle>,
 }
 
 impl Protocol {
@@ -223,44 +284,120 @@ impl Protocol {
     pub fn paper(dynamics: Dynamics) -> Self {
         Protocol {
             dynamics,
+            target: [0.0, 0.0],
             cost: RunningCost::default(),
             radius: 0.5,
             grid: TimeGrid::default(),
+            obstacles: Vec::new(),
         }
+    }
+
+    /// The protocol of a run's problem: its dynamics, target and radius, its time step and
+    /// horizon, its obstacles, and the score `tanh((d - d_th) / L)`.
+    pub fn of(config: &crate::config::Config) -> Self {
+        let p = &config.problem;
+        Protocol {
+            dynamics: config.dynamics(),
+            target: p.target,
+            cost: RunningCost {
+                gain: 1.0 / config.scales().length,
+                threshold: p.distance_threshold,
+                blend: 0.0,
+            },
+            radius: p.target_radius,
+            grid: TimeGrid::of(p.horizon, p.time_step),
+            obstacles: p.obstacles.clone(),
+        }
+    }
+
+    /// The problem's length scale `L` (m): the score's cost is `tanh((d - d_th) / L)`.
+    pub fn length_scale(&self) -> f64 {
+        1.0 / self.cost.gain
+    }
+
+    /// The baseline of this problem: accelerate towards its target.
+    pub fn baseline(&self) -> Baseline {
+        Baseline::towards(self.target)
+    }
+
+    /// Closed-loop trajectories of `policy` from every initial state, on this problem's grid,
+    /// among its obstacles.
+    pub fn rollout(&self, initial: &[State], policy: &dyn Policy) -> Vec<Trajectory> {
+        rollout(initial, &self.dynamics, &self.obstacles, policy, &self.grid)
     }
 
     /// The minimum-time problem scored.
     pub fn minimum_time(&self) -> MinimumTimeProblem {
         MinimumTimeProblem {
             dynamics: self.dynamics.clone(),
+            target: self.target,
             radius: self.radius,
         }
     }
 
+    /// Surrogate cost and reach time of one trajectory.
+    pub fn score(&self, trajectory: &Trajectory) -> (f64, f64) {
+        (
+            surrogate_cost(trajectory, &self.cost, self.target, &self.grid),
+            reach_time(trajectory, self.target, self.radius, &self.grid),
+        )
+    }
+
     /// Surrogate costs and reach times of trajectories.
     pub fn scores(&self, trajectories: &[Trajectory]) -> (Vec<f64>, Vec<f64>) {
-        trajectories
+        trajectories.iter().map(|t| self.score(t)).unzip()
+    }
+
+    /// Refuses initial states inside an obstacle, naming their CSV lines (`lines[i]` is state
+    /// `i`'s line in `origin`).
+    pub fn check_initial_states(
+        &self,
+        states: &[State],
+        lines: &[usize],
+        origin: &Path,
+    ) -> Result<()> {
+        let inside: Vec<(usize, usize)> = states
             .iter()
-            .map(|t| {
-                (
-                    surrogate_cost(t, &self.cost, &self.grid),
-                    reach_time(t, self.radius, &self.grid),
+            .enumerate()
+            .filter_map(|(i, s)| containing(&self.obstacles, [s[0], s[1]]).map(|o| (i, o)))
+            .collect();
+        let Some(&(first, _)) = inside.first() else {
+            return Ok(());
+        };
+        let list: Vec<String> = inside
+            .iter()
+            .take(10)
+            .map(|&(i, o)| {
+                format!(
+                    "line {} (in obstacle {o})",
+                    lines.get(i).copied().unwrap_or(i + 2)
                 )
             })
-            .unzip()
+            .collect();
+        Err(Error::Csv {
+            path: origin.to_path_buf(),
+            line: lines.get(first).copied().unwrap_or(first + 2),
+            message: format!(
+                "{} initial state(s) lie inside an obstacle (problem.obstacles): {}{}; remove or move them",
+                inside.len(),
+                list.join(", "),
+                if inside.len() > 10 { ", ..." } else { "" }
+            ),
+        })
     }
 }
 
 /// Evaluates `policy` against the baseline from every initial state.
 pub fn evaluate(initial: &[State], protocol: &Protocol, policy: &dyn Policy) -> EvaluationRun {
-    let p = rollout(initial, &protocol.dynamics, policy, &protocol.grid);
-    let b = rollout(initial, &protocol.dynamics, &Baseline, &protocol.grid);
+    let p = protocol.rollout(initial, policy);
+    let b = protocol.rollout(initial, &protocol.baseline());
     let (sp, op) = protocol.scores(&p);
     let (sb, ob) = protocol.scores(&b);
     EvaluationRun {
         evaluation: Evaluation {
             surrogate: Comparison::new(sp, sb),
             original: Comparison::new(op, ob),
+            collisions: Collisions::of(&p, &b),
         },
         policy: p,
         baseline: b,
@@ -279,6 +416,11 @@ pub const MAX_CSV_BYTES: u64 = 1 << 30;
 /// byte-order mark ignored). Limits: [`MAX_CSV_BYTES`], [`MAX_STATES`],
 /// [`MAX_STATE_MAGNITUDE`]. Errors name the file, the line and the column.
 pub fn read_initial_states(path: &Path) -> Result<Vec<State>> {
+    Ok(read_initial_states_with_lines(path)?.0)
+}
+
+/// As [`read_initial_states`], with the line number of each state.
+pub fn read_initial_states_with_lines(path: &Path) -> Result<(Vec<State>, Vec<usize>)> {
     let size = std::fs::metadata(path)
         .map_err(|e| Error::io(path, e))?
         .len();
@@ -292,11 +434,19 @@ pub fn read_initial_states(path: &Path) -> Result<Vec<State>> {
         });
     }
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    parse_initial_states(&text, path)
+    parse_initial_states_with_lines(&text, path)
 }
 
 /// As [`read_initial_states`], from text; `origin` names the source in errors.
 pub fn parse_initial_states(text: &str, origin: &Path) -> Result<Vec<State>> {
+    Ok(parse_initial_states_with_lines(text, origin)?.0)
+}
+
+/// As [`parse_initial_states`], with the line number of each state.
+pub fn parse_initial_states_with_lines(
+    text: &str,
+    origin: &Path,
+) -> Result<(Vec<State>, Vec<usize>)> {
     let err = |line: usize, message: String| Error::Csv {
         path: origin.to_path_buf(),
         line,
@@ -338,6 +488,7 @@ pub fn parse_initial_states(text: &str, origin: &Path) -> Result<Vec<State>> {
         })?;
     }
     let mut states = Vec::new();
+    let mut numbers = Vec::new();
     for (i, line) in lines {
         let fields: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
         if states.len() >= MAX_STATES {
@@ -378,22 +529,24 @@ pub fn parse_initial_states(text: &str, origin: &Path) -> Result<Vec<State>> {
             ));
         }
         states.push(s);
+        numbers.push(i + 1);
     }
     if states.is_empty() {
         return Err(err(2, "no states after the header".into()));
     }
-    Ok(states)
+    Ok((states, numbers))
 }
 
-/// Indices of states outside a training box (positions in `position`, velocities in `velocity`).
-pub fn outside_domain(states: &[State], position: [f64; 2], velocity: [f64; 2]) -> Vec<usize> {
+/// Indices of states outside a training box (positions in `position`, `[[x_lo, x_hi],
+/// [y_lo, y_hi]]`, velocities in `velocity`).
+pub fn outside_domain(states: &[State], position: [[f64; 2]; 2], velocity: [f64; 2]) -> Vec<usize> {
     let inside = |v: f64, r: [f64; 2]| v >= r[0] && v <= r[1];
     states
         .iter()
         .enumerate()
         .filter(|(_, s)| {
-            !(inside(s[0], position)
-                && inside(s[1], position)
+            !(inside(s[0], position[0])
+                && inside(s[1], position[1])
                 && inside(s[2], velocity)
                 && inside(s[3], velocity))
         })
@@ -409,7 +562,8 @@ pub fn outside_domain_warning(
     origin: &str,
 ) -> Option<String> {
     let s = config.map(|c| c.sampling).unwrap_or_default();
-    let out = outside_domain(states, s.position, s.velocity);
+    let pos = s.position_box();
+    let out = outside_domain(states, pos, s.velocity);
     if out.is_empty() {
         return None;
     }
@@ -419,9 +573,10 @@ pub fn outside_domain_warning(
         .map(|i| format!("#{i} (line {})", i + 2))
         .collect();
     Some(format!(
-        "{origin}: {} state(s) lie outside the training domain x,y in {:?}, vx,vy in {:?}: {}{}; the network was not trained there",
+        "{origin}: {} state(s) lie outside the training domain x in {:?}, y in {:?}, vx,vy in {:?}: {}{}; the network was not trained there",
         out.len(),
-        s.position,
+        pos[0],
+        pos[1],
         s.velocity,
         list.join(", "),
         if out.len() > 10 { ", ..." } else { "" }
@@ -487,17 +642,26 @@ impl Evaluation {
                 }
             }
         }
+        let c = &self.collisions;
+        if c.dgm + c.baseline > 0 {
+            text.push_str(&format!(
+                "collisions: DGM {}, baseline {} (a collided trajectory stops there: it counts as never reaching, and pays the running cost's maximum from then on)\n",
+                c.dgm, c.baseline
+            ));
+        }
         (text, warnings)
     }
 }
 
-/// Writes per-state results as CSV; with the optimum (`evaluate --optimal`) two more columns,
+/// Writes per-state results as CSV (`collided_dgm`, `collided_baseline`: 1 where the
+/// trajectory touched an obstacle); with the optimum (`evaluate --optimal`) two more columns,
 /// `J_surrogate_optimal` and `T_reach_optimal`.
 pub fn per_state_csv(initial: &[State], evaluation: &Evaluation) -> String {
     let (sur, ori) = (&evaluation.surrogate, &evaluation.original);
     let optimum = sur.J_optimal.as_ref().zip(ori.J_optimal.as_ref());
+    let col = &evaluation.collisions;
     let mut out = String::from(
-        "index,x,y,vx,vy,J_surrogate_dgm,J_surrogate_baseline,T_reach_dgm,T_reach_baseline",
+        "index,x,y,vx,vy,J_surrogate_dgm,J_surrogate_baseline,T_reach_dgm,T_reach_baseline,collided_dgm,collided_baseline",
     );
     if optimum.is_some() {
         out.push_str(",J_surrogate_optimal,T_reach_optimal");
@@ -514,6 +678,11 @@ pub fn per_state_csv(initial: &[State], evaluation: &Evaluation) -> String {
             sur.J_baseline[i],
             ori.J_dgm[i],
             ori.J_baseline[i]
+        ));
+        out.push_str(&format!(
+            ",{},{}",
+            u8::from(col.dgm_states.contains(&i)),
+            u8::from(col.baseline_states.contains(&i))
         ));
         if let Some((js, jo)) = optimum {
             out.push_str(&format!(",{:.6},{:.2}", js[i], jo[i]));
@@ -561,14 +730,76 @@ mod tests {
         let t = Trajectory {
             states: vec![near, far, far, near, near, near],
             controls: vec![0.0; 5],
+            collision: None,
         };
+        let o = [0.0, 0.0];
         // The initial state does not count; the first state after a step inside is after step 2.
-        assert!((reach_time(&t, 0.5, &g) - (1e-10 + 0.02)).abs() < 1e-15);
+        assert!((reach_time(&t, o, 0.5, &g) - (1e-10 + 0.02)).abs() < 1e-15);
         let never = Trajectory {
             states: vec![far; 6],
             controls: vec![0.0; 5],
+            collision: None,
         };
-        assert!((reach_time(&never, 0.5, &g) - (1e-10 + 0.04)).abs() < 1e-15);
+        assert!((reach_time(&never, o, 0.5, &g) - (1e-10 + 0.04)).abs() < 1e-15);
+        // Measured to a target elsewhere: (5, 0) is inside the disc around (5.2, 0).
+        assert!((reach_time(&never, [5.2, 0.0], 0.5, &g) - 1e-10).abs() < 1e-15);
+    }
+
+    /// A collided trajectory pays the running cost's supremum from the node after the contact
+    /// on: by hand with the trapezoid-free case of constant costs.
+    #[test]
+    fn a_collision_costs_the_supremum_from_then_on() {
+        let g = TimeGrid {
+            steps: 4,
+            horizon: 1e-10 + 0.04,
+            ..TimeGrid::default()
+        };
+        let at = [0.5, 0.0, 0.0, 0.0];
+        // L = tanh(0) = 0 at d = 0.5 on every node: cost 0 without a collision.
+        let free = Trajectory {
+            states: vec![at; 5],
+            controls: vec![0.0; 4],
+            collision: None,
+        };
+        let c = RunningCost::default();
+        assert!(surrogate_cost(&free, &c, [0.0, 0.0], &g).abs() < 1e-15);
+        // Collided in step 1: nodes 0..=2 pay 0, nodes 3 and 4 pay 1. Simpson on 5 even nodes
+        // (h = 0.01): h/3 (0 + 4*0 + 2*0 + 4*1 + 1) = 0.05/3.
+        let hit = Trajectory {
+            collision: Some(1),
+            ..free.clone()
+        };
+        let j = surrogate_cost(&hit, &c, [0.0, 0.0], &g);
+        assert!((j - 0.05 / 3.0).abs() < 1e-12, "{j}");
+        let n = Collisions::of(&[hit.clone(), free.clone()], &[hit.clone(), hit]);
+        assert_eq!((n.dgm, n.baseline), (1, 2));
+        assert_eq!((n.dgm_states, n.baseline_states), (vec![0], vec![0, 1]));
+    }
+
+    /// Initial states inside an obstacle are refused with their lines.
+    #[test]
+    fn initial_states_inside_obstacles_are_refused_by_line() {
+        let mut p = Protocol::paper(Dynamics::new(crate::model::disturbance::Disturbance::None));
+        p.obstacles = vec![Obstacle::Circle {
+            centre: [3.0, 0.0],
+            radius: 1.0,
+        }];
+        let (states, lines) = parse_initial_states_with_lines(
+            "x,y,vx,vy\n0,0,0,0\n\n3.5,0,0,0\n",
+            Path::new("s.csv"),
+        )
+        .unwrap();
+        assert_eq!(lines, vec![2, 4]);
+        let e = p
+            .check_initial_states(&states, &lines, Path::new("s.csv"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s.csv:4") && e.contains("line 4 (in obstacle 0)"),
+            "{e}"
+        );
+        p.check_initial_states(&states[..1], &lines[..1], Path::new("s.csv"))
+            .unwrap();
     }
 
     #[test]
@@ -598,23 +829,29 @@ mod tests {
         let ev = Evaluation {
             surrogate: Comparison::new(vec![-0.5], vec![0.25]),
             original: Comparison::new(vec![3.0], vec![4.0]),
+            collisions: Collisions {
+                baseline: 1,
+                baseline_states: vec![0],
+                ..Collisions::default()
+            },
         };
         let text = per_state_csv(&states, &ev);
         assert_eq!(
             text,
-            "index,x,y,vx,vy,J_surrogate_dgm,J_surrogate_baseline,T_reach_dgm,T_reach_baseline\n\
-             0,1,2,3,4,-0.500000,0.250000,3.00,4.00\n"
+            "index,x,y,vx,vy,J_surrogate_dgm,J_surrogate_baseline,T_reach_dgm,T_reach_baseline,collided_dgm,collided_baseline\n\
+             0,1,2,3,4,-0.500000,0.250000,3.00,4.00,0,1\n"
         );
         let ev = Evaluation {
+            collisions: Collisions::default(),
             surrogate: ev.surrogate.with_optimal(vec![-0.75]),
             original: ev.original.with_optimal(vec![2.5]),
         };
         let text = per_state_csv(&states, &ev);
         let lines: Vec<&str> = text.lines().collect();
-        assert!(lines[0].ends_with(",T_reach_baseline,J_surrogate_optimal,T_reach_optimal"));
+        assert!(lines[0].ends_with(",collided_baseline,J_surrogate_optimal,T_reach_optimal"));
         assert_eq!(
             lines[1],
-            "0,1,2,3,4,-0.500000,0.250000,3.00,4.00,-0.750000,2.50"
+            "0,1,2,3,4,-0.500000,0.250000,3.00,4.00,0,0,-0.750000,2.50"
         );
     }
 
@@ -645,7 +882,7 @@ mod tests {
         assert_eq!(
             outside_domain(
                 &[[1.0, 2.0, 3.0, 4.0], [25.0, 0.0, 0.0, 0.0]],
-                [-20.0, 20.0],
+                [[-20.0, 20.0]; 2],
                 [-4.0, 4.0]
             ),
             vec![1]

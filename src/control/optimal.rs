@@ -12,13 +12,23 @@
 //!   distance `x_M^2 + y_M^2` with L-BFGS until it falls below `r^2`.
 //!
 //! Both are multi-start: the closed-loop control sequences of the baseline and of every given
-//! policy, and the open-loop "full thrust at the initial bearing of the origin"; the best is kept.
+//! policy, and the open-loop "full thrust at the initial bearing of the target"; the best is kept.
+//!
+//! **Obstacles** are state constraints: both objectives get the exterior penalty
+//! `P = mu dt sum_k sum_j max(0, m - sd_j(p_k))^2` (margin `m = 0.05 L`, `mu = 10 / m^2` per
+//! second, `L` the problem's length scale), whose adjoint adds `dP/dp_k = -2 mu dt
+//! max(0, m - sd_j) grad sd_j` at each node; the controls found are then scored as `evaluate`
+//! scores them, collisions included, so the optimum never counts a trajectory through an
+//! obstacle as free. Around obstacles the multi-start adds, for each obstacle, the closed-loop
+//! "accelerate towards a waypoint beside the obstacle, then towards the target" through each
+//! corner of its bounding box widened by `L`, keeping the two that score best.
 
 use crate::control::evaluate::{
     Evaluation, EvaluationRun, Protocol, reach_time, simpson_weights, surrogate_cost,
 };
-use crate::control::policy::{Baseline, Policy};
-use crate::control::simulate::{Trajectory, rollout, simulate_controls};
+use crate::control::policy::Policy;
+use crate::control::simulate::{Trajectory, step_or_contact};
+use crate::model::obstacle::{Obstacle, Point};
 use crate::model::vehicle::{Dynamics, State};
 use argmin::core::{CostFunction, Executor, Gradient, State as _};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
@@ -36,8 +46,47 @@ pub enum Objective {
         /// Running cost.
         cost: crate::model::problem::RunningCost,
     },
-    /// `x_M^2 + y_M^2` after the `M` controls given.
+    /// `|p_M - target|^2` after the `M` controls given.
     FinalDistance,
+}
+
+/// The exterior penalty of the obstacles (see the module docs).
+#[derive(Debug, Clone, Default)]
+pub struct Barrier {
+    /// The obstacles.
+    pub obstacles: Vec<Obstacle>,
+    /// Margin `m` (m).
+    pub margin: f64,
+    /// Weight `mu` (per s per m^2).
+    pub weight: f64,
+}
+
+impl Barrier {
+    /// The barrier of a protocol's obstacles: `m = 0.05 L`, `mu = 10 / m^2`.
+    pub fn of(protocol: &Protocol) -> Self {
+        let margin = 0.05 * protocol.length_scale();
+        Barrier {
+            obstacles: protocol.obstacles.clone(),
+            margin,
+            weight: 10.0 / (margin * margin),
+        }
+    }
+
+    /// `(sum_j max(0, m - sd_j(p))^2 mu, its gradient in p)` (per second).
+    fn at(&self, p: Point) -> (f64, [f64; 2]) {
+        let mut v = 0.0;
+        let mut g = [0.0; 2];
+        for o in &self.obstacles {
+            let (sd, gs) = o.signed_distance_and_gradient(p);
+            let e = self.margin - sd;
+            if e > 0.0 {
+                v += self.weight * e * e;
+                g[0] -= 2.0 * self.weight * e * gs[0];
+                g[1] -= 2.0 * self.weight * e * gs[1];
+            }
+        }
+        (v, g)
+    }
 }
 
 /// An open-loop optimal control problem from one initial state.
@@ -49,8 +98,12 @@ pub struct ControlProblem {
     pub initial: State,
     /// Euler step.
     pub dt: f64,
+    /// The target point (m) distances are measured to.
+    pub target: Point,
     /// The objective.
     pub objective: Objective,
+    /// The obstacles' penalty (none: no obstacles).
+    pub barrier: Barrier,
 }
 
 impl ControlProblem {
@@ -59,35 +112,43 @@ impl ControlProblem {
         let states = simulate_controls(&self.initial, controls, &self.dynamics, self.dt);
         let n = controls.len();
         let kf = self.dynamics.friction;
+        let [tx, ty] = self.target;
+        let barrier = !self.barrier.obstacles.is_empty();
         // dJ/ds_k of the running part at node k.
         let local = |k: usize| -> (f64, [f64; 4]) {
             let s = &states[k];
-            match &self.objective {
+            let (ex, ey) = (s[0] - tx, s[1] - ty);
+            let (mut j, mut g) = match &self.objective {
                 Objective::Surrogate { weights, cost } => {
-                    let d = s[0].hypot(s[1]);
+                    let d = ex.hypot(ey);
                     let (l, slope) = cost.of_distance_and_slope(d);
-                    // dL/dx = L'(d) x / d (and 0 at the origin, where L is at its minimum).
+                    // dL/dx = L'(d) (x - x_T) / d (and 0 at the target, where L is least).
                     let dl = if d > 0.0 { slope / d } else { 0.0 };
                     let w = weights[k];
-                    (w * l, [w * dl * s[0], w * dl * s[1], 0.0, 0.0])
+                    (w * l, [w * dl * ex, w * dl * ey, 0.0, 0.0])
                 }
                 Objective::FinalDistance => {
                     if k == n {
-                        (
-                            s[0] * s[0] + s[1] * s[1],
-                            [2.0 * s[0], 2.0 * s[1], 0.0, 0.0],
-                        )
+                        (ex * ex + ey * ey, [2.0 * ex, 2.0 * ey, 0.0, 0.0])
                     } else {
                         (0.0, [0.0; 4])
                     }
                 }
+            };
+            if barrier && k > 0 {
+                let (b, gb) = self.barrier.at([s[0], s[1]]);
+                j += self.dt * b;
+                g[0] += self.dt * gb[0];
+                g[1] += self.dt * gb[1];
             }
+            (j, g)
         };
         let (mut j, mut lam) = local(n);
         let mut grad = vec![0.0; n];
+        let a = self.dynamics.thrust;
         for k in (0..n).rev() {
             let u = controls[k];
-            grad[k] = self.dt * (-lam[2] * u.sin() + lam[3] * u.cos());
+            grad[k] = self.dt * a * (-lam[2] * u.sin() + lam[3] * u.cos());
             let s = &states[k];
             let jac = self.dynamics.disturbance.jacobian(s[0], s[1]);
             let dt = self.dt;
@@ -215,10 +276,44 @@ impl Default for OptimiserSettings {
     }
 }
 
-fn traj(initial: &State, controls: &[f64], dynamics: &Dynamics, dt: f64) -> Trajectory {
+/// The open-loop Euler trajectory of `controls` from `initial`, without obstacles (what the
+/// adjoint differentiates).
+pub fn simulate_controls(
+    initial: &State,
+    controls: &[f64],
+    dynamics: &Dynamics,
+    dt: f64,
+) -> Vec<State> {
+    crate::control::simulate::simulate_controls(initial, controls, dynamics, dt)
+}
+
+/// The trajectory of `controls` from `initial` as `evaluate` simulates it: stopped at the
+/// first contact with an obstacle.
+pub fn traj(
+    initial: &State,
+    controls: &[f64],
+    dynamics: &Dynamics,
+    obstacles: &[Obstacle],
+    dt: f64,
+) -> Trajectory {
+    let mut states = Vec::with_capacity(controls.len() + 1);
+    let mut s = *initial;
+    states.push(s);
+    let mut collision = None;
+    for (k, &u) in controls.iter().enumerate() {
+        if collision.is_none() {
+            let (next, hit) = step_or_contact(obstacles, &s, dynamics.euler_step(&s, u, dt));
+            s = next;
+            if hit {
+                collision = Some(k);
+            }
+        }
+        states.push(s);
+    }
     Trajectory {
-        states: simulate_controls(initial, controls, dynamics, dt),
+        states,
         controls: controls.to_vec(),
+        collision,
     }
 }
 
@@ -232,31 +327,53 @@ pub fn optimise_state(
     let grid = &protocol.grid;
     let dt = grid.dt;
     let dynamics = &protocol.dynamics;
+    let obstacles = &protocol.obstacles[..];
+    let target = protocol.target;
+    let barrier = Barrier::of(protocol);
+    let score = |u: &[f64]| {
+        surrogate_cost(
+            &traj(initial, u, dynamics, obstacles, dt),
+            &protocol.cost,
+            target,
+            grid,
+        )
+    };
     // Surrogate problem.
     let sp = ControlProblem {
         dynamics: dynamics.clone(),
         initial: *initial,
         dt,
+        target,
         objective: Objective::Surrogate {
             weights: simpson_weights(&grid.nodes()),
             cost: protocol.cost,
         },
+        barrier: barrier.clone(),
     };
     let mut best: Option<(Vec<f64>, f64)> = None;
     for s in starts {
         let (u, _) = sp.minimise(s, settings.surrogate_iters, None);
-        let j = surrogate_cost(&traj(initial, &u, dynamics, dt), &protocol.cost, grid);
-        if best.as_ref().is_none_or(|b| j < b.1) {
-            best = Some((u, j));
+        // The start itself competes: with obstacles the penalised minimum may score worse.
+        for u in [u, s.clone()] {
+            let j = score(&u);
+            if best.as_ref().is_none_or(|b| j < b.1) {
+                best = Some((u, j));
+            }
         }
     }
     let (surrogate_controls, surrogate) = best.expect("at least one start");
-    // Minimum time: M steps are feasible when some controls bring d(s_M) below the radius.
+    // Minimum time: M steps are feasible when some controls bring d(s_M) below the radius
+    // before any collision.
     let r2 = protocol.radius * protocol.radius;
     let reach_steps = |u: &[f64]| -> Option<usize> {
-        simulate_controls(initial, u, dynamics, dt)[1..]
+        let t = traj(initial, u, dynamics, obstacles, dt);
+        let stop = t.contact_index().unwrap_or(usize::MAX);
+        t.states[1..]
             .iter()
-            .position(|s| s[0] * s[0] + s[1] * s[1] < r2)
+            .enumerate()
+            .position(|(k, s)| {
+                k + 1 < stop && (s[0] - target[0]).powi(2) + (s[1] - target[1]).powi(2) < r2
+            })
             .map(|k| k + 1)
     };
     let mut pool: Vec<Vec<f64>> = starts.to_vec();
@@ -270,7 +387,9 @@ pub fn optimise_state(
             dynamics: dynamics.clone(),
             initial: *initial,
             dt,
+            target,
             objective: Objective::FinalDistance,
+            barrier: barrier.clone(),
         };
         for s in pool {
             let mut u: Vec<f64> = s.iter().take(m).cloned().collect();
@@ -308,7 +427,8 @@ pub fn optimise_state(
                 }
             }
             let t = reach_time(
-                &traj(initial, &hu, dynamics, dt),
+                &traj(initial, &hu, dynamics, obstacles, dt),
+                target,
                 protocol.radius,
                 &crate::control::simulate::TimeGrid {
                     steps: hu.len().max(1),
@@ -319,7 +439,8 @@ pub fn optimise_state(
         }
     };
     let surrogate_reach_time = crate::control::evaluate::reach_time(
-        &traj(initial, &surrogate_controls, dynamics, dt),
+        &traj(initial, &surrogate_controls, dynamics, obstacles, dt),
+        target,
         protocol.radius,
         grid,
     );
@@ -341,14 +462,9 @@ pub fn optimise(
     settings: &OptimiserSettings,
     progress: bool,
 ) -> Vec<StateOptimum> {
-    let mut runs: Vec<Vec<Trajectory>> = vec![rollout(
-        initial,
-        &protocol.dynamics,
-        &Baseline,
-        &protocol.grid,
-    )];
+    let mut runs: Vec<Vec<Trajectory>> = vec![protocol.rollout(initial, &protocol.baseline())];
     for p in policies {
-        runs.push(rollout(initial, &protocol.dynamics, *p, &protocol.grid));
+        runs.push(protocol.rollout(initial, *p));
     }
     let warm: Vec<&[Trajectory]> = runs.iter().map(|r| &r[..]).collect();
     optimise_warm(initial, protocol, &warm, settings, progress)
@@ -357,7 +473,8 @@ pub fn optimise(
 /// Optima for many states, in parallel, from closed-loop trajectories already simulated:
 /// `warm[j][i]` is start `j`'s trajectory from state `i` (its controls are the start; the
 /// baseline's should be among them), followed by full thrust at the initial bearing of the
-/// origin; with the tool's progress bar when `progress`.
+/// target and, with obstacles, the waypoint detours (see the module docs); with the tool's
+/// progress bar when `progress`.
 pub fn optimise_warm(
     initial: &[State],
     protocol: &Protocol,
@@ -375,7 +492,8 @@ pub fn optimise_warm(
         .enumerate()
         .map(|(i, s)| {
             let mut starts: Vec<Vec<f64>> = warm.iter().map(|t| t[i].controls.clone()).collect();
-            starts.push(vec![(-s[1]).atan2(-s[0]); protocol.grid.steps]);
+            starts.push(vec![protocol.baseline().control(s); protocol.grid.steps]);
+            starts.extend(detour_starts(s, protocol, 2));
             let o = optimise_state(s, &starts, protocol, settings);
             if let Some(b) = &bar {
                 b.inc(1);
@@ -387,6 +505,70 @@ pub fn optimise_warm(
         b.finish_and_clear();
     }
     states
+}
+
+/// Follows the waypoint `via` until within `reach` of it, then heads for the target.
+struct ViaPoint {
+    via: Point,
+    reach: f64,
+    target: Point,
+}
+
+/// The control sequences of the `keep` best-scoring waypoint detours from `initial` (see the
+/// module docs); none without obstacles.
+fn detour_starts(initial: &State, protocol: &Protocol, keep: usize) -> Vec<Vec<f64>> {
+    if protocol.obstacles.is_empty() {
+        return Vec::new();
+    }
+    let l = protocol.length_scale();
+    let mut found: Vec<(f64, Vec<f64>)> = Vec::new();
+    for o in &protocol.obstacles {
+        let [[x0, x1], [y0, y1]] = o.bounding_box();
+        for via in [
+            [x0 - l, y0 - l],
+            [x0 - l, y1 + l],
+            [x1 + l, y0 - l],
+            [x1 + l, y1 + l],
+        ] {
+            let p = ViaPoint {
+                via,
+                reach: l,
+                target: protocol.target,
+            };
+            let (controls, t) = p.run(initial, protocol);
+            if t.collision.is_none() {
+                found.push((protocol.score(&t).0, controls));
+            }
+        }
+    }
+    found.sort_by(|a, b| a.0.total_cmp(&b.0));
+    found.into_iter().take(keep).map(|f| f.1).collect()
+}
+
+impl ViaPoint {
+    /// The closed-loop controls and trajectory on the protocol's grid.
+    fn run(&self, initial: &State, protocol: &Protocol) -> (Vec<f64>, Trajectory) {
+        let mut s = *initial;
+        let mut passed = false;
+        let mut controls = Vec::with_capacity(protocol.grid.steps);
+        for _ in 0..protocol.grid.steps {
+            if !passed && (s[0] - self.via[0]).hypot(s[1] - self.via[1]) < self.reach {
+                passed = true;
+            }
+            let aim = if passed { self.target } else { self.via };
+            let u = (aim[1] - s[1]).atan2(aim[0] - s[0]);
+            controls.push(u);
+            s = protocol.dynamics.euler_step(&s, u, protocol.grid.dt);
+        }
+        let t = traj(
+            initial,
+            &controls,
+            &protocol.dynamics,
+            &protocol.obstacles,
+            protocol.grid.dt,
+        );
+        (controls, t)
+    }
 }
 
 impl Optimum {
@@ -446,6 +628,7 @@ pub fn add_optimum(
     );
     let o = Optimum::from_states(&states);
     let ev = Evaluation {
+        collisions: run.evaluation.collisions.clone(),
         surrogate: run
             .evaluation
             .surrogate
@@ -494,7 +677,9 @@ mod tests {
                     dynamics: protocol.dynamics.clone(),
                     initial: [1.5, 1.0, 0.3, -0.2],
                     dt: 0.01,
+                    target: [0.0, 0.0],
                     objective,
+                    barrier: Barrier::default(),
                 };
                 // Roughly towards the origin, where L is not saturated and the gradient is large.
                 let u: Vec<f64> = (0..1000)
@@ -538,7 +723,7 @@ mod tests {
         for kf in [0.5, 0.0] {
             let dynamics = Dynamics {
                 friction: kf,
-                disturbance: Disturbance::None,
+                ..Dynamics::new(Disturbance::None)
             };
             let protocol = Protocol::paper(dynamics);
             for s in [[4.0f64, 3.0, 0.0, 0.0], [-2.0, 0.5, 0.0, 0.0]] {
@@ -565,7 +750,7 @@ mod tests {
             &OptimiserSettings::default(),
             false,
         );
-        let b = crate::control::evaluate::evaluate(&states, &protocol, &Baseline);
+        let b = crate::control::evaluate::evaluate(&states, &protocol, &protocol.baseline());
         for i in 0..2 {
             assert!(o[i].surrogate <= b.evaluation.surrogate.J_baseline[i] + 1e-9);
             assert!(o[i].reach_time <= b.evaluation.original.J_baseline[i] + 1e-9);
@@ -576,8 +761,10 @@ mod tests {
                     &states[i],
                     &o[i].surrogate_controls,
                     &protocol.dynamics,
+                    &[],
                     0.01,
                 ),
+                [0.0, 0.0],
                 0.5,
                 &protocol.grid,
             );

@@ -3,8 +3,8 @@
 
 use crate::control::evaluate::{Protocol, surrogate_cost};
 use crate::control::policy::Policy;
-use crate::control::simulate::{Trajectory, rollout};
-use crate::model::vehicle::{State, distance};
+use crate::control::simulate::Trajectory;
+use crate::model::vehicle::{State, distance_to};
 
 /// A planned trajectory and what it scores.
 #[derive(Debug, Clone)]
@@ -25,19 +25,21 @@ pub struct Plan {
     pub radius: f64,
     /// The horizon (s).
     pub horizon: f64,
+    /// The target point (m).
+    pub target: [f64; 2],
 }
 
 /// The trajectory of `policy` from `from` under `protocol`.
 pub fn plan(from: &State, protocol: &Protocol, policy: &dyn Policy) -> Plan {
-    let trajectory = rollout(&[*from], &protocol.dynamics, policy, &protocol.grid).remove(0);
+    let trajectory = protocol.rollout(&[*from], policy).remove(0);
     let times = protocol.grid.nodes();
     let mut cost_so_far = Vec::with_capacity(times.len());
     let mut acc = 0.0;
     for (k, s) in trajectory.states.iter().enumerate() {
         if k > 0 {
             let (a, b) = (
-                protocol.cost.at(&trajectory.states[k - 1]),
-                protocol.cost.at(s),
+                protocol.cost.at(&trajectory.states[k - 1], protocol.target),
+                protocol.cost.at(s, protocol.target),
             );
             acc += 0.5 * (a + b) * (times[k] - times[k - 1]);
         }
@@ -47,7 +49,13 @@ pub fn plan(from: &State, protocol: &Protocol, policy: &dyn Policy) -> Plan {
         .iter()
         .position(|s| protocol.minimum_time().reached(s));
     Plan {
-        surrogate_cost: surrogate_cost(&trajectory, &protocol.cost, &protocol.grid),
+        target: protocol.target,
+        surrogate_cost: surrogate_cost(
+            &trajectory,
+            &protocol.cost,
+            protocol.target,
+            &protocol.grid,
+        ),
         reach_time: reached.map(|k| protocol.grid.step_time(k)),
         radius: protocol.radius,
         horizon: protocol.grid.horizon,
@@ -74,7 +82,7 @@ impl Plan {
                 s[1],
                 s[2],
                 s[3],
-                distance(s),
+                distance_to(s, self.target),
                 self.cost_so_far[k]
             ));
         }
@@ -83,9 +91,13 @@ impl Plan {
 
     /// One line: the reach time (or that the target is not reached) and the surrogate cost.
     pub fn summary(&self) -> String {
-        let reach = match self.reach_time {
-            Some(t) => format!("reaches d < {} m at t = {t:.2} s", self.radius),
-            None => format!(
+        let reach = match (self.reach_time, self.trajectory.collision) {
+            (Some(t), _) => format!("reaches d < {} m at t = {t:.2} s", self.radius),
+            (None, Some(k)) => format!(
+                "collides with an obstacle at t = {:.2} s and stops there",
+                self.times[k + 1]
+            ),
+            (None, None) => format!(
                 "does not reach d < {} m within {} s",
                 self.radius, self.horizon
             ),
@@ -113,9 +125,9 @@ mod tests {
     fn plan_of_the_baseline_from_rest_reaches_when_the_closed_form_says() {
         let protocol = Protocol::paper(Dynamics {
             friction: 0.0,
-            disturbance: Disturbance::None,
+            ..Dynamics::new(Disturbance::None)
         });
-        let p = plan(&[3.0, 0.0, 0.0, 0.0], &protocol, &Baseline);
+        let p = plan(&[3.0, 0.0, 0.0, 0.0], &protocol, &Baseline::default());
         let t = p.reach_time.expect("reached");
         assert!((t - 2.24).abs() < 1e-9, "{t}");
         assert!(p.summary().starts_with("reaches d < 0.5 m at t = 2.24 s"));

@@ -3,9 +3,9 @@
 
 use crate::model::problem::optimal_control;
 use crate::model::vehicle::State;
-use crate::net::DgmNet;
 use crate::net::lanes::LaneNet;
 use crate::net::query::QueryNet;
+use crate::net::{DgmNet, Normalisation};
 
 /// A state-feedback control law.
 pub trait Policy: Sync {
@@ -15,9 +15,25 @@ pub trait Policy: Sync {
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]);
 }
 
-/// The paper's baseline, eq. (17): accelerate towards the origin, `theta = atan2(-y, -x)`.
+/// The paper's baseline, eq. (17): accelerate towards the target,
+/// `theta = atan2(y_T - y, x_T - x)` (the paper's target is the origin: `atan2(-y, -x)`).
 #[derive(Debug, Clone, Copy, Default)]
-pub struct Baseline;
+pub struct Baseline {
+    /// The target point (m).
+    pub target: [f64; 2],
+}
+
+impl Baseline {
+    /// The baseline that heads for `target`.
+    pub fn towards(target: [f64; 2]) -> Self {
+        Baseline { target }
+    }
+
+    /// Its control at one state.
+    pub fn control(&self, state: &State) -> f64 {
+        (self.target[1] - state[1]).atan2(self.target[0] - state[0])
+    }
+}
 
 impl Policy for Baseline {
     fn name(&self) -> &str {
@@ -25,33 +41,47 @@ impl Policy for Baseline {
     }
     fn controls(&self, states: &[State], _time: f64, out: &mut [f64]) {
         for (o, s) in out.iter_mut().zip(states) {
-            *o = (-s[1]).atan2(-s[0]);
+            *o = self.control(s);
         }
     }
 }
 
 /// The DGM policy, eq. (15): `theta = atan2(-dV/dvy, -dV/dvx)` at `(t, s)`, with the exact
 /// input gradient of the network (no finite differences). Evaluated in f64 through the
-/// single-point query path ([`QueryNet`]).
+/// single-point query path ([`QueryNet`]). The network sees the problem's units
+/// ([`Normalisation`]); the gradients returned are in the problem's.
 #[derive(Debug, Clone)]
 pub struct DgmPolicy {
     /// The value network (private: the query layout is derived from it).
     net: DgmNet<f64>,
     /// Name shown in tables.
     pub label: String,
+    /// The network's units.
+    normalisation: Normalisation,
     query: QueryNet,
     /// The network laid out for [`DgmPolicy::velocity_gradients_f32`], made on first use.
     lanes: std::sync::OnceLock<LaneNet>,
 }
 
 impl DgmPolicy {
-    /// A policy from a network.
+    /// A policy from a network that takes the problem's quantities as they are (the paper's
+    /// problem, the authors' networks).
     pub fn new(net: DgmNet<f64>, label: impl Into<String>) -> Self {
+        Self::normalised(net, label, Normalisation::IDENTITY)
+    }
+
+    /// A policy from a network trained in the units `normalisation`.
+    pub fn normalised(
+        net: DgmNet<f64>,
+        label: impl Into<String>,
+        normalisation: Normalisation,
+    ) -> Self {
         DgmPolicy {
             query: QueryNet::new(&net),
             lanes: std::sync::OnceLock::new(),
             net,
             label: label.into(),
+            normalisation,
         }
     }
 
@@ -60,16 +90,42 @@ impl DgmPolicy {
         &self.net
     }
 
+    /// The network's units.
+    pub fn normalisation(&self) -> &Normalisation {
+        &self.normalisation
+    }
+
+    /// The network's input for `(state, time)`: the time and state in its units.
+    fn network_input(&self, state: &State, time: f64) -> (State, f64) {
+        let z = self.normalisation.input(state, time);
+        ([z[1], z[2], z[3], z[4]], z[0])
+    }
+
+    /// `V(t, s)` for a batch of states at one time (the batched f64 engine).
+    pub fn values(&self, states: &[State], time: f64) -> Vec<f64> {
+        let x: Vec<f64> = states
+            .iter()
+            .flat_map(|s| self.normalisation.input(s, time))
+            .collect();
+        crate::net::engine::values(&self.net, &x)
+            .into_iter()
+            .map(|v| self.normalisation.value * v)
+            .collect()
+    }
+
     /// `(dV/dvx, dV/dvy)` for a batch of states at one time (in parallel for large batches).
     pub fn velocity_gradients(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
         use rayon::prelude::*;
+        let n = &self.normalisation;
+        let f = n.value / n.scale[3];
         let part = |chunk: &[State]| -> Vec<[f64; 2]> {
             let mut ws = self.query.workspace();
             chunk
                 .iter()
                 .map(|s| {
-                    let (_, g) = self.query.value_and_gradient(s, time, &mut ws);
-                    [g[3], g[4]]
+                    let (z, tz) = self.network_input(s, time);
+                    let (_, g) = self.query.value_and_gradient(&z, tz, &mut ws);
+                    [f * g[3], f * g[4]]
                 })
                 .collect()
         };
@@ -88,9 +144,21 @@ impl DgmPolicy {
     /// states, the control maps of the report); `evaluate`, `plan` and the tables stay on the
     /// f64 path, which reproduces the authors' numbers.
     pub fn velocity_gradients_f32(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
-        self.lanes
-            .get_or_init(|| LaneNet::new(&self.net))
-            .velocity_gradients(states, time)
+        let n = &self.normalisation;
+        let f = n.value / n.scale[3];
+        let lanes = self.lanes.get_or_init(|| LaneNet::new(&self.net));
+        if *n == Normalisation::IDENTITY {
+            return lanes.velocity_gradients(states, time);
+        }
+        let z: Vec<State> = states
+            .iter()
+            .map(|s| self.network_input(s, time).0)
+            .collect();
+        lanes
+            .velocity_gradients(&z, n.time(time))
+            .into_iter()
+            .map(|g| [f * g[0], f * g[1]])
+            .collect()
     }
 }
 
@@ -110,9 +178,21 @@ mod tests {
     use super::*;
 
     #[test]
+    fn baseline_points_at_the_target() {
+        let mut out = [0.0; 2];
+        Baseline::towards([2.0, 3.0]).controls(
+            &[[2.0, 0.0, 1.0, 1.0], [5.0, 6.0, 0.0, 0.0]],
+            0.0,
+            &mut out,
+        );
+        assert!((out[0] - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+        assert!((out[1] + 3.0 * std::f64::consts::FRAC_PI_4).abs() < 1e-15);
+    }
+
+    #[test]
     fn baseline_points_at_the_origin() {
         let mut out = [0.0; 3];
-        Baseline.controls(
+        Baseline::default().controls(
             &[
                 [1.0, 0.0, 0.0, 0.0],
                 [0.0, 2.0, 5.0, 5.0],

@@ -1,7 +1,8 @@
 //! Closed-loop simulation: Euler steps of eq. (16) under a [`Policy`], in batch over many
-//! initial states, in parallel.
+//! initial states, in parallel, stopped where a step touches an obstacle.
 
 use crate::control::policy::Policy;
+use crate::model::obstacle::{Obstacle, first_contact};
 use crate::model::vehicle::{Dynamics, State};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -47,6 +48,19 @@ impl TimeGrid {
     }
 }
 
+impl TimeGrid {
+    /// The grid of a horizon `horizon` in steps of `dt` (`horizon / dt` of them, rounded),
+    /// starting at the authors' `t0 = 1e-10`.
+    pub fn of(horizon: f64, dt: f64) -> Self {
+        TimeGrid {
+            t0: 1e-10,
+            dt,
+            steps: (horizon / dt).round() as usize,
+            horizon,
+        }
+    }
+}
+
 /// One simulated trajectory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
@@ -54,13 +68,28 @@ pub struct Trajectory {
     pub states: Vec<State>,
     /// The `steps` controls applied.
     pub controls: Vec<f64>,
+    /// The step `k` whose segment from `states[k]` touched an obstacle: the vehicle stopped
+    /// there, `states[k + 1..]` are the point of contact at rest, and `controls[k..]` repeat
+    /// the control it had (none: no collision).
+    pub collision: Option<usize>,
 }
 
-/// Simulates `policy` from every initial state over `grid`. States are processed in parallel
-/// chunks; within a chunk the policy is queried for all states of a step at once.
+impl Trajectory {
+    /// The index of the first state at which the vehicle is stopped by a collision (the point
+    /// of contact).
+    pub fn contact_index(&self) -> Option<usize> {
+        self.collision.map(|k| k + 1)
+    }
+}
+
+/// Simulates `policy` from every initial state over `grid`, among `obstacles`: a step whose
+/// segment touches one is a collision, and the vehicle stays at the point of contact (see
+/// [`Trajectory::collision`]). States are processed in parallel chunks; within a chunk the
+/// policy is queried for all states of a step at once.
 pub fn rollout(
     initial: &[State],
     dynamics: &Dynamics,
+    obstacles: &[Obstacle],
     policy: &dyn Policy,
     grid: &TimeGrid,
 ) -> Vec<Trajectory> {
@@ -68,13 +97,34 @@ pub fn rollout(
     let chunk = initial.len().div_ceil(2 * threads).max(1);
     initial
         .par_chunks(chunk)
-        .flat_map_iter(|part| rollout_chunk(part, dynamics, policy, grid))
+        .flat_map_iter(|part| rollout_chunk(part, dynamics, obstacles, policy, grid))
         .collect()
+}
+
+/// The state after the step from `from` to `to` among `obstacles`: `to` itself, or the point of
+/// contact at rest (and `true`) when the step's segment touches one.
+pub fn step_or_contact(obstacles: &[Obstacle], from: &State, to: State) -> (State, bool) {
+    if obstacles.is_empty() {
+        return (to, false);
+    }
+    match first_contact(obstacles, [from[0], from[1]], [to[0], to[1]]) {
+        None => (to, false),
+        Some(s) => (
+            [
+                from[0] + s * (to[0] - from[0]),
+                from[1] + s * (to[1] - from[1]),
+                0.0,
+                0.0,
+            ],
+            true,
+        ),
+    }
 }
 
 fn rollout_chunk(
     initial: &[State],
     dynamics: &Dynamics,
+    obstacles: &[Obstacle],
     policy: &dyn Policy,
     grid: &TimeGrid,
 ) -> Vec<Trajectory> {
@@ -87,6 +137,7 @@ fn rollout_chunk(
             Trajectory {
                 states,
                 controls: Vec::with_capacity(grid.steps),
+                collision: None,
             }
         })
         .collect();
@@ -95,9 +146,20 @@ fn rollout_chunk(
     for k in 0..grid.steps {
         policy.controls(&current, grid.step_time(k), &mut u);
         for i in 0..n {
-            current[i] = dynamics.euler_step(&current[i], u[i], grid.dt);
-            trajs[i].states.push(current[i]);
-            trajs[i].controls.push(u[i]);
+            let tr = &mut trajs[i];
+            if let Some(c) = tr.collision {
+                tr.states.push(current[i]);
+                tr.controls.push(tr.controls[c]);
+                continue;
+            }
+            let next = dynamics.euler_step(&current[i], u[i], grid.dt);
+            let (next, hit) = step_or_contact(obstacles, &current[i], next);
+            current[i] = next;
+            tr.states.push(next);
+            tr.controls.push(u[i]);
+            if hit {
+                tr.collision = Some(k);
+            }
         }
     }
     trajs
@@ -148,12 +210,46 @@ mod tests {
             steps: 50,
             ..TimeGrid::default()
         };
-        let all = rollout(&init, &d, &Baseline, &g);
+        let all = rollout(&init, &d, &[], &Baseline::default(), &g);
         for (i, s) in init.iter().enumerate() {
-            let one = rollout(&[*s], &d, &Baseline, &g);
+            let one = rollout(&[*s], &d, &[], &Baseline::default(), &g);
             assert_eq!(one[0], all[i]);
             let again = simulate_controls(s, &all[i].controls, &d, g.dt);
             assert_eq!(again, all[i].states);
         }
+    }
+
+    /// A trajectory that crosses an obstacle stops at the point of contact and stays there; one
+    /// that passes beside it is the trajectory without obstacles.
+    #[test]
+    fn a_collision_stops_the_trajectory_at_the_contact() {
+        let d = Dynamics::new(Disturbance::None);
+        let wall = Obstacle::Polygon {
+            vertices: vec![[-3.0, -0.5], [-2.9, -0.5], [-2.9, 0.5], [-3.0, 0.5]],
+        };
+        let g = TimeGrid {
+            steps: 400,
+            ..TimeGrid::default()
+        };
+        // From (-6, 0) towards the origin: through the wall. From (-6, 3): beside it.
+        let init = [[-6.0, 0.0, 0.0, 0.0], [-6.0, 3.0, 0.0, 0.0]];
+        let free = rollout(&init, &d, &[], &Baseline::default(), &g);
+        let run = rollout(
+            &init,
+            &d,
+            std::slice::from_ref(&wall),
+            &Baseline::default(),
+            &g,
+        );
+        assert_eq!(run[1], free[1]);
+        let k = run[0].collision.expect("through the wall");
+        // The free trajectory's step k crosses x = -3; the ones before do not.
+        assert!(free[0].states[k][0] < -3.0 && free[0].states[k + 1][0] >= -3.0);
+        let c = run[0].states[k + 1];
+        assert!((c[0] + 3.0).abs() < 1e-12 && c[1].abs() < 1e-12 && c[2] == 0.0 && c[3] == 0.0);
+        assert!(run[0].states[k + 1..].iter().all(|s| *s == c));
+        assert_eq!(run[0].states.len(), 401);
+        assert_eq!(run[0].states[..=k], free[0].states[..=k]);
+        assert_eq!(run[0].contact_index(), Some(k + 1));
     }
 }

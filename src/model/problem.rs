@@ -1,11 +1,12 @@
 //! Optimal control problems: the surrogate fixed-horizon problem solved by DGM (eqs. 12–15) and
 //! the original minimum-time problem (eq. 10) that the controller is judged on.
 
-use crate::model::vehicle::{Dynamics, State, distance};
+use crate::model::obstacle::{Avoidance, Obstacle, Point};
+use crate::model::vehicle::{Dynamics, State, distance_to};
 use serde::{Deserialize, Serialize};
 
 /// The running cost of the surrogate problem: `L(s) = tanh(k (d - d_th)) + b tanh(d - d_th)`,
-/// `d = sqrt(x^2 + y^2)`. The paper's text (eq. 12) has `tanh(d)`; the authors' code, and so
+/// `d` the distance to the target (the origin in the paper). The paper's text (eq. 12) has `tanh(d)`; the authors' code, and so
 /// their tables, use `k = 1`, `d_th = 0.5`, `b = 0`. A training cost may differ:
 /// a sharp `k` for an earlier arrival, and a blend `b > 0` of the authors' smooth pull towards
 /// the centre on top of it.
@@ -33,9 +34,15 @@ impl Default for RunningCost {
 }
 
 impl RunningCost {
-    /// `L(s) = tanh(k (d - d_th)) + b tanh(d - d_th)`.
-    pub fn at(&self, state: &State) -> f64 {
-        self.of_distance(distance(state))
+    /// `L(s) = tanh(k (d - d_th)) + b tanh(d - d_th)` with `d` the distance to `target`.
+    pub fn at(&self, state: &State, target: Point) -> f64 {
+        self.of_distance(distance_to(state, target))
+    }
+
+    /// The least upper bound of `L`, `1 + b` (as `d` grows): what a collided trajectory pays
+    /// from the collision on.
+    pub fn supremum(&self) -> f64 {
+        1.0 + self.blend
     }
 
     /// `L` as a function of the distance `d`.
@@ -61,8 +68,9 @@ impl RunningCost {
     }
 }
 
-/// The surrogate problem (eq. 12): minimise `J = int_t^T L(s) dt` with terminal cost 0 over the
-/// fixed horizon `T`.
+/// The surrogate problem (eq. 12): minimise `J = int_t^T (L(s) + L_obs(s)) dt` with terminal
+/// cost 0 over the fixed horizon `T`; `L_obs` is the obstacles' penalty ([`Avoidance`], 0
+/// without obstacles).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SurrogateProblem {
     /// Vehicle and disturbance.
@@ -71,6 +79,12 @@ pub struct SurrogateProblem {
     pub cost: RunningCost,
     /// Horizon `T` (s); the authors use 10.
     pub horizon: f64,
+    /// The target point (m) the distance `d` is measured to; the paper's is the origin.
+    pub target: Point,
+    /// Regions to keep out of.
+    pub obstacles: Vec<Obstacle>,
+    /// Their penalty in the running cost.
+    pub avoidance: Avoidance,
 }
 
 /// The result of minimising the Hamiltonian over the control analytically.
@@ -83,18 +97,35 @@ pub struct HamiltonianMin {
 }
 
 /// The optimal control for a value gradient, eq. (15): `theta* = atan2(-dV/dvy, -dV/dvx)`.
-/// `min_theta (V_vx cos theta + V_vy sin theta) = -sqrt(V_vx^2 + V_vy^2)`, attained there (eq. 14).
+/// `min_theta a (V_vx cos theta + V_vy sin theta) = -a sqrt(V_vx^2 + V_vy^2)`, attained there
+/// (eq. 14); the thrust `a > 0` does not move the minimiser.
 pub fn optimal_control(dv_dvx: f64, dv_dvy: f64) -> f64 {
     (-dv_dvy).atan2(-dv_dvx)
 }
 
 impl SurrogateProblem {
-    /// The authors' surrogate problem for the given dynamics (`k = 1`, `d_th = 0.5`, `T = 10`).
+    /// The authors' surrogate problem for the given dynamics (`k = 1`, `d_th = 0.5`, `T = 10`,
+    /// the target at the origin, no obstacles).
     pub fn new(dynamics: Dynamics) -> Self {
         SurrogateProblem {
             dynamics,
             cost: RunningCost::default(),
             horizon: 10.0,
+            target: [0.0, 0.0],
+            obstacles: Vec::new(),
+            avoidance: Avoidance::default(),
+        }
+    }
+
+    /// The whole running cost `L(s) + L_obs(s)` (the penalty only with obstacles).
+    pub fn running_cost(&self, state: &State) -> f64 {
+        let l = self.cost.at(state, self.target);
+        if self.obstacles.is_empty() {
+            l
+        } else {
+            l + self
+                .avoidance
+                .penalty(&self.obstacles, [state[0], state[1]])
         }
     }
 
@@ -104,18 +135,19 @@ impl SurrogateProblem {
     }
 
     /// Minimum over `theta` of the Hamiltonian, eqs. (13)–(15):
-    /// `H*(s, p) = p_s . f(s) - sqrt(p_vx^2 + p_vy^2) + L(s)` with `p = dV/ds`.
+    /// `H*(s, p) = p_s . f(s) - a sqrt(p_vx^2 + p_vy^2) + L(s) + L_obs(s)` with `p = dV/ds`.
     pub fn hamiltonian_min(&self, state: &State, grad_state: &State) -> HamiltonianMin {
         let f = self.dynamics.drift(state);
         let drift: f64 = (0..4).map(|i| grad_state[i] * f[i]).sum();
         HamiltonianMin {
-            value: drift - grad_state[2].hypot(grad_state[3]) + self.cost.at(state),
+            value: drift - self.dynamics.thrust * grad_state[2].hypot(grad_state[3])
+                + self.running_cost(state),
             control: optimal_control(grad_state[2], grad_state[3]),
         }
     }
 
     /// The HJB residual of eq. (13) at `(t, s)` for the gradient `(V_t, V_x, V_y, V_vx, V_vy)`:
-    /// `V_t + V_s . f(s) - |V_v| + L(s)`.
+    /// `V_t + V_s . f(s) - a |V_v| + L(s) + L_obs(s)`.
     pub fn hjb_residual(&self, state: &State, grad: &[f64; 5]) -> f64 {
         grad[0]
             + self
@@ -123,28 +155,33 @@ impl SurrogateProblem {
                 .value
     }
 
-    /// The residual written as `g . d - |(g_3, g_4)| + c` for the network's input gradient
+    /// The residual written as `g . d - a |(g_3, g_4)| + c` for the value's gradient
     /// `g = dV/d(t, x, y, vx, vy)`: returns the direction `d = (1, vx, vy, p_x - kf vx, p_y - kf vy)`
-    /// and the constant `c = L(s)`. The training engine uses this form.
+    /// and the constant `c = L(s) + L_obs(s)` (the thrust `a` is `self.dynamics.thrust`). The
+    /// training engine uses this form, in the network's units
+    /// ([`crate::net::Normalisation::residual_coefficients`]).
     pub fn residual_coefficients(&self, state: &State) -> ([f64; 5], f64) {
         let f = self.dynamics.drift(state);
-        ([1.0, f[0], f[1], f[2], f[3]], self.cost.at(state))
+        ([1.0, f[0], f[1], f[2], f[3]], self.running_cost(state))
     }
 }
 
-/// The original problem (eq. 10): reach the target, `d < radius`, in minimum time.
+/// The original problem (eq. 10): reach the target, `d < radius`, in minimum time, without
+/// touching an obstacle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MinimumTimeProblem {
     /// Vehicle and disturbance.
     pub dynamics: Dynamics,
-    /// Target radius (m): the origin counts as reached when `d < radius` (the paper: 0.5).
+    /// The target point (m); the paper's is the origin.
+    pub target: Point,
+    /// Target radius (m): the target counts as reached when `d < radius` (the paper: 0.5).
     pub radius: f64,
 }
 
 impl MinimumTimeProblem {
     /// Whether a state is inside the target disc.
     pub fn reached(&self, state: &State) -> bool {
-        distance(state) < self.radius
+        distance_to(state, self.target) < self.radius
     }
 }
 
@@ -156,11 +193,14 @@ mod tests {
     #[test]
     fn running_cost_by_hand() {
         let c = RunningCost::default();
+        let o = [0.0, 0.0];
         // d = 5: tanh(4.5) = 0.99975321084802...
-        assert!((c.at(&[3.0, 4.0, 0.0, 0.0]) - 0.999_753_210_848_027_3).abs() < 1e-14);
+        assert!((c.at(&[3.0, 4.0, 0.0, 0.0], o) - 0.999_753_210_848_027_3).abs() < 1e-14);
         // d = 0.5: 0; d = 0: tanh(-0.5) = -0.46211715726000974
-        assert!(c.at(&[0.3, 0.4, 1.0, 1.0]).abs() < 1e-15);
-        assert!((c.at(&[0.0; 4]) + 0.462_117_157_260_009_74).abs() < 1e-15);
+        assert!(c.at(&[0.3, 0.4, 1.0, 1.0], o).abs() < 1e-15);
+        assert!((c.at(&[0.0; 4], o) + 0.462_117_157_260_009_74).abs() < 1e-15);
+        // Measured to a target elsewhere: (4, 6) is 5 from (1, 2).
+        assert!((c.at(&[4.0, 6.0, 0.0, 0.0], [1.0, 2.0]) - 0.999_753_210_848_027_3).abs() < 1e-14);
     }
 
     #[test]
@@ -172,7 +212,7 @@ mod tests {
         };
         // d = 0.6: tanh(1.4) + 0.25 tanh(0.1) = 0.8853516482022625 + 0.25 * 0.09966799462495582.
         let want = 0.885_351_648_202_262_5 + 0.25 * 0.099_667_994_624_955_82;
-        assert!((c.at(&[0.36, 0.48, 0.0, 0.0]) - want).abs() < 1e-14);
+        assert!((c.at(&[0.36, 0.48, 0.0, 0.0], [0.0, 0.0]) - want).abs() < 1e-14);
         // The slope against central differences in f64, inside, at and outside the threshold.
         for d in [0.1, 0.45, 0.5, 0.55, 2.0] {
             let h = 1e-6;
@@ -199,7 +239,7 @@ mod tests {
         for k in 0..200_000 {
             let th = -std::f64::consts::PI + 2.0 * std::f64::consts::PI * k as f64 / 200_000.0;
             let d = p.dynamics.derivative(&s, th);
-            let v: f64 = (0..4).map(|i| g[i] * d[i]).sum::<f64>() + p.cost.at(&s);
+            let v: f64 = (0..4).map(|i| g[i] * d[i]).sum::<f64>() + p.running_cost(&s);
             if v < best.0 {
                 best = (v, th);
             }
@@ -215,13 +255,51 @@ mod tests {
         assert!((h.control - (-1.1f64).atan2(-0.2)).abs() < 1e-15);
     }
 
+    /// With thrust `a`, a target elsewhere and an obstacle, the analytic minimum is still the
+    /// brute-force one: `H* = p . f - a |p_v| + L + L_obs`, `L` measured to the target.
+    #[test]
+    fn thrust_target_and_obstacles_enter_the_hamiltonian() {
+        let mut p =
+            SurrogateProblem::new(Dynamics::new(Disturbance::preset(DisturbanceName::Current)));
+        p.dynamics.thrust = 0.3;
+        p.target = [2.0, -1.0];
+        p.obstacles = vec![Obstacle::Circle {
+            centre: [1.0, 1.0],
+            radius: 0.5,
+        }];
+        let s = [1.2, 1.6, 0.5, -0.5];
+        let g = [0.3, -0.7, 0.2, 1.1];
+        let h = p.hamiltonian_min(&s, &g);
+        let mut best = f64::INFINITY;
+        for k in 0..100_000 {
+            let th = std::f64::consts::TAU * k as f64 / 100_000.0;
+            let d = p.dynamics.derivative(&s, th);
+            best = best.min((0..4).map(|i| g[i] * d[i]).sum::<f64>() + p.running_cost(&s));
+        }
+        assert!((h.value - best).abs() < 1e-9, "{} vs {best}", h.value);
+        // L measured to (2, -1): d = hypot(0.8, 2.6); the penalty at sd = |(0.2, 0.6)| - 0.5.
+        let d = 0.8f64.hypot(2.6);
+        let sd = 0.2f64.hypot(0.6) - 0.5;
+        let av = p.avoidance;
+        let pen = av.weight / (1.0 + (-(av.margin - sd) / av.smoothing).exp());
+        assert!((p.running_cost(&s) - ((d - 0.5).tanh() + pen)).abs() < 1e-14);
+        let target = MinimumTimeProblem {
+            dynamics: p.dynamics.clone(),
+            target: p.target,
+            radius: 0.5,
+        };
+        assert!(target.reached(&[2.3, -1.3, 0.0, 0.0]) && !target.reached(&[0.0; 4]));
+    }
+
     #[test]
     fn residual_coefficients_reproduce_the_residual() {
         let p = SurrogateProblem::new(Dynamics::new(Disturbance::preset(DisturbanceName::Current)));
         let s = [1.0, 4.5, -0.5, 0.25];
         let grad = [0.1, 0.2, -0.3, 0.4, -0.5];
         let (d, c) = p.residual_coefficients(&s);
-        let r: f64 = (0..5).map(|i| grad[i] * d[i]).sum::<f64>() - grad[3].hypot(grad[4]) + c;
+        let r: f64 = (0..5).map(|i| grad[i] * d[i]).sum::<f64>()
+            - p.dynamics.thrust * grad[3].hypot(grad[4])
+            + c;
         assert!((r - p.hjb_residual(&s, &grad)).abs() < 1e-15);
     }
 }

@@ -2,29 +2,37 @@
 //!
 //! Following `hj_reachability`, the dynamics only state a *drift* and a *control effect*:
 //! `ds/dt = f(s) + B u(theta)` with `f(s) = (vx, vy, p_x - kf vx, p_y - kf vy)`,
-//! `B u = (0, 0, cos theta, sin theta)`. The Hamiltonian and the optimal control are derived from
+//! `B u = a (0, 0, cos theta, sin theta)` (thrust `a`; the paper's `a = 1 m/s^2`). The Hamiltonian and the optimal control are derived from
 //! these once, in [`crate::model::problem`].
 
 use crate::model::disturbance::Disturbance;
 use serde::{Deserialize, Serialize};
 
+fn unit_thrust() -> f64 {
+    1.0
+}
+
 /// A vehicle state `(x, y, vx, vy)`: position (m) and velocity (m/s).
 pub type State = [f64; 4];
 
-/// The AUV with its friction and the disturbance it moves in.
+/// The AUV with its thrust and friction and the disturbance it moves in.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Dynamics {
     /// Friction coefficient `kf` (1/s); the paper and the authors use 0.5.
     pub friction: f64,
+    /// Thrust `a` (m/s^2): the acceleration the control gives; the paper's is 1.
+    #[serde(default = "unit_thrust")]
+    pub thrust: f64,
     /// The disturbance field acting on the acceleration.
     pub disturbance: Disturbance,
 }
 
 impl Dynamics {
-    /// Dynamics with the authors' friction `kf = 0.5`.
+    /// Dynamics with the authors' friction `kf = 0.5` and thrust `a = 1`.
     pub fn new(disturbance: Disturbance) -> Self {
         Dynamics {
             friction: 0.5,
+            thrust: 1.0,
             disturbance,
         }
     }
@@ -36,15 +44,20 @@ impl Dynamics {
         [vx, vy, px - self.friction * vx, py - self.friction * vy]
     }
 
-    /// Control effect `B u(theta) = (0, 0, cos theta, sin theta)`: unit acceleration along `theta`.
-    pub fn control_effect(theta: f64) -> State {
-        [0.0, 0.0, theta.cos(), theta.sin()]
+    /// Control effect `B u(theta) = a (0, 0, cos theta, sin theta)`: the thrust along `theta`.
+    pub fn control_effect(&self, theta: f64) -> State {
+        [
+            0.0,
+            0.0,
+            self.thrust * theta.cos(),
+            self.thrust * theta.sin(),
+        ]
     }
 
     /// Time derivative `ds/dt = f(s) + B u(theta)`, eq. (1).
     pub fn derivative(&self, state: &State, theta: f64) -> State {
         let f = self.drift(state);
-        let b = Self::control_effect(theta);
+        let b = self.control_effect(theta);
         [f[0] + b[0], f[1] + b[1], f[2] + b[2], f[3] + b[3]]
     }
 
@@ -63,6 +76,11 @@ impl Dynamics {
 /// Distance of a state's position to the origin, `d = sqrt(x^2 + y^2)`.
 pub fn distance(state: &State) -> f64 {
     state[0].hypot(state[1])
+}
+
+/// Distance of a state's position to a target point, `d = |(x, y) - target|`.
+pub fn distance_to(state: &State, target: [f64; 2]) -> f64 {
+    (state[0] - target[0]).hypot(state[1] - target[1])
 }
 
 #[cfg(test)]
@@ -89,6 +107,23 @@ mod tests {
             0.1,
         );
         assert!((s[3] - 0.1).abs() < 1e-15 && s[2].abs() < 1e-15);
+    }
+
+    #[test]
+    fn thrust_scales_the_control_effect() {
+        // a = 0.25: from rest at theta = 0, vx' = 0.1 * 0.25 = 0.025; the terminal speed a / kf.
+        let d = Dynamics {
+            thrust: 0.25,
+            ..Dynamics::new(Disturbance::None)
+        };
+        let s = d.euler_step(&[0.0; 4], 0.0, 0.1);
+        assert_eq!(s, [0.0, 0.0, 0.025, 0.0]);
+        let mut s = [0.0; 4];
+        for _ in 0..10_000 {
+            s = d.euler_step(&s, 0.0, 0.01);
+        }
+        assert!((s[2] - 0.5).abs() < 1e-9, "{s:?}");
+        assert!((distance_to(&[4.0, 6.0, 0.0, 0.0], [1.0, 2.0]) - 5.0).abs() < 1e-15);
     }
 
     #[test]

@@ -44,7 +44,8 @@ pub enum Output {
     /// problem holds exactly, so no terminal points are needed. Derivatives:
     /// `dV/dt = -N + (T - t) dN/dt`, `dV/ds = (T - t) dN/ds`.
     TimeToGo {
-        /// The horizon `T` (s); must equal `problem.horizon`.
+        /// The horizon `T` in the network's time unit ([`Normalisation`]): `problem.horizon`
+        /// divided by the problem's time scale, which is always 10 (the paper's `T` in seconds).
         horizon: f64,
     },
 }
@@ -69,6 +70,80 @@ impl Output {
             }
             gradient[0] = gradient[0] - n;
         }
+    }
+}
+
+/// The network's units: it sees `z = (X - offset) / scale` and gives `V = value N(z)` (with
+/// the output form of [`Output`] applied to `N` in those units), so that its inputs and outputs
+/// are of order 1 whatever units the problem is written in. From a problem's
+/// [`crate::model::scales::Scales`] `(tau, V, L)` and its target `(x_T, y_T)`:
+/// `z = (t / tau, (x - x_T) / L, (y - y_T) / L, vx / V, vy / V)`, `value = tau`. The paper's
+/// problem (and the authors' networks) has the identity.
+///
+/// By the chain rule `dV/dX_i = (value / scale_i) dN/dz_i`, so the HJB residual
+/// `r = sum_i d_i dV/dX_i - a |dV/dv| + c` is, in the network's gradient `g = dN/dz`,
+/// `r = sum_i d'_i g_i - a' |g_v| + c` with `d'_i = value d_i / scale_i` and
+/// `a' = value a / scale_v` ([`Normalisation::residual_coefficients`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Normalisation {
+    /// Subtracted from `X = (t, x, y, vx, vy)`.
+    pub offset: [f64; INPUTS],
+    /// Divides `X - offset`.
+    pub scale: [f64; INPUTS],
+    /// Multiplies the network's output.
+    pub value: f64,
+}
+
+impl Default for Normalisation {
+    fn default() -> Self {
+        Self::IDENTITY
+    }
+}
+
+impl Normalisation {
+    /// No change (the paper's problem).
+    pub const IDENTITY: Normalisation = Normalisation {
+        offset: [0.0; INPUTS],
+        scale: [1.0; INPUTS],
+        value: 1.0,
+    };
+
+    /// The units of a problem with scales `scales` and target `target`.
+    pub fn of(scales: &crate::model::scales::Scales, target: [f64; 2]) -> Self {
+        let (t, l, v) = (scales.time, scales.length, scales.speed);
+        Normalisation {
+            offset: [0.0, target[0], target[1], 0.0, 0.0],
+            scale: [t, l, l, v, v],
+            value: scales.value(),
+        }
+    }
+
+    /// `z = (X - offset) / scale` for `X = (time, state)`.
+    pub fn input(&self, state: &crate::model::vehicle::State, time: f64) -> [f64; INPUTS] {
+        let x = [time, state[0], state[1], state[2], state[3]];
+        std::array::from_fn(|i| (x[i] - self.offset[i]) / self.scale[i])
+    }
+
+    /// `(V, dV/dX)` from the network's `(N, dN/dz)`.
+    pub fn output(&self, n: f64, grad_z: &[f64; INPUTS]) -> (f64, [f64; INPUTS]) {
+        (
+            self.value * n,
+            std::array::from_fn(|i| self.value * grad_z[i] / self.scale[i]),
+        )
+    }
+
+    /// The residual's direction `d'` and thrust `a'` in the network's units (see the type's
+    /// docs) from those in the problem's, `d` and `a`.
+    pub fn residual_coefficients(&self, d: &[f64; INPUTS], thrust: f64) -> ([f64; INPUTS], f64) {
+        (
+            std::array::from_fn(|i| self.value * d[i] / self.scale[i]),
+            self.value * thrust / self.scale[3],
+        )
+    }
+
+    /// The horizon in the network's time unit (for [`Output::TimeToGo`]).
+    pub fn time(&self, t: f64) -> f64 {
+        (t - self.offset[0]) / self.scale[0]
     }
 }
 

@@ -1,7 +1,9 @@
 //! `reproduce`: the paper's whole study from one command, written up as `report.md` with
-//! Tables 1 and 2 beside the paper's own numbers, the figures, the settings and the timings.
+//! Tables 1 and 2 beside the paper's own numbers, the figures, the settings and the timings;
+//! [`study`]: the same for any one problem.
 
 pub mod plots;
+pub mod study;
 
 use crate::config::{Config, Overrides, Preset};
 use crate::control::evaluate::{Evaluation, Protocol, evaluate, read_initial_states};
@@ -85,6 +87,35 @@ pub fn paper_initial_states(n: usize, seed: u64) -> Vec<State> {
                 rng.gen_range(-2.0..2.0),
                 rng.gen_range(-2.0..2.0),
             ]
+        })
+        .collect()
+}
+
+/// As [`paper_initial_states`], in the units of `config`'s problem (lengths `L`, speeds `V`
+/// of its [`crate::model::scales::Scales`]) around its target, each drawn again while it lies
+/// inside an obstacle (at most 1000 times, then an error: the obstacles cover that area).
+pub fn problem_initial_states(config: &Config, n: usize, seed: u64) -> Result<Vec<State>> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let sc = config.scales();
+    let t = config.problem.target;
+    let obstacles = &config.problem.obstacles;
+    (0..n)
+        .map(|_| {
+            for _ in 0..1000 {
+                let s = [
+                    t[0] + sc.length * rng.gen_range(-8.0..8.0),
+                    t[1] + sc.length * rng.gen_range(-8.0..8.0),
+                    sc.speed * rng.gen_range(-2.0..2.0),
+                    sc.speed * rng.gen_range(-2.0..2.0),
+                ];
+                if crate::model::obstacle::containing(obstacles, [s[0], s[1]]).is_none() {
+                    return Ok(s);
+                }
+            }
+            Err(Error::invalid(
+                "problem.obstacles",
+                "cover the area the states are drawn from (within 8 L of the target)",
+            ))
         })
         .collect()
 }
@@ -189,9 +220,14 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             || Dynamics::new(Disturbance::preset(name)),
             |c| c.dynamics(),
         );
-        let policy = DgmPolicy::new(net, "DGM");
+        let policy = match &config {
+            Some(c) => DgmPolicy::normalised(net, "DGM", c.normalisation()),
+            None => DgmPolicy::new(net, "DGM"),
+        };
         let te = Instant::now();
-        let protocol = Protocol::paper(dynamics.clone());
+        let protocol = config
+            .as_ref()
+            .map_or_else(|| Protocol::paper(dynamics.clone()), Protocol::of);
         let mut run = evaluate(&states, &protocol, &policy);
         let eval_seconds = te.elapsed().as_secs_f64();
         // Beside networks trained here: the authors' network for the same field, when the
@@ -228,6 +264,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             );
             if let Some(a) = authors.take() {
                 authors = Some(Evaluation {
+                    collisions: a.collisions.clone(),
                     surrogate: a
                         .surrogate
                         .with_optimal(ev.surrogate.J_optimal.clone().unwrap_or_default()),
@@ -240,24 +277,25 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             optimal_trajectories = per_state
                 .iter()
                 .zip(&states)
-                .map(|(o, s)| crate::control::simulate::Trajectory {
-                    states: crate::control::simulate::simulate_controls(
+                .map(|(o, s)| {
+                    crate::control::optimal::traj(
                         s,
                         &o.surrogate_controls,
                         &dynamics,
+                        &protocol.obstacles,
                         protocol.grid.dt,
-                    ),
-                    controls: o.surrogate_controls.clone(),
+                    )
                 })
                 .collect();
             optimal_seconds = Some(to.elapsed().as_secs_f64());
         }
         let mut figures = Vec::new();
         let times = [1e-10, 2.5, 5.0, 7.5];
+        let scene = plots::Scene::paper(10.0);
         figures.extend(plots::value_figure(
             &policy,
             &times,
-            10.0,
+            &scene,
             &format!("Value function V(t, x, y, 0, 0), {name}"),
             &figdir.join(format!("value_{name}")),
         )?);
@@ -265,7 +303,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         figures.extend(plots::control_figure(
             &policy,
             &ctimes,
-            10.0,
+            &scene,
             &format!("DGM control at v = 0, {name}"),
             &figdir.join(format!("control_{name}")),
         )?);
@@ -292,7 +330,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         figures.extend(plots::trajectory_figure(
             &dynamics.disturbance,
             &sets,
-            10.0,
+            &scene,
             &format!("Trajectories, {name} (first {k} initial states)"),
             &figdir.join(format!("trajectories_{name}")),
         )?);

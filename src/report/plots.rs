@@ -3,11 +3,14 @@
 //! per-state cost differences. The font (DejaVu Sans, in `assets/`) is compiled in and, in the
 //! SVG files, embedded as a data URL, so the figures render the same on a fresh machine.
 
+use crate::control::evaluate::Protocol;
 use crate::control::policy::DgmPolicy;
 use crate::control::simulate::Trajectory;
 use crate::fsutil::write_atomic;
 use crate::model::disturbance::Disturbance;
+use crate::model::obstacle::Obstacle;
 use crate::model::problem::optimal_control;
+use crate::model::vehicle::State;
 use crate::{Error, Result};
 use base64::Engine;
 use plotters::coord::Shift;
@@ -152,20 +155,173 @@ fn font(size: u32) -> TextStyle<'static> {
     TextStyle::from((FONT, size).into_font()).color(&BLACK)
 }
 
-/// Axes of a chart over positions: `x (m)`, `y (m)`, no grid.
-fn position_axes<DB: DrawingBackend>(
-    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
-    desc_size: u32,
-) -> DrawResult {
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .label_style(font(12))
-        .axis_desc_style(font(desc_size))
-        .draw()
-        .map_err(e2s)
+/// What a map of the plane shows: the square region drawn, the target disc and the
+/// obstacles. Coordinates are drawn in m, or in km when the region is wider than 4 km.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// The drawn range of `x` (m).
+    pub x: [f64; 2],
+    /// The drawn range of `y` (m).
+    pub y: [f64; 2],
+    /// The target point (m).
+    pub target: [f64; 2],
+    /// Its radius (m).
+    pub radius: f64,
+    /// Obstacles to draw (filled grey).
+    pub obstacles: Vec<Obstacle>,
+}
+
+impl Scene {
+    /// The paper's maps: `[-extent, extent]^2` around the origin, no obstacles.
+    pub fn paper(extent: f64) -> Self {
+        Scene {
+            x: [-extent, extent],
+            y: [-extent, extent],
+            target: [0.0, 0.0],
+            radius: 0.5,
+            obstacles: Vec::new(),
+        }
+    }
+
+    /// A square around the target, the initial states and the obstacles, with a tenth more on
+    /// each side.
+    pub fn of(protocol: &Protocol, states: &[State]) -> Self {
+        let mut lo = protocol.target;
+        let mut hi = protocol.target;
+        let mut grow = |p: [f64; 2]| {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        };
+        for s in states {
+            grow([s[0], s[1]]);
+        }
+        for o in &protocol.obstacles {
+            let [bx, by] = o.bounding_box();
+            grow([bx[0], by[0]]);
+            grow([bx[1], by[1]]);
+        }
+        let half = 0.5
+            * (hi[0] - lo[0])
+                .max(hi[1] - lo[1])
+                .max(4.0 * protocol.radius)
+            * 1.1;
+        let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+        Scene {
+            x: [c[0] - half, c[0] + half],
+            y: [c[1] - half, c[1] + half],
+            target: protocol.target,
+            radius: protocol.radius,
+            obstacles: protocol.obstacles.clone(),
+        }
+    }
+
+    /// The unit of the axes: `(metres per unit, name)`.
+    fn unit(&self) -> (f64, &'static str) {
+        if self.x[1] - self.x[0] > 4000.0 {
+            (1000.0, "km")
+        } else {
+            (1.0, "m")
+        }
+    }
+
+    /// The drawn ranges in the axes' unit.
+    fn ranges(&self) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+        let u = self.unit().0;
+        (self.x[0] / u..self.x[1] / u, self.y[0] / u..self.y[1] / u)
+    }
+
+    /// A point in the axes' unit.
+    fn at(&self, x: f64, y: f64) -> (f64, f64) {
+        let u = self.unit().0;
+        (x / u, y / u)
+    }
+
+    /// Draws the obstacles (filled grey, dark outline) and the target disc (outline) with its
+    /// centre.
+    fn draw<DB: DrawingBackend>(
+        &self,
+        chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        legend: bool,
+    ) -> DrawResult {
+        let fill = RGBColor(150, 150, 150);
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let outline: Vec<(f64, f64)> = match o {
+                Obstacle::Circle { centre, radius } => (0..=96)
+                    .map(|k| {
+                        let a = std::f64::consts::TAU * k as f64 / 96.0;
+                        self.at(centre[0] + radius * a.cos(), centre[1] + radius * a.sin())
+                    })
+                    .collect(),
+                Obstacle::Polygon { vertices } => vertices
+                    .iter()
+                    .chain(vertices.first())
+                    .map(|v| self.at(v[0], v[1]))
+                    .collect(),
+            };
+            let s = chart
+                .draw_series(std::iter::once(Polygon::new(
+                    outline.clone(),
+                    fill.filled(),
+                )))
+                .map_err(e2s)?;
+            if legend && i == 0 {
+                s.label("obstacle").legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 20, y + 5)], fill.filled())
+                });
+            }
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    outline,
+                    RGBColor(60, 60, 60).stroke_width(1),
+                )))
+                .map_err(e2s)?;
+        }
+        let disc: Vec<(f64, f64)> = (0..=64)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / 64.0;
+                self.at(
+                    self.target[0] + self.radius * a.cos(),
+                    self.target[1] + self.radius * a.sin(),
+                )
+            })
+            .collect();
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                disc,
+                BLACK.stroke_width(2),
+            )))
+            .map_err(e2s)?;
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                self.at(self.target[0], self.target[1]),
+                4,
+                BLACK.filled(),
+            )))
+            .map_err(e2s)?;
+        Ok(())
+    }
+
+    /// Axes of a chart over positions: `x (m)`, `y (m)` (or km), no grid.
+    fn axes<DB: DrawingBackend>(
+        &self,
+        chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        desc_size: u32,
+    ) -> DrawResult {
+        let u = self.unit().1;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_labels(6)
+            .y_labels(6)
+            .x_desc(format!("x ({u})"))
+            .y_desc(format!("y ({u})"))
+            .label_style(font(12))
+            .axis_desc_style(font(desc_size))
+            .draw()
+            .map_err(e2s)
+    }
 }
 
 /// Figure 2: training losses (log scale) of several runs, one panel each.
@@ -269,31 +425,33 @@ fn colorbar<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Figure 3: `V(t, x, y, 0, 0)` over `(x, y)` in `[-extent, extent]^2` for each time, with a
-/// shared colour bar.
+/// Figure 3: `V(t, x, y, 0, 0)` over the scene's region for each time, with a shared colour
+/// bar, the obstacles and the target drawn on top.
 pub fn value_figure(
     policy: &DgmPolicy,
     times: &[f64],
-    extent: f64,
+    scene: &Scene,
     title: &str,
     stem: &Path,
 ) -> Result<[PathBuf; 2]> {
     let n = 60usize;
-    let h = 2.0 * extent / n as f64;
+    let hx = (scene.x[1] - scene.x[0]) / n as f64;
+    let hy = (scene.y[1] - scene.y[0]) / n as f64;
     let grids: Vec<Vec<f64>> = times
         .iter()
         .map(|&t| {
-            let mut x = Vec::with_capacity(n * n * 5);
+            let mut pts = Vec::with_capacity(n * n);
             for j in 0..n {
                 for i in 0..n {
-                    let (px, py) = (
-                        -extent + (i as f64 + 0.5) * h,
-                        -extent + (j as f64 + 0.5) * h,
-                    );
-                    x.extend_from_slice(&[t, px, py, 0.0, 0.0]);
+                    pts.push([
+                        scene.x[0] + (i as f64 + 0.5) * hx,
+                        scene.y[0] + (j as f64 + 0.5) * hy,
+                        0.0,
+                        0.0,
+                    ]);
                 }
             }
-            crate::net::engine::values(policy.net(), &x)
+            policy.values(&pts, t)
         })
         .collect();
     let lo = grids
@@ -312,26 +470,39 @@ pub fn value_figure(
         let root = root.titled(title, font(20)).map_err(e2s)?;
         let (main, bar) = root.split_horizontally(330 * cols as u32);
         for (k, area) in main.split_evenly((1, cols)).iter().enumerate() {
+            let (rx, ry) = scene.ranges();
             let mut chart = ChartBuilder::on(area)
-                .caption(format!("t = {:.1} s", times[k]), font(16))
+                .caption(time_caption(times[k]), font(16))
                 .margin(8)
                 .x_label_area_size(35)
-                .y_label_area_size(40)
-                .build_cartesian_2d(-extent..extent, -extent..extent)
+                .y_label_area_size(45)
+                .build_cartesian_2d(rx, ry)
                 .map_err(e2s)?;
-            position_axes(&mut chart, 13)?;
+            scene.axes(&mut chart, 13)?;
             let g = &grids[k];
             chart
                 .draw_series((0..n * n).map(|idx| {
                     let (i, j) = (idx % n, idx / n);
-                    let (x0, y0) = (-extent + i as f64 * h, -extent + j as f64 * h);
+                    let (x0, y0) = (scene.x[0] + i as f64 * hx, scene.y[0] + j as f64 * hy);
                     let c = ViridisRGB::get_color(((g[idx] - lo) / (hi - lo)) as f32);
-                    Rectangle::new([(x0, y0), (x0 + h, y0 + h)], c.filled())
+                    Rectangle::new([scene.at(x0, y0), scene.at(x0 + hx, y0 + hy)], c.filled())
                 }))
                 .map_err(e2s)?;
+            scene.draw(&mut chart, false)?;
         }
         colorbar(&bar, lo, hi, "V(t, x, y, 0, 0)")
     })
+}
+
+/// `t = 2.5 s`, or in minutes or hours for long horizons.
+fn time_caption(t: f64) -> String {
+    if t >= 7200.0 {
+        format!("t = {:.1} h", t / 3600.0)
+    } else if t >= 120.0 {
+        format!("t = {:.1} min", t / 60.0)
+    } else {
+        format!("t = {t:.1} s")
+    }
 }
 
 fn arrow(from: (f64, f64), angle: f64, len: f64) -> Vec<(f64, f64)> {
@@ -348,28 +519,34 @@ fn arrow(from: (f64, f64), angle: f64, len: f64) -> Vec<(f64, f64)> {
     vec![from, to, l, to, r]
 }
 
-/// Figure 4: the DGM control direction `theta(t, x, y, 0, 0)` on a 20 x 20 grid, one arrow
-/// colour per time (dark: `t -> 0`, light: `t -> T`), with the baseline's direction in grey.
-/// The gradients come from the batched f32 path ([`DgmPolicy::velocity_gradients_f32`]).
+/// Figure 4: the DGM control direction `theta(t, x, y, 0, 0)` on a 20 x 20 grid over the
+/// scene, one arrow colour per time (dark: `t -> 0`, light: `t -> T`), with the baseline's
+/// direction (towards the target) in grey; points inside obstacles are left out. The gradients
+/// come from the batched f32 path ([`DgmPolicy::velocity_gradients_f32`]).
 pub fn control_figure(
     policy: &DgmPolicy,
     times: &[f64],
-    extent: f64,
+    scene: &Scene,
     title: &str,
     stem: &Path,
 ) -> Result<[PathBuf; 2]> {
     let n = 20usize;
-    let h = 2.0 * extent / (n - 1) as f64;
+    let h = (scene.x[1] - scene.x[0]) / (n + 1) as f64;
+    let hy = (scene.y[1] - scene.y[0]) / (n + 1) as f64;
     let pts: Vec<[f64; 4]> = (0..n * n)
         .map(|k| {
             [
-                -extent + (k % n) as f64 * h,
-                -extent + (k / n) as f64 * h,
+                scene.x[0] + ((k % n) + 1) as f64 * h,
+                scene.y[0] + ((k / n) + 1) as f64 * hy,
                 0.0,
                 0.0,
             ]
         })
+        .filter(|p| crate::model::obstacle::containing(&scene.obstacles, [p[0], p[1]]).is_none())
         .collect();
+    let u = scene.unit().0;
+    let h = h / u;
+    let tgt = scene.target;
     let fields: Vec<Vec<f64>> = times
         .iter()
         .map(|&t| {
@@ -381,20 +558,33 @@ pub fn control_figure(
         })
         .collect();
     let tmax = times.iter().cloned().fold(0.0, f64::max).max(1e-9);
+    let (tscale, tunit) = if tmax >= 7200.0 {
+        (3600.0, "h")
+    } else if tmax >= 120.0 {
+        (60.0, "min")
+    } else {
+        (1.0, "s")
+    };
     render!(stem, (760, 660), |root| {
         let (main, bar) = root.split_horizontally(650);
+        let (rx, ry) = scene.ranges();
         let mut chart = ChartBuilder::on(&main)
             .caption(title, font(20))
             .margin(10)
             .x_label_area_size(40)
-            .y_label_area_size(45)
-            .build_cartesian_2d(-extent - h..extent + h, -extent - h..extent + h)
+            .y_label_area_size(50)
+            .build_cartesian_2d(rx, ry)
             .map_err(e2s)?;
-        position_axes(&mut chart, 14)?;
+        scene.axes(&mut chart, 14)?;
+        scene.draw(&mut chart, true)?;
         chart
             .draw_series(pts.iter().map(|p| {
                 PathElement::new(
-                    arrow((p[0], p[1]), (-p[1]).atan2(-p[0]), 0.8 * h),
+                    arrow(
+                        scene.at(p[0], p[1]),
+                        (tgt[1] - p[1]).atan2(tgt[0] - p[0]),
+                        0.8 * h,
+                    ),
                     RGBColor(190, 190, 190).stroke_width(3),
                 )
             }))
@@ -410,12 +600,17 @@ pub fn control_figure(
             let c = ViridisRGB::get_color((times[k] / tmax) as f32);
             chart
                 .draw_series(pts.iter().zip(f).map(|(p, th)| {
-                    PathElement::new(arrow((p[0], p[1]), *th, 0.8 * h), c.stroke_width(1))
+                    PathElement::new(arrow(scene.at(p[0], p[1]), *th, 0.8 * h), c.stroke_width(1))
                 }))
                 .map_err(e2s)?;
         }
         legend(&mut chart, 13, 0.8)?;
-        colorbar(&bar, 0.0, tmax, "t (s) of the DGM arrows")
+        colorbar(
+            &bar,
+            0.0,
+            tmax / tscale,
+            &format!("t ({tunit}) of the DGM arrows"),
+        )
     })
 }
 
@@ -429,29 +624,36 @@ pub struct TrajectorySet<'a> {
     pub trajectories: &'a [Trajectory],
 }
 
-/// Figure 5: trajectories over the disturbance's vector field, target disc at the origin.
+/// Figure 5: trajectories over the disturbance's vector field, with the target disc and the
+/// obstacles; a cross marks where a trajectory collided.
 pub fn trajectory_figure(
     disturbance: &Disturbance,
     sets: &[TrajectorySet<'_>],
-    extent: f64,
+    scene: &Scene,
     title: &str,
     stem: &Path,
 ) -> Result<[PathBuf; 2]> {
     render!(stem, (700, 700), |root| {
+        let (rx, ry) = scene.ranges();
         let mut chart = ChartBuilder::on(root)
             .caption(title, font(20))
             .margin(10)
             .x_label_area_size(40)
-            .y_label_area_size(45)
-            .build_cartesian_2d(-extent..extent, -extent..extent)
+            .y_label_area_size(50)
+            .build_cartesian_2d(rx, ry)
             .map_err(e2s)?;
-        position_axes(&mut chart, 14)?;
+        scene.axes(&mut chart, 14)?;
         let n = 17;
-        let h = 2.0 * extent / (n - 1) as f64;
+        let hm = (scene.x[1] - scene.x[0]) / (n - 1) as f64;
+        let h = hm / scene.unit().0;
         let grid: Vec<(f64, f64, [f64; 2])> = (0..n * n)
             .map(|k| {
-                let (x, y) = (-extent + (k % n) as f64 * h, -extent + (k / n) as f64 * h);
-                (x, y, disturbance.at(x, y))
+                let (x, y) = (
+                    scene.x[0] + (k % n) as f64 * hm,
+                    scene.y[0] + (k / n) as f64 * hm,
+                );
+                let (ux, uy) = scene.at(x, y);
+                (ux, uy, disturbance.at(x, y))
             })
             .collect();
         let pmax = grid
@@ -476,15 +678,14 @@ pub fn trajectory_figure(
                     )
                 });
         }
-        chart
-            .draw_series(std::iter::once(Circle::new((0.0, 0.0), 5, BLACK.filled())))
-            .map_err(e2s)?;
+        scene.draw(&mut chart, true)?;
         for set in sets {
             let color = set.color;
             for (i, t) in set.trajectories.iter().enumerate() {
+                let end = t.contact_index().map_or(t.states.len(), |c| c + 1);
                 let s = chart
                     .draw_series(LineSeries::new(
-                        t.states.iter().map(|s| (s[0], s[1])),
+                        t.states[..end].iter().map(|s| scene.at(s[0], s[1])),
                         color.stroke_width(2),
                     ))
                     .map_err(e2s)?;
@@ -493,9 +694,19 @@ pub fn trajectory_figure(
                         PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
                     });
                 }
+                if let Some(c) = t.contact_index() {
+                    let p = t.states[c];
+                    chart
+                        .draw_series(std::iter::once(Cross::new(
+                            scene.at(p[0], p[1]),
+                            6,
+                            color.stroke_width(3),
+                        )))
+                        .map_err(e2s)?;
+                }
                 chart
                     .draw_series(std::iter::once(Circle::new(
-                        (t.states[0][0], t.states[0][1]),
+                        scene.at(t.states[0][0], t.states[0][1]),
                         3,
                         color.filled(),
                     )))

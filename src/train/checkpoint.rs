@@ -9,6 +9,7 @@
 //! for (what `evaluate`, `plan` and `optimal --model` run).
 
 use crate::config::Config;
+use crate::control::evaluate::Protocol;
 use crate::control::policy::DgmPolicy;
 use crate::fsutil::write_atomic;
 use crate::model::disturbance::{Disturbance, DisturbanceName};
@@ -363,10 +364,13 @@ pub fn load_bytes(bytes: &[u8], path: &Path) -> Result<Loaded> {
 /// A network file loaded for control.
 #[derive(Debug, Clone)]
 pub struct LoadedModel {
-    /// Its feedback policy.
+    /// Its feedback policy (in the units of its problem).
     pub policy: DgmPolicy,
     /// The dynamics it is run in: those it was trained for, or the field asked for.
     pub dynamics: Dynamics,
+    /// The problem it is scored on: its own (target, radius, horizon, time step, vehicle,
+    /// obstacles) with these dynamics; the paper's for a file without metadata.
+    pub protocol: Protocol,
     /// The configuration it was trained with (`None` for foreign files such as the authors').
     pub config: Option<Config>,
     /// Set when the field asked for is not the one it was trained for.
@@ -389,8 +393,8 @@ pub fn load_model(path: &Path, disturbance: Option<DisturbanceName>) -> Result<L
                 ));
             }
             Dynamics {
-                friction: c.vehicle.friction,
                 disturbance: Disturbance::preset(d),
+                ..c.dynamics()
             }
         }
         (None, Some(d)) => Dynamics::new(Disturbance::preset(d)),
@@ -401,8 +405,22 @@ pub fn load_model(path: &Path, disturbance: Option<DisturbanceName>) -> Result<L
             ));
         }
     };
+    let (policy, protocol) = match &loaded.info.config {
+        Some(c) => (
+            DgmPolicy::normalised(loaded.net, "DGM", c.normalisation()),
+            Protocol {
+                dynamics: dynamics.clone(),
+                ..Protocol::of(c)
+            },
+        ),
+        None => (
+            DgmPolicy::new(loaded.net, "DGM"),
+            Protocol::paper(dynamics.clone()),
+        ),
+    };
     Ok(LoadedModel {
-        policy: DgmPolicy::new(loaded.net, "DGM"),
+        policy,
+        protocol,
         dynamics,
         config: loaded.info.config,
         warning,

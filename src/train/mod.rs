@@ -148,11 +148,7 @@ impl<T: Real> Trainer<T> {
 
     /// Runs until `config.training.steps` steps are done or training diverges.
     pub fn run(&mut self, observers: &mut [&mut dyn Observer<T>]) -> Result<TrainResult> {
-        let mut sampler = Sampler {
-            config: self.config.sampling,
-            problem: self.config.surrogate(),
-            seed: self.config.seed,
-        };
+        let mut sampler = Sampler::of(&self.config);
         let final_gain = sampler.problem.cost.gain;
         let total = self.config.training.steps;
         let every = self.config.sampling.resample_every;
@@ -181,8 +177,7 @@ impl<T: Real> Trainer<T> {
                 };
                 let points = crate::train::sampling::trajectory_pool(
                     &model,
-                    &self.config.dynamics(),
-                    &self.config.sampling,
+                    &self.config,
                     self.config.seed,
                     r,
                 );

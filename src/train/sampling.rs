@@ -5,10 +5,11 @@
 //! drawn from a ChaCha8 stream `k` of the run's seed, so any batch can be drawn again without
 //! replaying the others (that is what makes `train --resume` exact).
 
-use crate::config::SamplingConfig;
+use crate::config::{Config, SamplingConfig};
 use crate::model::problem::SurrogateProblem;
-use crate::net::Real;
+use crate::model::scales::Scales;
 use crate::net::engine::{InteriorBatch, TerminalBatch};
+use crate::net::{Normalisation, Real};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -21,6 +22,23 @@ pub struct Sampler {
     pub problem: SurrogateProblem,
     /// The run's seed.
     pub seed: u64,
+    /// The problem's units (the jitter of on-policy points).
+    pub scales: Scales,
+    /// The network's units: batches carry inputs and residual coefficients in them.
+    pub normalisation: Normalisation,
+}
+
+impl Sampler {
+    /// The sampler of a run.
+    pub fn of(config: &Config) -> Self {
+        Sampler {
+            config: config.sampling,
+            problem: config.surrogate(),
+            seed: config.seed,
+            scales: config.scales(),
+            normalisation: config.normalisation(),
+        }
+    }
 }
 
 /// A drawn state box point: `(t, x, y, vx, vy)`.
@@ -35,12 +53,34 @@ impl Sampler {
 
     fn state(&self, rng: &mut ChaCha8Rng) -> [f64; 4] {
         let c = &self.config;
+        let [bx, by] = c.position_box();
         [
-            rng.gen_range(c.position[0]..c.position[1]),
-            rng.gen_range(c.position[0]..c.position[1]),
+            rng.gen_range(bx[0]..bx[1]),
+            rng.gen_range(by[0]..by[1]),
             rng.gen_range(c.velocity[0]..c.velocity[1]),
             rng.gen_range(c.velocity[0]..c.velocity[1]),
         ]
+    }
+
+    /// A position within `obstacle_band` of an obstacle's boundary (inside or out): an obstacle
+    /// drawn uniformly, then a point uniform in its bounding box widened by the band, until one
+    /// lies in the band (at most 64 tries; the last is kept).
+    fn near_obstacle(&self, rng: &mut ChaCha8Rng) -> [f64; 2] {
+        let obstacles = &self.problem.obstacles;
+        let o = &obstacles[rng.gen_range(0..obstacles.len())];
+        let band = self.config.obstacle_band;
+        let [[x0, x1], [y0, y1]] = o.bounding_box();
+        let mut p = [0.0; 2];
+        for _ in 0..64 {
+            p = [
+                rng.gen_range(x0 - band..x1 + band),
+                rng.gen_range(y0 - band..y1 + band),
+            ];
+            if o.signed_distance(p).abs() <= band {
+                break;
+            }
+        }
+        p
     }
 
     /// The interior and terminal points of batch `batch`; `pool` holds the trajectory points of
@@ -56,11 +96,26 @@ impl Sampler {
             None => 0,
         };
         let focus = (c.focus_fraction * c.interior_points as f64).round() as usize;
+        let target = self.problem.target;
+        let sc = &self.scales;
+        let j = [
+            TRAJECTORY_JITTER[0] * sc.time,
+            TRAJECTORY_JITTER[1] * sc.length,
+            TRAJECTORY_JITTER[2] * sc.speed,
+        ];
         let on_policy = match pool {
             Some(p) if !p.is_empty() => {
                 (c.trajectory_fraction * c.interior_points as f64).round() as usize
             }
             _ => 0,
+        };
+        // The first of the box's points go near the obstacles.
+        let shares = near + focus + on_policy;
+        let near_obstacles = if self.problem.obstacles.is_empty() {
+            0
+        } else {
+            let rest = c.interior_points.saturating_sub(shares);
+            (c.obstacle_fraction * rest as f64).round() as usize
         };
         let interior = (0..c.interior_points)
             .map(|i| {
@@ -70,8 +125,8 @@ impl Sampler {
                     // Uniform in the disc: radius R sqrt(u), angle uniform.
                     let r = c.near_target_radius * rng.gen_range(0.0f64..1.0).sqrt();
                     let a = rng.gen_range(0.0..std::f64::consts::TAU);
-                    s[0] = r * a.cos();
-                    s[1] = r * a.sin();
+                    s[0] = target[0] + r * a.cos();
+                    s[1] = target[1] + r * a.sin();
                     if let Some(vmax) = c.near_target_speed.filter(|_| i >= near - slow) {
                         let r = vmax * rng.gen_range(0.0f64..1.0).sqrt();
                         let a = rng.gen_range(0.0..std::f64::consts::TAU);
@@ -80,12 +135,11 @@ impl Sampler {
                     }
                 } else if i < near + focus {
                     let [lo, hi] = c.focus_position;
-                    s[0] = rng.gen_range(lo..hi);
-                    s[1] = rng.gen_range(lo..hi);
+                    s[0] = target[0] + rng.gen_range(lo..hi);
+                    s[1] = target[1] + rng.gen_range(lo..hi);
                 } else if i < near + focus + on_policy {
                     let pool = pool.expect("on_policy > 0 only with a pool");
                     let p = pool[rng.gen_range(0..pool.len())];
-                    let j = TRAJECTORY_JITTER;
                     return [
                         p[0] + rng.gen_range(-j[0]..j[0]),
                         p[1] + rng.gen_range(-j[1]..j[1]),
@@ -93,6 +147,8 @@ impl Sampler {
                         p[3] + rng.gen_range(-j[2]..j[2]),
                         p[4] + rng.gen_range(-j[2]..j[2]),
                     ];
+                } else if i < shares + near_obstacles {
+                    [s[0], s[1]] = self.near_obstacle(&mut rng);
                 }
                 [t, s[0], s[1], s[2], s[3]]
             })
@@ -106,23 +162,30 @@ impl Sampler {
         (interior, terminal)
     }
 
-    /// Batch `batch` as engine inputs: interior points with their residual coefficients and
-    /// terminal points with the terminal cost as target.
+    /// Batch `batch` as engine inputs, in the network's units ([`Normalisation`]): interior
+    /// points with their residual coefficients and terminal points with the terminal cost
+    /// (over the value scale) as target.
     pub fn batch<T: Real>(
         &self,
         batch: u64,
         pool: Option<&[Point]>,
     ) -> (InteriorBatch<T>, TerminalBatch<T>) {
         let (ip, tp) = self.points(batch, pool);
+        let norm = &self.normalisation;
+        let thrust = norm
+            .residual_coefficients(&[0.0; 5], self.problem.dynamics.thrust)
+            .1;
         let mut ib = InteriorBatch {
             x: Vec::with_capacity(ip.len() * 5),
             d: Vec::with_capacity(ip.len() * 5),
             c: Vec::with_capacity(ip.len()),
+            thrust: T::of(thrust),
         };
         for p in &ip {
             let s = [p[1], p[2], p[3], p[4]];
             let (d, c) = self.problem.residual_coefficients(&s);
-            ib.x.extend(p.iter().map(|v| T::of(*v)));
+            let (d, _) = norm.residual_coefficients(&d, 0.0);
+            ib.x.extend(norm.input(&s, p[0]).map(T::of));
             ib.d.extend(d.iter().map(|v| T::of(*v)));
             ib.c.push(T::of(c));
         }
@@ -131,46 +194,62 @@ impl Sampler {
             target: Vec::with_capacity(tp.len()),
         };
         for p in &tp {
-            tb.x.extend(p.iter().map(|v| T::of(*v)));
+            let s = [p[1], p[2], p[3], p[4]];
+            tb.x.extend(norm.input(&s, p[0]).map(T::of));
             tb.target
-                .push(T::of(self.problem.terminal_cost(&[p[1], p[2], p[3], p[4]])));
+                .push(T::of(self.problem.terminal_cost(&s) / norm.value));
         }
         (ib, tb)
     }
 }
 
-/// Half-widths of the uniform jitter of on-policy points: time (s), position (m), velocity (m/s).
+/// Half-widths of the uniform jitter of on-policy points in the problem's units
+/// ([`Scales`]): time (`tau`), position (`L`), velocity (`V`); in the paper's problem s, m and
+/// m/s.
 pub const TRAJECTORY_JITTER: [f64; 3] = [0.05, 0.25, 0.1];
 
 /// The points of on-policy sampling for refresh `refresh` of a run with seed `seed`: every
-/// `(t_k, s_k)` of the closed-loop trajectories of `net` (the DGM policy, eq. (15), on the
-/// evaluation grid under `dynamics`) from `config.trajectory_starts` initial states drawn as the
-/// paper's evaluation states (`x, y ~ U[-8, 8]`, `vx, vy ~ U[-2, 2]`) from a stream of their
-/// own. The same network, seed and refresh give the same pool.
+/// `(t_k, s_k)` of the closed-loop trajectories of `net` (the DGM policy, eq. (15), in the
+/// run's units, on the problem's evaluation grid and among its obstacles) from
+/// `config.sampling.trajectory_starts` initial states drawn as the paper's evaluation states
+/// (`x - x_T, y - y_T ~ U[-8 L, 8 L]`, `vx, vy ~ U[-2 V, 2 V]`, again while inside an obstacle)
+/// from a stream of their own. The same network, seed and refresh give the same pool.
 pub fn trajectory_pool(
     net: &crate::net::DgmNet<f64>,
-    dynamics: &crate::model::vehicle::Dynamics,
-    config: &SamplingConfig,
+    config: &Config,
     seed: u64,
     refresh: u64,
 ) -> Vec<Point> {
-    use crate::control::simulate::{TimeGrid, rollout};
+    use crate::control::evaluate::Protocol;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7A0_0000_0000_0000);
     rng.set_stream(refresh + 1);
-    let starts: Vec<[f64; 4]> = (0..config.trajectory_starts)
+    let sc = config.scales();
+    let target = config.problem.target;
+    let obstacles = &config.problem.obstacles;
+    let starts: Vec<[f64; 4]> = (0..config.sampling.trajectory_starts)
         .map(|_| {
-            [
-                rng.gen_range(-8.0..8.0),
-                rng.gen_range(-8.0..8.0),
-                rng.gen_range(-2.0..2.0),
-                rng.gen_range(-2.0..2.0),
-            ]
+            loop {
+                let s = [
+                    target[0] + sc.length * rng.gen_range(-8.0..8.0),
+                    target[1] + sc.length * rng.gen_range(-8.0..8.0),
+                    sc.speed * rng.gen_range(-2.0..2.0),
+                    sc.speed * rng.gen_range(-2.0..2.0),
+                ];
+                if crate::model::obstacle::containing(obstacles, [s[0], s[1]]).is_none() {
+                    break s;
+                }
+            }
         })
         .collect();
-    let policy = crate::control::policy::DgmPolicy::new(net.clone(), "on-policy");
-    let grid = TimeGrid::default();
-    let nodes = grid.nodes();
-    rollout(&starts, dynamics, &policy, &grid)
+    let policy = crate::control::policy::DgmPolicy::normalised(
+        net.clone(),
+        "on-policy",
+        config.normalisation(),
+    );
+    let protocol = Protocol::of(config);
+    let nodes = protocol.grid.nodes();
+    protocol
+        .rollout(&starts, &policy)
         .iter()
         .flat_map(|tr| {
             tr.states
@@ -191,9 +270,8 @@ mod tests {
     fn batches_are_reproducible_distinct_and_in_the_box() {
         let cfg = Config::preset(Preset::Paper, DisturbanceName::Swirl);
         let s = Sampler {
-            config: cfg.sampling,
-            problem: cfg.surrogate(),
             seed: 3,
+            ..Sampler::of(&cfg)
         };
         let (a, b) = s.points(5, None);
         assert_eq!(s.points(5, None), (a.clone(), b.clone()));
@@ -224,9 +302,8 @@ mod tests {
         cfg.sampling.near_target_fraction = 0.25;
         cfg.sampling.near_target_radius = 3.0;
         let s = Sampler {
-            config: cfg.sampling,
-            problem: cfg.surrogate(),
             seed: 1,
+            ..Sampler::of(&cfg)
         };
         let (a, _) = s.points(0, None);
         let inside = a.iter().filter(|p| p[1].hypot(p[2]) <= 3.0).count() as f64 / a.len() as f64;
@@ -259,9 +336,8 @@ mod tests {
         cfg.sampling.focus_fraction = 0.3;
         cfg.sampling.focus_position = [-4.0, 6.0];
         let s = Sampler {
-            config: cfg.sampling,
-            problem: cfg.surrogate(),
             seed: 2,
+            ..Sampler::of(&cfg)
         };
         let (a, _) = s.points(0, None);
         let in_square = |p: &Point| (-4.0..6.0).contains(&p[1]) && (-4.0..6.0).contains(&p[2]);
@@ -297,16 +373,10 @@ mod tests {
         cfg.sampling.trajectory_starts = 5;
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let net = crate::net::DgmNet::<f64>::glorot(cfg.network, &mut rng);
-        let pool = trajectory_pool(&net, &cfg.dynamics(), &cfg.sampling, 3, 0);
+        let pool = trajectory_pool(&net, &cfg, 3, 0);
         assert_eq!(pool.len(), 5 * 1001);
-        assert_eq!(
-            pool,
-            trajectory_pool(&net, &cfg.dynamics(), &cfg.sampling, 3, 0)
-        );
-        assert_ne!(
-            pool,
-            trajectory_pool(&net, &cfg.dynamics(), &cfg.sampling, 3, 1)
-        );
+        assert_eq!(pool, trajectory_pool(&net, &cfg, 3, 0));
+        assert_ne!(pool, trajectory_pool(&net, &cfg, 3, 1));
         for tr in pool.chunks(1001) {
             assert_eq!(tr[0][0], 1e-10);
             assert!(tr[0][1..3].iter().all(|v| v.abs() <= 8.0));
@@ -327,9 +397,8 @@ mod tests {
             }
         }
         let s = Sampler {
-            config: cfg.sampling,
-            problem: cfg.surrogate(),
             seed: 2,
+            ..Sampler::of(&cfg)
         };
         let (a, _) = s.points(0, Some(&pool));
         let j = TRAJECTORY_JITTER;

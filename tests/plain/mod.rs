@@ -255,7 +255,8 @@ fn network(p: &Params, input: &[f64]) -> Dual {
     }
 }
 
-/// The loss `mean r^2 + mean (V(T, s) - K)^2` with `r = dV/dX . d - |(dV/dvx, dV/dvy)| + c`
+/// The loss `mean r^2 + mean (V(T, s) - K)^2` with `r = dV/dX . d - a |(dV/dvx, dV/dvy)| + c`
+/// (`a` the batch's thrust)
 /// (eqs. 8, 9 and 15), and its gradient. Returns `(interior, terminal, gradient)`.
 pub fn loss_and_gradient(
     arch: Architecture,
@@ -280,7 +281,7 @@ pub fn loss_and_gradient(
         for (vk, dk) in v.d.iter().zip(d) {
             r = r + *vk * Var::leaf(*dk);
         }
-        r = r - (v.d[3] * v.d[3] + v.d[4] * v.d[4]).sqrt();
+        r = r - Var::leaf(interior.thrust) * (v.d[3] * v.d[3] + v.d[4] * v.d[4]).sqrt();
         li = li + r * r;
     }
     let mut lt = Var::leaf(0.0);

@@ -5,8 +5,10 @@
 use super::*;
 
 /// Interior (collocation) points with the coefficients of their HJB residual
-/// `r = g . d - |(g_3, g_4)| + c` (see [`crate::model::problem::SurrogateProblem::residual_coefficients`]).
-#[derive(Debug, Clone, Default)]
+/// `r = g . d - a |(g_3, g_4)| + c` in the network's units (see
+/// [`crate::model::problem::SurrogateProblem::residual_coefficients`] and
+/// [`crate::net::Normalisation::residual_coefficients`]).
+#[derive(Debug, Clone)]
 pub struct InteriorBatch<T> {
     /// Inputs `(t, x, y, vx, vy)`, `n x 5`.
     pub x: Vec<T>,
@@ -14,6 +16,19 @@ pub struct InteriorBatch<T> {
     pub d: Vec<T>,
     /// Constants `c` (the running cost), `n`.
     pub c: Vec<T>,
+    /// The thrust `a` that multiplies `|(g_3, g_4)|` (1 in the paper's units).
+    pub thrust: T,
+}
+
+impl<T: Real> Default for InteriorBatch<T> {
+    fn default() -> Self {
+        InteriorBatch {
+            x: Vec::new(),
+            d: Vec::new(),
+            c: Vec::new(),
+            thrust: T::one(),
+        }
+    }
 }
 
 /// Terminal points with their target `V(T, s) = K(s)`.
@@ -67,10 +82,11 @@ impl LossParts {
 ///
 /// With the raw output `N`, its input gradient `gN` and the factor `s` of the output form
 /// ([`Output::scale`]: `s = 1` for [`Output::Value`], `s = T - t` for [`Output::TimeToGo`]), the
-/// residual of `V = s N` is `r = s gN . d - |s| |(gN_3, gN_4)| - [TimeToGo] N d_0 + c` (as
-/// `dV/ds = s dN/ds` and `dV/dt = s dN/dt - N`). Fills the adjoints of `scale r^2 / 2`:
-/// `gx_bar = scale r (s d - |s| (0, 0, 0, gN_3, gN_4) / |gN_v|)` (no normalised part where
-/// `|gN_v| = 0`) and, for `TimeToGo`, `v_bar = -scale r d_0` (overwriting `v`, which holds `N`).
+/// residual of `V = s N` is `r = s gN . d - a |s| |(gN_3, gN_4)| - [TimeToGo] N d_0 + c` (as
+/// `dV/ds = s dN/ds` and `dV/dt = s dN/dt - N`; `a` the batch's thrust). Fills the adjoints of
+/// `scale r^2 / 2`: `gx_bar = scale r (s d - a |s| (0, 0, 0, gN_3, gN_4) / |gN_v|)` (no
+/// normalised part where `|gN_v| = 0`) and, for `TimeToGo`, `v_bar = -scale r d_0` (overwriting
+/// `v`, which holds `N`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn residual_and_adjoint<T: Real>(
@@ -80,6 +96,7 @@ fn residual_and_adjoint<T: Real>(
     gx: &[T],
     d: &[T],
     c: &[T],
+    thrust: T,
     n: usize,
     scale: f64,
     gx_bar: &mut [T],
@@ -88,7 +105,7 @@ fn residual_and_adjoint<T: Real>(
     for i in 0..n {
         let g = &gx[i * INPUTS..(i + 1) * INPUTS];
         let dd = &d[i * INPUTS..(i + 1) * INPUTS];
-        let norm = g[3].hypot(g[4]);
+        let norm = thrust * g[3].hypot(g[4]);
         let lin: T = (0..INPUTS).map(|k| g[k] * dd[k]).sum();
         let (sf, r) = match output {
             Output::Value => (T::one(), lin - norm + c[i]),
@@ -108,8 +125,11 @@ fn residual_and_adjoint<T: Real>(
             gb[k] = srl * dd[k];
         }
         if norm > T::zero() {
-            gb[3] = gb[3] - srn * g[3] / norm;
-            gb[4] = gb[4] - srn * g[4] / norm;
+            // d(a |g_v|)/dg_3 = a^2 g_3 / (a |g_v|) (in this order of operations, so that
+            // a = 1 gives the same bits as the unscaled residual).
+            let sa = srn * thrust * thrust;
+            gb[3] = gb[3] - sa * g[3] / norm;
+            gb[4] = gb[4] - sa * g[4] / norm;
         }
     }
     sum
@@ -318,6 +338,7 @@ fn interior_chunk<T: Real>(
         &ws.bwd.gx,
         &interior.d[s * INPUTS..e * INPUTS],
         &interior.c[s..e],
+        interior.thrust,
         n,
         scale,
         &mut ws.adj.gx_bar,

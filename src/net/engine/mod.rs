@@ -312,7 +312,11 @@ mod tests {
 
     fn random_batches(n: usize, seed: u64) -> (InteriorBatch<f64>, TerminalBatch<f64>) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let mut ib = InteriorBatch::default();
+        // A thrust other than 1, so its factor in the residual and adjoint is checked too.
+        let mut ib = InteriorBatch {
+            thrust: 0.7,
+            ..InteriorBatch::default()
+        };
         let mut tb = TerminalBatch::default();
         for _ in 0..n {
             let x: [f64; 5] = std::array::from_fn(|_| rng.gen_range(-2.0..2.0));
@@ -444,7 +448,8 @@ mod tests {
             let x = &ib.x[i * 5..i * 5 + 5];
             let (_, g) = net.value_and_gradient(&[x[1], x[2], x[3], x[4]], x[0]);
             let d = &ib.d[i * 5..i * 5 + 5];
-            let r: f64 = (0..5).map(|k| g[k] * d[k]).sum::<f64>() - g[3].hypot(g[4]) + ib.c[i];
+            let r: f64 =
+                (0..5).map(|k| g[k] * d[k]).sum::<f64>() - ib.thrust * g[3].hypot(g[4]) + ib.c[i];
             want += r * r / 50.0;
         }
         assert!(rel(l, want) < 1e-12, "{l} vs {want}");
