@@ -116,6 +116,73 @@ pub fn training_step(points: usize, steps: usize, precision: Precision) -> Resul
     ))
 }
 
+/// Ten obstacles spread over the paper's box, away from the target: five circles (radius 1 m)
+/// on the ring of radius 12 m and five hexagons (circumradius 1 m) on the ring of radius 6 m.
+pub fn ten_obstacles() -> Vec<crate::model::obstacle::Obstacle> {
+    use crate::model::obstacle::Obstacle;
+    let tau = std::f64::consts::TAU;
+    let mut v = Vec::new();
+    for k in 0..5 {
+        let a = tau * k as f64 / 5.0;
+        v.push(Obstacle::Circle {
+            centre: [12.0 * a.cos(), 12.0 * a.sin()],
+            radius: 1.0,
+        });
+        let b = a + tau / 10.0;
+        let c = [6.0 * b.cos(), 6.0 * b.sin()];
+        v.push(Obstacle::Polygon {
+            vertices: (0..6)
+                .map(|j| {
+                    let t = tau * j as f64 / 6.0;
+                    [c[0] + t.cos(), c[1] + t.sin()]
+                })
+                .collect(),
+        });
+    }
+    v
+}
+
+/// The `auv-dgm bench --obstacles` line: the median seconds per training step as a run takes
+/// them (the whole loop: batches drawn every `resample_every` steps with their running costs,
+/// loss, gradients, Adam), of the quick preset at `points` + `points` points without obstacles
+/// and with [`ten_obstacles`] (their penalty in every interior point's cost, a fifth of the box's
+/// points near them), the two alternating over `repeats` runs of `steps` steps each.
+pub fn obstacle_step_cost(points: usize, steps: usize, repeats: usize) -> Result<String> {
+    use crate::train::Trainer;
+    let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Constant);
+    cfg.sampling.interior_points = points;
+    cfg.sampling.terminal_points = points;
+    cfg.training.steps = steps as u64;
+    cfg.training.checkpoint_every = steps as u64;
+    let plain = cfg.validated()?;
+    cfg.problem.obstacles = ten_obstacles();
+    let with = cfg.validated()?;
+    let mut times = [Vec::new(), Vec::new()];
+    for _ in 0..repeats.max(1) {
+        for (k, c) in [&plain, &with].into_iter().enumerate() {
+            let mut t = Trainer::<f32>::new(c.clone());
+            let start = Instant::now();
+            t.run(&mut [])?;
+            times[k].push(start.elapsed().as_secs_f64() / steps as f64);
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
+    };
+    let (a, b) = (median(&mut times[0]), median(&mut times[1]));
+    Ok(format!(
+        "bench: quick preset, {points} + {points} points, {} threads, {repeats} x {steps} steps each, alternating:          no obstacles median {a:.5} s/step, 10 obstacles median {b:.5} s/step, ratio {:.3}",
+        rayon::current_num_threads(),
+        b / a
+    ))
+}
+
 /// Multiply-adds of one control query (value and input gradient at one point, no parameter
 /// gradient), width `m`, `L` layers: `L (8 m^2 + 40 m) + 12 m` (forward and input gradient
 /// `4 m^2 + 20 m` each per layer, `10 m` initial layer, `2 m` output), as in [`step_flops`].

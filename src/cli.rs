@@ -153,5 +153,9 @@ pub enum Command {
         /// Time control queries (one state; a batch of 10^4) instead of training steps.
         #[arg(long)]
         inference: bool,
+        /// Time whole training steps of the quick preset without and with ten obstacles
+        /// (alternating, this many repetitions of --steps steps each) instead.
+        #[arg(long, conflicts_with = "inference")]
+        obstacles: Option<usize>,
     },
 }

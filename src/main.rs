@@ -307,7 +307,18 @@ fn run(command: Command) -> Result<()> {
             steps,
             precision,
             inference,
+            obstacles,
         } => {
+            if let Some(repeats) = obstacles {
+                if !(1..=100).contains(&repeats) || !(1..=10_000).contains(&steps) {
+                    bail!("--obstacles must be 1 to 100 repetitions and --steps 1 to 10000");
+                }
+                say!(
+                    "{}",
+                    auv_dgm::bench::obstacle_step_cost(points, steps, repeats)?
+                );
+                return Ok(());
+            }
             if inference {
                 say!("{}", auv_dgm::bench::inference_report());
                 return Ok(());

@@ -12,7 +12,10 @@
 //!   distance `x_M^2 + y_M^2` with L-BFGS until it falls below `r^2`.
 //!
 //! Both are multi-start: the closed-loop control sequences of the baseline and of every given
-//! policy, and the open-loop "full thrust at the initial bearing of the target"; the best is kept.
+//! policy, the open-loop "full thrust at the initial bearing of the target", and the
+//! baseline's controls perturbed by `0.05 sin(0.013 k + 0.5)` rad (from a state at rest on a
+//! line of symmetry through the target the baseline's controls are a critical point, where
+//! L-BFGS does not move); the best is kept.
 //!
 //! **Obstacles** are state constraints: both objectives get the exterior penalty
 //! `P = mu dt sum_k sum_j max(0, m - sd_j(p_k))^2` (margin `m = 0.05 L`, `mu = 10 / m^2` per
@@ -493,6 +496,15 @@ pub fn optimise_warm(
         .map(|(i, s)| {
             let mut starts: Vec<Vec<f64>> = warm.iter().map(|t| t[i].controls.clone()).collect();
             starts.push(vec![protocol.baseline().control(s); protocol.grid.steps]);
+            // The first start (the baseline's), perturbed: from a symmetric state (at rest on
+            // a line of symmetry through the target) the baseline's controls are a critical
+            // point where the gradient vanishes, and L-BFGS would not move.
+            if let Some(first) = starts.first() {
+                let nudged: Vec<f64> = (first.iter().enumerate())
+                    .map(|(k, u)| u + 0.05 * (0.013 * k as f64 + 0.5).sin())
+                    .collect();
+                starts.push(nudged);
+            }
             starts.extend(detour_starts(s, protocol, 2));
             let o = optimise_state(s, &starts, protocol, settings);
             if let Some(b) = &bar {
@@ -775,6 +787,91 @@ mod tests {
                 o[i].surrogate < b.evaluation.surrogate.J_baseline[i] - 0.01,
                 "the optimiser should improve on the baseline"
             );
+        }
+    }
+
+    /// A wall across the straight path: the optimum goes around it (no collision in either
+    /// problem), arriving later than without the wall but within the horizon, and never worse
+    /// than the baseline (which hits the wall).
+    #[test]
+    fn the_optimum_goes_around_an_obstacle() {
+        let free = Protocol::paper(Dynamics::new(Disturbance::None));
+        let mut walled = free.clone();
+        walled.obstacles = vec![Obstacle::Polygon {
+            vertices: vec![[2.0, -1.5], [2.3, -1.5], [2.3, 1.5], [2.0, 1.5]],
+        }];
+        let s = [[5.0, 0.0, 0.0, 0.0]];
+        let settings = OptimiserSettings::default();
+        let a = optimise(&s, &free, &[], &settings, false);
+        let b = optimise(&s, &walled, &[], &settings, false);
+        let base = crate::control::evaluate::evaluate(&s, &walled, &walled.baseline());
+        assert_eq!(base.evaluation.collisions.baseline, 1);
+        for u in [&b[0].surrogate_controls, &b[0].reach_controls] {
+            let t = traj(&s[0], u, &walled.dynamics, &walled.obstacles, 0.01);
+            assert_eq!(t.collision, None);
+        }
+        assert!(b[0].reach_time > a[0].reach_time + 0.1, "{} vs {}", b[0].reach_time, a[0].reach_time);
+        assert!(b[0].reach_time < 9.0, "{}", b[0].reach_time);
+        assert!(b[0].surrogate < base.evaluation.surrogate.J_baseline[0] - 0.1);
+        assert!(
+            b[0].surrogate > a[0].surrogate,
+            "{} vs {}",
+            b[0].surrogate,
+            a[0].surrogate
+        );
+        // From rest on the line through the target the baseline's controls are a critical
+        // point of the objective (the lateral gradient vanishes by symmetry); the perturbed
+        // start leaves it.
+        let free_base = crate::control::evaluate::evaluate(&s, &free, &free.baseline());
+        assert!(
+            a[0].surrogate < free_base.evaluation.surrogate.J_baseline[0] - 1.0,
+            "{} vs baseline {}",
+            a[0].surrogate,
+            free_base.evaluation.surrogate.J_baseline[0]
+        );
+    }
+
+    /// The barrier's part of the adjoint gradient against finite differences, for a
+    /// trajectory that runs through the margin of a circle.
+    #[test]
+    fn barrier_gradient_matches_finite_differences() {
+        let mut protocol = Protocol::paper(Dynamics::new(Disturbance::preset(DisturbanceName::Swirl)));
+        let initial = [1.5, 1.0, 0.3, -0.2];
+        let u: Vec<f64> = (0..150).map(|k| -2.55 + 0.3 * (0.03 * k as f64).sin()).collect();
+        // A circle whose edge passes 0.01 m from the middle of the trajectory (inside the
+        // barrier's margin of 0.05 m).
+        let mid = simulate_controls(&initial, &u, &protocol.dynamics, 0.01)[75];
+        protocol.obstacles = vec![Obstacle::Circle {
+            centre: [mid[0] + 0.31, mid[1]],
+            radius: 0.3,
+        }];
+        let p = ControlProblem {
+            dynamics: protocol.dynamics.clone(),
+            initial,
+            dt: 0.01,
+            target: [0.0, 0.0],
+            objective: Objective::FinalDistance,
+            barrier: Barrier::of(&protocol),
+        };
+        let states = simulate_controls(&p.initial, &u, &p.dynamics, 0.01);
+        assert!(
+            states
+                .iter()
+                .any(|s| protocol.obstacles[0].signed_distance([s[0], s[1]]) < p.barrier.margin),
+            "the test trajectory must enter the barrier's margin"
+        );
+        let (_, g) = p.cost_and_gradient(&u);
+        let scale = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for k in [0, 40, 80, 120, 149] {
+            let h = 1e-4;
+            let at = |d: f64| {
+                let mut v = u.clone();
+                v[k] += d;
+                p.cost_and_gradient(&v).0
+            };
+            let fd = (8.0 * (at(h) - at(-h)) - (at(2.0 * h) - at(-2.0 * h))) / (12.0 * h);
+            let err = (fd - g[k]).abs() / g[k].abs().max(1e-3 * scale);
+            assert!(err < 1e-5, "step {k}: fd {fd} vs adjoint {}", g[k]);
         }
     }
 }

@@ -44,13 +44,53 @@ fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     size: u32,
     opacity: f64,
 ) -> std::result::Result<(), String> {
+    legend_at(chart, size, opacity, SeriesLabelPosition::UpperRight)
+}
+
+/// As [`legend`], in the corner `position`.
+fn legend_at<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    size: u32,
+    opacity: f64,
+    position: SeriesLabelPosition,
+) -> std::result::Result<(), String> {
     chart
         .configure_series_labels()
+        .position(position)
         .label_font(font(size))
         .background_style(WHITE.mix(opacity))
         .border_style(BLACK)
         .draw()
         .map_err(e2s)
+}
+
+/// The corner of the region `x` x `y` whose box of `share` of the width and height holds the
+/// fewest of `points`: where a legend hides the least data.
+fn emptiest_corner(
+    points: impl Iterator<Item = (f64, f64)> + Clone,
+    x: [f64; 2],
+    y: [f64; 2],
+    share: (f64, f64),
+) -> SeriesLabelPosition {
+    let (w, h) = ((x[1] - x[0]) * share.0, (y[1] - y[0]) * share.1);
+    let corners = [
+        (SeriesLabelPosition::UpperRight, [x[1] - w, x[1]], [y[1] - h, y[1]]),
+        (SeriesLabelPosition::UpperLeft, [x[0], x[0] + w], [y[1] - h, y[1]]),
+        (SeriesLabelPosition::LowerRight, [x[1] - w, x[1]], [y[0], y[0] + h]),
+        (SeriesLabelPosition::LowerLeft, [x[0], x[0] + w], [y[0], y[0] + h]),
+    ];
+    corners
+        .into_iter()
+        .map(|(pos, bx, by)| {
+            let n = points
+                .clone()
+                .filter(|p| p.0 >= bx[0] && p.0 <= bx[1] && p.1 >= by[0] && p.1 <= by[1])
+                .count();
+            (n, pos)
+        })
+        .min_by_key(|c| c.0)
+        .map(|c| c.1)
+        .unwrap_or(SeriesLabelPosition::UpperRight)
 }
 
 /// Expands a drawing body once per backend (PNG and SVG) and renders both.
@@ -713,7 +753,14 @@ pub fn trajectory_figure(
                     .map_err(e2s)?;
             }
         }
-        legend(&mut chart, 13, 0.85)?;
+        let (rx, ry) = scene.ranges();
+        let drawn = sets.iter().flat_map(|set| {
+            set.trajectories
+                .iter()
+                .flat_map(|t| t.states.iter().map(|s| scene.at(s[0], s[1])))
+        });
+        let corner = emptiest_corner(drawn, [rx.start, rx.end], [ry.start, ry.end], (0.4, 0.22));
+        legend_at(&mut chart, 13, 0.85, corner)?;
         Ok(())
     })
 }
