@@ -725,3 +725,153 @@ fn plan_resume_and_help_say_what_is_true() {
         "{help}"
     );
 }
+
+/// A mission with the target elsewhere, other units and obstacles, end to end with tiny
+/// settings: `sample-states --config` draws outside the obstacles around the target, `study`
+/// trains, evaluates (with the optimum), draws every figure and writes the report; `evaluate`
+/// of the model counts collisions and refuses a state inside an obstacle by line; `plan`
+/// refuses to start inside one.
+#[test]
+fn study_of_a_mission_with_obstacles() {
+    let d = common::temp_dir("cli_study");
+    let mission = d.join("mission.toml");
+    std::fs::write(
+        &mission,
+        format!(
+            "{TINY}[vehicle]\nthrust = 0.01\nfriction = 0.005\n\
+             [disturbance]\nkind = \"constant\"\nstrength = 0.005\ndirection = 0.78\n\
+             [problem]\ntarget = [300.0, -200.0]\ntarget_radius = 50.0\nhorizon = 1000.0\ntime_step = 5.0\n\
+             [[problem.obstacles]]\nkind = \"circle\"\ncentre = [0.0, -200.0]\nradius = 100.0\n\
+             [[problem.obstacles]]\nkind = \"polygon\"\nvertices = [[500.0, 0.0], [560.0, 0.0], [530.0, 400.0]]\n"
+        ),
+    )
+    .unwrap();
+    let states = d.join("states.csv");
+    ok(&auv(&[
+        "sample-states",
+        "--config",
+        &s(&mission),
+        "--count",
+        "6",
+        "--seed",
+        "2",
+        "--out",
+        &s(&states),
+    ]));
+    let rows = common::read_csv(&states);
+    assert_eq!(rows.len(), 6);
+    for r in &rows {
+        // Within 8 L = 800 m of the target, speeds within 2 V = 2 m/s, outside the circle.
+        assert!(
+            (r[0] - 300.0).abs() <= 800.0 && (r[1] + 200.0).abs() <= 800.0,
+            "{r:?}"
+        );
+        assert!(r[2].abs() <= 2.0 && r[3].abs() <= 2.0);
+        assert!(r[0].hypot(r[1] + 200.0) > 100.0);
+    }
+    // A state that the baseline drives into the circle, to have a collision to count.
+    let mut text = std::fs::read_to_string(&states).unwrap();
+    text.push_str("-300.0,-200.0,0.0,0.0\n");
+    std::fs::write(&states, &text).unwrap();
+    let out = d.join("study");
+    let said = ok(&auv(&[
+        "study",
+        "--config",
+        &s(&mission),
+        "--steps",
+        "6",
+        "--initial-states",
+        &s(&states),
+        "--out",
+        &s(&out),
+        "--quiet",
+    ]));
+    assert!(said.contains("report.md"), "{said}");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for want in [
+        "(300, -200) m, reached when d < 50 m",
+        "1000 s, 5 s (200 Euler steps)",
+        "thrust 0.01 m/s²",
+        "time 100 s, speed 1 m/s, length 100 m",
+        "obstacle 1: polygon",
+        "collision",
+        "| collisions |",
+        "figures/trajectories.png",
+    ] {
+        assert!(report.contains(want), "report lacks `{want}`:\n{report}");
+    }
+    for f in ["trajectories", "value", "control", "differences", "losses"] {
+        for ext in ["png", "svg"] {
+            assert!(out.join(format!("figures/{f}.{ext}")).exists(), "{f}.{ext}");
+        }
+    }
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    // The baseline from (-300, -200) heads east for the target through the circle.
+    let base = results["collisions"]["baseline_states"].as_array().unwrap();
+    assert!(base.iter().any(|v| v.as_u64() == Some(6)), "{results}");
+    assert_eq!(
+        results["collisions"]["baseline"].as_u64().unwrap() as usize,
+        base.len()
+    );
+    assert!(results["collisions"]["optimal"].is_u64());
+    assert!(results["surrogate"]["J_optimal"].is_array());
+    let csv = std::fs::read_to_string(out.join("per_state.csv")).unwrap();
+    assert!(csv.lines().nth(7).unwrap().contains(",1,"), "{csv}");
+    // The model carries its problem: evaluate and plan take it from the file.
+    let model = s(&out.join("train/model.safetensors"));
+    let inside = d.join("inside.csv");
+    std::fs::write(
+        &inside,
+        "x,y,vx,vy\n1000.0,0.0,0.0,0.0\n\n10.0,-210.0,0.0,0.0\n",
+    )
+    .unwrap();
+    let e = fails(&auv(&[
+        "evaluate",
+        "--model",
+        &model,
+        "--initial-states",
+        &s(&inside),
+        "--json",
+        &s(&d.join("e.json")),
+    ]));
+    assert!(
+        e.contains("inside.csv:4") && e.contains("in obstacle 0"),
+        "{e}"
+    );
+    let e = fails(&auv(&["plan", "--model", &model, "--from", "0,-200,0,0"]));
+    assert!(e.contains("inside obstacle 0"), "{e}");
+    let said = ok(&auv(&[
+        "plan",
+        "--model",
+        &model,
+        "--from",
+        "-300,-200,0,0",
+    ]));
+    // 200 steps of 5 s: 201 rows and the header.
+    assert_eq!(
+        said.lines().filter(|l| l.contains(',')).count(),
+        202,
+        "{said}"
+    );
+}
+
+/// `bench --obstacles` prints both medians and their ratio.
+#[test]
+fn bench_obstacles_prints_both_medians() {
+    let out = ok(&auv(&[
+        "bench",
+        "--points",
+        "64",
+        "--steps",
+        "3",
+        "--obstacles",
+        "1",
+    ]));
+    assert!(
+        out.contains("no obstacles median")
+            && out.contains("10 obstacles median")
+            && out.contains("ratio"),
+        "{out}"
+    );
+}

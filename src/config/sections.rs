@@ -526,18 +526,6 @@ impl SamplingConfig {
             ),
         )?;
         ensure(
-            s.obstacle_fraction + s.trajectory_fraction + s.focus_fraction + s.near_target_fraction
-                <= 1.0,
-            "sampling.obstacle_fraction",
-            format!(
-                "obstacle_fraction + trajectory_fraction + focus_fraction + near_target_fraction must be <= 1, got {} + {} + {} + {}",
-                s.obstacle_fraction,
-                s.trajectory_fraction,
-                s.focus_fraction,
-                s.near_target_fraction
-            ),
-        )?;
-        ensure(
             s.trajectory_fraction == 0.0 || (s.trajectory_refresh >= 1 && s.trajectory_starts >= 1),
             "sampling.trajectory_refresh",
             format!(

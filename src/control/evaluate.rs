@@ -105,6 +105,24 @@ pub struct Collisions {
     /// The states whose baseline trajectory collided.
     #[serde(default)]
     pub baseline_states: Vec<usize>,
+    /// With the optimum: how many of its surrogate-optimal trajectories collide (states from
+    /// which the optimiser finds no way around: unavoidable collisions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimal: Option<usize>,
+    /// Those states.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimal_states: Option<Vec<usize>>,
+}
+
+impl Collisions {
+    /// The DGM collisions from states where the optimum avoids the obstacles (all of them
+    /// without the optimum).
+    pub fn avoidable_dgm(&self) -> usize {
+        match &self.optimal_states {
+            Some(u) => self.dgm_states.iter().filter(|i| !u.contains(i)).count(),
+            None => self.dgm,
+        }
+    }
 }
 
 impl Collisions {
@@ -119,6 +137,8 @@ impl Collisions {
             baseline: b.len(),
             dgm_states: d,
             baseline_states: b,
+            optimal: None,
+            optimal_states: None,
         }
     }
 }
@@ -644,8 +664,14 @@ impl Evaluation {
         }
         let c = &self.collisions;
         if c.dgm + c.baseline > 0 {
+            let unavoidable = c.optimal.map_or(String::new(), |n| {
+                format!(
+                    "; the optimum collides from {n} state(s) (unavoidable), DGM from {} where it need not",
+                    c.avoidable_dgm()
+                )
+            });
             text.push_str(&format!(
-                "collisions: DGM {}, baseline {} (a collided trajectory stops there: it counts as never reaching, and pays the running cost's maximum from then on)\n",
+                "collisions: DGM {}, baseline {}{unavoidable} (a collided trajectory stops there: it counts as never reaching, and pays the running cost's maximum from then on)\n",
                 c.dgm, c.baseline
             ));
         }

@@ -237,6 +237,10 @@ pub struct StateOptimum {
     pub reach_time: f64,
     /// Its control sequence (up to the reach).
     pub reach_controls: Vec<f64>,
+    /// Whether the surrogate-optimal trajectory touches an obstacle: no control sequence the
+    /// optimiser found avoids it (a collision from this state is unavoidable as far as it can
+    /// tell, typically a start close to an obstacle at speed towards it).
+    pub collided: bool,
 }
 
 /// Per-state optima of both problems, shaped for `optimal --json`.
@@ -441,18 +445,16 @@ pub fn optimise_state(
             (hu, t)
         }
     };
-    let surrogate_reach_time = crate::control::evaluate::reach_time(
-        &traj(initial, &surrogate_controls, dynamics, obstacles, dt),
-        target,
-        protocol.radius,
-        grid,
-    );
+    let best = traj(initial, &surrogate_controls, dynamics, obstacles, dt);
+    let surrogate_reach_time =
+        crate::control::evaluate::reach_time(&best, target, protocol.radius, grid);
     StateOptimum {
         surrogate,
         surrogate_controls,
         surrogate_reach_time,
         reach_time: reach,
         reach_controls,
+        collided: best.collision.is_some(),
     }
 }
 
@@ -639,8 +641,13 @@ pub fn add_optimum(
         progress,
     );
     let o = Optimum::from_states(&states);
+    let unavoidable: Vec<usize> = (0..states.len()).filter(|&i| states[i].collided).collect();
     let ev = Evaluation {
-        collisions: run.evaluation.collisions.clone(),
+        collisions: crate::control::evaluate::Collisions {
+            optimal: Some(unavoidable.len()),
+            optimal_states: Some(unavoidable),
+            ..run.evaluation.collisions.clone()
+        },
         surrogate: run
             .evaluation
             .surrogate
@@ -810,7 +817,12 @@ mod tests {
             let t = traj(&s[0], u, &walled.dynamics, &walled.obstacles, 0.01);
             assert_eq!(t.collision, None);
         }
-        assert!(b[0].reach_time > a[0].reach_time + 0.1, "{} vs {}", b[0].reach_time, a[0].reach_time);
+        assert!(
+            b[0].reach_time > a[0].reach_time + 0.1,
+            "{} vs {}",
+            b[0].reach_time,
+            a[0].reach_time
+        );
         assert!(b[0].reach_time < 9.0, "{}", b[0].reach_time);
         assert!(b[0].surrogate < base.evaluation.surrogate.J_baseline[0] - 0.1);
         assert!(
@@ -835,9 +847,12 @@ mod tests {
     /// trajectory that runs through the margin of a circle.
     #[test]
     fn barrier_gradient_matches_finite_differences() {
-        let mut protocol = Protocol::paper(Dynamics::new(Disturbance::preset(DisturbanceName::Swirl)));
+        let mut protocol =
+            Protocol::paper(Dynamics::new(Disturbance::preset(DisturbanceName::Swirl)));
         let initial = [1.5, 1.0, 0.3, -0.2];
-        let u: Vec<f64> = (0..150).map(|k| -2.55 + 0.3 * (0.03 * k as f64).sin()).collect();
+        let u: Vec<f64> = (0..150)
+            .map(|k| -2.55 + 0.3 * (0.03 * k as f64).sin())
+            .collect();
         // A circle whose edge passes 0.01 m from the middle of the trajectory (inside the
         // barrier's margin of 0.05 m).
         let mid = simulate_controls(&initial, &u, &protocol.dynamics, 0.01)[75];

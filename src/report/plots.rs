@@ -74,10 +74,26 @@ fn emptiest_corner(
 ) -> SeriesLabelPosition {
     let (w, h) = ((x[1] - x[0]) * share.0, (y[1] - y[0]) * share.1);
     let corners = [
-        (SeriesLabelPosition::UpperRight, [x[1] - w, x[1]], [y[1] - h, y[1]]),
-        (SeriesLabelPosition::UpperLeft, [x[0], x[0] + w], [y[1] - h, y[1]]),
-        (SeriesLabelPosition::LowerRight, [x[1] - w, x[1]], [y[0], y[0] + h]),
-        (SeriesLabelPosition::LowerLeft, [x[0], x[0] + w], [y[0], y[0] + h]),
+        (
+            SeriesLabelPosition::UpperRight,
+            [x[1] - w, x[1]],
+            [y[1] - h, y[1]],
+        ),
+        (
+            SeriesLabelPosition::UpperLeft,
+            [x[0], x[0] + w],
+            [y[1] - h, y[1]],
+        ),
+        (
+            SeriesLabelPosition::LowerRight,
+            [x[1] - w, x[1]],
+            [y[0], y[0] + h],
+        ),
+        (
+            SeriesLabelPosition::LowerLeft,
+            [x[0], x[0] + w],
+            [y[0], y[0] + h],
+        ),
     ];
     corners
         .into_iter()

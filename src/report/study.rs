@@ -456,13 +456,13 @@ impl Report<'_> {
                     .map_or(String::new(), |o| format!(" {o:.4}{unit} |"))
             );
         }
-        let opt = ev.surrogate.mean_J_optimal.is_some();
         let _ = writeln!(
             r,
             "| collisions | {} | {} |{}",
             col.dgm,
             col.baseline,
-            if opt { " 0 (constrained) |" } else { "" }
+            col.optimal
+                .map_or(String::new(), |n| format!(" {n} (unavoidable) |"))
         );
         let _ = writeln!(r);
         for (name, cmp) in [

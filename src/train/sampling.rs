@@ -213,7 +213,8 @@ pub const TRAJECTORY_JITTER: [f64; 3] = [0.05, 0.25, 0.1];
 /// run's units, on the problem's evaluation grid and among its obstacles) from
 /// `config.sampling.trajectory_starts` initial states drawn as the paper's evaluation states
 /// (`x - x_T, y - y_T ~ U[-8 L, 8 L]`, `vx, vy ~ U[-2 V, 2 V]`, again while inside an obstacle)
-/// from a stream of their own. The same network, seed and refresh give the same pool.
+/// from a stream of their own; a trajectory that collides contributes its states up to the
+/// point of contact. The same network, seed and refresh give the same pool.
 pub fn trajectory_pool(
     net: &crate::net::DgmNet<f64>,
     config: &Config,
@@ -252,7 +253,10 @@ pub fn trajectory_pool(
         .rollout(&starts, &policy)
         .iter()
         .flat_map(|tr| {
-            tr.states
+            // A collided trajectory up to its point of contact (the rest is the vehicle at rest
+            // there, not a state the policy steers through).
+            let end = tr.contact_index().map_or(tr.states.len(), |c| c + 1);
+            tr.states[..end]
                 .iter()
                 .zip(&nodes)
                 .map(|(s, t)| [*t, s[0], s[1], s[2], s[3]])
@@ -413,5 +417,45 @@ mod tests {
         assert!(a[300..].iter().filter(|p| near(p)).count() < 50);
         let (b, _) = s.points(0, None);
         assert!(b[100..300].iter().filter(|p| near(p)).count() < 20);
+    }
+
+    /// With obstacles, the first `obstacle_fraction` of the box's points lie within the band of
+    /// an obstacle's boundary, and the running cost carries the penalty; the points before them
+    /// are those drawn without obstacles.
+    #[test]
+    fn obstacle_share_lies_in_the_band() {
+        use crate::model::obstacle::Obstacle;
+        let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Constant);
+        cfg.sampling.interior_points = 1_000;
+        let plain = Sampler::of(&cfg);
+        cfg.problem.obstacles = vec![
+            Obstacle::Circle {
+                centre: [-4.0, -3.5],
+                radius: 1.5,
+            },
+            Obstacle::Polygon {
+                vertices: vec![[2.5, 1.5], [3.0, 1.5], [3.0, 6.5], [2.5, 6.5]],
+            },
+        ];
+        let s = Sampler::of(&cfg);
+        let (a, _) = s.points(3, None);
+        let (b, _) = plain.points(3, None);
+        // 100 near the target, then 0.2 x 900 = 180 near the obstacles.
+        let band = cfg.sampling.obstacle_band;
+        let near = |p: &Point| {
+            s.problem
+                .obstacles
+                .iter()
+                .any(|o| o.signed_distance([p[1], p[2]]).abs() <= band)
+        };
+        assert!(a[100..280].iter().all(near));
+        assert!(a[280..].iter().filter(|p| near(p)).count() < 200);
+        assert_eq!(a[..100], b[..100]);
+        // Both obstacles get points.
+        assert!(a[100..280].iter().any(|p| p[1] < 0.0) && a[100..280].iter().any(|p| p[1] > 2.0));
+        // The penalty is in the interior points' running cost.
+        let (ia, _) = s.batch::<f64>(3, None);
+        let (ib, _) = plain.batch::<f64>(3, None);
+        assert!((100..280).all(|i| ia.c[i] > ib.c[i]));
     }
 }
