@@ -125,7 +125,7 @@ impl SurrogateProblem {
         } else {
             l + self
                 .avoidance
-                .penalty(&self.obstacles, [state[0], state[1]])
+                .state_penalty(&self.obstacles, state, self.dynamics.thrust)
         }
     }
 
