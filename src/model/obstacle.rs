@@ -513,6 +513,7 @@ mod tests {
             weight: 3.0,
             margin: 0.3,
             smoothing: 0.2,
+            braking: false,
         };
         let obstacles = [l, c];
         for p in points {
