@@ -177,7 +177,7 @@ pub fn obstacle_step_cost(points: usize, steps: usize, repeats: usize) -> Result
     };
     let (a, b) = (median(&mut times[0]), median(&mut times[1]));
     Ok(format!(
-        "bench: quick preset, {points} + {points} points, {} threads, {repeats} x {steps} steps each, alternating:          no obstacles median {a:.5} s/step, 10 obstacles median {b:.5} s/step, ratio {:.3}",
+        "bench: quick preset, {points} + {points} points, {} threads, {repeats} x {steps} steps each, alternating: no obstacles median {a:.5} s/step, 10 obstacles median {b:.5} s/step, ratio {:.3}",
         rayon::current_num_threads(),
         b / a
     ))

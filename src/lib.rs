@@ -5,7 +5,8 @@
 //! *Sensors* 21(15):5011, 2021).
 //!
 //! The folders follow the data:
-//! - [`model`]: the vehicle, the disturbance fields and the optimal control problems;
+//! - [`model`]: the vehicle, the disturbance fields, obstacles, the problem's scales and the
+//!   optimal control problems (a target anywhere, any units; the paper's is one instance);
 //! - [`net`]: the DGM value network, its two evaluators (the batched training engine and the
 //!   single-point control query) and the kernel room they share;
 //! - [`config`]: a run's settings, section by section;
@@ -13,7 +14,8 @@
 //!   planning;
 //! - [`train`]: sampling, Adam, schedules, observers and the model files (training simulates its
 //!   own policy for on-policy points, so it builds on `control`);
-//! - [`report`]: the `reproduce` study and its figures; [`cli`]: the command line's arguments.
+//! - [`report`]: the `reproduce` study, the `study` of one mission and their figures; [`cli`]:
+//!   the command line's arguments.
 //!
 //! Each layer imports only those above it in this list (`model` ← `net` ← `config` ← `control`
 //! ← `train` ← `report`), never the reverse.

@@ -556,12 +556,9 @@ fn optimal_and_evaluate_with_optimum() {
     // The per-state CSV carries the optimum beside the two policies.
     let csv = std::fs::read_to_string(d.join("eval.csv")).unwrap();
     let mut lines = csv.lines();
-    assert!(
-        lines
-            .next()
-            .unwrap()
-            .ends_with("T_reach_baseline,J_surrogate_optimal,T_reach_optimal")
-    );
+    assert!(lines.next().unwrap().ends_with(
+        "T_reach_baseline,collided_dgm,collided_baseline,J_surrogate_optimal,T_reach_optimal"
+    ));
     for (i, line) in lines.enumerate() {
         let cols: Vec<f64> = line.split(',').map(|c| c.parse().unwrap()).collect();
         assert_eq!(cols.len(), 13, "{line}");

@@ -316,12 +316,6 @@ pub const MAX_VERTICES: usize = 10_000;
 /// and the control `theta = atan2(-V_vy, -V_vx)` turns away from them before the vehicle's inertia
 /// carries it in. The margin keeps the vehicle clear of the real boundary where the network's
 /// value is only approximately right.
-///
-/// With `braking`, the distance is the state's *clearance*
-/// `h_j(s) = sd_j(p) - max(0, -v . grad sd_j(p))^2 / (2 a)`: what is left of it after braking
-/// from the approach speed at the thrust `a` (the set `h < 0` is, up to the field and friction,
-/// the states from which a collision cannot be avoided), so the penalty also depends on the
-/// velocity and reaches the control `theta` directly.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Avoidance {
@@ -331,45 +325,19 @@ pub struct Avoidance {
     pub margin: f64,
     /// Smoothing length `eps` (m) of the penalty's edge.
     pub smoothing: f64,
-    /// Whether the distance is reduced by the braking distance of the approach speed.
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
-    pub braking: bool,
 }
 
 impl Default for Avoidance {
     fn default() -> Self {
         Avoidance {
-            weight: 2.0,
+            weight: 3.0,
             margin: 0.25,
             smoothing: 0.1,
-            braking: false,
         }
     }
 }
 
 impl Avoidance {
-    /// The clearance `h(s)` of `state` from `obstacle` for thrust `thrust` (see the type's
-    /// docs; the signed distance itself without braking).
-    pub fn clearance(&self, obstacle: &Obstacle, state: &[f64; 4], thrust: f64) -> f64 {
-        let (sd, g) = obstacle.signed_distance_and_gradient([state[0], state[1]]);
-        if !self.braking {
-            return sd;
-        }
-        let approach = (-(state[2] * g[0] + state[3] * g[1])).max(0.0);
-        sd - approach * approach / (2.0 * thrust)
-    }
-
-    /// `L_obs(s) = w sum_j sigma((m - h_j(s)) / eps)` for a state `(x, y, vx, vy)`.
-    pub fn state_penalty(&self, obstacles: &[Obstacle], state: &[f64; 4], thrust: f64) -> f64 {
-        obstacles
-            .iter()
-            .map(|o| {
-                let z = (self.margin - self.clearance(o, state, thrust)) / self.smoothing;
-                self.weight / (1.0 + (-z).exp())
-            })
-            .sum()
-    }
-
     /// `(L_obs(p), grad L_obs(p))`, with
     /// `grad L_obs = -w / eps sum_j sigma'(z_j) grad sd_j`, `sigma' = sigma (1 - sigma)`.
     pub fn penalty_and_gradient(&self, obstacles: &[Obstacle], p: Point) -> (f64, Point) {
@@ -513,7 +481,6 @@ mod tests {
             weight: 3.0,
             margin: 0.3,
             smoothing: 0.2,
-            braking: false,
         };
         let obstacles = [l, c];
         for p in points {
@@ -535,25 +502,6 @@ mod tests {
         assert!((av.penalty(&one, [1.3, 0.0]) - 1.5).abs() < 1e-15);
         // 0.4 m further out: z = -2, w / (1 + e^2) = 3 / 8.38905609893065 = 0.357608...
         assert!((av.penalty(&one, [1.7, 0.0]) - 3.0 / (1.0 + 2f64.exp())).abs() < 1e-12);
-        // The state penalty without braking is the position's; with braking, at (1.7, 0)
-        // moving in at 0.8 m/s with thrust 2: h = 0.7 - 0.64 / 4 = 0.54, z = (0.3 - 0.54) / 0.2
-        // = -1.2; moving out (or sideways) the clearance is the distance.
-        assert_eq!(
-            av.state_penalty(&one, &[1.7, 0.0, -0.8, 0.0], 2.0),
-            av.penalty(&one, [1.7, 0.0])
-        );
-        let br = Avoidance {
-            braking: true,
-            ..av
-        };
-        assert!((br.clearance(&one[0], &[1.7, 0.0, -0.8, 0.3], 2.0) - 0.54).abs() < 1e-12);
-        assert!(
-            (br.state_penalty(&one, &[1.7, 0.0, -0.8, 0.0], 2.0) - 3.0 / (1.0 + 1.2f64.exp()))
-                .abs()
-                < 1e-12
-        );
-        assert_eq!(br.clearance(&one[0], &[1.7, 0.0, 0.8, 0.0], 2.0), 0.7);
-        assert!((br.clearance(&one[0], &[1.7, 0.0, 0.0, 5.0], 2.0) - 0.7).abs() < 1e-15);
     }
 
     /// Segments that keep out, graze, touch and cross, with the contact parameter by hand.

@@ -125,7 +125,7 @@ impl SurrogateProblem {
         } else {
             l + self
                 .avoidance
-                .state_penalty(&self.obstacles, state, self.dynamics.thrust)
+                .penalty(&self.obstacles, [state[0], state[1]])
         }
     }
 

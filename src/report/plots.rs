@@ -546,7 +546,7 @@ pub fn value_figure(
                 .map_err(e2s)?;
             scene.draw(&mut chart, false)?;
         }
-        colorbar(&bar, lo, hi, "V(t, x, y, 0, 0)")
+        colorbar(&bar, lo, hi, "V(t, x, y, 0, 0) (s of cost)")
     })
 }
 
