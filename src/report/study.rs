@@ -332,7 +332,7 @@ impl Report<'_> {
         );
         let source = if self.trained {
             format!(
-                "trained here with the `{}` preset laid under `{}`, seed {}; model `{}`",
+                "trained here: the `{}` preset with `{}` laid over it, seed {}; model `{}`",
                 self.opts.preset.as_str(),
                 self.opts
                     .config
