@@ -194,12 +194,11 @@ impl Comparison {
     pub fn new(J_dgm: Vec<f64>, J_baseline: Vec<f64>) -> Self {
         let n = J_dgm.len().max(1) as f64;
         let mean = |v: &[f64]| v.iter().sum::<f64>() / n;
-        let diffs: Vec<f64> = J_dgm.iter().zip(&J_baseline).map(|(a, b)| a - b).collect();
-        Comparison {
+        let mut c = Comparison {
             mean_J_dgm: mean(&J_dgm),
             mean_J_baseline: mean(&J_baseline),
-            e: mean(&diffs),
-            improvement_proportion: diffs.iter().filter(|d| **d <= 0.0).count() as f64 / n,
+            e: 0.0,
+            improvement_proportion: 0.0,
             J_dgm,
             J_baseline,
             mean_J_optimal: None,
@@ -210,7 +209,18 @@ impl Comparison {
             relative_gap_baseline: None,
             gap_closed_dgm: None,
             lower_bound_violations: None,
-        }
+        };
+        let diffs = c.differences();
+        c.e = mean(&diffs);
+        c.improvement_proportion = diffs.iter().filter(|d| **d <= 0.0).count() as f64 / n;
+        c
+    }
+
+    /// Per-state differences `J_dgm - J_baseline` (eq. 18; negative: DGM better).
+    pub fn differences(&self) -> Vec<f64> {
+        (self.J_dgm.iter().zip(&self.J_baseline))
+            .map(|(a, b)| a - b)
+            .collect()
     }
 
     /// Adds the optimum's statistics.

@@ -30,7 +30,7 @@ use crate::control::evaluate::{
     Evaluation, EvaluationRun, Protocol, reach_time, simpson_weights, surrogate_cost,
 };
 use crate::control::policy::Policy;
-use crate::control::simulate::{Trajectory, step_or_contact};
+use crate::control::simulate::{Trajectory, simulate_controls, simulate_controls_among};
 use crate::model::obstacle::{Obstacle, Point};
 use crate::model::vehicle::{Dynamics, State};
 use argmin::core::{CostFunction, Executor, Gradient, State as _};
@@ -283,47 +283,6 @@ impl Default for OptimiserSettings {
     }
 }
 
-/// The open-loop Euler trajectory of `controls` from `initial`, without obstacles (what the
-/// adjoint differentiates).
-pub fn simulate_controls(
-    initial: &State,
-    controls: &[f64],
-    dynamics: &Dynamics,
-    dt: f64,
-) -> Vec<State> {
-    crate::control::simulate::simulate_controls(initial, controls, dynamics, dt)
-}
-
-/// The trajectory of `controls` from `initial` as `evaluate` simulates it: stopped at the
-/// first contact with an obstacle.
-pub fn traj(
-    initial: &State,
-    controls: &[f64],
-    dynamics: &Dynamics,
-    obstacles: &[Obstacle],
-    dt: f64,
-) -> Trajectory {
-    let mut states = Vec::with_capacity(controls.len() + 1);
-    let mut s = *initial;
-    states.push(s);
-    let mut collision = None;
-    for (k, &u) in controls.iter().enumerate() {
-        if collision.is_none() {
-            let (next, hit) = step_or_contact(obstacles, &s, dynamics.euler_step(&s, u, dt));
-            s = next;
-            if hit {
-                collision = Some(k);
-            }
-        }
-        states.push(s);
-    }
-    Trajectory {
-        states,
-        controls: controls.to_vec(),
-        collision,
-    }
-}
-
 /// The optimum of both problems for one state, from the given starting control sequences.
 pub fn optimise_state(
     initial: &State,
@@ -339,7 +298,7 @@ pub fn optimise_state(
     let barrier = Barrier::of(protocol);
     let score = |u: &[f64]| {
         surrogate_cost(
-            &traj(initial, u, dynamics, obstacles, dt),
+            &simulate_controls_among(initial, u, dynamics, obstacles, dt),
             &protocol.cost,
             target,
             grid,
@@ -373,7 +332,7 @@ pub fn optimise_state(
     // before any collision.
     let r2 = protocol.radius * protocol.radius;
     let reach_steps = |u: &[f64]| -> Option<usize> {
-        let t = traj(initial, u, dynamics, obstacles, dt);
+        let t = simulate_controls_among(initial, u, dynamics, obstacles, dt);
         let stop = t.contact_index().unwrap_or(usize::MAX);
         t.states[1..]
             .iter()
@@ -434,7 +393,7 @@ pub fn optimise_state(
                 }
             }
             let t = reach_time(
-                &traj(initial, &hu, dynamics, obstacles, dt),
+                &simulate_controls_among(initial, &hu, dynamics, obstacles, dt),
                 target,
                 protocol.radius,
                 &crate::control::simulate::TimeGrid {
@@ -445,7 +404,7 @@ pub fn optimise_state(
             (hu, t)
         }
     };
-    let best = traj(initial, &surrogate_controls, dynamics, obstacles, dt);
+    let best = simulate_controls_among(initial, &surrogate_controls, dynamics, obstacles, dt);
     let surrogate_reach_time =
         crate::control::evaluate::reach_time(&best, target, protocol.radius, grid);
     StateOptimum {
@@ -574,7 +533,7 @@ impl ViaPoint {
             controls.push(u);
             s = protocol.dynamics.euler_step(&s, u, protocol.grid.dt);
         }
-        let t = traj(
+        let t = simulate_controls_among(
             initial,
             &controls,
             &protocol.dynamics,
@@ -583,6 +542,28 @@ impl ViaPoint {
         );
         (controls, t)
     }
+}
+
+/// The surrogate-optimal trajectories of `per_state` (from `initial`, in order) as `evaluate`
+/// simulates them, stopped at a collision.
+pub fn surrogate_trajectories(
+    per_state: &[StateOptimum],
+    initial: &[State],
+    protocol: &Protocol,
+) -> Vec<Trajectory> {
+    per_state
+        .iter()
+        .zip(initial)
+        .map(|(o, s)| {
+            simulate_controls_among(
+                s,
+                &o.surrogate_controls,
+                &protocol.dynamics,
+                &protocol.obstacles,
+                protocol.grid.dt,
+            )
+        })
+        .collect()
 }
 
 impl Optimum {
@@ -776,7 +757,7 @@ mod tests {
             // The reach time of the surrogate-optimal controls, recomputed independently, is
             // what the optimum records, and the minimum reach time is no later.
             let t = crate::control::evaluate::reach_time(
-                &traj(
+                &simulate_controls_among(
                     &states[i],
                     &o[i].surrogate_controls,
                     &protocol.dynamics,
@@ -814,7 +795,7 @@ mod tests {
         let base = crate::control::evaluate::evaluate(&s, &walled, &walled.baseline());
         assert_eq!(base.evaluation.collisions.baseline, 1);
         for u in [&b[0].surrogate_controls, &b[0].reach_controls] {
-            let t = traj(&s[0], u, &walled.dynamics, &walled.obstacles, 0.01);
+            let t = simulate_controls_among(&s[0], u, &walled.dynamics, &walled.obstacles, 0.01);
             assert_eq!(t.collision, None);
         }
         assert!(

@@ -147,9 +147,6 @@ impl DgmPolicy {
         let n = &self.normalisation;
         let f = n.value / n.scale[3];
         let lanes = self.lanes.get_or_init(|| LaneNet::new(&self.net));
-        if *n == Normalisation::IDENTITY {
-            return lanes.velocity_gradients(states, time);
-        }
         let z: Vec<State> = states
             .iter()
             .map(|s| self.network_input(s, time).0)

@@ -165,7 +165,38 @@ fn rollout_chunk(
     trajs
 }
 
-/// Simulates one open-loop control sequence from `initial` (used by the optimiser and tests).
+/// The trajectory of the open-loop `controls` from `initial` as [`rollout`] simulates it among
+/// `obstacles`: stopped at the first contact (see [`Trajectory::collision`]).
+pub fn simulate_controls_among(
+    initial: &State,
+    controls: &[f64],
+    dynamics: &Dynamics,
+    obstacles: &[Obstacle],
+    dt: f64,
+) -> Trajectory {
+    let mut states = Vec::with_capacity(controls.len() + 1);
+    let mut s = *initial;
+    states.push(s);
+    let mut collision = None;
+    for (k, &u) in controls.iter().enumerate() {
+        if collision.is_none() {
+            let (next, hit) = step_or_contact(obstacles, &s, dynamics.euler_step(&s, u, dt));
+            s = next;
+            if hit {
+                collision = Some(k);
+            }
+        }
+        states.push(s);
+    }
+    Trajectory {
+        states,
+        controls: controls.to_vec(),
+        collision,
+    }
+}
+
+/// Simulates one open-loop control sequence from `initial`, without obstacles (what the
+/// optimiser's adjoint differentiates; used by tests).
 pub fn simulate_controls(
     initial: &State,
     controls: &[f64],

@@ -159,7 +159,7 @@ impl SurrogateProblem {
     /// `g = dV/d(t, x, y, vx, vy)`: returns the direction `d = (1, vx, vy, p_x - kf vx, p_y - kf vy)`
     /// and the constant `c = L(s) + L_obs(s)` (the thrust `a` is `self.dynamics.thrust`). The
     /// training engine uses this form, in the network's units
-    /// ([`crate::net::Normalisation::residual_coefficients`]).
+    /// ([`crate::net::Normalisation::residual_direction`]).
     pub fn residual_coefficients(&self, state: &State) -> ([f64; 5], f64) {
         let f = self.dynamics.drift(state);
         ([1.0, f[0], f[1], f[2], f[3]], self.running_cost(state))

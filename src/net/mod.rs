@@ -83,7 +83,8 @@ impl Output {
 /// By the chain rule `dV/dX_i = (value / scale_i) dN/dz_i`, so the HJB residual
 /// `r = sum_i d_i dV/dX_i - a |dV/dv| + c` is, in the network's gradient `g = dN/dz`,
 /// `r = sum_i d'_i g_i - a' |g_v| + c` with `d'_i = value d_i / scale_i` and
-/// `a' = value a / scale_v` ([`Normalisation::residual_coefficients`]).
+/// `a' = value a / scale_v` ([`Normalisation::residual_direction`],
+/// [`Normalisation::residual_thrust`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Normalisation {
     /// Subtracted from `X = (t, x, y, vx, vy)`.
@@ -132,13 +133,15 @@ impl Normalisation {
         )
     }
 
-    /// The residual's direction `d'` and thrust `a'` in the network's units (see the type's
-    /// docs) from those in the problem's, `d` and `a`.
-    pub fn residual_coefficients(&self, d: &[f64; INPUTS], thrust: f64) -> ([f64; INPUTS], f64) {
-        (
-            std::array::from_fn(|i| self.value * d[i] / self.scale[i]),
-            self.value * thrust / self.scale[3],
-        )
+    /// The residual's direction in the network's units, `d'_i = value d_i / scale_i` (see the
+    /// type's docs), from the problem's `d`.
+    pub fn residual_direction(&self, d: &[f64; INPUTS]) -> [f64; INPUTS] {
+        std::array::from_fn(|i| self.value * d[i] / self.scale[i])
+    }
+
+    /// The thrust in the network's units, `a' = value a / scale_v`, from the problem's `a`.
+    pub fn residual_thrust(&self, thrust: f64) -> f64 {
+        self.value * thrust / self.scale[3]
     }
 
     /// The horizon in the network's time unit (for [`Output::TimeToGo`]).

@@ -15,8 +15,7 @@ use crate::train::checkpoint;
 use crate::train::{RunDir, RunOptions, extend_dir, train_to_dir};
 use crate::{Error, Result};
 use plots::{LossCurve, TrajectorySet};
-use plotters::style::RGBColor;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -76,48 +75,21 @@ pub struct ReproduceOptions {
     pub no_optimal: bool,
 }
 
-/// 100 initial states drawn as the paper describes (x, y in [-8, 8] m, vx, vy in [-2, 2] m/s).
+/// Initial states drawn as the paper describes (x, y in [-8, 8] m, vx, vy in [-2, 2] m/s).
 pub fn paper_initial_states(n: usize, seed: u64) -> Vec<State> {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    (0..n)
-        .map(|_| {
-            [
-                rng.gen_range(-8.0..8.0),
-                rng.gen_range(-8.0..8.0),
-                rng.gen_range(-2.0..2.0),
-                rng.gen_range(-2.0..2.0),
-            ]
-        })
-        .collect()
+    problem_initial_states(
+        &Config::preset(Preset::Paper, DisturbanceName::Swirl),
+        n,
+        seed,
+    )
+    .expect("the paper's problem has no obstacles")
 }
 
-/// As [`paper_initial_states`], in the units of `config`'s problem (lengths `L`, speeds `V`
-/// of its [`crate::model::scales::Scales`]) around its target, each drawn again while it lies
-/// inside an obstacle (at most 1000 times, then an error: the obstacles cover that area).
+/// As [`paper_initial_states`], in the units of `config`'s problem around its target, outside
+/// its obstacles ([`crate::train::sampling::evaluation_states`] from a ChaCha8 stream of `seed`).
 pub fn problem_initial_states(config: &Config, n: usize, seed: u64) -> Result<Vec<State>> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let sc = config.scales();
-    let t = config.problem.target;
-    let obstacles = &config.problem.obstacles;
-    (0..n)
-        .map(|_| {
-            for _ in 0..1000 {
-                let s = [
-                    t[0] + sc.length * rng.gen_range(-8.0..8.0),
-                    t[1] + sc.length * rng.gen_range(-8.0..8.0),
-                    sc.speed * rng.gen_range(-2.0..2.0),
-                    sc.speed * rng.gen_range(-2.0..2.0),
-                ];
-                if crate::model::obstacle::containing(obstacles, [s[0], s[1]]).is_none() {
-                    return Ok(s);
-                }
-            }
-            Err(Error::invalid(
-                "problem.obstacles",
-                "cover the area the states are drawn from (within 8 L of the target)",
-            ))
-        })
-        .collect()
+    crate::train::sampling::evaluation_states(config, n, &mut rng)
 }
 
 struct Entry {
@@ -274,19 +246,8 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                 });
             }
             run.evaluation = ev;
-            optimal_trajectories = per_state
-                .iter()
-                .zip(&states)
-                .map(|(o, s)| {
-                    crate::control::optimal::traj(
-                        s,
-                        &o.surrogate_controls,
-                        &dynamics,
-                        &protocol.obstacles,
-                        protocol.grid.dt,
-                    )
-                })
-                .collect();
+            optimal_trajectories =
+                crate::control::optimal::surrogate_trajectories(&per_state, &states, &protocol);
             optimal_seconds = Some(to.elapsed().as_secs_f64());
         }
         let mut figures = Vec::new();
@@ -308,25 +269,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             &figdir.join(format!("control_{name}")),
         )?);
         let k = states.len().min(8);
-        let mut sets = vec![
-            TrajectorySet {
-                label: "DGM".into(),
-                color: RGBColor(210, 30, 30),
-                trajectories: &run.policy[..k],
-            },
-            TrajectorySet {
-                label: "baseline".into(),
-                color: RGBColor(30, 60, 210),
-                trajectories: &run.baseline[..k],
-            },
-        ];
-        if !optimal_trajectories.is_empty() {
-            sets.push(TrajectorySet {
-                label: "optimal (surrogate)".into(),
-                color: RGBColor(20, 150, 60),
-                trajectories: &optimal_trajectories[..k],
-            });
-        }
+        let sets = TrajectorySet::comparison(&run.policy, &run.baseline, &optimal_trajectories, k);
         figures.extend(plots::trajectory_figure(
             &dynamics.disturbance,
             &sets,
@@ -334,22 +277,15 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             &format!("Trajectories, {name} (first {k} initial states)"),
             &figdir.join(format!("trajectories_{name}")),
         )?);
-        let diffs = |c: &crate::control::evaluate::Comparison| {
-            c.J_dgm
-                .iter()
-                .zip(&c.J_baseline)
-                .map(|(a, b)| a - b)
-                .collect::<Vec<_>>()
-        };
         figures.extend(plots::histogram_figure(
             &[
                 (
                     format!("{name}: surrogate cost"),
-                    diffs(&run.evaluation.surrogate),
+                    run.evaluation.surrogate.differences(),
                 ),
                 (
                     format!("{name}: reach time (s)"),
-                    diffs(&run.evaluation.original),
+                    run.evaluation.original.differences(),
                 ),
             ],
             &figdir.join(format!("differences_{name}")),

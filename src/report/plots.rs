@@ -680,6 +680,38 @@ pub struct TrajectorySet<'a> {
     pub trajectories: &'a [Trajectory],
 }
 
+impl<'a> TrajectorySet<'a> {
+    /// The sets of a study's trajectory figure: the first `k` trajectories of the DGM policy
+    /// (red), of the baseline (blue) and, when given, of the surrogate optimum (green).
+    pub fn comparison(
+        policy: &'a [Trajectory],
+        baseline: &'a [Trajectory],
+        optimal: &'a [Trajectory],
+        k: usize,
+    ) -> Vec<Self> {
+        let mut sets = vec![
+            TrajectorySet {
+                label: "DGM".into(),
+                color: RGBColor(210, 30, 30),
+                trajectories: &policy[..k],
+            },
+            TrajectorySet {
+                label: "baseline".into(),
+                color: RGBColor(30, 60, 210),
+                trajectories: &baseline[..k],
+            },
+        ];
+        if !optimal.is_empty() {
+            sets.push(TrajectorySet {
+                label: "optimal (surrogate)".into(),
+                color: RGBColor(20, 150, 60),
+                trajectories: &optimal[..k],
+            });
+        }
+        sets
+    }
+}
+
 /// Figure 5: trajectories over the disturbance's vector field, with the target disc and the
 /// obstacles; a cross marks where a trajectory collided.
 pub fn trajectory_figure(

@@ -5,17 +5,16 @@
 use super::plots::{self, Scene, TrajectorySet};
 use crate::config::{Config, Overrides, Preset};
 use crate::control::evaluate::{
-    Comparison, EvaluationRun, Protocol, evaluate, outside_domain_warning, per_state_csv,
+    EvaluationRun, Protocol, evaluate, outside_domain_warning, per_state_csv,
     read_initial_states_with_lines,
 };
-use crate::control::optimal::{add_optimum, traj};
+use crate::control::optimal::{add_optimum, surrogate_trajectories};
 use crate::fsutil::write_atomic;
 use crate::model::disturbance::DisturbanceName;
 use crate::model::obstacle::Obstacle;
 use crate::train::checkpoint::load_model;
 use crate::train::{RunDir, RunOptions, extend_dir, train_to_dir};
 use crate::{Error, Result};
-use plotters::style::RGBColor;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -142,19 +141,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
                 .sum::<f64>()
                 / per_state.len().max(1) as f64,
         );
-        optimal = per_state
-            .iter()
-            .zip(&states)
-            .map(|(o, s)| {
-                traj(
-                    s,
-                    &o.surrogate_controls,
-                    &protocol.dynamics,
-                    &protocol.obstacles,
-                    protocol.grid.dt,
-                )
-            })
-            .collect();
+        optimal = surrogate_trajectories(&per_state, &states, &protocol);
         optimal_seconds = Some(t.elapsed().as_secs_f64());
     }
     let figures = draw(
@@ -207,25 +194,7 @@ fn draw(
     let horizon = protocol.grid.horizon;
     let mut figures = Vec::new();
     let k = states.len().min(12);
-    let mut sets = vec![
-        TrajectorySet {
-            label: "DGM".into(),
-            color: RGBColor(210, 30, 30),
-            trajectories: &run.policy[..k],
-        },
-        TrajectorySet {
-            label: "baseline".into(),
-            color: RGBColor(30, 60, 210),
-            trajectories: &run.baseline[..k],
-        },
-    ];
-    if !optimal.is_empty() {
-        sets.push(TrajectorySet {
-            label: "optimal (surrogate)".into(),
-            color: RGBColor(20, 150, 60),
-            trajectories: &optimal[..k],
-        });
-    }
+    let sets = TrajectorySet::comparison(&run.policy, &run.baseline, optimal, k);
     let [png, _] = plots::trajectory_figure(
         &protocol.dynamics.disturbance,
         &sets,
@@ -263,17 +232,16 @@ fn draw(
         "DGM control direction at rest (grey: the baseline's)".into(),
         png,
     ));
-    let diffs = |c: &Comparison| -> Vec<f64> {
-        c.J_dgm
-            .iter()
-            .zip(&c.J_baseline)
-            .map(|(a, b)| a - b)
-            .collect()
-    };
     let [png, _] = plots::histogram_figure(
         &[
-            ("surrogate cost".into(), diffs(&run.evaluation.surrogate)),
-            ("reach time (s)".into(), diffs(&run.evaluation.original)),
+            (
+                "surrogate cost".into(),
+                run.evaluation.surrogate.differences(),
+            ),
+            (
+                "reach time (s)".into(),
+                run.evaluation.original.differences(),
+            ),
         ],
         &dir.join("differences"),
     )?;
@@ -515,12 +483,4 @@ impl Report<'_> {
         let _ = writeln!(r, "## Settings\n\n```toml\n{}```", c.to_toml());
         r
     }
-}
-
-/// The model file of a finished study's training run (for tests and scripts).
-pub fn trained_model(out: &Path) -> PathBuf {
-    RunDir {
-        dir: out.join("train"),
-    }
-    .model()
 }

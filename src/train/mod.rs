@@ -180,7 +180,7 @@ impl<T: Real> Trainer<T> {
                     &self.config,
                     self.config.seed,
                     r,
-                );
+                )?;
                 pool = Some((r, points));
                 // The batch in use was drawn from the previous pool.
                 current = None;

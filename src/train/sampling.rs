@@ -172,9 +172,7 @@ impl Sampler {
     ) -> (InteriorBatch<T>, TerminalBatch<T>) {
         let (ip, tp) = self.points(batch, pool);
         let norm = &self.normalisation;
-        let thrust = norm
-            .residual_coefficients(&[0.0; 5], self.problem.dynamics.thrust)
-            .1;
+        let thrust = norm.residual_thrust(self.problem.dynamics.thrust);
         let mut ib = InteriorBatch {
             x: Vec::with_capacity(ip.len() * 5),
             d: Vec::with_capacity(ip.len() * 5),
@@ -184,7 +182,7 @@ impl Sampler {
         for p in &ip {
             let s = [p[1], p[2], p[3], p[4]];
             let (d, c) = self.problem.residual_coefficients(&s);
-            let (d, _) = norm.residual_coefficients(&d, 0.0);
+            let d = norm.residual_direction(&d);
             ib.x.extend(norm.input(&s, p[0]).map(T::of));
             ib.d.extend(d.iter().map(|v| T::of(*v)));
             ib.c.push(T::of(c));
@@ -201,6 +199,40 @@ impl Sampler {
         }
         (ib, tb)
     }
+}
+
+/// `n` states drawn as the paper's evaluation states are, in the units of `config`'s problem
+/// ([`Scales`]) around its target: `x - x_T, y - y_T ~ U[-8 L, 8 L]`, `vx, vy ~ U[-2 V, 2 V]`
+/// (in this order from `rng`), each drawn again while it lies inside an obstacle (at most 1000
+/// times, then an error: the obstacles cover that area). For the paper's problem these are
+/// exactly `x, y ~ U[-8, 8]`, `vx, vy ~ U[-2, 2]`.
+pub fn evaluation_states(
+    config: &Config,
+    n: usize,
+    rng: &mut ChaCha8Rng,
+) -> crate::Result<Vec<[f64; 4]>> {
+    let sc = config.scales();
+    let t = config.problem.target;
+    let obstacles = &config.problem.obstacles;
+    (0..n)
+        .map(|_| {
+            for _ in 0..1000 {
+                let s = [
+                    t[0] + sc.length * rng.gen_range(-8.0..8.0),
+                    t[1] + sc.length * rng.gen_range(-8.0..8.0),
+                    sc.speed * rng.gen_range(-2.0..2.0),
+                    sc.speed * rng.gen_range(-2.0..2.0),
+                ];
+                if crate::model::obstacle::containing(obstacles, [s[0], s[1]]).is_none() {
+                    return Ok(s);
+                }
+            }
+            Err(crate::Error::invalid(
+                "problem.obstacles",
+                "cover the area the states are drawn from (within 8 L of the target)",
+            ))
+        })
+        .collect()
 }
 
 /// Half-widths of the uniform jitter of on-policy points in the problem's units
@@ -220,28 +252,11 @@ pub fn trajectory_pool(
     config: &Config,
     seed: u64,
     refresh: u64,
-) -> Vec<Point> {
+) -> crate::Result<Vec<Point>> {
     use crate::control::evaluate::Protocol;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7A0_0000_0000_0000);
     rng.set_stream(refresh + 1);
-    let sc = config.scales();
-    let target = config.problem.target;
-    let obstacles = &config.problem.obstacles;
-    let starts: Vec<[f64; 4]> = (0..config.sampling.trajectory_starts)
-        .map(|_| {
-            loop {
-                let s = [
-                    target[0] + sc.length * rng.gen_range(-8.0..8.0),
-                    target[1] + sc.length * rng.gen_range(-8.0..8.0),
-                    sc.speed * rng.gen_range(-2.0..2.0),
-                    sc.speed * rng.gen_range(-2.0..2.0),
-                ];
-                if crate::model::obstacle::containing(obstacles, [s[0], s[1]]).is_none() {
-                    break s;
-                }
-            }
-        })
-        .collect();
+    let starts = evaluation_states(config, config.sampling.trajectory_starts, &mut rng)?;
     let policy = crate::control::policy::DgmPolicy::normalised(
         net.clone(),
         "on-policy",
@@ -249,7 +264,7 @@ pub fn trajectory_pool(
     );
     let protocol = Protocol::of(config);
     let nodes = protocol.grid.nodes();
-    protocol
+    Ok(protocol
         .rollout(&starts, &policy)
         .iter()
         .flat_map(|tr| {
@@ -261,7 +276,7 @@ pub fn trajectory_pool(
                 .zip(&nodes)
                 .map(|(s, t)| [*t, s[0], s[1], s[2], s[3]])
         })
-        .collect()
+        .collect())
 }
 
 #[cfg(test)]
@@ -377,10 +392,10 @@ mod tests {
         cfg.sampling.trajectory_starts = 5;
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let net = crate::net::DgmNet::<f64>::glorot(cfg.network, &mut rng);
-        let pool = trajectory_pool(&net, &cfg, 3, 0);
+        let pool = trajectory_pool(&net, &cfg, 3, 0).unwrap();
         assert_eq!(pool.len(), 5 * 1001);
-        assert_eq!(pool, trajectory_pool(&net, &cfg, 3, 0));
-        assert_ne!(pool, trajectory_pool(&net, &cfg, 3, 1));
+        assert_eq!(pool, trajectory_pool(&net, &cfg, 3, 0).unwrap());
+        assert_ne!(pool, trajectory_pool(&net, &cfg, 3, 1).unwrap());
         for tr in pool.chunks(1001) {
             assert_eq!(tr[0][0], 1e-10);
             assert!(tr[0][1..3].iter().all(|v| v.abs() <= 8.0));

@@ -7,7 +7,7 @@ use super::*;
 /// Interior (collocation) points with the coefficients of their HJB residual
 /// `r = g . d - a |(g_3, g_4)| + c` in the network's units (see
 /// [`crate::model::problem::SurrogateProblem::residual_coefficients`] and
-/// [`crate::net::Normalisation::residual_coefficients`]).
+/// [`crate::net::Normalisation::residual_direction`]).
 #[derive(Debug, Clone)]
 pub struct InteriorBatch<T> {
     /// Inputs `(t, x, y, vx, vy)`, `n x 5`.
