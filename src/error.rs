@@ -52,6 +52,18 @@ pub enum Error {
         /// The checkpoint left in place.
         checkpoint: String,
     },
+    /// Training was interrupted (Ctrl-C in the Python bindings) after `step` steps.
+    #[error(
+        "training interrupted after step {step}; the checkpoint of that step is in {}: continue with `auv-dgm train --resume {}` (or `auv_dgm.resume` in Python)",
+        dir.display(),
+        dir.display()
+    )]
+    Interrupted {
+        /// The steps done.
+        step: u64,
+        /// The run directory, resumable.
+        dir: PathBuf,
+    },
     /// A value given to the library is out of its valid range.
     #[error("invalid {what}: {message}")]
     Invalid {

@@ -102,6 +102,7 @@ fn run(command: Command) -> Result<()> {
             let options = RunOptions {
                 progress: !quiet,
                 force,
+                interrupt: None,
             };
             // The run rewrites its own files: none of them may be the --config read.
             if let (Some(c), Some(dir)) = (&config, resume.as_ref().or(out.as_ref())) {

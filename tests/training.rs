@@ -347,3 +347,56 @@ fn run_directories_are_owned_restored_and_resumable() {
     let log = std::fs::read_to_string(d.join("losses.csv")).unwrap();
     assert_eq!(log.lines().count(), 1 + 3, "{log}");
 }
+
+/// An interrupt (the Python bindings' Ctrl-C) stops the run before its next step with a
+/// checkpoint of the steps done and [`auv_dgm::Error::Interrupted`]; resuming gives the
+/// uninterrupted run's network. Stopping in the middle: an observer that raises the flag after
+/// step 7 stops the trainer there.
+#[test]
+fn an_interrupted_run_keeps_a_checkpoint_and_resumes_to_the_same_network() {
+    use auv_dgm::train::{Observer, StepReport, StopReason, Trainer};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let cfg = tiny(Precision::F64);
+    let a = common::temp_dir("interrupt_full");
+    let b = common::temp_dir("interrupt_split");
+    train_to_dir(&cfg.validated().unwrap(), &a, RunOptions::default()).unwrap();
+    let flag = Arc::new(AtomicBool::new(true));
+    let options = RunOptions {
+        interrupt: Some(flag.clone()),
+        ..RunOptions::default()
+    };
+    let err = train_to_dir(&cfg.validated().unwrap(), &b, options).unwrap_err();
+    assert!(
+        matches!(err, auv_dgm::Error::Interrupted { step: 0, .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("--resume"), "{err}");
+    assert_eq!(
+        checkpoint::load(&b.join("checkpoint.safetensors"))
+            .unwrap()
+            .info
+            .step,
+        0
+    );
+    resume_dir(&b, None, None, RunOptions::default()).unwrap();
+    let ma = checkpoint::load(&a.join("model.safetensors")).unwrap();
+    let mb = checkpoint::load(&b.join("model.safetensors")).unwrap();
+    assert_eq!(ma.net.params, mb.net.params);
+
+    struct TripAt(u64, Arc<AtomicBool>);
+    impl Observer<f64> for TripAt {
+        fn on_step(&mut self, r: &StepReport<'_, f64>) -> auv_dgm::Result<()> {
+            if r.step == self.0 {
+                self.1.store(true, Ordering::Relaxed);
+            }
+            Ok(())
+        }
+    }
+    let flag = Arc::new(AtomicBool::new(false));
+    let mut trip = TripAt(7, flag.clone());
+    let mut trainer = Trainer::<f64>::new(cfg.validated().unwrap());
+    let r = trainer.run_until(&mut [&mut trip], Some(&flag)).unwrap();
+    assert_eq!(r.stop, StopReason::Interrupted { step: 7 });
+    assert_eq!(r.steps, 7);
+}

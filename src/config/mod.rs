@@ -202,13 +202,28 @@ impl Config {
     /// set is carried over into the new units first ([`Config::rescaled`]): a preset's recipe,
     /// written for the paper's problem, is the same recipe for the same problem in other units.
     pub fn assemble(base: &Config, file: Option<&Path>, overrides: Overrides) -> Result<Validated> {
-        let mut cfg = match file {
+        match file {
             Some(path) => {
                 let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-                Self::merge_str(base, &text, path)?
+                Self::assemble_text(base, Some((&text, path)), overrides)
             }
+            None => Self::assemble_text(base, None, overrides),
+        }
+    }
+
+    /// [`Config::assemble`] with the file's text given (`text`, and `origin`, the name its
+    /// errors give): for configurations that are not files, such as the Python bindings'
+    /// strings and dictionaries.
+    pub fn assemble_text(
+        base: &Config,
+        file: Option<(&str, &Path)>,
+        overrides: Overrides,
+    ) -> Result<Validated> {
+        let mut cfg = match file {
+            Some((text, path)) => Self::merge_str(base, text, path)?,
             None => base.clone(),
         };
+        let file = file.map(|(_, path)| path);
         if let Some(s) = overrides.steps {
             cfg.training.steps = s;
         }

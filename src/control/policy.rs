@@ -113,28 +113,62 @@ impl DgmPolicy {
             .collect()
     }
 
-    /// `(dV/dvx, dV/dvy)` for a batch of states at one time (in parallel for large batches).
-    pub fn velocity_gradients(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
+    /// `V(t_i, s_i)` and its gradient `dV/d(t, x, y, vx, vy)` in the problem's units for a
+    /// batch of states, each at its own time (`times.len() == states.len()`) or all at one
+    /// (`times.len() == 1`), through the f64 query path ([`QueryNet`]; in parallel for large
+    /// batches). By the chain rule through [`Normalisation`],
+    /// `dV/dX_i = (value / scale_i) dN/dz_i` and `V = value N`.
+    ///
+    /// # Panics
+    /// When `times` has neither one entry nor one per state (a caller's bug; the Python
+    /// bindings check the shapes first).
+    pub fn values_and_gradients(
+        &self,
+        states: &[State],
+        times: &[f64],
+    ) -> Vec<(f64, [f64; crate::net::INPUTS])> {
         use rayon::prelude::*;
+        assert!(
+            times.len() == 1 || times.len() == states.len(),
+            "{} times for {} states",
+            times.len(),
+            states.len()
+        );
         let n = &self.normalisation;
-        let f = n.value / n.scale[3];
-        let part = |chunk: &[State]| -> Vec<[f64; 2]> {
+        let f: [f64; crate::net::INPUTS] = std::array::from_fn(|i| n.value / n.scale[i]);
+        let time = |i: usize| if times.len() == 1 { times[0] } else { times[i] };
+        let part = |start: usize, chunk: &[State]| -> Vec<(f64, [f64; crate::net::INPUTS])> {
             let mut ws = self.query.workspace();
             chunk
                 .iter()
-                .map(|s| {
-                    let (z, tz) = self.network_input(s, time);
-                    let (_, g) = self.query.value_and_gradient(&z, tz, &mut ws);
-                    [f * g[3], f * g[4]]
+                .enumerate()
+                .map(|(k, s)| {
+                    let (z, tz) = self.network_input(s, time(start + k));
+                    let (v, g) = self.query.value_and_gradient(&z, tz, &mut ws);
+                    (n.value * v, std::array::from_fn(|i| f[i] * g[i]))
                 })
                 .collect()
         };
         const PARALLEL_FROM: usize = 512;
+        const CHUNK: usize = 256;
         if states.len() < PARALLEL_FROM {
-            part(states)
+            part(0, states)
         } else {
-            states.par_chunks(256).flat_map_iter(part).collect()
+            states
+                .par_chunks(CHUNK)
+                .enumerate()
+                .flat_map_iter(|(c, chunk)| part(c * CHUNK, chunk))
+                .collect()
         }
+    }
+
+    /// `(dV/dvx, dV/dvy)` for a batch of states at one time (the velocity part of
+    /// [`DgmPolicy::values_and_gradients`]).
+    pub fn velocity_gradients(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
+        self.values_and_gradients(states, &[time])
+            .into_iter()
+            .map(|(_, g)| [g[3], g[4]])
+            .collect()
     }
 
     /// `(dV/dvx, dV/dvy)` for a batch of states at one time in f32, with the states on the SIMD
@@ -236,5 +270,54 @@ mod tests {
                 .zip(&fast)
                 .any(|(a, b)| (a[0] - b[0]).abs() > 1e-3 * scale)
         );
+    }
+
+    /// The gradient in the problem's units against central differences of the value (f64,
+    /// a non-trivial normalisation), and per-state times against one time for all.
+    #[test]
+    fn values_and_gradients_match_finite_differences_in_the_problem_units() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let net: DgmNet<f64> =
+            DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
+        let normalisation = Normalisation {
+            offset: [0.0, 1500.0, -700.0, 0.0, 0.0],
+            scale: [100.0, 100.0, 100.0, 1.0, 1.0],
+            value: 100.0,
+        };
+        let policy = DgmPolicy::normalised(net, "DGM", normalisation);
+        let states: Vec<State> = (0..600)
+            .map(|_| {
+                [
+                    1500.0 + rng.gen_range(-500.0..500.0),
+                    -700.0 + rng.gen_range(-500.0..500.0),
+                    rng.gen_range(-1.0..1.0),
+                    rng.gen_range(-1.0..1.0),
+                ]
+            })
+            .collect();
+        let times: Vec<f64> = (0..states.len()).map(|i| 1.7 * i as f64).collect();
+        let each = policy.values_and_gradients(&states, &times);
+        for (i, (s, (v, g))) in states.iter().zip(&each).enumerate().step_by(97) {
+            let x = [times[i], s[0], s[1], s[2], s[3]];
+            let at = |x: [f64; 5]| {
+                policy.values_and_gradients(&[[x[1], x[2], x[3], x[4]]], &[x[0]])[0].0
+            };
+            assert_eq!(at(x), *v);
+            for k in 0..5 {
+                let h = 1e-4 * normalisation.scale[k];
+                let (mut a, mut b) = (x, x);
+                a[k] += h;
+                b[k] -= h;
+                let fd = (at(a) - at(b)) / (2.0 * h);
+                assert!(
+                    (fd - g[k]).abs() < 1e-6 * (1.0 + g[k].abs()) * normalisation.value,
+                    "state {i} input {k}: {fd} against {}",
+                    g[k]
+                );
+            }
+            let one = policy.values_and_gradients(&[*s], &[times[i]])[0];
+            assert_eq!(one, each[i], "a batch and a single query agree bit for bit");
+        }
     }
 }

@@ -147,6 +147,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                 let options = RunOptions {
                     progress: !opts.quiet,
                     force: false,
+                    interrupt: None,
                 };
                 if !opts.quiet {
                     eprintln!(
@@ -157,7 +158,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                 }
                 // Reuse or continue an earlier run of the same configuration, or one that is
                 // its beginning (an earlier, shorter schedule); replace others.
-                let result = if let Some(r) = extend_dir(&run.dir, &cfg, options)? {
+                let result = if let Some(r) = extend_dir(&run.dir, &cfg, options.clone())? {
                     r
                 } else {
                     train_to_dir(

@@ -85,6 +85,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
             let options = RunOptions {
                 progress: !opts.quiet,
                 force: false,
+                interrupt: None,
             };
             if !opts.quiet {
                 eprintln!(
@@ -93,7 +94,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
                     cfg.seed
                 );
             }
-            if extend_dir(&run.dir, &cfg, options)?.is_none() {
+            if extend_dir(&run.dir, &cfg, options.clone())?.is_none() {
                 train_to_dir(
                     &cfg,
                     &run.dir,

@@ -23,6 +23,8 @@ use rand::SeedableRng;
 pub use run_dir::RunDir;
 use run_dir::{RunLock, Stash};
 use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Why a training run stopped.
@@ -37,6 +39,12 @@ pub enum StopReason {
         step: u64,
         /// What was not finite.
         what: String,
+    },
+    /// The run was asked to stop (Ctrl-C in the Python bindings) after `step` steps; a
+    /// checkpoint of that step is written, so the run can be resumed.
+    Interrupted {
+        /// The steps done when it stopped.
+        step: u64,
     },
 }
 
@@ -148,6 +156,16 @@ impl<T: Real> Trainer<T> {
 
     /// Runs until `config.training.steps` steps are done or training diverges.
     pub fn run(&mut self, observers: &mut [&mut dyn Observer<T>]) -> Result<TrainResult> {
+        self.run_until(observers, None)
+    }
+
+    /// [`Trainer::run`], also stopping ([`StopReason::Interrupted`]) before a step when
+    /// `interrupt` is set.
+    pub fn run_until(
+        &mut self,
+        observers: &mut [&mut dyn Observer<T>],
+        interrupt: Option<&AtomicBool>,
+    ) -> Result<TrainResult> {
         let mut sampler = Sampler::of(&self.config);
         let final_gain = sampler.problem.cost.gain;
         let total = self.config.training.steps;
@@ -164,6 +182,10 @@ impl<T: Real> Trainer<T> {
         let mut stop = StopReason::Completed;
         while self.adam.step < total {
             let k = self.adam.step;
+            if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                stop = StopReason::Interrupted { step: k };
+                break;
+            }
             let b = k / every;
             let r = k / refresh_every;
             if on_policy && pool.as_ref().map(|p| p.0) != Some(r) {
@@ -260,12 +282,15 @@ impl<T: Real> Trainer<T> {
 }
 
 /// Options of [`train_to_dir`].
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     /// Show a progress bar on the terminal.
     pub progress: bool,
     /// Replace an existing run in the directory.
     pub force: bool,
+    /// When set during the run, it stops before the next step with a checkpoint of the steps
+    /// done and returns [`Error::Interrupted`] (the run directory stays resumable).
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 /// Trains `config` into `dir` (fresh run), writing model, checkpoints, losses and config.
@@ -447,16 +472,20 @@ fn run_with<T: Real>(
     let mut ckpt = observers::Checkpointer::new(run.clone());
     let mut bar = observers::Progress::new(options.progress, trainer.config.training.steps, start);
     let mut obs: Vec<&mut dyn Observer<T>> = vec![&mut log, &mut ckpt, &mut bar];
-    let result = trainer.run(&mut obs)?;
-    if let StopReason::Diverged { step, what } = &result.stop {
-        return Err(Error::Diverged {
+    let result = trainer.run_until(&mut obs, options.interrupt.as_deref())?;
+    match &result.stop {
+        StopReason::Diverged { step, what } => Err(Error::Diverged {
             step: *step,
             what: what.clone(),
             checkpoint: ckpt.last_written().map_or_else(
                 || "none written yet".to_string(),
                 |s| format!("{} at step {s}", run.checkpoint().display()),
             ),
-        });
+        }),
+        StopReason::Interrupted { step } => Err(Error::Interrupted {
+            step: *step,
+            dir: run.dir.clone(),
+        }),
+        StopReason::Completed => Ok(result),
     }
-    Ok(result)
 }

@@ -119,7 +119,11 @@ impl<T: Real> Observer<T> for Checkpointer {
         Ok(())
     }
     fn on_end(&mut self, r: &StepReport<'_, T>, stop: &StopReason) -> Result<()> {
-        if *stop == StopReason::Completed && self.last != Some(r.step) {
+        let keeps = matches!(
+            stop,
+            StopReason::Completed | StopReason::Interrupted { .. }
+        );
+        if keeps && self.last != Some(r.step) {
             self.write(r)?;
         }
         Ok(())

@@ -1,0 +1,111 @@
+"""Type stubs of the native module ``auv_dgm._auv_dgm`` (re-exported by ``auv_dgm``).
+
+Shapes: ``N`` states; a state is ``(x, y, vx, vy)`` in m and m/s; times in s. Every array
+returned is float64. Inputs may be any array-like; C-contiguous float64 arrays are read in
+place.
+"""
+
+import os
+from typing import Any, Literal, Mapping, TypedDict
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+ArrayLike = npt.ArrayLike
+Disturbance = Literal["swirl", "current", "constant", "none"]
+Preset = Literal["quick", "best", "paper"]
+ConfigLike = str | os.PathLike[str] | Mapping[str, Any]
+
+class Trajectory(TypedDict):
+    """A closed-loop trajectory, the columns of ``auv-dgm plan --csv``."""
+
+    policy: str
+    time: npt.NDArray[np.float64]  # (K,)
+    state: npt.NDArray[np.float64]  # (K, 4)
+    control: npt.NDArray[np.float64]  # (K,), NaN at the last node
+    distance: npt.NDArray[np.float64]  # (K,)
+    cost_so_far: npt.NDArray[np.float64]  # (K,), trapezoid running sum
+    surrogate_cost: float  # Simpson's rule, as evaluate scores it
+    reach_time: float | None
+    collision_time: float | None
+    target: tuple[float, float]
+    radius: float
+    horizon: float
+    summary: str
+
+class Model:
+    """A trained value network with the problem it was trained on."""
+
+    @property
+    def path(self) -> str:
+        """The model file."""
+    @property
+    def problem(self) -> dict[str, Any] | None:
+        """The configuration it was trained on (None for the authors' networks)."""
+    @property
+    def protocol(self) -> dict[str, Any]:
+        """The problem it is run on: target, radius, horizon, time_step, thrust, friction,
+        cost, disturbance, obstacles."""
+    @property
+    def warning(self) -> str | None:
+        """The warning of ``load`` (a field other than the one it was trained for)."""
+    def control(self, t: float | ArrayLike, states: ArrayLike) -> npt.NDArray[np.float64]:
+        """The DGM control ``theta = atan2(-dV/dvy, -dV/dvx)`` (eq. (15)), shape (N,), radians;
+        ``t`` a float or shape (N,), ``states`` shape (N, 4)."""
+    def value(self, t: float | ArrayLike, states: ArrayLike) -> npt.NDArray[np.float64]:
+        """``V(t, s)``, shape (N,)."""
+    def value_and_gradient(
+        self, t: float | ArrayLike, states: ArrayLike
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """``V`` (N,) and ``dV/d(t, x, y, vx, vy)`` (N, 5)."""
+    def rollout(self, state: ArrayLike) -> Trajectory:
+        """The DGM controller's closed-loop trajectory from ``state``, as ``plan`` gives it."""
+    def _time_control(self, t: float, states: ArrayLike, repeats: int = 10) -> list[float]:
+        """Seconds of each of ``repeats`` runs of the same control batch inside Rust."""
+
+def load(path: str | os.PathLike[str], disturbance: Disturbance | None = None) -> Model:
+    """Loads a model file (ours or the authors'); ``disturbance`` replaces its field."""
+
+def baseline_rollout(
+    state: ArrayLike, model: Model | None = None, disturbance: Disturbance | None = None
+) -> Trajectory:
+    """The baseline's trajectory (eq. (17)) on the model's problem or the paper's."""
+
+def evaluate(model: Model, states: ArrayLike, optimal: bool = False) -> dict[str, Any]:
+    """Tables 1 and 2 against the baseline (and the optimum), the shape of evaluate's JSON."""
+
+def optimal(
+    states: ArrayLike,
+    disturbance: Disturbance | None = None,
+    model: Model | None = None,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """The true optimum of both problems per state, the shape of optimal's JSON."""
+
+def train(
+    config: ConfigLike | None,
+    out: str | os.PathLike[str],
+    steps: int | None = None,
+    seed: int | None = None,
+    progress: bool = True,
+    *,
+    preset: Preset = "quick",
+    disturbance: Disturbance = "swirl",
+    force: bool = False,
+) -> Model:
+    """Trains into the run directory ``out``; Ctrl-C keeps a checkpoint (KeyboardInterrupt)."""
+
+def resume(
+    out: str | os.PathLike[str], steps: int | None = None, progress: bool = True
+) -> Model:
+    """Continues the run in ``out`` from its checkpoint."""
+
+def sample_states(
+    count: int, seed: int = 0, config: ConfigLike | None = None
+) -> npt.NDArray[np.float64]:
+    """Initial states as ``auv-dgm sample-states`` draws them, shape (count, 4)."""
+
+def set_threads(threads: int) -> None:
+    """The engine's worker threads (the first call of a process takes effect)."""
