@@ -311,7 +311,7 @@ fn run_directories_are_owned_restored_and_resumable() {
         force: true,
         ..RunOptions::default()
     };
-    let e = train_to_dir(&cfg.validated().unwrap(), &d, force)
+    let e = train_to_dir(&cfg.validated().unwrap(), &d, force.clone())
         .unwrap_err()
         .to_string();
     assert!(

@@ -51,9 +51,12 @@ class Model:
     @property
     def warning(self) -> str | None:
         """The warning of ``load`` (a field other than the one it was trained for)."""
-    def control(self, t: float | ArrayLike, states: ArrayLike) -> npt.NDArray[np.float64]:
+    def control(
+        self, t: float | ArrayLike, states: ArrayLike, fast: bool = False
+    ) -> npt.NDArray[np.float64]:
         """The DGM control ``theta = atan2(-dV/dvy, -dV/dvx)`` (eq. (15)), shape (N,), radians;
-        ``t`` a float or shape (N,), ``states`` shape (N, 4)."""
+        ``t`` a float or shape (N,), ``states`` shape (N, 4); ``fast``: the f32 lane engine
+        (one time only)."""
     def value(self, t: float | ArrayLike, states: ArrayLike) -> npt.NDArray[np.float64]:
         """``V(t, s)``, shape (N,)."""
     def value_and_gradient(
@@ -62,7 +65,9 @@ class Model:
         """``V`` (N,) and ``dV/d(t, x, y, vx, vy)`` (N, 5)."""
     def rollout(self, state: ArrayLike) -> Trajectory:
         """The DGM controller's closed-loop trajectory from ``state``, as ``plan`` gives it."""
-    def _time_control(self, t: float, states: ArrayLike, repeats: int = 10) -> list[float]:
+    def _time_control(
+        self, t: float, states: ArrayLike, repeats: int = 10, fast: bool = False
+    ) -> list[float]:
         """Seconds of each of ``repeats`` runs of the same control batch inside Rust."""
 
 def load(path: str | os.PathLike[str], disturbance: Disturbance | None = None) -> Model:

@@ -13,7 +13,7 @@ use auv_dgm::config::{Config, Overrides, Preset};
 use auv_dgm::control::evaluate::{MAX_STATE_MAGNITUDE, Protocol, outside_domain_warning};
 use auv_dgm::control::optimal::{OptimiserSettings, Optimum, add_optimum, optimise};
 use auv_dgm::control::plan::{Plan, plan};
-use auv_dgm::control::policy::Policy;
+use auv_dgm::control::policy::{DgmPolicy, Policy};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::problem::optimal_control;
 use auv_dgm::model::vehicle::{Dynamics, State, distance_to};
@@ -23,8 +23,8 @@ use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
 use numpy::{PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{
-    PyFileNotFoundError, PyFloatingPointError, PyIsADirectoryError, PyKeyboardInterrupt,
-    PyOSError, PyPermissionError, PyValueError,
+    PyFileNotFoundError, PyFloatingPointError, PyIsADirectoryError, PyKeyboardInterrupt, PyOSError,
+    PyPermissionError, PyValueError,
 };
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
@@ -111,7 +111,10 @@ fn states_of<'a>(array: &'a PyReadonlyArray2<'_, f64>, name: &str) -> PyResult<S
         )));
     }
     // `as_slice` also accepts Fortran order, which is contiguous but column-major.
-    let c_order = array.is_c_contiguous().then(|| array.as_slice().ok()).flatten();
+    let c_order = array
+        .is_c_contiguous()
+        .then(|| array.as_slice().ok())
+        .flatten();
     Ok(match c_order {
         Some(flat) => States::Borrowed(flat.as_chunks::<4>().0),
         None => States::Owned(
@@ -213,6 +216,9 @@ impl Model {
 
 type Query = Vec<(f64, [f64; 5])>;
 
+/// `(V, dV/dX)` as arrays of shapes (N,) and (N, 5).
+type ValueAndGradient<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
+
 /// The trajectory of a plan as a dict of arrays (the columns of `plan --csv`).
 fn plan_dict<'py>(py: Python<'py>, p: &Plan, policy: &str) -> PyResult<Bound<'py, PyDict>> {
     let k = p.trajectory.states.len();
@@ -292,29 +298,31 @@ impl Model {
 
     /// The DGM control `theta = atan2(-dV/dvy, -dV/dvx)` (the paper's eq. (15)) at each state:
     /// `t` a float or shape (N,), `states` shape (N, 4) (x, y, vx, vy); returns shape (N,),
-    /// radians. The same control as `plan` and `Model.rollout`.
+    /// radians. The same control as `plan` and `Model.rollout` (the f64 query path). With
+    /// `fast=True` (one time `t` only), the f32 engine with the states on the SIMD lanes:
+    /// several times the throughput, angles within about 1e-5 rad of the f64 ones.
+    #[pyo3(signature = (t, states, fast = false))]
     fn control<'py>(
         &self,
         py: Python<'py>,
         t: &Bound<'py, PyAny>,
         states: PyArrayLike2<'py, f64, AllowTypeChange>,
+        fast: bool,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let s = states_of(&states, "states")?;
         let s = s.as_slice();
         if let Ok(time) = t.extract::<f64>() {
             let policy = &self.inner.policy;
-            let out = py.detach(|| {
-                let mut out = vec![0.0; s.len()];
-                policy.controls(s, time, &mut out);
-                out
-            });
+            let out = py.detach(|| controls(policy, s, time, fast));
             return Ok(out.into_pyarray(py));
         }
+        if fast {
+            return Err(PyValueError::new_err(
+                "fast=True takes one time t (a float) for all states",
+            ));
+        }
         let q = self.query(py, t, s)?;
-        let out: Vec<f64> = q
-            .iter()
-            .map(|(_, g)| optimal_control(g[3], g[4]))
-            .collect();
+        let out: Vec<f64> = q.iter().map(|(_, g)| optimal_control(g[3], g[4])).collect();
         Ok(out.into_pyarray(py))
     }
 
@@ -341,7 +349,7 @@ impl Model {
         py: Python<'py>,
         t: &Bound<'py, PyAny>,
         states: PyArrayLike2<'py, f64, AllowTypeChange>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+    ) -> PyResult<ValueAndGradient<'py>> {
         let s = states_of(&states, "states")?;
         let q = self.query(py, t, s.as_slice())?;
         let n = q.len();
@@ -370,14 +378,15 @@ impl Model {
     }
 
     /// Seconds of each of `repeats` runs of the same batch of controls inside Rust (no Python
-    /// in the loop): the reference for the bindings' speed (`python/bench_control.py`).
-    #[pyo3(signature = (t, states, repeats = 10))]
+    /// in the loop): the reference for the bindings' speed (`python/examples/bench_control.py`).
+    #[pyo3(signature = (t, states, repeats = 10, fast = false))]
     fn _time_control<'py>(
         &self,
         py: Python<'py>,
         t: f64,
         states: PyArrayLike2<'py, f64, AllowTypeChange>,
         repeats: usize,
+        fast: bool,
     ) -> PyResult<Vec<f64>> {
         let s = states_of(&states, "states")?;
         let s = s.as_slice();
@@ -386,9 +395,7 @@ impl Model {
             (0..repeats)
                 .map(|_| {
                     let start = std::time::Instant::now();
-                    let mut out = vec![0.0; s.len()];
-                    policy.controls(s, t, &mut out);
-                    std::hint::black_box(&out);
+                    std::hint::black_box(controls(policy, s, t, fast));
                     start.elapsed().as_secs_f64()
                 })
                 .collect()
@@ -405,6 +412,22 @@ impl Model {
             p.grid.horizon,
             p.obstacles.len()
         )
+    }
+}
+
+/// The controls of `policy` at one time: the f64 query path (`plan`'s), or with `fast` the
+/// f32 lane engine.
+fn controls(policy: &DgmPolicy, states: &[State], time: f64, fast: bool) -> Vec<f64> {
+    if fast {
+        policy
+            .velocity_gradients_f32(states, time)
+            .into_iter()
+            .map(|g| optimal_control(g[0], g[1]))
+            .collect()
+    } else {
+        let mut out = vec![0.0; states.len()];
+        policy.controls(states, time, &mut out);
+        out
     }
 }
 
@@ -544,10 +567,7 @@ fn optimal<'py>(
         .check_initial_states(s, &rows, Path::new("states (rows from 0)"))
         .map_err(py_err)?;
     let o = py.detach(|| {
-        let refs: Vec<&dyn Policy> = loaded
-            .iter()
-            .map(|m| &m.policy as &dyn Policy)
-            .collect();
+        let refs: Vec<&dyn Policy> = loaded.iter().map(|m| &m.policy as &dyn Policy).collect();
         Optimum::from_states(&optimise(
             s,
             &protocol,
@@ -586,11 +606,10 @@ fn config_text(py: Python<'_>, config: &Bound<'_, PyAny>) -> PyResult<(String, P
     if as_text {
         return Ok((config.extract()?, PathBuf::from("<config string>")));
     }
-    let path: PathBuf = config.extract().map_err(|_| {
-        PyValueError::new_err("config: expected a path, a TOML string or a dict")
-    })?;
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| py_err(auv_dgm::Error::io(&path, e)))?;
+    let path: PathBuf = config
+        .extract()
+        .map_err(|_| PyValueError::new_err("config: expected a path, a TOML string or a dict"))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| py_err(auv_dgm::Error::io(&path, e)))?;
     Ok((text, path))
 }
 
@@ -652,8 +671,12 @@ fn train(
         seed,
         ..Overrides::default()
     };
-    let cfg = Config::assemble_text(&base, file.as_ref().map(|(t, p)| (t.as_str(), p.as_path())), overrides)
-        .map_err(py_err)?;
+    let cfg = Config::assemble_text(
+        &base,
+        file.as_ref().map(|(t, p)| (t.as_str(), p.as_path())),
+        overrides,
+    )
+    .map_err(py_err)?;
     if let Some((_, path)) = &file {
         let run = RunDir { dir: out.clone() };
         let files = run.files();

@@ -143,6 +143,11 @@ def test_layouts_and_dtypes_give_the_same_answers(swirl):
     f32 = states.astype(np.float32)
     np.testing.assert_array_equal(swirl.control(1.0, f32), swirl.control(1.0, f32.astype(np.float64)))
     assert swirl.control(0.0, np.zeros((0, 4))).shape == (0,)
+    # The f32 lane engine: the same angles to f32 rounding.
+    fast = swirl.control(1.0, states, fast=True)
+    assert np.max(np.abs(np.angle(np.exp(1j * (fast - ref))))) < 1e-4
+    with pytest.raises(ValueError, match="one time"):
+        swirl.control(np.ones(50), states, fast=True)
 
 
 def test_errors_are_python_exceptions_with_the_command_line_message(repo, swirl, run_cli, tmp_path):

@@ -119,10 +119,7 @@ impl<T: Real> Observer<T> for Checkpointer {
         Ok(())
     }
     fn on_end(&mut self, r: &StepReport<'_, T>, stop: &StopReason) -> Result<()> {
-        let keeps = matches!(
-            stop,
-            StopReason::Completed | StopReason::Interrupted { .. }
-        );
+        let keeps = matches!(stop, StopReason::Completed | StopReason::Interrupted { .. });
         if keeps && self.last != Some(r.step) {
             self.write(r)?;
         }

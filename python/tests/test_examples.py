@@ -1,0 +1,25 @@
+"""The example scripts run and write what they say."""
+
+import subprocess
+import sys
+
+
+def test_control_map_example_draws_both_figures(repo, tmp_path):
+    p = subprocess.run(
+        [sys.executable, str(repo / "python" / "examples" / "control_map.py"), "--out", str(tmp_path), "--starts", "3"],
+        capture_output=True, text=True,
+    )
+    assert p.returncode == 0, p.stderr
+    for ext in ("png", "svg"):
+        assert (tmp_path / f"control_map.{ext}").stat().st_size > 10_000
+    table = [line for line in p.stdout.splitlines() if line.startswith("| ") and "start" not in line]
+    assert len(table) == 3, p.stdout
+
+
+def test_bench_prints_both_timings_and_their_ratio(repo):
+    p = subprocess.run(
+        [sys.executable, str(repo / "python" / "examples" / "bench_control.py"), "--count", "1000", "--rounds", "3"],
+        capture_output=True, text=True,
+    )
+    assert p.returncode == 0, p.stderr
+    assert "Rust" in p.stdout and "Python" in p.stdout and "ratio Python / Rust" in p.stdout
