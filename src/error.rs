@@ -29,6 +29,15 @@ pub enum Error {
         /// What is wrong, naming the tensor or metadata field.
         message: String,
     },
+    /// A current-forecast file (CF-NetCDF) cannot serve: no velocity found, unknown units, a
+    /// time or space range that does not cover the problem, ...
+    #[error("{path}: {message}")]
+    Forecast {
+        /// The forecast file.
+        path: PathBuf,
+        /// What is wrong, naming the variable or attribute and what would do.
+        message: String,
+    },
     /// A CSV input file is malformed.
     #[error("{path}:{line}: {message}")]
     Csv {

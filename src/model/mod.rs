@@ -3,6 +3,7 @@
 //! on them (eqs. 10 and 12).
 
 pub mod disturbance;
+pub mod gridded;
 pub mod obstacle;
 pub mod problem;
 pub mod scales;
