@@ -30,7 +30,7 @@ fn best_from(problem: &ControlProblem, starts: &[Vec<f64>]) -> Vec<f64> {
 fn score(initial: &State, controls: Vec<f64>, protocol: &Protocol) -> (f64, f64) {
     let grid = &protocol.grid;
     let tr = Trajectory {
-        states: simulate_controls(initial, &controls, &protocol.dynamics, grid.dt),
+        states: simulate_controls(initial, &controls, &protocol.dynamics, grid.t0, grid.dt),
         controls,
         collision: None,
     };
@@ -141,12 +141,14 @@ fn main() -> anyhow::Result<()> {
             &states[i],
             &opt[i].surrogate_controls,
             &protocol.dynamics,
+            protocol.grid.t0,
             protocol.grid.dt,
         );
         let mt_states = simulate_controls(
             &states[i],
             &opt[i].reach_controls,
             &protocol.dynamics,
+            protocol.grid.t0,
             protocol.grid.dt,
         );
         println!("  k    t   | DGM x y vx vy theta | optimum x y vx vy theta | min-time x y theta");
@@ -183,7 +185,7 @@ fn main() -> anyhow::Result<()> {
         .map(|(i, s)| {
             let head = &opt[i].reach_controls;
             let m = head.len().min(grid.steps);
-            let traj_head = simulate_controls(s, head, &protocol.dynamics, grid.dt);
+            let traj_head = simulate_controls(s, head, &protocol.dynamics, grid.t0, grid.dt);
             let s_m = traj_head[m];
             let rest = grid.steps - m;
             let mut u = head[..m].to_vec();
@@ -192,6 +194,7 @@ fn main() -> anyhow::Result<()> {
                 let p = ControlProblem {
                     dynamics: protocol.dynamics.clone(),
                     initial: s_m,
+                    t0: grid.step_time(m),
                     dt: grid.dt,
                     target: protocol.target,
                     barrier: Default::default(),
@@ -228,6 +231,7 @@ fn main() -> anyhow::Result<()> {
                 let p = ControlProblem {
                     dynamics: protocol.dynamics.clone(),
                     initial: *s,
+                    t0: grid.t0,
                     dt: grid.dt,
                     target: protocol.target,
                     barrier: Default::default(),

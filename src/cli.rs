@@ -80,6 +80,10 @@ pub enum Command {
         /// Also compute the true optimum of both problems and the gaps to it.
         #[arg(long)]
         optimal: bool,
+        /// For a model trained in a gridded field: its forecast file, moved (the data must be
+        /// the same: its checksum is recorded in the model).
+        #[arg(long)]
+        current_file: Option<PathBuf>,
     },
     /// The true optimum of both problems for each initial state, by direct optimisation over the
     /// whole control sequence (adjoint gradients, L-BFGS, multi-start).
@@ -96,6 +100,9 @@ pub enum Command {
         /// A network whose closed-loop controls serve as an extra warm start.
         #[arg(long)]
         model: Option<PathBuf>,
+        /// With --model trained in a gridded field: its forecast file, moved.
+        #[arg(long, requires = "model")]
+        current_file: Option<PathBuf>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -114,6 +121,10 @@ pub enum Command {
         /// Write the trajectory here instead of printing it.
         #[arg(long)]
         csv: Option<PathBuf>,
+        /// For a model trained in a gridded field: its forecast file, moved (the data must be
+        /// the same: its checksum is recorded in the model).
+        #[arg(long)]
+        current_file: Option<PathBuf>,
     },
     /// Train (or load the authors' networks for) all three disturbances, evaluate, draw every
     /// figure and write DIR/report.md.

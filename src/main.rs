@@ -14,7 +14,7 @@ use auv_dgm::control::policy::Policy;
 use auv_dgm::fsutil::{refuse_overwriting_inputs, write_atomic};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::vehicle::{Dynamics, State};
-use auv_dgm::train::checkpoint::{LoadedModel, load_model};
+use auv_dgm::train::checkpoint::{LoadedModel, load_model_with};
 use auv_dgm::train::{RunDir, RunOptions, resume_dir, train_to_dir};
 use clap::Parser;
 use std::path::Path;
@@ -52,8 +52,12 @@ fn main() {
 }
 
 /// Loads a model for control, printing its warning if any.
-fn load(model: &Path, disturbance: Option<DisturbanceName>) -> Result<LoadedModel> {
-    let m = load_model(model, disturbance)?;
+fn load(
+    model: &Path,
+    disturbance: Option<DisturbanceName>,
+    current_file: Option<&Path>,
+) -> Result<LoadedModel> {
+    let m = load_model_with(model, disturbance, current_file)?;
     if let Some(w) = &m.warning {
         eprintln!("warning: {w}");
     }
@@ -136,6 +140,7 @@ fn run(command: Command) -> Result<()> {
             json,
             csv,
             optimal,
+            current_file,
         } => {
             let mut outputs = vec![("--json", json.as_path())];
             outputs.extend(csv.as_deref().map(|c| ("--csv", c)));
@@ -144,7 +149,7 @@ fn run(command: Command) -> Result<()> {
                 ("--initial-states", &initial_states),
             ];
             refuse_overwriting_inputs(&outputs, &inputs)?;
-            let m = load(&model, disturbance)?;
+            let m = load(&model, disturbance, current_file.as_deref())?;
             let (states, lines) = read_initial_states_with_lines(&initial_states)?;
             m.protocol
                 .check_initial_states(&states, &lines, &initial_states)?;
@@ -177,6 +182,7 @@ fn run(command: Command) -> Result<()> {
             initial_states,
             json,
             model,
+            current_file,
             quiet,
         } => {
             let mut inputs = vec![("--initial-states", initial_states.as_path())];
@@ -186,7 +192,7 @@ fn run(command: Command) -> Result<()> {
             // With a model, its problem in the field asked for; without, the paper's.
             let (protocol, policies) = match &model {
                 Some(m) => {
-                    let m = load(m, Some(disturbance))?;
+                    let m = load(m, Some(disturbance), current_file.as_deref())?;
                     (m.protocol, vec![m.policy])
                 }
                 None => (
@@ -215,6 +221,7 @@ fn run(command: Command) -> Result<()> {
             from,
             disturbance,
             csv,
+            current_file,
         } => {
             let vals: Vec<f64> = from
                 .split(',')
@@ -229,7 +236,7 @@ fn run(command: Command) -> Result<()> {
             if let Some(c) = &csv {
                 refuse_overwriting_inputs(&[("--csv", c)], &[("--model", &model)])?;
             }
-            let m = load(&model, disturbance)?;
+            let m = load(&model, disturbance, current_file.as_deref())?;
             if let Some(i) =
                 auv_dgm::model::obstacle::containing(&m.protocol.obstacles, [s0[0], s0[1]])
             {

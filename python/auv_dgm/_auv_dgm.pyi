@@ -70,8 +70,13 @@ class Model:
     ) -> list[float]:
         """Seconds of each of ``repeats`` runs of the same control batch inside Rust."""
 
-def load(path: str | os.PathLike[str], disturbance: Disturbance | None = None) -> Model:
-    """Loads a model file (ours or the authors'); ``disturbance`` replaces its field."""
+def load(
+    path: str | os.PathLike[str],
+    disturbance: Disturbance | None = None,
+    current_file: str | os.PathLike[str] | None = None,
+) -> Model:
+    """Loads a model file (ours or the authors'); ``disturbance`` replaces its field;
+    ``current_file``: a gridded model's forecast file, moved."""
 
 def baseline_rollout(
     state: ArrayLike, model: Model | None = None, disturbance: Disturbance | None = None

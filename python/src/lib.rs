@@ -17,7 +17,7 @@ use auv_dgm::control::policy::{DgmPolicy, Policy};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::problem::optimal_control;
 use auv_dgm::model::vehicle::{Dynamics, State, distance_to};
-use auv_dgm::train::checkpoint::{LoadedModel, load_model};
+use auv_dgm::train::checkpoint::{LoadedModel, load_model_with};
 use auv_dgm::train::{RunDir, RunOptions, resume_dir, train_to_dir};
 use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
@@ -198,8 +198,12 @@ struct Model {
 }
 
 impl Model {
-    fn open(path: &Path, disturbance: Option<DisturbanceName>) -> PyResult<Model> {
-        let inner = load_model(path, disturbance).map_err(py_err)?;
+    fn open(
+        path: &Path,
+        disturbance: Option<DisturbanceName>,
+        current_file: Option<&Path>,
+    ) -> PyResult<Model> {
+        let inner = load_model_with(path, disturbance, current_file).map_err(py_err)?;
         Ok(Model {
             inner: Arc::new(inner),
             path: path.to_path_buf(),
@@ -443,12 +447,19 @@ fn check_outside_obstacles(protocol: &Protocol, s0: &State) -> PyResult<()> {
 
 /// Loads a model file (ours or the authors'). `disturbance` (`"swirl"`, `"current"`,
 /// `"constant"`, `"none"`) replaces the field it is run in; it is needed for files whose
-/// metadata names none (the authors'). As `--model` and `--disturbance` on the command line.
+/// metadata names none (the authors'). `current_file`: for a model trained in a gridded
+/// field, its forecast file moved (the same data). As `--model`, `--disturbance` and
+/// `--current-file` on the command line.
 #[pyfunction]
-#[pyo3(signature = (path, disturbance = None))]
-fn load(py: Python<'_>, path: PathBuf, disturbance: Option<&str>) -> PyResult<Model> {
+#[pyo3(signature = (path, disturbance = None, current_file = None))]
+fn load(
+    py: Python<'_>,
+    path: PathBuf,
+    disturbance: Option<&str>,
+    current_file: Option<PathBuf>,
+) -> PyResult<Model> {
     let d = disturbance.map(disturbance_name).transpose()?;
-    let m = Model::open(&path, d)?;
+    let m = Model::open(&path, d, current_file.as_deref())?;
     if let Some(w) = &m.inner.warning {
         warn(py, w)?;
     }
@@ -461,7 +472,7 @@ fn protocol_of(model: Option<&Model>, disturbance: Option<&str>) -> PyResult<Pro
     let d = disturbance.map(disturbance_name).transpose()?;
     match (model, d) {
         (Some(m), None) => Ok(m.inner.protocol.clone()),
-        (Some(m), Some(d)) => Ok(Model::open(&m.path, Some(d))?.inner.protocol.clone()),
+        (Some(m), Some(d)) => Ok(Model::open(&m.path, Some(d), None)?.inner.protocol.clone()),
         (None, Some(d)) => Ok(Protocol::paper(Dynamics::new(Disturbance::preset(d)))),
         (None, None) => Err(PyValueError::new_err(
             "give a model (its problem) or a disturbance (the paper's problem in that field)",
@@ -555,7 +566,7 @@ fn optimal<'py>(
     let s = s.as_slice();
     let (protocol, loaded) = match (&model, disturbance) {
         (Some(m), Some(d)) => {
-            let again = Model::open(&m.path, Some(disturbance_name(d)?))?;
+            let again = Model::open(&m.path, Some(disturbance_name(d)?), None)?;
             (again.inner.protocol.clone(), Some(again.inner))
         }
         (Some(m), None) => (m.inner.protocol.clone(), Some(m.inner.clone())),
@@ -692,7 +703,7 @@ fn train(
     };
     let dir = out.clone();
     interruptible(py, flag, move || train_to_dir(&cfg, &dir, options))?;
-    Model::open(&RunDir { dir: out }.model(), None)
+    Model::open(&RunDir { dir: out }.model(), None, None)
 }
 
 /// Continues the interrupted (or shorter) run in `out` from its checkpoint, as `auv-dgm train
@@ -708,7 +719,7 @@ fn resume(py: Python<'_>, out: PathBuf, steps: Option<u64>, progress: bool) -> P
     };
     let dir = out.clone();
     interruptible(py, flag, move || resume_dir(&dir, steps, None, options))?;
-    Model::open(&RunDir { dir: out }.model(), None)
+    Model::open(&RunDir { dir: out }.model(), None, None)
 }
 
 /// Initial states drawn as `auv-dgm sample-states` draws them: the paper's

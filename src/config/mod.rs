@@ -233,6 +233,12 @@ impl Config {
         if let Some(d) = overrides.disturbance {
             cfg.disturbance = d;
         }
+        // A forecast file named relative to the configuration file is found beside it.
+        let folder = file
+            .filter(|p| p.is_file())
+            .and_then(|p| p.parent())
+            .unwrap_or(Path::new("."));
+        cfg.disturbance.load_data(folder, None)?;
         match file {
             Some(path) => cfg.validated().map_err(|e| Error::config(path, e)),
             None => cfg.validated(),
@@ -329,9 +335,23 @@ impl Config {
         Normalisation::of(&self.scales(), self.problem.target)
     }
 
+    /// Every region the vehicle must keep out of: `[[problem.obstacles]]`, then the land of a
+    /// gridded forecast ([`crate::model::obstacle::Obstacle::Land`]).
+    pub fn obstacles(&self) -> Vec<crate::model::obstacle::Obstacle> {
+        let mut o = self.problem.obstacles.clone();
+        o.extend(self.disturbance.land());
+        o
+    }
+
     /// This configuration, checked ([`Config::validate`]): what training takes.
     pub fn validated(&self) -> Result<Validated> {
         self.validate()?;
+        if self.disturbance.is_water_velocity() && self.disturbance.gridded().is_none() {
+            return Err(Error::invalid(
+                "disturbance.file",
+                "the forecast file has not been read (assemble the configuration with Config::assemble, which reads it)",
+            ));
+        }
         Ok(Validated(self.clone()))
     }
 
@@ -387,6 +407,12 @@ impl Config {
             _ => {}
         }
         let [[x0, x1], [y0, y1]] = s.position_box();
+        if let (Some(g), Disturbance::Gridded { file, .. }) =
+            (self.disturbance.gridded(), &self.disturbance)
+        {
+            g.check_covers_horizon(self.problem.horizon, file)?;
+            g.check_covers_box([x0, x1], [y0, y1], file)?;
+        }
         let [tx, ty] = self.problem.target;
         if !(x0 <= tx && tx <= x1 && y0 <= ty && ty <= y1) {
             return Err(Error::invalid(
@@ -428,7 +454,7 @@ impl Config {
     /// The obstacles against the target and the sampling box: the target (and its disc) must
     /// be free, and some of the box must be.
     fn validate_obstacles(&self) -> Result<()> {
-        let obstacles = &self.problem.obstacles;
+        let obstacles = &self.obstacles();
         if obstacles.is_empty() {
             return Ok(());
         }
@@ -451,18 +477,29 @@ impl Config {
             ));
         }
         let target = self.problem.target;
+        let name = |i: usize| {
+            if i < self.problem.obstacles.len() {
+                format!("problem.obstacles[{i}]")
+            } else {
+                "disturbance.file (the forecast's land)".to_string()
+            }
+        };
         if let Some(i) = containing(obstacles, target) {
             return Err(Error::invalid(
-                format!("problem.obstacles[{i}]"),
+                name(i),
                 format!("holds the target {target:?}: it could never be reached; move one of them"),
             ));
         }
-        if let Some(i) = obstacles
+        // A coast may come within the target disc (the reach rule still holds); an obstacle of
+        // the configuration may not.
+        if let Some(i) = self
+            .problem
+            .obstacles
             .iter()
             .position(|o| o.signed_distance(target) < self.problem.target_radius)
         {
             return Err(Error::invalid(
-                format!("problem.obstacles[{i}]"),
+                name(i),
                 format!(
                     "reaches into the target disc (radius problem.target_radius = {} around {target:?}): keep obstacles clear of it",
                     self.problem.target_radius
@@ -492,7 +529,7 @@ impl Config {
             },
             horizon: self.problem.horizon,
             target: self.problem.target,
-            obstacles: self.problem.obstacles.clone(),
+            obstacles: self.obstacles(),
             avoidance: self.problem.avoidance,
         }
     }

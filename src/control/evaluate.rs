@@ -336,7 +336,7 @@ impl Protocol {
             },
             radius: p.target_radius,
             grid: TimeGrid::of(p.horizon, p.time_step),
-            obstacles: p.obstacles.clone(),
+            obstacles: config.obstacles(),
         }
     }
 

@@ -99,6 +99,8 @@ pub struct ControlProblem {
     pub dynamics: Dynamics,
     /// Initial state.
     pub initial: State,
+    /// Time of the first step (s).
+    pub t0: f64,
     /// Euler step.
     pub dt: f64,
     /// The target point (m) distances are measured to.
@@ -112,7 +114,7 @@ pub struct ControlProblem {
 impl ControlProblem {
     /// Objective and its exact gradient by the discrete adjoint (see the module docs).
     pub fn cost_and_gradient(&self, controls: &[f64]) -> (f64, Vec<f64>) {
-        let states = simulate_controls(&self.initial, controls, &self.dynamics, self.dt);
+        let states = simulate_controls(&self.initial, controls, &self.dynamics, self.t0, self.dt);
         let n = controls.len();
         let kf = self.dynamics.friction;
         let [tx, ty] = self.target;
@@ -153,7 +155,9 @@ impl ControlProblem {
             let u = controls[k];
             grad[k] = self.dt * a * (-lam[2] * u.sin() + lam[3] * u.cos());
             let s = &states[k];
-            let jac = self.dynamics.disturbance.jacobian(s[0], s[1]);
+            let jac = self
+                .dynamics
+                .disturbance_jacobian(s[0], s[1], self.t0 + k as f64 * self.dt);
             let dt = self.dt;
             let back = [
                 lam[0] + dt * (jac[0][0] * lam[2] + jac[1][0] * lam[3]),
@@ -291,14 +295,14 @@ pub fn optimise_state(
     settings: &OptimiserSettings,
 ) -> StateOptimum {
     let grid = &protocol.grid;
-    let dt = grid.dt;
+    let (t0, dt) = (grid.t0, grid.dt);
     let dynamics = &protocol.dynamics;
     let obstacles = &protocol.obstacles[..];
     let target = protocol.target;
     let barrier = Barrier::of(protocol);
     let score = |u: &[f64]| {
         surrogate_cost(
-            &simulate_controls_among(initial, u, dynamics, obstacles, dt),
+            &simulate_controls_among(initial, u, dynamics, obstacles, t0, dt),
             &protocol.cost,
             target,
             grid,
@@ -308,6 +312,7 @@ pub fn optimise_state(
     let sp = ControlProblem {
         dynamics: dynamics.clone(),
         initial: *initial,
+        t0,
         dt,
         target,
         objective: Objective::Surrogate {
@@ -332,7 +337,7 @@ pub fn optimise_state(
     // before any collision.
     let r2 = protocol.radius * protocol.radius;
     let reach_steps = |u: &[f64]| -> Option<usize> {
-        let t = simulate_controls_among(initial, u, dynamics, obstacles, dt);
+        let t = simulate_controls_among(initial, u, dynamics, obstacles, t0, dt);
         let stop = t.contact_index().unwrap_or(usize::MAX);
         t.states[1..]
             .iter()
@@ -352,6 +357,7 @@ pub fn optimise_state(
         let p = ControlProblem {
             dynamics: dynamics.clone(),
             initial: *initial,
+            t0,
             dt,
             target,
             objective: Objective::FinalDistance,
@@ -393,7 +399,7 @@ pub fn optimise_state(
                 }
             }
             let t = reach_time(
-                &simulate_controls_among(initial, &hu, dynamics, obstacles, dt),
+                &simulate_controls_among(initial, &hu, dynamics, obstacles, t0, dt),
                 target,
                 protocol.radius,
                 &crate::control::simulate::TimeGrid {
@@ -404,7 +410,7 @@ pub fn optimise_state(
             (hu, t)
         }
     };
-    let best = simulate_controls_among(initial, &surrogate_controls, dynamics, obstacles, dt);
+    let best = simulate_controls_among(initial, &surrogate_controls, dynamics, obstacles, t0, dt);
     let surrogate_reach_time =
         crate::control::evaluate::reach_time(&best, target, protocol.radius, grid);
     StateOptimum {
@@ -524,20 +530,23 @@ impl ViaPoint {
         let mut s = *initial;
         let mut passed = false;
         let mut controls = Vec::with_capacity(protocol.grid.steps);
-        for _ in 0..protocol.grid.steps {
+        for k in 0..protocol.grid.steps {
             if !passed && (s[0] - self.via[0]).hypot(s[1] - self.via[1]) < self.reach {
                 passed = true;
             }
             let aim = if passed { self.target } else { self.via };
             let u = (aim[1] - s[1]).atan2(aim[0] - s[0]);
             controls.push(u);
-            s = protocol.dynamics.euler_step(&s, u, protocol.grid.dt);
+            s = protocol
+                .dynamics
+                .euler_step(&s, protocol.grid.step_time(k), u, protocol.grid.dt);
         }
         let t = simulate_controls_among(
             initial,
             &controls,
             &protocol.dynamics,
             &protocol.obstacles,
+            protocol.grid.t0,
             protocol.grid.dt,
         );
         (controls, t)
@@ -560,6 +569,7 @@ pub fn surrogate_trajectories(
                 &o.surrogate_controls,
                 &protocol.dynamics,
                 &protocol.obstacles,
+                protocol.grid.t0,
                 protocol.grid.dt,
             )
         })
@@ -676,6 +686,7 @@ mod tests {
                 let p = ControlProblem {
                     dynamics: protocol.dynamics.clone(),
                     initial: [1.5, 1.0, 0.3, -0.2],
+                    t0: 1e-10,
                     dt: 0.01,
                     target: [0.0, 0.0],
                     objective,
@@ -762,6 +773,7 @@ mod tests {
                     &o[i].surrogate_controls,
                     &protocol.dynamics,
                     &[],
+                    1e-10,
                     0.01,
                 ),
                 [0.0, 0.0],
@@ -795,7 +807,8 @@ mod tests {
         let base = crate::control::evaluate::evaluate(&s, &walled, &walled.baseline());
         assert_eq!(base.evaluation.collisions.baseline, 1);
         for u in [&b[0].surrogate_controls, &b[0].reach_controls] {
-            let t = simulate_controls_among(&s[0], u, &walled.dynamics, &walled.obstacles, 0.01);
+            let t =
+                simulate_controls_among(&s[0], u, &walled.dynamics, &walled.obstacles, 1e-10, 0.01);
             assert_eq!(t.collision, None);
         }
         assert!(
@@ -836,7 +849,7 @@ mod tests {
             .collect();
         // A circle whose edge passes 0.01 m from the middle of the trajectory (inside the
         // barrier's margin of 0.05 m).
-        let mid = simulate_controls(&initial, &u, &protocol.dynamics, 0.01)[75];
+        let mid = simulate_controls(&initial, &u, &protocol.dynamics, 1e-10, 0.01)[75];
         protocol.obstacles = vec![Obstacle::Circle {
             centre: [mid[0] + 0.31, mid[1]],
             radius: 0.3,
@@ -844,12 +857,13 @@ mod tests {
         let p = ControlProblem {
             dynamics: protocol.dynamics.clone(),
             initial,
+            t0: 1e-10,
             dt: 0.01,
             target: [0.0, 0.0],
             objective: Objective::FinalDistance,
             barrier: Barrier::of(&protocol),
         };
-        let states = simulate_controls(&p.initial, &u, &p.dynamics, 0.01);
+        let states = simulate_controls(&p.initial, &u, &p.dynamics, 1e-10, 0.01);
         assert!(
             states
                 .iter()

@@ -152,7 +152,7 @@ fn rollout_chunk(
                 tr.controls.push(tr.controls[c]);
                 continue;
             }
-            let next = dynamics.euler_step(&current[i], u[i], grid.dt);
+            let next = dynamics.euler_step(&current[i], grid.step_time(k), u[i], grid.dt);
             let (next, hit) = step_or_contact(obstacles, &current[i], next);
             current[i] = next;
             tr.states.push(next);
@@ -172,6 +172,7 @@ pub fn simulate_controls_among(
     controls: &[f64],
     dynamics: &Dynamics,
     obstacles: &[Obstacle],
+    t0: f64,
     dt: f64,
 ) -> Trajectory {
     let mut states = Vec::with_capacity(controls.len() + 1);
@@ -180,7 +181,8 @@ pub fn simulate_controls_among(
     let mut collision = None;
     for (k, &u) in controls.iter().enumerate() {
         if collision.is_none() {
-            let (next, hit) = step_or_contact(obstacles, &s, dynamics.euler_step(&s, u, dt));
+            let t = t0 + k as f64 * dt;
+            let (next, hit) = step_or_contact(obstacles, &s, dynamics.euler_step(&s, t, u, dt));
             s = next;
             if hit {
                 collision = Some(k);
@@ -201,13 +203,14 @@ pub fn simulate_controls(
     initial: &State,
     controls: &[f64],
     dynamics: &Dynamics,
+    t0: f64,
     dt: f64,
 ) -> Vec<State> {
     let mut states = Vec::with_capacity(controls.len() + 1);
     let mut s = *initial;
     states.push(s);
-    for &u in controls {
-        s = dynamics.euler_step(&s, u, dt);
+    for (k, &u) in controls.iter().enumerate() {
+        s = dynamics.euler_step(&s, t0 + k as f64 * dt, u, dt);
         states.push(s);
     }
     states
@@ -245,7 +248,7 @@ mod tests {
         for (i, s) in init.iter().enumerate() {
             let one = rollout(&[*s], &d, &[], &Baseline::default(), &g);
             assert_eq!(one[0], all[i]);
-            let again = simulate_controls(s, &all[i].controls, &d, g.dt);
+            let again = simulate_controls(s, &all[i].controls, &d, g.t0, g.dt);
             assert_eq!(again, all[i].states);
         }
     }

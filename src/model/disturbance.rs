@@ -1,7 +1,36 @@
-//! Ocean disturbance fields `p(x, y) = (p_x, p_y)` acting on the vehicle's acceleration
-//! (paper Section 2.2, eqs. 2–4).
+//! Ocean disturbance fields `p(x, y, t) = (p_x, p_y)` acting on the vehicle's acceleration
+//! (paper Section 2.2, eqs. 2–4), and gridded water velocities from forecasts
+//! ([`Disturbance::Gridded`], acting through the drag: `p = kf w`).
 
+use crate::model::gridded::land::LandMap;
+use crate::model::gridded::{GriddedCurrent, ReadOptions};
 use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The data of a [`Disturbance::Gridded`] once read (shown by size). Two fields are equal when
+/// their settings and recorded checksums are, read or not: the slot itself always compares
+/// equal, so a model's stored configuration (not yet read) equals the one it was trained with.
+#[derive(Clone, Default)]
+pub struct LoadedCurrent(pub Option<Arc<GriddedCurrent>>, pub Option<Arc<LandMap>>);
+
+impl std::fmt::Debug for LoadedCurrent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.0 {
+            Some(g) => {
+                let (nt, ny, nx) = g.shape();
+                write!(f, "GriddedCurrent({nt} x {ny} x {nx})")
+            }
+            None => f.write_str("not read"),
+        }
+    }
+}
+
+impl PartialEq for LoadedCurrent {
+    fn eq(&self, _other: &Self) -> bool {
+        true
+    }
+}
 
 /// Machine epsilon of f64, added in the swirl field exactly as the authors' code does
 /// (`reference/README.md`).
@@ -45,6 +74,30 @@ pub enum Disturbance {
     Sum {
         /// The fields added together.
         terms: Vec<Disturbance>,
+    },
+    /// The water velocity `w(x, y, t)` of a CF-NetCDF forecast, acting through the drag:
+    /// `dv/dt = a (cos theta, sin theta) - kf (v - w)`, i.e. the paper's field `p = kf w`
+    /// ([`crate::model::vehicle::Dynamics::disturbance_at`]). Read by
+    /// [`Disturbance::load_data`]; interpolated linearly in time and bilinearly in space.
+    Gridded {
+        /// The forecast file; a relative path resolves against the configuration file's
+        /// folder, and the path stored with a model is the resolved one.
+        file: PathBuf,
+        /// The instant of `t = 0` (ISO 8601, e.g. `2015-11-16T06:00:00Z`).
+        start_time: String,
+        /// `[u, v]` variable names (default: found by standard name, then common names).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        variables: Option<[String; 2]>,
+        /// Depth level (default: the surface).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        depth_index: Option<usize>,
+        /// The checksum of the data read (written when it is read; a model checks that the
+        /// file it is given holds the same data).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        checksum: Option<String>,
+        /// The data, once read (not serialised).
+        #[serde(skip)]
+        data: LoadedCurrent,
     },
 }
 
@@ -129,8 +182,9 @@ impl Disturbance {
         }
     }
 
-    /// The field `(p_x, p_y)` at position `(x, y)`.
-    pub fn at(&self, x: f64, y: f64) -> [f64; 2] {
+    /// The field `(p_x, p_y)` at position `(x, y)` and time `time` (the paper's fields do not
+    /// depend on the time).
+    pub fn at(&self, x: f64, y: f64, time: f64) -> [f64; 2] {
         match self {
             Disturbance::None => [0.0, 0.0],
             Disturbance::Constant {
@@ -155,15 +209,20 @@ impl Disturbance {
                 [strength * (-u * u).exp(), 0.0]
             }
             Disturbance::Sum { terms } => terms.iter().fold([0.0, 0.0], |acc, d| {
-                let p = d.at(x, y);
+                let p = d.at(x, y, time);
                 [acc[0] + p[0], acc[1] + p[1]]
             }),
+            // The water velocity; the dynamics multiply it by the friction.
+            Disturbance::Gridded { data, .. } => match &data.0 {
+                Some(d) => d.sample(x, y, time).w,
+                None => [0.0, 0.0],
+            },
         }
     }
 
     /// The Jacobian `[[dp_x/dx, dp_x/dy], [dp_y/dx, dp_y/dy]]` at `(x, y)`, used by the adjoint
     /// of the closed-loop dynamics.
-    pub fn jacobian(&self, x: f64, y: f64) -> [[f64; 2]; 2] {
+    pub fn jacobian(&self, x: f64, y: f64, time: f64) -> [[f64; 2]; 2] {
         match self {
             Disturbance::None | Disturbance::Constant { .. } => [[0.0; 2]; 2],
             Disturbance::Swirl {
@@ -194,13 +253,104 @@ impl Disturbance {
                 ]
             }
             Disturbance::Sum { terms } => terms.iter().fold([[0.0; 2]; 2], |acc, d| {
-                let j = d.jacobian(x, y);
+                let j = d.jacobian(x, y, time);
                 [
                     [acc[0][0] + j[0][0], acc[0][1] + j[0][1]],
                     [acc[1][0] + j[1][0], acc[1][1] + j[1][1]],
                 ]
             }),
+            Disturbance::Gridded { data, .. } => match &data.0 {
+                Some(d) => {
+                    let s = d.sample(x, y, time);
+                    [[s.dx[0], s.dy[0]], [s.dx[1], s.dy[1]]]
+                }
+                None => [[0.0; 2]; 2],
+            },
         }
+    }
+
+    /// The land of the gridded data, once read, as an obstacle (`None`: no land, or not a
+    /// gridded field).
+    pub fn land(&self) -> Option<crate::model::obstacle::Obstacle> {
+        match self {
+            Disturbance::Gridded { data, .. } => {
+                data.1
+                    .clone()
+                    .map(|m| crate::model::obstacle::Obstacle::Land {
+                        map: crate::model::obstacle::Land(m),
+                    })
+            }
+            _ => None,
+        }
+    }
+
+    /// Whether the field is a water velocity that acts through the drag (`p = kf w`).
+    pub fn is_water_velocity(&self) -> bool {
+        matches!(self, Disturbance::Gridded { .. })
+    }
+
+    /// The gridded data, once read.
+    pub fn gridded(&self) -> Option<&GriddedCurrent> {
+        match self {
+            Disturbance::Gridded { data, .. } => data.0.as_deref(),
+            _ => None,
+        }
+    }
+
+    /// Reads a [`Disturbance::Gridded`] field's file (no-op for the other kinds): the path
+    /// resolved against `base` when relative, or `replacement` (a moved copy given on the
+    /// command line) instead. With a recorded checksum (a model's field), the data read must
+    /// match it; the resolved path and the checksum are recorded.
+    pub fn load_data(&mut self, base: &Path, replacement: Option<&Path>) -> crate::Result<()> {
+        let Disturbance::Gridded {
+            file,
+            start_time,
+            variables,
+            depth_index,
+            checksum,
+            data,
+        } = self
+        else {
+            return Ok(());
+        };
+        let path = match replacement {
+            Some(r) => r.to_path_buf(),
+            None if file.is_relative() => base.join(&*file),
+            None => file.clone(),
+        };
+        if checksum.is_some() && replacement.is_none() && !path.exists() {
+            return Err(crate::Error::Forecast {
+                path: path.clone(),
+                message: "the forecast file this model was trained on is not there: give it (or a copy of it) with --current-file".into(),
+            });
+        }
+        let grid = crate::model::gridded::read(
+            &path,
+            &ReadOptions {
+                variables: variables.clone(),
+                depth_index: *depth_index,
+                start_time: start_time.clone(),
+            },
+        )?;
+        if let Some(want) = checksum.as_ref()
+            && *want != grid.checksum
+        {
+            return Err(crate::Error::Forecast {
+                path: path.clone(),
+                message: format!(
+                    "holds other data (checksum {}) than the file the model was trained on (checksum {want}, {}): give that file, or a copy of it, with --current-file",
+                    grid.checksum,
+                    file.display()
+                ),
+            });
+        }
+        *checksum = Some(grid.checksum.clone());
+        if replacement.is_none() {
+            *file = std::path::absolute(&path).unwrap_or(path);
+        }
+        let land = LandMap::of(&grid).map(Arc::new);
+        *data = LoadedCurrent(Some(Arc::new(grid)), land);
+        Ok(())
     }
 
     /// Checks the parameters; the error names the field.
@@ -259,7 +409,25 @@ impl Disturbance {
                 "disturbance.terms",
                 "a sum needs at least one term (or use kind = \"none\")",
             )),
-            Disturbance::Sum { terms } => terms.iter().try_for_each(|t| t.validate()),
+            Disturbance::Sum { terms } => terms.iter().try_for_each(|t| {
+                if t.is_water_velocity() {
+                    return Err(crate::Error::invalid(
+                        "disturbance.terms",
+                        "a gridded field cannot be a term of a sum (it is a water velocity, the others accelerations)",
+                    ));
+                }
+                t.validate()
+            }),
+            Disturbance::Gridded {
+                start_time, data, ..
+            } => {
+                crate::model::gridded::time::parse_instant(start_time)
+                    .map_err(|e| crate::Error::invalid("disturbance.start_time", e))?;
+                // The data is read where a configuration is assembled or a model loaded
+                // (`load_data`); a model's stored configuration is checked without it.
+                let _ = data;
+                Ok(())
+            }
         }
     }
 }
@@ -271,7 +439,7 @@ mod tests {
     #[test]
     fn constant_field_by_hand() {
         let d = Disturbance::preset(DisturbanceName::Constant);
-        let p = d.at(3.0, -7.0);
+        let p = d.at(3.0, -7.0, 0.0);
         // 0.5 cos(pi/4) = 0.5 * 0.70710678118654752 = 0.35355339059327376
         assert!((p[0] - 0.353_553_390_593_273_8).abs() < 1e-15);
         assert!((p[1] - 0.353_553_390_593_273_8).abs() < 1e-15);
@@ -281,24 +449,24 @@ mod tests {
     fn swirl_by_hand() {
         let d = Disturbance::preset(DisturbanceName::Swirl);
         // At (8, 5): dx = 3, dy = 4, r = 5: p = (0.5*4/5, -0.5*3/5) = (0.4, -0.3).
-        let p = d.at(8.0, 5.0);
+        let p = d.at(8.0, 5.0, 0.0);
         assert!((p[0] - 0.4).abs() < 1e-14, "{p:?}");
         assert!((p[1] + 0.3).abs() < 1e-14, "{p:?}");
         // At the centre the authors' eps keeps it finite: (eps/sqrt(eps), -eps/sqrt(eps)) = (sqrt eps, -sqrt eps).
-        let c = d.at(5.0, 1.0);
+        let c = d.at(5.0, 1.0, 0.0);
         assert!((c[0] - f64::EPSILON.sqrt()).abs() < 1e-20);
         assert!((c[1] + f64::EPSILON.sqrt()).abs() < 1e-20);
         // Magnitude is |b| away from the centre (clockwise for b > 0: at (5, 2) it points to +x).
-        let q = d.at(5.0, 2.0);
+        let q = d.at(5.0, 2.0, 0.0);
         assert!((q[0] - 0.5).abs() < 1e-12 && q[1].abs() < 1e-12);
     }
 
     #[test]
     fn current_by_hand() {
         let d = Disturbance::preset(DisturbanceName::Current);
-        assert!((d.at(-3.0, 5.0)[0] - 0.5).abs() < 1e-15);
+        assert!((d.at(-3.0, 5.0, 0.0)[0] - 0.5).abs() < 1e-15);
         // y = 6: 0.5 * exp(-1) = 0.18393972058572117
-        let p = d.at(100.0, 6.0);
+        let p = d.at(100.0, 6.0, 0.0);
         assert!((p[0] - 0.183_939_720_585_721_17).abs() < 1e-15);
         assert_eq!(p[1], 0.0);
     }
@@ -312,9 +480,9 @@ mod tests {
                 Disturbance::None,
             ],
         };
-        let p = s.at(1.0, 6.0);
+        let p = s.at(1.0, 6.0, 0.0);
         assert!((p[0] - (0.353_553_390_593_273_8 + 0.183_939_720_585_721_17)).abs() < 1e-14);
-        assert_eq!(Disturbance::None.at(1.0, 2.0), [0.0, 0.0]);
+        assert_eq!(Disturbance::None.at(1.0, 2.0, 0.0), [0.0, 0.0]);
     }
 
     #[test]
@@ -326,7 +494,7 @@ mod tests {
         ];
         for d in &fields {
             for &(x, y) in &[(1.0, 2.0), (-3.0, 5.5), (7.0, -1.0)] {
-                let j = d.jacobian(x, y);
+                let j = d.jacobian(x, y, 0.0);
                 let h = 1e-6;
                 for c in 0..2 {
                     let (xp, yp, xm, ym) = if c == 0 {
@@ -334,7 +502,7 @@ mod tests {
                     } else {
                         (x, y + h, x, y - h)
                     };
-                    let (pp, pm) = (d.at(xp, yp), d.at(xm, ym));
+                    let (pp, pm) = (d.at(xp, yp, 0.0), d.at(xm, ym, 0.0));
                     for r in 0..2 {
                         let fd = (pp[r] - pm[r]) / (2.0 * h);
                         assert!(

@@ -13,10 +13,34 @@ use serde::{Deserialize, Serialize};
 /// A point of the plane `(x, y)` (m).
 pub type Point = [f64; 2];
 
+/// The land of a gridded forecast, shared between the problem's copies (compared by the
+/// forecast's checksum).
+#[derive(Debug, Clone)]
+pub struct Land(pub std::sync::Arc<crate::model::gridded::land::LandMap>);
+
+impl PartialEq for Land {
+    fn eq(&self, other: &Self) -> bool {
+        self.0.checksum == other.0.checksum
+    }
+}
+
+impl Serialize for Land {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        self.0.serialize(s)
+    }
+}
+
 /// One obstacle, a closed region (its boundary belongs to it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Obstacle {
+    /// The land of the gridded forecast the problem is posed in (its masked cells); not
+    /// written in `[[problem.obstacles]]`: the forecast brings it.
+    #[serde(skip_deserializing)]
+    Land {
+        /// The land map.
+        map: Land,
+    },
     /// The disc `|p - centre| <= radius`.
     Circle {
         /// Centre (m).
@@ -115,7 +139,10 @@ impl Obstacle {
 
     /// Whether `p` lies in the closed region.
     pub fn contains(&self, p: Point) -> bool {
-        self.signed_distance(p) <= 0.0
+        match self {
+            Obstacle::Land { map } => map.0.contains(p),
+            _ => self.signed_distance(p) <= 0.0,
+        }
     }
 
     /// `sd(p)`: the distance from `p` to the boundary, negative inside (m).
@@ -132,6 +159,7 @@ impl Obstacle {
     /// one-sided gradients is returned.
     pub fn signed_distance_and_gradient(&self, p: Point) -> (f64, Point) {
         match self {
+            Obstacle::Land { map } => map.0.signed_distance_and_gradient(p),
             Obstacle::Circle { centre, radius } => {
                 let d = sub(p, *centre);
                 let n = d[0].hypot(d[1]);
@@ -184,6 +212,7 @@ impl Obstacle {
             return Some(0.0);
         }
         match self {
+            Obstacle::Land { map } => map.0.first_contact(a, b),
             Obstacle::Circle { centre, radius } => {
                 // |a + s r - c|^2 = radius^2: s^2 (r.r) + 2 s (r.m) + m.m - radius^2 = 0, m = a - c.
                 let (r, m) = (sub(b, a), sub(a, *centre));
@@ -207,6 +236,7 @@ impl Obstacle {
     /// The smallest box `[[x_lo, x_hi], [y_lo, y_hi]]` holding the obstacle.
     pub fn bounding_box(&self) -> [[f64; 2]; 2] {
         match self {
+            Obstacle::Land { map } => map.0.bounding_box(),
             Obstacle::Circle { centre, radius } => [
                 [centre[0] - radius, centre[0] + radius],
                 [centre[1] - radius, centre[1] + radius],
@@ -229,6 +259,7 @@ impl Obstacle {
     /// cross or touch other than neighbours at their shared vertex (a simple polygon).
     pub fn validate(&self, what: &str) -> Result<()> {
         match self {
+            Obstacle::Land { .. } => Ok(()),
             Obstacle::Circle { centre, radius } => {
                 ensure(
                     centre.iter().all(|v| v.is_finite()),

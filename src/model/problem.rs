@@ -136,8 +136,8 @@ impl SurrogateProblem {
 
     /// Minimum over `theta` of the Hamiltonian, eqs. (13)–(15):
     /// `H*(s, p) = p_s . f(s) - a sqrt(p_vx^2 + p_vy^2) + L(s) + L_obs(s)` with `p = dV/ds`.
-    pub fn hamiltonian_min(&self, state: &State, grad_state: &State) -> HamiltonianMin {
-        let f = self.dynamics.drift(state);
+    pub fn hamiltonian_min(&self, state: &State, time: f64, grad_state: &State) -> HamiltonianMin {
+        let f = self.dynamics.drift(state, time);
         let drift: f64 = (0..4).map(|i| grad_state[i] * f[i]).sum();
         HamiltonianMin {
             value: drift - self.dynamics.thrust * grad_state[2].hypot(grad_state[3])
@@ -148,10 +148,10 @@ impl SurrogateProblem {
 
     /// The HJB residual of eq. (13) at `(t, s)` for the gradient `(V_t, V_x, V_y, V_vx, V_vy)`:
     /// `V_t + V_s . f(s) - a |V_v| + L(s) + L_obs(s)`.
-    pub fn hjb_residual(&self, state: &State, grad: &[f64; 5]) -> f64 {
+    pub fn hjb_residual(&self, state: &State, time: f64, grad: &[f64; 5]) -> f64 {
         grad[0]
             + self
-                .hamiltonian_min(state, &[grad[1], grad[2], grad[3], grad[4]])
+                .hamiltonian_min(state, time, &[grad[1], grad[2], grad[3], grad[4]])
                 .value
     }
 
@@ -160,8 +160,8 @@ impl SurrogateProblem {
     /// and the constant `c = L(s) + L_obs(s)` (the thrust `a` is `self.dynamics.thrust`). The
     /// training engine uses this form, in the network's units
     /// ([`crate::net::Normalisation::residual_direction`]).
-    pub fn residual_coefficients(&self, state: &State) -> ([f64; 5], f64) {
-        let f = self.dynamics.drift(state);
+    pub fn residual_coefficients(&self, state: &State, time: f64) -> ([f64; 5], f64) {
+        let f = self.dynamics.drift(state, time);
         ([1.0, f[0], f[1], f[2], f[3]], self.running_cost(state))
     }
 }
@@ -233,12 +233,12 @@ mod tests {
         let p = SurrogateProblem::new(Dynamics::new(Disturbance::preset(DisturbanceName::Swirl)));
         let s = [2.0, -1.0, 0.5, 1.5];
         let g = [0.3, -0.7, 0.2, 1.1];
-        let h = p.hamiltonian_min(&s, &g);
+        let h = p.hamiltonian_min(&s, 0.0, &g);
         // Brute force over a fine grid of theta.
         let mut best = (f64::INFINITY, 0.0);
         for k in 0..200_000 {
             let th = -std::f64::consts::PI + 2.0 * std::f64::consts::PI * k as f64 / 200_000.0;
-            let d = p.dynamics.derivative(&s, th);
+            let d = p.dynamics.derivative(&s, 0.0, th);
             let v: f64 = (0..4).map(|i| g[i] * d[i]).sum::<f64>() + p.running_cost(&s);
             if v < best.0 {
                 best = (v, th);
@@ -269,11 +269,11 @@ mod tests {
         }];
         let s = [1.2, 1.6, 0.5, -0.5];
         let g = [0.3, -0.7, 0.2, 1.1];
-        let h = p.hamiltonian_min(&s, &g);
+        let h = p.hamiltonian_min(&s, 0.0, &g);
         let mut best = f64::INFINITY;
         for k in 0..100_000 {
             let th = std::f64::consts::TAU * k as f64 / 100_000.0;
-            let d = p.dynamics.derivative(&s, th);
+            let d = p.dynamics.derivative(&s, 0.0, th);
             best = best.min((0..4).map(|i| g[i] * d[i]).sum::<f64>() + p.running_cost(&s));
         }
         assert!((h.value - best).abs() < 1e-9, "{} vs {best}", h.value);
@@ -296,10 +296,10 @@ mod tests {
         let p = SurrogateProblem::new(Dynamics::new(Disturbance::preset(DisturbanceName::Current)));
         let s = [1.0, 4.5, -0.5, 0.25];
         let grad = [0.1, 0.2, -0.3, 0.4, -0.5];
-        let (d, c) = p.residual_coefficients(&s);
+        let (d, c) = p.residual_coefficients(&s, 0.0);
         let r: f64 = (0..5).map(|i| grad[i] * d[i]).sum::<f64>()
             - p.dynamics.thrust * grad[3].hypot(grad[4])
             + c;
-        assert!((r - p.hjb_residual(&s, &grad)).abs() < 1e-15);
+        assert!((r - p.hjb_residual(&s, 0.0, &grad)).abs() < 1e-15);
     }
 }

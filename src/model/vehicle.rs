@@ -37,11 +37,35 @@ impl Dynamics {
         }
     }
 
-    /// Drift `f(s) = (vx, vy, p_x(x, y) - kf vx, p_y(x, y) - kf vy)`, eq. (1) without the control.
-    pub fn drift(&self, state: &State) -> State {
+    /// Drift `f(s, t) = (vx, vy, p_x(x, y, t) - kf vx, p_y(x, y, t) - kf vy)`, eq. (1) without
+    /// the control (the paper's fields do not depend on `t`).
+    pub fn drift(&self, state: &State, time: f64) -> State {
         let [x, y, vx, vy] = *state;
-        let [px, py] = self.disturbance.at(x, y);
+        let [px, py] = self.disturbance_at(x, y, time);
         [vx, vy, px - self.friction * vx, py - self.friction * vy]
+    }
+
+    /// The field's acceleration `p(x, y, t)`: the paper's fields as they are, a water velocity
+    /// `w` through the drag, `p = kf w` (so `dv/dt = a u - kf (v - w)`).
+    pub fn disturbance_at(&self, x: f64, y: f64, time: f64) -> [f64; 2] {
+        let p = self.disturbance.at(x, y, time);
+        if self.disturbance.is_water_velocity() {
+            [self.friction * p[0], self.friction * p[1]]
+        } else {
+            p
+        }
+    }
+
+    /// The Jacobian of [`Dynamics::disturbance_at`] in `(x, y)`:
+    /// `[[dp_x/dx, dp_x/dy], [dp_y/dx, dp_y/dy]]`.
+    pub fn disturbance_jacobian(&self, x: f64, y: f64, time: f64) -> [[f64; 2]; 2] {
+        let j = self.disturbance.jacobian(x, y, time);
+        if self.disturbance.is_water_velocity() {
+            let k = self.friction;
+            [[k * j[0][0], k * j[0][1]], [k * j[1][0], k * j[1][1]]]
+        } else {
+            j
+        }
     }
 
     /// Control effect `B u(theta) = a (0, 0, cos theta, sin theta)`: the thrust along `theta`.
@@ -54,16 +78,17 @@ impl Dynamics {
         ]
     }
 
-    /// Time derivative `ds/dt = f(s) + B u(theta)`, eq. (1).
-    pub fn derivative(&self, state: &State, theta: f64) -> State {
-        let f = self.drift(state);
+    /// Time derivative `ds/dt = f(s, t) + B u(theta)`, eq. (1).
+    pub fn derivative(&self, state: &State, time: f64, theta: f64) -> State {
+        let f = self.drift(state, time);
         let b = self.control_effect(theta);
         [f[0] + b[0], f[1] + b[1], f[2] + b[2], f[3] + b[3]]
     }
 
-    /// One explicit Euler step of length `dt`, eq. (16): `s_{n+1} = s_n + dt (f(s_n) + B u(theta_n))`.
-    pub fn euler_step(&self, state: &State, theta: f64, dt: f64) -> State {
-        let d = self.derivative(state, theta);
+    /// One explicit Euler step of length `dt` from time `time`, eq. (16):
+    /// `s_{n+1} = s_n + dt (f(s_n, t_n) + B u(theta_n))`.
+    pub fn euler_step(&self, state: &State, time: f64, theta: f64, dt: f64) -> State {
+        let d = self.derivative(state, time, theta);
         [
             state[0] + dt * d[0],
             state[1] + dt * d[1],
@@ -95,7 +120,7 @@ mod tests {
         // x' = 8 + 0.01*1 = 8.01; y' = 5 + 0.01*(-2) = 4.98;
         // vx' = 1 + 0.01*(1 + 0.4 - 0.5) = 1.009; vy' = -2 + 0.01*(0 - 0.3 + 1.0) = -1.993.
         let dyn_ = Dynamics::new(Disturbance::preset(DisturbanceName::Swirl));
-        let s = dyn_.euler_step(&[8.0, 5.0, 1.0, -2.0], 0.0, 0.01);
+        let s = dyn_.euler_step(&[8.0, 5.0, 1.0, -2.0], 0.0, 0.0, 0.01);
         let want = [8.01, 4.98, 1.009, -1.993];
         for i in 0..4 {
             assert!((s[i] - want[i]).abs() < 1e-13, "{s:?}");
@@ -103,6 +128,7 @@ mod tests {
         // theta = pi/2 accelerates along +y.
         let s = Dynamics::new(Disturbance::None).euler_step(
             &[0.0, 0.0, 0.0, 0.0],
+            0.0,
             std::f64::consts::FRAC_PI_2,
             0.1,
         );
@@ -116,11 +142,11 @@ mod tests {
             thrust: 0.25,
             ..Dynamics::new(Disturbance::None)
         };
-        let s = d.euler_step(&[0.0; 4], 0.0, 0.1);
+        let s = d.euler_step(&[0.0; 4], 0.0, 0.0, 0.1);
         assert_eq!(s, [0.0, 0.0, 0.025, 0.0]);
         let mut s = [0.0; 4];
         for _ in 0..10_000 {
-            s = d.euler_step(&s, 0.0, 0.01);
+            s = d.euler_step(&s, 0.0, 0.0, 0.01);
         }
         assert!((s[2] - 0.5).abs() < 1e-9, "{s:?}");
         assert!((distance_to(&[4.0, 6.0, 0.0, 0.0], [1.0, 2.0]) - 5.0).abs() < 1e-15);
@@ -132,7 +158,7 @@ mod tests {
         let d = Dynamics::new(Disturbance::None);
         let mut s = [0.0; 4];
         for _ in 0..10_000 {
-            s = d.euler_step(&s, 0.0, 0.01);
+            s = d.euler_step(&s, 0.0, 0.0, 0.01);
         }
         assert!((s[2] - 2.0).abs() < 1e-9, "{s:?}");
     }

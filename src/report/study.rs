@@ -12,7 +12,7 @@ use crate::control::optimal::{add_optimum, surrogate_trajectories};
 use crate::fsutil::write_atomic;
 use crate::model::disturbance::DisturbanceName;
 use crate::model::obstacle::Obstacle;
-use crate::train::checkpoint::load_model;
+use crate::train::checkpoint::load_model_with;
 use crate::train::{RunDir, RunOptions, extend_dir, train_to_dir};
 use crate::{Error, Result};
 use std::fmt::Write as _;
@@ -38,6 +38,10 @@ pub struct StudyOptions {
     /// Evaluate this model (its own problem) instead of training; --config is then not used.
     #[arg(long, conflicts_with_all = ["config", "seed", "steps"])]
     pub model: Option<PathBuf>,
+    /// With --model trained in a gridded field: its forecast file, moved (the data must be the
+    /// same: its checksum is recorded in the model).
+    #[arg(long, requires = "model")]
+    pub current_file: Option<PathBuf>,
     /// Initial states (CSV with columns x,y,vx,vy).
     #[arg(long)]
     pub initial_states: PathBuf,
@@ -108,7 +112,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
         }
     };
     let train_seconds = trained.then(|| t_train.elapsed().as_secs_f64());
-    let m = load_model(&model_path, None)?;
+    let m = load_model_with(&model_path, None, opts.current_file.as_deref())?;
     let config = m.config.clone().ok_or_else(|| {
         Error::checkpoint(
             &model_path,
@@ -273,6 +277,11 @@ struct Report<'a> {
 
 fn describe(o: &Obstacle) -> String {
     match o {
+        Obstacle::Land { map } => format!(
+            "land of the forecast: {} of its {} cells",
+            map.0.land.iter().filter(|&&l| l).count(),
+            map.0.land.len()
+        ),
         Obstacle::Circle { centre, radius } => {
             format!(
                 "circle, centre ({}, {}) m, radius {radius} m",

@@ -380,7 +380,22 @@ pub struct LoadedModel {
 /// Loads the network at `path` with the dynamics it is meant for: those of its metadata, or
 /// the preset field `disturbance` when given (needed for files whose metadata names none).
 pub fn load_model(path: &Path, disturbance: Option<DisturbanceName>) -> Result<LoadedModel> {
-    let loaded = load(path)?;
+    load_model_with(path, disturbance, None)
+}
+
+/// [`load_model`]; a model trained in a gridded field reads its forecast file (the path its
+/// metadata records, or `current_file`, a moved copy) and refuses one whose data differs from
+/// the data it was trained on (the recorded checksum).
+pub fn load_model_with(
+    path: &Path,
+    disturbance: Option<DisturbanceName>,
+    current_file: Option<&Path>,
+) -> Result<LoadedModel> {
+    let mut loaded = load(path)?;
+    if let Some(c) = loaded.info.config.as_mut() {
+        c.disturbance.load_data(Path::new("."), current_file)?;
+        c.validate()?;
+    }
     let mut warning = None;
     let dynamics = match (&loaded.info.config, disturbance) {
         (Some(c), None) => c.dynamics(),

@@ -181,7 +181,7 @@ impl Sampler {
         };
         for p in &ip {
             let s = [p[1], p[2], p[3], p[4]];
-            let (d, c) = self.problem.residual_coefficients(&s);
+            let (d, c) = self.problem.residual_coefficients(&s, p[0]);
             let d = norm.residual_direction(&d);
             ib.x.extend(norm.input(&s, p[0]).map(T::of));
             ib.d.extend(d.iter().map(|v| T::of(*v)));
@@ -213,7 +213,7 @@ pub fn evaluation_states(
 ) -> crate::Result<Vec<[f64; 4]>> {
     let sc = config.scales();
     let t = config.problem.target;
-    let obstacles = &config.problem.obstacles;
+    let obstacles = &config.obstacles();
     (0..n)
         .map(|_| {
             for _ in 0..1000 {
@@ -308,7 +308,7 @@ mod tests {
         assert!((q - 0.25).abs() < 0.02, "{q}");
         let (ib, tb) = s.batch::<f64>(5, None);
         let st = [a[0][1], a[0][2], a[0][3], a[0][4]];
-        let (d, c) = s.problem.residual_coefficients(&st);
+        let (d, c) = s.problem.residual_coefficients(&st, a[0][0]);
         assert_eq!(&ib.d[..5], &d);
         assert_eq!(ib.c[0], c);
         assert!(tb.target.iter().all(|v| *v == 0.0));
@@ -408,7 +408,7 @@ mod tests {
                 let st = [tr[k][1], tr[k][2], tr[k][3], tr[k][4]];
                 let mut u = [0.0];
                 policy.controls(&[st], tr[k][0], &mut u);
-                let next = cfg.dynamics().euler_step(&st, u[0], 0.01);
+                let next = cfg.dynamics().euler_step(&st, tr[k][0], u[0], 0.01);
                 assert_eq!(
                     next,
                     [tr[k + 1][1], tr[k + 1][2], tr[k + 1][3], tr[k + 1][4]]

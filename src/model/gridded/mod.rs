@@ -12,6 +12,7 @@
 //! longitude/latitude grids into local metres by the equirectangular projection about the
 //! grid's centre ([`Projection::Equirectangular`]).
 
+pub mod land;
 pub mod time;
 
 use crate::{Error, Result};

@@ -1,0 +1,349 @@
+//! Land of a forecast grid as an obstacle: the region of the plane whose nearest grid node is
+//! masked (the union of the land nodes' cells, `[x_i - h/2, x_i + h/2] x [y_j - k/2, y_j + k/2]`
+//! on a uniform grid), with a signed distance for the HJB penalty.
+//!
+//! The signed distance at the nodes is the exact Euclidean distance from a water node to the
+//! nearest land node, less half the cell size (from a land node to the nearest water node,
+//! negated, plus half the cell size), by the two-pass squared distance transform of
+//! Felzenszwalb and Huttenlocher (lower envelope of parabolas along rows, then columns, at the
+//! nodes' own coordinates); between nodes it is bilinear, so that `sd = 0` lies midway between
+//! a land node and a water node, on the cells' common edge.
+
+use super::GriddedCurrent;
+use serde::Serialize;
+
+/// The land of a forecast grid: its nodes, mask and signed distance (m) at the nodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LandMap {
+    /// Node x coordinates (m), increasing.
+    pub x: Vec<f64>,
+    /// Node y coordinates (m), increasing.
+    pub y: Vec<f64>,
+    /// Land at `j * nx + i`.
+    pub land: Vec<bool>,
+    /// Signed distance at the nodes (negative on land), same layout.
+    pub sd: Vec<f64>,
+    /// The forecast data's checksum (names the map in messages and serialised problems).
+    pub checksum: String,
+}
+
+/// What a problem's serialisation says of a land map: where it came from and its size.
+#[derive(Serialize)]
+struct LandSummary<'a> {
+    checksum: &'a str,
+    land_cells: usize,
+    cells: usize,
+}
+
+impl Serialize for LandMap {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        LandSummary {
+            checksum: &self.checksum,
+            land_cells: self.land.iter().filter(|&&l| l).count(),
+            cells: self.land.len(),
+        }
+        .serialize(s)
+    }
+}
+
+/// The squared distance transform of `f` sampled at increasing positions `p` (the lower
+/// envelope of the parabolas `f(q) + (x - p_q)^2`, evaluated at every `p_i`). Entries of `f`
+/// may be infinite (no source there).
+fn squared_transform(p: &[f64], f: &[f64]) -> Vec<f64> {
+    let n = p.len();
+    let mut v = vec![0usize; n]; // parabola indices of the envelope
+    let mut z = vec![0.0f64; n + 1]; // boundaries between them
+    let mut k: Option<usize> = None;
+    for q in 0..n {
+        if !f[q].is_finite() {
+            continue;
+        }
+        loop {
+            match k {
+                None => {
+                    k = Some(0);
+                    v[0] = q;
+                    z[0] = f64::NEG_INFINITY;
+                    z[1] = f64::INFINITY;
+                    break;
+                }
+                Some(kk) => {
+                    let r = v[kk];
+                    // Where the parabolas of q and r meet.
+                    let s = ((f[q] + p[q] * p[q]) - (f[r] + p[r] * p[r])) / (2.0 * (p[q] - p[r]));
+                    if s <= z[kk] {
+                        k = kk.checked_sub(1);
+                        if k.is_none() {
+                            // q dominates everything so far.
+                            k = Some(0);
+                            v[0] = q;
+                            z[0] = f64::NEG_INFINITY;
+                            z[1] = f64::INFINITY;
+                            break;
+                        }
+                    } else {
+                        v[kk + 1] = q;
+                        z[kk + 1] = s;
+                        z[kk + 2] = f64::INFINITY;
+                        k = Some(kk + 1);
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    let Some(_) = k else {
+        return vec![f64::INFINITY; n];
+    };
+    let mut out = vec![0.0; n];
+    let mut j = 0;
+    for i in 0..n {
+        while z[j + 1] < p[i] {
+            j += 1;
+        }
+        let r = v[j];
+        out[i] = (p[i] - p[r]).powi(2) + f[r];
+    }
+    out
+}
+
+/// Exact Euclidean distance from every node to the nearest node where `source` holds.
+fn distance_to(x: &[f64], y: &[f64], source: &[bool]) -> Vec<f64> {
+    let (nx, ny) = (x.len(), y.len());
+    let mut rows = vec![0.0; nx * ny];
+    for j in 0..ny {
+        let f: Vec<f64> = (0..nx)
+            .map(|i| {
+                if source[j * nx + i] {
+                    0.0
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .collect();
+        rows[j * nx..(j + 1) * nx].copy_from_slice(&squared_transform(x, &f));
+    }
+    let mut out = vec![0.0; nx * ny];
+    for i in 0..nx {
+        let f: Vec<f64> = (0..ny).map(|j| rows[j * nx + i]).collect();
+        for (j, d) in squared_transform(y, &f).into_iter().enumerate() {
+            out[j * nx + i] = d.sqrt();
+        }
+    }
+    out
+}
+
+impl LandMap {
+    /// The land of a forecast grid; `None` when it has no land cell.
+    pub fn of(grid: &GriddedCurrent) -> Option<LandMap> {
+        if !grid.land.iter().any(|&l| l) {
+            return None;
+        }
+        let water: Vec<bool> = grid.land.iter().map(|&l| !l).collect();
+        let to_land = distance_to(&grid.x, &grid.y, &grid.land);
+        let to_water = distance_to(&grid.x, &grid.y, &water);
+        let half = |a: &[f64]| {
+            if a.len() > 1 {
+                0.5 * (a[a.len() - 1] - a[0]) / (a.len() - 1) as f64
+            } else {
+                0.0
+            }
+        };
+        // Half the cell, along the grid's finer direction.
+        let h = half(&grid.x).min(half(&grid.y));
+        let sd = grid
+            .land
+            .iter()
+            .enumerate()
+            .map(|(c, &l)| if l { h - to_water[c] } else { to_land[c] - h })
+            .collect();
+        Some(LandMap {
+            x: grid.x.clone(),
+            y: grid.y.clone(),
+            land: grid.land.clone(),
+            sd,
+            checksum: grid.checksum.clone(),
+        })
+    }
+
+    /// Whether `p` is on land: its nearest node is a land node (the edge's beyond the grid).
+    pub fn contains(&self, p: [f64; 2]) -> bool {
+        let nearest = |a: &[f64], v: f64| -> usize {
+            let i = a.partition_point(|&q| q < v);
+            if i == 0 {
+                0
+            } else if i == a.len() {
+                a.len() - 1
+            } else if v - a[i - 1] <= a[i] - v {
+                i - 1
+            } else {
+                i
+            }
+        };
+        self.land[nearest(&self.y, p[1]) * self.x.len() + nearest(&self.x, p[0])]
+    }
+
+    /// `(sd, grad sd)` at `p`: bilinear between the nodes (held at the edge beyond the grid,
+    /// growing with the distance to it outside, so that points off the grid are not on land).
+    pub fn signed_distance_and_gradient(&self, p: [f64; 2]) -> (f64, [f64; 2]) {
+        let (nx, ny) = (self.x.len(), self.y.len());
+        let cell = |a: &[f64], v: f64| -> (usize, f64, f64) {
+            if a.len() == 1 {
+                return (0, 0.0, 0.0);
+            }
+            let i = a.partition_point(|&q| q <= v).clamp(1, a.len() - 1) - 1;
+            let h = a[i + 1] - a[i];
+            (i, ((v - a[i]) / h).clamp(0.0, 1.0), 1.0 / h)
+        };
+        let (i, a, hx) = cell(&self.x, p[0]);
+        let (j, b, hy) = cell(&self.y, p[1]);
+        let (i1, j1) = ((i + 1).min(nx - 1), (j + 1).min(ny - 1));
+        let at = |jj: usize, ii: usize| self.sd[jj * nx + ii];
+        let (s00, s10, s01, s11) = (at(j, i), at(j, i1), at(j1, i), at(j1, i1));
+        let sd = (1.0 - b) * ((1.0 - a) * s00 + a * s10) + b * ((1.0 - a) * s01 + a * s11);
+        let gx = ((1.0 - b) * (s10 - s00) + b * (s11 - s01)) * hx;
+        let gy = ((1.0 - a) * (s01 - s00) + a * (s11 - s10)) * hy;
+        // Beyond the grid: the distance to it added, along its outward normal.
+        let out_x = (self.x[0] - p[0]).max(p[0] - self.x[nx - 1]).max(0.0);
+        let out_y = (self.y[0] - p[1]).max(p[1] - self.y[ny - 1]).max(0.0);
+        let g = [
+            if out_x > 0.0 {
+                (p[0] - self.x[0]).signum()
+            } else {
+                gx
+            },
+            if out_y > 0.0 {
+                (p[1] - self.y[0]).signum()
+            } else {
+                gy
+            },
+        ];
+        (sd + out_x + out_y, g)
+    }
+
+    /// The first point of the segment `a -> b` on land, as `s` in `[0, 1]` (`Some(0)` when `a`
+    /// is on land): the segment is sampled every quarter of the smallest cell, and the first
+    /// sample on land is refined by bisection (40 halvings).
+    pub fn first_contact(&self, a: [f64; 2], b: [f64; 2]) -> Option<f64> {
+        if self.contains(a) {
+            return Some(0.0);
+        }
+        let step = |v: &[f64]| {
+            if v.len() > 1 {
+                (v[v.len() - 1] - v[0]) / (v.len() - 1) as f64
+            } else {
+                f64::INFINITY
+            }
+        };
+        let h = 0.25 * step(&self.x).min(step(&self.y));
+        let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let n = ((len / h).ceil() as usize).clamp(1, 1_000_000);
+        let at = |s: f64| [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])];
+        let mut prev = 0.0;
+        for k in 1..=n {
+            let s = k as f64 / n as f64;
+            if self.contains(at(s)) {
+                let (mut lo, mut hi) = (prev, s);
+                for _ in 0..40 {
+                    let mid = 0.5 * (lo + hi);
+                    if self.contains(at(mid)) {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                return Some(hi);
+            }
+            prev = s;
+        }
+        None
+    }
+
+    /// The grid's box `[[x_lo, x_hi], [y_lo, y_hi]]`.
+    pub fn bounding_box(&self) -> [[f64; 2]; 2] {
+        [
+            [self.x[0], self.x[self.x.len() - 1]],
+            [self.y[0], self.y[self.y.len() - 1]],
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 7 x 5 grid of 100 m cells with land on the nodes x >= 400 m: the boundary is the
+    /// line x = 350 m (midway between the nodes at 300 and 400 m), so sd = x - 350 along a
+    /// row, exactly at the nodes and (bilinear) between them.
+    fn coast() -> LandMap {
+        let x: Vec<f64> = (0..7).map(|i| 100.0 * i as f64).collect();
+        let y: Vec<f64> = (0..5).map(|j| 100.0 * j as f64).collect();
+        let land: Vec<bool> = (0..35).map(|c| x[c % 7] >= 400.0).collect();
+        let grid = GriddedCurrent {
+            u: vec![0.0; 35],
+            v: vec![0.0; 35],
+            times: vec![0.0],
+            land,
+            projection: super::super::Projection::Projected { unit: 1.0 },
+            variables: ["u".into(), "v".into()],
+            depth_index: None,
+            checksum: "test".into(),
+            x,
+            y,
+        };
+        LandMap::of(&grid).unwrap()
+    }
+
+    #[test]
+    fn signed_distance_of_a_straight_coast() {
+        let m = coast();
+        for x in [0.0, 120.0, 300.0, 349.0, 351.0, 420.0, 600.0] {
+            let (sd, g) = m.signed_distance_and_gradient([x, 230.0]);
+            assert!((sd - (350.0 - x)).abs() < 1e-9, "x {x}: {sd}");
+            assert!((g[0] + 1.0).abs() < 1e-12 && g[1].abs() < 1e-12, "{g:?}");
+            assert_eq!(m.contains([x, 230.0]), x > 350.0, "{x}");
+        }
+        // Off the grid to the west: farther from land, not on it.
+        let (sd, _) = m.signed_distance_and_gradient([-50.0, 200.0]);
+        assert!((sd - 400.0).abs() < 1e-9, "{sd}");
+    }
+
+    /// Against brute force on a random mask: the node distances are the exact ones.
+    #[test]
+    fn distance_transform_is_exact_on_a_random_mask() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let x: Vec<f64> = (0..23)
+            .map(|i| 50.0 * i as f64 + rng.gen_range(0.0..10.0))
+            .collect();
+        let y: Vec<f64> = (0..17).map(|j| 70.0 * j as f64).collect();
+        let source: Vec<bool> = (0..23 * 17).map(|_| rng.gen_bool(0.08)).collect();
+        let d = distance_to(&x, &y, &source);
+        for c in 0..23 * 17 {
+            let (i, j) = (c % 23, c / 23);
+            let want = (0..23 * 17)
+                .filter(|&q| source[q])
+                .map(|q| (x[q % 23] - x[i]).hypot(y[q / 23] - y[j]))
+                .fold(f64::INFINITY, f64::min);
+            assert!((d[c] - want).abs() < 1e-9, "node {c}: {} vs {want}", d[c]);
+        }
+    }
+
+    #[test]
+    fn segments_that_cross_touch_and_miss_the_coast() {
+        let m = coast();
+        // Crosses x = 350 at s = (350 - 100) / 400 = 0.625.
+        let s = m.first_contact([100.0, 200.0], [500.0, 200.0]).unwrap();
+        assert!((s - 0.625).abs() < 1e-9, "{s}");
+        assert_eq!(m.first_contact([100.0, 200.0], [340.0, 260.0]), None);
+        assert_eq!(m.first_contact([400.0, 200.0], [0.0, 200.0]), Some(0.0));
+        // The gradient of sd against central differences inside a cell.
+        let p = [237.0, 141.0];
+        let (_, g) = m.signed_distance_and_gradient(p);
+        let h = 1e-3;
+        let fd = (m.signed_distance_and_gradient([p[0] + h, p[1]]).0
+            - m.signed_distance_and_gradient([p[0] - h, p[1]]).0)
+            / (2.0 * h);
+        assert!((fd - g[0]).abs() < 1e-9, "{fd} {}", g[0]);
+    }
+}

@@ -1,0 +1,254 @@
+//! Missions in a gridded forecast (`[disturbance] kind = "gridded"`): the configuration reads
+//! the file beside it, the dynamics feel `p = kf w`, a model records the file and its data's
+//! checksum and refuses other data under that name, and accepts a moved copy.
+
+mod common;
+
+use auv_dgm::config::{Config, Overrides, Preset};
+use auv_dgm::model::disturbance::DisturbanceName;
+use auv_dgm::train::checkpoint::{load_model, load_model_with};
+use auv_dgm::train::{RunOptions, train_to_dir};
+use std::path::{Path, PathBuf};
+
+fn data(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("data")
+        .join(name)
+}
+
+/// A NorKyst mission file in `dir` naming `forecast.nc` beside it (relative), tiny training.
+fn mission(dir: &Path) -> PathBuf {
+    std::fs::copy(
+        data("norkyst800_subset_16Nov2015.nc"),
+        dir.join("forecast.nc"),
+    )
+    .unwrap();
+    let text = r#"
+[disturbance]
+kind = "gridded"
+file = "forecast.nc"
+start_time = "2015-11-16T06:00:00Z"
+
+[vehicle]
+thrust = 0.02
+friction = 0.01
+
+[problem]
+target = [-2830000.0, -1300000.0]
+target_radius = 500.0
+horizon = 28800.0
+time_step = 10.0
+
+[sampling]
+position_x = [-2900000.0, -2760000.0]
+position_y = [-1370000.0, -1240000.0]
+interior_points = 64
+terminal_points = 32
+
+[network]
+width = 6
+layers = 1
+
+[training]
+steps = 3
+"#;
+    let p = dir.join("mission.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn assemble(file: &Path) -> auv_dgm::Result<auv_dgm::config::Validated> {
+    Config::assemble(
+        &Config::preset(Preset::Quick, DisturbanceName::None),
+        Some(file),
+        Overrides::default(),
+    )
+}
+
+#[test]
+fn a_gridded_mission_reads_its_file_and_the_dynamics_feel_the_drag() {
+    let dir = common::temp_dir("gridded_mission");
+    let cfg = assemble(&mission(&dir)).unwrap();
+    let g = cfg.disturbance.gridded().expect("read");
+    assert_eq!(g.shape(), (67, 201, 301));
+    let d = cfg.dynamics();
+    // p = kf w: dv/dt = a u - kf (v - w).
+    let (x, y, t) = (-2_830_123.0, -1_300_456.0, 3600.0);
+    let w = g.sample(x, y, t).w;
+    let f = d.drift(&[x, y, 0.3, -0.2], t);
+    assert!((f[2] - 0.01 * (w[0] - 0.3)).abs() < 1e-15, "{f:?} {w:?}");
+    assert!((f[3] - 0.01 * (w[1] + 0.2)).abs() < 1e-15, "{f:?} {w:?}");
+    assert!(w[0] != 0.0 || w[1] != 0.0);
+    // The Jacobian of p against central differences (f64).
+    let j = d.disturbance_jacobian(x, y, t);
+    for (k, (dx, dy)) in [(1.0, 0.0), (0.0, 1.0)].into_iter().enumerate() {
+        let (a, b) = (
+            d.disturbance_at(x + dx, y + dy, t),
+            d.disturbance_at(x - dx, y - dy, t),
+        );
+        for c in 0..2 {
+            let fd = (a[c] - b[c]) / 2.0;
+            assert!((fd - j[c][k]).abs() < 1e-14, "{c} {k}: {fd} {}", j[c][k]);
+        }
+    }
+    // The stored path is the resolved one.
+    let text = cfg.to_toml();
+    assert!(
+        text.contains(&dir.join("forecast.nc").display().to_string()),
+        "{text}"
+    );
+    assert!(text.contains("checksum"), "{text}");
+}
+
+#[test]
+fn a_model_records_its_forecast_and_refuses_other_data() {
+    let dir = common::temp_dir("gridded_model");
+    let cfg = assemble(&mission(&dir)).unwrap();
+    let run = dir.join("run");
+    train_to_dir(&cfg, &run, RunOptions::default()).unwrap();
+    let model = run.join("model.safetensors");
+    let m = load_model(&model, None).unwrap();
+    assert_eq!(
+        m.protocol.dynamics.disturbance.gridded().unwrap().checksum,
+        cfg.disturbance.gridded().unwrap().checksum
+    );
+    // A moved copy given on the command line is accepted; then the original moves away.
+    let copy = dir.join("elsewhere.nc");
+    std::fs::rename(dir.join("forecast.nc"), &copy).unwrap();
+    let e = load_model(&model, None).unwrap_err().to_string();
+    assert!(e.contains("--current-file"), "{e}");
+    assert!(load_model_with(&model, None, Some(&copy)).is_ok());
+    // Other data under the file's name is refused, naming both checksums.
+    std::fs::copy(data("Arctic20_1to5Feb_2016.nc"), dir.join("forecast.nc")).unwrap();
+    let e = load_model(&model, None).unwrap_err().to_string();
+    assert!(
+        e.contains("holds other data") && e.contains("--current-file"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_forecast_that_cannot_serve_the_mission_is_refused() {
+    let dir = common::temp_dir("gridded_bad");
+    let file = mission(&dir);
+    let text = std::fs::read_to_string(&file).unwrap();
+    let cases = [
+        (
+            "horizon = 28800.0\ntime_step = 10.0",
+            "horizon = 300000.0\ntime_step = 100.0",
+            "does not cover the horizon",
+        ),
+        (
+            "position_x = [-2900000.0, -2760000.0]",
+            "position_x = [-3000000.0, -2760000.0]",
+            "sampling box",
+        ),
+        (
+            "start_time = \"2015-11-16T06:00:00Z\"",
+            "start_time = \"16 Nov 2015\"",
+            "disturbance.start_time",
+        ),
+        (
+            "file = \"forecast.nc\"",
+            "file = \"missing.nc\"",
+            "missing.nc",
+        ),
+    ];
+    for (from, to, want) in cases {
+        let bad = dir.join("bad.toml");
+        std::fs::write(&bad, text.replace(from, to)).unwrap();
+        let e = assemble(&bad).unwrap_err().to_string();
+        assert!(e.contains(want), "{to}: {e}");
+    }
+}
+
+/// The forecast's land is an obstacle of the mission: starts on land are refused, a
+/// trajectory that reaches land has run aground (stops there, counted as a collision), and
+/// one that keeps to the water never touches land.
+#[test]
+fn land_is_an_obstacle_and_running_aground_is_a_collision() {
+    use auv_dgm::control::evaluate::{Protocol, evaluate};
+    use auv_dgm::model::obstacle::{Obstacle, containing};
+    let dir = common::temp_dir("gridded_land");
+    let cfg = assemble(&mission(&dir)).unwrap();
+    let protocol = Protocol::of(&cfg);
+    let land = protocol
+        .obstacles
+        .iter()
+        .position(|o| matches!(o, Obstacle::Land { .. }))
+        .expect("the forecast's land");
+    let g = cfg.disturbance.gridded().unwrap();
+    // Land and water nodes of the box.
+    let node = |c: usize| [g.x[c % g.x.len()], g.y[c / g.x.len()]];
+    let on_land = (0..g.land.len())
+        .find(|&c| g.land[c] && node(c)[0] > -2_900_000.0 && node(c)[1] > -1_370_000.0)
+        .map(node)
+        .unwrap();
+    assert_eq!(containing(&protocol.obstacles, on_land), Some(land));
+    let e = protocol
+        .check_initial_states(
+            &[[on_land[0], on_land[1], 0.0, 0.0]],
+            &[2],
+            Path::new("s.csv"),
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("s.csv:2") && e.contains("inside an obstacle"),
+        "{e}"
+    );
+    // Starts in the water all over the box: the baseline's trajectories, heading straight
+    // for the target, either run aground (stopping on land) or never touch it.
+    let starts: Vec<[f64; 4]> = (0..g.land.len())
+        .step_by(997)
+        .map(node)
+        .filter(|p| {
+            (-2_900_000.0..-2_760_000.0).contains(&p[0])
+                && (-1_370_000.0..-1_240_000.0).contains(&p[1])
+                && containing(&protocol.obstacles, *p).is_none()
+        })
+        .map(|p| [p[0], p[1], 0.0, 0.0])
+        .collect();
+    assert!(starts.len() >= 10, "{}", starts.len());
+    let base = protocol.rollout(&starts, &protocol.baseline());
+    let mut aground = 0;
+    for t in &base {
+        match t.contact_index() {
+            Some(k) => {
+                aground += 1;
+                let p = [t.states[k][0], t.states[k][1]];
+                // The contact point is on land (its nearest node is masked); the smooth signed
+                // distance the penalty uses puts the coast within a cell (800 m) of it.
+                assert!(protocol.obstacles[land].contains(p), "{p:?}");
+                let (sd, _) = protocol.obstacles[land].signed_distance_and_gradient(p);
+                assert!(sd < 800.0, "{p:?}: {sd}");
+                assert!(
+                    t.states[k..].iter().all(|s| s == &t.states[k]),
+                    "stops there"
+                );
+            }
+            None => assert!(
+                t.states
+                    .iter()
+                    .all(|s| !protocol.obstacles[land].contains([s[0], s[1]]))
+            ),
+        }
+    }
+    assert!(aground > 0, "some straight paths cross the skerries");
+    let run = evaluate(&starts, &protocol, &protocol.baseline());
+    assert_eq!(run.evaluation.collisions.baseline, aground);
+    // A target on land is refused, naming the forecast.
+    let text = std::fs::read_to_string(dir.join("mission.toml"))
+        .unwrap()
+        .replace(
+            "target = [-2830000.0, -1300000.0]",
+            &format!("target = [{}, {}]", on_land[0], on_land[1]),
+        );
+    let bad = dir.join("on_land.toml");
+    std::fs::write(&bad, text).unwrap();
+    let e = assemble(&bad).unwrap_err().to_string();
+    assert!(
+        e.contains("the forecast's land") && e.contains("holds the target"),
+        "{e}"
+    );
+}
