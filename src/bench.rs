@@ -183,6 +183,59 @@ pub fn obstacle_step_cost(points: usize, steps: usize, repeats: usize) -> Result
     ))
 }
 
+/// The `auv-dgm bench --gridded FILE` line: the median seconds per training step as a run
+/// takes them (as [`obstacle_step_cost`]) of the mission `mission` (a gridded forecast: the
+/// field looked up, bilinear in space and linear in time, at every interior point of every
+/// batch, and the land's penalty) against the same mission in a constant field (no lookup, no
+/// land), at `points` + `points` points, alternating over `repeats` runs of `steps` steps.
+pub fn gridded_step_cost(
+    mission: &std::path::Path,
+    points: usize,
+    steps: usize,
+    repeats: usize,
+) -> Result<String> {
+    use crate::config::Overrides;
+    use crate::model::disturbance::Disturbance;
+    use crate::train::Trainer;
+    let base = Config::preset(Preset::Quick, DisturbanceName::None);
+    let mut cfg = Config::assemble(&base, Some(mission), Overrides::default())?.into_inner();
+    cfg.sampling.interior_points = points;
+    cfg.sampling.terminal_points = points;
+    cfg.training.steps = steps as u64;
+    cfg.training.checkpoint_every = steps as u64;
+    let with = cfg.validated()?;
+    cfg.disturbance = Disturbance::Constant {
+        strength: 0.3 * cfg.vehicle.friction,
+        direction: 0.0,
+    };
+    let plain = cfg.validated()?;
+    let mut times = [Vec::new(), Vec::new()];
+    for _ in 0..repeats.max(1) {
+        for (k, c) in [&plain, &with].into_iter().enumerate() {
+            let mut t = Trainer::<f32>::new(c.clone());
+            let start = Instant::now();
+            t.run(&mut [])?;
+            times[k].push(start.elapsed().as_secs_f64() / steps as f64);
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
+    };
+    let (a, b) = (median(&mut times[0]), median(&mut times[1]));
+    Ok(format!(
+        "bench: quick preset on {}, {points} + {points} points, {} threads, {repeats} x {steps} steps each, alternating: constant field median {a:.5} s/step, gridded forecast and land median {b:.5} s/step, ratio {:.3}",
+        mission.display(),
+        rayon::current_num_threads(),
+        b / a
+    ))
+}
+
 /// Multiply-adds of one control query (value and input gradient at one point, no parameter
 /// gradient), width `m`, `L` layers: `L (8 m^2 + 40 m) + 12 m` (forward and input gradient
 /// `4 m^2 + 20 m` each per layer, `10 m` initial layer, `2 m` output), as in [`step_flops`].

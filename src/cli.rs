@@ -146,6 +146,11 @@ pub enum Command {
         /// `vx, vy ~ U[-2 V, 2 V]` in its scales, drawn again while inside an obstacle.
         #[arg(long)]
         config: Option<PathBuf>,
+        /// With --config: instead, positions at a distance `lo..hi` (m) from the target
+        /// (uniform over the ring's area) inside the sampling box and outside every obstacle
+        /// (land included), velocities `vx, vy ~ U[-V/2, V/2]`.
+        #[arg(long, requires = "config", value_name = "LO,HI")]
+        distance: Option<String>,
         /// Output CSV (columns x,y,vx,vy).
         #[arg(long)]
         out: PathBuf,
@@ -168,5 +173,10 @@ pub enum Command {
         /// (alternating, this many repetitions of --steps steps each) instead.
         #[arg(long, conflicts_with = "inference")]
         obstacles: Option<usize>,
+        /// Time whole training steps of the quick preset on this mission (a gridded forecast)
+        /// against the same mission in a constant field (alternating, 5 repetitions of --steps
+        /// steps each) instead.
+        #[arg(long, conflicts_with_all = ["inference", "obstacles"])]
+        gridded: Option<PathBuf>,
     },
 }

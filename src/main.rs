@@ -284,6 +284,7 @@ fn run(command: Command) -> Result<()> {
             seed,
             out,
             config,
+            distance,
         } => {
             if !(1..=auv_dgm::config::MAX_POINTS).contains(&count) {
                 bail!(
@@ -301,7 +302,30 @@ fn run(command: Command) -> Result<()> {
                         Some(c),
                         Overrides::default(),
                     )?;
-                    auv_dgm::report::problem_initial_states(&cfg, count, seed)?
+                    match &distance {
+                        Some(d) => {
+                            let r: Vec<f64> = d
+                                .split(',')
+                                .map(|v| v.trim().parse::<f64>())
+                                .collect::<std::result::Result<_, _>>()
+                                .ok()
+                                .filter(|r: &Vec<f64>| {
+                                    r.len() == 2 && r.iter().all(|v| v.is_finite()) && 0.0 <= r[0] && r[0] < r[1]
+                                })
+                                .with_context(|| {
+                                    format!("--distance `{d}`: expected two distances LO,HI (m) with 0 <= LO < HI")
+                                })?;
+                            let mut rng =
+                                <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+                            auv_dgm::train::sampling::ring_states(
+                                &cfg,
+                                count,
+                                [r[0], r[1]],
+                                &mut rng,
+                            )?
+                        }
+                        None => auv_dgm::report::problem_initial_states(&cfg, count, seed)?,
+                    }
                 }
                 None => auv_dgm::report::paper_initial_states(count, seed),
             };
@@ -316,7 +340,18 @@ fn run(command: Command) -> Result<()> {
             precision,
             inference,
             obstacles,
+            gridded,
         } => {
+            if let Some(mission) = gridded {
+                if !(1..=10_000).contains(&steps) {
+                    bail!("--steps must be 1 to 10000");
+                }
+                say!(
+                    "{}",
+                    auv_dgm::bench::gridded_step_cost(&mission, points, steps, 5)?
+                );
+                return Ok(());
+            }
             if let Some(repeats) = obstacles {
                 if !(1..=100).contains(&repeats) || !(1..=10_000).contains(&steps) {
                     bail!("--obstacles must be 1 to 100 repetitions and --steps 1 to 10000");

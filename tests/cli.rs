@@ -692,7 +692,7 @@ fn hostile_command_lines_fail_cleanly_and_keep_their_inputs() {
 #[test]
 fn plan_resume_and_help_say_what_is_true() {
     let e = fails(&auv(&["plan", "--model", "m", "--from", "1e160,0,0,0"]));
-    assert!(e.contains("--from") && e.contains("1e6"), "{e}");
+    assert!(e.contains("--from") && e.contains("1e8"), "{e}");
     let e = fails(&auv(&[
         "train",
         "--resume",
@@ -869,6 +869,131 @@ fn bench_obstacles_prints_both_medians() {
         out.contains("no obstacles median")
             && out.contains("10 obstacles median")
             && out.contains("ratio"),
+        "{out}"
+    );
+}
+
+/// A mission in the NorKyst forecast end to end at tiny settings: start states in a ring
+/// (in the water), training, evaluation with collisions (running aground), a plan, the model
+/// refusing other data under its forecast's name and taking a moved copy (`--current-file`),
+/// and the bench of the field's cost.
+#[test]
+fn a_gridded_mission_from_the_command_line() {
+    let dir = common::temp_dir("cli_gridded");
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let forecast = dir.join("forecast.nc");
+    std::fs::copy(repo.join("data/norkyst800_subset_16Nov2015.nc"), &forecast).unwrap();
+    let mission = std::fs::read_to_string(repo.join("missions/norkyst.toml"))
+        .unwrap()
+        .replace("../data/norkyst800_subset_16Nov2015.nc", "forecast.nc");
+    let config = dir.join("mission.toml");
+    let tiny = "[network]\nwidth = 6\nlayers = 1\n[training]\ncheckpoint_every = 3\n";
+    let mission = mission.replace(
+        "[sampling]\n",
+        "[sampling]\ninterior_points = 64\nterminal_points = 32\n",
+    );
+    std::fs::write(&config, mission + tiny).unwrap();
+    let states = dir.join("s.csv");
+    ok(&auv(&[
+        "sample-states",
+        "--config",
+        &s(&config),
+        "--distance",
+        "15000,35000",
+        "--count",
+        "6",
+        "--seed",
+        "7",
+        "--out",
+        &s(&states),
+    ]));
+    let rows = common::read_csv(&states);
+    assert_eq!(rows.len(), 6);
+    for r in &rows {
+        let d = (r[0] + 2_820_000.0).hypot(r[1] + 1_300_000.0);
+        assert!((15_000.0..=35_000.0).contains(&d), "{d}");
+        assert!(r[2].abs() <= 1.0 && r[3].abs() <= 1.0, "{r:?}");
+    }
+    let e = fails(&auv(&[
+        "sample-states",
+        "--config",
+        &s(&config),
+        "--distance",
+        "35000",
+        "--out",
+        &s(&dir.join("x.csv")),
+    ]));
+    assert!(e.contains("--distance `35000`"), "{e}");
+    let run = dir.join("run");
+    ok(&auv(&[
+        "train",
+        "--config",
+        &s(&config),
+        "--steps",
+        "3",
+        "--out",
+        &s(&run),
+        "--quiet",
+    ]));
+    let model = run.join("model.safetensors");
+    let json = dir.join("e.json");
+    ok(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+    ]));
+    let ev: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(ev["collisions"]["baseline"].as_u64().is_some(), "{ev}");
+    let from = format!("{},{},0,0", rows[0][0], rows[0][1]);
+    let plan = ok(&auv(&["plan", "--model", &s(&model), "--from", &from]));
+    assert_eq!(
+        plan.lines().filter(|l| !l.is_empty()).count(),
+        1 + 2881 + 1,
+        "{}",
+        &plan[..200]
+    );
+    // The forecast moves: refused, then accepted as a moved copy.
+    let moved = dir.join("moved.nc");
+    std::fs::rename(&forecast, &moved).unwrap();
+    let e = fails(&auv(&["plan", "--model", &s(&model), "--from", &from]));
+    assert!(e.contains("--current-file"), "{e}");
+    ok(&auv(&[
+        "plan",
+        "--model",
+        &s(&model),
+        "--from",
+        &from,
+        "--current-file",
+        &s(&moved),
+    ]));
+    std::fs::copy(repo.join("data/Arctic20_1to5Feb_2016.nc"), &forecast).unwrap();
+    let e = fails(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+    ]));
+    assert!(e.contains("holds other data"), "{e}");
+    std::fs::rename(&moved, &forecast).unwrap();
+    let out = ok(&auv(&[
+        "bench",
+        "--gridded",
+        &s(&config),
+        "--points",
+        "64",
+        "--steps",
+        "2",
+    ]));
+    assert!(
+        out.contains("constant field median") && out.contains("ratio"),
         "{out}"
     );
 }

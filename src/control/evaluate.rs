@@ -436,8 +436,10 @@ pub fn evaluate(initial: &[State], protocol: &Protocol, policy: &dyn Policy) -> 
 
 /// The most states a CSV may hold (an evaluation keeps two trajectories of 80 kB per state).
 pub const MAX_STATES: usize = 100_000;
-/// The largest magnitude of a state's coordinate (m) or velocity (m/s) in a CSV.
-pub const MAX_STATE_MAGNITUDE: f64 = 1e6;
+/// The largest magnitude of a state's coordinate (m) or velocity (m/s) in a CSV: 10^8 m, more
+/// than any projected coordinate on Earth (forecast grids such as NorKyst-800 place their
+/// nodes millions of metres from the projection's origin).
+pub const MAX_STATE_MAGNITUDE: f64 = 1e8;
 /// The largest states CSV read (1 GiB).
 pub const MAX_CSV_BYTES: u64 = 1 << 30;
 

@@ -235,6 +235,48 @@ pub fn evaluation_states(
         .collect()
 }
 
+/// `n` start states at a distance `distance = [lo, hi]` (m) from the target: `r` uniform over
+/// the ring's area (`r^2 ~ U[lo^2, hi^2]`), the bearing uniform, inside the sampling box and
+/// outside every obstacle (land included), drawn again otherwise (up to 10,000 tries each);
+/// velocities `vx, vy ~ U[-V/2, V/2]` in the problem's speed scale (below the vehicle's top
+/// speed in still water, `2 V` being the box's).
+pub fn ring_states(
+    config: &Config,
+    n: usize,
+    distance: [f64; 2],
+    rng: &mut ChaCha8Rng,
+) -> crate::Result<Vec<[f64; 4]>> {
+    let sc = config.scales();
+    let t = config.problem.target;
+    let obstacles = config.obstacles();
+    let [[x0, x1], [y0, y1]] = config.sampling.position_box();
+    let (lo2, hi2) = (distance[0].powi(2), distance[1].powi(2));
+    (0..n)
+        .map(|_| {
+            for _ in 0..10_000 {
+                let r = rng.gen_range(lo2..hi2).sqrt();
+                let a = rng.gen_range(0.0..std::f64::consts::TAU);
+                let p = [t[0] + r * a.cos(), t[1] + r * a.sin()];
+                let v = [
+                    0.5 * sc.speed * rng.gen_range(-1.0..1.0),
+                    0.5 * sc.speed * rng.gen_range(-1.0..1.0),
+                ];
+                let inside = (x0..=x1).contains(&p[0]) && (y0..=y1).contains(&p[1]);
+                if inside && crate::model::obstacle::containing(&obstacles, p).is_none() {
+                    return Ok([p[0], p[1], v[0], v[1]]);
+                }
+            }
+            Err(crate::Error::invalid(
+                "--distance",
+                format!(
+                    "no free position at {} to {} m from the target inside the sampling box in 10,000 tries: widen the ring or the box",
+                    distance[0], distance[1]
+                ),
+            ))
+        })
+        .collect()
+}
+
 /// Half-widths of the uniform jitter of on-policy points in the problem's units
 /// ([`Scales`]): time (`tau`), position (`L`), velocity (`V`); in the paper's problem s, m and
 /// m/s.
