@@ -113,9 +113,13 @@ def resume(
     """Continues the run in ``out`` from its checkpoint."""
 
 def sample_states(
-    count: int, seed: int = 0, config: ConfigLike | None = None
+    count: int,
+    seed: int = 0,
+    config: ConfigLike | None = None,
+    distance: tuple[float, float] | None = None,
 ) -> npt.NDArray[np.float64]:
-    """Initial states as ``auv-dgm sample-states`` draws them, shape (count, 4)."""
+    """Initial states as ``auv-dgm sample-states`` draws them (``distance``: ``--distance``),
+    shape (count, 4)."""
 
 def set_threads(threads: int) -> None:
     """The engine's worker threads (the first call of a process takes effect)."""

@@ -724,15 +724,30 @@ fn resume(py: Python<'_>, out: PathBuf, steps: Option<u64>, progress: bool) -> P
 
 /// Initial states drawn as `auv-dgm sample-states` draws them: the paper's
 /// (`x, y ~ U[-8, 8]` m, `vx, vy ~ U[-2, 2]` m/s), or with `config` (a path, TOML string or
-/// dict) in that problem's units around its target and outside its obstacles. Shape (N, 4).
+/// dict) in that problem's units around its target and outside its obstacles; with
+/// `distance = (lo, hi)` (m, needs `config`), in the ring at that distance from the target
+/// (`--distance`). Shape (N, 4).
 #[pyfunction]
-#[pyo3(signature = (count, seed = 0, config = None))]
+#[pyo3(signature = (count, seed = 0, config = None, distance = None))]
 fn sample_states<'py>(
     py: Python<'py>,
     count: usize,
     seed: u64,
     config: Option<&Bound<'py, PyAny>>,
+    distance: Option<(f64, f64)>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    if distance.is_some() && config.is_none() {
+        return Err(PyValueError::new_err(
+            "distance needs a config (the problem's target)",
+        ));
+    }
+    if let Some((lo, hi)) = distance
+        && !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi)
+    {
+        return Err(PyValueError::new_err(format!(
+            "distance ({lo}, {hi}): expected 0 <= lo < hi (m)"
+        )));
+    }
     if !(1..=auv_dgm::config::MAX_POINTS).contains(&count) {
         return Err(PyValueError::new_err(format!(
             "count must be between 1 and {}, got {count}",
@@ -748,7 +763,17 @@ fn sample_states<'py>(
                 Overrides::default(),
             )
             .map_err(py_err)?;
-            auv_dgm::report::problem_initial_states(&cfg, count, seed).map_err(py_err)?
+            match distance {
+                Some((lo, hi)) => {
+                    let mut rng =
+                        <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+                    auv_dgm::train::sampling::ring_states(&cfg, count, [lo, hi], &mut rng)
+                        .map_err(py_err)?
+                }
+                None => {
+                    auv_dgm::report::problem_initial_states(&cfg, count, seed).map_err(py_err)?
+                }
+            }
         }
         None => auv_dgm::report::paper_initial_states(count, seed),
     };

@@ -270,3 +270,31 @@ def test_long_calls_release_the_gil(swirl):
     gap = max(np.diff(stamps))
     assert call > 0.2, call
     assert gap < call / 3, (gap, call)
+
+
+def test_a_gridded_model_from_python(repo, tmp_path, run_cli):
+    """A mission in the NorKyst forecast: ring states in the water as `sample-states
+    --distance` draws them, a model whose forecast moved, loaded with `current_file`."""
+    import shutil
+
+    forecast = tmp_path / "forecast.nc"
+    shutil.copy(repo / "data" / "norkyst800_subset_16Nov2015.nc", forecast)
+    mission = (repo / "missions" / "norkyst.toml").read_text().replace(
+        "../data/norkyst800_subset_16Nov2015.nc", "forecast.nc"
+    ).replace("[sampling]\n", "[sampling]\ninterior_points = 64\nterminal_points = 32\n")
+    config = tmp_path / "mission.toml"
+    config.write_text(mission + "[network]\nwidth = 6\nlayers = 1\n")
+    states = auv_dgm.sample_states(5, seed=7, config=config, distance=(15000.0, 35000.0))
+    out = tmp_path / "s.csv"
+    run_cli("sample-states", "--config", str(config), "--distance", "15000,35000", "--count", "5",
+            "--seed", "7", "--out", str(out))
+    np.testing.assert_allclose(states, read_states(out), rtol=1e-15, atol=1e-9)
+    model = auv_dgm.train(str(config), tmp_path / "run", steps=2, progress=False)
+    assert model.protocol["obstacles"][-1]["kind"] == "land"
+    moved = tmp_path / "moved.nc"
+    forecast.rename(moved)
+    with pytest.raises(ValueError, match="--current-file"):
+        auv_dgm.load(tmp_path / "run" / "model.safetensors")
+    m = auv_dgm.load(tmp_path / "run" / "model.safetensors", current_file=moved)
+    r = m.rollout(states[0])
+    assert r["state"].shape == (2881, 4)
