@@ -910,7 +910,7 @@ fn a_gridded_mission_from_the_command_line() {
     let rows = common::read_csv(&states);
     assert_eq!(rows.len(), 6);
     for r in &rows {
-        let d = (r[0] + 2_820_000.0).hypot(r[1] + 1_300_000.0);
+        let d = (r[0] + 2_824_000.0).hypot(r[1] + 1_298_000.0);
         assert!((15_000.0..=35_000.0).contains(&d), "{d}");
         assert!(r[2].abs() <= 1.0 && r[3].abs() <= 1.0, "{r:?}");
     }

@@ -791,7 +791,11 @@ pub fn trajectory_figure(
                     )
                 }))
                 .map_err(e2s)?
-                .label(format!("disturbance (max {pmax:.2} m/s^2)"))
+                .label(if disturbance.is_water_velocity() {
+                    format!("current at t = 0 (max {pmax:.2} m/s)")
+                } else {
+                    format!("disturbance (max {pmax:.2} m/s^2)")
+                })
                 .legend(|(x, y)| {
                     PathElement::new(
                         vec![(x, y), (x + 20, y)],
