@@ -399,11 +399,22 @@ impl Scene {
         desc_size: u32,
     ) -> DrawResult {
         let u = self.unit().1;
+        // Long coordinates (a forecast grid's km from its projection's origin) without decimals,
+        // so that the tick labels keep clear of the axis description.
+        let tick = |v: &f64| {
+            if v.abs() >= 100.0 {
+                format!("{v:.0}")
+            } else {
+                format!("{v:.1}")
+            }
+        };
         chart
             .configure_mesh()
             .disable_mesh()
             .x_labels(6)
             .y_labels(6)
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .x_desc(format!("x ({u})"))
             .y_desc(format!("y ({u})"))
             .label_style(font(12))
