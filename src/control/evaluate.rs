@@ -943,7 +943,7 @@ mod tests {
         );
         let e = bad("x,y,vx,vy\n1e160,2,3,4\n");
         assert!(
-            e.contains("s.csv:2") && e.contains("`x`") && e.contains("1e6"),
+            e.contains("s.csv:2") && e.contains("`x`") && e.contains("1e8"),
             "{e}"
         );
         let ok = parse_initial_states("\u{feff}x,y,vx,vy\n1,2,3,4\n", o).unwrap();
