@@ -275,6 +275,35 @@ struct Report<'a> {
     figures: &'a [(String, PathBuf)],
 }
 
+/// The field in words: a forecast by its file, start time, variables, level and checksum;
+/// a formula field as its settings.
+fn describe_field(d: &crate::model::disturbance::Disturbance) -> String {
+    use crate::model::disturbance::Disturbance;
+    match (d, d.gridded()) {
+        (
+            Disturbance::Gridded {
+                file,
+                start_time,
+                checksum,
+                ..
+            },
+            Some(g),
+        ) => {
+            let (nt, ny, nx) = g.shape();
+            format!(
+                "water velocity `{}`/`{}` of `{}` (t = 0 at {start_time}; {nt} times, {ny} x {nx} cells{}; data checksum {}), acting through the drag: dv/dt = a u - kf (v - w)",
+                g.variables[0],
+                g.variables[1],
+                file.display(),
+                g.depth_index
+                    .map_or(String::new(), |k| format!(", depth level {k}")),
+                checksum.as_deref().unwrap_or("-")
+            )
+        }
+        _ => format!("{d:?}"),
+    }
+}
+
 fn describe(o: &Obstacle) -> String {
     match o {
         Obstacle::Land { map } => format!(
@@ -359,7 +388,7 @@ impl Report<'_> {
                     c.vehicle.thrust, c.vehicle.friction
                 ),
             ),
-            ("disturbance", format!("{:?}", p.dynamics.disturbance)),
+            ("disturbance", describe_field(&p.dynamics.disturbance)),
             (
                 "scales",
                 format!(
