@@ -346,7 +346,9 @@ impl Disturbance {
         }
         *checksum = Some(grid.checksum.clone());
         if replacement.is_none() {
-            *file = std::path::absolute(&path).unwrap_or(path);
+            *file = std::fs::canonicalize(&path)
+                .or_else(|_| std::path::absolute(&path))
+                .unwrap_or(path);
         }
         let land = LandMap::of(&grid).map(Arc::new);
         *data = LoadedCurrent(Some(Arc::new(grid)), land);
