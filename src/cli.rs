@@ -88,9 +88,10 @@ pub enum Command {
     /// The true optimum of both problems for each initial state, by direct optimisation over the
     /// whole control sequence (adjoint gradients, L-BFGS, multi-start).
     Optimal {
-        /// Disturbance field.
-        #[arg(long, value_enum)]
-        disturbance: DisturbanceName,
+        /// Disturbance field: the paper's problem in it, or with --model the field that
+        /// replaces the model's own (by default the model's, a gridded forecast included).
+        #[arg(long, value_enum, required_unless_present = "model")]
+        disturbance: Option<DisturbanceName>,
         /// CSV of initial states (x,y,vx,vy).
         #[arg(long)]
         initial_states: PathBuf,

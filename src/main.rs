@@ -192,11 +192,13 @@ fn run(command: Command) -> Result<()> {
             // With a model, its problem in the field asked for; without, the paper's.
             let (protocol, policies) = match &model {
                 Some(m) => {
-                    let m = load(m, Some(disturbance), current_file.as_deref())?;
+                    let m = load(m, disturbance, current_file.as_deref())?;
                     (m.protocol, vec![m.policy])
                 }
                 None => (
-                    Protocol::paper(Dynamics::new(Disturbance::preset(disturbance))),
+                    Protocol::paper(Dynamics::new(Disturbance::preset(
+                        disturbance.context("--disturbance is required without --model")?,
+                    ))),
                     vec![],
                 ),
             };

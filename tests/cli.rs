@@ -983,6 +983,35 @@ fn a_gridded_mission_from_the_command_line() {
     ]));
     assert!(e.contains("holds other data"), "{e}");
     std::fs::rename(&moved, &forecast).unwrap();
+    // The optimum in the model's own field (no --disturbance), respecting land.
+    let one = dir.join("one.csv");
+    std::fs::write(
+        &one,
+        format!("x,y,vx,vy\n{},{},0,0\n", rows[0][0], rows[0][1]),
+    )
+    .unwrap();
+    let oj = dir.join("o.json");
+    ok(&auv(&[
+        "optimal",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&one),
+        "--json",
+        &s(&oj),
+        "--quiet",
+    ]));
+    let o: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&oj).unwrap()).unwrap();
+    assert!(o["surrogate"]["J_optimal"][0].as_f64().is_some(), "{o}");
+    let e = fails(&auv(&[
+        "optimal",
+        "--initial-states",
+        &s(&one),
+        "--json",
+        &s(&oj),
+    ]));
+    assert!(e.contains("--disturbance"), "{e}");
     let out = ok(&auv(&[
         "bench",
         "--gridded",

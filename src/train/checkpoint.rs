@@ -401,10 +401,15 @@ pub fn load_model_with(
         (Some(c), None) => c.dynamics(),
         (Some(c), Some(d)) => {
             if c.disturbance != Disturbance::preset(d) {
+                let trained = match &c.disturbance {
+                    Disturbance::Gridded { file, .. } => {
+                        format!("the gridded forecast {}", file.display())
+                    }
+                    other => format!("{other:?}"),
+                };
                 warning = Some(format!(
-                    "{} was trained for {:?}; evaluating it in the `{d}` field as asked",
-                    path.display(),
-                    c.disturbance
+                    "{} was trained for {trained}; evaluating it in the `{d}` field as asked",
+                    path.display()
                 ));
             }
             Dynamics {
