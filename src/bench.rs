@@ -70,15 +70,20 @@ pub fn time_steps<T: Real>(points: usize, steps: usize) -> StepTimings {
             t.elapsed().as_secs_f64()
         })
         .collect();
-    let mut sorted = seconds.clone();
-    sorted.sort_by(|a, b| a.total_cmp(b));
-    let median = if sorted.len() % 2 == 1 {
-        sorted[sorted.len() / 2]
-    } else {
-        0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2])
-    };
+    let median = median(seconds.clone());
     seconds.shrink_to_fit();
     StepTimings { seconds, median }
+}
+
+/// The median of `v` (the mean of the two middle values for an even count).
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// The `auv-dgm bench` line: ends with `median <seconds> s/step`.
@@ -142,13 +147,33 @@ pub fn ten_obstacles() -> Vec<crate::model::obstacle::Obstacle> {
     v
 }
 
+/// The median seconds per step of whole training runs of `steps` steps of `a` and of `b`
+/// (f32, no observers), the two alternating over `repeats` runs each.
+fn alternating_step_medians(
+    a: &crate::config::Validated,
+    b: &crate::config::Validated,
+    steps: usize,
+    repeats: usize,
+) -> Result<(f64, f64)> {
+    let mut times = [Vec::new(), Vec::new()];
+    for _ in 0..repeats.max(1) {
+        for (k, c) in [a, b].into_iter().enumerate() {
+            let mut t = crate::train::Trainer::<f32>::new(c.clone());
+            let start = Instant::now();
+            t.run(&mut [])?;
+            times[k].push(start.elapsed().as_secs_f64() / steps as f64);
+        }
+    }
+    let [a, b] = times;
+    Ok((median(a), median(b)))
+}
+
 /// The `auv-dgm bench --obstacles` line: the median seconds per training step as a run takes
 /// them (the whole loop: batches drawn every `resample_every` steps with their running costs,
 /// loss, gradients, Adam), of the quick preset at `points` + `points` points without obstacles
 /// and with [`ten_obstacles`] (their penalty in every interior point's cost, a fifth of the box's
 /// points near them), the two alternating over `repeats` runs of `steps` steps each.
 pub fn obstacle_step_cost(points: usize, steps: usize, repeats: usize) -> Result<String> {
-    use crate::train::Trainer;
     let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Constant);
     cfg.sampling.interior_points = points;
     cfg.sampling.terminal_points = points;
@@ -157,25 +182,7 @@ pub fn obstacle_step_cost(points: usize, steps: usize, repeats: usize) -> Result
     let plain = cfg.validated()?;
     cfg.problem.obstacles = ten_obstacles();
     let with = cfg.validated()?;
-    let mut times = [Vec::new(), Vec::new()];
-    for _ in 0..repeats.max(1) {
-        for (k, c) in [&plain, &with].into_iter().enumerate() {
-            let mut t = Trainer::<f32>::new(c.clone());
-            let start = Instant::now();
-            t.run(&mut [])?;
-            times[k].push(start.elapsed().as_secs_f64() / steps as f64);
-        }
-    }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        if n % 2 == 1 {
-            v[n / 2]
-        } else {
-            0.5 * (v[n / 2 - 1] + v[n / 2])
-        }
-    };
-    let (a, b) = (median(&mut times[0]), median(&mut times[1]));
+    let (a, b) = alternating_step_medians(&plain, &with, steps, repeats)?;
     Ok(format!(
         "bench: quick preset, {points} + {points} points, {} threads, {repeats} x {steps} steps each, alternating: no obstacles median {a:.5} s/step, 10 obstacles median {b:.5} s/step, ratio {:.3}",
         rayon::current_num_threads(),
@@ -196,7 +203,6 @@ pub fn gridded_step_cost(
 ) -> Result<String> {
     use crate::config::Overrides;
     use crate::model::disturbance::Disturbance;
-    use crate::train::Trainer;
     let base = Config::preset(Preset::Quick, DisturbanceName::None);
     let mut cfg = Config::assemble(&base, Some(mission), Overrides::default())?.into_inner();
     cfg.sampling.interior_points = points;
@@ -209,25 +215,7 @@ pub fn gridded_step_cost(
         direction: 0.0,
     };
     let plain = cfg.validated()?;
-    let mut times = [Vec::new(), Vec::new()];
-    for _ in 0..repeats.max(1) {
-        for (k, c) in [&plain, &with].into_iter().enumerate() {
-            let mut t = Trainer::<f32>::new(c.clone());
-            let start = Instant::now();
-            t.run(&mut [])?;
-            times[k].push(start.elapsed().as_secs_f64() / steps as f64);
-        }
-    }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        if n % 2 == 1 {
-            v[n / 2]
-        } else {
-            0.5 * (v[n / 2 - 1] + v[n / 2])
-        }
-    };
-    let (a, b) = (median(&mut times[0]), median(&mut times[1]));
+    let (a, b) = alternating_step_medians(&plain, &with, steps, repeats)?;
     Ok(format!(
         "bench: quick preset on {}, {points} + {points} points, {} threads, {repeats} x {steps} steps each, alternating: constant field median {a:.5} s/step, gridded forecast and land median {b:.5} s/step, ratio {:.3}",
         mission.display(),

@@ -110,10 +110,7 @@ fn run(command: Command) -> Result<()> {
             };
             // The run rewrites its own files: none of them may be the --config read.
             if let (Some(c), Some(dir)) = (&config, resume.as_ref().or(out.as_ref())) {
-                let files = RunDir { dir: dir.clone() }.files();
-                let outputs: Vec<(&str, &Path)> =
-                    files.iter().map(|f| ("run file", f.as_path())).collect();
-                refuse_overwriting_inputs(&outputs, &[("--config", c)])?;
+                RunDir { dir: dir.clone() }.refuse_overwriting("--config", c)?;
             }
             let (result, dir) = if let Some(dir) = resume {
                 (resume_dir(&dir, steps, config.as_deref(), options)?, dir)

@@ -195,6 +195,9 @@ fn times_of(t: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<f64>> {
 struct Model {
     inner: Arc<LoadedModel>,
     path: PathBuf,
+    /// The moved forecast file it was loaded with, if any (used again when it is reopened in
+    /// another field).
+    current_file: Option<PathBuf>,
 }
 
 impl Model {
@@ -207,7 +210,21 @@ impl Model {
         Ok(Model {
             inner: Arc::new(inner),
             path: path.to_path_buf(),
+            current_file: current_file.map(Path::to_path_buf),
         })
+    }
+
+    /// The model as loaded, or loaded again in the preset field `disturbance`.
+    fn in_field(&self, disturbance: Option<&str>) -> PyResult<Arc<LoadedModel>> {
+        match disturbance {
+            None => Ok(self.inner.clone()),
+            Some(d) => Ok(Model::open(
+                &self.path,
+                Some(disturbance_name(d)?),
+                self.current_file.as_deref(),
+            )?
+            .inner),
+        }
     }
 
     /// `(V, dV/dX)` at every state, each at its time (or all at one).
@@ -469,11 +486,11 @@ fn load(
 /// The protocol of `model` (if given, with `disturbance` replacing its field) or of the
 /// paper's problem in the preset field `disturbance`.
 fn protocol_of(model: Option<&Model>, disturbance: Option<&str>) -> PyResult<Protocol> {
-    let d = disturbance.map(disturbance_name).transpose()?;
-    match (model, d) {
-        (Some(m), None) => Ok(m.inner.protocol.clone()),
-        (Some(m), Some(d)) => Ok(Model::open(&m.path, Some(d), None)?.inner.protocol.clone()),
-        (None, Some(d)) => Ok(Protocol::paper(Dynamics::new(Disturbance::preset(d)))),
+    match (model, disturbance) {
+        (Some(m), d) => Ok(m.in_field(d)?.protocol.clone()),
+        (None, Some(d)) => Ok(Protocol::paper(Dynamics::new(Disturbance::preset(
+            disturbance_name(d)?,
+        )))),
         (None, None) => Err(PyValueError::new_err(
             "give a model (its problem) or a disturbance (the paper's problem in that field)",
         )),
@@ -499,23 +516,14 @@ fn baseline_rollout<'py>(
     plan_dict(py, &p, baseline.name())
 }
 
-/// Refuses states inside an obstacle of `protocol` (the rows named) and warns about states
-/// outside the model's training box, as `evaluate` does.
-fn check_states(
-    py: Python<'_>,
-    states: &[State],
-    protocol: &Protocol,
-    config: Option<&Config>,
-) -> PyResult<()> {
+/// Refuses non-finite states and states inside an obstacle of `protocol` (the rows named),
+/// as `evaluate` and `optimal` do.
+fn check_states(states: &[State], protocol: &Protocol) -> PyResult<()> {
     check_finite(states, "states")?;
     let rows: Vec<usize> = (0..states.len()).collect();
     protocol
         .check_initial_states(states, &rows, Path::new("states (rows from 0)"))
-        .map_err(py_err)?;
-    if let Some(w) = outside_domain_warning(states, config, "states") {
-        warn(py, &w)?;
-    }
-    Ok(())
+        .map_err(py_err)
 }
 
 /// Evaluates `model` in closed loop against the baseline from each state (shape (N, 4)):
@@ -533,7 +541,10 @@ fn evaluate<'py>(
     let s = states_of(&states, "states")?;
     let s = s.as_slice();
     let m = &model.inner;
-    check_states(py, s, &m.protocol, m.config.as_ref())?;
+    check_states(s, &m.protocol)?;
+    if let Some(w) = outside_domain_warning(s, m.config.as_ref(), "states") {
+        warn(py, &w)?;
+    }
     let ev = py.detach(|| {
         let run = auv_dgm::control::evaluate::evaluate(s, &m.protocol, &m.policy);
         if optimal {
@@ -564,19 +575,15 @@ fn optimal<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let s = states_of(&states, "states")?;
     let s = s.as_slice();
-    let (protocol, loaded) = match (&model, disturbance) {
-        (Some(m), Some(d)) => {
-            let again = Model::open(&m.path, Some(disturbance_name(d)?), None)?;
-            (again.inner.protocol.clone(), Some(again.inner))
-        }
-        (Some(m), None) => (m.inner.protocol.clone(), Some(m.inner.clone())),
-        (None, _) => (protocol_of(None, disturbance)?, None),
+    let loaded = model
+        .as_ref()
+        .map(|m| m.in_field(disturbance))
+        .transpose()?;
+    let protocol = match &loaded {
+        Some(m) => m.protocol.clone(),
+        None => protocol_of(None, disturbance)?,
     };
-    check_finite(s, "states")?;
-    let rows: Vec<usize> = (0..s.len()).collect();
-    protocol
-        .check_initial_states(s, &rows, Path::new("states (rows from 0)"))
-        .map_err(py_err)?;
+    check_states(s, &protocol)?;
     let o = py.detach(|| {
         let refs: Vec<&dyn Policy> = loaded.iter().map(|m| &m.policy as &dyn Policy).collect();
         Optimum::from_states(&optimise(
@@ -689,10 +696,8 @@ fn train(
     )
     .map_err(py_err)?;
     if let Some((_, path)) = &file {
-        let run = RunDir { dir: out.clone() };
-        let files = run.files();
-        let outputs: Vec<(&str, &Path)> = files.iter().map(|f| ("run file", f.as_path())).collect();
-        auv_dgm::fsutil::refuse_overwriting_inputs(&outputs, &[("config", path)])
+        RunDir { dir: out.clone() }
+            .refuse_overwriting("config", path)
             .map_err(py_err)?;
     }
     let flag = Arc::new(AtomicBool::new(false));

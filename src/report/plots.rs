@@ -303,39 +303,39 @@ impl Scene {
     ) -> DrawResult {
         let fill = RGBColor(150, 150, 150);
         for (i, o) in self.obstacles.iter().enumerate() {
-            if let Obstacle::Land { map } = o {
-                // One filled rectangle per land cell (half a cell on each side of its node).
-                let m = &map.0;
-                let half = |a: &[f64], k: usize| {
-                    let lo = if k > 0 {
-                        0.5 * (a[k] - a[k - 1])
-                    } else {
-                        0.5 * (a[1.min(a.len() - 1)] - a[0])
-                    };
-                    let hi = if k + 1 < a.len() {
-                        0.5 * (a[k + 1] - a[k])
-                    } else {
-                        lo
-                    };
-                    (a[k] - lo, a[k] + hi)
-                };
-                let nx = m.x.len();
-                let land_fill = RGBColor(205, 190, 150);
-                let s = chart
-                    .draw_series((0..m.land.len()).filter(|&c| m.land[c]).map(|c| {
-                        let (x0, x1) = half(&m.x, c % nx);
-                        let (y0, y1) = half(&m.y, c / nx);
-                        Rectangle::new([self.at(x0, y0), self.at(x1, y1)], land_fill.filled())
-                    }))
-                    .map_err(e2s)?;
-                if legend {
-                    s.label("land").legend(move |(x, y)| {
-                        Rectangle::new([(x, y - 5), (x + 20, y + 5)], land_fill.filled())
-                    });
-                }
-                continue;
-            }
             let outline: Vec<(f64, f64)> = match o {
+                Obstacle::Land { map } => {
+                    // One filled rectangle per land cell (half a cell on each side of its node).
+                    let m = &map.0;
+                    let half = |a: &[f64], k: usize| {
+                        let lo = if k > 0 {
+                            0.5 * (a[k] - a[k - 1])
+                        } else {
+                            0.5 * (a[1.min(a.len() - 1)] - a[0])
+                        };
+                        let hi = if k + 1 < a.len() {
+                            0.5 * (a[k + 1] - a[k])
+                        } else {
+                            lo
+                        };
+                        (a[k] - lo, a[k] + hi)
+                    };
+                    let nx = m.x.len();
+                    let land_fill = RGBColor(205, 190, 150);
+                    let s = chart
+                        .draw_series((0..m.land.len()).filter(|&c| m.land[c]).map(|c| {
+                            let (x0, x1) = half(&m.x, c % nx);
+                            let (y0, y1) = half(&m.y, c / nx);
+                            Rectangle::new([self.at(x0, y0), self.at(x1, y1)], land_fill.filled())
+                        }))
+                        .map_err(e2s)?;
+                    if legend {
+                        s.label("land").legend(move |(x, y)| {
+                            Rectangle::new([(x, y - 5), (x + 20, y + 5)], land_fill.filled())
+                        });
+                    }
+                    continue;
+                }
                 Obstacle::Circle { centre, radius } => (0..=96)
                     .map(|k| {
                         let a = std::f64::consts::TAU * k as f64 / 96.0;
@@ -347,7 +347,6 @@ impl Scene {
                     .chain(vertices.first())
                     .map(|v| self.at(v[0], v[1]))
                     .collect(),
-                Obstacle::Land { .. } => unreachable!("drawn above"),
             };
             let s = chart
                 .draw_series(std::iter::once(Polygon::new(

@@ -38,6 +38,13 @@ impl RunDir {
             self.config(),
         ]
     }
+    /// Refuses an input (named `name` in the error, e.g. `--config`) that is one of the files
+    /// the run rewrites.
+    pub fn refuse_overwriting(&self, name: &str, input: &Path) -> Result<()> {
+        let files = self.files();
+        let outputs: Vec<(&str, &Path)> = files.iter().map(|f| ("run file", f.as_path())).collect();
+        crate::fsutil::refuse_overwriting_inputs(&outputs, &[(name, input)])
+    }
     /// Whether a run's model or checkpoint is here.
     pub fn holds_a_run(&self) -> bool {
         self.model().exists() || self.checkpoint().exists()

@@ -168,19 +168,8 @@ impl LandMap {
 
     /// Whether `p` is on land: its nearest node is a land node (the edge's beyond the grid).
     pub fn contains(&self, p: [f64; 2]) -> bool {
-        let nearest = |a: &[f64], v: f64| -> usize {
-            let i = a.partition_point(|&q| q < v);
-            if i == 0 {
-                0
-            } else if i == a.len() {
-                a.len() - 1
-            } else if v - a[i - 1] <= a[i] - v {
-                i - 1
-            } else {
-                i
-            }
-        };
-        self.land[nearest(&self.y, p[1]) * self.x.len() + nearest(&self.x, p[0])]
+        use super::nearest_node;
+        self.land[nearest_node(&self.y, p[1]) * self.x.len() + nearest_node(&self.x, p[0])]
     }
 
     /// `(sd, grad sd)` at `p`: bilinear between the nodes (held at the edge beyond the grid,

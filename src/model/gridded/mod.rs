@@ -122,6 +122,13 @@ fn locate(a: &[f64], v: f64) -> (usize, f64, f64) {
     (i, (v - a[i]) / h, 1.0 / h)
 }
 
+/// The index of the node of the increasing axis `a` nearest to `v` (the lower one at a tie;
+/// beyond the axis, its end): the nearest-cell rule of land.
+pub(crate) fn nearest_node(a: &[f64], v: f64) -> usize {
+    let (i, w, _) = locate(a, v);
+    if w > 0.5 { (i + 1).min(a.len() - 1) } else { i }
+}
+
 impl GriddedCurrent {
     /// Grid size `(nt, ny, nx)`.
     pub fn shape(&self) -> (usize, usize, usize) {
@@ -166,11 +173,7 @@ impl GriddedCurrent {
     /// Whether `(x, y)` is on land: the grid cell nearest to it (its node, in x and y
     /// separately; beyond the grid, the edge's) is masked.
     pub fn is_land(&self, x: f64, y: f64) -> bool {
-        let nearest = |a: &[f64], v: f64| {
-            let (i, w, _) = locate(a, v);
-            if w > 0.5 { (i + 1).min(a.len() - 1) } else { i }
-        };
-        self.land[nearest(&self.y, y) * self.x.len() + nearest(&self.x, x)]
+        self.land[nearest_node(&self.y, y) * self.x.len() + nearest_node(&self.x, x)]
     }
 
     /// The share of land cells.
