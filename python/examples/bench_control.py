@@ -1,7 +1,7 @@
 """Speed of the bindings: a batch of 10^4 control queries from Python against the same batch
 inside Rust, alternating the two in one process.
 
-    python python/examples/bench_control.py [--model models/best_swirl.safetensors] [--rounds 21]
+    python python/examples/bench_control.py [--model models/best_swirl.safetensors] [--rounds 21] [--seed 1]
 
 Prints the median (and minimum) seconds of each and their ratio. The Rust figure is
 `Model._time_control`: the same `DgmPolicy` batch call timed inside Rust, with no Python in
@@ -24,9 +24,10 @@ def main() -> None:
     ap.add_argument("--model", default=str(REPO / "models" / "best_swirl.safetensors"))
     ap.add_argument("--count", type=int, default=10_000)
     ap.add_argument("--rounds", type=int, default=21)
+    ap.add_argument("--seed", type=int, default=1, help="seed of the states (sample_states)")
     args = ap.parse_args()
     model = auv_dgm.load(args.model)
-    states = auv_dgm.sample_states(args.count, seed=1)
+    states = auv_dgm.sample_states(args.count, seed=args.seed)
     for fast, name in ((False, "f64 query path (plan's control)"), (True, "f32 lane engine (fast=True)")):
         # Warm-up: thread pool, caches, the lane layout.
         model.control(0.5, states, fast=fast)
