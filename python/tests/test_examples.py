@@ -23,3 +23,12 @@ def test_bench_prints_both_timings_and_their_ratio(repo):
     )
     assert p.returncode == 0, p.stderr
     assert "Rust" in p.stdout and "Python" in p.stdout and "ratio Python / Rust" in p.stdout
+
+
+def test_compare_with_cli_finds_the_same_numbers(repo):
+    p = subprocess.run(
+        [sys.executable, str(repo / "python" / "examples" / "compare_with_cli.py"), "--seed", "4", "--count", "5"],
+        capture_output=True, text=True,
+    )
+    assert p.returncode == 0, p.stderr
+    assert "evaluate identical: True; plan identical on 3 states: True" in p.stdout, p.stdout
