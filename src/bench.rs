@@ -345,7 +345,7 @@ pub struct QueryTimes {
     /// A batch of controls through the policy's f64 path (in parallel on the thread pool).
     pub batch_f64: f64,
     /// The batch's velocity gradients through the lane engine
-    /// ([`crate::control::policy::DgmPolicy::velocity_gradients_f32`], [`crate::net::lanes`]).
+    /// ([`crate::control::policy::DgmPolicy::control_gradients_f32`], [`crate::net::lanes`]).
     pub batch_lanes: f64,
     /// The same through the training engine's row-major passes
     /// ([`crate::net::engine::values_and_gradients`], chunks of 128): the reference the lane
@@ -401,7 +401,7 @@ pub fn control_queries(batch: usize) -> QueryTimes {
     let (mut lanes, mut rows) = (Vec::new(), Vec::new());
     for _ in 0..41 {
         let t = Instant::now();
-        std::hint::black_box(policy.velocity_gradients_f32(&states, 2.0));
+        std::hint::black_box(policy.control_gradients_f32(&states, 2.0));
         lanes.push(t.elapsed().as_secs_f64());
         let t = Instant::now();
         std::hint::black_box(crate::net::engine::values_and_gradients(&net32, &x, 128));

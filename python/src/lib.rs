@@ -441,7 +441,7 @@ impl Model {
 fn controls(policy: &DgmPolicy, states: &[State], time: f64, fast: bool) -> Vec<f64> {
     if fast {
         policy
-            .velocity_gradients_f32(states, time)
+            .control_gradients_f32(states, time)
             .into_iter()
             .map(|g| optimal_control(g[0], g[1]))
             .collect()

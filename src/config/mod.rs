@@ -8,7 +8,7 @@ use crate::model::disturbance::{Disturbance, DisturbanceName};
 use crate::model::obstacle::containing;
 use crate::model::problem::{MinimumTimeProblem, RunningCost, SurrogateProblem};
 use crate::model::scales::Scales;
-use crate::model::vehicle::Dynamics;
+use crate::model::vehicle::{Dynamics, VehicleKind};
 use crate::net::{Architecture, Normalisation, Output};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -17,7 +17,7 @@ use std::path::Path;
 mod sections;
 pub use sections::{
     GainRamp, MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS, MAX_TRAJECTORIES, Precision,
-    ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig,
+    ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig, VehicleModel,
 };
 
 /// A whole run: problem, network, sampling, training and seed.
@@ -323,11 +323,14 @@ impl Config {
 
     /// The problem's units ([`Scales`]), from its horizon and vehicle.
     pub fn scales(&self) -> Scales {
-        Scales::from_parts(
-            self.problem.horizon,
-            self.vehicle.thrust,
-            self.vehicle.friction,
-        )
+        match self.vehicle.kinematic_speed() {
+            Some(speed) => Scales::kinematic(self.problem.horizon, speed),
+            None => Scales::from_parts(
+                self.problem.horizon,
+                self.vehicle.thrust,
+                self.vehicle.friction,
+            ),
+        }
     }
 
     /// The network's units for this problem ([`Normalisation::of`] its scales and target).
@@ -511,10 +514,14 @@ impl Config {
 
     /// The vehicle dynamics.
     pub fn dynamics(&self) -> Dynamics {
-        Dynamics {
-            friction: self.vehicle.friction,
-            thrust: self.vehicle.thrust,
-            disturbance: self.disturbance.clone(),
+        match self.vehicle.kinematic_speed() {
+            Some(speed) => Dynamics::kinematic(speed, self.disturbance.clone()),
+            None => Dynamics {
+                friction: self.vehicle.friction,
+                thrust: self.vehicle.thrust,
+                disturbance: self.disturbance.clone(),
+                kind: VehicleKind::Dynamic,
+            },
         }
     }
 

@@ -8,21 +8,46 @@ use crate::error::ensure;
 use crate::model::obstacle::{Avoidance, Obstacle};
 use serde::{Deserialize, Serialize};
 
-/// Vehicle parameters: `dv/dt = thrust (cos theta, sin theta) - friction v + p(x, y)`.
+/// The vehicle model of `[vehicle] kind` ([`crate::model::vehicle::VehicleKind`] with its
+/// parameters in the section).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VehicleModel {
+    /// `dv/dt = thrust (cos theta, sin theta) - friction v + p(x, y, t)` (the paper's).
+    #[default]
+    Dynamic,
+    /// `dx/dt = speed (cos theta, sin theta) + w(x, y, t)`: state `(x, y)`.
+    Kinematic,
+}
+
+fn is_dynamic(m: &VehicleModel) -> bool {
+    *m == VehicleModel::Dynamic
+}
+
+/// Vehicle parameters: `dv/dt = thrust (cos theta, sin theta) - friction v + p(x, y)`, or for
+/// `kind = "kinematic"` `dx/dt = speed (cos theta, sin theta) + w(x, y, t)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VehicleConfig {
-    /// Friction `kf` (1/s).
+    /// The model: `"dynamic"` (default) or `"kinematic"`.
+    #[serde(skip_serializing_if = "is_dynamic")]
+    pub kind: VehicleModel,
+    /// Friction `kf` (1/s; the dynamic vehicle).
     pub friction: f64,
-    /// Thrust `a` (m/s^2): the acceleration of the control (the paper: 1).
+    /// Thrust `a` (m/s^2): the acceleration of the control (the paper: 1; the dynamic vehicle).
     pub thrust: f64,
+    /// Speed through the water (m/s; the kinematic vehicle, which needs it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f64>,
 }
 
 impl Default for VehicleConfig {
     fn default() -> Self {
         VehicleConfig {
+            kind: VehicleModel::Dynamic,
             friction: 0.5,
             thrust: 1.0,
+            speed: None,
         }
     }
 }
@@ -397,8 +422,29 @@ fn interval(what: &str, r: [f64; 2]) -> Result<()> {
 impl VehicleConfig {
     /// Checks the vehicle's parameters.
     pub fn validate(&self) -> Result<()> {
-        non_negative("vehicle.friction", self.friction)?;
-        positive("vehicle.thrust", self.thrust)
+        match (self.kind, self.speed) {
+            (VehicleModel::Dynamic, None) => {
+                non_negative("vehicle.friction", self.friction)?;
+                positive("vehicle.thrust", self.thrust)
+            }
+            (VehicleModel::Dynamic, Some(_)) => Err(crate::Error::invalid(
+                "vehicle.speed",
+                "is the kinematic vehicle's: add kind = \"kinematic\" (a dynamic vehicle's top speed in still water is thrust / friction)",
+            )),
+            (VehicleModel::Kinematic, None) => Err(crate::Error::invalid(
+                "vehicle.speed",
+                "is missing: a kinematic vehicle needs its speed through the water (m/s)",
+            )),
+            (VehicleModel::Kinematic, Some(v)) => positive("vehicle.speed", v),
+        }
+    }
+
+    /// The speed of a kinematic vehicle (`None` for the dynamic one).
+    pub fn kinematic_speed(&self) -> Option<f64> {
+        match self.kind {
+            VehicleModel::Kinematic => self.speed,
+            VehicleModel::Dynamic => None,
+        }
     }
 }
 

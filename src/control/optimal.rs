@@ -5,7 +5,9 @@
 //!   weights `w` over the evaluation grid, `s_{k+1}` the Euler step of eq. 16), with the exact
 //!   gradient from the discrete adjoint
 //!   `lambda_N = w_N dL/ds(s_N)`, `lambda_k = w_k dL/ds(s_k) + (I + dt df/ds(s_k))^T lambda_{k+1}`,
-//!   `dJ/dtheta_k = dt lambda_{k+1} . (0, 0, -sin theta_k, cos theta_k)`, and L-BFGS (`argmin`).
+//!   `dJ/dtheta_k = dt lambda_{k+1} . dB u/dtheta = dt g (-lambda_j sin theta_k + lambda_{j+1} cos theta_k)`
+//!   (`g`, `j`: the control's gain and pair, [`Dynamics::control_gain`],
+//!   [`Dynamics::control_index`]; the dynamic vehicle's `(0, 0, -a sin, a cos)`), and L-BFGS (`argmin`).
 //! - **Minimum time**: the fewest steps `M` after which some control sequence has `d < r`
 //!   (reach time `t_{M-1}`, the evaluation's rule), found by bisection on `M` between an
 //!   infeasible and a feasible count, each count decided by minimising the final squared
@@ -116,7 +118,6 @@ impl ControlProblem {
     pub fn cost_and_gradient(&self, controls: &[f64]) -> (f64, Vec<f64>) {
         let states = simulate_controls(&self.initial, controls, &self.dynamics, self.t0, self.dt);
         let n = controls.len();
-        let kf = self.dynamics.friction;
         let [tx, ty] = self.target;
         let barrier = !self.barrier.obstacles.is_empty();
         // dJ/ds_k of the running part at node k.
@@ -150,21 +151,18 @@ impl ControlProblem {
         };
         let (mut j, mut lam) = local(n);
         let mut grad = vec![0.0; n];
-        let a = self.dynamics.thrust;
+        let (a, c) = (self.dynamics.control_gain(), self.dynamics.control_index());
+        let dt = self.dt;
         for k in (0..n).rev() {
             let u = controls[k];
-            grad[k] = self.dt * a * (-lam[2] * u.sin() + lam[3] * u.cos());
-            let s = &states[k];
+            grad[k] = dt * a * (-lam[c] * u.sin() + lam[c + 1] * u.cos());
+            // lambda <- (I + dt df/ds)^T lambda (+ the local term below).
             let jac = self
                 .dynamics
-                .disturbance_jacobian(s[0], s[1], self.t0 + k as f64 * self.dt);
-            let dt = self.dt;
-            let back = [
-                lam[0] + dt * (jac[0][0] * lam[2] + jac[1][0] * lam[3]),
-                lam[1] + dt * (jac[0][1] * lam[2] + jac[1][1] * lam[3]),
-                lam[2] + dt * (lam[0] - kf * lam[2]),
-                lam[3] + dt * (lam[1] - kf * lam[3]),
-            ];
+                .drift_jacobian(&states[k], self.t0 + k as f64 * dt);
+            let back: [f64; 4] = std::array::from_fn(|i| {
+                lam[i] + dt * (0..4).map(|r| jac[r][i] * lam[r]).sum::<f64>()
+            });
             let (jk, gk) = local(k);
             j += jk;
             lam = [
@@ -665,50 +663,65 @@ mod tests {
             DisturbanceName::Current,
             DisturbanceName::Constant,
         ] {
-            let protocol = Protocol::paper(Dynamics::new(Disturbance::preset(name)));
-            let grid = protocol.grid;
-            for objective in [
-                Objective::Surrogate {
-                    weights: simpson_weights(&grid.nodes()),
-                    cost: protocol.cost,
-                },
-                // A sharper training cost with the authors' smooth term blended in.
-                Objective::Surrogate {
-                    weights: simpson_weights(&grid.nodes()),
-                    cost: crate::model::problem::RunningCost {
-                        gain: 5.0,
-                        threshold: 0.5,
-                        blend: 0.5,
+            for kinematic in [false, true] {
+                let mut protocol = Protocol::paper(Dynamics::new(Disturbance::preset(name)));
+                if kinematic {
+                    // The kinematic vehicle in the same field (read as a water velocity).
+                    protocol.dynamics = Dynamics::kinematic(0.8, Disturbance::preset(name));
+                }
+                let grid = protocol.grid;
+                for objective in [
+                    Objective::Surrogate {
+                        weights: simpson_weights(&grid.nodes()),
+                        cost: protocol.cost,
                     },
-                },
-                Objective::FinalDistance,
-            ] {
-                let p = ControlProblem {
-                    dynamics: protocol.dynamics.clone(),
-                    initial: [1.5, 1.0, 0.3, -0.2],
-                    t0: 1e-10,
-                    dt: 0.01,
-                    target: [0.0, 0.0],
-                    objective,
-                    barrier: Barrier::default(),
-                };
-                // Roughly towards the origin, where L is not saturated and the gradient is large.
-                let u: Vec<f64> = (0..1000)
-                    .map(|k| -2.55 + 0.3 * (0.01 * k as f64).sin())
-                    .collect();
-                let (_, g) = p.cost_and_gradient(&u);
-                let scale = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                for k in [0, 1, 457, 998, 999] {
-                    // Five-point stencil: truncation O(h^4) and round-off both far below 1e-6.
-                    let h = 1e-3;
-                    let at = |d: f64| {
-                        let mut v = u.clone();
-                        v[k] += d;
-                        p.cost_and_gradient(&v).0
+                    // A sharper training cost with the authors' smooth term blended in.
+                    Objective::Surrogate {
+                        weights: simpson_weights(&grid.nodes()),
+                        cost: crate::model::problem::RunningCost {
+                            gain: 5.0,
+                            threshold: 0.5,
+                            blend: 0.5,
+                        },
+                    },
+                    Objective::FinalDistance,
+                ] {
+                    let p = ControlProblem {
+                        dynamics: protocol.dynamics.clone(),
+                        initial: if kinematic {
+                            [1.5, 1.0, 0.0, 0.0]
+                        } else {
+                            [1.5, 1.0, 0.3, -0.2]
+                        },
+                        t0: 1e-10,
+                        dt: 0.01,
+                        target: [0.0, 0.0],
+                        objective,
+                        barrier: Barrier::default(),
                     };
-                    let fd = (8.0 * (at(h) - at(-h)) - (at(2.0 * h) - at(-2.0 * h))) / (12.0 * h);
-                    let err = (fd - g[k]).abs() / g[k].abs().max(1e-3 * scale);
-                    assert!(err < 1e-6, "{name:?} step {k}: fd {fd} vs adjoint {}", g[k]);
+                    // Roughly towards the origin, where L is not saturated and the gradient is large.
+                    let u: Vec<f64> = (0..1000)
+                        .map(|k| -2.55 + 0.3 * (0.01 * k as f64).sin())
+                        .collect();
+                    let (_, g) = p.cost_and_gradient(&u);
+                    let scale = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    for k in [0, 1, 457, 998, 999] {
+                        // Five-point stencil: truncation O(h^4) and round-off both far below 1e-6.
+                        let h = 1e-3;
+                        let at = |d: f64| {
+                            let mut v = u.clone();
+                            v[k] += d;
+                            p.cost_and_gradient(&v).0
+                        };
+                        let fd =
+                            (8.0 * (at(h) - at(-h)) - (at(2.0 * h) - at(-2.0 * h))) / (12.0 * h);
+                        let err = (fd - g[k]).abs() / g[k].abs().max(1e-3 * scale);
+                        assert!(
+                            err < 1e-6,
+                            "{name:?} kinematic {kinematic} step {k}: fd {fd} vs adjoint {}",
+                            g[k]
+                        );
+                    }
                 }
             }
         }

@@ -46,7 +46,8 @@ impl Policy for Baseline {
     }
 }
 
-/// The DGM policy, eq. (15): `theta = atan2(-dV/dvy, -dV/dvx)` at `(t, s)`, with the exact
+/// The DGM policy, eq. (15): `theta = atan2(-dV/dvy, -dV/dvx)` at `(t, s)` (a kinematic
+/// vehicle: `theta = atan2(-dV/dy, -dV/dx)`), with the exact
 /// input gradient of the network (no finite differences). Evaluated in f64 through the
 /// single-point query path ([`QueryNet`]). The network sees the problem's units
 /// ([`Normalisation`]); the gradients returned are in the problem's.
@@ -59,8 +60,11 @@ pub struct DgmPolicy {
     /// The network's units.
     normalisation: Normalisation,
     query: QueryNet,
-    /// The network laid out for [`DgmPolicy::velocity_gradients_f32`], made on first use.
+    /// The network laid out for [`DgmPolicy::control_gradients_f32`], made on first use.
     lanes: std::sync::OnceLock<LaneNet>,
+    /// The input index `j` of the pair the control acts on: 3 (`vx, vy`: the dynamic vehicle)
+    /// or 1 (`x, y`: the kinematic vehicle).
+    control: usize,
 }
 
 impl DgmPolicy {
@@ -82,7 +86,30 @@ impl DgmPolicy {
             net,
             label: label.into(),
             normalisation,
+            control: 3,
         }
+    }
+
+    /// The policy of a network trained on `config`'s problem: its units and its vehicle (the
+    /// control from `dV/d(vx, vy)` for the dynamic vehicle, from `dV/d(x, y)` for the
+    /// kinematic one).
+    pub fn trained(
+        net: DgmNet<f64>,
+        label: impl Into<String>,
+        config: &crate::config::Config,
+    ) -> Self {
+        let mut p = Self::normalised(net, label, config.normalisation());
+        p.control = if config.vehicle.kinematic_speed().is_some() {
+            1
+        } else {
+            3
+        };
+        p
+    }
+
+    /// The input index `j` of the pair `(X_j, X_{j+1})` the control acts on (3 or 1).
+    pub fn control_pair(&self) -> usize {
+        self.control
     }
 
     /// The value network.
@@ -162,22 +189,28 @@ impl DgmPolicy {
         }
     }
 
-    /// `(dV/dvx, dV/dvy)` for a batch of states at one time (the velocity part of
-    /// [`DgmPolicy::values_and_gradients`]).
-    pub fn velocity_gradients(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
+    /// The gradient on the control's pair for a batch of states at one time:
+    /// `(dV/dvx, dV/dvy)` (dynamic) or `(dV/dx, dV/dy)` (kinematic), the part of
+    /// [`DgmPolicy::values_and_gradients`] the control is made of.
+    pub fn control_gradients(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
+        let j = self.control;
         self.values_and_gradients(states, &[time])
             .into_iter()
-            .map(|(_, g)| [g[3], g[4]])
+            .map(|(_, g)| [g[j], g[j + 1]])
             .collect()
     }
 
-    /// `(dV/dvx, dV/dvy)` for a batch of states at one time in f32, with the states on the SIMD
-    /// lanes ([`LaneNet`]: blocks of 64 states, in parallel): several times the throughput of
-    /// [`DgmPolicy::velocity_gradients`] for large batches, with f32 rounding (relative error
-    /// of order `1e-6` in the gradient). For throughput work (value maps, many candidate
-    /// states, the control maps of the report); `evaluate`, `plan` and the tables stay on the
-    /// f64 path, which reproduces the authors' numbers.
-    pub fn velocity_gradients_f32(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
+    /// [`DgmPolicy::control_gradients`] in f32, with the states on the SIMD lanes
+    /// ([`LaneNet`]: blocks of 64 states, in parallel): several times the throughput of the
+    /// f64 path for large batches, with f32 rounding (relative error of order `1e-6` in the
+    /// gradient). For throughput work (value maps, many candidate states, the control maps of
+    /// the report); `evaluate`, `plan` and the tables stay on the f64 path, which reproduces
+    /// the authors' numbers. The lanes accumulate the velocity rows only: a kinematic
+    /// vehicle's policy answers from the f64 path.
+    pub fn control_gradients_f32(&self, states: &[State], time: f64) -> Vec<[f64; 2]> {
+        if self.control != 3 {
+            return self.control_gradients(states, time);
+        }
         let n = &self.normalisation;
         let f = n.value / n.scale[3];
         let lanes = self.lanes.get_or_init(|| LaneNet::new(&self.net));
@@ -198,7 +231,7 @@ impl Policy for DgmPolicy {
         &self.label
     }
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
-        for (o, g) in out.iter_mut().zip(self.velocity_gradients(states, time)) {
+        for (o, g) in out.iter_mut().zip(self.control_gradients(states, time)) {
             *o = optimal_control(g[0], g[1]);
         }
     }
@@ -247,8 +280,8 @@ mod tests {
         let states: Vec<State> = (0..700)
             .map(|_| std::array::from_fn(|_| rng.gen_range(-5.0..5.0)))
             .collect();
-        let exact = policy.velocity_gradients(&states, 1.5);
-        let fast = policy.velocity_gradients_f32(&states, 1.5);
+        let exact = policy.control_gradients(&states, 1.5);
+        let fast = policy.control_gradients_f32(&states, 1.5);
         assert_eq!(fast.len(), states.len());
         let scale = exact
             .iter()
@@ -263,7 +296,7 @@ mod tests {
             }
         }
         // The time is an input: another time gives other gradients.
-        let later = policy.velocity_gradients_f32(&states, 7.0);
+        let later = policy.control_gradients_f32(&states, 7.0);
         assert!(
             later
                 .iter()

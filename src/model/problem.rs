@@ -135,14 +135,18 @@ impl SurrogateProblem {
     }
 
     /// Minimum over `theta` of the Hamiltonian, eqs. (13)–(15):
-    /// `H*(s, p) = p_s . f(s) - a sqrt(p_vx^2 + p_vy^2) + L(s) + L_obs(s)` with `p = dV/ds`.
+    /// `H*(s, p) = p_s . f(s) - a sqrt(p_vx^2 + p_vy^2) + L(s) + L_obs(s)` with `p = dV/ds`;
+    /// for a kinematic vehicle `H* = p_s . f(s) - speed sqrt(p_x^2 + p_y^2) + L + L_obs`,
+    /// minimised at `theta* = atan2(-p_y, -p_x)` (the control's pair and gain:
+    /// [`Dynamics::control_index`], [`Dynamics::control_gain`]).
     pub fn hamiltonian_min(&self, state: &State, time: f64, grad_state: &State) -> HamiltonianMin {
         let f = self.dynamics.drift(state, time);
         let drift: f64 = (0..4).map(|i| grad_state[i] * f[i]).sum();
+        let i = self.dynamics.control_index();
         HamiltonianMin {
-            value: drift - self.dynamics.thrust * grad_state[2].hypot(grad_state[3])
+            value: drift - self.dynamics.control_gain() * grad_state[i].hypot(grad_state[i + 1])
                 + self.running_cost(state),
-            control: optimal_control(grad_state[2], grad_state[3]),
+            control: optimal_control(grad_state[i], grad_state[i + 1]),
         }
     }
 
@@ -155,9 +159,11 @@ impl SurrogateProblem {
                 .value
     }
 
-    /// The residual written as `g . d - a |(g_3, g_4)| + c` for the value's gradient
-    /// `g = dV/d(t, x, y, vx, vy)`: returns the direction `d = (1, vx, vy, p_x - kf vx, p_y - kf vy)`
-    /// and the constant `c = L(s) + L_obs(s)` (the thrust `a` is `self.dynamics.thrust`). The
+    /// The residual written as `g . d - a |(g_j, g_{j+1})| + c` for the value's gradient
+    /// `g = dV/d(t, x, y, vx, vy)`: returns the direction `d = (1, f(s, t))` (dynamic:
+    /// `(1, vx, vy, p_x - kf vx, p_y - kf vy)`; kinematic: `(1, w_x, w_y, 0, 0)`) and the
+    /// constant `c = L(s) + L_obs(s)`; the gain `a` is [`Dynamics::control_gain`] and the pair
+    /// `j = 1 +` [`Dynamics::control_index`] (3 for the dynamic vehicle, 1 for the kinematic). The
     /// training engine uses this form, in the network's units
     /// ([`crate::net::Normalisation::residual_direction`]).
     pub fn residual_coefficients(&self, state: &State, time: f64) -> ([f64; 5], f64) {
@@ -289,6 +295,39 @@ mod tests {
             radius: 0.5,
         };
         assert!(target.reached(&[2.3, -1.3, 0.0, 0.0]) && !target.reached(&[0.0; 4]));
+    }
+
+    /// The kinematic vehicle's analytic minimum against brute force over the heading:
+    /// `H* = p . w - speed |p_xy| + L`, at `theta* = atan2(-p_y, -p_x)`.
+    #[test]
+    fn kinematic_minimum_matches_brute_force() {
+        let mut p = SurrogateProblem::new(Dynamics::kinematic(
+            1.5,
+            Disturbance::preset(DisturbanceName::Swirl),
+        ));
+        p.target = [1.0, 2.0];
+        let s = [2.0, -1.0, 0.0, 0.0];
+        let g = [0.3, -0.7, 0.2, 1.1];
+        let h = p.hamiltonian_min(&s, 0.0, &g);
+        let mut best = (f64::INFINITY, 0.0);
+        for k in 0..200_000 {
+            let th = -std::f64::consts::PI + std::f64::consts::TAU * k as f64 / 200_000.0;
+            let d = p.dynamics.derivative(&s, 0.0, th);
+            let v: f64 = (0..4).map(|i| g[i] * d[i]).sum::<f64>() + p.running_cost(&s);
+            if v < best.0 {
+                best = (v, th);
+            }
+        }
+        assert!((h.value - best.0).abs() < 1e-9, "{} vs {}", h.value, best.0);
+        assert!((h.control - 0.7f64.atan2(-0.3)).abs() < 1e-15);
+        assert!((h.control - best.1).abs() < 1e-4);
+        // The residual's coefficients: d = (1, w, 0, 0), the gain on (g_1, g_2).
+        let (d, c) = p.residual_coefficients(&s, 0.0);
+        let w = p.dynamics.disturbance.at(s[0], s[1], 0.0);
+        assert_eq!(d, [1.0, w[0], w[1], 0.0, 0.0]);
+        let grad = [0.1, 0.3, -0.7, 0.2, 1.1];
+        let r: f64 = (0..5).map(|i| grad[i] * d[i]).sum::<f64>() - 1.5 * grad[1].hypot(grad[2]) + c;
+        assert!((r - p.hjb_residual(&s, 0.0, &grad)).abs() < 1e-15);
     }
 
     #[test]

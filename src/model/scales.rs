@@ -7,13 +7,14 @@
 //! - speed `V = a min(tau, 1 / kf)`: the speed the thrust gives in one time unit, or the top
 //!   speed `a / kf` when friction caps it sooner (`1 / kf` is infinite without friction);
 //! - length `L = V tau`;
+//! - for a kinematic vehicle, `V` is its speed through the water;
 //! - value `tau` (the running cost is of order 1 per second, so the value of order `tau`).
 //!
 //! Rescaling lengths by `l` and times by `s` (so speeds by `l / s`, accelerations by `l / s^2`,
 //! friction by `1 / s`) rescales `tau` by `s`, `V` by `l / s` and `L` by `l`: the scales are
 //! covariant, and a problem and its rescaled copy look the same in them.
 
-use crate::model::vehicle::Dynamics;
+use crate::model::vehicle::{Dynamics, VehicleKind};
 use serde::{Deserialize, Serialize};
 
 /// A problem's units (see the module docs).
@@ -37,7 +38,21 @@ impl Scales {
 
     /// The scales of a problem with horizon `horizon` (s) for the vehicle of `dynamics`.
     pub fn of(horizon: f64, dynamics: &Dynamics) -> Scales {
-        Self::from_parts(horizon, dynamics.thrust, dynamics.friction)
+        match dynamics.kind {
+            VehicleKind::Dynamic => Self::from_parts(horizon, dynamics.thrust, dynamics.friction),
+            VehicleKind::Kinematic { speed } => Self::kinematic(horizon, speed),
+        }
+    }
+
+    /// The scales of a kinematic vehicle of speed `speed` (m/s): `tau = T / 10`,
+    /// `V = speed`, `L = V tau`.
+    pub fn kinematic(horizon: f64, speed: f64) -> Scales {
+        let time = horizon / 10.0;
+        Scales {
+            time,
+            speed,
+            length: speed * time,
+        }
     }
 
     /// The scales from the horizon (s), the thrust (m/s^2) and the friction (1/s).
@@ -92,6 +107,10 @@ mod tests {
         // No friction: V = a tau.
         let s = Scales::from_parts(20.0, 2.0, 0.0);
         assert_eq!((s.time, s.speed, s.length), (2.0, 4.0, 8.0));
+        // Kinematic, speed 2 m/s over 8 h: tau = 2880 s, V = 2 m/s, L = 5760 m.
+        let k = Dynamics::kinematic(2.0, crate::model::disturbance::Disturbance::None);
+        let s = Scales::of(28_800.0, &k);
+        assert_eq!((s.time, s.speed, s.length), (2880.0, 2.0, 5760.0));
     }
 
     #[test]

@@ -84,7 +84,7 @@ impl Output {
 /// `r = sum_i d_i dV/dX_i - a |dV/dv| + c` is, in the network's gradient `g = dN/dz`,
 /// `r = sum_i d'_i g_i - a' |g_v| + c` with `d'_i = value d_i / scale_i` and
 /// `a' = value a / scale_v` ([`Normalisation::residual_direction`],
-/// [`Normalisation::residual_thrust`]).
+/// [`Normalisation::residual_gain`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Normalisation {
     /// Subtracted from `X = (t, x, y, vx, vy)`.
@@ -139,9 +139,11 @@ impl Normalisation {
         std::array::from_fn(|i| self.value * d[i] / self.scale[i])
     }
 
-    /// The thrust in the network's units, `a' = value a / scale_v`, from the problem's `a`.
-    pub fn residual_thrust(&self, thrust: f64) -> f64 {
-        self.value * thrust / self.scale[3]
+    /// The control's gain in the network's units, `a' = value a / scale_j`, from the problem's
+    /// `a` acting on the input pair `j` (3: the velocity, scale `V`; 1: a kinematic vehicle's
+    /// position, scale `L`).
+    pub fn residual_gain(&self, gain: f64, pair: usize) -> f64 {
+        self.value * gain / self.scale[pair]
     }
 
     /// The horizon in the network's time unit (for [`Output::TimeToGo`]).

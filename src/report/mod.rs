@@ -194,7 +194,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             |c| c.dynamics(),
         );
         let policy = match &config {
-            Some(c) => DgmPolicy::normalised(net, "DGM", c.normalisation()),
+            Some(c) => DgmPolicy::trained(net, "DGM", c),
             None => DgmPolicy::new(net, "DGM"),
         };
         let te = Instant::now();

@@ -621,7 +621,7 @@ fn arrow(from: (f64, f64), angle: f64, len: f64) -> Vec<(f64, f64)> {
 /// Figure 4: the DGM control direction `theta(t, x, y, 0, 0)` on a 20 x 20 grid over the
 /// scene, one arrow colour per time (dark: `t -> 0`, light: `t -> T`), with the baseline's
 /// direction (towards the target) in grey; points inside obstacles are left out. The gradients
-/// come from the batched f32 path ([`DgmPolicy::velocity_gradients_f32`]).
+/// come from the batched f32 path ([`DgmPolicy::control_gradients_f32`]).
 pub fn control_figure(
     policy: &DgmPolicy,
     times: &[f64],
@@ -650,7 +650,7 @@ pub fn control_figure(
         .iter()
         .map(|&t| {
             policy
-                .velocity_gradients_f32(&pts, t)
+                .control_gradients_f32(&pts, t)
                 .into_iter()
                 .map(|g| optimal_control(g[0], g[1]))
                 .collect()

@@ -427,7 +427,7 @@ pub fn load_model_with(
     };
     let (policy, protocol) = match &loaded.info.config {
         Some(c) => (
-            DgmPolicy::normalised(loaded.net, "DGM", c.normalisation()),
+            DgmPolicy::trained(loaded.net, "DGM", c),
             Protocol {
                 dynamics: dynamics.clone(),
                 ..Protocol::of(c)

@@ -159,6 +159,15 @@ impl Sampler {
                 [self.problem.horizon, s[0], s[1], s[2], s[3]]
             })
             .collect();
+        let (mut interior, mut terminal): (Vec<Point>, Vec<Point>) = (interior, terminal);
+        if self.problem.dynamics.is_kinematic() {
+            // A kinematic vehicle's state is (x, y): the velocity slots are 0 (drawn all the
+            // same, so the streams of the other coordinates do not depend on the vehicle).
+            for p in interior.iter_mut().chain(terminal.iter_mut()) {
+                p[3] = 0.0;
+                p[4] = 0.0;
+            }
+        }
         (interior, terminal)
     }
 
@@ -172,12 +181,15 @@ impl Sampler {
     ) -> (InteriorBatch<T>, TerminalBatch<T>) {
         let (ip, tp) = self.points(batch, pool);
         let norm = &self.normalisation;
-        let thrust = norm.residual_thrust(self.problem.dynamics.thrust);
+        let dynamics = &self.problem.dynamics;
+        let control = 1 + dynamics.control_index();
+        let gain = norm.residual_gain(dynamics.control_gain(), control);
         let mut ib = InteriorBatch {
             x: Vec::with_capacity(ip.len() * 5),
             d: Vec::with_capacity(ip.len() * 5),
             c: Vec::with_capacity(ip.len()),
-            thrust: T::of(thrust),
+            gain: T::of(gain),
+            control,
         };
         for p in &ip {
             let s = [p[1], p[2], p[3], p[4]];
@@ -299,11 +311,7 @@ pub fn trajectory_pool(
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7A0_0000_0000_0000);
     rng.set_stream(refresh + 1);
     let starts = evaluation_states(config, config.sampling.trajectory_starts, &mut rng)?;
-    let policy = crate::control::policy::DgmPolicy::normalised(
-        net.clone(),
-        "on-policy",
-        config.normalisation(),
-    );
+    let policy = crate::control::policy::DgmPolicy::trained(net.clone(), "on-policy", config);
     let protocol = Protocol::of(config);
     let nodes = protocol.grid.nodes();
     Ok(protocol

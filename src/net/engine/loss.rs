@@ -5,9 +5,9 @@
 use super::*;
 
 /// Interior (collocation) points with the coefficients of their HJB residual
-/// `r = g . d - a |(g_3, g_4)| + c` in the network's units (see
+/// `r = g . d - a |(g_j, g_{j+1})| + c` in the network's units (see
 /// [`crate::model::problem::SurrogateProblem::residual_coefficients`] and
-/// [`crate::net::Normalisation::residual_direction`]).
+/// [`crate::net::Normalisation::residual_direction`]); `j` is [`InteriorBatch::control`].
 #[derive(Debug, Clone)]
 pub struct InteriorBatch<T> {
     /// Inputs `(t, x, y, vx, vy)`, `n x 5`.
@@ -16,8 +16,12 @@ pub struct InteriorBatch<T> {
     pub d: Vec<T>,
     /// Constants `c` (the running cost), `n`.
     pub c: Vec<T>,
-    /// The thrust `a` that multiplies `|(g_3, g_4)|` (1 in the paper's units).
-    pub thrust: T,
+    /// The control's gain `a` that multiplies `|(g_j, g_{j+1})|`: the thrust (1 in the paper's
+    /// units) or a kinematic vehicle's speed, in the network's units.
+    pub gain: T,
+    /// The input index `j` of the pair the control drives: 3 (`vx, vy`: the dynamic
+    /// vehicle) or 1 (`x, y`: the kinematic vehicle).
+    pub control: usize,
 }
 
 impl<T: Real> Default for InteriorBatch<T> {
@@ -26,7 +30,8 @@ impl<T: Real> Default for InteriorBatch<T> {
             x: Vec::new(),
             d: Vec::new(),
             c: Vec::new(),
-            thrust: T::one(),
+            gain: T::one(),
+            control: 3,
         }
     }
 }
@@ -82,11 +87,12 @@ impl LossParts {
 ///
 /// With the raw output `N`, its input gradient `gN` and the factor `s` of the output form
 /// ([`Output::scale`]: `s = 1` for [`Output::Value`], `s = T - t` for [`Output::TimeToGo`]), the
-/// residual of `V = s N` is `r = s gN . d - a |s| |(gN_3, gN_4)| - [TimeToGo] N d_0 + c` (as
-/// `dV/ds = s dN/ds` and `dV/dt = s dN/dt - N`; `a` the batch's thrust). Fills the adjoints of
-/// `scale r^2 / 2`: `gx_bar = scale r (s d - a |s| (0, 0, 0, gN_3, gN_4) / |gN_v|)` (no
-/// normalised part where `|gN_v| = 0`) and, for `TimeToGo`, `v_bar = -scale r d_0` (overwriting
-/// `v`, which holds `N`).
+/// residual of `V = s N` is `r = s gN . d - a |s| |(gN_j, gN_{j+1})| - [TimeToGo] N d_0 + c` (as
+/// `dV/ds = s dN/ds` and `dV/dt = s dN/dt - N`; `a` the batch's gain, `j` its control pair:
+/// 3 for the dynamic vehicle, 1 for the kinematic). Fills the adjoints of `scale r^2 / 2`:
+/// `gx_bar = scale r (s d - a |s| e_j(gN_j, gN_{j+1}) / |gN_u|)` (the pair's components in
+/// slots `j, j+1`; no normalised part where `|gN_u| = 0`) and, for `TimeToGo`,
+/// `v_bar = -scale r d_0` (overwriting `v`, which holds `N`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn residual_and_adjoint<T: Real>(
@@ -96,7 +102,7 @@ fn residual_and_adjoint<T: Real>(
     gx: &[T],
     d: &[T],
     c: &[T],
-    thrust: T,
+    (thrust, j): (T, usize),
     n: usize,
     scale: f64,
     gx_bar: &mut [T],
@@ -105,7 +111,7 @@ fn residual_and_adjoint<T: Real>(
     for i in 0..n {
         let g = &gx[i * INPUTS..(i + 1) * INPUTS];
         let dd = &d[i * INPUTS..(i + 1) * INPUTS];
-        let norm = thrust * g[3].hypot(g[4]);
+        let norm = thrust * g[j].hypot(g[j + 1]);
         let lin: T = (0..INPUTS).map(|k| g[k] * dd[k]).sum();
         let (sf, r) = match output {
             Output::Value => (T::one(), lin - norm + c[i]),
@@ -125,11 +131,11 @@ fn residual_and_adjoint<T: Real>(
             gb[k] = srl * dd[k];
         }
         if norm > T::zero() {
-            // d(a |g_v|)/dg_3 = a^2 g_3 / (a |g_v|) (in this order of operations, so that
+            // d(a |g_u|)/dg_j = a^2 g_j / (a |g_u|) (in this order of operations, so that
             // a = 1 gives the same bits as the unscaled residual).
             let sa = srn * thrust * thrust;
-            gb[3] = gb[3] - sa * g[3] / norm;
-            gb[4] = gb[4] - sa * g[4] / norm;
+            gb[j] = gb[j] - sa * g[j] / norm;
+            gb[j + 1] = gb[j + 1] - sa * g[j + 1] / norm;
         }
     }
     sum
@@ -338,7 +344,7 @@ fn interior_chunk<T: Real>(
         &ws.bwd.gx,
         &interior.d[s * INPUTS..e * INPUTS],
         &interior.c[s..e],
-        interior.thrust,
+        (interior.gain, interior.control),
         n,
         scale,
         &mut ws.adj.gx_bar,

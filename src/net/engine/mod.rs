@@ -311,10 +311,20 @@ mod tests {
     }
 
     fn random_batches(n: usize, seed: u64) -> (InteriorBatch<f64>, TerminalBatch<f64>) {
+        random_batches_on(n, seed, 3)
+    }
+
+    /// Random batches whose control drives the input pair `control` (3: dynamic, 1: kinematic).
+    fn random_batches_on(
+        n: usize,
+        seed: u64,
+        control: usize,
+    ) -> (InteriorBatch<f64>, TerminalBatch<f64>) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        // A thrust other than 1, so its factor in the residual and adjoint is checked too.
+        // A gain other than 1, so its factor in the residual and adjoint is checked too.
         let mut ib = InteriorBatch {
-            thrust: 0.7,
+            gain: 0.7,
+            control,
             ..InteriorBatch::default()
         };
         let mut tb = TerminalBatch::default();
@@ -364,8 +374,17 @@ mod tests {
     const TIME_TO_GO: Output = Output::TimeToGo { horizon: 1.5 };
 
     fn check_all_parameter_gradients(arch: Architecture, n: usize, every: usize) {
+        check_all_parameter_gradients_on(arch, n, every, 3)
+    }
+
+    fn check_all_parameter_gradients_on(
+        arch: Architecture,
+        n: usize,
+        every: usize,
+        control: usize,
+    ) {
         let mut net = random_net(arch, 5);
-        let (ib, tb) = random_batches(n, 9);
+        let (ib, tb) = random_batches_on(n, 9, control);
         let mut grad = vec![0.0; net.params.len()];
         let l0 = loss_and_gradient(&net, &ib, &tb, &mut grad);
         let l1 = loss(&net, &ib, &tb);
@@ -406,6 +425,23 @@ mod tests {
             CHUNK + 9,
             1,
         );
+    }
+
+    /// The kinematic vehicle's residual: the control's norm on the position pair `(g_1, g_2)`.
+    #[test]
+    fn every_parameter_gradient_matches_finite_differences_kinematic_pair() {
+        for output in [Output::Value, TIME_TO_GO] {
+            check_all_parameter_gradients_on(
+                Architecture {
+                    width: 6,
+                    layers: 2,
+                    output,
+                },
+                CHUNK + 9,
+                1,
+                1,
+            );
+        }
     }
 
     #[test]
@@ -449,7 +485,7 @@ mod tests {
             let (_, g) = net.value_and_gradient(&[x[1], x[2], x[3], x[4]], x[0]);
             let d = &ib.d[i * 5..i * 5 + 5];
             let r: f64 =
-                (0..5).map(|k| g[k] * d[k]).sum::<f64>() - ib.thrust * g[3].hypot(g[4]) + ib.c[i];
+                (0..5).map(|k| g[k] * d[k]).sum::<f64>() - ib.gain * g[3].hypot(g[4]) + ib.c[i];
             want += r * r / 50.0;
         }
         assert!(rel(l, want) < 1e-12, "{l} vs {want}");
