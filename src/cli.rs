@@ -113,7 +113,7 @@ pub enum Command {
         /// Network file.
         #[arg(long)]
         model: PathBuf,
-        /// Start state `x,y,vx,vy`.
+        /// Start state `x,y,vx,vy` (or `x,y`: at rest, or a kinematic vehicle's position).
         #[arg(long, allow_hyphen_values = true)]
         from: String,
         /// Disturbance, for networks whose metadata names none.

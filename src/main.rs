@@ -226,12 +226,21 @@ fn run(command: Command) -> Result<()> {
                 .split(',')
                 .map(|v| v.trim().parse::<f64>())
                 .collect::<std::result::Result<_, _>>()
-                .with_context(|| format!("--from `{from}`: expected four numbers x,y,vx,vy"))?;
+                .with_context(|| {
+                    format!("--from `{from}`: expected four numbers x,y,vx,vy (or x,y)")
+                })?;
             let bound = auv_dgm::control::evaluate::MAX_STATE_MAGNITUDE;
-            if vals.len() != 4 || vals.iter().any(|v| !(v.is_finite() && v.abs() <= bound)) {
-                bail!("--from `{from}`: expected four finite numbers x,y,vx,vy within ±{bound:e}");
+            if !matches!(vals.len(), 2 | 4)
+                || vals.iter().any(|v| !(v.is_finite() && v.abs() <= bound))
+            {
+                bail!(
+                    "--from `{from}`: expected four finite numbers x,y,vx,vy (or two, x,y: at rest, or a kinematic vehicle's position) within ±{bound:e}"
+                );
             }
-            let s0 = [vals[0], vals[1], vals[2], vals[3]];
+            let s0 = match vals[..] {
+                [x, y] => [x, y, 0.0, 0.0],
+                _ => [vals[0], vals[1], vals[2], vals[3]],
+            };
             if let Some(c) = &csv {
                 refuse_overwriting_inputs(&[("--csv", c)], &[("--model", &model)])?;
             }
@@ -241,6 +250,11 @@ fn run(command: Command) -> Result<()> {
             {
                 bail!(
                     "--from `{from}`: the position lies inside obstacle {i} of the model's problem (problem.obstacles[{i}])"
+                );
+            }
+            if m.protocol.dynamics.is_kinematic() && (s0[2] != 0.0 || s0[3] != 0.0) {
+                bail!(
+                    "--from `{from}`: the model's vehicle is kinematic, its state is the position: give x,y"
                 );
             }
             warn_outside(&[s0], m.config.as_ref(), "--from");
@@ -294,6 +308,7 @@ fn run(command: Command) -> Result<()> {
             if let Some(c) = &config {
                 refuse_overwriting_inputs(&[("--out", &out)], &[("--config", c)])?;
             }
+            let mut kinematic = false;
             let states = match &config {
                 Some(c) => {
                     let cfg = Config::assemble(
@@ -301,6 +316,7 @@ fn run(command: Command) -> Result<()> {
                         Some(c),
                         Overrides::default(),
                     )?;
+                    kinematic = cfg.vehicle.kinematic_speed().is_some();
                     match &distance {
                         Some(d) => {
                             let r: Vec<f64> = d
@@ -328,7 +344,12 @@ fn run(command: Command) -> Result<()> {
                 }
                 None => auv_dgm::report::paper_initial_states(count, seed),
             };
-            let text = states_csv(&states);
+            // A kinematic vehicle's states are positions: the columns x,y.
+            let text = if kinematic {
+                auv_dgm::control::evaluate::positions_csv(&states)
+            } else {
+                states_csv(&states)
+            };
             write_atomic(&out, text.as_bytes())?;
             say!("{count} states (seed {seed}) -> {}", out.display());
             Ok(())

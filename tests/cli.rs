@@ -1026,3 +1026,114 @@ fn a_gridded_mission_from_the_command_line() {
         "{out}"
     );
 }
+
+/// The kinematic vehicle from the command line: start positions `x,y`, a model whose control
+/// is the heading, `evaluate`, `plan --from x,y` and `optimal` on it; velocities refused.
+#[test]
+fn a_kinematic_mission_from_the_command_line() {
+    let dir = common::temp_dir("cli_kinematic");
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mission = std::fs::read_to_string(repo.join("missions/norkyst_kinematic.toml"))
+        .unwrap()
+        .replace(
+            "../data/norkyst800_subset_16Nov2015.nc",
+            &s(&repo.join("data/norkyst800_subset_16Nov2015.nc")),
+        )
+        .replace(
+            "[sampling]\n",
+            "[sampling]\ninterior_points = 64\nterminal_points = 32\n",
+        );
+    let config = dir.join("mission.toml");
+    let tiny = "[network]\nwidth = 6\nlayers = 1\n[training]\ncheckpoint_every = 3\n";
+    std::fs::write(&config, mission + tiny).unwrap();
+    let states = dir.join("s.csv");
+    ok(&auv(&[
+        "sample-states",
+        "--config",
+        &s(&config),
+        "--distance",
+        "15000,35000",
+        "--count",
+        "4",
+        "--seed",
+        "7",
+        "--out",
+        &s(&states),
+    ]));
+    let text = std::fs::read_to_string(&states).unwrap();
+    assert!(text.starts_with("x,y\n"), "{text}");
+    let rows = common::read_csv(&states);
+    assert!(rows.iter().all(|r| r.len() == 2), "{rows:?}");
+    let run = dir.join("run");
+    ok(&auv(&[
+        "train",
+        "--config",
+        &s(&config),
+        "--steps",
+        "3",
+        "--out",
+        &s(&run),
+        "--quiet",
+    ]));
+    let model = run.join("model.safetensors");
+    let json = dir.join("e.json");
+    ok(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+    ]));
+    let from = format!("{},{}", rows[0][0], rows[0][1]);
+    let plan = ok(&auv(&["plan", "--model", &s(&model), "--from", &from]));
+    // The velocity columns stay 0 along the whole trajectory.
+    let lines: Vec<&str> = plan.lines().filter(|l| !l.is_empty()).collect();
+    assert_eq!(lines.len(), 1 + 2881 + 1, "{}", &plan[..200]);
+    assert!(lines[0].starts_with("t,x,y,vx,vy"), "{}", lines[0]);
+    for l in &lines[1..lines.len() - 1] {
+        let f: Vec<f64> = l.split(',').take(5).map(|v| v.parse().unwrap()).collect();
+        assert_eq!((f[3], f[4]), (0.0, 0.0), "{l}");
+    }
+    let e = fails(&auv(&[
+        "plan",
+        "--model",
+        &s(&model),
+        "--from",
+        &format!("{from},1,0"),
+    ]));
+    assert!(e.contains("kinematic"), "{e}");
+    let moving = dir.join("moving.csv");
+    std::fs::write(
+        &moving,
+        format!("x,y,vx,vy\n{},{},0.5,0\n", rows[0][0], rows[0][1]),
+    )
+    .unwrap();
+    let e = fails(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&moving),
+        "--json",
+        &s(&json),
+    ]));
+    assert!(e.contains("moving.csv:2") && e.contains("kinematic"), "{e}");
+    let one = dir.join("one.csv");
+    std::fs::write(&one, format!("x,y\n{},{}\n", rows[1][0], rows[1][1])).unwrap();
+    let oj = dir.join("o.json");
+    ok(&auv(&[
+        "optimal",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&one),
+        "--json",
+        &s(&oj),
+        "--quiet",
+    ]));
+    let o: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&oj).unwrap()).unwrap();
+    assert!(o["original"]["J_optimal"][0].as_f64().is_some(), "{o}");
+}

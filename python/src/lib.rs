@@ -306,6 +306,7 @@ impl Model {
         d.set_item("cost", to_python(py, &p.cost)?)?;
         d.set_item("thrust", p.dynamics.thrust)?;
         d.set_item("friction", p.dynamics.friction)?;
+        d.set_item("vehicle", to_python(py, &p.dynamics.kind)?)?;
         d.set_item("disturbance", to_python(py, &p.dynamics.disturbance)?)?;
         d.set_item("obstacles", to_python(py, &p.obstacles)?)?;
         Ok(d)
@@ -343,7 +344,11 @@ impl Model {
             ));
         }
         let q = self.query(py, t, s)?;
-        let out: Vec<f64> = q.iter().map(|(_, g)| optimal_control(g[3], g[4])).collect();
+        let j = self.inner.policy.control_pair();
+        let out: Vec<f64> = q
+            .iter()
+            .map(|(_, g)| optimal_control(g[j], g[j + 1]))
+            .collect();
         Ok(out.into_pyarray(py))
     }
 

@@ -386,6 +386,15 @@ impl Protocol {
         lines: &[usize],
         origin: &Path,
     ) -> Result<()> {
+        if self.dynamics.is_kinematic()
+            && let Some(i) = states.iter().position(|s| s[2] != 0.0 || s[3] != 0.0)
+        {
+            return Err(Error::Csv {
+                path: origin.to_path_buf(),
+                line: lines.get(i).copied().unwrap_or(i + 2),
+                message: "the state has a velocity (vx, vy), but the model's vehicle is kinematic: its state is (x, y); give a file with the columns x,y (or vx = vy = 0)".into(),
+            });
+        }
         let inside: Vec<(usize, usize)> = states
             .iter()
             .enumerate()
@@ -444,7 +453,7 @@ pub const MAX_STATE_MAGNITUDE: f64 = 1e8;
 pub const MAX_CSV_BYTES: u64 = 1 << 30;
 
 /// Reads initial states from a CSV with a header naming the columns `x,y,vx,vy` (any order;
-/// other columns allowed, each named once; every row as many fields as the header; a leading
+/// without `vx,vy`, velocities 0: a kinematic vehicle's `x,y`; other columns allowed, each named once; every row as many fields as the header; a leading
 /// byte-order mark ignored). Limits: [`MAX_CSV_BYTES`], [`MAX_STATES`],
 /// [`MAX_STATE_MAGNITUDE`]. Errors name the file, the line and the column.
 pub fn read_initial_states(path: &Path) -> Result<Vec<State>> {
@@ -508,13 +517,21 @@ pub fn parse_initial_states_with_lines(
             ),
         ));
     }
+    // Positions are required; the velocity columns come as a pair or not at all (a
+    // kinematic vehicle's states, or a dynamic vehicle at rest).
+    let position_only = !names.contains(&"vx") && !names.contains(&"vy");
+    let wanted: &[&str] = if position_only {
+        &["x", "y"]
+    } else {
+        &["x", "y", "vx", "vy"]
+    };
     let mut cols = [0usize; 4];
-    for (k, want) in ["x", "y", "vx", "vy"].iter().enumerate() {
+    for (k, want) in wanted.iter().enumerate() {
         cols[k] = names.iter().position(|n| n == want).ok_or_else(|| {
             err(
                 1,
                 format!(
-                    "missing column `{want}` in header `{header}` (expected columns x,y,vx,vy)"
+                    "missing column `{want}` in header `{header}` (expected columns x,y,vx,vy, or x,y for a kinematic vehicle)"
                 ),
             )
         })?;
@@ -527,7 +544,7 @@ pub fn parse_initial_states_with_lines(
             return Err(err(i + 1, format!("more than {MAX_STATES} states")));
         }
         let mut s = [0.0; 4];
-        for (k, name) in ["x", "y", "vx", "vy"].iter().enumerate() {
+        for (k, name) in wanted.iter().enumerate() {
             let raw = fields.get(cols[k]).ok_or_else(|| {
                 err(
                     i + 1,
@@ -613,6 +630,15 @@ pub fn outside_domain_warning(
         list.join(", "),
         if out.len() > 10 { ", ..." } else { "" }
     ))
+}
+
+/// Positions as CSV (`x,y`, full precision): a kinematic vehicle's initial states.
+pub fn positions_csv(states: &[State]) -> String {
+    let mut text = String::from("x,y\n");
+    for st in states {
+        text.push_str(&format!("{:.17},{:.17}\n", st[0], st[1]));
+    }
+    text
 }
 
 /// Initial states as CSV (`x,y,vx,vy`, full precision), as [`read_initial_states`] reads them.
@@ -950,5 +976,35 @@ mod tests {
         assert_eq!(ok, vec![[1.0, 2.0, 3.0, 4.0]]);
         let extra = parse_initial_states("id,x,y,vx,vy\n7,1,2,3,4\n", o).unwrap();
         assert_eq!(extra, vec![[1.0, 2.0, 3.0, 4.0]]);
+    }
+
+    /// A kinematic vehicle's states: the columns `x,y` (velocities 0), written by
+    /// [`positions_csv`] and read back; velocities in a file are refused for a kinematic model,
+    /// naming the line; one velocity column without the other is still an error.
+    #[test]
+    fn position_only_states_for_the_kinematic_vehicle() {
+        let o = Path::new("k.csv");
+        let s = parse_initial_states("y,x\n2,1\n-4.5,3\n", o).unwrap();
+        assert_eq!(s, vec![[1.0, 2.0, 0.0, 0.0], [3.0, -4.5, 0.0, 0.0]]);
+        assert_eq!(parse_initial_states(&positions_csv(&s), o).unwrap(), s);
+        let e = parse_initial_states("x,y,vy\n1,2,3\n", o)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`vx`") && e.contains("x,y for a kinematic"),
+            "{e}"
+        );
+        let kin = Protocol {
+            dynamics: Dynamics::kinematic(2.0, crate::model::disturbance::Disturbance::None),
+            ..Protocol::paper(Dynamics::new(crate::model::disturbance::Disturbance::None))
+        };
+        let (states, lines) =
+            parse_initial_states_with_lines("x,y,vx,vy\n1,2,0,0\n\n3,4,0.5,0\n", o).unwrap();
+        let e = kin
+            .check_initial_states(&states, &lines, o)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("k.csv:4") && e.contains("kinematic"), "{e}");
+        kin.check_initial_states(&s, &[2, 3], o).unwrap();
     }
 }

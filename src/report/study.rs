@@ -215,14 +215,28 @@ fn draw(
         .iter()
         .map(|f| f * horizon)
         .collect();
+    // A kinematic vehicle's state is the position: its maps are of V(t, x, y) itself.
+    let kinematic = protocol.dynamics.is_kinematic();
     let [png, _] = plots::value_figure(
         policy,
         &times,
         &scene,
-        "Value function V(t, x, y, 0, 0)",
+        if kinematic {
+            "Value function V(t, x, y)"
+        } else {
+            "Value function V(t, x, y, 0, 0)"
+        },
         &dir.join("value"),
     )?;
-    figures.push(("Value function at rest, four times".into(), png));
+    figures.push((
+        if kinematic {
+            "Value function, four times"
+        } else {
+            "Value function at rest, four times"
+        }
+        .into(),
+        png,
+    ));
     let ctimes: Vec<f64> = (0..=10)
         .map(|j| j as f64 * 0.099 * horizon + 1e-10)
         .collect();
@@ -230,11 +244,20 @@ fn draw(
         policy,
         &ctimes,
         &scene,
-        "DGM control at v = 0",
+        if kinematic {
+            "DGM heading"
+        } else {
+            "DGM control at v = 0"
+        },
         &dir.join("control"),
     )?;
     figures.push((
-        "DGM control direction at rest (grey: the baseline's)".into(),
+        if kinematic {
+            "DGM heading (grey: the baseline's)"
+        } else {
+            "DGM control direction at rest (grey: the baseline's)"
+        }
+        .into(),
         png,
     ));
     let [png, _] = plots::histogram_figure(
@@ -277,7 +300,7 @@ struct Report<'a> {
 
 /// The field in words: a forecast by its file, start time, variables, level and checksum;
 /// a formula field as its settings.
-fn describe_field(d: &crate::model::disturbance::Disturbance) -> String {
+fn describe_field(d: &crate::model::disturbance::Disturbance, kinematic: bool) -> String {
     use crate::model::disturbance::Disturbance;
     match (d, d.gridded()) {
         (
@@ -291,13 +314,18 @@ fn describe_field(d: &crate::model::disturbance::Disturbance) -> String {
         ) => {
             let (nt, ny, nx) = g.shape();
             format!(
-                "water velocity `{}`/`{}` of `{}` (t = 0 at {start_time}; {nt} times, {ny} x {nx} cells{}; data checksum {}), acting through the drag: dv/dt = a u - kf (v - w)",
+                "water velocity `{}`/`{}` of `{}` (t = 0 at {start_time}; {nt} times, {ny} x {nx} cells{}; data checksum {}), {}",
                 g.variables[0],
                 g.variables[1],
                 file.display(),
                 g.depth_index
                     .map_or(String::new(), |k| format!(", depth level {k}")),
-                checksum.as_deref().unwrap_or("-")
+                checksum.as_deref().unwrap_or("-"),
+                if kinematic {
+                    "carrying the vehicle: dx/dt = speed u + w"
+                } else {
+                    "acting through the drag: dv/dt = a u - kf (v - w)"
+                }
             )
         }
         _ => format!("{d:?}"),
@@ -383,12 +411,18 @@ impl Report<'_> {
             ),
             (
                 "vehicle",
-                format!(
-                    "thrust {} m/s², friction {} 1/s",
-                    c.vehicle.thrust, c.vehicle.friction
-                ),
+                match c.vehicle.kinematic_speed() {
+                    Some(v) => format!("kinematic, {v} m/s through the water"),
+                    None => format!(
+                        "thrust {} m/s², friction {} 1/s",
+                        c.vehicle.thrust, c.vehicle.friction
+                    ),
+                },
             ),
-            ("disturbance", describe_field(&p.dynamics.disturbance)),
+            (
+                "disturbance",
+                describe_field(&p.dynamics.disturbance, p.dynamics.is_kinematic()),
+            ),
             (
                 "scales",
                 format!(

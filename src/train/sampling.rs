@@ -217,7 +217,9 @@ impl Sampler {
 /// ([`Scales`]) around its target: `x - x_T, y - y_T ~ U[-8 L, 8 L]`, `vx, vy ~ U[-2 V, 2 V]`
 /// (in this order from `rng`), each drawn again while it lies inside an obstacle (at most 1000
 /// times, then an error: the obstacles cover that area). For the paper's problem these are
-/// exactly `x, y ~ U[-8, 8]`, `vx, vy ~ U[-2, 2]`.
+/// exactly `x, y ~ U[-8, 8]`, `vx, vy ~ U[-2, 2]`. A kinematic vehicle's states have
+/// `vx = vy = 0` (the velocities are drawn all the same, so the positions do not depend on
+/// the vehicle).
 pub fn evaluation_states(
     config: &Config,
     n: usize,
@@ -226,6 +228,7 @@ pub fn evaluation_states(
     let sc = config.scales();
     let t = config.problem.target;
     let obstacles = &config.obstacles();
+    let kinematic = config.vehicle.kinematic_speed().is_some();
     (0..n)
         .map(|_| {
             for _ in 0..1000 {
@@ -236,7 +239,7 @@ pub fn evaluation_states(
                     sc.speed * rng.gen_range(-2.0..2.0),
                 ];
                 if crate::model::obstacle::containing(obstacles, [s[0], s[1]]).is_none() {
-                    return Ok(s);
+                    return Ok(if kinematic { [s[0], s[1], 0.0, 0.0] } else { s });
                 }
             }
             Err(crate::Error::invalid(
@@ -251,7 +254,7 @@ pub fn evaluation_states(
 /// the ring's area (`r^2 ~ U[lo^2, hi^2]`), the bearing uniform, inside the sampling box and
 /// outside every obstacle (land included), drawn again otherwise (up to 10,000 tries each);
 /// velocities `vx, vy ~ U[-V/2, V/2]` in the problem's speed scale (below the vehicle's top
-/// speed in still water, `2 V` being the box's).
+/// speed in still water, `2 V` being the box's; 0 for a kinematic vehicle, drawn all the same).
 pub fn ring_states(
     config: &Config,
     n: usize,
@@ -261,6 +264,7 @@ pub fn ring_states(
     let sc = config.scales();
     let t = config.problem.target;
     let obstacles = config.obstacles();
+    let kinematic = config.vehicle.kinematic_speed().is_some();
     let [[x0, x1], [y0, y1]] = config.sampling.position_box();
     let (lo2, hi2) = (distance[0].powi(2), distance[1].powi(2));
     (0..n)
@@ -275,7 +279,11 @@ pub fn ring_states(
                 ];
                 let inside = (x0..=x1).contains(&p[0]) && (y0..=y1).contains(&p[1]);
                 if inside && crate::model::obstacle::containing(&obstacles, p).is_none() {
-                    return Ok([p[0], p[1], v[0], v[1]]);
+                    return Ok(if kinematic {
+                        [p[0], p[1], 0.0, 0.0]
+                    } else {
+                        [p[0], p[1], v[0], v[1]]
+                    });
                 }
             }
             Err(crate::Error::invalid(
