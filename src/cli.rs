@@ -107,6 +107,11 @@ pub enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// A kinematic vehicle among forecast land: only the land-aware grid search's
+        /// earliest arrival per state (seconds; JSON `{"grid_search": [...]}`), without the
+        /// direct optimiser (which starts from its route, and takes far longer).
+        #[arg(long, requires = "model")]
+        grid_search: bool,
     },
     /// Plan one DGM trajectory from a state: time, state, control and cost so far.
     Plan {

@@ -181,6 +181,7 @@ fn run(command: Command) -> Result<()> {
             model,
             current_file,
             quiet,
+            grid_search,
         } => {
             let mut inputs = vec![("--initial-states", initial_states.as_path())];
             inputs.extend(model.as_deref().map(|m| ("--model", m)));
@@ -201,6 +202,39 @@ fn run(command: Command) -> Result<()> {
             };
             protocol.check_initial_states(&states, &lines, &initial_states)?;
             let t = std::time::Instant::now();
+            if grid_search {
+                if !protocol.dynamics.is_kinematic() || protocol.land().is_none() {
+                    bail!(
+                        "--grid-search: the search is for a kinematic vehicle in a gridded forecast; the model's problem has {}",
+                        if protocol.dynamics.is_kinematic() {
+                            "no forecast land"
+                        } else {
+                            "a dynamic vehicle"
+                        }
+                    );
+                }
+                use rayon::prelude::*;
+                let arrivals: Vec<Option<f64>> = states
+                    .par_iter()
+                    .map(|s| {
+                        auv_dgm::control::grid_search::kinematic_route(s, &protocol)
+                            .map(|r| r.arrival)
+                    })
+                    .collect();
+                let found: Vec<f64> = arrivals.iter().flatten().copied().collect();
+                let text = serde_json::to_string(&serde_json::json!({ "grid_search": arrivals }))
+                    .context("serialising the arrivals")?;
+                write_atomic(&json, text.as_bytes())?;
+                say!(
+                    "{} states in {:.1} s: the grid search reaches from {}, mean earliest arrival {:.1} s -> {}",
+                    states.len(),
+                    t.elapsed().as_secs_f64(),
+                    found.len(),
+                    found.iter().sum::<f64>() / found.len().max(1) as f64,
+                    json.display()
+                );
+                return Ok(());
+            }
             let refs: Vec<&dyn Policy> = policies.iter().map(|p| p as &dyn Policy).collect();
             let settings = OptimiserSettings::default();
             let o = Optimum::from_states(&optimise(&states, &protocol, &refs, &settings, !quiet));

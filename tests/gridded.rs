@@ -252,3 +252,99 @@ fn land_is_an_obstacle_and_running_aground_is_a_collision() {
         "{e}"
     );
 }
+
+/// The land-aware grid search for a kinematic vehicle in the NorKyst forecast: its route
+/// touches no land, is no later than the straight course wherever that arrives without running
+/// aground (less the search's direction error, at most 1.3%), no earlier than the bound of
+/// making good `speed + max |w|` over the distance, and the route's controls, simulated as
+/// `evaluate` does, reach the target without running aground within 2% of its time; the direct
+/// optimiser started from it is no later than the route.
+#[test]
+fn the_grid_search_routes_a_kinematic_vehicle_around_land() {
+    use auv_dgm::control::evaluate::{Protocol, reach_time};
+    use auv_dgm::control::grid_search::{kinematic_route, route_controls};
+    use auv_dgm::control::simulate::simulate_controls_among;
+    use auv_dgm::model::obstacle::first_contact;
+    let dir = common::temp_dir("gridded_route");
+    let text = std::fs::read_to_string(mission(&dir)).unwrap().replace(
+        "thrust = 0.02\nfriction = 0.01",
+        "kind = \"kinematic\"\nspeed = 2.0",
+    );
+    let file = dir.join("kinematic.toml");
+    std::fs::write(&file, text).unwrap();
+    let cfg = assemble(&file).unwrap();
+    let protocol = Protocol::of(&cfg);
+    assert!(protocol.dynamics.is_kinematic());
+    let g = cfg.disturbance.gridded().unwrap();
+    let wmax =
+        g.u.iter()
+            .zip(&g.v)
+            .filter(|(u, v)| u.is_finite() && v.is_finite())
+            .map(|(u, v)| (*u as f64).hypot(*v as f64))
+            .fold(0.0f64, f64::max);
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
+    let starts =
+        auv_dgm::train::sampling::ring_states(&cfg, 12, [15_000.0, 30_000.0], &mut rng).unwrap();
+    let base = protocol.rollout(&starts, &protocol.baseline());
+    let mut routed = 0;
+    for (s, b) in starts.iter().zip(&base) {
+        let Some(route) = kinematic_route(s, &protocol) else {
+            continue;
+        };
+        routed += 1;
+        for w in route.path.windows(2) {
+            assert!(
+                first_contact(&protocol.obstacles, w[0], w[1]).is_none(),
+                "{w:?}"
+            );
+        }
+        let d = (s[0] - protocol.target[0]).hypot(s[1] - protocol.target[1]) - protocol.radius;
+        assert!(
+            route.arrival >= d / (2.0 + wmax),
+            "{} < {}",
+            route.arrival,
+            d / (2.0 + wmax)
+        );
+        let tb = reach_time(b, protocol.target, protocol.radius, &protocol.grid);
+        if b.collision.is_none() && tb < protocol.grid.horizon - protocol.grid.dt {
+            assert!(
+                route.arrival <= 1.013 * tb + 10.0,
+                "{} vs {tb}",
+                route.arrival
+            );
+        }
+        let u = route_controls(s, &route, &protocol);
+        let t = simulate_controls_among(
+            s,
+            &u,
+            &protocol.dynamics,
+            &protocol.obstacles,
+            protocol.grid.t0,
+            protocol.grid.dt,
+        );
+        assert!(
+            t.collision.is_none(),
+            "the route's controls run aground from {s:?} at {:?} (step {:?}); route {:?}",
+            t.contact_index().map(|k| t.states[k]),
+            t.contact_index(),
+            route.path
+        );
+        let tr = reach_time(&t, protocol.target, protocol.radius, &protocol.grid);
+        assert!(
+            (tr - route.arrival).abs() <= 0.02 * route.arrival + 20.0,
+            "{tr} vs {}",
+            route.arrival
+        );
+    }
+    assert!(routed >= 10, "{routed} of 12 routed");
+    // The direct optimiser from the route (and the other starts) on one state.
+    let o = auv_dgm::control::optimal::optimise(
+        &starts[..1],
+        &protocol,
+        &[],
+        &Default::default(),
+        false,
+    );
+    let gs = o[0].grid_search.expect("a route");
+    assert!(o[0].reach_time <= gs + 10.0, "{} vs {gs}", o[0].reach_time);
+}

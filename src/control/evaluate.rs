@@ -310,6 +310,14 @@ pub struct Protocol {
 }
 
 impl Protocol {
+    /// The forecast's land among the obstacles, if any.
+    pub fn land(&self) -> Option<&crate::model::gridded::land::LandMap> {
+        self.obstacles.iter().find_map(|o| match o {
+            Obstacle::Land { map } => Some(&*map.0),
+            _ => None,
+        })
+    }
+
     /// The authors' protocol for the given dynamics.
     pub fn paper(dynamics: Dynamics) -> Self {
         Protocol {

@@ -2,6 +2,7 @@
 //! evaluation protocol and the true optimum every policy is measured against.
 
 pub mod evaluate;
+pub mod grid_search;
 pub mod optimal;
 pub mod plan;
 pub mod policy;

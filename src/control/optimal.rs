@@ -243,6 +243,10 @@ pub struct StateOptimum {
     /// optimiser found avoids it (a collision from this state is unavoidable as far as it can
     /// tell, typically a start close to an obstacle at speed towards it).
     pub collided: bool,
+    /// A kinematic vehicle among forecast land: the earliest arrival of the land-aware grid
+    /// search ([`crate::control::grid_search`]), whose route is one of the starts (`None`
+    /// otherwise, or where it finds no route within the horizon).
+    pub grid_search: Option<f64>,
 }
 
 /// Per-state optima of both problems, shaped for `optimal --json`.
@@ -265,6 +269,10 @@ pub struct Optimum {
     pub surrogate: OptimalPart,
     /// Table 2's problem (minimum time).
     pub original: OptimalPart,
+    /// The grid search's earliest arrival per state (a kinematic vehicle among forecast land;
+    /// `null` where it found no route), beside the direct optimiser's `original`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grid_search: Option<Vec<Option<f64>>>,
 }
 
 /// Settings of the optimiser.
@@ -418,6 +426,7 @@ pub fn optimise_state(
         reach_time: reach,
         reach_controls,
         collided: best.collision.is_some(),
+        grid_search: None,
     }
 }
 
@@ -471,7 +480,13 @@ pub fn optimise_warm(
                 starts.push(nudged);
             }
             starts.extend(detour_starts(s, protocol, 2));
-            let o = optimise_state(s, &starts, protocol, settings);
+            // A kinematic vehicle among forecast land: the grid search's route.
+            let route = crate::control::grid_search::kinematic_route(s, protocol);
+            if let Some(r) = &route {
+                starts.push(crate::control::grid_search::route_controls(s, r, protocol));
+            }
+            let mut o = optimise_state(s, &starts, protocol, settings);
+            o.grid_search = route.map(|r| r.arrival);
             if let Some(b) = &bar {
                 b.inc(1);
             }
@@ -606,6 +621,10 @@ impl Optimum {
                 controls: states.iter().map(|s| s.reach_controls.clone()).collect(),
                 reach_time: None,
             },
+            grid_search: states
+                .iter()
+                .any(|s| s.grid_search.is_some())
+                .then(|| states.iter().map(|s| s.grid_search).collect()),
         }
     }
 }
