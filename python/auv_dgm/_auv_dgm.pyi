@@ -47,7 +47,8 @@ class Model:
     @property
     def protocol(self) -> dict[str, Any]:
         """The problem it is run on: target, radius, horizon, time_step, thrust, friction,
-        cost, disturbance, obstacles."""
+        vehicle (``"dynamic"`` or ``{"kinematic": {"speed": ...}}``), cost, disturbance,
+        obstacles."""
     @property
     def warning(self) -> str | None:
         """The warning of ``load`` (a field other than the one it was trained for)."""
@@ -55,7 +56,7 @@ class Model:
         self, t: float | ArrayLike, states: ArrayLike, fast: bool = False
     ) -> npt.NDArray[np.float64]:
         """The DGM control ``theta = atan2(-dV/dvy, -dV/dvx)`` (eq. (15)), shape (N,), radians;
-        ``t`` a float or shape (N,), ``states`` shape (N, 4); ``fast``: the f32 lane engine
+        ``t`` a float or shape (N,), ``states`` shape (N, 4) (or (N, 2): positions); ``fast``: the f32 lane engine
         (one time only)."""
     def value(self, t: float | ArrayLike, states: ArrayLike) -> npt.NDArray[np.float64]:
         """``V(t, s)``, shape (N,)."""

@@ -101,12 +101,23 @@ impl States<'_> {
     }
 }
 
-/// The states of a `(N, 4)` array.
+/// The states of a `(N, 4)` array, or of an `(N, 2)` array of positions (velocities 0: a
+/// kinematic vehicle's states, or a dynamic vehicle at rest).
 fn states_of<'a>(array: &'a PyReadonlyArray2<'_, f64>, name: &str) -> PyResult<States<'a>> {
     let shape = array.shape();
+    if shape[1] == 2 {
+        return Ok(States::Owned(
+            array
+                .as_array()
+                .rows()
+                .into_iter()
+                .map(|r| [r[0], r[1], 0.0, 0.0])
+                .collect(),
+        ));
+    }
     if shape[1] != 4 {
         return Err(PyValueError::new_err(format!(
-            "{name}: expected shape (N, 4) with columns x, y, vx, vy; got ({}, {})",
+            "{name}: expected shape (N, 4) with columns x, y, vx, vy (or (N, 2): x, y); got ({}, {})",
             shape[0], shape[1]
         )));
     }

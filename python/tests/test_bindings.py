@@ -298,3 +298,27 @@ def test_a_gridded_model_from_python(repo, tmp_path, run_cli):
     m = auv_dgm.load(tmp_path / "run" / "model.safetensors", current_file=moved)
     r = m.rollout(states[0])
     assert r["state"].shape == (2881, 4)
+
+
+def test_a_kinematic_model_from_python(repo, tmp_path):
+    """A kinematic vehicle's model: its problem names the vehicle, states may be given as
+    positions (N, 2), and the control is the heading against the value's position gradient,
+    theta = atan2(-V_y, -V_x)."""
+    mission = (repo / "missions" / "norkyst_kinematic.toml").read_text().replace(
+        "../data/norkyst800_subset_16Nov2015.nc",
+        str(repo / "data" / "norkyst800_subset_16Nov2015.nc"),
+    ).replace("[sampling]\n", "[sampling]\ninterior_points = 64\nterminal_points = 32\n")
+    config = tmp_path / "mission.toml"
+    config.write_text(mission + "[network]\nwidth = 6\nlayers = 1\n")
+    states = auv_dgm.sample_states(4, seed=7, config=config, distance=(15000.0, 35000.0))
+    assert states.shape == (4, 4) and not states[:, 2:].any()
+    model = auv_dgm.train(str(config), tmp_path / "run", steps=2, progress=False)
+    assert model.protocol["vehicle"] == {"kinematic": {"speed": 2.0}}
+    assert model.problem["vehicle"]["kind"] == "kinematic"
+    positions = np.ascontiguousarray(states[:, :2])
+    u2 = model.control(100.0, positions)
+    np.testing.assert_array_equal(u2, model.control(100.0, states))
+    _, g = model.value_and_gradient(100.0, positions)
+    np.testing.assert_array_equal(u2, np.arctan2(-g[:, 2], -g[:, 1]))
+    r = model.rollout(states[0])
+    assert not r["state"][:, 2:].any()

@@ -266,10 +266,22 @@ impl Config {
                 .iter()
                 .all(|v| v.is_finite() && *v > 0.0)
         };
-        if (from.0 == to.0 && from.1 == to.1) || !usable(&from.0) || !usable(&to.0) {
+        if !usable(&from.0) || !usable(&to.0) {
             return Ok(first);
         }
-        let mut moved = base.rescaled(to.0, to.1);
+        let mut moved = if from.0 == to.0 && from.1 == to.1 {
+            base.clone()
+        } else {
+            base.rescaled(to.0, to.1)
+        };
+        // The lengths of the cost about the target follow the file's target radius.
+        let ratio = first.problem.target_radius / moved.problem.target_radius;
+        let moved_radius = ratio.is_finite() && ratio > 0.0 && ratio != 1.0;
+        if moved_radius {
+            moved = moved.with_target_radius(first.problem.target_radius);
+        } else if from.0 == to.0 && from.1 == to.1 {
+            return Ok(first);
+        }
         let sampling = file.get("sampling").and_then(|v| v.as_table());
         if sampling.is_some_and(|t| t.contains_key("position")) {
             // The file's own `position` then applies to both axes.
@@ -317,6 +329,28 @@ impl Config {
         s.obstacle_band *= l;
         if let Some(r) = &mut c.training.cost_gain_ramp {
             r.from /= l;
+        }
+        c
+    }
+
+    /// This configuration for the target radius `radius`: the lengths of the running cost
+    /// about the target scaled by `rho = radius / problem.target_radius`, so that they keep
+    /// their proportion to the target as in the paper (`d_th = r`, `k = 0.5 / r`, the
+    /// near-target disc `4 r`, with `r = 0.5`): the threshold `d_th` and the near-target disc
+    /// multiplied by `rho`, the cost gains (1/m, a gain ramp's start included) divided by it.
+    /// A preset carried into a mission whose target is small against its length scale (a
+    /// 500 m disc in a forecast 110 km across) thus keeps a cost that changes across the
+    /// target's own size, and its controller homes in on the disc.
+    pub fn with_target_radius(&self, radius: f64) -> Config {
+        let rho = radius / self.problem.target_radius;
+        let mut c = self.clone();
+        let p = &mut c.problem;
+        p.target_radius = radius;
+        p.distance_threshold *= rho;
+        p.cost_gain /= rho;
+        c.sampling.near_target_radius *= rho;
+        if let Some(r) = &mut c.training.cost_gain_ramp {
+            r.from /= rho;
         }
         c
     }
@@ -929,6 +963,51 @@ mod tests {
                 "{text}: {e}"
             );
         }
+    }
+
+    /// The cost's lengths about the target follow the file's target radius (`d_th = r`,
+    /// `k = 0.5 / r`, near-target disc `4 r`, as the paper's with `r = 0.5`), after the
+    /// preset is carried into the problem's units; values the file sets itself win; a problem
+    /// with the paper's proportion (`r = 0.5 L`) is unchanged.
+    #[test]
+    fn the_cost_about_the_target_follows_the_target_radius() {
+        let base = Config::preset(Preset::Best, DisturbanceName::Swirl);
+        let at = |text: &str| {
+            Config::assemble_text(
+                &base,
+                Some((text, Path::new("m.toml"))),
+                Overrides::default(),
+            )
+            .unwrap()
+            .into_inner()
+        };
+        // Paper units, a radius of 0.25: d_th 0.25, k doubled, disc 1 m, the ramp's start doubled.
+        let c = at("[problem]\ntarget_radius = 0.25\n");
+        assert_eq!(c.problem.distance_threshold, 0.25);
+        assert_eq!(c.problem.cost_gain, 2.0 * base.problem.cost_gain);
+        assert_eq!(c.sampling.near_target_radius, 1.0);
+        let ramp = |c: &Config| c.training.cost_gain_ramp.unwrap().from;
+        assert_eq!(ramp(&c), 2.0 * ramp(&base));
+        // The file's own gain is kept.
+        let c = at("[problem]\ntarget_radius = 0.25\ncost_gain = 3.0\n");
+        assert_eq!(
+            (c.problem.cost_gain, c.problem.distance_threshold),
+            (3.0, 0.25)
+        );
+        // A kilometre-scale problem (L = 5760 m) with a 500 m disc.
+        let c = at(
+            "[vehicle]\nkind = \"kinematic\"\nspeed = 2.0\n[problem]\nhorizon = 28800.0\ntime_step = 10.0\ntarget_radius = 500.0\n",
+        );
+        assert_eq!(c.problem.distance_threshold, 500.0);
+        assert!((c.problem.cost_gain - base.problem.cost_gain / 1000.0).abs() < 1e-15);
+        assert!((c.sampling.near_target_radius - 2000.0).abs() < 1e-9);
+        // The paper's proportion: only the units move.
+        let c = at(
+            "[problem]\nhorizon = 1000.0\ntime_step = 1.0\ntarget_radius = 50.0\n[vehicle]\nthrust = 0.01\nfriction = 0.005\n",
+        );
+        assert_eq!(c.problem.distance_threshold, 50.0);
+        assert!((c.problem.cost_gain - base.problem.cost_gain / 100.0).abs() < 1e-15);
+        assert!((c.sampling.near_target_radius - 200.0).abs() < 1e-9);
     }
 
     #[test]
