@@ -348,3 +348,62 @@ fn the_grid_search_routes_a_kinematic_vehicle_around_land() {
     let gs = o[0].grid_search.expect("a route");
     assert!(o[0].reach_time <= gs + 10.0, "{} vs {gs}", o[0].reach_time);
 }
+
+/// Land as a boundary condition (the default): the training points drawn on land carry the
+/// value of running aground, `V(t, p) = (T - t) sup L` (over the value scale), and no HJB
+/// residual; the water's points keep theirs, with no land penalty in their cost. With
+/// `land = "penalty"` the land points stay interior points, with the penalty in their cost.
+#[test]
+fn land_enters_training_as_the_value_of_running_aground() {
+    use auv_dgm::train::sampling::Sampler;
+    let dir = common::temp_dir("gridded_boundary");
+    let cfg = assemble(&mission(&dir)).unwrap();
+    let sampler = Sampler::of(&cfg);
+    let land = sampler
+        .land_boundary()
+        .expect("land is a boundary by default");
+    let norm = sampler.normalisation;
+    let horizon = cfg.problem.horizon;
+    let unscale =
+        |z: &[f64]| -> [f64; 3] { std::array::from_fn(|k| z[k] * norm.scale[k] + norm.offset[k]) };
+    let (ib, tb) = sampler.batch::<f64>(0, None);
+    assert!(ib.len() > 0 && tb.len() > cfg.sampling.terminal_points);
+    for i in 0..ib.len() {
+        let x = unscale(&ib.x[i * 5..i * 5 + 3]);
+        assert!(
+            !land.contains([x[1], x[2]]),
+            "an interior point on land: {x:?}"
+        );
+        // The running cost alone: tanh(k (d - d_th)) (no land penalty), in [-1, 1].
+        assert!(ib.c[i].abs() <= 1.0, "{}", ib.c[i]);
+    }
+    let mut on_land = 0;
+    for i in 0..tb.len() {
+        let x = unscale(&tb.x[i * 5..i * 5 + 3]);
+        let want = if land.contains([x[1], x[2]]) {
+            on_land += 1;
+            (horizon - x[0]) / norm.value
+        } else {
+            assert!((x[0] - horizon).abs() < 1e-6 * horizon, "{x:?}");
+            0.0
+        };
+        assert!(
+            (tb.target[i] - want).abs() < 1e-9 * (1.0 + want),
+            "{x:?}: {}",
+            tb.target[i]
+        );
+    }
+    assert!(on_land > 10, "{on_land} boundary points");
+    // The penalty instead: land points stay interior, and pay it.
+    let text = std::fs::read_to_string(dir.join("mission.toml")).unwrap()
+        + "[problem.avoidance]\nland = \"penalty\"\n";
+    let file = dir.join("penalty.toml");
+    std::fs::write(&file, text).unwrap();
+    let cfg = assemble(&file).unwrap();
+    let sampler = Sampler::of(&cfg);
+    assert!(sampler.land_boundary().is_none());
+    let (ib, tb) = sampler.batch::<f64>(0, None);
+    assert_eq!(tb.len(), cfg.sampling.terminal_points);
+    assert_eq!(ib.len(), cfg.sampling.interior_points);
+    assert!(ib.c.iter().any(|c| *c > 1.5), "the penalty on land");
+}

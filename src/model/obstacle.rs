@@ -356,6 +356,27 @@ pub struct Avoidance {
     pub margin: f64,
     /// Smoothing length `eps` (m) of the penalty's edge.
     pub smoothing: f64,
+    /// How a forecast's land enters the HJB problem (the other obstacles always by the
+    /// penalty).
+    #[serde(default)]
+    pub land: LandTreatment,
+}
+
+/// How the HJB problem treats a forecast's land ([`Obstacle::Land`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LandTreatment {
+    /// A boundary condition on the value: on land the vehicle has run aground and pays the
+    /// running cost's supremum for the rest of the horizon, `V(t, p) = (T - t) sup L` (what
+    /// `evaluate` charges a collided trajectory), imposed at the training points that fall on
+    /// land (they carry no HJB residual); the HJB residual holds in the water. The value
+    /// then rises to that of running aground across the coast, at whatever sharpness the
+    /// network resolves, without a penalty that closes channels narrower than its margin.
+    #[default]
+    Boundary,
+    /// The penalty `L_obs` of the other obstacles, with the forecast's smooth signed distance
+    /// to the coast.
+    Penalty,
 }
 
 impl Default for Avoidance {
@@ -364,17 +385,29 @@ impl Default for Avoidance {
             weight: 3.0,
             margin: 0.25,
             smoothing: 0.1,
+            land: LandTreatment::Boundary,
         }
     }
 }
 
 impl Avoidance {
+    /// Whether the land is penalised ([`LandTreatment::Penalty`]).
+    pub fn penalises_land(&self) -> bool {
+        self.land == LandTreatment::Penalty
+    }
+
+    /// Whether the penalty covers obstacle `o` (the land only with [`LandTreatment::Penalty`]).
+    pub fn penalises(&self, o: &Obstacle) -> bool {
+        !matches!(o, Obstacle::Land { .. }) || self.land == LandTreatment::Penalty
+    }
+
     /// `(L_obs(p), grad L_obs(p))`, with
-    /// `grad L_obs = -w / eps sum_j sigma'(z_j) grad sd_j`, `sigma' = sigma (1 - sigma)`.
+    /// `grad L_obs = -w / eps sum_j sigma'(z_j) grad sd_j`, `sigma' = sigma (1 - sigma)`,
+    /// over the obstacles it [`Avoidance::penalises`].
     pub fn penalty_and_gradient(&self, obstacles: &[Obstacle], p: Point) -> (f64, Point) {
         let mut value = 0.0;
         let mut grad = [0.0; 2];
-        for o in obstacles {
+        for o in obstacles.iter().filter(|o| self.penalises(o)) {
             let (sd, g) = o.signed_distance_and_gradient(p);
             let z = (self.margin - sd) / self.smoothing;
             let s = 1.0 / (1.0 + (-z).exp());
@@ -390,6 +423,7 @@ impl Avoidance {
     pub fn penalty(&self, obstacles: &[Obstacle], p: Point) -> f64 {
         obstacles
             .iter()
+            .filter(|o| self.penalises(o))
             .map(|o| {
                 let z = (self.margin - o.signed_distance(p)) / self.smoothing;
                 self.weight / (1.0 + (-z).exp())

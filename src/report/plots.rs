@@ -593,6 +593,96 @@ pub fn value_figure(
     })
 }
 
+/// The current of a time-varying field at several instants, one panel each (arrows on a
+/// 17 x 17 grid, one length scale for all panels, the largest speed in the caption), with the
+/// obstacles (land), the target, and each trajectory set drawn up to that instant with a dot
+/// where it is then (state `j` at time `j dt`): where the current carries the vehicles as
+/// they go.
+pub fn current_figure(
+    disturbance: &Disturbance,
+    times: &[f64],
+    dt: f64,
+    sets: &[TrajectorySet<'_>],
+    scene: &Scene,
+    title: &str,
+    stem: &Path,
+) -> Result<[PathBuf; 2]> {
+    let n = 17;
+    let hm = (scene.x[1] - scene.x[0]) / (n - 1) as f64;
+    let h = hm / scene.unit().0;
+    let fields: Vec<Vec<(f64, f64, [f64; 2])>> = times
+        .iter()
+        .map(|&t| {
+            (0..n * n)
+                .map(|k| {
+                    let (x, y) = (
+                        scene.x[0] + (k % n) as f64 * hm,
+                        scene.y[0] + (k / n) as f64 * hm,
+                    );
+                    let (ux, uy) = scene.at(x, y);
+                    (ux, uy, disturbance.at(x, y, t))
+                })
+                .collect()
+        })
+        .collect();
+    let pmax = fields
+        .iter()
+        .flatten()
+        .map(|g| g.2[0].hypot(g.2[1]))
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    let cols = times.len();
+    render!(stem, (360 * cols as u32, 430), |root| {
+        let root = root
+            .titled(&format!("{title} (longest arrow {pmax:.2} m/s)"), font(20))
+            .map_err(e2s)?;
+        for (k, area) in root.split_evenly((1, cols)).iter().enumerate() {
+            let (rx, ry) = scene.ranges();
+            let mut chart = ChartBuilder::on(area)
+                .caption(time_caption(times[k]), font(16))
+                .margin(8)
+                .x_label_area_size(35)
+                .y_label_area_size(45)
+                .build_cartesian_2d(rx, ry)
+                .map_err(e2s)?;
+            scene.axes(&mut chart, 13)?;
+            chart
+                .draw_series(fields[k].iter().map(|(x, y, p)| {
+                    let m = p[0].hypot(p[1]);
+                    PathElement::new(
+                        arrow((*x, *y), p[1].atan2(p[0]), 0.85 * h * m / pmax),
+                        RGBColor(150, 150, 150).stroke_width(1),
+                    )
+                }))
+                .map_err(e2s)?;
+            scene.draw(&mut chart, false)?;
+            for set in sets {
+                let color = set.color;
+                for t in set.trajectories {
+                    // State j lies at time j dt.
+                    let upto = ((times[k] / dt).floor() as usize + 1).clamp(1, t.states.len());
+                    let end = t.contact_index().map_or(upto, |c| (c + 1).min(upto));
+                    chart
+                        .draw_series(LineSeries::new(
+                            t.states[..end].iter().map(|s| scene.at(s[0], s[1])),
+                            color.stroke_width(1),
+                        ))
+                        .map_err(e2s)?;
+                    let p = t.states[end - 1];
+                    chart
+                        .draw_series(std::iter::once(Circle::new(
+                            scene.at(p[0], p[1]),
+                            3,
+                            color.filled(),
+                        )))
+                        .map_err(e2s)?;
+                }
+            }
+        }
+        Ok(())
+    })
+}
+
 /// `t = 2.5 s`, or in minutes or hours for long horizons.
 fn time_caption(t: f64) -> String {
     if t >= 7200.0 {

@@ -211,6 +211,26 @@ fn draw(
         "Closed-loop trajectories with the target disc, the obstacles and the field (a cross: a collision)".into(),
         png,
     ));
+    // A time-varying field (a forecast): the current at four instants with the vehicles then.
+    if protocol.dynamics.disturbance.gridded().is_some() {
+        let times: Vec<f64> = [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0]
+            .iter()
+            .map(|f| f * horizon)
+            .collect();
+        let [png, _] = plots::current_figure(
+            &protocol.dynamics.disturbance,
+            &times,
+            protocol.grid.dt,
+            &sets,
+            &scene,
+            "The current and the vehicles at four instants",
+            &dir.join("current"),
+        )?;
+        figures.push((
+            "The forecast's current at four instants, with land, the target and the trajectories up to each instant (a dot: where the vehicle is then)".into(),
+            png,
+        ));
+    }
     let times: Vec<f64> = [1e-10, 0.25, 0.5, 0.75]
         .iter()
         .map(|f| f * horizon)
@@ -453,11 +473,36 @@ impl Report<'_> {
         if !p.obstacles.is_empty() {
             let a = &c.problem.avoidance;
             let _ = writeln!(r, "| obstacles | {} |", p.obstacles.len());
-            let _ = writeln!(
-                r,
-                "| avoidance (training) | penalty {} per s within {} m of an obstacle, smoothed over {} m |",
-                a.weight, a.margin, a.smoothing
-            );
+            let land = p
+                .obstacles
+                .iter()
+                .any(|o| matches!(o, Obstacle::Land { .. }));
+            let others = p.obstacles.len() - usize::from(land);
+            if others > 0 || (land && !a.penalises_land()) {
+                let _ = writeln!(
+                    r,
+                    "| avoidance (training) | penalty {} per s within {} m of an obstacle{}, smoothed over {} m |",
+                    a.weight,
+                    a.margin,
+                    if land && !a.penalises_land() {
+                        " other than land"
+                    } else {
+                        ""
+                    },
+                    a.smoothing
+                );
+            }
+            if land {
+                let _ = writeln!(
+                    r,
+                    "| land (training) | {} |",
+                    if a.penalises_land() {
+                        "the penalty above, on the forecast's smoothed signed distance to the coast"
+                    } else {
+                        "a boundary condition: V(t, p) = (T - t) sup L on land (running aground), the HJB residual in the water"
+                    }
+                );
+            }
             let _ = writeln!(r);
             for (i, o) in p.obstacles.iter().enumerate() {
                 let _ = writeln!(r, "- obstacle {i}: {}", describe(o));

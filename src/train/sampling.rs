@@ -160,6 +160,14 @@ impl Sampler {
             })
             .collect();
         let (mut interior, mut terminal): (Vec<Point>, Vec<Point>) = (interior, terminal);
+        if let Some(land) = self.land_boundary() {
+            // Points on land carry the boundary condition, not the residual.
+            let (on, off): (Vec<Point>, Vec<Point>) = interior
+                .into_iter()
+                .partition(|p| land.contains([p[1], p[2]]));
+            interior = off;
+            terminal.extend(on);
+        }
         if self.problem.dynamics.is_kinematic() {
             // A kinematic vehicle's state is (x, y): the velocity slots are 0 (drawn all the
             // same, so the streams of the other coordinates do not depend on the vehicle).
@@ -171,9 +179,24 @@ impl Sampler {
         (interior, terminal)
     }
 
+    /// The forecast's land when it enters as a boundary condition
+    /// ([`crate::model::obstacle::LandTreatment::Boundary`]).
+    pub fn land_boundary(&self) -> Option<&crate::model::gridded::land::LandMap> {
+        use crate::model::obstacle::{LandTreatment, Obstacle};
+        if self.problem.avoidance.land != LandTreatment::Boundary {
+            return None;
+        }
+        self.problem.obstacles.iter().find_map(|o| match o {
+            Obstacle::Land { map } => Some(&*map.0),
+            _ => None,
+        })
+    }
+
     /// Batch `batch` as engine inputs, in the network's units ([`Normalisation`]): interior
     /// points with their residual coefficients and terminal points with the terminal cost
-    /// (over the value scale) as target.
+    /// (over the value scale) as target; with land as a boundary, the points drawn on land
+    /// join the terminal points with the value of running aground,
+    /// `V(t, p) = (T - t) sup L` ([`crate::model::obstacle::LandTreatment::Boundary`]).
     pub fn batch<T: Real>(
         &self,
         batch: u64,
@@ -203,11 +226,16 @@ impl Sampler {
             x: Vec::with_capacity(tp.len() * 5),
             target: Vec::with_capacity(tp.len()),
         };
+        let land = self.land_boundary();
+        let aground = self.problem.cost.supremum();
         for p in &tp {
             let s = [p[1], p[2], p[3], p[4]];
             tb.x.extend(norm.input(&s, p[0]).map(T::of));
-            tb.target
-                .push(T::of(self.problem.terminal_cost(&s) / norm.value));
+            let k = match land {
+                Some(l) if l.contains([s[0], s[1]]) => (self.problem.horizon - p[0]) * aground,
+                _ => self.problem.terminal_cost(&s),
+            };
+            tb.target.push(T::of(k / norm.value));
         }
         (ib, tb)
     }
