@@ -104,6 +104,15 @@ fn f64_training_with_the_time_to_go_output_matches_the_plain_implementation() {
     check_f64_training(&small(Output::TimeToGo { horizon: 10.0 }, 0));
 }
 
+/// The kinematic vehicle: the control's norm on the position pair of the gradient.
+#[test]
+fn f64_training_of_a_kinematic_vehicle_matches_the_plain_implementation() {
+    let mut cfg = small(Output::Value, 40);
+    cfg.vehicle.kind = auv_dgm::config::VehicleModel::Kinematic;
+    cfg.vehicle.speed = Some(1.5);
+    check_f64_training(&cfg);
+}
+
 #[test]
 fn f32_training_losses_match_the_plain_implementation_to_1e_4() {
     let mut cfg = small(Output::Value, 40);

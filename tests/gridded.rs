@@ -350,7 +350,7 @@ fn the_grid_search_routes_a_kinematic_vehicle_around_land() {
 }
 
 /// Land as a boundary condition (the default): the training points drawn on land carry the
-/// value of running aground, `V(t, p) = (T - t) sup L` (over the value scale), and no HJB
+/// value of running aground there, `V(t, p) = (T - t) L(p)` (over the value scale), and no HJB
 /// residual; the water's points keep theirs, with no land penalty in their cost. With
 /// `land = "penalty"` the land points stay interior points, with the penalty in their cost.
 #[test]
@@ -367,7 +367,7 @@ fn land_enters_training_as_the_value_of_running_aground() {
     let unscale =
         |z: &[f64]| -> [f64; 3] { std::array::from_fn(|k| z[k] * norm.scale[k] + norm.offset[k]) };
     let (ib, tb) = sampler.batch::<f64>(0, None);
-    assert!(ib.len() > 0 && tb.len() > cfg.sampling.terminal_points);
+    assert!(!ib.is_empty() && tb.len() > cfg.sampling.terminal_points);
     for i in 0..ib.len() {
         let x = unscale(&ib.x[i * 5..i * 5 + 3]);
         assert!(
@@ -382,7 +382,11 @@ fn land_enters_training_as_the_value_of_running_aground() {
         let x = unscale(&tb.x[i * 5..i * 5 + 3]);
         let want = if land.contains([x[1], x[2]]) {
             on_land += 1;
-            (horizon - x[0]) / norm.value
+            // L(p) = tanh(k (d - d_th)) + b tanh(d - d_th), d the distance to the target.
+            let pr = &cfg.problem;
+            let d = (x[1] - pr.target[0]).hypot(x[2] - pr.target[1]) - pr.distance_threshold;
+            let l = (pr.cost_gain * d).tanh() + pr.cost_blend * d.tanh();
+            (horizon - x[0]) * l / norm.value
         } else {
             assert!((x[0] - horizon).abs() < 1e-6 * horizon, "{x:?}");
             0.0

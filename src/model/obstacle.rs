@@ -366,12 +366,16 @@ pub struct Avoidance {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LandTreatment {
-    /// A boundary condition on the value: on land the vehicle has run aground and pays the
-    /// running cost's supremum for the rest of the horizon, `V(t, p) = (T - t) sup L` (what
-    /// `evaluate` charges a collided trajectory), imposed at the training points that fall on
-    /// land (they carry no HJB residual); the HJB residual holds in the water. The value
-    /// then rises to that of running aground across the coast, at whatever sharpness the
-    /// network resolves, without a penalty that closes channels narrower than its margin.
+    /// A boundary condition on the value: on land the vehicle has run aground and stays where
+    /// it is, paying the running cost there for the rest of the horizon,
+    /// `V(t, p) = (T - t) L(p)`, imposed at the training points that fall on land (they carry
+    /// no HJB residual); the HJB residual holds in the water. Far from the target `L(p)` is
+    /// its supremum, what `evaluate` charges a collided trajectory; near it the condition is
+    /// milder, so that a coast beside the target does not raise the value over the target
+    /// itself (with `sup L` there, the network's smoothing of the jump at the coast moved the
+    /// value's minimum off the target, and no start reached it). The value rises to that of
+    /// running aground across the coast at whatever sharpness the network resolves, without a
+    /// penalty that closes channels narrower than its margin.
     #[default]
     Boundary,
     /// The penalty `L_obs` of the other obstacles, with the forecast's smooth signed distance
@@ -546,6 +550,7 @@ mod tests {
             weight: 3.0,
             margin: 0.3,
             smoothing: 0.2,
+            ..Avoidance::default()
         };
         let obstacles = [l, c];
         for p in points {

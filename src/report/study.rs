@@ -499,7 +499,7 @@ impl Report<'_> {
                     if a.penalises_land() {
                         "the penalty above, on the forecast's smoothed signed distance to the coast"
                     } else {
-                        "a boundary condition: V(t, p) = (T - t) sup L on land (running aground), the HJB residual in the water"
+                        "a boundary condition: V(t, p) = (T - t) L(p) on land (run aground, stopped there), the HJB residual in the water"
                     }
                 );
             }

@@ -195,8 +195,8 @@ impl Sampler {
     /// Batch `batch` as engine inputs, in the network's units ([`Normalisation`]): interior
     /// points with their residual coefficients and terminal points with the terminal cost
     /// (over the value scale) as target; with land as a boundary, the points drawn on land
-    /// join the terminal points with the value of running aground,
-    /// `V(t, p) = (T - t) sup L` ([`crate::model::obstacle::LandTreatment::Boundary`]).
+    /// join the terminal points with the value of running aground there,
+    /// `V(t, p) = (T - t) L(p)` ([`crate::model::obstacle::LandTreatment::Boundary`]).
     pub fn batch<T: Real>(
         &self,
         batch: u64,
@@ -227,12 +227,13 @@ impl Sampler {
             target: Vec::with_capacity(tp.len()),
         };
         let land = self.land_boundary();
-        let aground = self.problem.cost.supremum();
         for p in &tp {
             let s = [p[1], p[2], p[3], p[4]];
             tb.x.extend(norm.input(&s, p[0]).map(T::of));
             let k = match land {
-                Some(l) if l.contains([s[0], s[1]]) => (self.problem.horizon - p[0]) * aground,
+                Some(l) if l.contains([s[0], s[1]]) => {
+                    (self.problem.horizon - p[0]) * self.problem.cost.at(&s, self.problem.target)
+                }
                 _ => self.problem.terminal_cost(&s),
             };
             tb.target.push(T::of(k / norm.value));

@@ -281,7 +281,8 @@ pub fn loss_and_gradient(
         for (vk, dk) in v.d.iter().zip(d) {
             r = r + *vk * Var::leaf(*dk);
         }
-        r = r - Var::leaf(interior.thrust) * (v.d[3] * v.d[3] + v.d[4] * v.d[4]).sqrt();
+        let j = interior.control;
+        r = r - Var::leaf(interior.gain) * (v.d[j] * v.d[j] + v.d[j + 1] * v.d[j + 1]).sqrt();
         li = li + r * r;
     }
     let mut lt = Var::leaf(0.0);
