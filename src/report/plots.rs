@@ -253,7 +253,13 @@ impl Scene {
         for s in states {
             grow([s[0], s[1]]);
         }
-        for o in &protocol.obstacles {
+        // A forecast's land spans its grid: the scene frames the states, the target and the
+        // other obstacles, and the land is drawn where it falls.
+        for o in protocol
+            .obstacles
+            .iter()
+            .filter(|o| !matches!(o, Obstacle::Land { .. }))
+        {
             let [bx, by] = o.bounding_box();
             grow([bx[0], by[0]]);
             grow([bx[1], by[1]]);
