@@ -202,7 +202,8 @@ fn run(command: Command) -> Result<()> {
             };
             protocol.check_initial_states(&states, &lines, &initial_states)?;
             let t = std::time::Instant::now();
-            if grid_search {
+            // The grid search alone (a kinematic vehicle among land), or the direct optimiser.
+            let (text, summary) = if grid_search {
                 if !protocol.dynamics.is_kinematic() || protocol.land().is_none() {
                     bail!(
                         "--grid-search: the search is for a kinematic vehicle in a gridded forecast; the model's problem has {}",
@@ -213,38 +214,29 @@ fn run(command: Command) -> Result<()> {
                         }
                     );
                 }
-                use rayon::prelude::*;
-                let arrivals: Vec<Option<f64>> = states
-                    .par_iter()
-                    .map(|s| {
-                        auv_dgm::control::grid_search::kinematic_route(s, &protocol)
-                            .map(|r| r.arrival)
-                    })
-                    .collect();
+                let arrivals = auv_dgm::control::grid_search::earliest_arrivals(&states, &protocol);
                 let found: Vec<f64> = arrivals.iter().flatten().copied().collect();
-                let text = serde_json::to_string(&serde_json::json!({ "grid_search": arrivals }))
-                    .context("serialising the arrivals")?;
-                write_atomic(&json, text.as_bytes())?;
-                say!(
-                    "{} states in {:.1} s: the grid search reaches from {}, mean earliest arrival {:.1} s -> {}",
-                    states.len(),
-                    t.elapsed().as_secs_f64(),
-                    found.len(),
-                    found.iter().sum::<f64>() / found.len().max(1) as f64,
-                    json.display()
-                );
-                return Ok(());
-            }
-            let refs: Vec<&dyn Policy> = policies.iter().map(|p| p as &dyn Policy).collect();
-            let settings = OptimiserSettings::default();
-            let o = Optimum::from_states(&optimise(&states, &protocol, &refs, &settings, !quiet));
-            let text = serde_json::to_string(&o).context("serialising the optimum")?;
+                (
+                    serde_json::to_string(&serde_json::json!({ "grid_search": arrivals })),
+                    format!(
+                        "the grid search reaches from {}, mean earliest arrival {:.1} s",
+                        found.len(),
+                        found.iter().sum::<f64>() / found.len().max(1) as f64
+                    ),
+                )
+            } else {
+                let refs: Vec<&dyn Policy> = policies.iter().map(|p| p as &dyn Policy).collect();
+                let settings = OptimiserSettings::default();
+                let o =
+                    Optimum::from_states(&optimise(&states, &protocol, &refs, &settings, !quiet));
+                (serde_json::to_string(&o), o.summary())
+            };
+            let text = text.context("serialising the optimum")?;
             write_atomic(&json, text.as_bytes())?;
             say!(
-                "{} states in {:.1} s: {} -> {}",
+                "{} states in {:.1} s: {summary} -> {}",
                 states.len(),
                 t.elapsed().as_secs_f64(),
-                o.summary(),
                 json.display()
             );
             Ok(())

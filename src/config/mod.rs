@@ -269,17 +269,17 @@ impl Config {
         if !usable(&from.0) || !usable(&to.0) {
             return Ok(first);
         }
-        let mut moved = if from.0 == to.0 && from.1 == to.1 {
+        let same_units = from == to;
+        let mut moved = if same_units {
             base.clone()
         } else {
             base.rescaled(to.0, to.1)
         };
         // The lengths of the cost about the target follow the file's target radius.
         let ratio = first.problem.target_radius / moved.problem.target_radius;
-        let moved_radius = ratio.is_finite() && ratio > 0.0 && ratio != 1.0;
-        if moved_radius {
+        if ratio.is_finite() && ratio > 0.0 && ratio != 1.0 {
             moved = moved.with_target_radius(first.problem.target_radius);
-        } else if from.0 == to.0 && from.1 == to.1 {
+        } else if same_units {
             return Ok(first);
         }
         let sampling = file.get("sampling").and_then(|v| v.as_table());

@@ -312,10 +312,7 @@ pub struct Protocol {
 impl Protocol {
     /// The forecast's land among the obstacles, if any.
     pub fn land(&self) -> Option<&crate::model::gridded::land::LandMap> {
-        self.obstacles.iter().find_map(|o| match o {
-            Obstacle::Land { map } => Some(&*map.0),
-            _ => None,
-        })
+        crate::model::obstacle::land(&self.obstacles)
     }
 
     /// The authors' protocol for the given dynamics.

@@ -104,10 +104,10 @@ impl PartialOrd for Entry {
 /// kinematic, it has no forecast land (the graph is the forecast's grid), or the target cannot
 /// be reached within the horizon.
 pub fn kinematic_route(initial: &State, protocol: &Protocol) -> Option<Route> {
-    let speed = match protocol.dynamics.kind {
-        crate::model::vehicle::VehicleKind::Kinematic { speed } => speed,
-        crate::model::vehicle::VehicleKind::Dynamic => return None,
-    };
+    if !protocol.dynamics.is_kinematic() {
+        return None;
+    }
+    let speed = protocol.dynamics.control_gain();
     let map = protocol.land()?;
     let obstacles = &protocol.obstacles[..];
     let (nx, ny) = (map.x.len(), map.y.len());
@@ -146,6 +146,10 @@ pub fn kinematic_route(initial: &State, protocol: &Protocol) -> Option<Route> {
     // quarter cell, in eight directions, of its points every eighth of a cell), so that a
     // vehicle following it with the small deviations of a time step stays afloat; edges from
     // the start only touch nothing.
+    let ring: [Point; 8] = std::array::from_fn(|j| {
+        let an = j as f64 * std::f64::consts::FRAC_PI_4;
+        [0.25 * cell * an.cos(), 0.25 * cell * an.sin()]
+    });
     let clear = |a: Point, b: Point, from_start: bool| -> bool {
         if first_contact(obstacles, a, b).is_some() {
             return false;
@@ -155,14 +159,11 @@ pub fn kinematic_route(initial: &State, protocol: &Protocol) -> Option<Route> {
         }
         let l = (b[0] - a[0]).hypot(b[1] - a[1]);
         let k = ((8.0 * l / cell).ceil() as usize).max(1);
-        let r = 0.25 * cell;
         (0..=k).all(|i| {
             let f = i as f64 / k as f64;
             let p = [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
-            (0..8).all(|j| {
-                let an = j as f64 * std::f64::consts::FRAC_PI_4;
-                !map.contains([p[0] + r * an.cos(), p[1] + r * an.sin()])
-            })
+            ring.iter()
+                .all(|o| !map.contains([p[0] + o[0], p[1] + o[1]]))
         })
     };
     let mut time = vec![f64::INFINITY; n + 1];
@@ -180,6 +181,10 @@ pub fn kinematic_route(initial: &State, protocol: &Protocol) -> Option<Route> {
         )
     };
     let offs = offsets();
+    // The start's neighbours: every node within three cells of its nearest one.
+    let block: Vec<(i64, i64)> = (-3i64..=3)
+        .flat_map(|dj| (-3i64..=3).map(move |di| (di, dj)))
+        .collect();
     let mut best: Option<(f64, usize, Point)> = None;
     while let Some(Entry { time: t, node: u }) = heap.pop() {
         if t > time[u] {
@@ -223,21 +228,10 @@ pub fn kinematic_route(initial: &State, protocol: &Protocol) -> Option<Route> {
                 });
             }
         };
-        if u == start {
-            for dj in -3i64..=3 {
-                for di in -3i64..=3 {
-                    let (i, j) = (i0 as i64 + di, j0 as i64 + dj);
-                    if (0..nx as i64).contains(&i) && (0..ny as i64).contains(&j) {
-                        relax(j as usize * nx + i as usize);
-                    }
-                }
-            }
-        } else {
-            for &(di, dj) in &offs {
-                let (i, j) = (i0 as i64 + di, j0 as i64 + dj);
-                if (0..nx as i64).contains(&i) && (0..ny as i64).contains(&j) {
-                    relax(j as usize * nx + i as usize);
-                }
+        for &(di, dj) in if u == start { &block } else { &offs } {
+            let (i, j) = (i0 as i64 + di, j0 as i64 + dj);
+            if (0..nx as i64).contains(&i) && (0..ny as i64).contains(&j) {
+                relax(j as usize * nx + i as usize);
             }
         }
     }
@@ -259,6 +253,16 @@ pub fn kinematic_route(initial: &State, protocol: &Protocol) -> Option<Route> {
     Some(Route { arrival, path })
 }
 
+/// The earliest arrival ([`kinematic_route`]) from each of `initial`, in parallel (`None`
+/// where it finds no route).
+pub fn earliest_arrivals(initial: &[State], protocol: &Protocol) -> Vec<Option<f64>> {
+    use rayon::prelude::*;
+    initial
+        .par_iter()
+        .map(|s| kinematic_route(s, protocol).map(|r| r.arrival))
+        .collect()
+}
+
 /// The control sequence that follows `route` on the protocol's grid: the track heading
 /// ([`track_heading`]) from the vehicle towards the next waypoint, passed when within two
 /// time steps' travel of it (or beyond it along its segment), then towards the target.
@@ -271,16 +275,9 @@ pub fn route_controls(initial: &State, route: &Route, protocol: &Protocol) -> Ve
     let mut controls = Vec::with_capacity(grid.steps);
     for k in 0..grid.steps {
         let t = grid.step_time(k);
-        let aim = |i: usize| -> Point {
-            if i < route.path.len() {
-                route.path[i]
-            } else {
-                protocol.target
-            }
-        };
         // Pass the waypoints already reached (or overtaken along their segment).
         while next < route.path.len() {
-            let (a, b) = (aim(next - 1), aim(next));
+            let (a, b) = (route.path[next - 1], route.path[next]);
             let seg = [b[0] - a[0], b[1] - a[1]];
             let len2 = seg[0] * seg[0] + seg[1] * seg[1];
             let along = ((s[0] - a[0]) * seg[0] + (s[1] - a[1]) * seg[1]) / len2.max(1e-300);
@@ -290,7 +287,7 @@ pub fn route_controls(initial: &State, route: &Route, protocol: &Protocol) -> Ve
                 break;
             }
         }
-        let b = aim(next);
+        let b = route.path.get(next).copied().unwrap_or(protocol.target);
         let (dx, dy) = (b[0] - s[0], b[1] - s[1]);
         let l = dx.hypot(dy).max(1e-300);
         let w = protocol.dynamics.disturbance.at(s[0], s[1], t);

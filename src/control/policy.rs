@@ -99,11 +99,7 @@ impl DgmPolicy {
         config: &crate::config::Config,
     ) -> Self {
         let mut p = Self::normalised(net, label, config.normalisation());
-        p.control = if config.vehicle.kinematic_speed().is_some() {
-            1
-        } else {
-            3
-        };
+        p.control = 1 + config.dynamics().control_index();
         p
     }
 

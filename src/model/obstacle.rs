@@ -402,7 +402,7 @@ impl Avoidance {
 
     /// Whether the penalty covers obstacle `o` (the land only with [`LandTreatment::Penalty`]).
     pub fn penalises(&self, o: &Obstacle) -> bool {
-        !matches!(o, Obstacle::Land { .. }) || self.land == LandTreatment::Penalty
+        !matches!(o, Obstacle::Land { .. }) || self.penalises_land()
     }
 
     /// `(L_obs(p), grad L_obs(p))`, with
@@ -461,6 +461,14 @@ pub fn first_contact(obstacles: &[Obstacle], a: Point, b: Point) -> Option<f64> 
         .iter()
         .filter_map(|o| o.first_contact(a, b))
         .min_by(f64::total_cmp)
+}
+
+/// The forecast's land among `obstacles`, if any.
+pub fn land(obstacles: &[Obstacle]) -> Option<&crate::model::gridded::land::LandMap> {
+    obstacles.iter().find_map(|o| match o {
+        Obstacle::Land { map } => Some(&*map.0),
+        _ => None,
+    })
 }
 
 /// The index of the first obstacle holding `p`.

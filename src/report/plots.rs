@@ -397,6 +397,27 @@ impl Scene {
         Ok(())
     }
 
+    /// One panel of a figure of several times: the scene's axes, captioned with `time`.
+    fn time_panel<'a, DB: DrawingBackend + 'a>(
+        &self,
+        area: &'a DrawingArea<DB, plotters::coord::Shift>,
+        time: f64,
+    ) -> std::result::Result<
+        ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        String,
+    > {
+        let (rx, ry) = self.ranges();
+        let mut chart = ChartBuilder::on(area)
+            .caption(time_caption(time), font(16))
+            .margin(8)
+            .x_label_area_size(35)
+            .y_label_area_size(45)
+            .build_cartesian_2d(rx, ry)
+            .map_err(e2s)?;
+        self.axes(&mut chart, 13)?;
+        Ok(chart)
+    }
+
     /// Axes of a chart over positions: `x (m)`, `y (m)` (or km), no grid.
     fn axes<DB: DrawingBackend>(
         &self,
@@ -575,15 +596,7 @@ pub fn value_figure(
         let root = root.titled(title, font(20)).map_err(e2s)?;
         let (main, bar) = root.split_horizontally(330 * cols as u32);
         for (k, area) in main.split_evenly((1, cols)).iter().enumerate() {
-            let (rx, ry) = scene.ranges();
-            let mut chart = ChartBuilder::on(area)
-                .caption(time_caption(times[k]), font(16))
-                .margin(8)
-                .x_label_area_size(35)
-                .y_label_area_size(45)
-                .build_cartesian_2d(rx, ry)
-                .map_err(e2s)?;
-            scene.axes(&mut chart, 13)?;
+            let mut chart = scene.time_panel(area, times[k])?;
             let g = &grids[k];
             chart
                 .draw_series((0..n * n).map(|idx| {
@@ -600,7 +613,7 @@ pub fn value_figure(
 }
 
 /// The current of a time-varying field at several instants, one panel each (arrows on a
-/// 17 x 17 grid, one length scale for all panels, the largest speed in the caption), with the
+/// 17 x 17 grid, one length scale for all panels, the largest speed in the title), with the
 /// obstacles (land), the target, and each trajectory set drawn up to that instant with a dot
 /// where it is then (state `j` at time `j dt`): where the current carries the vehicles as
 /// they go.
@@ -613,28 +626,13 @@ pub fn current_figure(
     title: &str,
     stem: &Path,
 ) -> Result<[PathBuf; 2]> {
-    let n = 17;
-    let hm = (scene.x[1] - scene.x[0]) / (n - 1) as f64;
-    let h = hm / scene.unit().0;
-    let fields: Vec<Vec<(f64, f64, [f64; 2])>> = times
+    let fields: Vec<ArrowGrid> = times
         .iter()
-        .map(|&t| {
-            (0..n * n)
-                .map(|k| {
-                    let (x, y) = (
-                        scene.x[0] + (k % n) as f64 * hm,
-                        scene.y[0] + (k / n) as f64 * hm,
-                    );
-                    let (ux, uy) = scene.at(x, y);
-                    (ux, uy, disturbance.at(x, y, t))
-                })
-                .collect()
-        })
+        .map(|&t| ArrowGrid::of(disturbance, scene, t))
         .collect();
     let pmax = fields
         .iter()
-        .flatten()
-        .map(|g| g.2[0].hypot(g.2[1]))
+        .map(ArrowGrid::largest)
         .fold(0.0, f64::max)
         .max(1e-300);
     let cols = times.len();
@@ -643,24 +641,8 @@ pub fn current_figure(
             .titled(&format!("{title} (longest arrow {pmax:.2} m/s)"), font(20))
             .map_err(e2s)?;
         for (k, area) in root.split_evenly((1, cols)).iter().enumerate() {
-            let (rx, ry) = scene.ranges();
-            let mut chart = ChartBuilder::on(area)
-                .caption(time_caption(times[k]), font(16))
-                .margin(8)
-                .x_label_area_size(35)
-                .y_label_area_size(45)
-                .build_cartesian_2d(rx, ry)
-                .map_err(e2s)?;
-            scene.axes(&mut chart, 13)?;
-            chart
-                .draw_series(fields[k].iter().map(|(x, y, p)| {
-                    let m = p[0].hypot(p[1]);
-                    PathElement::new(
-                        arrow((*x, *y), p[1].atan2(p[0]), 0.85 * h * m / pmax),
-                        RGBColor(150, 150, 150).stroke_width(1),
-                    )
-                }))
-                .map_err(e2s)?;
+            let mut chart = scene.time_panel(area, times[k])?;
+            chart.draw_series(fields[k].arrows(pmax)).map_err(e2s)?;
             scene.draw(&mut chart, false)?;
             for set in sets {
                 let color = set.color;
@@ -687,6 +669,54 @@ pub fn current_figure(
         }
         Ok(())
     })
+}
+
+/// A field sampled for arrows: a 17 x 17 grid over the scene at one time, each node with its
+/// position in the axes' unit and the field's value there.
+struct ArrowGrid {
+    nodes: Vec<(f64, f64, [f64; 2])>,
+    /// The node spacing in the axes' unit.
+    spacing: f64,
+}
+
+impl ArrowGrid {
+    fn of(disturbance: &Disturbance, scene: &Scene, time: f64) -> Self {
+        let n = 17;
+        let hm = (scene.x[1] - scene.x[0]) / (n - 1) as f64;
+        let nodes = (0..n * n)
+            .map(|k| {
+                let (x, y) = (
+                    scene.x[0] + (k % n) as f64 * hm,
+                    scene.y[0] + (k / n) as f64 * hm,
+                );
+                let (ux, uy) = scene.at(x, y);
+                (ux, uy, disturbance.at(x, y, time))
+            })
+            .collect();
+        ArrowGrid {
+            nodes,
+            spacing: hm / scene.unit().0,
+        }
+    }
+
+    /// The largest magnitude on the grid.
+    fn largest(&self) -> f64 {
+        self.nodes
+            .iter()
+            .map(|g| g.2[0].hypot(g.2[1]))
+            .fold(0.0, f64::max)
+    }
+
+    /// Grey arrows, the magnitude `pmax` drawn 0.85 of the spacing long.
+    fn arrows(&self, pmax: f64) -> impl Iterator<Item = PathElement<(f64, f64)>> + '_ {
+        self.nodes.iter().map(move |(x, y, p)| {
+            let m = p[0].hypot(p[1]);
+            PathElement::new(
+                arrow((*x, *y), p[1].atan2(p[0]), 0.85 * self.spacing * m / pmax),
+                RGBColor(160, 160, 160).stroke_width(1),
+            )
+        })
+    }
 }
 
 /// `t = 2.5 s`, or in minutes or hours for long horizons.
@@ -870,32 +900,11 @@ pub fn trajectory_figure(
             .build_cartesian_2d(rx, ry)
             .map_err(e2s)?;
         scene.axes(&mut chart, 14)?;
-        let n = 17;
-        let hm = (scene.x[1] - scene.x[0]) / (n - 1) as f64;
-        let h = hm / scene.unit().0;
-        let grid: Vec<(f64, f64, [f64; 2])> = (0..n * n)
-            .map(|k| {
-                let (x, y) = (
-                    scene.x[0] + (k % n) as f64 * hm,
-                    scene.y[0] + (k / n) as f64 * hm,
-                );
-                let (ux, uy) = scene.at(x, y);
-                (ux, uy, disturbance.at(x, y, 0.0))
-            })
-            .collect();
-        let pmax = grid
-            .iter()
-            .map(|g| g.2[0].hypot(g.2[1]))
-            .fold(0.0, f64::max);
+        let grid = ArrowGrid::of(disturbance, scene, 0.0);
+        let pmax = grid.largest();
         if pmax > 0.0 {
             chart
-                .draw_series(grid.iter().map(|(x, y, p)| {
-                    let m = p[0].hypot(p[1]);
-                    PathElement::new(
-                        arrow((*x, *y), p[1].atan2(p[0]), 0.85 * h * m / pmax),
-                        RGBColor(160, 160, 160).stroke_width(1),
-                    )
-                }))
+                .draw_series(grid.arrows(pmax))
                 .map_err(e2s)?
                 .label(if disturbance.is_water_velocity() {
                     format!("current at t = 0 (max {pmax:.2} m/s)")

@@ -473,10 +473,7 @@ impl Report<'_> {
         if !p.obstacles.is_empty() {
             let a = &c.problem.avoidance;
             let _ = writeln!(r, "| obstacles | {} |", p.obstacles.len());
-            let land = p
-                .obstacles
-                .iter()
-                .any(|o| matches!(o, Obstacle::Land { .. }));
+            let land = p.land().is_some();
             let others = p.obstacles.len() - usize::from(land);
             if others > 0 || (land && !a.penalises_land()) {
                 let _ = writeln!(

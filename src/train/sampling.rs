@@ -182,14 +182,10 @@ impl Sampler {
     /// The forecast's land when it enters as a boundary condition
     /// ([`crate::model::obstacle::LandTreatment::Boundary`]).
     pub fn land_boundary(&self) -> Option<&crate::model::gridded::land::LandMap> {
-        use crate::model::obstacle::{LandTreatment, Obstacle};
-        if self.problem.avoidance.land != LandTreatment::Boundary {
+        if self.problem.avoidance.penalises_land() {
             return None;
         }
-        self.problem.obstacles.iter().find_map(|o| match o {
-            Obstacle::Land { map } => Some(&*map.0),
-            _ => None,
-        })
+        crate::model::obstacle::land(&self.problem.obstacles)
     }
 
     /// Batch `batch` as engine inputs, in the network's units ([`Normalisation`]): interior
