@@ -21,9 +21,9 @@ fn best_from(problem: &ControlProblem, starts: &[Vec<f64>]) -> Vec<f64> {
     starts
         .iter()
         .map(|st| problem.minimise(st, 300, None))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .min_by(|a, b| a.cost.total_cmp(&b.cost))
         .expect("at least one start")
-        .0
+        .controls
 }
 
 /// The authors' surrogate cost and the reach time of `controls` from `initial`.

@@ -76,11 +76,12 @@ fn disturbance_name(name: &str) -> PyResult<DisturbanceName> {
     })
 }
 
-/// A preset's name (`"quick"`, `"best"`, `"paper"`).
+/// A preset's name (`"quick"`, `"best"`, `"paper"`, `"min-time"` or `"min_time"`,
+/// `"surrogate"`), as the command line spells it.
 fn preset_name(name: &str) -> PyResult<Preset> {
-    serde_json::from_value(serde_json::Value::String(name.to_string())).map_err(|_| {
+    Preset::named(&name.replace('_', "-")).ok_or_else(|| {
         PyValueError::new_err(format!(
-            "invalid preset: `{name}` is not one of `quick`, `best`, `paper`"
+            "invalid preset: `{name}` is not one of `quick`, `best`, `paper`, `min-time`, `surrogate`"
         ))
     })
 }

@@ -6,7 +6,7 @@
 
 use crate::model::disturbance::{Disturbance, DisturbanceName};
 use crate::model::obstacle::containing;
-use crate::model::problem::{MinimumTimeProblem, RunningCost, SurrogateProblem};
+use crate::model::problem::{MinimumTimeProblem, RunningCost, SurrogateProblem, TrainingObjective};
 use crate::model::scales::Scales;
 use crate::model::vehicle::{Dynamics, VehicleKind};
 use crate::net::{Architecture, Normalisation, Output};
@@ -101,15 +101,41 @@ pub enum Preset {
     /// continuation from `k = 1` over 40,000 steps; about 7 minutes per disturbance on two
     /// cores (see `docs/recipes.md`).
     Best,
+    /// The minimum-time recipe: the `best` recipe's sampling and schedule (80,000 steps, 80%
+    /// of the interior points on the network's own closed-loop trajectories, 10% in the 2 m
+    /// disc around the target with the box's velocities), the network trained to be the time
+    /// to reach the target disc ([`TrainingObjective::MinimumTime`]) rather than a surrogate
+    /// cost-to-go (see `docs/recipes.md`, M).
+    MinTime,
+    /// The surrogate recipe: the `best` recipe's sampling and schedule on the authors' own
+    /// cost `tanh(d - 0.5)` (no sharper gain, no blend), for the surrogate optimum itself
+    /// (see `docs/recipes.md`, M).
+    Surrogate,
 }
 
 impl Preset {
-    /// Lower-case name.
+    /// Every preset.
+    pub const ALL: [Preset; 5] = [
+        Preset::Quick,
+        Preset::Paper,
+        Preset::Best,
+        Preset::MinTime,
+        Preset::Surrogate,
+    ];
+
+    /// The preset of a name as the command line spells it ([`Preset::as_str`]).
+    pub fn named(name: &str) -> Option<Preset> {
+        Self::ALL.into_iter().find(|p| p.as_str() == name)
+    }
+
+    /// Lower-case name, as the command line spells it.
     pub fn as_str(self) -> &'static str {
         match self {
             Preset::Quick => "quick",
             Preset::Paper => "paper",
             Preset::Best => "best",
+            Preset::MinTime => "min-time",
+            Preset::Surrogate => "surrogate",
         }
     }
 }
@@ -164,6 +190,19 @@ impl Config {
                     from: 1.0,
                     steps: 40_000,
                 });
+            }
+            Preset::Surrogate => {
+                c = Config::preset(Preset::Best, disturbance);
+                c.problem.cost_gain = 1.0;
+                c.problem.cost_blend = 0.0;
+                c.training.cost_gain_ramp = None;
+            }
+            Preset::MinTime => {
+                c = Config::preset(Preset::Surrogate, disturbance);
+                c.problem.objective = TrainingObjective::MinimumTime;
+                // No holding phase to learn: the near-target points keep the box's velocities
+                // (the approach at speed into the disc).
+                c.sampling.near_target_speed = None;
             }
         }
         c
@@ -572,6 +611,8 @@ impl Config {
             target: self.problem.target,
             obstacles: self.obstacles(),
             avoidance: self.problem.avoidance,
+            objective: self.problem.objective,
+            radius: self.problem.target_radius,
         }
     }
 
@@ -581,6 +622,12 @@ impl Config {
         let (k, th) = (self.problem.cost_gain, self.problem.distance_threshold);
         let b = self.problem.cost_blend;
         let ramp = self.training.cost_gain_ramp.filter(|r| r.from != k);
+        if self.problem.objective == TrainingObjective::MinimumTime {
+            return Some(format!(
+                "the time to reach the target disc (running cost 1, the disc a boundary with V = 0, capped at the {} s horizon)",
+                self.problem.horizon
+            ));
+        }
         if k == 1.0 && th == 0.5 && b == 0.0 && ramp.is_none() {
             return None;
         }

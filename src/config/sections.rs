@@ -6,6 +6,7 @@
 use crate::Result;
 use crate::error::ensure;
 use crate::model::obstacle::{Avoidance, Obstacle};
+use crate::model::problem::TrainingObjective;
 use serde::{Deserialize, Serialize};
 
 /// The vehicle model of `[vehicle] kind` ([`crate::model::vehicle::VehicleKind`] with its
@@ -95,6 +96,16 @@ pub struct ProblemConfig {
     /// How the HJB problem penalises them (see [`Avoidance`]).
     #[serde(skip_serializing_if = "is_default_avoidance")]
     pub avoidance: Avoidance,
+    /// What the network learns: `"surrogate"` (the paper's cost-to-go of the running cost
+    /// above, the default) or `"minimum_time"` (the time to reach the target disc, capped at
+    /// the horizon; the running cost's gain, threshold and blend are then unused; see
+    /// [`TrainingObjective`]).
+    #[serde(default, skip_serializing_if = "is_surrogate")]
+    pub objective: TrainingObjective,
+}
+
+fn is_surrogate(o: &TrainingObjective) -> bool {
+    *o == TrainingObjective::Surrogate
 }
 
 impl Default for ProblemConfig {
@@ -109,6 +120,7 @@ impl Default for ProblemConfig {
             time_step: default_time_step(),
             obstacles: Vec::new(),
             avoidance: Avoidance::default(),
+            objective: TrainingObjective::Surrogate,
         }
     }
 }

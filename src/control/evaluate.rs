@@ -275,6 +275,10 @@ pub struct Evaluation {
     /// Trajectories that touched an obstacle (none without obstacles).
     #[serde(default)]
     pub collisions: Collisions,
+    /// With the optimum: the optimiser's certificate per state (how far its optimum can be
+    /// trusted; [`crate::control::optimal::Certificate`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub certificates: Option<Vec<crate::control::optimal::Certificate>>,
 }
 
 /// Closed-loop trajectories of the policy and of the baseline.
@@ -442,6 +446,7 @@ pub fn evaluate(initial: &[State], protocol: &Protocol, policy: &dyn Policy) -> 
             surrogate: Comparison::new(sp, sb),
             original: Comparison::new(op, ob),
             collisions: Collisions::of(&p, &b),
+            certificates: None,
         },
         policy: p,
         baseline: b,
@@ -705,6 +710,10 @@ impl Evaluation {
                 }
             }
         }
+        if let Some(c) = &self.certificates {
+            text.push_str(&crate::control::optimal::Certificate::summary(c));
+            text.push('\n');
+        }
         let c = &self.collisions;
         if c.dgm + c.baseline > 0 {
             let unavoidable = c.optimal.map_or(String::new(), |n| {
@@ -723,8 +732,10 @@ impl Evaluation {
 }
 
 /// Writes per-state results as CSV (`collided_dgm`, `collided_baseline`: 1 where the
-/// trajectory touched an obstacle); with the optimum (`evaluate --optimal`) two more columns,
-/// `J_surrogate_optimal` and `T_reach_optimal`.
+/// trajectory touched an obstacle); with the optimum (`evaluate --optimal`) more columns,
+/// `J_surrogate_optimal` and `T_reach_optimal`, and the optimiser's certificate
+/// (`optimum_gradient_norm`, `optimum_starts`, `optimum_starts_agreeing`, `optimum_spread`,
+/// `optimum_closest_one_step_sooner` in m, empty where there is no such check).
 pub fn per_state_csv(initial: &[State], evaluation: &Evaluation) -> String {
     let (sur, ori) = (&evaluation.surrogate, &evaluation.original);
     let optimum = sur.J_optimal.as_ref().zip(ori.J_optimal.as_ref());
@@ -734,6 +745,10 @@ pub fn per_state_csv(initial: &[State], evaluation: &Evaluation) -> String {
     );
     if optimum.is_some() {
         out.push_str(",J_surrogate_optimal,T_reach_optimal");
+    }
+    let certificates = evaluation.certificates.as_ref().filter(|_| optimum.is_some());
+    if certificates.is_some() {
+        out.push_str(",optimum_gradient_norm,optimum_starts,optimum_starts_agreeing,optimum_spread,optimum_closest_one_step_sooner");
     }
     out.push('\n');
     for (i, s) in initial.iter().enumerate() {
@@ -755,6 +770,17 @@ pub fn per_state_csv(initial: &[State], evaluation: &Evaluation) -> String {
         ));
         if let Some((js, jo)) = optimum {
             out.push_str(&format!(",{:.6},{:.2}", js[i], jo[i]));
+        }
+        if let Some(c) = certificates.and_then(|c| c.get(i)) {
+            out.push_str(&format!(
+                ",{:.3e},{},{},{:.6},{}",
+                c.gradient_norm,
+                c.starts,
+                c.agreeing,
+                c.spread,
+                c.closest_one_step_sooner
+                    .map_or(String::new(), |d| format!("{d:.4}"))
+            ));
         }
         out.push('\n');
     }
@@ -903,6 +929,7 @@ mod tests {
                 baseline_states: vec![0],
                 ..Collisions::default()
             },
+            certificates: None,
         };
         let text = per_state_csv(&states, &ev);
         assert_eq!(
@@ -914,13 +941,22 @@ mod tests {
             collisions: Collisions::default(),
             surrogate: ev.surrogate.with_optimal(vec![-0.75]),
             original: ev.original.with_optimal(vec![2.5]),
+            certificates: Some(vec![crate::control::optimal::Certificate {
+                gradient_norm: 1e-3,
+                starts: 4,
+                agreeing: 3,
+                spread: 0.25,
+                closest_one_step_sooner: Some(0.5004),
+            }]),
         };
         let text = per_state_csv(&states, &ev);
         let lines: Vec<&str> = text.lines().collect();
-        assert!(lines[0].ends_with(",collided_baseline,J_surrogate_optimal,T_reach_optimal"));
+        assert!(lines[0].ends_with(
+            ",collided_baseline,J_surrogate_optimal,T_reach_optimal,optimum_gradient_norm,optimum_starts,optimum_starts_agreeing,optimum_spread,optimum_closest_one_step_sooner"
+        ));
         assert_eq!(
             lines[1],
-            "0,1,2,3,4,-0.500000,0.250000,3.00,4.00,0,0,-0.750000,2.50"
+            "0,1,2,3,4,-0.500000,0.250000,3.00,4.00,0,0,-0.750000,2.50,1.000e-3,4,3,0.250000,0.5004"
         );
     }
 

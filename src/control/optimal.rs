@@ -175,53 +175,164 @@ impl ControlProblem {
         (j, grad)
     }
 
-    /// L-BFGS from `start`: the best controls found and their objective (never worse than
-    /// `start`'s).
-    pub fn minimise(&self, start: &[f64], max_iters: u64, target: Option<f64>) -> (Vec<f64>, f64) {
-        let start_cost = self.cost_and_gradient(start).0;
-        let solver = LBFGS::new(MoreThuenteLineSearch::new(), 10)
-            .with_tolerance_grad(1e-12)
-            .and_then(|s| s.with_tolerance_cost(1e-15));
-        let result = solver.ok().and_then(|solver| {
-            Executor::new(Wrapper(self), solver)
+    /// L-BFGS from `start` until it converges: the best controls found and their objective
+    /// (never worse than `start`'s), with the gradient's norm there.
+    ///
+    /// One L-BFGS run can stop before the optimum (its line search fails, or its memory goes
+    /// stale on a curved valley): the best point every run evaluated is kept, and L-BFGS is
+    /// started again from it with fresh memory until a run improves the objective by less
+    /// than `1e-12 (1 + |J|)`, the gradient's norm falls below `1e-9`, or `target` is
+    /// reached; `max_iters` bounds the iterations of all runs together.
+    pub fn minimise(&self, start: &[f64], max_iters: u64, target: Option<f64>) -> Minimised {
+        self.minimise_blocks(start, 1, max_iters, target)
+    }
+
+    /// [`ControlProblem::minimise`] over piecewise-constant controls: the heading is held over
+    /// blocks of `block` steps (`u_k = phi_{k / block}`), so `dJ/dphi_b = sum_{k in b} dJ/du_k`.
+    /// The start is first averaged over each block (circular mean). A coarse block gives a
+    /// short problem (an upper bound on the full problem's optimum, found from starts far
+    /// from it); `block = 1` is the full problem.
+    pub fn minimise_blocks(
+        &self,
+        start: &[f64],
+        block: usize,
+        max_iters: u64,
+        target: Option<f64>,
+    ) -> Minimised {
+        let n = start.len();
+        let block = block.max(1);
+        let u0: Vec<f64> = start
+            .chunks(block)
+            .flat_map(|c| {
+                let m = if c.len() == 1 {
+                    c[0]
+                } else {
+                    let (sn, cs) = c
+                        .iter()
+                        .fold((0.0, 0.0), |a, u| (a.0 + u.sin(), a.1 + u.cos()));
+                    // On the branch of the block's first heading (unwrapped sequences).
+                    let m = sn.atan2(cs);
+                    c[0] + (m - c[0] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                        - std::f64::consts::PI
+                };
+                std::iter::repeat_n(m, c.len())
+            })
+            .collect();
+        let best = std::sync::Mutex::new((u0.clone(), f64::INFINITY));
+        let mut cost = f64::INFINITY;
+        let mut left = max_iters;
+        let mut runs = 0;
+        loop {
+            let origin = best.lock().expect("not poisoned").0.clone();
+            let w = Wrapper {
+                problem: self,
+                block,
+                blocks: n.div_ceil(block),
+                origin,
+                best: &best,
+            };
+            if runs == 0 {
+                cost = w.evaluate(&vec![0.0; w.blocks]).0;
+            }
+            if left == 0 {
+                break;
+            }
+            let solver = LBFGS::new(MoreThuenteLineSearch::new(), 10)
+                .with_tolerance_grad(1e-12)
+                .and_then(|s| s.with_tolerance_cost(1e-15));
+            let Ok(solver) = solver else { break };
+            let result = Executor::new(&w, solver)
                 .configure(|s| {
-                    let s = s.param(start.to_vec()).max_iters(max_iters);
+                    let s = s.param(vec![0.0; w.blocks]).max_iters(left);
                     match target {
                         Some(t) => s.target_cost(t),
                         None => s,
                     }
                 })
-                .run()
-                .ok()
-        });
-        match result {
-            Some(r) => {
-                let st = r.state();
-                match st.get_best_param() {
-                    Some(p) if st.get_best_cost() < start_cost => (p.clone(), st.get_best_cost()),
-                    _ => (start.to_vec(), start_cost),
-                }
+                .run();
+            runs += 1;
+            // A failed run (its line search) still evaluated points: its best is kept.
+            let used = result.as_ref().map_or(10, |r| r.state().get_iter()).max(1);
+            left = left.saturating_sub(used);
+            let now = best.lock().expect("not poisoned").1;
+            let gained = cost - now;
+            cost = now;
+            if target.is_some_and(|t| cost <= t) || gained <= 1e-12 * (1.0 + cost.abs()) {
+                break;
             }
-            None => (start.to_vec(), start_cost),
+        }
+        let (controls, cost) = best.into_inner().expect("not poisoned");
+        Minimised {
+            cost,
+            gradient_norm: norm(&self.cost_and_gradient(&controls).1),
+            runs,
+            controls,
         }
     }
 }
 
-struct Wrapper<'a>(&'a ControlProblem);
+/// The Euclidean norm.
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|g| g * g).sum::<f64>().sqrt()
+}
 
-impl CostFunction for Wrapper<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        Ok(self.0.cost_and_gradient(p).0)
+/// The end of one [`ControlProblem::minimise`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Minimised {
+    /// The best controls found (one per step).
+    pub controls: Vec<f64>,
+    /// Their objective.
+    pub cost: f64,
+    /// The norm of the objective's gradient over every step's control there (the controls are
+    /// unconstrained angles, so this is the projected gradient of the discrete problem): 0 at
+    /// a stationary point.
+    pub gradient_norm: f64,
+    /// L-BFGS runs it took (each restart from the best point with fresh memory).
+    pub runs: usize,
+}
+
+/// The objective of one L-BFGS run for `argmin`, `u_k = origin_k + phi_{k / block}` (the
+/// origin: the best controls so far), keeping the best controls evaluated.
+struct Wrapper<'a> {
+    problem: &'a ControlProblem,
+    block: usize,
+    blocks: usize,
+    origin: Vec<f64>,
+    best: &'a std::sync::Mutex<(Vec<f64>, f64)>,
+}
+
+impl Wrapper<'_> {
+    /// Objective and gradient in the run's parameters; records the best controls.
+    fn evaluate(&self, phi: &[f64]) -> (f64, Vec<f64>) {
+        let u: Vec<f64> = (self.origin.iter().enumerate())
+            .map(|(k, o)| o + phi[k / self.block])
+            .collect();
+        let (j, g) = self.problem.cost_and_gradient(&u);
+        let mut gp = vec![0.0; phi.len()];
+        for (k, gk) in g.iter().enumerate() {
+            gp[k / self.block] += gk;
+        }
+        let mut best = self.best.lock().expect("not poisoned");
+        if j < best.1 {
+            *best = (u, j);
+        }
+        (j, gp)
     }
 }
 
-impl Gradient for Wrapper<'_> {
+impl CostFunction for &Wrapper<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, p: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        Ok(self.evaluate(p).0)
+    }
+}
+
+impl Gradient for &Wrapper<'_> {
     type Param = Vec<f64>;
     type Gradient = Vec<f64>;
     fn gradient(&self, p: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
-        Ok(self.0.cost_and_gradient(p).1)
+        Ok(self.evaluate(p).1)
     }
 }
 
@@ -247,6 +358,56 @@ pub struct StateOptimum {
     /// search ([`crate::control::grid_search`]), whose route is one of the starts (`None`
     /// otherwise, or where it finds no route within the horizon).
     pub grid_search: Option<f64>,
+    /// How far the optimiser can be trusted on this state.
+    pub certificate: Certificate,
+}
+
+/// The evidence that a [`StateOptimum`] is the optimum of the discrete problem: a stationary
+/// point that several starts agree on, and a minimum time that one step fewer cannot meet.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Certificate {
+    /// The norm of the surrogate objective's gradient over all the controls at the reported
+    /// optimum (unconstrained angles: the projected gradient; 0 at a stationary point).
+    pub gradient_norm: f64,
+    /// Starts minimised for the surrogate problem.
+    pub starts: usize,
+    /// How many of them ended within [`Certificate::AGREEMENT`] of the reported optimum.
+    pub agreeing: usize,
+    /// The spread of their final costs, worst minus best.
+    pub spread: f64,
+    /// The minimum time's check: the least distance (m) to the target after one step fewer
+    /// than the reported minimum that any start reached, after a long minimisation of that
+    /// distance (above the radius: that step count was not feasible for any start); `None`
+    /// where the target is not reached, or is reached at the first step.
+    pub closest_one_step_sooner: Option<f64>,
+}
+
+impl Certificate {
+    /// The cost difference within which two starts agree (issue #20's tolerance).
+    pub const AGREEMENT: f64 = 0.005;
+
+    /// One line over many states: on how many all starts agree, the largest spread, the
+    /// gradient norms, and on how many the minimum time was checked one step sooner.
+    pub fn summary(certificates: &[Certificate]) -> String {
+        let n = certificates.len();
+        let agree = certificates
+            .iter()
+            .filter(|c| c.agreeing == c.starts)
+            .count();
+        let spread = certificates.iter().map(|c| c.spread).fold(0.0, f64::max);
+        let mut norms: Vec<f64> = certificates.iter().map(|c| c.gradient_norm).collect();
+        norms.sort_by(f64::total_cmp);
+        let checked = certificates
+            .iter()
+            .filter(|c| c.closest_one_step_sooner.is_some())
+            .count();
+        format!(
+            "optimiser certificate: all surrogate starts end within {} of the optimum on {agree} of {n} states (largest spread {spread:.4}); gradient norm at the optimum median {:.1e}, largest {:.1e}; minimum time one step sooner not reached by any start on {checked} of {n} states (the others never reach or reach at once)",
+            Self::AGREEMENT,
+            norms.get(n / 2).copied().unwrap_or(0.0),
+            norms.last().copied().unwrap_or(0.0),
+        )
+    }
 }
 
 /// Per-state optima of both problems, shaped for `optimal --json`.
@@ -273,6 +434,9 @@ pub struct Optimum {
     /// `null` where it found no route), beside the direct optimiser's `original`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grid_search: Option<Vec<Option<f64>>>,
+    /// The optimiser's certificate per state.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub certificates: Vec<Certificate>,
 }
 
 /// Settings of the optimiser.
@@ -280,15 +444,19 @@ pub struct Optimum {
 pub struct OptimiserSettings {
     /// L-BFGS iterations per start, surrogate problem.
     pub surrogate_iters: u64,
-    /// L-BFGS iterations per start and step count, minimum time.
+    /// L-BFGS iterations per start and step count, minimum time, during the bisection.
     pub reach_iters: u64,
+    /// L-BFGS iterations per start for the final checks of the minimum time: one step fewer
+    /// than the bisection's answer is tried again with these (and taken when it succeeds).
+    pub polish_iters: u64,
 }
 
 impl Default for OptimiserSettings {
     fn default() -> Self {
         OptimiserSettings {
-            surrogate_iters: 300,
+            surrogate_iters: 3000,
             reach_iters: 150,
+            polish_iters: 2000,
         }
     }
 }
@@ -328,17 +496,23 @@ pub fn optimise_state(
         barrier: barrier.clone(),
     };
     let mut best: Option<(Vec<f64>, f64)> = None;
+    let mut finals = Vec::with_capacity(starts.len());
     for s in starts {
-        let (u, _) = sp.minimise(s, settings.surrogate_iters, None);
+        let u = sp.minimise(s, settings.surrogate_iters, None).controls;
         // The start itself competes: with obstacles the penalised minimum may score worse.
+        let mut end = f64::INFINITY;
         for u in [u, s.clone()] {
             let j = score(&u);
+            end = end.min(j);
             if best.as_ref().is_none_or(|b| j < b.1) {
                 best = Some((u, j));
             }
         }
+        finals.push(end);
     }
     let (surrogate_controls, surrogate) = best.expect("at least one start");
+    let worst = finals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let gradient_norm = norm(&sp.cost_and_gradient(&surrogate_controls).1);
     // Minimum time: M steps are feasible when some controls bring d(s_M) below the radius
     // before any collision.
     let r2 = protocol.radius * protocol.radius;
@@ -359,7 +533,9 @@ pub fn optimise_state(
         .iter()
         .filter_map(|u| reach_steps(u).map(|m| (m, u[..m].to_vec())))
         .min_by_key(|(m, _)| *m);
-    let try_steps = |m: usize, pool: &[Vec<f64>]| -> Option<Vec<f64>> {
+    // Minimises the final distance after `m` steps from each start of `pool` in turn: the
+    // first controls that reach within `m` steps, or the least final distance found.
+    let try_steps = |m: usize, pool: &[Vec<f64>], iters: u64| -> Result<Vec<f64>, f64> {
         let p = ControlProblem {
             dynamics: dynamics.clone(),
             initial: *initial,
@@ -369,23 +545,26 @@ pub fn optimise_state(
             objective: Objective::FinalDistance,
             barrier: barrier.clone(),
         };
+        let mut closest = f64::INFINITY;
         for s in pool {
             let mut u: Vec<f64> = s.iter().take(m).cloned().collect();
             let last = u.last().copied().unwrap_or(0.0);
             u.resize(m, last);
-            let (u, _) = p.minimise(&u, settings.reach_iters, Some(r2 * (1.0 - 1e-9)));
-            if reach_steps(&u).is_some_and(|k| k <= m) {
-                return Some(u);
+            let found = p.minimise(&u, iters, Some(r2 * (1.0 - 1e-9)));
+            if reach_steps(&found.controls).is_some_and(|k| k <= m) {
+                return Ok(found.controls);
             }
+            closest = closest.min(found.cost.sqrt());
         }
-        None
+        Err(closest)
     };
     if feasible.is_none()
-        && let Some(u) = try_steps(grid.steps, &pool)
+        && let Ok(u) = try_steps(grid.steps, &pool, settings.reach_iters)
     {
         let m = reach_steps(&u).expect("feasible");
         feasible = Some((m, u[..m].to_vec()));
     }
+    let mut closest_one_step_sooner = None;
     let (reach_controls, reach) = match feasible {
         None => (surrogate_controls.clone(), grid.step_time(grid.steps - 1)),
         Some((mut hi, mut hu)) => {
@@ -395,13 +574,30 @@ pub fn optimise_state(
                 let mid = (lo + hi) / 2;
                 let mut p2 = vec![hu.clone()];
                 p2.extend(pool.iter().cloned());
-                match try_steps(mid, &p2) {
-                    Some(u) => {
+                match try_steps(mid, &p2, settings.reach_iters) {
+                    Ok(u) => {
                         let m = reach_steps(&u).expect("feasible").min(mid);
                         hi = m;
                         hu = u[..m].to_vec();
                     }
-                    None => lo = mid,
+                    Err(_) => lo = mid,
+                }
+            }
+            // The check: one step fewer, from every start (the answer's own controls
+            // first), minimised for longer; taken while it succeeds.
+            while hi > 1 {
+                let mut p2 = vec![hu.clone()];
+                p2.extend(pool.iter().cloned());
+                match try_steps(hi - 1, &p2, settings.polish_iters) {
+                    Ok(u) => {
+                        let m = reach_steps(&u).expect("feasible").min(hi - 1);
+                        hi = m;
+                        hu = u[..m].to_vec();
+                    }
+                    Err(d) => {
+                        closest_one_step_sooner = Some(d);
+                        break;
+                    }
                 }
             }
             let t = reach_time(
@@ -427,6 +623,16 @@ pub fn optimise_state(
         reach_controls,
         collided: best.collision.is_some(),
         grid_search: None,
+        certificate: Certificate {
+            gradient_norm,
+            starts: finals.len(),
+            agreeing: finals
+                .iter()
+                .filter(|&&j| j <= surrogate + Certificate::AGREEMENT)
+                .count(),
+            spread: worst - surrogate,
+            closest_one_step_sooner,
+        },
     }
 }
 
@@ -596,13 +802,18 @@ impl Optimum {
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
         let min_reach = mean(&self.original.J_optimal);
         let surrogate_reach = mean(self.surrogate.reach_time.as_deref().unwrap_or_default());
-        format!(
+        let mut text = format!(
             "mean optimal surrogate cost {:.4}, mean minimum reach time {:.4} s (the surrogate-optimal controls reach in {:.4} s, {:+.2}%)",
             mean(&self.surrogate.J_optimal),
             min_reach,
             surrogate_reach,
             100.0 * (surrogate_reach / min_reach - 1.0),
-        )
+        );
+        if !self.certificates.is_empty() {
+            text.push_str("; ");
+            text.push_str(&Certificate::summary(&self.certificates));
+        }
+        text
     }
 
     /// Collects per-state optima.
@@ -625,6 +836,7 @@ impl Optimum {
                 .iter()
                 .any(|s| s.grid_search.is_some())
                 .then(|| states.iter().map(|s| s.grid_search).collect()),
+            certificates: states.iter().map(|s| s.certificate).collect(),
         }
     }
 }
@@ -666,6 +878,7 @@ pub fn add_optimum(
             .original
             .clone()
             .with_optimal(o.original.J_optimal),
+        certificates: Some(o.certificates),
     };
     (ev, states)
 }

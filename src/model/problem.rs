@@ -68,9 +68,26 @@ impl RunningCost {
     }
 }
 
+/// What the value network is trained to be.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrainingObjective {
+    /// The surrogate cost-to-go of eq. (12), `V(t, s) = min int_t^T L(s) dt` (the paper).
+    #[default]
+    Surrogate,
+    /// The time to reach the target disc, capped at the horizon:
+    /// `V(t, s) = min over controls of min(tau, T) - t`, with `tau` the first time with
+    /// `d < r`. It solves the HJB equation with running cost 1 outside the disc,
+    /// `V_t + min_theta V_s . (f + B u) + 1 = 0`, the disc a boundary with `V = 0` at every
+    /// time, and `V(T, s) = 0`; `T - t` where the disc cannot be reached in time. Unlike any
+    /// surrogate it has no holding phase, so its controller aims at the minimum time itself.
+    MinimumTime,
+}
+
 /// The surrogate problem (eq. 12): minimise `J = int_t^T (L(s) + L_obs(s)) dt` with terminal
 /// cost 0 over the fixed horizon `T`; `L_obs` is the obstacles' penalty ([`Avoidance`], 0
-/// without obstacles).
+/// without obstacles). With [`TrainingObjective::MinimumTime`] the same form serves the
+/// minimum-time value: `L = 1` outside the target disc, whose points are a boundary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SurrogateProblem {
     /// Vehicle and disturbance.
@@ -85,6 +102,16 @@ pub struct SurrogateProblem {
     pub obstacles: Vec<Obstacle>,
     /// Their penalty in the running cost.
     pub avoidance: Avoidance,
+    /// What the value is: the surrogate cost-to-go (the paper) or the time to reach.
+    #[serde(default)]
+    pub objective: TrainingObjective,
+    /// The target disc's radius (m): the boundary of [`TrainingObjective::MinimumTime`].
+    #[serde(default = "default_radius")]
+    pub radius: f64,
+}
+
+fn default_radius() -> f64 {
+    0.5
 }
 
 /// The result of minimising the Hamiltonian over the control analytically.
@@ -114,12 +141,32 @@ impl SurrogateProblem {
             target: [0.0, 0.0],
             obstacles: Vec::new(),
             avoidance: Avoidance::default(),
+            objective: TrainingObjective::Surrogate,
+            radius: 0.5,
         }
     }
 
-    /// The whole running cost `L(s) + L_obs(s)` (the penalty only with obstacles).
+    /// Whether `state` lies on the value's boundary rather than where the HJB equation holds:
+    /// inside the target disc (`d < r`) for [`TrainingObjective::MinimumTime`], where
+    /// `V = 0`; never for the surrogate.
+    pub fn on_target_boundary(&self, state: &State) -> bool {
+        self.objective == TrainingObjective::MinimumTime
+            && distance_to(state, self.target) < self.radius
+    }
+
+    /// The running cost without the obstacles' penalty: `L(s)` for the surrogate, `1` for
+    /// [`TrainingObjective::MinimumTime`] (every second outside the disc counts).
+    pub fn objective_cost(&self, state: &State) -> f64 {
+        match self.objective {
+            TrainingObjective::Surrogate => self.cost.at(state, self.target),
+            TrainingObjective::MinimumTime => 1.0,
+        }
+    }
+
+    /// The whole running cost `L(s) + L_obs(s)` (the penalty only with obstacles), `L` as in
+    /// [`SurrogateProblem::objective_cost`].
     pub fn running_cost(&self, state: &State) -> f64 {
-        let l = self.cost.at(state, self.target);
+        let l = self.objective_cost(state);
         if self.obstacles.is_empty() {
             l
         } else {

@@ -244,6 +244,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                     original: a
                         .original
                         .with_optimal(ev.original.J_optimal.clone().unwrap_or_default()),
+                    certificates: None,
                 });
             }
             run.evaluation = ev;

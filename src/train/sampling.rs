@@ -6,7 +6,7 @@
 //! replaying the others (that is what makes `train --resume` exact).
 
 use crate::config::{Config, SamplingConfig};
-use crate::model::problem::SurrogateProblem;
+use crate::model::problem::{SurrogateProblem, TrainingObjective};
 use crate::model::scales::Scales;
 use crate::net::engine::{InteriorBatch, TerminalBatch};
 use crate::net::{Normalisation, Real};
@@ -168,6 +168,14 @@ impl Sampler {
             interior = off;
             terminal.extend(on);
         }
+        if self.problem.objective == TrainingObjective::MinimumTime {
+            // Points in the target disc carry the minimum-time value's boundary, V = 0.
+            let (on, off): (Vec<Point>, Vec<Point>) = interior
+                .into_iter()
+                .partition(|p| self.problem.on_target_boundary(&[p[1], p[2], p[3], p[4]]));
+            interior = off;
+            terminal.extend(on);
+        }
         if self.problem.dynamics.is_kinematic() {
             // A kinematic vehicle's state is (x, y): the velocity slots are 0 (drawn all the
             // same, so the streams of the other coordinates do not depend on the vehicle).
@@ -192,7 +200,8 @@ impl Sampler {
     /// points with their residual coefficients and terminal points with the terminal cost
     /// (over the value scale) as target; with land as a boundary, the points drawn on land
     /// join the terminal points with the value of running aground there,
-    /// `V(t, p) = (T - t) L(p)` ([`crate::model::obstacle::LandTreatment::Boundary`]).
+    /// `V(t, p) = (T - t) L(p)` ([`crate::model::obstacle::LandTreatment::Boundary`]); for the
+    /// minimum-time value the points drawn in the target disc join them with `V = 0`.
     pub fn batch<T: Real>(
         &self,
         batch: u64,
@@ -228,7 +237,7 @@ impl Sampler {
             tb.x.extend(norm.input(&s, p[0]).map(T::of));
             let k = match land {
                 Some(l) if l.contains([s[0], s[1]]) => {
-                    (self.problem.horizon - p[0]) * self.problem.cost.at(&s, self.problem.target)
+                    (self.problem.horizon - p[0]) * self.problem.objective_cost(&s)
                 }
                 _ => self.problem.terminal_cost(&s),
             };
