@@ -14,8 +14,8 @@
 //! `cargo run --release --example optimiser_check -- swirl|current|constant [STATES.csv]`
 //! (default: the reference states; env `BLOCK`, `MODEL`, `LIMIT` for the first n states)
 use auv_dgm::control::evaluate::{Protocol, read_initial_states, surrogate_cost};
-use auv_dgm::control::optimal::{ControlProblem, Objective, optimise};
 use auv_dgm::control::optimal::{Certificate, OptimiserSettings};
+use auv_dgm::control::optimal::{ControlProblem, Objective, optimise};
 use auv_dgm::control::policy::DgmPolicy;
 use auv_dgm::control::simulate::{Trajectory, simulate_controls};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
@@ -128,10 +128,11 @@ fn main() -> anyhow::Result<()> {
                     };
                     let coarse = p.minimise_blocks(&u[..m - 1], block, 500, Some(r * r));
                     let fine = p.minimise(&coarse.controls, 1000, Some(r * r));
-                    let t = simulate_controls(s, &fine.controls, &protocol.dynamics, grid.t0, grid.dt);
-                    t[1..].iter().any(|q| {
-                        (q[0] - protocol.target[0]).hypot(q[1] - protocol.target[1]) < r
-                    })
+                    let t =
+                        simulate_controls(s, &fine.controls, &protocol.dynamics, grid.t0, grid.dt);
+                    t[1..]
+                        .iter()
+                        .any(|q| (q[0] - protocol.target[0]).hypot(q[1] - protocol.target[1]) < r)
                 });
             (independent, warm, sooner)
         })

@@ -34,6 +34,7 @@ pub mod net;
 pub mod progress;
 pub mod reference;
 pub mod report;
+pub mod shipped;
 pub mod train;
 
 pub use error::{Error, Result};

@@ -395,9 +395,19 @@ fn reproduce_with_authors_and_with_tiny_training() {
             m.display()
         );
     }
-    // Beside networks trained here: the authors' networks (compiled in) and the reach time of
+    // Beside networks trained here: the authors' networks and the shipped `best` ones (both
+    // compiled in, on the same problem), the baseline and the optimum, and the reach time of
     // the surrogate optimum.
-    assert!(report.contains("beside the authors' networks"), "{report}");
+    assert!(report.contains("Beside the other networks"), "{report}");
+    for row in [
+        "| swirl | surrogate | ours (quick) |",
+        "| swirl | surrogate | authors' DGM |",
+        "| constant | reach time | shipped best |",
+        "| current | reach time | baseline |",
+        "| current | surrogate | optimum |",
+    ] {
+        assert!(report.contains(row), "{row}: {report}");
+    }
     assert!(
         report.contains("reach time of the surrogate-optimal controls"),
         "{report}"

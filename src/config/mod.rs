@@ -936,6 +936,44 @@ mod tests {
         assert_eq!(Config::from_toml(&b.to_toml(), Path::new("m")).unwrap(), b);
     }
 
+    /// `surrogate` is `best` on the authors' cost; `min-time` is `surrogate` trained for the
+    /// time to reach with the box's velocities near the target; both survive TOML and their
+    /// problems carry the objective and the radius.
+    #[test]
+    fn surrogate_and_min_time_presets_are_best_on_other_objectives() {
+        for name in [DisturbanceName::Swirl, DisturbanceName::Current] {
+            let b = Config::preset(Preset::Best, name);
+            let s = Config::preset(Preset::Surrogate, name);
+            assert_eq!((s.problem.cost_gain, s.problem.cost_blend), (1.0, 0.0));
+            assert_eq!(s.training.cost_gain_ramp, None);
+            let mut same = s.clone();
+            same.problem.cost_gain = b.problem.cost_gain;
+            same.problem.cost_blend = b.problem.cost_blend;
+            same.training.cost_gain_ramp = b.training.cost_gain_ramp;
+            assert_eq!(same, b, "{name}");
+            assert_eq!(s.surrogate().objective, TrainingObjective::Surrogate);
+            let m = Config::preset(Preset::MinTime, name);
+            assert_eq!(m.problem.objective, TrainingObjective::MinimumTime);
+            assert_eq!(m.sampling.near_target_speed, None);
+            let mut same = m.clone();
+            same.problem.objective = TrainingObjective::Surrogate;
+            same.sampling.near_target_speed = s.sampling.near_target_speed;
+            assert_eq!(same, s, "{name}");
+            let problem = m.surrogate();
+            assert_eq!(problem.objective, TrainingObjective::MinimumTime);
+            assert_eq!(problem.radius, m.problem.target_radius);
+            let text = m.to_toml();
+            assert!(text.contains("objective = \"minimum_time\""), "{text}");
+            assert_eq!(Config::from_toml(&text, Path::new("m")).unwrap(), m);
+            // The surrogate's TOML names no objective (old models' metadata unchanged).
+            assert!(!s.to_toml().contains("objective"));
+        }
+        for p in Preset::ALL {
+            assert_eq!(Preset::named(p.as_str()), Some(p), "{}", p.as_str());
+        }
+        assert_eq!(Preset::named("min_time"), None);
+    }
+
     /// The command line's settings win over the file's, and a value the checks refuse names
     /// the file and the field.
     #[test]
@@ -991,6 +1029,11 @@ mod tests {
             ("[network]\nwidth = 4096\n", "network.width", "1024"),
             ("[network]\nlayers = 64\n", "network.layers", "16"),
             ("[training]\nsteps = 0\n", "training.steps", "at least 1"),
+            (
+                "[training]\ntime_curriculum = 0\n",
+                "training.time_curriculum",
+                "at least 1",
+            ),
             ("[sampling]\ntime = [-1.0, 5.0]\n", "sampling.time", "cover"),
             ("[sampling]\ntime = [1.0, 10.0]\n", "sampling.time", "cover"),
             (

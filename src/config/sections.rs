@@ -348,6 +348,15 @@ pub struct TrainingConfig {
     /// from scratch; starting from the smooth one lets the network follow it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cost_gain_ramp: Option<GainRamp>,
+    /// A curriculum in time (steps): the interior points of step `k` are drawn at times in
+    /// `[t_k, t_max]` with `t_k = t_max - (t_max - t_min) min(k + 1, steps) / steps`, the window
+    /// opening backwards from the horizon over the first `steps` steps (absent: the whole
+    /// `sampling.time` from the first step). The value is learnt first where the terminal
+    /// condition and the boundary fix it, then carried back in time (as DeepReach does for
+    /// reachability); for a value whose running cost says little by itself, such as the
+    /// minimum time.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_curriculum: Option<u64>,
 }
 
 /// A geometric ramp of the running cost's gain (see [`TrainingConfig::cost_gain_ramp`]).
@@ -374,6 +383,7 @@ impl Default for TrainingConfig {
             precision: Precision::F32,
             checkpoint_every: 1000,
             cost_gain_ramp: None,
+            time_curriculum: None,
         }
     }
 }
@@ -617,6 +627,13 @@ impl TrainingConfig {
                 d > 0.0 && d < 1.0,
                 "training.average_decay",
                 format!("must be in (0, 1), got {d}"),
+            )?;
+        }
+        if let Some(n) = t.time_curriculum {
+            ensure(
+                n >= 1,
+                "training.time_curriculum",
+                "must be at least 1 step (or leave time_curriculum out for the whole time box)",
             )?;
         }
         if let Some(r) = t.cost_gain_ramp {

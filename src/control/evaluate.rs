@@ -297,7 +297,7 @@ pub struct EvaluationRun {
 /// ([`crate::model::scales::Scales`]) and `d` the distance to the target, whatever cost the
 /// network was trained on (so results stay comparable with the paper's tables, where `L = 1 m`,
 /// `d_th = 0.5 m`), on the problem's dynamics, obstacles and time grid.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Protocol {
     /// Vehicle and disturbance.
     pub dynamics: Dynamics,
@@ -746,7 +746,10 @@ pub fn per_state_csv(initial: &[State], evaluation: &Evaluation) -> String {
     if optimum.is_some() {
         out.push_str(",J_surrogate_optimal,T_reach_optimal");
     }
-    let certificates = evaluation.certificates.as_ref().filter(|_| optimum.is_some());
+    let certificates = evaluation
+        .certificates
+        .as_ref()
+        .filter(|_| optimum.is_some());
     if certificates.is_some() {
         out.push_str(",optimum_gradient_norm,optimum_starts,optimum_starts_agreeing,optimum_spread,optimum_closest_one_step_sooner");
     }

@@ -991,8 +991,86 @@ mod tests {
                     "kf {kf} {s:?}: {} vs closed form {want}",
                     o[0].reach_time
                 );
+                // One step sooner no start came within the radius.
+                let closest = o[0].certificate.closest_one_step_sooner.unwrap();
+                assert!((0.5..0.6).contains(&closest), "{closest}");
+                let c = o[0].certificate;
+                assert!(c.starts >= 1 && c.agreeing >= 1 && c.agreeing <= c.starts);
+                assert!(c.spread >= 0.0 && c.gradient_norm.is_finite());
             }
         }
+    }
+
+    /// `minimise` returns the best point it evaluated (never worse than its start, its cost
+    /// that of its controls), more iterations never end worse, and with the default budget it
+    /// ends at a stationary point; blocks give piecewise-constant controls no better than the
+    /// full problem's optimum.
+    #[test]
+    fn minimise_keeps_its_best_point_and_ends_stationary() {
+        let protocol = Protocol::paper(Dynamics::new(Disturbance::preset(DisturbanceName::Swirl)));
+        let grid = protocol.grid;
+        let p = ControlProblem {
+            dynamics: protocol.dynamics.clone(),
+            initial: [6.0, 2.0, -1.0, 1.5],
+            t0: 1e-10,
+            dt: 0.01,
+            target: [0.0, 0.0],
+            objective: Objective::Surrogate {
+                weights: simpson_weights(&grid.nodes()),
+                cost: protocol.cost,
+            },
+            barrier: Barrier::default(),
+        };
+        // Towards the target's side, a poor start.
+        let start = vec![std::f64::consts::PI; 1000];
+        let j0 = p.cost_and_gradient(&start).0;
+        let short = p.minimise(&start, 5, None);
+        assert!(short.cost < j0 - 0.1, "{} vs {j0}", short.cost);
+        assert_eq!(short.cost, p.cost_and_gradient(&short.controls).0);
+        let long = p.minimise(&start, OptimiserSettings::default().surrogate_iters, None);
+        assert!(long.cost <= short.cost);
+        assert_eq!(long.cost, p.cost_and_gradient(&long.controls).0);
+        // From J = 10.00 (driving away) to 4.36; the gradient's norm from 3.2e-2 after five
+        // iterations to 9.1e-3.
+        assert!(long.cost < 4.5, "{}", long.cost);
+        assert!(long.gradient_norm < 0.5 * norm(&p.cost_and_gradient(&short.controls).1));
+        assert!(long.gradient_norm < 2e-2, "{}", long.gradient_norm);
+        let blocks = p.minimise_blocks(&start, 25, 500, None);
+        assert!(
+            blocks
+                .controls
+                .chunks(25)
+                .all(|c| c.iter().all(|u| *u == c[0]))
+        );
+        assert!(blocks.cost >= long.cost - 1e-9);
+        assert!(blocks.cost < j0);
+        // A target stops it as soon as it is met.
+        let met = p.minimise(&start, 3000, Some(j0 - 0.05));
+        assert!(met.cost <= j0 - 0.05 && met.cost > long.cost);
+    }
+
+    /// The certificate's summary counts agreeing states, the largest spread, the median and
+    /// the largest gradient norm, and the states whose minimum time was checked.
+    #[test]
+    fn certificate_summary_counts_by_hand() {
+        let c = |agreeing, spread, gradient_norm, closest| Certificate {
+            gradient_norm,
+            starts: 3,
+            agreeing,
+            spread,
+            closest_one_step_sooner: closest,
+        };
+        let s = Certificate::summary(&[
+            c(3, 0.001, 1e-3, Some(0.52)),
+            c(2, 0.02, 4e-3, None),
+            c(3, 0.0, 2e-3, Some(0.6)),
+        ]);
+        assert!(
+            s.contains("on 2 of 3 states (largest spread 0.0200)"),
+            "{s}"
+        );
+        assert!(s.contains("median 2.0e-3, largest 4.0e-3"), "{s}");
+        assert!(s.contains("on 2 of 3 states (the others"), "{s}");
     }
 
     #[test]

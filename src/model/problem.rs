@@ -256,6 +256,30 @@ mod tests {
         assert!((c.at(&[4.0, 6.0, 0.0, 0.0], [1.0, 2.0]) - 0.999_753_210_848_027_3).abs() < 1e-14);
     }
 
+    /// The minimum-time objective: running cost 1 everywhere (1 s per second), the open
+    /// disc `d < r` around the target its boundary; the surrogate has no boundary.
+    #[test]
+    fn minimum_time_objective_costs_one_and_bounds_at_the_disc() {
+        let mut p = SurrogateProblem::new(Dynamics::new(Disturbance::None));
+        p.target = [1.0, 2.0];
+        let near = [1.5, 2.0, 2.0, 0.0]; // d = 0.5 exactly: not inside
+        let inside = [1.49, 2.0, 2.0, 0.0];
+        let far = [4.0, 6.0, 0.0, 0.0]; // d = 5
+        assert!(!p.on_target_boundary(&inside));
+        assert!((p.objective_cost(&far) - 0.999_753_210_848_027_3).abs() < 1e-14);
+        p.objective = TrainingObjective::MinimumTime;
+        for s in [near, inside, far] {
+            assert_eq!(p.objective_cost(&s), 1.0);
+            assert_eq!(p.running_cost(&s), 1.0);
+            assert_eq!(p.residual_coefficients(&s, 3.0).1, 1.0);
+        }
+        assert!(p.on_target_boundary(&inside));
+        assert!(!p.on_target_boundary(&near));
+        assert!(!p.on_target_boundary(&far));
+        p.radius = 0.6;
+        assert!(p.on_target_boundary(&near));
+    }
+
     #[test]
     fn blended_cost_and_its_slope() {
         let c = RunningCost {

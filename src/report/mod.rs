@@ -95,8 +95,9 @@ pub fn problem_initial_states(config: &Config, n: usize, seed: u64) -> Result<Ve
 struct Entry {
     name: DisturbanceName,
     evaluation: Evaluation,
-    /// The authors' network on the same states (when ours were trained here).
-    authors: Option<Evaluation>,
+    /// Other networks on the same states against the same optimum (when ours were trained
+    /// here): the authors', and the shipped networks of the other presets; with their labels.
+    beside: Vec<(String, Evaluation)>,
     /// Mean reach time of the surrogate-optimal trajectories (with the optimum).
     surrogate_reach: Option<f64>,
     train_seconds: Option<f64>,
@@ -203,18 +204,29 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             .map_or_else(|| Protocol::paper(dynamics.clone()), Protocol::of);
         let mut run = evaluate(&states, &protocol, &policy);
         let eval_seconds = te.elapsed().as_secs_f64();
-        // Beside networks trained here: the authors' network for the same field, when the
-        // reference directory has it, on the same states.
-        let authors_policy = match &opts.authors {
-            Some(_) => None,
-            None => crate::reference::authors_network(name)
-                .transpose()?
-                .map(|net| DgmPolicy::new(net, "authors' DGM")),
-        };
-        let authors_run = authors_policy
-            .as_ref()
-            .map(|a| evaluate(&states, &protocol, a));
-        let mut authors = authors_run.as_ref().map(|r| r.evaluation.clone());
+        // Beside networks trained here: the authors' network for the same field and, for the
+        // same problem, the shipped networks of the other presets, on the same states.
+        let mut beside_policies = Vec::new();
+        if opts.authors.is_none() {
+            if let Some(net) = crate::reference::authors_network(name).transpose()? {
+                beside_policies.push(DgmPolicy::new(net, "authors' DGM"));
+            }
+            for n in crate::shipped::networks(name)? {
+                // Only on the problem it was trained for (a --config may change it).
+                if n.preset != opts.preset && Protocol::of(&n.config) == protocol {
+                    let label = format!("shipped {}", n.preset.as_str());
+                    beside_policies.push(DgmPolicy::trained(n.net, label, &n.config));
+                }
+            }
+        }
+        let beside_runs: Vec<_> = beside_policies
+            .iter()
+            .map(|p| evaluate(&states, &protocol, p))
+            .collect();
+        let mut beside: Vec<(String, Evaluation)> = (beside_policies.iter())
+            .zip(&beside_runs)
+            .map(|(p, r)| (p.label.clone(), r.evaluation.clone()))
+            .collect();
         let to = Instant::now();
         let mut optimal_trajectories = Vec::new();
         let mut optimal_seconds = None;
@@ -224,7 +236,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                 eprintln!("optimum for {name}");
             }
             let more: Vec<&[crate::control::simulate::Trajectory]> =
-                authors_run.iter().map(|r| &r.policy[..]).collect();
+                beside_runs.iter().map(|r| &r.policy[..]).collect();
             let (ev, per_state) =
                 crate::control::optimal::add_optimum(&run, &states, &protocol, &more, !opts.quiet);
             let n = per_state.len().max(1) as f64;
@@ -235,17 +247,15 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                     .sum::<f64>()
                     / n,
             );
-            if let Some(a) = authors.take() {
-                authors = Some(Evaluation {
-                    collisions: a.collisions.clone(),
-                    surrogate: a
-                        .surrogate
+            for (_, b) in beside.iter_mut() {
+                *b = Evaluation {
+                    collisions: b.collisions.clone(),
+                    surrogate: (b.surrogate.clone())
                         .with_optimal(ev.surrogate.J_optimal.clone().unwrap_or_default()),
-                    original: a
-                        .original
+                    original: (b.original.clone())
                         .with_optimal(ev.original.J_optimal.clone().unwrap_or_default()),
                     certificates: None,
-                });
+                };
             }
             run.evaluation = ev;
             optimal_trajectories =
@@ -295,7 +305,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         entries.push(Entry {
             name,
             evaluation: run.evaluation,
-            authors,
+            beside,
             surrogate_reach,
             train_seconds,
             eval_seconds,
@@ -322,45 +332,68 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
     Ok(report)
 }
 
-/// Ours, the authors' networks, the baseline and the optimum side by side (both problems).
-fn write_beside_authors(r: &mut String, entries: &[Entry]) {
-    if !entries.iter().any(|e| e.authors.is_some()) {
+/// Ours, the other networks (the authors', the other presets' shipped ones), the baseline and
+/// the optimum side by side (both problems).
+fn write_beside_others(r: &mut String, entries: &[Entry], preset: Preset) {
+    if entries.iter().all(|e| e.beside.is_empty()) {
         return;
     }
     let _ = writeln!(
         r,
-        "\n## Ours beside the authors' networks and the optimum (same states, same protocol)\n"
+        "\n## Beside the other networks and the optimum (same states, same protocol)\n"
     );
     let _ = writeln!(
         r,
-        "| Disturbance | problem | mean J ours | mean J authors | mean J baseline | mean J optimal | ours above optimal | authors above optimal | gap closed, ours | gap closed, authors |\n|---|---|---|---|---|---|---|---|---|---|"
+        "| Disturbance | problem | network | mean J | above optimal | gap closed |\n|---|---|---|---|---|---|"
     );
     let pct = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.1}%", 100.0 * v));
+    let ours = format!("ours ({})", preset.as_str());
     for e in entries {
-        let Some(a) = &e.authors else { continue };
-        for (label, ours, theirs) in [
-            ("surrogate", &e.evaluation.surrogate, &a.surrogate),
-            ("reach time", &e.evaluation.original, &a.original),
+        if e.beside.is_empty() {
+            continue;
+        }
+        for (label, part) in [
+            (
+                "surrogate",
+                (|v: &Evaluation| &v.surrogate) as fn(&Evaluation) -> &_,
+            ),
+            ("reach time", |v: &Evaluation| &v.original),
         ] {
+            let mine = part(&e.evaluation);
+            let rows = std::iter::once((ours.as_str(), mine))
+                .chain(e.beside.iter().map(|(n, v)| (n.as_str(), part(v))));
+            for (network, c) in rows {
+                let _ = writeln!(
+                    r,
+                    "| {} | {label} | {network} | {:.3} | {} | {} |",
+                    e.name,
+                    c.mean_J_dgm,
+                    pct(c.relative_gap_dgm),
+                    pct(c.gap_closed_dgm),
+                );
+            }
+            let above = mine
+                .mean_J_optimal
+                .map(|o| (mine.mean_J_baseline - o) / o.abs().max(1e-12));
             let _ = writeln!(
                 r,
-                "| {} | {label} | {:.3} | {:.3} | {:.3} | {} | {} | {} | {} | {} |",
+                "| {} | {label} | baseline | {:.3} | {} | 0.0% |",
                 e.name,
-                ours.mean_J_dgm,
-                theirs.mean_J_dgm,
-                ours.mean_J_baseline,
-                ours.mean_J_optimal
-                    .map_or("-".to_string(), |v| format!("{v:.3}")),
-                pct(ours.relative_gap_dgm),
-                pct(theirs.relative_gap_dgm),
-                pct(ours.gap_closed_dgm),
-                pct(theirs.gap_closed_dgm),
+                mine.mean_J_baseline,
+                pct(above),
             );
+            if let Some(o) = mine.mean_J_optimal {
+                let _ = writeln!(
+                    r,
+                    "| {} | {label} | optimum | {o:.3} | 0.0% | 100.0% |",
+                    e.name
+                );
+            }
         }
     }
     let _ = writeln!(
         r,
-        "\nThe authors' networks are those of the reference directory; the optimum used both networks' closed-loop controls as warm starts. \"gap closed\": the share of the baseline's mean-cost gap to the optimum that the network closes."
+        "\nThe authors' networks are those of the reference directory, the shipped ones those of `models/` (compiled in); the optimum used every network's closed-loop controls as warm starts. \"above optimal\": the mean cost's excess over the optimum's, relative to it; \"gap closed\": the share of the baseline's mean-cost gap to the optimum that the network closes."
     );
 }
 
@@ -562,7 +595,7 @@ fn write_report(
             "\nThe optimum is computed per state by direct optimisation over all 1000 controls (exact adjoint gradients, L-BFGS, starts from the DGM, baseline and straight-line controls): `auv-dgm optimal`."
         );
     }
-    write_beside_authors(&mut r, entries);
+    write_beside_others(&mut r, entries, opts.preset);
     let _ = writeln!(r, "\n## Timings\n");
     let _ = writeln!(
         r,

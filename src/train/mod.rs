@@ -211,6 +211,12 @@ impl<T: Real> Trainer<T> {
                 // The gain of the batch's first step (a continuation, when configured).
                 sampler.problem.cost.gain =
                     schedule::cost_gain(&self.config.training, b * every, final_gain);
+                // The time window of the batch's first step (a curriculum, when configured).
+                sampler.config.time[0] = schedule::earliest_time(
+                    &self.config.training,
+                    b * every,
+                    self.config.sampling.time,
+                );
                 let (ib, tb) = sampler.batch::<T>(b, pool.as_ref().map(|p| &p.1[..]));
                 current = Some((b, ib, tb));
             }

@@ -140,8 +140,14 @@ impl Sampler {
                 } else if i < near + focus + on_policy {
                     let pool = pool.expect("on_policy > 0 only with a pool");
                     let p = pool[rng.gen_range(0..pool.len())];
+                    // Before the time window of a curriculum: the same state at a time in it.
+                    let t = if p[0] < c.time[0] {
+                        t
+                    } else {
+                        p[0] + rng.gen_range(-j[0]..j[0])
+                    };
                     return [
-                        p[0] + rng.gen_range(-j[0]..j[0]),
+                        t,
                         p[1] + rng.gen_range(-j[1]..j[1]),
                         p[2] + rng.gen_range(-j[1]..j[1]),
                         p[3] + rng.gen_range(-j[2]..j[2]),
@@ -439,6 +445,46 @@ mod tests {
         assert!((half - 0.25).abs() < 0.06, "{half}");
     }
 
+    /// For the minimum-time value the points drawn in the target disc leave the interior
+    /// batch for the boundary batch, at their own times, with the value 0; the surrogate
+    /// keeps them in the interior.
+    #[test]
+    fn minimum_time_points_in_the_disc_are_boundary_points() {
+        let mut cfg = Config::preset(Preset::MinTime, DisturbanceName::Swirl);
+        cfg.sampling.interior_points = 2_000;
+        cfg.sampling.terminal_points = 300;
+        cfg.sampling.near_target_fraction = 0.5;
+        cfg.sampling.near_target_radius = 1.0;
+        let s = Sampler {
+            seed: 4,
+            ..Sampler::of(&cfg)
+        };
+        let inside = |p: &Point| p[1].hypot(p[2]) < 0.5;
+        let (a, b) = s.points(0, None);
+        assert!(!a.iter().any(inside));
+        let moved: Vec<&Point> = b[300..].iter().collect();
+        // A quarter of the 1,000 near-target points (radius 0.5 of 1), and a few of the box's.
+        assert!((200..=300).contains(&moved.len()), "{}", moved.len());
+        assert_eq!(a.len() + moved.len(), 2_000);
+        assert!(moved.iter().all(|p| inside(p)));
+        assert!(
+            moved.iter().any(|p| p[0] < 5.0),
+            "at their own times, not the horizon"
+        );
+        let (ib, tb) = s.batch::<f64>(0, None);
+        assert_eq!(ib.c.len(), a.len());
+        assert_eq!(tb.target.len(), b.len());
+        assert!(tb.target.iter().all(|v| *v == 0.0));
+        // The same running cost (1, in the network's units) at every interior point.
+        assert!(ib.c[0] > 0.0 && ib.c.iter().all(|c| *c == ib.c[0]));
+        let mut sur = s.clone();
+        sur.problem.objective = TrainingObjective::Surrogate;
+        let (a2, b2) = sur.points(0, None);
+        assert_eq!(a2.len(), 2_000);
+        assert_eq!(b2.len(), 300);
+        assert_eq!(a2.iter().filter(|p| inside(p)).count(), moved.len());
+    }
+
     #[test]
     fn focus_share_lands_in_the_focus_square() {
         let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
@@ -524,6 +570,20 @@ mod tests {
         assert!(a[300..].iter().filter(|p| near(p)).count() < 50);
         let (b, _) = s.points(0, None);
         assert!(b[100..300].iter().filter(|p| near(p)).count() < 20);
+        // A curriculum's window [6, 10]: every interior point in it, the on-policy ones still
+        // at states of the trajectories (those before the window moved in time only).
+        let mut late = s.clone();
+        late.config.time[0] = 6.0;
+        let (w, _) = late.points(0, Some(&pool));
+        assert!(w.iter().all(|p| (6.0 - j[0]..=10.0 + j[0]).contains(&p[0])));
+        let state_near = |p: &Point| {
+            pool.iter().any(|q| {
+                (1..3).all(|k| (p[k] - q[k]).abs() <= j[1])
+                    && (3..5).all(|k| (p[k] - q[k]).abs() <= j[2])
+            })
+        };
+        assert!(w[100..300].iter().all(state_near));
+        assert!(w[100..300].iter().any(|p| !near(p)), "some moved in time");
     }
 
     /// With obstacles, the first `obstacle_fraction` of the box's points lie within the band of

@@ -30,6 +30,16 @@ pub fn cost_gain(training: &TrainingConfig, k: u64, target: f64) -> f64 {
     }
 }
 
+/// The earliest time of the interior points of step `k` (0-based) for the time box
+/// `[t_min, t_max]`: with a curriculum of `n` steps, `t_max - (t_max - t_min) min(k + 1, n) / n`
+/// (the window opens backwards from `t_max`, never empty); `t_min` otherwise.
+pub fn earliest_time(training: &TrainingConfig, k: u64, [t_min, t_max]: [f64; 2]) -> f64 {
+    match training.time_curriculum {
+        Some(n) if n > 0 && k + 1 < n => t_max - (t_max - t_min) * (k + 1) as f64 / n as f64,
+        _ => t_min,
+    }
+}
+
 /// Whether a run of `shorter` that has done `done` steps is also the first `done` steps of a
 /// run of `longer`: the same optimiser, precision and gain ramp and the same learning rate at
 /// every step so far, with at least as many steps in all (only the schedule ahead and the
@@ -40,7 +50,8 @@ pub fn is_prefix(shorter: &TrainingConfig, longer: &TrainingConfig, done: u64) -
         && shorter.epsilon == longer.epsilon
         && shorter.average_decay == longer.average_decay
         && shorter.precision == longer.precision
-        && shorter.cost_gain_ramp == longer.cost_gain_ramp;
+        && shorter.cost_gain_ramp == longer.cost_gain_ramp
+        && shorter.time_curriculum == longer.time_curriculum;
     same_optimiser
         && done <= shorter.steps
         && done <= longer.steps
@@ -53,6 +64,23 @@ mod tests {
     use crate::config::GainRamp;
 
     /// The ramp's gains against values worked out by hand: `2 (8 / 2)^(k / 4)`.
+    /// The window by hand: `[-1, 10]` over 4 steps opens to 7.25, 4.5, 1.75, then -1.
+    #[test]
+    fn time_curriculum_opens_backwards_then_holds() {
+        let mut t = TrainingConfig {
+            time_curriculum: Some(4),
+            ..TrainingConfig::default()
+        };
+        let at: Vec<f64> = (0..7).map(|k| earliest_time(&t, k, [-1.0, 10.0])).collect();
+        assert_eq!(at, [7.25, 4.5, 1.75, -1.0, -1.0, -1.0, -1.0]);
+        t.time_curriculum = None;
+        assert_eq!(earliest_time(&t, 0, [-1.0, 10.0]), -1.0);
+        let mut other = t.clone();
+        other.time_curriculum = Some(4);
+        assert!(!is_prefix(&t, &other, 1));
+        assert!(is_prefix(&other, &other, 1));
+    }
+
     #[test]
     fn cost_gain_ramp_is_geometric_then_held() {
         let mut t = TrainingConfig {

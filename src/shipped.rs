@@ -1,0 +1,94 @@
+//! The networks shipped in `models/` (`{preset}_{field}.safetensors`), compiled in: what
+//! `reproduce` sets beside the networks it trains, so that every preset's report shows the
+//! other presets' networks on the same states against the same optimum.
+
+use crate::Result;
+use crate::config::{Config, Preset};
+use crate::model::disturbance::DisturbanceName;
+use crate::net::DgmNet;
+use std::path::PathBuf;
+
+/// The shipped files, by preset and field.
+const FILES: &[(Preset, DisturbanceName, &[u8])] = &[
+    (
+        Preset::Best,
+        DisturbanceName::Swirl,
+        include_bytes!("../models/best_swirl.safetensors"),
+    ),
+    (
+        Preset::Best,
+        DisturbanceName::Current,
+        include_bytes!("../models/best_current.safetensors"),
+    ),
+    (
+        Preset::Best,
+        DisturbanceName::Constant,
+        include_bytes!("../models/best_constant.safetensors"),
+    ),
+];
+
+/// A shipped network with the configuration it was trained with (from its metadata).
+#[derive(Debug, Clone)]
+pub struct ShippedNetwork {
+    /// The recipe it was trained with.
+    pub preset: Preset,
+    /// Its field.
+    pub field: DisturbanceName,
+    /// The network.
+    pub net: DgmNet<f64>,
+    /// Its training configuration.
+    pub config: Config,
+}
+
+/// The shipped networks for `field`, in the order of [`Preset::ALL`].
+pub fn networks(field: DisturbanceName) -> Result<Vec<ShippedNetwork>> {
+    let mut out = Vec::new();
+    for preset in Preset::ALL {
+        for (p, f, bytes) in FILES {
+            if *p != preset || *f != field {
+                continue;
+            }
+            let origin = PathBuf::from(format!("models/{}_{field}.safetensors", p.as_str()));
+            let loaded = crate::train::checkpoint::load_bytes(bytes, &origin)?;
+            let config = loaded.info.config.ok_or_else(|| {
+                crate::Error::checkpoint(&origin, "a shipped model carries its configuration")
+            })?;
+            out.push(ShippedNetwork {
+                preset,
+                field,
+                net: loaded.net,
+                config,
+            });
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every compiled-in file is the one in `models/`, carries its preset's recipe for its
+    /// field, and every paper field has a `best` network.
+    #[test]
+    fn compiled_in_files_are_the_folder_and_their_recipes() {
+        for field in [
+            DisturbanceName::Swirl,
+            DisturbanceName::Current,
+            DisturbanceName::Constant,
+        ] {
+            let nets = networks(field).unwrap();
+            assert!(nets.iter().any(|n| n.preset == Preset::Best), "{field}");
+            for n in &nets {
+                let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join(format!("models/{}_{field}.safetensors", n.preset.as_str()));
+                let on_disk = crate::train::checkpoint::load(&path).unwrap();
+                assert_eq!(on_disk.net.params, n.net.params);
+                let mut want = Config::preset(n.preset, field);
+                want.seed = n.config.seed;
+                assert_eq!(n.config, want, "{}_{field}", n.preset.as_str());
+            }
+        }
+        assert!(networks(DisturbanceName::None).unwrap().is_empty());
+    }
+}
