@@ -25,6 +25,21 @@ const FILES: &[(Preset, DisturbanceName, &[u8])] = &[
         DisturbanceName::Constant,
         include_bytes!("../models/best_constant.safetensors"),
     ),
+    (
+        Preset::Surrogate,
+        DisturbanceName::Swirl,
+        include_bytes!("../models/surrogate_swirl.safetensors"),
+    ),
+    (
+        Preset::Surrogate,
+        DisturbanceName::Current,
+        include_bytes!("../models/surrogate_current.safetensors"),
+    ),
+    (
+        Preset::Surrogate,
+        DisturbanceName::Constant,
+        include_bytes!("../models/surrogate_constant.safetensors"),
+    ),
 ];
 
 /// A shipped network with the configuration it was trained with (from its metadata).
@@ -79,6 +94,10 @@ mod tests {
         ] {
             let nets = networks(field).unwrap();
             assert!(nets.iter().any(|n| n.preset == Preset::Best), "{field}");
+            assert!(
+                nets.iter().any(|n| n.preset == Preset::Surrogate),
+                "{field}"
+            );
             for n in &nets {
                 let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
                     .join(format!("models/{}_{field}.safetensors", n.preset.as_str()));

@@ -1,7 +1,7 @@
-//! The pretrained models shipped in `models/` (issue #6.4): each loads, carries the `best`
-//! recipe, its seed and its training time in its metadata, and beats the baseline in closed loop
-//! on initial states it was never scored on during development (drawn here with a seed of its
-//! own).
+//! The pretrained models shipped in `models/` (issues #6.4 and #20.2): each loads, carries
+//! its preset's recipe (`best` or `surrogate`), its seed and its training time in its
+//! metadata, and beats the baseline in closed loop on initial states it was never scored on
+//! during development (drawn here with a seed of its own).
 
 use auv_dgm::config::{Config, Preset};
 use auv_dgm::control::evaluate::{Protocol, evaluate};
@@ -12,20 +12,23 @@ use auv_dgm::train::checkpoint;
 use std::path::Path;
 
 #[test]
-fn shipped_best_models_carry_their_recipe_and_beat_the_baseline() {
+fn shipped_models_carry_their_recipe_and_beat_the_baseline() {
     // 40 states drawn as the paper does, with a seed used nowhere else.
     let states = paper_initial_states(40, 4242);
-    for name in DisturbanceName::PAPER {
+    for (preset, name) in [Preset::Best, Preset::Surrogate]
+        .into_iter()
+        .flat_map(|p| DisturbanceName::PAPER.map(|n| (p, n)))
+    {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("models")
-            .join(format!("best_{name}.safetensors"));
+            .join(format!("{}_{name}.safetensors", preset.as_str()));
         let loaded = checkpoint::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let config = loaded
             .info
             .config
             .expect("our models carry their configuration");
-        // The recipe is exactly the `best` preset for this field, seed 0.
-        assert_eq!(config, Config::preset(Preset::Best, name), "{name}");
+        // The recipe is exactly the preset for this field, seed 0.
+        assert_eq!(config, Config::preset(preset, name), "{name}");
         assert_eq!(loaded.info.step, config.training.steps);
         assert!(loaded.info.seconds > 60.0, "training time recorded");
         assert!(loaded.adam.is_none(), "a model, not a training checkpoint");
@@ -33,8 +36,12 @@ fn shipped_best_models_carry_their_recipe_and_beat_the_baseline() {
         let run = evaluate(&states, &protocol, &DgmPolicy::new(loaded.net, "best"));
         let (s, o) = (&run.evaluation.surrogate, &run.evaluation.original);
         eprintln!(
-            "{name}: surrogate e {:+.3} (proportion {:.2}), reach time e {:+.3} s ({:.2})",
-            s.e, s.improvement_proportion, o.e, o.improvement_proportion
+            "{} {name}: surrogate e {:+.3} (proportion {:.2}), reach time e {:+.3} s ({:.2})",
+            preset.as_str(),
+            s.e,
+            s.improvement_proportion,
+            o.e,
+            o.improvement_proportion
         );
         assert!(
             s.e < 0.0 && s.improvement_proportion >= 0.7,

@@ -105,7 +105,8 @@ pub enum Preset {
     /// of the interior points on the network's own closed-loop trajectories, 10% in the 2 m
     /// disc around the target with the box's velocities), the network trained to be the time
     /// to reach the target disc ([`TrainingObjective::MinimumTime`]) rather than a surrogate
-    /// cost-to-go (see `docs/recipes.md`, M).
+    /// cost-to-go. An experiment: its networks do not yet beat the baseline (see
+    /// `docs/recipes.md`, M).
     MinTime,
     /// The surrogate recipe: the `best` recipe's sampling and schedule on the authors' own
     /// cost `tanh(d - 0.5)` (no sharper gain, no blend), for the surrogate optimum itself

@@ -75,7 +75,7 @@ mod tests {
         assert_eq!(at, [7.25, 4.5, 1.75, -1.0, -1.0, -1.0, -1.0]);
         t.time_curriculum = None;
         assert_eq!(earliest_time(&t, 0, [-1.0, 10.0]), -1.0);
-        let mut other = t.clone();
+        let mut other = t;
         other.time_curriculum = Some(4);
         assert!(!is_prefix(&t, &other, 1));
         assert!(is_prefix(&other, &other, 1));
