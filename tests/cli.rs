@@ -339,6 +339,8 @@ fn reproduce_with_authors_and_with_tiny_training() {
         "--out",
         &s(&d.join("authors")),
         "--quiet",
+        // The optimum of 300 states would take most of CI's budget; the tiny run below has it.
+        "--no-optimal",
     ]));
     assert!(out.contains("report.md"));
     let report = std::fs::read_to_string(d.join("authors/report.md")).unwrap();
