@@ -8,7 +8,7 @@ use crate::model::disturbance::DisturbanceName;
 use crate::net::DgmNet;
 use std::path::PathBuf;
 
-/// The shipped files, by preset and field.
+/// The shipped files, by preset (in the order of [`Preset::ALL`]) and field.
 const FILES: &[(Preset, DisturbanceName, &[u8])] = &[
     (
         Preset::Best,
@@ -57,26 +57,21 @@ pub struct ShippedNetwork {
 
 /// The shipped networks for `field`, in the order of [`Preset::ALL`].
 pub fn networks(field: DisturbanceName) -> Result<Vec<ShippedNetwork>> {
-    let mut out = Vec::new();
-    for preset in Preset::ALL {
-        for (p, f, bytes) in FILES {
-            if *p != preset || *f != field {
-                continue;
-            }
-            let origin = PathBuf::from(format!("models/{}_{field}.safetensors", p.as_str()));
+    (FILES.iter().filter(|(_, f, _)| *f == field))
+        .map(|&(preset, field, bytes)| {
+            let origin = PathBuf::from(format!("models/{}_{field}.safetensors", preset.as_str()));
             let loaded = crate::train::checkpoint::load_bytes(bytes, &origin)?;
             let config = loaded.info.config.ok_or_else(|| {
                 crate::Error::checkpoint(&origin, "a shipped model carries its configuration")
             })?;
-            out.push(ShippedNetwork {
+            Ok(ShippedNetwork {
                 preset,
                 field,
                 net: loaded.net,
                 config,
-            });
-        }
-    }
-    Ok(out)
+            })
+        })
+        .collect()
 }
 
 #[cfg(test)]

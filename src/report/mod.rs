@@ -248,14 +248,10 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                     / n,
             );
             for (_, b) in beside.iter_mut() {
-                *b = Evaluation {
-                    collisions: b.collisions.clone(),
-                    surrogate: (b.surrogate.clone())
-                        .with_optimal(ev.surrogate.J_optimal.clone().unwrap_or_default()),
-                    original: (b.original.clone())
-                        .with_optimal(ev.original.J_optimal.clone().unwrap_or_default()),
-                    certificates: None,
-                };
+                b.surrogate = (b.surrogate.clone())
+                    .with_optimal(ev.surrogate.J_optimal.clone().unwrap_or_default());
+                b.original = (b.original.clone())
+                    .with_optimal(ev.original.J_optimal.clone().unwrap_or_default());
             }
             run.evaluation = ev;
             optimal_trajectories =

@@ -559,13 +559,13 @@ mod tests {
         };
         let (a, _) = s.points(0, Some(&pool));
         let j = TRAJECTORY_JITTER;
-        let near = |p: &Point| {
-            pool.iter().any(|q| {
-                (p[0] - q[0]).abs() <= j[0]
-                    && (1..3).all(|k| (p[k] - q[k]).abs() <= j[1])
-                    && (3..5).all(|k| (p[k] - q[k]).abs() <= j[2])
-            })
+        // Within the jitter of a trajectory point, in state only or in time and state.
+        let close = |p: &Point, q: &Point, time: bool| {
+            (!time || (p[0] - q[0]).abs() <= j[0])
+                && (1..3).all(|k| (p[k] - q[k]).abs() <= j[1])
+                && (3..5).all(|k| (p[k] - q[k]).abs() <= j[2])
         };
+        let near = |p: &Point| pool.iter().any(|q| close(p, q, true));
         assert!(a[100..300].iter().all(near));
         assert!(a[300..].iter().filter(|p| near(p)).count() < 50);
         let (b, _) = s.points(0, None);
@@ -576,12 +576,7 @@ mod tests {
         late.config.time[0] = 6.0;
         let (w, _) = late.points(0, Some(&pool));
         assert!(w.iter().all(|p| (6.0 - j[0]..=10.0 + j[0]).contains(&p[0])));
-        let state_near = |p: &Point| {
-            pool.iter().any(|q| {
-                (1..3).all(|k| (p[k] - q[k]).abs() <= j[1])
-                    && (3..5).all(|k| (p[k] - q[k]).abs() <= j[2])
-            })
-        };
+        let state_near = |p: &Point| pool.iter().any(|q| close(p, q, false));
         assert!(w[100..300].iter().all(state_near));
         assert!(w[100..300].iter().any(|p| !near(p)), "some moved in time");
     }

@@ -63,7 +63,6 @@ mod tests {
     use super::*;
     use crate::config::GainRamp;
 
-    /// The ramp's gains against values worked out by hand: `2 (8 / 2)^(k / 4)`.
     /// The window by hand: `[-1, 10]` over 4 steps opens to 7.25, 4.5, 1.75, then -1.
     #[test]
     fn time_curriculum_opens_backwards_then_holds() {
@@ -81,6 +80,7 @@ mod tests {
         assert!(is_prefix(&other, &other, 1));
     }
 
+    /// The ramp's gains against values worked out by hand: `2 (8 / 2)^(k / 4)`.
     #[test]
     fn cost_gain_ramp_is_geometric_then_held() {
         let mut t = TrainingConfig {
