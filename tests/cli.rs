@@ -569,11 +569,31 @@ fn optimal_and_evaluate_with_optimum() {
     let csv = std::fs::read_to_string(d.join("eval.csv")).unwrap();
     let mut lines = csv.lines();
     assert!(lines.next().unwrap().ends_with(
-        "T_reach_baseline,collided_dgm,collided_baseline,J_surrogate_optimal,T_reach_optimal"
+        "T_reach_baseline,collided_dgm,collided_baseline,J_surrogate_optimal,T_reach_optimal,\
+         optimum_gradient_norm,optimum_starts,optimum_starts_agreeing,optimum_spread,\
+         optimum_closest_one_step_sooner"
     ));
     for (i, line) in lines.enumerate() {
-        let cols: Vec<f64> = line.split(',').map(|c| c.parse().unwrap()).collect();
-        assert_eq!(cols.len(), 13, "{line}");
+        // The last column (the one-step-sooner distance) is empty where there is no check.
+        let cols: Vec<f64> = line
+            .split(',')
+            .map(|c| {
+                if c.is_empty() {
+                    f64::NAN
+                } else {
+                    c.parse().unwrap()
+                }
+            })
+            .collect();
+        assert_eq!(cols.len(), 18, "{line}");
+        // The certificate: a finite gradient norm, at least one start, agreeing starts
+        // among them, a non-negative spread.
+        assert!(cols[13].is_finite() && cols[13] >= 0.0, "{line}");
+        assert!(
+            cols[14] >= 1.0 && cols[15] >= 1.0 && cols[15] <= cols[14],
+            "{line}"
+        );
+        assert!(cols[16] >= 0.0, "{line}");
         // No obstacles: no collisions.
         assert_eq!((cols[9], cols[10]), (0.0, 0.0), "{line}");
         let opt = e["original"]["J_optimal"][i].as_f64().unwrap();
