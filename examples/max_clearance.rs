@@ -22,18 +22,23 @@ use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 use std::path::Path;
 
-/// The smallest signed distance to the obstacles along the trajectory of the block headings.
 /// The headings of the blocks as the evaluation's per-step controls.
 fn controls_of(blocks: &[f64], steps: usize) -> Vec<f64> {
     let per = steps.div_ceil(blocks.len());
     (0..steps).map(|k| blocks[k / per]).collect()
 }
 
+/// The smallest signed distance to the obstacles along the trajectory of the block headings,
+/// flown through the obstacles from the evaluation grid's first time.
 fn clearance(protocol: &Protocol, s: &State, blocks: &[f64], steps: usize) -> f64 {
-    let per = steps.div_ceil(blocks.len());
-    let controls: Vec<f64> = (0..steps).map(|k| blocks[k / per]).collect();
-    let dt = protocol.grid.dt;
-    let states = simulate_controls(s, &controls, &protocol.dynamics, 0.0, dt);
+    let grid = &protocol.grid;
+    let states = simulate_controls(
+        s,
+        &controls_of(blocks, steps),
+        &protocol.dynamics,
+        grid.t0,
+        grid.dt,
+    );
     let sd = |p: &State| {
         protocol
             .obstacles
@@ -102,7 +107,7 @@ fn main() -> anyhow::Result<()> {
             &controls_of(&best.1, steps),
             &protocol.dynamics,
             &protocol.obstacles,
-            0.0,
+            protocol.grid.t0,
             protocol.grid.dt,
         );
         let contact = if checked.collision.is_some() {
