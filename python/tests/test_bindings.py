@@ -194,9 +194,9 @@ def test_obstacles_refuse_states_inside_them(repo, tmp_path):
     )
     assert len(model.protocol["obstacles"]) == 2
     with pytest.raises(ValueError, match="inside obstacle 0"):
-        model.rollout([-4.0, -3.5, 0.0, 0.0])
+        model.rollout([-3.0, -3.0, 0.0, 0.0])
     with pytest.raises(ValueError, match=r"row 1 \(in obstacle 1\)|line 1 \(in obstacle 1\)"):
-        auv_dgm.evaluate(model, [[5.0, 5.0, 0.0, 0.0], [2.75, 4.0, 0.0, 0.0]])
+        auv_dgm.evaluate(model, [[5.0, 5.0, 0.0, 0.0], [2.6, 2.0, 0.0, 0.0]])
     states = auv_dgm.sample_states(20, seed=2, config=repo / "missions" / "constant_obstacles.toml")
     ev = auv_dgm.evaluate(model, states)
     assert set(ev["collisions"]) >= {"dgm", "baseline"}
