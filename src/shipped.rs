@@ -100,6 +100,11 @@ mod tests {
                 assert_eq!(on_disk.net.params, n.net.params);
                 let mut want = Config::preset(n.preset, field);
                 want.seed = n.config.seed;
+                // The penalty's ramp, added to the presets after these networks were trained,
+                // changes nothing without obstacles (tests/training.rs,
+                // `an_avoidance_ramp_is_inert_without_obstacles`).
+                assert!(n.config.problem.obstacles.is_empty());
+                want.training.avoidance_ramp = n.config.training.avoidance_ramp;
                 assert_eq!(n.config, want, "{}_{field}", n.preset.as_str());
             }
         }

@@ -27,8 +27,13 @@ fn shipped_models_carry_their_recipe_and_beat_the_baseline() {
             .info
             .config
             .expect("our models carry their configuration");
-        // The recipe is exactly the preset for this field, seed 0.
-        assert_eq!(config, Config::preset(preset, name), "{name}");
+        // The recipe is exactly the preset for this field, seed 0 (the obstacles' penalty ramp,
+        // added to the presets after these networks were trained, changes nothing without
+        // obstacles: tests/training.rs, `an_avoidance_ramp_is_inert_without_obstacles`).
+        let mut want = Config::preset(preset, name);
+        assert!(config.problem.obstacles.is_empty());
+        want.training.avoidance_ramp = config.training.avoidance_ramp;
+        assert_eq!(config, want, "{name}");
         assert_eq!(loaded.info.step, config.training.steps);
         assert!(loaded.info.seconds > 60.0, "training time recorded");
         assert!(loaded.adam.is_none(), "a model, not a training checkpoint");

@@ -2,7 +2,8 @@
 
 mod common;
 
-use auv_dgm::config::{Config, GainRamp, Precision, Preset};
+use auv_dgm::config::{AvoidanceRamp, Config, GainRamp, Precision, Preset};
+use auv_dgm::model::obstacle::Obstacle;
 use auv_dgm::model::disturbance::DisturbanceName;
 use auv_dgm::net::Output;
 use auv_dgm::train::checkpoint;
@@ -219,6 +220,67 @@ fn a_cost_gain_ramp_starts_from_its_first_gain() {
     let cfg = m.info.config.expect("config in the metadata");
     assert_eq!(cfg.problem.cost_gain, 10.0);
     assert_eq!(cfg.training.cost_gain_ramp, ramped.training.cost_gain_ramp);
+}
+
+/// An obstacle penalty ramp that starts at step 3: the first batch (steps 1-3) trains exactly
+/// as a run with weight 0 does; the next batch (from step 4) on the full weight.
+#[test]
+fn an_avoidance_ramp_starts_without_the_penalty() {
+    let mut free = tiny(Precision::F64);
+    free.training.steps = 6;
+    free.problem.obstacles = vec![Obstacle::Circle {
+        centre: [3.0, 3.0],
+        radius: 1.0,
+    }];
+    free.problem.avoidance.weight = 0.0;
+    let mut ramped = free.clone();
+    ramped.problem.avoidance.weight = 4.0;
+    ramped.training.avoidance_ramp = Some(AvoidanceRamp { start: 3, steps: 0 });
+    let (a, b) = (
+        common::temp_dir("avoid_free"),
+        common::temp_dir("avoid_ramped"),
+    );
+    train_to_dir(&free.validated().unwrap(), &a, RunOptions::default()).unwrap();
+    train_to_dir(&ramped.validated().unwrap(), &b, RunOptions::default()).unwrap();
+    let (la, lb) = (
+        common::read_csv(&a.join("losses.csv")),
+        common::read_csv(&b.join("losses.csv")),
+    );
+    assert_eq!(la.len(), 6);
+    assert_eq!(la[..3], lb[..3], "steps 1-3: the same batch, no penalty");
+    for k in 3..6 {
+        assert_ne!(la[k][1], lb[k][1], "step {}: interior loss with the penalty", k + 1);
+    }
+    let m = checkpoint::load(&b.join("model.safetensors")).unwrap();
+    let cfg = m.info.config.expect("config in the metadata");
+    assert_eq!(cfg.problem.avoidance.weight, 4.0);
+    assert_eq!(cfg.training.avoidance_ramp, ramped.training.avoidance_ramp);
+}
+
+/// Without obstacles the penalty's ramp changes nothing: a run with it and one without give
+/// the same losses and the same network, bit for bit.
+#[test]
+fn an_avoidance_ramp_is_inert_without_obstacles() {
+    let mut with = tiny(Precision::F32);
+    with.training.steps = 8;
+    with.training.avoidance_ramp = Some(AvoidanceRamp { start: 2, steps: 3 });
+    let mut without = with.clone();
+    without.training.avoidance_ramp = None;
+    let (a, b) = (
+        common::temp_dir("inert_with"),
+        common::temp_dir("inert_without"),
+    );
+    train_to_dir(&with.validated().unwrap(), &a, RunOptions::default()).unwrap();
+    train_to_dir(&without.validated().unwrap(), &b, RunOptions::default()).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(a.join("losses.csv")).unwrap(),
+        std::fs::read_to_string(b.join("losses.csv")).unwrap()
+    );
+    let (ma, mb) = (
+        checkpoint::load(&a.join("model.safetensors")).unwrap(),
+        checkpoint::load(&b.join("model.safetensors")).unwrap(),
+    );
+    assert_eq!(ma.net.params, mb.net.params);
 }
 
 #[test]

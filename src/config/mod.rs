@@ -16,7 +16,7 @@ use std::path::Path;
 
 mod sections;
 pub use sections::{
-    GainRamp, MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS, MAX_TRAJECTORIES, Precision,
+    AvoidanceRamp, GainRamp, MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS, MAX_TRAJECTORIES, Precision,
     ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig, VehicleModel,
 };
 
@@ -89,7 +89,9 @@ pub enum Preset {
     /// cores and beats the baseline: 1,000 + 1,000 points resampled every 10 steps, 10% of the
     /// interior positions in the 2 m disc around the target, 36,000 Adam steps, at learning
     /// rate 1e-3 for 28,000 and then decaying exponentially to 1e-4, the model the moving
-    /// average of the iterates (decay 0.999) (see `docs/recipes.md` for how it was found).
+    /// average of the iterates (decay 0.999), and with obstacles their terms brought in after
+    /// 6,000 steps over 10,000 (see `docs/recipes.md` for how it was found, `docs/missions.md`
+    /// for the obstacles).
     Quick,
     /// The authors' full recipe: 10^4 resamplings x 10 Adam steps at lr 1e-4, 10^4 + 10^4 points.
     Paper,
@@ -167,6 +169,13 @@ impl Config {
                 c.training.decay_start = 28_000;
                 c.training.average_decay = Some(0.999);
                 c.training.checkpoint_every = 2_000;
+                // With obstacles: the obstacle-free value first, then the penalty brought in
+                // over the next 10,000 steps (docs/missions.md, session 18: without it two of
+                // four training seeds arrived later than the baseline).
+                c.training.avoidance_ramp = Some(AvoidanceRamp {
+                    start: 6_000,
+                    steps: 10_000,
+                });
             }
             Preset::Best => {
                 c = Config::preset(Preset::Quick, disturbance);
@@ -762,6 +771,24 @@ mod tests {
         assert!(
             toml::from_str::<TrainingConfig>("[cost_gain_ramp]\nfrom = 1.0\nstep = 4\n").is_err()
         );
+    }
+
+    /// `[training.avoidance_ramp]` from TOML, an unknown field refused.
+    #[test]
+    fn avoidance_ramp_reads_from_toml() {
+        let t: TrainingConfig =
+            toml::from_str("[avoidance_ramp]\nstart = 6000\nsteps = 10000\n").unwrap();
+        assert_eq!(
+            t.avoidance_ramp,
+            Some(AvoidanceRamp {
+                start: 6_000,
+                steps: 10_000
+            })
+        );
+        assert!(
+            toml::from_str::<TrainingConfig>("[avoidance_ramp]\nstart = 1\nstep = 4\n").is_err()
+        );
+        assert_eq!(TrainingConfig::default().avoidance_ramp, None);
     }
 
     #[test]

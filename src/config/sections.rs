@@ -357,6 +357,26 @@ pub struct TrainingConfig {
     /// minimum time.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_curriculum: Option<u64>,
+    /// Continuation in the obstacles' penalty: the batches of step `k` carry the weight
+    /// `w_k = w min(1, max(0, k - start) / steps)` (`w` = `problem.avoidance.weight`; `steps = 0`:
+    /// `w` from step `start`), so that the network first learns the obstacle-free value, whose
+    /// slope points to the target from everywhere, and then bends it around the obstacles
+    /// (absent: `w` from the first step). No effect on a problem without penalised obstacles
+    /// (a forecast's land as a boundary condition keeps it from the first step: a ramp of that
+    /// boundary was tried and grounded more, docs/currents.md); a run that stops before
+    /// `start + steps` ends at a lower weight.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub avoidance_ramp: Option<AvoidanceRamp>,
+}
+
+/// A linear ramp of the obstacles' penalty weight (see [`TrainingConfig::avoidance_ramp`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AvoidanceRamp {
+    /// Steps trained without the penalty.
+    pub start: u64,
+    /// Steps over which the weight then rises linearly to `problem.avoidance.weight`.
+    pub steps: u64,
 }
 
 /// A geometric ramp of the running cost's gain (see [`TrainingConfig::cost_gain_ramp`]).
@@ -384,6 +404,7 @@ impl Default for TrainingConfig {
             checkpoint_every: 1000,
             cost_gain_ramp: None,
             time_curriculum: None,
+            avoidance_ramp: None,
         }
     }
 }

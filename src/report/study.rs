@@ -478,7 +478,7 @@ impl Report<'_> {
             if others > 0 || (land && !a.penalises_land()) {
                 let _ = writeln!(
                     r,
-                    "| avoidance (training) | penalty {} per s within {} m of an obstacle{}, smoothed over {} m |",
+                    "| avoidance (training) | penalty {} per s within {} m of an obstacle{}, smoothed over {} m{} |",
                     a.weight,
                     a.margin,
                     if land && !a.penalises_land() {
@@ -486,7 +486,14 @@ impl Report<'_> {
                     } else {
                         ""
                     },
-                    a.smoothing
+                    a.smoothing,
+                    match c.training.avoidance_ramp {
+                        Some(r) => format!(
+                            "; none for the first {} steps, then rising linearly to it over {}",
+                            r.start, r.steps
+                        ),
+                        None => String::new(),
+                    }
                 );
             }
             if land {

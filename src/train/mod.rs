@@ -168,6 +168,7 @@ impl<T: Real> Trainer<T> {
     ) -> Result<TrainResult> {
         let mut sampler = Sampler::of(&self.config);
         let final_gain = sampler.problem.cost.gain;
+        let final_weight = sampler.problem.avoidance.weight;
         let total = self.config.training.steps;
         let every = self.config.sampling.resample_every;
         let mut grad = vec![T::zero(); self.net.params.len()];
@@ -211,6 +212,9 @@ impl<T: Real> Trainer<T> {
                 // The gain of the batch's first step (a continuation, when configured).
                 sampler.problem.cost.gain =
                     schedule::cost_gain(&self.config.training, b * every, final_gain);
+                // The obstacles' terms likewise (a continuation from none, when configured).
+                let share = schedule::avoidance_share(&self.config.training, b * every);
+                sampler.problem.avoidance.weight = share * final_weight;
                 // The time window of the batch's first step (a curriculum, when configured).
                 sampler.config.time[0] = schedule::earliest_time(
                     &self.config.training,

@@ -1,4 +1,5 @@
-//! The schedules of a run: the learning rate and the running cost's gain at every step, and
+//! The schedules of a run: the learning rate, the running cost's gain and the obstacles' penalty
+//! weight at every step, and
 //! which runs are the beginning of which (what `train --resume` with a new `[training]` table
 //! may continue).
 
@@ -40,6 +41,18 @@ pub fn earliest_time(training: &TrainingConfig, k: u64, [t_min, t_max]: [f64; 2]
     }
 }
 
+/// How much of the obstacles' terms the batches of step `k` (0-based) carry, in `[0, 1]`: with
+/// a ramp `(start, steps)`, `a_k = min(1, max(0, k - start) / steps)` (a jump to 1 at `start`
+/// when `steps = 0`); 1 otherwise. The penalty weight is `a_k w`
+/// ([`crate::config::TrainingConfig::avoidance_ramp`]).
+pub fn avoidance_share(training: &TrainingConfig, k: u64) -> f64 {
+    match training.avoidance_ramp {
+        Some(r) if k < r.start => 0.0,
+        Some(r) if k < r.start + r.steps => (k - r.start) as f64 / r.steps as f64,
+        _ => 1.0,
+    }
+}
+
 /// Whether a run of `shorter` that has done `done` steps is also the first `done` steps of a
 /// run of `longer`: the same optimiser, precision and gain ramp and the same learning rate at
 /// every step so far, with at least as many steps in all (only the schedule ahead and the
@@ -51,7 +64,8 @@ pub fn is_prefix(shorter: &TrainingConfig, longer: &TrainingConfig, done: u64) -
         && shorter.average_decay == longer.average_decay
         && shorter.precision == longer.precision
         && shorter.cost_gain_ramp == longer.cost_gain_ramp
-        && shorter.time_curriculum == longer.time_curriculum;
+        && shorter.time_curriculum == longer.time_curriculum
+        && shorter.avoidance_ramp == longer.avoidance_ramp;
     same_optimiser
         && done <= shorter.steps
         && done <= longer.steps
@@ -61,7 +75,7 @@ pub fn is_prefix(shorter: &TrainingConfig, longer: &TrainingConfig, done: u64) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::GainRamp;
+    use crate::config::{AvoidanceRamp, GainRamp};
 
     /// The window by hand: `[-1, 10]` over 4 steps opens to 7.25, 4.5, 1.75, then -1.
     #[test]
@@ -105,6 +119,25 @@ mod tests {
         }
         t.cost_gain_ramp = None;
         assert_eq!(cost_gain(&t, 0, 8.0), 8.0);
+    }
+
+    /// The ramp's shares by hand: none for 2 steps, then `(k - 2) / 4` over 4 steps, then 1.
+    #[test]
+    fn avoidance_ramp_waits_then_rises_linearly() {
+        let mut t = TrainingConfig {
+            avoidance_ramp: Some(AvoidanceRamp { start: 2, steps: 4 }),
+            ..TrainingConfig::default()
+        };
+        let at: Vec<f64> = (0..9).map(|k| avoidance_share(&t, k)).collect();
+        assert_eq!(at, [0.0, 0.0, 0.0, 0.25, 0.5, 0.75, 1.0, 1.0, 1.0]);
+        t.avoidance_ramp = Some(AvoidanceRamp { start: 3, steps: 0 });
+        let at: Vec<f64> = (0..5).map(|k| avoidance_share(&t, k)).collect();
+        assert_eq!(at, [0.0, 0.0, 0.0, 1.0, 1.0]);
+        let mut other = t;
+        other.avoidance_ramp = None;
+        assert_eq!(avoidance_share(&other, 0), 1.0);
+        assert!(!is_prefix(&t, &other, 1));
+        assert!(is_prefix(&t, &t, 1));
     }
 
     #[test]
