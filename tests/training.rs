@@ -3,8 +3,8 @@
 mod common;
 
 use auv_dgm::config::{AvoidanceRamp, Config, GainRamp, Precision, Preset};
-use auv_dgm::model::obstacle::Obstacle;
 use auv_dgm::model::disturbance::DisturbanceName;
+use auv_dgm::model::obstacle::Obstacle;
 use auv_dgm::net::Output;
 use auv_dgm::train::checkpoint;
 use auv_dgm::train::{RunOptions, extend_dir, resume_dir, train_to_dir};
@@ -249,7 +249,12 @@ fn an_avoidance_ramp_starts_without_the_penalty() {
     assert_eq!(la.len(), 6);
     assert_eq!(la[..3], lb[..3], "steps 1-3: the same batch, no penalty");
     for k in 3..6 {
-        assert_ne!(la[k][1], lb[k][1], "step {}: interior loss with the penalty", k + 1);
+        assert_ne!(
+            la[k][1],
+            lb[k][1],
+            "step {}: interior loss with the penalty",
+            k + 1
+        );
     }
     let m = checkpoint::load(&b.join("model.safetensors")).unwrap();
     let cfg = m.info.config.expect("config in the metadata");

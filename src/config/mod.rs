@@ -16,8 +16,9 @@ use std::path::Path;
 
 mod sections;
 pub use sections::{
-    AvoidanceRamp, GainRamp, MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS, MAX_TRAJECTORIES, Precision,
-    ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig, VehicleModel,
+    AvoidanceRamp, GainRamp, MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS,
+    MAX_TRAJECTORIES, Precision, ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig,
+    VehicleModel,
 };
 
 /// A whole run: problem, network, sampling, training and seed.
