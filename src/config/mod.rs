@@ -363,6 +363,7 @@ impl Config {
         p.distance_threshold *= l;
         p.target_radius *= l;
         p.time_step *= t;
+        p.kruzkov_time = p.kruzkov_time.map(|k| k * t);
         p.avoidance.margin *= l;
         p.avoidance.smoothing *= l;
         let s = &mut c.sampling;
@@ -624,6 +625,10 @@ impl Config {
             avoidance: self.problem.avoidance,
             objective: self.problem.objective,
             radius: self.problem.target_radius,
+            kruzkov_time: self
+                .problem
+                .kruzkov_time
+                .unwrap_or(0.5 * self.problem.horizon),
         }
     }
 
@@ -633,6 +638,12 @@ impl Config {
         let (k, th) = (self.problem.cost_gain, self.problem.distance_threshold);
         let b = self.problem.cost_blend;
         let ramp = self.training.cost_gain_ramp.filter(|r| r.from != k);
+        if self.problem.objective == TrainingObjective::Kruzkov {
+            return Some(format!(
+                "the time to reach the target disc through Kružkov's transform, U = tau_0 (1 - exp(-tau / tau_0)) with tau_0 = {} s (the stationary HJB equation with running cost 1 and discount 1 / tau_0, the disc a boundary with U = 0, no terminal condition)",
+                self.surrogate().kruzkov_time
+            ));
+        }
         if self.problem.objective == TrainingObjective::MinimumTime {
             return Some(format!(
                 "the time to reach the target disc (running cost 1, the disc a boundary with V = 0, capped at the {} s horizon)",
@@ -969,6 +980,35 @@ mod tests {
     /// time to reach with the box's velocities near the target; both survive TOML and their
     /// problems carry the objective and the radius.
     #[test]
+    fn kruzkov_time_defaults_to_half_the_horizon_and_scales_with_time() {
+        let base = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        let c = Config::overlay_str(
+            &base,
+            "[problem]\nobjective = \"kruzkov\"\nhorizon = 12.0\n",
+            Path::new("k.toml"),
+        )
+        .unwrap();
+        assert_eq!(c.problem.objective, TrainingObjective::Kruzkov);
+        assert_eq!(c.surrogate().kruzkov_time, 6.0);
+        assert!(c.training_cost_change().unwrap().contains("Kružkov"));
+        let set = Config::overlay_str(&c, "[problem]\nkruzkov_time = 2.5\n", Path::new("k.toml"))
+            .unwrap();
+        assert_eq!(set.surrogate().kruzkov_time, 2.5);
+        assert!(set.to_toml().contains("kruzkov_time = 2.5"));
+        // Times scaled by 100: tau_0 too.
+        let sc = set.scales();
+        let moved = set.rescaled(
+            Scales {
+                time: 100.0 * sc.time,
+                speed: sc.speed,
+                length: 100.0 * sc.length,
+            },
+            [0.0, 0.0],
+        );
+        assert!((moved.surrogate().kruzkov_time - 250.0).abs() < 1e-9);
+    }
+
+    #[test]
     fn surrogate_and_min_time_presets_are_best_on_other_objectives() {
         for name in [DisturbanceName::Swirl, DisturbanceName::Current] {
             let b = Config::preset(Preset::Best, name);
@@ -1062,6 +1102,16 @@ mod tests {
                 "[training]\ntime_curriculum = 0\n",
                 "training.time_curriculum",
                 "at least 1",
+            ),
+            (
+                "[training]\nspace_curriculum = 0\n",
+                "training.space_curriculum",
+                "at least 1",
+            ),
+            (
+                "[problem]\nobjective = \"kruzkov\"\nkruzkov_time = -1.0\n",
+                "problem.kruzkov_time",
+                "",
             ),
             ("[sampling]\ntime = [-1.0, 5.0]\n", "sampling.time", "cover"),
             ("[sampling]\ntime = [1.0, 10.0]\n", "sampling.time", "cover"),

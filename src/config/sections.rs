@@ -97,11 +97,15 @@ pub struct ProblemConfig {
     #[serde(skip_serializing_if = "is_default_avoidance")]
     pub avoidance: Avoidance,
     /// What the network learns: `"surrogate"` (the paper's cost-to-go of the running cost
-    /// above, the default) or `"minimum_time"` (the time to reach the target disc, capped at
-    /// the horizon; the running cost's gain, threshold and blend are then unused; see
-    /// [`TrainingObjective`]).
+    /// above, the default), `"minimum_time"` (the time to reach the target disc, capped at
+    /// the horizon) or `"kruzkov"` (the stationary time to reach through Kružkov's transform,
+    /// `tau_0 (1 - exp(-tau / tau_0))`); with either of the last two the running cost's gain,
+    /// threshold and blend are unused; see [`TrainingObjective`].
     #[serde(default, skip_serializing_if = "is_surrogate")]
     pub objective: TrainingObjective,
+    /// The time scale `tau_0` (s) of `objective = "kruzkov"`; absent: half the horizon.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kruzkov_time: Option<f64>,
 }
 
 fn is_surrogate(o: &TrainingObjective) -> bool {
@@ -121,6 +125,7 @@ impl Default for ProblemConfig {
             obstacles: Vec::new(),
             avoidance: Avoidance::default(),
             objective: TrainingObjective::Surrogate,
+            kruzkov_time: None,
         }
     }
 }
@@ -357,6 +362,15 @@ pub struct TrainingConfig {
     /// minimum time.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_curriculum: Option<u64>,
+    /// A curriculum in space (steps): the interior points of step `k` are drawn in the
+    /// position box shrunk about the target by `s_k = s_0 + (1 - s_0) min(k + 1, steps) /
+    /// steps`, `s_0` the share that makes its larger half-width `sampling.near_target_radius`
+    /// (absent: the whole box from the first step). For the stationary minimum-time value
+    /// (`problem.objective = "kruzkov"`), whose information travels outwards from the target
+    /// disc: the value is learnt near it first, then carried out (as a fast-marching method
+    /// does on a grid).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub space_curriculum: Option<u64>,
     /// Continuation in the obstacles' penalty: the batches of step `k` carry the weight
     /// `w_k = w min(1, max(0, k - start) / steps)` (`w` = `problem.avoidance.weight`; `steps = 0`:
     /// `w` from step `start`), so that the network first learns the obstacle-free value, whose
@@ -404,6 +418,7 @@ impl Default for TrainingConfig {
             checkpoint_every: 1000,
             cost_gain_ramp: None,
             time_curriculum: None,
+            space_curriculum: None,
             avoidance_ramp: None,
         }
     }
@@ -552,6 +567,9 @@ impl ProblemConfig {
                 self.cost_blend
             ),
         )?;
+        if let Some(k) = self.kruzkov_time {
+            positive("problem.kruzkov_time", k)?;
+        }
         positive("problem.target_radius", self.target_radius)
     }
 }
@@ -655,6 +673,13 @@ impl TrainingConfig {
                 n >= 1,
                 "training.time_curriculum",
                 "must be at least 1 step (or leave time_curriculum out for the whole time box)",
+            )?;
+        }
+        if let Some(n) = t.space_curriculum {
+            ensure(
+                n >= 1,
+                "training.space_curriculum",
+                "must be at least 1 step (or leave space_curriculum out for the whole position box)",
             )?;
         }
         if let Some(r) = t.cost_gain_ramp {

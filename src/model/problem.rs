@@ -82,6 +82,30 @@ pub enum TrainingObjective {
     /// time, and `V(T, s) = 0`; `T - t` where the disc cannot be reached in time. Unlike any
     /// surrogate it has no holding phase, so its controller aims at the minimum time itself.
     MinimumTime,
+    /// The time to reach the target disc through Kružkov's transform, scaled to a time:
+    /// `U(s) = tau_0 (1 - exp(-tau(s) / tau_0))` with `tau(s)` the minimum time to reach the
+    /// disc from `s` and `tau_0` [`SurrogateProblem::kruzkov_time`] (`U ~ tau` near the target,
+    /// `U -> tau_0` where it cannot be reached). It is the discounted cost
+    /// `U = min int_0^tau exp(-t / tau_0) (1 + L_obs) dt` and solves the *stationary* HJB
+    /// equation `min_theta U_s . (f + B u) + 1 + L_obs - U / tau_0 = 0` outside the disc, with
+    /// `U = 0` on it: no horizon, no terminal condition, and the zeroth-order term `-U / tau_0`
+    /// makes its viscosity solution unique (Bardi & Capuzzo-Dolcetta, ch. IV), where the
+    /// time-dependent [`TrainingObjective::MinimumTime`] has the spurious solutions `V = T - t`
+    /// almost everywhere. The network keeps its time input, trained on every time alike
+    /// (`U_t` is not in the residual); its controller is `theta = atan2(-U_vy, -U_vx)` (eq. 15:
+    /// the minimiser does not depend on the transform, `U_s = exp(-tau / tau_0) tau_s`).
+    Kruzkov,
+}
+
+impl TrainingObjective {
+    /// Whether the value is a time to reach the target disc, whose points are a boundary with
+    /// value 0 ([`TrainingObjective::MinimumTime`] and [`TrainingObjective::Kruzkov`]).
+    pub fn targets_the_disc(self) -> bool {
+        matches!(
+            self,
+            TrainingObjective::MinimumTime | TrainingObjective::Kruzkov
+        )
+    }
 }
 
 /// The surrogate problem (eq. 12): minimise `J = int_t^T (L(s) + L_obs(s)) dt` with terminal
@@ -108,10 +132,18 @@ pub struct SurrogateProblem {
     /// The target disc's radius (m): the boundary of [`TrainingObjective::MinimumTime`].
     #[serde(default = "default_radius")]
     pub radius: f64,
+    /// The time scale `tau_0` (s) of [`TrainingObjective::Kruzkov`]'s transform (unused by the
+    /// other objectives); the configuration's default is half the horizon.
+    #[serde(default = "default_kruzkov_time")]
+    pub kruzkov_time: f64,
 }
 
 fn default_radius() -> f64 {
     0.5
+}
+
+fn default_kruzkov_time() -> f64 {
+    5.0
 }
 
 /// The result of minimising the Hamiltonian over the control analytically.
@@ -143,23 +175,39 @@ impl SurrogateProblem {
             avoidance: Avoidance::default(),
             objective: TrainingObjective::Surrogate,
             radius: 0.5,
+            kruzkov_time: default_kruzkov_time(),
         }
     }
 
+    /// The coefficient `lambda` (1/s) of the value in the residual, `... - lambda V`:
+    /// `1 / tau_0` for [`TrainingObjective::Kruzkov`], 0 otherwise.
+    pub fn discount(&self) -> f64 {
+        match self.objective {
+            TrainingObjective::Kruzkov => 1.0 / self.kruzkov_time,
+            _ => 0.0,
+        }
+    }
+
+    /// The value of a point that never reaches the target (land, for
+    /// [`TrainingObjective::Kruzkov`]): `tau_0`.
+    pub fn unreachable_value(&self) -> f64 {
+        self.kruzkov_time
+    }
+
     /// Whether `state` lies on the value's boundary rather than where the HJB equation holds:
-    /// inside the target disc (`d < r`) for [`TrainingObjective::MinimumTime`], where
-    /// `V = 0`; never for the surrogate.
+    /// inside the target disc (`d < r`) for [`TrainingObjective::MinimumTime`] and
+    /// [`TrainingObjective::Kruzkov`], where `V = 0`; never for the surrogate.
     pub fn on_target_boundary(&self, state: &State) -> bool {
-        self.objective == TrainingObjective::MinimumTime
-            && distance_to(state, self.target) < self.radius
+        self.objective.targets_the_disc() && distance_to(state, self.target) < self.radius
     }
 
     /// The running cost without the obstacles' penalty: `L(s)` for the surrogate, `1` for
-    /// [`TrainingObjective::MinimumTime`] (every second outside the disc counts).
+    /// [`TrainingObjective::MinimumTime`] and [`TrainingObjective::Kruzkov`] (every second
+    /// outside the disc counts).
     pub fn objective_cost(&self, state: &State) -> f64 {
         match self.objective {
             TrainingObjective::Surrogate => self.cost.at(state, self.target),
-            TrainingObjective::MinimumTime => 1.0,
+            TrainingObjective::MinimumTime | TrainingObjective::Kruzkov => 1.0,
         }
     }
 
@@ -207,7 +255,9 @@ impl SurrogateProblem {
     }
 
     /// The residual written as `g . d - a |(g_j, g_{j+1})| + c` for the value's gradient
-    /// `g = dV/d(t, x, y, vx, vy)`: returns the direction `d = (1, f(s, t))` (dynamic:
+    /// `g = dV/d(t, x, y, vx, vy)` (and, for [`TrainingObjective::Kruzkov`], `- lambda V`
+    /// with `lambda` [`SurrogateProblem::discount`], and `d_0 = 0`: the stationary equation has
+    /// no `V_t`): returns the direction `d = (1, f(s, t))` (dynamic:
     /// `(1, vx, vy, p_x - kf vx, p_y - kf vy)`; kinematic: `(1, w_x, w_y, 0, 0)`) and the
     /// constant `c = L(s) + L_obs(s)`; the gain `a` is [`Dynamics::control_gain`] and the pair
     /// `j = 1 +` [`Dynamics::control_index`] (3 for the dynamic vehicle, 1 for the kinematic). The
@@ -215,7 +265,11 @@ impl SurrogateProblem {
     /// ([`crate::net::Normalisation::residual_direction`]).
     pub fn residual_coefficients(&self, state: &State, time: f64) -> ([f64; 5], f64) {
         let f = self.dynamics.drift(state, time);
-        ([1.0, f[0], f[1], f[2], f[3]], self.running_cost(state))
+        let dt = match self.objective {
+            TrainingObjective::Kruzkov => 0.0,
+            _ => 1.0,
+        };
+        ([dt, f[0], f[1], f[2], f[3]], self.running_cost(state))
     }
 }
 
@@ -278,6 +332,52 @@ mod tests {
         assert!(!p.on_target_boundary(&far));
         p.radius = 0.6;
         assert!(p.on_target_boundary(&near));
+    }
+
+    /// Kružkov's value for a kinematic vehicle in still water, worked out by hand: the time to
+    /// reach the disc is `tau = (|p - p_T| - r) / c`, so `U = tau_0 (1 - exp(-tau / tau_0))`
+    /// and `U_p = exp(-tau / tau_0) (p - p_T) / (c |p - p_T|)`. Its residual in the problem's
+    /// form, `g . d - c |U_p| - lambda U + 1` (with `d_0 = 0`, `lambda = 1 / tau_0`), is
+    /// `0 - exp(-tau / tau_0) - (1 - exp(-tau / tau_0)) + 1 = 0`; a value off by 10% is not.
+    #[test]
+    fn kruzkov_value_of_a_kinematic_vehicle_solves_the_residual() {
+        let mut p = SurrogateProblem::new(Dynamics::kinematic(1.5, Disturbance::None));
+        p.objective = TrainingObjective::Kruzkov;
+        p.target = [1.0, 2.0];
+        p.kruzkov_time = 3.0;
+        assert_eq!(p.discount(), 1.0 / 3.0);
+        assert_eq!(p.unreachable_value(), 3.0);
+        let residual = |s: &State, scale: f64| {
+            let d = distance_to(s, p.target);
+            let tau = (d - p.radius) / 1.5;
+            let u = scale * 3.0 * (1.0 - (-tau / 3.0).exp());
+            let k = scale * (-tau / 3.0).exp() / (1.5 * d);
+            let g = [0.0, k * (s[0] - 1.0), k * (s[1] - 2.0), 0.0, 0.0];
+            let (dir, c) = p.residual_coefficients(s, 4.0);
+            assert_eq!(dir[0], 0.0);
+            let i = 1 + p.dynamics.control_index();
+            (0..5).map(|j| g[j] * dir[j]).sum::<f64>()
+                - p.dynamics.control_gain() * g[i].hypot(g[i + 1])
+                - p.discount() * u
+                + c
+        };
+        for s in [
+            [4.0, 6.0, 0.0, 0.0],
+            [1.2, 2.9, 0.0, 0.0],
+            [-7.0, 0.0, 0.0, 0.0],
+        ] {
+            assert!(residual(&s, 1.0).abs() < 1e-14, "{s:?}");
+            assert!(residual(&s, 1.1).abs() > 1e-3, "{s:?}");
+            assert!(!p.on_target_boundary(&s));
+        }
+        assert!(p.on_target_boundary(&[1.2, 2.3, 0.0, 0.0]));
+        // The other objectives have no discount and keep V_t.
+        p.objective = TrainingObjective::MinimumTime;
+        assert_eq!(p.discount(), 0.0);
+        assert_eq!(
+            p.residual_coefficients(&[4.0, 6.0, 0.0, 0.0], 1.0).0[0],
+            1.0
+        );
     }
 
     #[test]

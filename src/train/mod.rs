@@ -221,6 +221,19 @@ impl<T: Real> Trainer<T> {
                     b * every,
                     self.config.sampling.time,
                 );
+                // The position box likewise (a curriculum outwards from the target).
+                if self.config.training.space_curriculum.is_some() {
+                    let full = self.config.sampling.position_box();
+                    let target = self.config.problem.target;
+                    let half = (0..2)
+                        .flat_map(|i| full[i].map(|v| (v - target[i]).abs()))
+                        .fold(0.0f64, f64::max);
+                    let s0 = (self.config.sampling.near_target_radius / half).min(1.0);
+                    let s = schedule::box_share(&self.config.training, b * every, s0);
+                    let [bx, by] = schedule::shrunk_box(full, target, s);
+                    sampler.config.position_x = Some(bx);
+                    sampler.config.position_y = Some(by);
+                }
                 let (ib, tb) = sampler.batch::<T>(b, pool.as_ref().map(|p| &p.1[..]));
                 current = Some((b, ib, tb));
             }

@@ -159,9 +159,24 @@ impl Sampler {
                 [t, s[0], s[1], s[2], s[3]]
             })
             .collect();
+        let stationary = self.problem.objective == TrainingObjective::Kruzkov;
         let terminal = (0..c.terminal_points)
             .map(|_| {
                 let s = self.state(&mut rng);
+                if stationary {
+                    // No terminal condition: the boundary points lie in the target disc (uniform
+                    // in it, at uniform times, the box's velocities), where U = 0.
+                    let t = rng.gen_range(c.time[0]..c.time[1]);
+                    let r = self.problem.radius * rng.gen_range(0.0f64..1.0).sqrt();
+                    let a = rng.gen_range(0.0..std::f64::consts::TAU);
+                    return [
+                        t,
+                        target[0] + r * a.cos(),
+                        target[1] + r * a.sin(),
+                        s[2],
+                        s[3],
+                    ];
+                }
                 [self.problem.horizon, s[0], s[1], s[2], s[3]]
             })
             .collect();
@@ -174,7 +189,7 @@ impl Sampler {
             interior = off;
             terminal.extend(on);
         }
-        if self.problem.objective == TrainingObjective::MinimumTime {
+        if self.problem.objective.targets_the_disc() {
             // Points in the target disc carry the minimum-time value's boundary, V = 0.
             let (on, off): (Vec<Point>, Vec<Point>) = interior
                 .into_iter()
@@ -206,8 +221,10 @@ impl Sampler {
     /// points with their residual coefficients and terminal points with the terminal cost
     /// (over the value scale) as target; with land as a boundary, the points drawn on land
     /// join the terminal points with the value of running aground there,
-    /// `V(t, p) = (T - t) L(p)` ([`crate::model::obstacle::LandTreatment::Boundary`]); for the
-    /// minimum-time value the points drawn in the target disc join them with `V = 0`.
+    /// `V(t, p) = (T - t) L(p)` ([`crate::model::obstacle::LandTreatment::Boundary`]; for
+    /// [`TrainingObjective::Kruzkov`], `tau_0`: never reached); for the minimum-time values the
+    /// points drawn in the target disc join them with `V = 0`. The batch's decay is
+    /// `lambda value` ([`SurrogateProblem::discount`] in the network's units: `V = value N`).
     pub fn batch<T: Real>(
         &self,
         batch: u64,
@@ -224,6 +241,7 @@ impl Sampler {
             c: Vec::with_capacity(ip.len()),
             gain: T::of(gain),
             control,
+            decay: T::of(self.problem.discount() * norm.value),
         };
         for p in &ip {
             let s = [p[1], p[2], p[3], p[4]];
@@ -238,10 +256,14 @@ impl Sampler {
             target: Vec::with_capacity(tp.len()),
         };
         let land = self.land_boundary();
+        let stationary = self.problem.objective == TrainingObjective::Kruzkov;
         for p in &tp {
             let s = [p[1], p[2], p[3], p[4]];
             tb.x.extend(norm.input(&s, p[0]).map(T::of));
             let k = match land {
+                Some(l) if l.contains([s[0], s[1]]) && stationary => {
+                    self.problem.unreachable_value()
+                }
                 Some(l) if l.contains([s[0], s[1]]) => {
                     (self.problem.horizon - p[0]) * self.problem.objective_cost(&s)
                 }
@@ -483,6 +505,49 @@ mod tests {
         assert_eq!(a2.len(), 2_000);
         assert_eq!(b2.len(), 300);
         assert_eq!(a2.iter().filter(|p| inside(p)).count(), moved.len());
+    }
+
+    /// The stationary Kružkov value: no terminal condition, so every boundary point lies in
+    /// the target disc (at times across the window, velocities across the box) with value 0;
+    /// the residual has no time derivative (`d_0 = 0`), the running cost 1 and the decay
+    /// `value / tau_0`.
+    #[test]
+    fn kruzkov_boundary_points_lie_in_the_disc_at_every_time() {
+        let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        cfg.problem.objective = TrainingObjective::Kruzkov;
+        cfg.problem.target = [1.0, -2.0];
+        cfg.problem.kruzkov_time = Some(4.0);
+        cfg.sampling.position_x = Some([-19.0, 21.0]);
+        cfg.sampling.position_y = Some([-22.0, 18.0]);
+        cfg.sampling.interior_points = 1_500;
+        cfg.sampling.terminal_points = 400;
+        let s = Sampler {
+            seed: 3,
+            ..Sampler::of(&cfg)
+        };
+        let in_disc = |p: &Point| (p[1] - 1.0).hypot(p[2] + 2.0) < 0.5;
+        let (a, b) = s.points(0, None);
+        assert!(b.len() >= 400 && b.iter().all(in_disc));
+        assert!(!a.iter().any(in_disc));
+        let times: Vec<f64> = b.iter().map(|p| p[0]).collect();
+        assert!(times.iter().any(|t| *t < 2.0) && times.iter().any(|t| *t > 8.0));
+        assert!(b.iter().any(|p| p[3].hypot(p[4]) > 2.0));
+        let (ib, tb) = s.batch::<f64>(0, None);
+        assert!(tb.target.iter().all(|v| *v == 0.0));
+        assert!(ib.d.chunks(5).all(|d| d[0] == 0.0));
+        assert!(ib.d.chunks(5).any(|d| d[1] != 0.0));
+        let value = s.normalisation.value;
+        assert!(ib.c.iter().all(|c| *c == 1.0));
+        assert!((ib.decay - value / 4.0).abs() < 1e-15, "{}", ib.decay);
+        // The time-dependent objectives have no decay and keep V_t.
+        let mut m = s.clone();
+        m.problem.objective = TrainingObjective::MinimumTime;
+        let (ib, _) = m.batch::<f64>(0, None);
+        assert_eq!(ib.decay, 0.0);
+        assert!(
+            ib.d.chunks(5)
+                .all(|d| d[0] == value / s.normalisation.scale[0])
+        );
     }
 
     #[test]
