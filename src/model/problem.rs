@@ -91,7 +91,9 @@ pub enum TrainingObjective {
     /// `U = 0` on it: no horizon, no terminal condition, and the zeroth-order term `-U / tau_0`
     /// makes its viscosity solution unique (Bardi & Capuzzo-Dolcetta, ch. IV), where the
     /// time-dependent [`TrainingObjective::MinimumTime`] has the spurious solutions `V = T - t`
-    /// almost everywhere. The network keeps its time input, trained on every time alike
+    /// almost everywhere. Its boundary is the target circle with inward (or tangential)
+    /// velocities: a state just outside the circle moving outwards must turn back, so the
+    /// value jumps there and `U = 0` holds only where the vehicle enters. The network keeps its time input, trained on every time alike
     /// (`U_t` is not in the residual); its controller is `theta = atan2(-U_vy, -U_vx)` (eq. 15:
     /// the minimiser does not depend on the transform, `U_s = exp(-tau / tau_0) tau_s`).
     Kruzkov,

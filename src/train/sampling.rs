@@ -164,18 +164,22 @@ impl Sampler {
             .map(|_| {
                 let s = self.state(&mut rng);
                 if stationary {
-                    // No terminal condition: the boundary points lie in the target disc (uniform
-                    // in it, at uniform times, the box's velocities), where U = 0.
+                    // No terminal condition: the boundary points lie on the target circle (at
+                    // uniform times and angles) with the box's velocities turned inwards (the
+                    // outward radial part reflected), where U = 0. A state on the circle moving
+                    // outwards has just left the disc: its value is the exterior one, reached
+                    // by turning back, not 0, and the boundary does not hold there.
                     let t = rng.gen_range(c.time[0]..c.time[1]);
-                    let r = self.problem.radius * rng.gen_range(0.0f64..1.0).sqrt();
                     let a = rng.gen_range(0.0..std::f64::consts::TAU);
-                    return [
-                        t,
-                        target[0] + r * a.cos(),
-                        target[1] + r * a.sin(),
-                        s[2],
-                        s[3],
-                    ];
+                    let n = [a.cos(), a.sin()];
+                    let r = self.problem.radius;
+                    let out = s[2] * n[0] + s[3] * n[1];
+                    let v = if out > 0.0 {
+                        [s[2] - 2.0 * out * n[0], s[3] - 2.0 * out * n[1]]
+                    } else {
+                        [s[2], s[3]]
+                    };
+                    return [t, target[0] + r * n[0], target[1] + r * n[1], v[0], v[1]];
                 }
                 [self.problem.horizon, s[0], s[1], s[2], s[3]]
             })
@@ -190,12 +194,15 @@ impl Sampler {
             terminal.extend(on);
         }
         if self.problem.objective.targets_the_disc() {
-            // Points in the target disc carry the minimum-time value's boundary, V = 0.
+            // Points in the target disc carry the minimum-time value's boundary, V = 0; for
+            // the stationary value they are left out (its boundary is the circle, above).
             let (on, off): (Vec<Point>, Vec<Point>) = interior
                 .into_iter()
                 .partition(|p| self.problem.on_target_boundary(&[p[1], p[2], p[3], p[4]]));
             interior = off;
-            terminal.extend(on);
+            if !stationary {
+                terminal.extend(on);
+            }
         }
         if self.problem.dynamics.is_kinematic() {
             // A kinematic vehicle's state is (x, y): the velocity slots are 0 (drawn all the
@@ -507,8 +514,9 @@ mod tests {
         assert_eq!(a2.iter().filter(|p| inside(p)).count(), moved.len());
     }
 
-    /// The stationary Kružkov value: no terminal condition, so every boundary point lies in
-    /// the target disc (at times across the window, velocities across the box) with value 0;
+    /// The stationary Kružkov value: no terminal condition, so every boundary point lies on
+    /// the target circle (at times across the window, velocities across the box turned
+    /// inwards) with value 0;
     /// the residual has no time derivative (`d_0 = 0`), the running cost 1 and the decay
     /// `value / tau_0`.
     #[test]
@@ -527,8 +535,16 @@ mod tests {
         };
         let in_disc = |p: &Point| (p[1] - 1.0).hypot(p[2] + 2.0) < 0.5;
         let (a, b) = s.points(0, None);
-        assert!(b.len() >= 400 && b.iter().all(in_disc));
+        assert_eq!(b.len(), 400);
+        for p in &b {
+            // On the circle, moving inwards or along it.
+            let n = [p[1] - 1.0, p[2] + 2.0];
+            assert!((n[0].hypot(n[1]) - 0.5).abs() < 1e-12, "{p:?}");
+            assert!(p[3] * n[0] + p[4] * n[1] <= 1e-12, "{p:?}");
+        }
+        // The interior points drawn in the disc are left out of both batches.
         assert!(!a.iter().any(in_disc));
+        assert!(a.len() < 1_500);
         let times: Vec<f64> = b.iter().map(|p| p[0]).collect();
         assert!(times.iter().any(|t| *t < 2.0) && times.iter().any(|t| *t > 8.0));
         assert!(b.iter().any(|p| p[3].hypot(p[4]) > 2.0));
