@@ -84,6 +84,10 @@ pub enum Command {
         /// the same: its checksum is recorded in the model).
         #[arg(long)]
         current_file: Option<PathBuf>,
+        /// Terminal guidance (m): within this distance of the target the DGM controller heads
+        /// straight for it; replaces the model's `[problem] capture_radius` (0: none).
+        #[arg(long)]
+        capture_radius: Option<f64>,
     },
     /// The true optimum of both problems for each initial state, by direct optimisation over the
     /// whole control sequence (adjoint gradients, L-BFGS, multi-start).
@@ -131,6 +135,10 @@ pub enum Command {
         /// the same: its checksum is recorded in the model).
         #[arg(long)]
         current_file: Option<PathBuf>,
+        /// Terminal guidance (m): within this distance of the target the DGM controller heads
+        /// straight for it; replaces the model's `[problem] capture_radius` (0: none).
+        #[arg(long)]
+        capture_radius: Option<f64>,
     },
     /// Train (or load the authors' networks for) all three disturbances, evaluate, draw every
     /// figure and write DIR/report.md.

@@ -10,7 +10,7 @@ use auv_dgm::control::evaluate::{
 };
 use auv_dgm::control::optimal::{OptimiserSettings, Optimum, add_optimum, optimise};
 use auv_dgm::control::plan::plan;
-use auv_dgm::control::policy::Policy;
+use auv_dgm::control::policy::{Capture, Policy};
 use auv_dgm::fsutil::{refuse_overwriting_inputs, write_atomic};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::vehicle::{Dynamics, State};
@@ -60,6 +60,23 @@ fn load(
     let m = load_model_with(model, disturbance, current_file)?;
     if let Some(w) = &m.warning {
         eprintln!("warning: {w}");
+    }
+    Ok(m)
+}
+
+/// `m` with the terminal guidance of `--capture-radius` (0: none) in place of its own.
+fn with_capture(mut m: LoadedModel, radius: Option<f64>) -> Result<LoadedModel> {
+    if let Some(r) = radius {
+        if !(r.is_finite() && r >= 0.0) {
+            bail!(
+                "--capture-radius {r}: expected a finite distance >= 0 m (0: no terminal guidance)"
+            );
+        }
+        let capture = (r > 0.0).then_some(Capture {
+            target: m.protocol.target,
+            radius: r,
+        });
+        m.policy = m.policy.with_capture(capture);
     }
     Ok(m)
 }
@@ -138,6 +155,7 @@ fn run(command: Command) -> Result<()> {
             csv,
             optimal,
             current_file,
+            capture_radius,
         } => {
             let mut outputs = vec![("--json", json.as_path())];
             outputs.extend(csv.as_deref().map(|c| ("--csv", c)));
@@ -146,7 +164,10 @@ fn run(command: Command) -> Result<()> {
                 ("--initial-states", &initial_states),
             ];
             refuse_overwriting_inputs(&outputs, &inputs)?;
-            let m = load(&model, disturbance, current_file.as_deref())?;
+            let m = with_capture(
+                load(&model, disturbance, current_file.as_deref())?,
+                capture_radius,
+            )?;
             let (states, lines) = read_initial_states_with_lines(&initial_states)?;
             m.protocol
                 .check_initial_states(&states, &lines, &initial_states)?;
@@ -247,6 +268,7 @@ fn run(command: Command) -> Result<()> {
             disturbance,
             csv,
             current_file,
+            capture_radius,
         } => {
             let vals: Vec<f64> = from
                 .split(',')
@@ -270,7 +292,10 @@ fn run(command: Command) -> Result<()> {
             if let Some(c) = &csv {
                 refuse_overwriting_inputs(&[("--csv", c)], &[("--model", &model)])?;
             }
-            let m = load(&model, disturbance, current_file.as_deref())?;
+            let m = with_capture(
+                load(&model, disturbance, current_file.as_deref())?,
+                capture_radius,
+            )?;
             if let Some(i) =
                 auv_dgm::model::obstacle::containing(&m.protocol.obstacles, [s0[0], s0[1]])
             {

@@ -1108,6 +1108,10 @@ fn a_kinematic_mission_from_the_command_line() {
         "--quiet",
     ]));
     let model = run.join("model.safetensors");
+    // A kinematic vehicle in a forecast: Kružkov's value and terminal guidance within 3 r.
+    let trained = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(trained.contains("objective = \"kruzkov\""), "{trained}");
+    assert!(trained.contains("capture_radius = 1500.0"), "{trained}");
     let json = dir.join("e.json");
     ok(&auv(&[
         "evaluate",
@@ -1118,7 +1122,27 @@ fn a_kinematic_mission_from_the_command_line() {
         "--json",
         &s(&json),
     ]));
+    let e = fails(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+        "--capture-radius=-1",
+    ]));
+    assert!(e.contains("--capture-radius"), "{e}");
     let from = format!("{},{}", rows[0][0], rows[0][1]);
+    ok(&auv(&[
+        "plan",
+        "--model",
+        &s(&model),
+        "--from",
+        &from,
+        "--capture-radius",
+        "0",
+    ]));
     let plan = ok(&auv(&["plan", "--model", &s(&model), "--from", &from]));
     // The velocity columns stay 0 along the whole trajectory.
     let lines: Vec<&str> = plan.lines().filter(|l| !l.is_empty()).collect();

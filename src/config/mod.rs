@@ -15,6 +15,11 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 mod sections;
+
+/// The default capture radius of a kinematic vehicle in a forecast, in target radii
+/// ([`Config::adapt_to_forecast`]): the network's value puts its minimum 600-700 m from a
+/// 500 m target beside a coast (docs/currents.md), so the guidance takes over beyond that.
+pub const FORECAST_CAPTURE_RADII: f64 = 3.0;
 pub use sections::{
     AvoidanceRamp, GainRamp, MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS,
     MAX_TRAJECTORIES, Precision, ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig,
@@ -273,6 +278,7 @@ impl Config {
             Some((text, path)) => Self::merge_str(base, text, path)?,
             None => base.clone(),
         };
+        let text = file.map(|(text, _)| text);
         let file = file.map(|(_, path)| path);
         if let Some(s) = overrides.steps {
             cfg.training.steps = s;
@@ -283,6 +289,12 @@ impl Config {
         if let Some(d) = overrides.disturbance {
             cfg.disturbance = d;
         }
+        let names = |key: &str| {
+            text.and_then(|t| toml::from_str::<toml::Table>(t).ok())
+                .and_then(|t| t.get("problem").and_then(|p| p.as_table()).cloned())
+                .is_some_and(|p| p.contains_key(key))
+        };
+        cfg.adapt_to_forecast(names("objective"), names("capture_radius"));
         // A forecast file named relative to the configuration file is found beside it.
         let folder = file
             .filter(|p| p.is_file())
@@ -364,6 +376,7 @@ impl Config {
         p.target_radius *= l;
         p.time_step *= t;
         p.kruzkov_time = p.kruzkov_time.map(|k| k * t);
+        p.capture_radius = p.capture_radius.map(|r| r * l);
         p.avoidance.margin *= l;
         p.avoidance.smoothing *= l;
         let s = &mut c.sampling;
@@ -404,6 +417,25 @@ impl Config {
             r.from /= rho;
         }
         c
+    }
+
+    /// The defaults that a kinematic vehicle in a time-varying forecast needs (what the
+    /// `quick` recipe of the paper's problem lacks there; docs/currents.md, session 20):
+    /// unless the file names them, the value is Kružkov's time to reach
+    /// ([`TrainingObjective::Kruzkov`], where the preset's objective is the surrogate) and the
+    /// controller heads straight for the target within `3 r` of it (`capture_radius`), the
+    /// stretch beside a coast where the network's value is not resolved. Other problems are
+    /// left as they are.
+    pub fn adapt_to_forecast(&mut self, names_objective: bool, names_capture: bool) {
+        if self.vehicle.kinematic_speed().is_none() || !self.disturbance.varies_in_time() {
+            return;
+        }
+        if !names_objective && self.problem.objective == TrainingObjective::Surrogate {
+            self.problem.objective = TrainingObjective::Kruzkov;
+        }
+        if !names_capture && self.problem.capture_radius.is_none() {
+            self.problem.capture_radius = Some(FORECAST_CAPTURE_RADII * self.problem.target_radius);
+        }
     }
 
     /// The problem's units ([`Scales`]), from its horizon and vehicle.
@@ -639,9 +671,20 @@ impl Config {
         let b = self.problem.cost_blend;
         let ramp = self.training.cost_gain_ramp.filter(|r| r.from != k);
         if self.problem.objective == TrainingObjective::Kruzkov {
+            let p = self.surrogate();
             return Some(format!(
-                "the time to reach the target disc through Kružkov's transform, U = tau_0 (1 - exp(-tau / tau_0)) with tau_0 = {} s (the stationary HJB equation with running cost 1 and discount 1 / tau_0, the disc a boundary with U = 0, no terminal condition)",
-                self.surrogate().kruzkov_time
+                "the time to reach the target disc through Kružkov's transform, U = tau_0 (1 - exp(-tau / tau_0)) with tau_0 = {} s ({}, running cost 1 and discount 1 / tau_0, the target circle a boundary with U = 0{})",
+                p.kruzkov_time,
+                if p.is_stationary() {
+                    "the stationary HJB equation"
+                } else {
+                    "the HJB equation with its time derivative, the forecast changing with time"
+                },
+                if p.is_stationary() {
+                    ", no terminal condition"
+                } else {
+                    "; at the horizon the still-water straight-line time, U(T, s) = tau_0 (1 - exp(-(d - r) / (V tau_0)))"
+                }
             ));
         }
         if self.problem.objective == TrainingObjective::MinimumTime {
@@ -979,6 +1022,51 @@ mod tests {
     /// `surrogate` is `best` on the authors' cost; `min-time` is `surrogate` trained for the
     /// time to reach with the box's velocities near the target; both survive TOML and their
     /// problems carry the objective and the radius.
+    /// A kinematic vehicle in a forecast gets Kružkov's value and terminal guidance within
+    /// `3 r`, unless the file names them; a dynamic vehicle, a steady field and an objective
+    /// other than the surrogate are left as they are.
+    #[test]
+    fn a_kinematic_vehicle_in_a_forecast_adapts_its_objective_and_guidance() {
+        let forecast = Disturbance::Gridded {
+            file: "f.nc".into(),
+            start_time: "2015-11-16T06:00:00Z".into(),
+            variables: None,
+            depth_index: None,
+            checksum: None,
+            data: Default::default(),
+        };
+        let mut c = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        c.problem.target_radius = 400.0;
+        let steady = {
+            let mut k = c.clone();
+            k.vehicle.kind = VehicleModel::Kinematic;
+            k.vehicle.speed = Some(2.0);
+            k
+        };
+        let mut same = steady.clone();
+        same.adapt_to_forecast(false, false);
+        assert_eq!(same, steady);
+        let mut dynamic = c.clone();
+        dynamic.disturbance = forecast.clone();
+        let before = dynamic.clone();
+        dynamic.adapt_to_forecast(false, false);
+        assert_eq!(dynamic, before);
+        let mut k = steady.clone();
+        k.disturbance = forecast;
+        let mut adapted = k.clone();
+        adapted.adapt_to_forecast(false, false);
+        assert_eq!(adapted.problem.objective, TrainingObjective::Kruzkov);
+        assert_eq!(adapted.problem.capture_radius, Some(1200.0));
+        let mut named = k.clone();
+        named.adapt_to_forecast(true, true);
+        assert_eq!(named, k);
+        let mut min_time = k.clone();
+        min_time.problem.objective = TrainingObjective::MinimumTime;
+        min_time.adapt_to_forecast(false, true);
+        assert_eq!(min_time.problem.objective, TrainingObjective::MinimumTime);
+        assert_eq!(min_time.problem.capture_radius, None);
+    }
+
     #[test]
     fn kruzkov_time_defaults_to_half_the_horizon_and_scales_with_time() {
         let base = Config::preset(Preset::Quick, DisturbanceName::Swirl);
@@ -1006,6 +1094,23 @@ mod tests {
             [0.0, 0.0],
         );
         assert!((moved.surrogate().kruzkov_time - 250.0).abs() < 1e-9);
+        // Lengths by 100: the capture radius too, read from the file and written back.
+        let guided = Config::overlay_str(
+            &set,
+            "[problem]\ncapture_radius = 1.5\n",
+            Path::new("g.toml"),
+        )
+        .unwrap();
+        assert!(guided.to_toml().contains("capture_radius = 1.5"));
+        let moved = guided.rescaled(
+            Scales {
+                time: 100.0 * sc.time,
+                speed: sc.speed,
+                length: 100.0 * sc.length,
+            },
+            [0.0, 0.0],
+        );
+        assert!((moved.problem.capture_radius.unwrap() - 150.0).abs() < 1e-9);
     }
 
     #[test]
@@ -1111,6 +1216,11 @@ mod tests {
             (
                 "[problem]\nobjective = \"kruzkov\"\nkruzkov_time = -1.0\n",
                 "problem.kruzkov_time",
+                "",
+            ),
+            (
+                "[problem]\ncapture_radius = 0.0\n",
+                "problem.capture_radius",
                 "",
             ),
             ("[sampling]\ntime = [-1.0, 5.0]\n", "sampling.time", "cover"),

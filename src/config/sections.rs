@@ -98,14 +98,21 @@ pub struct ProblemConfig {
     pub avoidance: Avoidance,
     /// What the network learns: `"surrogate"` (the paper's cost-to-go of the running cost
     /// above, the default), `"minimum_time"` (the time to reach the target disc, capped at
-    /// the horizon) or `"kruzkov"` (the stationary time to reach through Kružkov's transform,
-    /// `tau_0 (1 - exp(-tau / tau_0))`); with either of the last two the running cost's gain,
+    /// the horizon) or `"kruzkov"` (the time to reach through Kružkov's transform,
+    /// `tau_0 (1 - exp(-tau / tau_0))`: stationary in a steady field, with a time derivative
+    /// and a terminal value in a forecast); with either of the last two the running cost's gain,
     /// threshold and blend are unused; see [`TrainingObjective`].
     #[serde(default, skip_serializing_if = "is_surrogate")]
     pub objective: TrainingObjective,
     /// The time scale `tau_0` (s) of `objective = "kruzkov"`; absent: half the horizon.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub kruzkov_time: Option<f64>,
+    /// Terminal guidance (m): within this distance of the target the DGM controller heads
+    /// straight for it (the baseline's control) instead of following the value's gradient;
+    /// absent: the gradient everywhere. It bridges the last stretch where the network cannot
+    /// resolve the value (a target beside a coast); see [`crate::control::policy::DgmPolicy`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capture_radius: Option<f64>,
 }
 
 fn is_surrogate(o: &TrainingObjective) -> bool {
@@ -126,6 +133,7 @@ impl Default for ProblemConfig {
             avoidance: Avoidance::default(),
             objective: TrainingObjective::Surrogate,
             kruzkov_time: None,
+            capture_radius: None,
         }
     }
 }
@@ -569,6 +577,9 @@ impl ProblemConfig {
         )?;
         if let Some(k) = self.kruzkov_time {
             positive("problem.kruzkov_time", k)?;
+        }
+        if let Some(r) = self.capture_radius {
+            positive("problem.capture_radius", r)?;
         }
         positive("problem.target_radius", self.target_radius)
     }

@@ -65,6 +65,19 @@ pub struct DgmPolicy {
     /// The input index `j` of the pair the control acts on: 3 (`vx, vy`: the dynamic vehicle)
     /// or 1 (`x, y`: the kinematic vehicle).
     control: usize,
+    /// Terminal guidance: within `radius` (m) of `target` the control is the baseline's,
+    /// straight for the target (`[problem] capture_radius`).
+    capture: Option<Capture>,
+}
+
+/// The terminal guidance of a [`DgmPolicy`]: `theta = atan2(y_T - y, x_T - x)` where
+/// `|p - p_T| < radius`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Capture {
+    /// The target (m).
+    pub target: [f64; 2],
+    /// The distance (m) within which the policy heads straight for it.
+    pub radius: f64,
 }
 
 impl DgmPolicy {
@@ -87,12 +100,13 @@ impl DgmPolicy {
             label: label.into(),
             normalisation,
             control: 3,
+            capture: None,
         }
     }
 
     /// The policy of a network trained on `config`'s problem: its units and its vehicle (the
     /// control from `dV/d(vx, vy)` for the dynamic vehicle, from `dV/d(x, y)` for the
-    /// kinematic one).
+    /// kinematic one), and its terminal guidance (`[problem] capture_radius`).
     pub fn trained(
         net: DgmNet<f64>,
         label: impl Into<String>,
@@ -100,7 +114,22 @@ impl DgmPolicy {
     ) -> Self {
         let mut p = Self::normalised(net, label, config.normalisation());
         p.control = 1 + config.dynamics().control_index();
+        p.capture = config.problem.capture_radius.map(|radius| Capture {
+            target: config.problem.target,
+            radius,
+        });
         p
+    }
+
+    /// The policy with terminal guidance `capture` (or none).
+    pub fn with_capture(mut self, capture: Option<Capture>) -> Self {
+        self.capture = capture;
+        self
+    }
+
+    /// Its terminal guidance, if any.
+    pub fn capture(&self) -> Option<Capture> {
+        self.capture
     }
 
     /// The input index `j` of the pair `(X_j, X_{j+1})` the control acts on (3 or 1).
@@ -226,9 +255,19 @@ impl Policy for DgmPolicy {
     fn name(&self) -> &str {
         &self.label
     }
+    /// `theta = atan2(-V_j+1, -V_j)` (eq. 15); within the capture radius, the baseline's
+    /// heading straight for the target.
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
         for (o, g) in out.iter_mut().zip(self.control_gradients(states, time)) {
             *o = optimal_control(g[0], g[1]);
+        }
+        if let Some(c) = self.capture {
+            let baseline = Baseline::towards(c.target);
+            for (o, s) in out.iter_mut().zip(states) {
+                if (s[0] - c.target[0]).hypot(s[1] - c.target[1]) < c.radius {
+                    *o = baseline.control(s);
+                }
+            }
         }
     }
 }
@@ -264,6 +303,55 @@ mod tests {
         assert!((out[0].abs() - std::f64::consts::PI).abs() < 1e-15);
         assert!((out[1] + std::f64::consts::FRAC_PI_2).abs() < 1e-15);
         assert!((out[2] - std::f64::consts::FRAC_PI_4).abs() < 1e-15);
+    }
+
+    /// Terminal guidance: inside the capture radius the control is the baseline's heading
+    /// (worked out by hand: from `(3, 3)` to `(2, 3)` is `pi`), outside it the network's, and
+    /// the configuration's `capture_radius` reaches a trained policy.
+    #[test]
+    fn capture_radius_heads_straight_for_the_target_inside_it() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let net: DgmNet<f64> =
+            DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
+        let states = [
+            [3.0, 3.0, 0.5, -0.2],
+            [2.0, 4.5, 0.0, 0.1],
+            [9.0, 3.0, 0.3, 0.3],
+        ];
+        let free = DgmPolicy::new(net.clone(), "DGM");
+        let mut plain = [0.0; 3];
+        free.controls(&states, 2.0, &mut plain);
+        let guided = free.clone().with_capture(Some(Capture {
+            target: [2.0, 3.0],
+            radius: 2.0,
+        }));
+        let mut out = [0.0; 3];
+        guided.controls(&states, 2.0, &mut out);
+        assert!(
+            (out[0].abs() - std::f64::consts::PI).abs() < 1e-15,
+            "{out:?}"
+        );
+        assert!(
+            (out[1] + std::f64::consts::FRAC_PI_2).abs() < 1e-15,
+            "{out:?}"
+        );
+        assert_eq!(out[2], plain[2]);
+        assert!((plain[0] - out[0]).abs() > 1e-6 && (plain[1] - out[1]).abs() > 1e-6);
+        let mut cfg = crate::config::Config::preset(
+            crate::config::Preset::Quick,
+            crate::model::disturbance::DisturbanceName::Swirl,
+        );
+        assert_eq!(DgmPolicy::trained(net.clone(), "DGM", &cfg).capture(), None);
+        cfg.problem.target = [2.0, 3.0];
+        cfg.problem.capture_radius = Some(2.0);
+        assert_eq!(
+            DgmPolicy::trained(net, "DGM", &cfg).capture(),
+            Some(Capture {
+                target: [2.0, 3.0],
+                radius: 2.0
+            })
+        );
     }
 
     #[test]

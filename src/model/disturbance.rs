@@ -182,6 +182,16 @@ impl Disturbance {
         }
     }
 
+    /// Whether the field changes with time: a gridded forecast (or a sum holding one); the
+    /// paper's fields do not.
+    pub fn varies_in_time(&self) -> bool {
+        match self {
+            Disturbance::Gridded { .. } => true,
+            Disturbance::Sum { terms } => terms.iter().any(Disturbance::varies_in_time),
+            _ => false,
+        }
+    }
+
     /// The field `(p_x, p_y)` at position `(x, y)` and time `time` (the paper's fields do not
     /// depend on the time).
     pub fn at(&self, x: f64, y: f64, time: f64) -> [f64; 2] {

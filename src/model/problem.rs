@@ -93,8 +93,10 @@ pub enum TrainingObjective {
     /// time-dependent [`TrainingObjective::MinimumTime`] has the spurious solutions `V = T - t`
     /// almost everywhere. Its boundary is the target circle with inward (or tangential)
     /// velocities: a state just outside the circle moving outwards must turn back, so the
-    /// value jumps there and `U = 0` holds only where the vehicle enters. The network keeps its time input, trained on every time alike
-    /// (`U_t` is not in the residual); its controller is `theta = atan2(-U_vy, -U_vx)` (eq. 15:
+    /// value jumps there and `U = 0` holds only where the vehicle enters. The network keeps its
+    /// time input, trained on every time alike (`U_t` is not in the residual) where the field
+    /// does not change with time; in a forecast the equation keeps `U_t` and a terminal value
+    /// ([`SurrogateProblem::is_stationary`], [`SurrogateProblem::horizon_value`]). Its controller is `theta = atan2(-U_vy, -U_vx)` (eq. 15:
     /// the minimiser does not depend on the transform, `U_s = exp(-tau / tau_0) tau_s`).
     Kruzkov,
 }
@@ -196,6 +198,28 @@ impl SurrogateProblem {
         self.kruzkov_time
     }
 
+    /// Whether the value solves the stationary equation (no `V_t` in the residual, no
+    /// terminal condition): [`TrainingObjective::Kruzkov`] in a field that does not change
+    /// with time. In a time-varying field (a forecast) the time to reach depends on the
+    /// instant of departure, and Kružkov's value keeps `U_t`:
+    /// `U_t + min_theta U_s . (f + B u) + 1 + L_obs - U / tau_0 = 0`, closed at the horizon
+    /// by [`SurrogateProblem::horizon_value`].
+    pub fn is_stationary(&self) -> bool {
+        self.objective == TrainingObjective::Kruzkov && !self.dynamics.disturbance.varies_in_time()
+    }
+
+    /// The terminal value at `t = T` of [`TrainingObjective::Kruzkov`] in a time-varying
+    /// field, whose forecast ends there: the transform of the still-water straight-line time,
+    /// `U(T, s) = tau_0 (1 - exp(-tau_h / tau_0))`, `tau_h = max(d - r, 0) / V` with `V` the
+    /// vehicle's top speed in still water ([`Dynamics::still_water_speed`]). It is an estimate
+    /// of what lies beyond the horizon; a departure that reaches the target before `T` does
+    /// not depend on it. (The surrogate's terminal cost is 0: [`SurrogateProblem::terminal_cost`].)
+    pub fn horizon_value(&self, state: &State) -> f64 {
+        let d = (distance_to(state, self.target) - self.radius).max(0.0);
+        let tau = d / self.dynamics.still_water_speed();
+        self.kruzkov_time * (1.0 - (-tau / self.kruzkov_time).exp())
+    }
+
     /// Whether `state` lies on the value's boundary rather than where the HJB equation holds:
     /// inside the target disc (`d < r`) for [`TrainingObjective::MinimumTime`] and
     /// [`TrainingObjective::Kruzkov`], where `V = 0`; never for the surrogate.
@@ -258,8 +282,8 @@ impl SurrogateProblem {
 
     /// The residual written as `g . d - a |(g_j, g_{j+1})| + c` for the value's gradient
     /// `g = dV/d(t, x, y, vx, vy)` (and, for [`TrainingObjective::Kruzkov`], `- lambda V`
-    /// with `lambda` [`SurrogateProblem::discount`], and `d_0 = 0`: the stationary equation has
-    /// no `V_t`): returns the direction `d = (1, f(s, t))` (dynamic:
+    /// with `lambda` [`SurrogateProblem::discount`], and `d_0 = 0` where the equation is
+    /// stationary, [`SurrogateProblem::is_stationary`]: no `V_t`): returns the direction `d = (1, f(s, t))` (dynamic:
     /// `(1, vx, vy, p_x - kf vx, p_y - kf vy)`; kinematic: `(1, w_x, w_y, 0, 0)`) and the
     /// constant `c = L(s) + L_obs(s)`; the gain `a` is [`Dynamics::control_gain`] and the pair
     /// `j = 1 +` [`Dynamics::control_index`] (3 for the dynamic vehicle, 1 for the kinematic). The
@@ -267,10 +291,7 @@ impl SurrogateProblem {
     /// ([`crate::net::Normalisation::residual_direction`]).
     pub fn residual_coefficients(&self, state: &State, time: f64) -> ([f64; 5], f64) {
         let f = self.dynamics.drift(state, time);
-        let dt = match self.objective {
-            TrainingObjective::Kruzkov => 0.0,
-            _ => 1.0,
-        };
+        let dt = if self.is_stationary() { 0.0 } else { 1.0 };
         ([dt, f[0], f[1], f[2], f[3]], self.running_cost(state))
     }
 }
@@ -334,6 +355,48 @@ mod tests {
         assert!(!p.on_target_boundary(&far));
         p.radius = 0.6;
         assert!(p.on_target_boundary(&near));
+    }
+
+    /// In a forecast the Kružkov value keeps `U_t` and closes at the horizon with the
+    /// still-water straight-line time: kinematic, speed 2, `tau_0 = 3`, 5 m from the target
+    /// of radius 0.5: `tau_h = 4.5 / 2 = 2.25`, `U = 3 (1 - exp(-0.75)) = 1.582901...`;
+    /// dynamic, `a / kf = 0.8 / 0.4 = 2`: the same; in the disc 0.
+    #[test]
+    fn kruzkov_in_a_forecast_keeps_the_time_derivative_and_a_horizon_value() {
+        let forecast = Disturbance::Gridded {
+            file: "f.nc".into(),
+            start_time: "2015-11-16T06:00:00Z".into(),
+            variables: None,
+            depth_index: None,
+            checksum: None,
+            data: Default::default(),
+        };
+        let sum = Disturbance::Sum {
+            terms: vec![Disturbance::None, forecast.clone()],
+        };
+        assert!(forecast.varies_in_time() && sum.varies_in_time());
+        assert!(!Disturbance::preset(DisturbanceName::Swirl).varies_in_time());
+        let mut p = SurrogateProblem::new(Dynamics::kinematic(2.0, forecast));
+        p.objective = TrainingObjective::Kruzkov;
+        p.kruzkov_time = 3.0;
+        p.target = [1.0, 2.0];
+        assert!(!p.is_stationary());
+        let far = [4.0, 6.0, 0.0, 0.0];
+        assert_eq!(p.residual_coefficients(&far, 1.0).0[0], 1.0);
+        let expected = 3.0 * (1.0 - (-0.75f64).exp());
+        assert!((expected - 1.582_901).abs() < 1e-6);
+        assert!((p.horizon_value(&far) - expected).abs() < 1e-14);
+        assert_eq!(p.horizon_value(&[1.2, 2.1, 0.0, 0.0]), 0.0);
+        p.dynamics = Dynamics {
+            friction: 0.4,
+            thrust: 0.8,
+            ..Dynamics::new(Disturbance::None)
+        };
+        assert!(p.is_stationary());
+        assert_eq!(p.residual_coefficients(&far, 1.0).0[0], 0.0);
+        assert!((p.horizon_value(&far) - expected).abs() < 1e-14);
+        p.objective = TrainingObjective::MinimumTime;
+        assert!(!p.is_stationary());
     }
 
     /// Kružkov's value for a kinematic vehicle in still water, worked out by hand: the time to

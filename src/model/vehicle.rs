@@ -83,6 +83,15 @@ impl Dynamics {
         }
     }
 
+    /// The vehicle's top speed through still water (m/s): `speed` for the kinematic vehicle,
+    /// `a / kf` (the steady state of `dv/dt = a e - kf v`) for the dynamic one.
+    pub fn still_water_speed(&self) -> f64 {
+        match self.kind {
+            VehicleKind::Kinematic { speed } => speed,
+            VehicleKind::Dynamic => self.thrust / self.friction,
+        }
+    }
+
     /// Whether the vehicle is kinematic (state `(x, y)`).
     pub fn is_kinematic(&self) -> bool {
         matches!(self.kind, VehicleKind::Kinematic { .. })

@@ -12,6 +12,7 @@ use crate::control::optimal::{add_optimum, surrogate_trajectories};
 use crate::fsutil::write_atomic;
 use crate::model::disturbance::DisturbanceName;
 use crate::model::obstacle::Obstacle;
+use crate::model::problem::TrainingObjective;
 use crate::train::checkpoint::load_model_with;
 use crate::train::{RunDir, RunOptions, extend_dir, train_to_dir};
 use crate::{Error, Result};
@@ -470,6 +471,12 @@ impl Report<'_> {
         for (k, v) in rows {
             let _ = writeln!(r, "| {k} | {v} |");
         }
+        if let Some(radius) = c.problem.capture_radius {
+            let _ = writeln!(
+                r,
+                "| terminal guidance | within {radius} m of the target the DGM controller heads straight for it |"
+            );
+        }
         if !p.obstacles.is_empty() {
             let a = &c.problem.avoidance;
             let _ = writeln!(r, "| obstacles | {} |", p.obstacles.len());
@@ -502,6 +509,8 @@ impl Report<'_> {
                     "| land (training) | {} |",
                     if a.penalises_land() {
                         "the penalty above, on the forecast's smoothed signed distance to the coast"
+                    } else if c.problem.objective == TrainingObjective::Kruzkov {
+                        "a boundary condition: U = tau_0 on land (never reaches), the HJB residual in the water"
                     } else {
                         "a boundary condition: V(t, p) = (T - t) L(p) on land (run aground, stopped there), the HJB residual in the water"
                     }

@@ -159,11 +159,14 @@ impl Sampler {
                 [t, s[0], s[1], s[2], s[3]]
             })
             .collect();
-        let stationary = self.problem.objective == TrainingObjective::Kruzkov;
+        let kruzkov = self.problem.objective == TrainingObjective::Kruzkov;
+        let stationary = self.problem.is_stationary();
         let terminal = (0..c.terminal_points)
-            .map(|_| {
+            .map(|i| {
                 let s = self.state(&mut rng);
-                if stationary {
+                // In a time-varying field every second point is a terminal point at the
+                // horizon (the value there: `SurrogateProblem::horizon_value`).
+                if kruzkov && (stationary || i % 2 == 0) {
                     // No terminal condition: the boundary points lie on the target circle (at
                     // uniform times and angles) with the box's velocities turned inwards (the
                     // outward radial part reflected), where U = 0. A state on the circle moving
@@ -200,7 +203,7 @@ impl Sampler {
                 .into_iter()
                 .partition(|p| self.problem.on_target_boundary(&[p[1], p[2], p[3], p[4]]));
             interior = off;
-            if !stationary {
+            if !kruzkov {
                 terminal.extend(on);
             }
         }
@@ -263,17 +266,16 @@ impl Sampler {
             target: Vec::with_capacity(tp.len()),
         };
         let land = self.land_boundary();
-        let stationary = self.problem.objective == TrainingObjective::Kruzkov;
+        let kruzkov = self.problem.objective == TrainingObjective::Kruzkov;
         for p in &tp {
             let s = [p[1], p[2], p[3], p[4]];
             tb.x.extend(norm.input(&s, p[0]).map(T::of));
             let k = match land {
-                Some(l) if l.contains([s[0], s[1]]) && stationary => {
-                    self.problem.unreachable_value()
-                }
+                Some(l) if l.contains([s[0], s[1]]) && kruzkov => self.problem.unreachable_value(),
                 Some(l) if l.contains([s[0], s[1]]) => {
                     (self.problem.horizon - p[0]) * self.problem.objective_cost(&s)
                 }
+                _ if kruzkov && p[0] >= self.problem.horizon => self.problem.horizon_value(&s),
                 _ => self.problem.terminal_cost(&s),
             };
             tb.target.push(T::of(k / norm.value));
@@ -564,6 +566,48 @@ mod tests {
             ib.d.chunks(5)
                 .all(|d| d[0] == value / s.normalisation.scale[0])
         );
+    }
+
+    /// Kružkov's value in a forecast (a time-varying field): every second boundary point is a
+    /// terminal point at the horizon with the still-water value
+    /// (`SurrogateProblem::horizon_value`), the others on the target circle with 0, and the
+    /// residual keeps `U_t`.
+    #[test]
+    fn kruzkov_in_a_forecast_closes_at_the_horizon() {
+        let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        cfg.problem.objective = TrainingObjective::Kruzkov;
+        cfg.problem.kruzkov_time = Some(4.0);
+        cfg.sampling.terminal_points = 300;
+        let mut s = Sampler {
+            seed: 5,
+            ..Sampler::of(&cfg)
+        };
+        s.problem.dynamics.disturbance = crate::model::disturbance::Disturbance::Gridded {
+            file: "f.nc".into(),
+            start_time: "2015-11-16T06:00:00Z".into(),
+            variables: None,
+            depth_index: None,
+            checksum: None,
+            data: Default::default(),
+        };
+        let (_, b) = s.points(0, None);
+        let (ib, tb) = s.batch::<f64>(0, None);
+        let horizon = s.problem.horizon;
+        let at_horizon: Vec<usize> = (0..b.len()).filter(|i| b[*i][0] == horizon).collect();
+        assert_eq!(at_horizon.len(), 150);
+        for (i, p) in b.iter().enumerate() {
+            let v = tb.target[i] * s.normalisation.value;
+            if p[0] == horizon {
+                let d = p[1].hypot(p[2]);
+                let expected = 4.0 * (1.0 - (-(d - 0.5).max(0.0) / 2.0 / 4.0).exp());
+                assert!((v - expected).abs() < 1e-12, "{p:?} {v}");
+                assert!(d < 1.0 || v > 0.1, "{p:?}");
+            } else {
+                assert!((p[1].hypot(p[2]) - 0.5).abs() < 1e-12, "{p:?}");
+                assert_eq!(v, 0.0);
+            }
+        }
+        assert!(ib.d.chunks(5).all(|d| d[0] != 0.0));
     }
 
     #[test]
