@@ -16,7 +16,7 @@ use std::path::Path;
 
 mod sections;
 
-/// The default capture radius of a kinematic vehicle in a forecast, in target radii
+/// The default capture radius of a mission in a forecast, in target radii
 /// ([`Config::adapt_to_forecast`]): the network's value puts its minimum 600-700 m from a
 /// 500 m target beside a coast (docs/currents.md), so the guidance takes over beyond that.
 pub const FORECAST_CAPTURE_RADII: f64 = 3.0;
@@ -294,7 +294,7 @@ impl Config {
                 .and_then(|t| t.get("problem").and_then(|p| p.as_table()).cloned())
                 .is_some_and(|p| p.contains_key(key))
         };
-        cfg.adapt_to_forecast(names("objective"), names("capture_radius"));
+        cfg.adapt_to_forecast(names("capture_radius"));
         // A forecast file named relative to the configuration file is found beside it.
         let folder = file
             .filter(|p| p.is_file())
@@ -419,19 +419,15 @@ impl Config {
         c
     }
 
-    /// The defaults that a kinematic vehicle in a time-varying forecast needs (what the
-    /// `quick` recipe of the paper's problem lacks there; docs/currents.md, session 20):
-    /// unless the file names them, the value is Kružkov's time to reach
-    /// ([`TrainingObjective::Kruzkov`], where the preset's objective is the surrogate) and the
-    /// controller heads straight for the target within `3 r` of it (`capture_radius`), the
-    /// stretch beside a coast where the network's value is not resolved. Other problems are
-    /// left as they are.
-    pub fn adapt_to_forecast(&mut self, names_objective: bool, names_capture: bool) {
-        if self.vehicle.kinematic_speed().is_none() || !self.disturbance.varies_in_time() {
+    /// The default that a mission in a time-varying forecast needs and the paper's problem
+    /// does not (docs/currents.md, session 20): unless the file names it, the controller
+    /// heads straight for the target within `3 r` of it (`capture_radius`), the stretch beside
+    /// a coast where the network does not resolve the value (without it the vehicles hover
+    /// 600-700 m from a 500 m target, or pass it and drift onto the coast). Other problems
+    /// are left as they are.
+    pub fn adapt_to_forecast(&mut self, names_capture: bool) {
+        if !self.disturbance.varies_in_time() {
             return;
-        }
-        if !names_objective && self.problem.objective == TrainingObjective::Surrogate {
-            self.problem.objective = TrainingObjective::Kruzkov;
         }
         if !names_capture && self.problem.capture_radius.is_none() {
             self.problem.capture_radius = Some(FORECAST_CAPTURE_RADII * self.problem.target_radius);
@@ -1022,11 +1018,10 @@ mod tests {
     /// `surrogate` is `best` on the authors' cost; `min-time` is `surrogate` trained for the
     /// time to reach with the box's velocities near the target; both survive TOML and their
     /// problems carry the objective and the radius.
-    /// A kinematic vehicle in a forecast gets Kružkov's value and terminal guidance within
-    /// `3 r`, unless the file names them; a dynamic vehicle, a steady field and an objective
-    /// other than the surrogate are left as they are.
+    /// A mission in a forecast (either vehicle) gets terminal guidance within `3 r`, unless
+    /// the file names it; a steady field is left as it is, and so is the objective.
     #[test]
-    fn a_kinematic_vehicle_in_a_forecast_adapts_its_objective_and_guidance() {
+    fn a_mission_in_a_forecast_gets_terminal_guidance() {
         let forecast = Disturbance::Gridded {
             file: "f.nc".into(),
             start_time: "2015-11-16T06:00:00Z".into(),
@@ -1037,34 +1032,27 @@ mod tests {
         };
         let mut c = Config::preset(Preset::Quick, DisturbanceName::Swirl);
         c.problem.target_radius = 400.0;
-        let steady = {
-            let mut k = c.clone();
-            k.vehicle.kind = VehicleModel::Kinematic;
-            k.vehicle.speed = Some(2.0);
-            k
-        };
-        let mut same = steady.clone();
-        same.adapt_to_forecast(false, false);
-        assert_eq!(same, steady);
-        let mut dynamic = c.clone();
-        dynamic.disturbance = forecast.clone();
-        let before = dynamic.clone();
-        dynamic.adapt_to_forecast(false, false);
-        assert_eq!(dynamic, before);
-        let mut k = steady.clone();
-        k.disturbance = forecast;
-        let mut adapted = k.clone();
-        adapted.adapt_to_forecast(false, false);
-        assert_eq!(adapted.problem.objective, TrainingObjective::Kruzkov);
-        assert_eq!(adapted.problem.capture_radius, Some(1200.0));
-        let mut named = k.clone();
-        named.adapt_to_forecast(true, true);
-        assert_eq!(named, k);
-        let mut min_time = k.clone();
-        min_time.problem.objective = TrainingObjective::MinimumTime;
-        min_time.adapt_to_forecast(false, true);
-        assert_eq!(min_time.problem.objective, TrainingObjective::MinimumTime);
-        assert_eq!(min_time.problem.capture_radius, None);
+        let mut kinematic = c.clone();
+        kinematic.vehicle.kind = VehicleModel::Kinematic;
+        kinematic.vehicle.speed = Some(2.0);
+        for steady in [c.clone(), kinematic.clone()] {
+            let mut same = steady.clone();
+            same.adapt_to_forecast(false);
+            assert_eq!(same, steady);
+            let mut k = steady.clone();
+            k.disturbance = forecast.clone();
+            let mut adapted = k.clone();
+            adapted.adapt_to_forecast(false);
+            assert_eq!(adapted.problem.capture_radius, Some(1200.0));
+            assert_eq!(adapted.problem.objective, TrainingObjective::Surrogate);
+            let mut named = k.clone();
+            named.adapt_to_forecast(true);
+            assert_eq!(named, k);
+            k.problem.capture_radius = Some(700.0);
+            let mut kept = k.clone();
+            kept.adapt_to_forecast(false);
+            assert_eq!(kept, k);
+        }
     }
 
     #[test]
