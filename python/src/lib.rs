@@ -330,7 +330,8 @@ impl Model {
         self.inner.warning.clone()
     }
 
-    /// The DGM control `theta = atan2(-dV/dvy, -dV/dvx)` (the paper's eq. (15)) at each state:
+    /// The DGM control `theta = atan2(-dV/dvy, -dV/dvx)` (the paper's eq. (15); within the model's
+    /// `problem.capture_radius` of the target, the heading straight for it) at each state:
     /// `t` a float or shape (N,), `states` shape (N, 4) (x, y, vx, vy); returns shape (N,),
     /// radians. The same control as `plan` and `Model.rollout` (the f64 query path). With
     /// `fast=True` (one time `t` only), the f32 engine with the states on the SIMD lanes:
@@ -357,10 +358,11 @@ impl Model {
         }
         let q = self.query(py, t, s)?;
         let j = self.inner.policy.control_pair();
-        let out: Vec<f64> = q
+        let mut out: Vec<f64> = q
             .iter()
             .map(|(_, g)| optimal_control(g[j], g[j + 1]))
             .collect();
+        self.inner.policy.guide(s, &mut out);
         Ok(out.into_pyarray(py))
     }
 
@@ -457,11 +459,13 @@ impl Model {
 /// f32 lane engine.
 fn controls(policy: &DgmPolicy, states: &[State], time: f64, fast: bool) -> Vec<f64> {
     if fast {
-        policy
+        let mut out: Vec<f64> = policy
             .control_gradients_f32(states, time)
             .into_iter()
             .map(|g| optimal_control(g[0], g[1]))
-            .collect()
+            .collect();
+        policy.guide(states, &mut out);
+        out
     } else {
         let mut out = vec![0.0; states.len()];
         policy.controls(states, time, &mut out);

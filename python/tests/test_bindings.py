@@ -320,5 +320,12 @@ def test_a_kinematic_model_from_python(repo, tmp_path):
     np.testing.assert_array_equal(u2, model.control(100.0, states))
     _, g = model.value_and_gradient(100.0, positions)
     np.testing.assert_array_equal(u2, np.arctan2(-g[:, 2], -g[:, 1]))
+    # Terminal guidance (a forecast mission's default, 3 target radii): 1 km east of the
+    # target every path heads due west, at one time, per-state times and on the fast path.
+    assert model.problem["problem"]["capture_radius"] == 1500.0
+    near = np.array([[-2824000.0 + 1000.0, -1298000.0]])
+    for u in (model.control(100.0, near), model.control(np.array([100.0]), near),
+              model.control(100.0, near, fast=True)):
+        np.testing.assert_allclose(u, [np.pi], atol=1e-12)
     r = model.rollout(states[0])
     assert not r["state"][:, 2:].any()

@@ -132,6 +132,20 @@ impl DgmPolicy {
         self.capture
     }
 
+    /// Applies the terminal guidance to controls `out` computed from the value's gradient:
+    /// within the capture radius, `out[i]` becomes the baseline's heading for the target.
+    /// Every path that turns gradients into controls ends here.
+    pub fn guide(&self, states: &[State], out: &mut [f64]) {
+        if let Some(c) = self.capture {
+            let baseline = Baseline::towards(c.target);
+            for (o, s) in out.iter_mut().zip(states) {
+                if (s[0] - c.target[0]).hypot(s[1] - c.target[1]) < c.radius {
+                    *o = baseline.control(s);
+                }
+            }
+        }
+    }
+
     /// The input index `j` of the pair `(X_j, X_{j+1})` the control acts on (3 or 1).
     pub fn control_pair(&self) -> usize {
         self.control
@@ -261,14 +275,7 @@ impl Policy for DgmPolicy {
         for (o, g) in out.iter_mut().zip(self.control_gradients(states, time)) {
             *o = optimal_control(g[0], g[1]);
         }
-        if let Some(c) = self.capture {
-            let baseline = Baseline::towards(c.target);
-            for (o, s) in out.iter_mut().zip(states) {
-                if (s[0] - c.target[0]).hypot(s[1] - c.target[1]) < c.radius {
-                    *o = baseline.control(s);
-                }
-            }
-        }
+        self.guide(states, out);
     }
 }
 

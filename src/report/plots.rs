@@ -775,11 +775,13 @@ pub fn control_figure(
     let fields: Vec<Vec<f64>> = times
         .iter()
         .map(|&t| {
-            policy
+            let mut u: Vec<f64> = policy
                 .control_gradients_f32(&pts, t)
                 .into_iter()
                 .map(|g| optimal_control(g[0], g[1]))
-                .collect()
+                .collect();
+            policy.guide(&pts, &mut u);
+            u
         })
         .collect();
     let tmax = times.iter().cloned().fold(0.0, f64::max).max(1e-9);
