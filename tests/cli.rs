@@ -1108,9 +1108,10 @@ fn a_kinematic_mission_from_the_command_line() {
         "--quiet",
     ]));
     let model = run.join("model.safetensors");
-    // A mission in a forecast: terminal guidance within 3 r.
+    // A kinematic vehicle in a forecast: terminal guidance within 3 r, the time-to-go output.
     let trained = std::fs::read_to_string(run.join("config.toml")).unwrap();
     assert!(trained.contains("capture_radius = 1500.0"), "{trained}");
+    assert!(trained.contains("kind = \"time_to_go\""), "{trained}");
     assert!(!trained.contains("objective"), "{trained}");
     let json = dir.join("e.json");
     ok(&auv(&[

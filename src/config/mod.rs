@@ -289,12 +289,15 @@ impl Config {
         if let Some(d) = overrides.disturbance {
             cfg.disturbance = d;
         }
-        let names = |key: &str| {
+        let names = |table: &str, key: &str| {
             text.and_then(|t| toml::from_str::<toml::Table>(t).ok())
-                .and_then(|t| t.get("problem").and_then(|p| p.as_table()).cloned())
+                .and_then(|t| t.get(table).and_then(|p| p.as_table()).cloned())
                 .is_some_and(|p| p.contains_key(key))
         };
-        cfg.adapt_to_forecast(names("capture_radius"));
+        cfg.adapt_to_forecast(
+            names("problem", "capture_radius"),
+            names("network", "output"),
+        );
         // A forecast file named relative to the configuration file is found beside it.
         let folder = file
             .filter(|p| p.is_file())
@@ -419,18 +422,27 @@ impl Config {
         c
     }
 
-    /// The default that a mission in a time-varying forecast needs and the paper's problem
-    /// does not (docs/currents.md, session 20): unless the file names it, the controller
+    /// The defaults that a mission in a time-varying forecast needs and the paper's problem
+    /// does not (docs/currents.md, session 20), each unless the file names it: the controller
     /// heads straight for the target within `3 r` of it (`capture_radius`), the stretch beside
     /// a coast where the network does not resolve the value (without it the vehicles hover
-    /// 600-700 m from a 500 m target, or pass it and drift onto the coast). Other problems
-    /// are left as they are.
-    pub fn adapt_to_forecast(&mut self, names_capture: bool) {
+    /// 600-700 m from a 500 m target, or pass it and drift onto the coast); and a kinematic
+    /// vehicle's network gives the time-to-go form `V = (T - t) N` (`[network.output]`), which
+    /// brings it in from more starts, sooner. Other problems are left as they are.
+    pub fn adapt_to_forecast(&mut self, names_capture: bool, names_output: bool) {
         if !self.disturbance.varies_in_time() {
             return;
         }
         if !names_capture && self.problem.capture_radius.is_none() {
             self.problem.capture_radius = Some(FORECAST_CAPTURE_RADII * self.problem.target_radius);
+        }
+        if !names_output
+            && self.vehicle.kinematic_speed().is_some()
+            && self.network.output == Output::Value
+        {
+            self.network.output = Output::TimeToGo {
+                horizon: self.normalisation().time(self.problem.horizon),
+            };
         }
     }
 
@@ -1018,8 +1030,9 @@ mod tests {
     /// `surrogate` is `best` on the authors' cost; `min-time` is `surrogate` trained for the
     /// time to reach with the box's velocities near the target; both survive TOML and their
     /// problems carry the objective and the radius.
-    /// A mission in a forecast (either vehicle) gets terminal guidance within `3 r`, unless
-    /// the file names it; a steady field is left as it is, and so is the objective.
+    /// A mission in a forecast (either vehicle) gets terminal guidance within `3 r`, and a
+    /// kinematic vehicle the time-to-go output, each unless the file names it; a steady field
+    /// is left as it is, and so is the objective.
     #[test]
     fn a_mission_in_a_forecast_gets_terminal_guidance() {
         let forecast = Disturbance::Gridded {
@@ -1036,21 +1049,28 @@ mod tests {
         kinematic.vehicle.kind = VehicleModel::Kinematic;
         kinematic.vehicle.speed = Some(2.0);
         for steady in [c.clone(), kinematic.clone()] {
+            let is_kinematic = steady.vehicle.kinematic_speed().is_some();
             let mut same = steady.clone();
-            same.adapt_to_forecast(false);
+            same.adapt_to_forecast(false, false);
             assert_eq!(same, steady);
             let mut k = steady.clone();
             k.disturbance = forecast.clone();
             let mut adapted = k.clone();
-            adapted.adapt_to_forecast(false);
+            adapted.adapt_to_forecast(false, false);
             assert_eq!(adapted.problem.capture_radius, Some(1200.0));
             assert_eq!(adapted.problem.objective, TrainingObjective::Surrogate);
+            let expected = if is_kinematic {
+                Output::TimeToGo { horizon: 10.0 }
+            } else {
+                Output::Value
+            };
+            assert_eq!(adapted.network.output, expected);
             let mut named = k.clone();
-            named.adapt_to_forecast(true);
+            named.adapt_to_forecast(true, true);
             assert_eq!(named, k);
             k.problem.capture_radius = Some(700.0);
             let mut kept = k.clone();
-            kept.adapt_to_forecast(false);
+            kept.adapt_to_forecast(false, true);
             assert_eq!(kept, k);
         }
     }
