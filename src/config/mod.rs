@@ -289,10 +289,14 @@ impl Config {
         if let Some(d) = overrides.disturbance {
             cfg.disturbance = d;
         }
-        let names = |table: &str, key: &str| {
-            text.and_then(|t| toml::from_str::<toml::Table>(t).ok())
-                .and_then(|t| t.get(table).and_then(|p| p.as_table()).cloned())
-                .is_some_and(|p| p.contains_key(key))
+        // The file parsed (merge_str has already refused one that does not parse).
+        let table: Option<toml::Table> = text.and_then(|t| toml::from_str(t).ok());
+        let names = |section: &str, key: &str| {
+            table
+                .as_ref()
+                .and_then(|t| t.get(section))
+                .and_then(|v| v.as_table())
+                .is_some_and(|t| t.contains_key(key))
         };
         cfg.adapt_to_forecast(
             names("problem", "capture_radius"),
@@ -1027,22 +1031,12 @@ mod tests {
         assert_eq!(Config::from_toml(&b.to_toml(), Path::new("m")).unwrap(), b);
     }
 
-    /// `surrogate` is `best` on the authors' cost; `min-time` is `surrogate` trained for the
-    /// time to reach with the box's velocities near the target; both survive TOML and their
-    /// problems carry the objective and the radius.
     /// A mission in a forecast (either vehicle) gets terminal guidance within `3 r`, and a
     /// kinematic vehicle the time-to-go output, each unless the file names it; a steady field
     /// is left as it is, and so is the objective.
     #[test]
     fn a_mission_in_a_forecast_gets_terminal_guidance() {
-        let forecast = Disturbance::Gridded {
-            file: "f.nc".into(),
-            start_time: "2015-11-16T06:00:00Z".into(),
-            variables: None,
-            depth_index: None,
-            checksum: None,
-            data: Default::default(),
-        };
+        let forecast = Disturbance::unread_forecast();
         let mut c = Config::preset(Preset::Quick, DisturbanceName::Swirl);
         c.problem.target_radius = 400.0;
         let mut kinematic = c.clone();
@@ -1121,6 +1115,9 @@ mod tests {
         assert!((moved.problem.capture_radius.unwrap() - 150.0).abs() < 1e-9);
     }
 
+    /// `surrogate` is `best` on the authors' cost; `min-time` is `surrogate` trained for the
+    /// time to reach with the box's velocities near the target; both survive TOML and their
+    /// problems carry the objective and the radius.
     #[test]
     fn surrogate_and_min_time_presets_are_best_on_other_objectives() {
         for name in [DisturbanceName::Swirl, DisturbanceName::Current] {

@@ -192,6 +192,20 @@ impl Disturbance {
         }
     }
 
+    /// A gridded forecast that has not been read (its data slot empty: the field is 0): for
+    /// tests of what depends only on the field's kind.
+    #[cfg(test)]
+    pub(crate) fn unread_forecast() -> Self {
+        Disturbance::Gridded {
+            file: "f.nc".into(),
+            start_time: "2015-11-16T06:00:00Z".into(),
+            variables: None,
+            depth_index: None,
+            checksum: None,
+            data: LoadedCurrent::default(),
+        }
+    }
+
     /// The field `(p_x, p_y)` at position `(x, y)` and time `time` (the paper's fields do not
     /// depend on the time).
     pub fn at(&self, x: f64, y: f64, time: f64) -> [f64; 2] {

@@ -96,8 +96,9 @@ pub enum TrainingObjective {
     /// value jumps there and `U = 0` holds only where the vehicle enters. The network keeps its
     /// time input, trained on every time alike (`U_t` is not in the residual) where the field
     /// does not change with time; in a forecast the equation keeps `U_t` and a terminal value
-    /// ([`SurrogateProblem::is_stationary`], [`SurrogateProblem::horizon_value`]). Its controller is `theta = atan2(-U_vy, -U_vx)` (eq. 15:
-    /// the minimiser does not depend on the transform, `U_s = exp(-tau / tau_0) tau_s`).
+    /// ([`SurrogateProblem::is_stationary`], [`SurrogateProblem::horizon_value`]). Its
+    /// controller is `theta = atan2(-U_vy, -U_vx)` (eq. 15: the minimiser does not depend on
+    /// the transform, `U_s = exp(-tau / tau_0) tau_s`).
     Kruzkov,
 }
 
@@ -283,7 +284,8 @@ impl SurrogateProblem {
     /// The residual written as `g . d - a |(g_j, g_{j+1})| + c` for the value's gradient
     /// `g = dV/d(t, x, y, vx, vy)` (and, for [`TrainingObjective::Kruzkov`], `- lambda V`
     /// with `lambda` [`SurrogateProblem::discount`], and `d_0 = 0` where the equation is
-    /// stationary, [`SurrogateProblem::is_stationary`]: no `V_t`): returns the direction `d = (1, f(s, t))` (dynamic:
+    /// stationary, [`SurrogateProblem::is_stationary`]: no `V_t`): returns the direction
+    /// `d = (1, f(s, t))` (dynamic:
     /// `(1, vx, vy, p_x - kf vx, p_y - kf vy)`; kinematic: `(1, w_x, w_y, 0, 0)`) and the
     /// constant `c = L(s) + L_obs(s)`; the gain `a` is [`Dynamics::control_gain`] and the pair
     /// `j = 1 +` [`Dynamics::control_index`] (3 for the dynamic vehicle, 1 for the kinematic). The
@@ -363,14 +365,7 @@ mod tests {
     /// dynamic, `a / kf = 0.8 / 0.4 = 2`: the same; in the disc 0.
     #[test]
     fn kruzkov_in_a_forecast_keeps_the_time_derivative_and_a_horizon_value() {
-        let forecast = Disturbance::Gridded {
-            file: "f.nc".into(),
-            start_time: "2015-11-16T06:00:00Z".into(),
-            variables: None,
-            depth_index: None,
-            checksum: None,
-            data: Default::default(),
-        };
+        let forecast = Disturbance::unread_forecast();
         let sum = Disturbance::Sum {
             terms: vec![Disturbance::None, forecast.clone()],
         };

@@ -167,7 +167,7 @@ impl Sampler {
                 // In a time-varying field every second point is a terminal point at the
                 // horizon (the value there: `SurrogateProblem::horizon_value`).
                 if kruzkov && (stationary || i % 2 == 0) {
-                    // No terminal condition: the boundary points lie on the target circle (at
+                    // The boundary points lie on the target circle (at
                     // uniform times and angles) with the box's velocities turned inwards (the
                     // outward radial part reflected), where U = 0. A state on the circle moving
                     // outwards has just left the disc: its value is the exterior one, reached
@@ -582,14 +582,7 @@ mod tests {
             seed: 5,
             ..Sampler::of(&cfg)
         };
-        s.problem.dynamics.disturbance = crate::model::disturbance::Disturbance::Gridded {
-            file: "f.nc".into(),
-            start_time: "2015-11-16T06:00:00Z".into(),
-            variables: None,
-            depth_index: None,
-            checksum: None,
-            data: Default::default(),
-        };
+        s.problem.dynamics.disturbance = crate::model::disturbance::Disturbance::unread_forecast();
         let (_, b) = s.points(0, None);
         let (ib, tb) = s.batch::<f64>(0, None);
         let horizon = s.problem.horizon;
