@@ -88,6 +88,11 @@ pub enum Command {
         /// straight for it; replaces the model's `[problem] capture_radius` (0: none).
         #[arg(long)]
         capture_radius: Option<f64>,
+        /// The obstacle guard's look-ahead (s): a DGM control whose path, the heading held
+        /// this long, would touch an obstacle or land turns to the clear heading whose path
+        /// ends at the least value; replaces the model's `[problem] guard_lookahead` (0: none).
+        #[arg(long)]
+        guard_lookahead: Option<f64>,
     },
     /// The true optimum of both problems for each initial state, by direct optimisation over the
     /// whole control sequence (adjoint gradients, L-BFGS, multi-start).
@@ -139,6 +144,11 @@ pub enum Command {
         /// straight for it; replaces the model's `[problem] capture_radius` (0: none).
         #[arg(long)]
         capture_radius: Option<f64>,
+        /// The obstacle guard's look-ahead (s): a DGM control whose path, the heading held
+        /// this long, would touch an obstacle or land turns to the clear heading whose path
+        /// ends at the least value; replaces the model's `[problem] guard_lookahead` (0: none).
+        #[arg(long)]
+        guard_lookahead: Option<f64>,
     },
     /// Train (or load the authors' networks for) all three disturbances, evaluate, draw every
     /// figure and write DIR/report.md.

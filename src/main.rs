@@ -8,6 +8,7 @@ use auv_dgm::control::evaluate::{
     Protocol, evaluate, outside_domain_warning, per_state_csv, read_initial_states_with_lines,
     states_csv,
 };
+use auv_dgm::control::guard::ObstacleGuard;
 use auv_dgm::control::optimal::{OptimiserSettings, Optimum, add_optimum, optimise};
 use auv_dgm::control::plan::plan;
 use auv_dgm::control::policy::{Capture, Policy};
@@ -64,8 +65,14 @@ fn load(
     Ok(m)
 }
 
-/// `m` with the terminal guidance of `--capture-radius` (0: none) in place of its own.
-fn with_capture(mut m: LoadedModel, radius: Option<f64>) -> Result<LoadedModel> {
+/// `m` with the terminal guidance of `--capture-radius` (0: none) and the obstacle guard of
+/// `--guard-lookahead` (0: none; among the protocol's obstacles, in its dynamics) in place of
+/// its own.
+fn with_guidance(
+    mut m: LoadedModel,
+    radius: Option<f64>,
+    lookahead: Option<f64>,
+) -> Result<LoadedModel> {
     if let Some(r) = radius {
         if !(r.is_finite() && r >= 0.0) {
             bail!(
@@ -77,6 +84,20 @@ fn with_capture(mut m: LoadedModel, radius: Option<f64>) -> Result<LoadedModel> 
             radius: r,
         });
         m.policy = m.policy.with_capture(capture);
+    }
+    if let Some(h) = lookahead {
+        if !(h.is_finite() && h >= 0.0) {
+            bail!("--guard-lookahead {h}: expected a finite time >= 0 s (0: no obstacle guard)");
+        }
+        let p = &m.protocol;
+        let guard = ObstacleGuard::new(
+            p.dynamics.clone(),
+            p.obstacles.clone(),
+            h,
+            p.grid.dt,
+            p.grid.horizon,
+        );
+        m.policy = m.policy.with_guard(guard);
     }
     Ok(m)
 }
@@ -156,6 +177,7 @@ fn run(command: Command) -> Result<()> {
             optimal,
             current_file,
             capture_radius,
+            guard_lookahead,
         } => {
             let mut outputs = vec![("--json", json.as_path())];
             outputs.extend(csv.as_deref().map(|c| ("--csv", c)));
@@ -164,9 +186,10 @@ fn run(command: Command) -> Result<()> {
                 ("--initial-states", &initial_states),
             ];
             refuse_overwriting_inputs(&outputs, &inputs)?;
-            let m = with_capture(
+            let m = with_guidance(
                 load(&model, disturbance, current_file.as_deref())?,
                 capture_radius,
+                guard_lookahead,
             )?;
             let (states, lines) = read_initial_states_with_lines(&initial_states)?;
             m.protocol
@@ -269,6 +292,7 @@ fn run(command: Command) -> Result<()> {
             csv,
             current_file,
             capture_radius,
+            guard_lookahead,
         } => {
             let vals: Vec<f64> = from
                 .split(',')
@@ -292,9 +316,10 @@ fn run(command: Command) -> Result<()> {
             if let Some(c) = &csv {
                 refuse_overwriting_inputs(&[("--csv", c)], &[("--model", &model)])?;
             }
-            let m = with_capture(
+            let m = with_guidance(
                 load(&model, disturbance, current_file.as_deref())?,
                 capture_radius,
+                guard_lookahead,
             )?;
             if let Some(i) =
                 auv_dgm::model::obstacle::containing(&m.protocol.obstacles, [s0[0], s0[1]])

@@ -1108,9 +1108,11 @@ fn a_kinematic_mission_from_the_command_line() {
         "--quiet",
     ]));
     let model = run.join("model.safetensors");
-    // A kinematic vehicle in a forecast: terminal guidance within 3 r, the time-to-go output.
+    // A kinematic vehicle in a forecast: terminal guidance within 3 r, the obstacle guard's
+    // look-ahead of 300 s, the time-to-go output.
     let trained = std::fs::read_to_string(run.join("config.toml")).unwrap();
     assert!(trained.contains("capture_radius = 1500.0"), "{trained}");
+    assert!(trained.contains("guard_lookahead = 300.0"), "{trained}");
     assert!(trained.contains("kind = \"time_to_go\""), "{trained}");
     assert!(!trained.contains("objective"), "{trained}");
     let json = dir.join("e.json");
@@ -1134,6 +1136,17 @@ fn a_kinematic_mission_from_the_command_line() {
         "--capture-radius=-1",
     ]));
     assert!(e.contains("--capture-radius"), "{e}");
+    let e = fails(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+        "--guard-lookahead=inf",
+    ]));
+    assert!(e.contains("--guard-lookahead"), "{e}");
     let from = format!("{},{}", rows[0][0], rows[0][1]);
     ok(&auv(&[
         "plan",
@@ -1142,6 +1155,8 @@ fn a_kinematic_mission_from_the_command_line() {
         "--from",
         &from,
         "--capture-radius",
+        "0",
+        "--guard-lookahead",
         "0",
     ]));
     let plan = ok(&auv(&["plan", "--model", &s(&model), "--from", &from]));

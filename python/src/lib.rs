@@ -331,7 +331,9 @@ impl Model {
     }
 
     /// The DGM control `theta = atan2(-dV/dvy, -dV/dvx)` (the paper's eq. (15); within the model's
-    /// `problem.capture_radius` of the target, the heading straight for it) at each state:
+    /// `problem.capture_radius` of the target, the heading straight for it; where the heading,
+    /// held for the model's `problem.guard_lookahead`, would run into land or an obstacle, the
+    /// clear heading of least value at the end of its path) at each state:
     /// `t` a float or shape (N,), `states` shape (N, 4) (x, y, vx, vy); returns shape (N,),
     /// radians. The same control as `plan` and `Model.rollout` (the f64 query path). With
     /// `fast=True` (one time `t` only), the f32 engine with the states on the SIMD lanes:
@@ -356,13 +358,18 @@ impl Model {
                 "fast=True takes one time t (a float) for all states",
             ));
         }
-        let q = self.query(py, t, s)?;
-        let j = self.inner.policy.control_pair();
-        let mut out: Vec<f64> = q
-            .iter()
-            .map(|(_, g)| optimal_control(g[j], g[j + 1]))
-            .collect();
-        self.inner.policy.guide(s, &mut out);
+        let times = times_of(t, s.len())?;
+        let policy = &self.inner.policy;
+        let out = py.detach(|| {
+            let j = policy.control_pair();
+            let mut out: Vec<f64> = policy
+                .values_and_gradients(s, &times)
+                .iter()
+                .map(|(_, g)| optimal_control(g[j], g[j + 1]))
+                .collect();
+            policy.guide(s, &times, &mut out);
+            out
+        });
         Ok(out.into_pyarray(py))
     }
 
@@ -464,7 +471,7 @@ fn controls(policy: &DgmPolicy, states: &[State], time: f64, fast: bool) -> Vec<
             .into_iter()
             .map(|g| optimal_control(g[0], g[1]))
             .collect();
-        policy.guide(states, &mut out);
+        policy.guide(states, &[time], &mut out);
         out
     } else {
         let mut out = vec![0.0; states.len()];

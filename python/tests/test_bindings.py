@@ -319,7 +319,13 @@ def test_a_kinematic_model_from_python(repo, tmp_path):
     u2 = model.control(100.0, positions)
     np.testing.assert_array_equal(u2, model.control(100.0, states))
     _, g = model.value_and_gradient(100.0, positions)
-    np.testing.assert_array_equal(u2, np.arctan2(-g[:, 2], -g[:, 1]))
+    # The heading against the value's gradient, or (the obstacle guard, a forecast mission's
+    # default: 300 s of look-ahead) one of the guard's 72 headings where that one's path
+    # would run aground.
+    assert model.problem["problem"]["guard_lookahead"] == 300.0
+    raw = np.arctan2(-g[:, 2], -g[:, 1])
+    fan = np.isclose(np.mod(u2 * 72 / (2 * np.pi) + 0.5, 1.0), 0.5, atol=1e-9)
+    assert np.all((u2 == raw) | fan), (u2, raw)
     # Terminal guidance (a forecast mission's default, 3 target radii): 1 km east of the
     # target every path heads due west, at one time, per-state times and on the fast path.
     assert model.problem["problem"]["capture_radius"] == 1500.0
@@ -329,3 +335,5 @@ def test_a_kinematic_model_from_python(repo, tmp_path):
         np.testing.assert_allclose(u, [np.pi], atol=1e-12)
     r = model.rollout(states[0])
     assert not r["state"][:, 2:].any()
+    # A network trained for two steps, kept off the land by the guard.
+    assert r["collision_time"] is None

@@ -20,6 +20,12 @@ mod sections;
 /// ([`Config::adapt_to_forecast`]): the network's value puts its minimum 600-700 m from a
 /// 500 m target beside a coast (docs/currents.md), so the guidance takes over beyond that.
 pub const FORECAST_CAPTURE_RADII: f64 = 3.0;
+/// The default look-ahead (s) of the obstacle guard of a mission in a forecast
+/// ([`Config::adapt_to_forecast`], [`crate::control::guard::ObstacleGuard`]): three time
+/// constants of the paper's vehicle in the NorKyst mission (`1 / friction = 100 s`), 600 m at
+/// 2 m/s, under one 800 m cell of the land map; chosen on one set of start states and
+/// checked on another (docs/currents.md, session 21).
+pub const FORECAST_GUARD_LOOKAHEAD: f64 = 300.0;
 pub use sections::{
     AvoidanceRamp, GainRamp, MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS,
     MAX_TRAJECTORIES, Precision, ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig,
@@ -300,6 +306,7 @@ impl Config {
         };
         cfg.adapt_to_forecast(
             names("problem", "capture_radius"),
+            names("problem", "guard_lookahead"),
             names("network", "output"),
         );
         // A forecast file named relative to the configuration file is found beside it.
@@ -384,6 +391,7 @@ impl Config {
         p.time_step *= t;
         p.kruzkov_time = p.kruzkov_time.map(|k| k * t);
         p.capture_radius = p.capture_radius.map(|r| r * l);
+        p.guard_lookahead = p.guard_lookahead.map(|h| h * t);
         p.avoidance.margin *= l;
         p.avoidance.smoothing *= l;
         let s = &mut c.sampling;
@@ -432,13 +440,24 @@ impl Config {
     /// a coast where the network does not resolve the value (without it the vehicles hover
     /// 600-700 m from a 500 m target, or pass it and drift onto the coast); and a kinematic
     /// vehicle's network gives the time-to-go form `V = (T - t) N` (`[network.output]`), which
-    /// brings it in from more starts, sooner. Other problems are left as they are.
-    pub fn adapt_to_forecast(&mut self, names_capture: bool, names_output: bool) {
+    /// brings it in from more starts, sooner; and the controller keeps off land with the
+    /// obstacle guard's look-ahead of [`FORECAST_GUARD_LOOKAHEAD`] (`guard_lookahead`: the
+    /// value smooths across thin land, and its gradient alone runs a quarter of the starts
+    /// aground). Other problems are left as they are.
+    pub fn adapt_to_forecast(
+        &mut self,
+        names_capture: bool,
+        names_guard: bool,
+        names_output: bool,
+    ) {
         if !self.disturbance.varies_in_time() {
             return;
         }
         if !names_capture && self.problem.capture_radius.is_none() {
             self.problem.capture_radius = Some(FORECAST_CAPTURE_RADII * self.problem.target_radius);
+        }
+        if !names_guard && self.problem.guard_lookahead.is_none() {
+            self.problem.guard_lookahead = Some(FORECAST_GUARD_LOOKAHEAD);
         }
         if !names_output
             && self.vehicle.kinematic_speed().is_some()
@@ -1031,11 +1050,12 @@ mod tests {
         assert_eq!(Config::from_toml(&b.to_toml(), Path::new("m")).unwrap(), b);
     }
 
-    /// A mission in a forecast (either vehicle) gets terminal guidance within `3 r`, and a
-    /// kinematic vehicle the time-to-go output, each unless the file names it; a steady field
-    /// is left as it is, and so is the objective.
+    /// A mission in a forecast (either vehicle) gets terminal guidance within `3 r`, the
+    /// obstacle guard's look-ahead of 300 s, and a kinematic vehicle the time-to-go output,
+    /// each unless the file names it; a steady field is left as it is, and so is the
+    /// objective.
     #[test]
-    fn a_mission_in_a_forecast_gets_terminal_guidance() {
+    fn a_mission_in_a_forecast_gets_terminal_guidance_and_a_guard() {
         let forecast = Disturbance::unread_forecast();
         let mut c = Config::preset(Preset::Quick, DisturbanceName::Swirl);
         c.problem.target_radius = 400.0;
@@ -1045,13 +1065,14 @@ mod tests {
         for steady in [c.clone(), kinematic.clone()] {
             let is_kinematic = steady.vehicle.kinematic_speed().is_some();
             let mut same = steady.clone();
-            same.adapt_to_forecast(false, false);
+            same.adapt_to_forecast(false, false, false);
             assert_eq!(same, steady);
             let mut k = steady.clone();
             k.disturbance = forecast.clone();
             let mut adapted = k.clone();
-            adapted.adapt_to_forecast(false, false);
+            adapted.adapt_to_forecast(false, false, false);
             assert_eq!(adapted.problem.capture_radius, Some(1200.0));
+            assert_eq!(adapted.problem.guard_lookahead, Some(300.0));
             assert_eq!(adapted.problem.objective, TrainingObjective::Surrogate);
             let expected = if is_kinematic {
                 Output::TimeToGo { horizon: 10.0 }
@@ -1060,11 +1081,12 @@ mod tests {
             };
             assert_eq!(adapted.network.output, expected);
             let mut named = k.clone();
-            named.adapt_to_forecast(true, true);
+            named.adapt_to_forecast(true, true, true);
             assert_eq!(named, k);
             k.problem.capture_radius = Some(700.0);
+            k.problem.guard_lookahead = Some(0.0);
             let mut kept = k.clone();
-            kept.adapt_to_forecast(false, true);
+            kept.adapt_to_forecast(false, false, true);
             assert_eq!(kept, k);
         }
     }
@@ -1113,6 +1135,23 @@ mod tests {
             [0.0, 0.0],
         );
         assert!((moved.problem.capture_radius.unwrap() - 150.0).abs() < 1e-9);
+        // Times by 100: the guard's look-ahead too, read from the file and written back.
+        let guarded = Config::overlay_str(
+            &set,
+            "[problem]\nguard_lookahead = 3.0\n",
+            Path::new("g.toml"),
+        )
+        .unwrap();
+        assert!(guarded.to_toml().contains("guard_lookahead = 3.0"));
+        let moved = guarded.rescaled(
+            Scales {
+                time: 100.0 * sc.time,
+                speed: sc.speed,
+                length: 100.0 * sc.length,
+            },
+            [0.0, 0.0],
+        );
+        assert!((moved.problem.guard_lookahead.unwrap() - 300.0).abs() < 1e-9);
     }
 
     /// `surrogate` is `best` on the authors' cost; `min-time` is `surrogate` trained for the
@@ -1227,6 +1266,11 @@ mod tests {
                 "[problem]\ncapture_radius = 0.0\n",
                 "problem.capture_radius",
                 "",
+            ),
+            (
+                "[problem]\nguard_lookahead = -60.0\n",
+                "problem.guard_lookahead",
+                ">= 0 s",
             ),
             ("[sampling]\ntime = [-1.0, 5.0]\n", "sampling.time", "cover"),
             ("[sampling]\ntime = [1.0, 10.0]\n", "sampling.time", "cover"),

@@ -113,6 +113,11 @@ pub struct ProblemConfig {
     /// resolve the value (a target beside a coast); see [`crate::control::policy::DgmPolicy`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub capture_radius: Option<f64>,
+    /// The obstacle guard's look-ahead `H` (s): a control whose path, the heading held for `H`,
+    /// would touch an obstacle or land becomes the clear heading whose path ends at the least
+    /// value ([`crate::control::guard::ObstacleGuard`]); absent or 0: no guard.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guard_lookahead: Option<f64>,
 }
 
 fn is_surrogate(o: &TrainingObjective) -> bool {
@@ -134,6 +139,7 @@ impl Default for ProblemConfig {
             objective: TrainingObjective::Surrogate,
             kruzkov_time: None,
             capture_radius: None,
+            guard_lookahead: None,
         }
     }
 }
@@ -580,6 +586,13 @@ impl ProblemConfig {
         }
         if let Some(r) = self.capture_radius {
             positive("problem.capture_radius", r)?;
+        }
+        if let Some(h) = self.guard_lookahead {
+            ensure(
+                h.is_finite() && h >= 0.0,
+                "problem.guard_lookahead",
+                format!("must be a finite time >= 0 s (0: no obstacle guard), got {h}"),
+            )?;
         }
         positive("problem.target_radius", self.target_radius)
     }

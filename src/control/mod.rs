@@ -3,6 +3,7 @@
 
 pub mod evaluate;
 pub mod grid_search;
+pub mod guard;
 pub mod optimal;
 pub mod plan;
 pub mod policy;

@@ -1,6 +1,7 @@
 //! Feedback policies `theta = pi(t, s)`. The simulator only knows this trait, so adding a
 //! policy never touches it.
 
+use crate::control::guard::ObstacleGuard;
 use crate::model::problem::optimal_control;
 use crate::model::vehicle::State;
 use crate::net::lanes::LaneNet;
@@ -68,6 +69,9 @@ pub struct DgmPolicy {
     /// Terminal guidance: within `radius` (m) of `target` the control is the baseline's,
     /// straight for the target (`[problem] capture_radius`).
     capture: Option<Capture>,
+    /// The look-ahead that keeps the controller off obstacles and land
+    /// (`[problem] guard_lookahead`; [`ObstacleGuard`]).
+    guard: Option<std::sync::Arc<ObstacleGuard>>,
 }
 
 /// The terminal guidance of a [`DgmPolicy`]: `theta = atan2(y_T - y, x_T - x)` where
@@ -101,12 +105,15 @@ impl DgmPolicy {
             normalisation,
             control: 3,
             capture: None,
+            guard: None,
         }
     }
 
     /// The policy of a network trained on `config`'s problem: its units and its vehicle (the
     /// control from `dV/d(vx, vy)` for the dynamic vehicle, from `dV/d(x, y)` for the
-    /// kinematic one), and its terminal guidance (`[problem] capture_radius`).
+    /// kinematic one), its terminal guidance (`[problem] capture_radius`) and its obstacle
+    /// guard (`[problem] guard_lookahead`, among the problem's obstacles and land, in its
+    /// forecast).
     pub fn trained(
         net: DgmNet<f64>,
         label: impl Into<String>,
@@ -117,6 +124,16 @@ impl DgmPolicy {
         p.capture = config.problem.capture_radius.map(|radius| Capture {
             target: config.problem.target,
             radius,
+        });
+        p.guard = config.problem.guard_lookahead.and_then(|h| {
+            ObstacleGuard::new(
+                config.dynamics(),
+                config.obstacles(),
+                h,
+                config.problem.time_step,
+                config.problem.horizon,
+            )
+            .map(std::sync::Arc::new)
         });
         p
     }
@@ -132,16 +149,37 @@ impl DgmPolicy {
         self.capture
     }
 
-    /// Applies the terminal guidance to controls `out` computed from the value's gradient:
-    /// within the capture radius, `out[i]` becomes the baseline's heading for the target.
-    /// Every path that turns gradients into controls ends here.
-    pub fn guide(&self, states: &[State], out: &mut [f64]) {
+    /// The policy with the obstacle guard `guard` (or none).
+    pub fn with_guard(mut self, guard: Option<ObstacleGuard>) -> Self {
+        self.guard = guard.map(std::sync::Arc::new);
+        self
+    }
+
+    /// Its obstacle guard, if any.
+    pub fn guard(&self) -> Option<&ObstacleGuard> {
+        self.guard.as_deref()
+    }
+
+    /// Applies the terminal guidance and then the obstacle guard to controls `out` computed
+    /// from the value's gradient at `states`, each at its own time (`times.len() ==
+    /// states.len()`) or all at one (`times.len() == 1`): within the capture radius, `out[i]`
+    /// becomes the baseline's heading for the target; a control whose held path would touch
+    /// an obstacle becomes the clear heading whose path ends at the least value
+    /// ([`ObstacleGuard::steer`] with `C = V`). Every path that turns gradients into controls
+    /// ends here.
+    pub fn guide(&self, states: &[State], times: &[f64], out: &mut [f64]) {
         if let Some(c) = self.capture {
             let baseline = Baseline::towards(c.target);
             for (o, s) in out.iter_mut().zip(states) {
                 if (s[0] - c.target[0]).hypot(s[1] - c.target[1]) < c.radius {
                     *o = baseline.control(s);
                 }
+            }
+        }
+        if let Some(g) = &self.guard {
+            for (i, (o, s)) in out.iter_mut().zip(states).enumerate() {
+                let time = if times.len() == 1 { times[0] } else { times[i] };
+                *o = g.steer(s, time, *o, |ends, t| self.values(ends, t));
             }
         }
     }
@@ -270,12 +308,13 @@ impl Policy for DgmPolicy {
         &self.label
     }
     /// `theta = atan2(-V_j+1, -V_j)` (eq. 15); within the capture radius, the baseline's
-    /// heading straight for the target.
+    /// heading straight for the target; kept clear of obstacles by the guard
+    /// ([`DgmPolicy::guide`]).
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
         for (o, g) in out.iter_mut().zip(self.control_gradients(states, time)) {
             *o = optimal_control(g[0], g[1]);
         }
-        self.guide(states, out);
+        self.guide(states, &[time], out);
     }
 }
 
@@ -359,6 +398,86 @@ mod tests {
                 radius: 2.0
             })
         );
+    }
+
+    /// The obstacle guard reaches a trained policy from `[problem] guard_lookahead` (none
+    /// without it or without obstacles); a control whose held path is clear stays the
+    /// network's, a blocked one turns to the clear heading of least network value at the
+    /// end of its path (worked out here from the network's values over the 72 headings), and
+    /// in closed loop the guarded controller does not touch a wall that the network's own
+    /// controls run into.
+    #[test]
+    fn guard_lookahead_keeps_a_trained_policy_off_an_obstacle() {
+        use crate::control::evaluate::Protocol;
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let net: DgmNet<f64> =
+            DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
+        let mut cfg = crate::config::Config::preset(
+            crate::config::Preset::Quick,
+            crate::model::disturbance::DisturbanceName::None,
+        );
+        cfg.problem.guard_lookahead = Some(1.0);
+        assert!(
+            DgmPolicy::trained(net.clone(), "DGM", &cfg)
+                .guard()
+                .is_none()
+        );
+        cfg.problem.guard_lookahead = None;
+        cfg.problem.obstacles = vec![crate::model::obstacle::Obstacle::Circle {
+            centre: [0.0, 0.0],
+            radius: 1.5,
+        }];
+        let bare = DgmPolicy::trained(net.clone(), "DGM", &cfg);
+        assert!(bare.guard().is_none());
+        cfg.problem.guard_lookahead = Some(1.0);
+        let guarded = DgmPolicy::trained(net, "DGM", &cfg);
+        let g = guarded.guard().expect("a guard from the configuration");
+        assert_eq!(g.lookahead(), 1.0);
+        // Starts on a ring about the disc, moving at 1 m/s in every direction.
+        let states: Vec<State> = (0..48)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / 48.0;
+                let b = 2.3 * a + 1.0;
+                [2.5 * a.cos(), 2.5 * a.sin(), b.cos(), b.sin()]
+            })
+            .collect();
+        let mut raw = vec![0.0; states.len()];
+        bare.controls(&states, 1.0, &mut raw);
+        let mut out = vec![0.0; states.len()];
+        guarded.controls(&states, 1.0, &mut out);
+        let (mut kept, mut turned) = (0, 0);
+        for ((s, &r), &o) in states.iter().zip(&raw).zip(&out) {
+            if g.held(s, 1.0, r).is_some() {
+                assert_eq!(o, r);
+                kept += 1;
+                continue;
+            }
+            let clear: Vec<(f64, State)> = (0..ObstacleGuard::HEADINGS)
+                .map(|k| std::f64::consts::TAU * k as f64 / ObstacleGuard::HEADINGS as f64)
+                .filter_map(|h| g.held(s, 1.0, h).map(|e| (h, e)))
+                .collect();
+            if clear.is_empty() {
+                assert_eq!(o, r);
+                continue;
+            }
+            let ends: Vec<State> = clear.iter().map(|c| c.1).collect();
+            let v = bare.values(&ends, 2.0);
+            let k = (0..v.len()).fold(0, |b, k| if v[k] < v[b] { k } else { b });
+            assert_eq!(o, clear[k].0);
+            turned += 1;
+        }
+        assert!(kept > 0 && turned > 0, "kept {kept}, turned {turned}");
+        let protocol = Protocol::of(&cfg);
+        let hits = |p: &DgmPolicy| {
+            protocol
+                .rollout(&states, p)
+                .iter()
+                .filter(|t| t.collision.is_some())
+                .count()
+        };
+        let (before, after) = (hits(&bare), hits(&guarded));
+        assert!(before > 0 && after == 0, "collisions {before} -> {after}");
     }
 
     #[test]

@@ -780,7 +780,7 @@ pub fn control_figure(
                 .into_iter()
                 .map(|g| optimal_control(g[0], g[1]))
                 .collect();
-            policy.guide(&pts, &mut u);
+            policy.guide(&pts, &[t], &mut u);
             u
         })
         .collect();

@@ -477,6 +477,14 @@ impl Report<'_> {
                 "| terminal guidance | within {radius} m of the target the DGM controller heads straight for it |"
             );
         }
+        if let Some(h) = c.problem.guard_lookahead.filter(|&h| h > 0.0)
+            && !p.obstacles.is_empty()
+        {
+            let _ = writeln!(
+                r,
+                "| obstacle guard | a DGM control whose path, its heading held for {h} s, would touch an obstacle or land turns to the clear heading (of 72) whose path ends at the least value |"
+            );
+        }
         if !p.obstacles.is_empty() {
             let a = &c.problem.avoidance;
             let _ = writeln!(r, "| obstacles | {} |", p.obstacles.len());

@@ -1,0 +1,107 @@
+//! Check of the obstacle guard (`control::guard`): a model's controller without the guard, with
+//! it (the cost-to-go of a blocked control's choice its value, as `DgmPolicy` does) and with
+//! the distance to the target as that cost, beside the baseline with and without the guard
+//! (the distance as its cost), on a set of start states: reaches, groundings and mean reach time, and per
+//! state (`index,policy,aground,reach`) to standard output after the summary lines.
+//!
+//! `cargo run --release --example guard_check -- MODEL STATES H [CAPTURE]` (`H` the
+//! look-ahead in s; `CAPTURE` replaces the model's capture radius, m, 0: none).
+use auv_dgm::control::evaluate::read_initial_states;
+use auv_dgm::control::guard::ObstacleGuard;
+use auv_dgm::control::policy::{Capture, Policy};
+use auv_dgm::model::vehicle::State;
+use auv_dgm::train::checkpoint::load_model;
+use std::path::Path;
+
+/// A policy kept clear by `guard` with the distance to `target` as its cost-to-go.
+struct DistanceGuarded<'a> {
+    inner: &'a dyn Policy,
+    target: [f64; 2],
+    guard: ObstacleGuard,
+}
+
+impl Policy for DistanceGuarded<'_> {
+    fn name(&self) -> &str {
+        "distance-guarded"
+    }
+    fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
+        self.inner.controls(states, time, out);
+        let t = self.target;
+        let distance =
+            |s: &[State], _: f64| s.iter().map(|s| (s[0] - t[0]).hypot(s[1] - t[1])).collect();
+        for (o, s) in out.iter_mut().zip(states) {
+            *o = self.guard.steer(s, time, *o, distance);
+        }
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() < 4 {
+        return Err("usage: guard_check MODEL STATES H [CAPTURE]".into());
+    }
+    let model = load_model(Path::new(&args[1]), None)?;
+    let states = read_initial_states(Path::new(&args[2]))?;
+    let h: f64 = args[3].parse()?;
+    let p = &model.protocol;
+    let mut policy = model.policy.clone();
+    if let Some(r) = args.get(4) {
+        let radius: f64 = r.parse()?;
+        policy = policy.with_capture((radius > 0.0).then_some(Capture {
+            target: p.target,
+            radius,
+        }));
+    }
+    let guard = || {
+        ObstacleGuard::new(
+            p.dynamics.clone(),
+            p.obstacles.clone(),
+            h,
+            p.grid.dt,
+            p.grid.horizon,
+        )
+    };
+    let bare = policy.clone().with_guard(None);
+    let guarded = policy.with_guard(guard());
+    let baseline = p.baseline();
+    let no_guard = "the model's problem has no obstacles to guard against";
+    let guarded_baseline = DistanceGuarded {
+        inner: &baseline,
+        target: p.target,
+        guard: guard().ok_or(no_guard)?,
+    };
+    let distance_guarded = DistanceGuarded {
+        inner: &bare,
+        target: p.target,
+        guard: guard().ok_or(no_guard)?,
+    };
+    let policies: [(&str, &dyn Policy); 5] = [
+        ("dgm", &bare),
+        ("dgm+guard", &guarded),
+        ("dgm+distance-guard", &distance_guarded),
+        ("baseline", &baseline),
+        ("baseline+guard", &guarded_baseline),
+    ];
+    let cap = p.grid.horizon - p.grid.dt;
+    let mut rows = Vec::new();
+    for (name, pol) in policies {
+        let tr = p.rollout(&states, pol);
+        let (_, reach) = p.scores(&tr);
+        let aground = tr.iter().filter(|t| t.collision.is_some()).count();
+        let reached = reach.iter().filter(|&&r| r < cap).count();
+        let mean = reach.iter().sum::<f64>() / reach.len() as f64;
+        println!(
+            "{name}: reaches {reached} of {}, aground {aground}, mean reach {mean:.0} s (a start not reached counts the horizon's last step)",
+            states.len()
+        );
+        for (i, (t, r)) in tr.iter().zip(&reach).enumerate() {
+            rows.push(format!(
+                "{i},{name},{},{r:.0}",
+                u8::from(t.collision.is_some())
+            ));
+        }
+    }
+    println!("index,policy,aground,reach");
+    println!("{}", rows.join("\n"));
+    Ok(())
+}
