@@ -1,36 +1,52 @@
 //! Check of the obstacle guard (`control::guard`): a model's controller without the guard, with
-//! it (the cost-to-go of a blocked control's choice its value, as `DgmPolicy` does) and with
-//! the distance to the target as that cost, beside the baseline with and without the guard
-//! (the distance as its cost), on a set of start states: reaches, groundings and mean reach time, and per
+//! it (a blocked control turns to the clear heading ending nearest the target, as `DgmPolicy`
+//! does) and with the network's value as that choice's cost-to-go, beside the baseline with and
+//! without the guard, on a set of start states: reaches, groundings and mean reach time, and per
 //! state (`index,policy,aground,reach`) to standard output after the summary lines.
 //!
 //! `cargo run --release --example guard_check -- MODEL STATES H [CAPTURE]` (`H` the
 //! look-ahead in s; `CAPTURE` replaces the model's capture radius, m, 0: none).
 use auv_dgm::control::evaluate::read_initial_states;
 use auv_dgm::control::guard::ObstacleGuard;
-use auv_dgm::control::policy::{Capture, Policy};
+use auv_dgm::control::policy::{Baseline, Capture, DgmPolicy, Policy};
 use auv_dgm::model::vehicle::State;
 use auv_dgm::train::checkpoint::load_model;
 use std::path::Path;
 
-/// A policy kept clear by `guard` with the distance to `target` as its cost-to-go.
-struct DistanceGuarded<'a> {
-    inner: &'a dyn Policy,
-    target: [f64; 2],
+/// The baseline kept clear by the guard (the distance to the target its cost-to-go).
+struct GuardedBaseline {
+    baseline: Baseline,
     guard: ObstacleGuard,
 }
 
-impl Policy for DistanceGuarded<'_> {
+impl Policy for GuardedBaseline {
     fn name(&self) -> &str {
-        "distance-guarded"
+        "baseline+guard"
     }
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
-        self.inner.controls(states, time, out);
-        let t = self.target;
-        let distance =
-            |s: &[State], _: f64| s.iter().map(|s| (s[0] - t[0]).hypot(s[1] - t[1])).collect();
         for (o, s) in out.iter_mut().zip(states) {
-            *o = self.guard.steer(s, time, *o, distance);
+            *o = self.guard.steer(s, time, self.baseline.control(s));
+        }
+    }
+}
+
+/// A DGM policy kept clear by the guard with its own value as the cost-to-go of a blocked
+/// control's choice ([`ObstacleGuard::steer_by`]).
+struct ValueGuarded<'a> {
+    policy: &'a DgmPolicy,
+    guard: ObstacleGuard,
+}
+
+impl Policy for ValueGuarded<'_> {
+    fn name(&self) -> &str {
+        "dgm+value-guard"
+    }
+    fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
+        self.policy.controls(states, time, out);
+        for (o, s) in out.iter_mut().zip(states) {
+            *o = self
+                .guard
+                .steer_by(s, time, *o, |ends, t| self.policy.values(ends, t));
         }
     }
 }
@@ -56,6 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ObstacleGuard::new(
             p.dynamics.clone(),
             p.obstacles.clone(),
+            p.target,
             h,
             p.grid.dt,
             p.grid.horizon,
@@ -65,20 +82,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let guarded = policy.with_guard(guard());
     let baseline = p.baseline();
     let no_guard = "the model's problem has no obstacles to guard against";
-    let guarded_baseline = DistanceGuarded {
-        inner: &baseline,
-        target: p.target,
+    let guarded_baseline = GuardedBaseline {
+        baseline,
         guard: guard().ok_or(no_guard)?,
     };
-    let distance_guarded = DistanceGuarded {
-        inner: &bare,
-        target: p.target,
+    let value_guarded = ValueGuarded {
+        policy: &bare,
         guard: guard().ok_or(no_guard)?,
     };
     let policies: [(&str, &dyn Policy); 5] = [
         ("dgm", &bare),
         ("dgm+guard", &guarded),
-        ("dgm+distance-guard", &distance_guarded),
+        ("dgm+value-guard", &value_guarded),
         ("baseline", &baseline),
         ("baseline+guard", &guarded_baseline),
     ];

@@ -93,6 +93,7 @@ fn with_guidance(
         let guard = ObstacleGuard::new(
             p.dynamics.clone(),
             p.obstacles.clone(),
+            p.target,
             h,
             p.grid.dt,
             p.grid.horizon,

@@ -8,12 +8,12 @@
 //!
 //! (the simulator's Euler steps, in the controller's own forecast). When that path touches an
 //! obstacle, the control becomes, among [`ObstacleGuard::HEADINGS`] evenly spaced headings
-//! whose held paths stay clear, the one whose path ends at the least cost-to-go
-//! `C(t + H, s_H)`: a one-step look-ahead on the value, `argmin_theta C(t + H, s_H(theta))`
-//! subject to the path keeping clear (for a DGM controller `C` is its value `V`). Where no
-//! heading keeps clear, the control is left as it was. A control whose held path is clear is
-//! never changed.
-
+//! whose held paths stay clear, the one whose path ends nearest the target,
+//! `argmin_theta |p_H(theta) - p_T|` subject to the path keeping clear
+//! ([`ObstacleGuard::steer`]; [`ObstacleGuard::steer_by`] takes another cost-to-go, such as
+//! the network's value, which measured worse beside the coast where the network blurs it).
+//! Where no heading keeps clear, the control is left as it was. A control whose held path is
+//! clear is never changed.
 use crate::model::obstacle::{Obstacle, first_contact};
 use crate::model::vehicle::{Dynamics, State};
 
@@ -30,18 +30,21 @@ pub struct ObstacleGuard {
     steps: usize,
     /// The horizon `T` (s): the cost-to-go is asked for at `min(t + H, T)`.
     horizon: f64,
+    /// The target (m): [`ObstacleGuard::steer`]'s cost-to-go is the distance to it.
+    target: [f64; 2],
 }
 
 impl ObstacleGuard {
     /// How many evenly spaced headings a blocked control chooses from (every 5 degrees).
     pub const HEADINGS: usize = 72;
 
-    /// The guard with look-ahead `lookahead` (s, rounded up to whole steps of `dt`) among
-    /// `obstacles`; `None` when there is nothing to keep clear of or no look-ahead
-    /// (`lookahead <= 0`).
+    /// The guard of a controller steering for `target` with look-ahead `lookahead` (s, rounded
+    /// up to whole steps of `dt`) among `obstacles`; `None` when there is nothing to keep
+    /// clear of or no look-ahead (`lookahead <= 0`).
     pub fn new(
         dynamics: Dynamics,
         obstacles: Vec<Obstacle>,
+        target: [f64; 2],
         lookahead: f64,
         dt: f64,
         horizon: f64,
@@ -56,6 +59,7 @@ impl ObstacleGuard {
             dt,
             steps: ((lookahead / dt).ceil() as usize).max(1),
             horizon,
+            target,
         })
     }
 
@@ -81,10 +85,22 @@ impl ObstacleGuard {
     }
 
     /// The guarded control at `(state, time)` for the proposed `theta`: `theta` itself when
+    /// its held path is clear; otherwise the clear heading whose path ends nearest the
+    /// target ([`ObstacleGuard::steer_by`] with the distance to it).
+    pub fn steer(&self, state: &State, time: f64, theta: f64) -> f64 {
+        let t = self.target;
+        self.steer_by(state, time, theta, |ends, _| {
+            ends.iter()
+                .map(|e| (e[0] - t[0]).hypot(e[1] - t[1]))
+                .collect()
+        })
+    }
+
+    /// The guarded control at `(state, time)` for the proposed `theta`: `theta` itself when
     /// its held path is clear; otherwise the clear heading `2 pi k / HEADINGS` whose path ends
     /// at the least `cost(ends, t + H)` (`cost` gives the cost-to-go of a batch of states at
     /// one time; ties go to the first heading); `theta` when none is clear.
-    pub fn steer(
+    pub fn steer_by(
         &self,
         state: &State,
         time: f64,
@@ -122,8 +138,7 @@ mod tests {
     use crate::model::disturbance::Disturbance;
 
     /// A wall across the x axis at x = 5 (0.2 m thick, from y = -1 to 1), a kinematic vehicle
-    /// at 1 m/s in still water, look-ahead 2 s: from (3, 0) heading east the held path ends at
-    /// 5 m (touches); headings within the wall's angle are blocked.
+    /// at 1 m/s in still water, look-ahead 2 s, the target (7, 0.5) behind the wall.
     fn wall_guard() -> ObstacleGuard {
         let wall = Obstacle::Polygon {
             vertices: vec![[5.0, -1.0], [5.2, -1.0], [5.2, 1.0], [5.0, 1.0]],
@@ -131,6 +146,7 @@ mod tests {
         ObstacleGuard::new(
             Dynamics::kinematic(1.0, Disturbance::None),
             vec![wall],
+            [7.0, 0.5],
             2.0,
             0.1,
             10.0,
@@ -143,42 +159,49 @@ mod tests {
         let g = wall_guard();
         assert_eq!(g.lookahead(), 2.0);
         // Heading north from (3, 0): the held path ends at (3, 2), clear.
-        let end = g.held(&[3.0, 0.0, 0.0, 0.0], 0.0, std::f64::consts::FRAC_PI_2);
-        let e = end.unwrap();
+        let theta = std::f64::consts::FRAC_PI_2;
+        let e = g.held(&[3.0, 0.0, 0.0, 0.0], 0.0, theta).unwrap();
         assert!((e[0] - 3.0).abs() < 1e-12 && (e[1] - 2.0).abs() < 1e-9);
         let cost = |_: &[State], _: f64| -> Vec<f64> { panic!("not asked for a clear control") };
-        let theta = std::f64::consts::FRAC_PI_2;
-        assert_eq!(g.steer(&[3.0, 0.0, 0.0, 0.0], 0.0, theta, cost), theta);
+        assert_eq!(g.steer_by(&[3.0, 0.0, 0.0, 0.0], 0.0, theta, cost), theta);
+        assert_eq!(g.steer(&[3.0, 0.0, 0.0, 0.0], 0.0, theta), theta);
     }
 
     /// Heading east from (3.5, 0) runs into the wall within 2 s (it is 1.5 m away); the guard
-    /// picks the clear heading whose path ends nearest the point (7, 0.5) behind it, with
-    /// the cost asked for at t + H. Worked out by hand: a heading `h` ends at
-    /// `(3.5 + 2 cos h, 2 sin h)`; it clears the wall's corner (5, 1) when
-    /// `tan h >= 1 / 1.5` (h >= 33.69 deg), so the least-distance clear heading of the
-    /// 5-degree fan is 35 degrees.
+    /// picks the clear heading whose path ends nearest the target (7, 0.5) behind it. Worked
+    /// out by hand: a heading `h` ends at `(3.5 + 2 cos h, 2 sin h)`; it clears the wall's
+    /// corner (5, 1) when `tan h >= 1 / 1.5` (h >= 33.69 deg), and the distance to the target
+    /// grows with `h` beyond that, so the choice of the 5-degree fan is 35 degrees. With
+    /// another cost-to-go (the distance to (3.5, 2), least straight north) it is 90 degrees,
+    /// asked for at `t + H`.
     #[test]
     fn a_blocked_control_turns_to_the_best_clear_heading() {
         let g = wall_guard();
         let s = [3.5, 0.0, 0.0, 0.0];
         assert!(g.held(&s, 0.0, 0.0).is_none());
-        let asked = std::cell::Cell::new(0.0);
-        let cost = |ends: &[State], t: f64| -> Vec<f64> {
-            asked.set(t);
-            ends.iter()
-                .map(|e| (e[0] - 7.0).hypot(e[1] - 0.5))
-                .collect()
-        };
-        let theta = g.steer(&s, 1.0, 0.0, cost);
+        let theta = g.steer(&s, 1.0, 0.0);
         assert!(
             (theta - 35f64.to_radians()).abs() < 1e-12,
             "{}",
             theta.to_degrees()
         );
-        assert_eq!(asked.get(), 3.0);
         assert!(g.held(&s, 1.0, theta).is_some());
         // 30 degrees ends inside the wall's shadow: blocked.
         assert!(g.held(&s, 1.0, 30f64.to_radians()).is_none());
+        let asked = std::cell::Cell::new(0.0);
+        let north = |ends: &[State], t: f64| -> Vec<f64> {
+            asked.set(t);
+            ends.iter()
+                .map(|e| (e[0] - 3.5).hypot(e[1] - 2.0))
+                .collect()
+        };
+        let theta = g.steer_by(&s, 1.0, 0.0, north);
+        assert!(
+            (theta - 90f64.to_radians()).abs() < 1e-12,
+            "{}",
+            theta.to_degrees()
+        );
+        assert_eq!(asked.get(), 3.0);
     }
 
     /// Boxed in on every side: no heading is clear, and the control is left as it was; no
@@ -194,11 +217,10 @@ mod tests {
             })
             .collect();
         let d = Dynamics::kinematic(1.0, Disturbance::None);
-        let g = ObstacleGuard::new(d.clone(), ring, 2.0, 0.1, 10.0).unwrap();
-        let cost = |ends: &[State], _: f64| vec![0.0; ends.len()];
-        assert_eq!(g.steer(&[0.0, 0.0, 0.0, 0.0], 0.0, 0.3, cost), 0.3);
-        assert!(ObstacleGuard::new(d.clone(), Vec::new(), 2.0, 0.1, 10.0).is_none());
+        let g = ObstacleGuard::new(d.clone(), ring, [5.0, 0.0], 2.0, 0.1, 10.0).unwrap();
+        assert_eq!(g.steer(&[0.0, 0.0, 0.0, 0.0], 0.0, 0.3), 0.3);
+        assert!(ObstacleGuard::new(d.clone(), Vec::new(), [5.0, 0.0], 2.0, 0.1, 10.0).is_none());
         let wall = wall_guard().obstacles;
-        assert!(ObstacleGuard::new(d, wall, 0.0, 0.1, 10.0).is_none());
+        assert!(ObstacleGuard::new(d, wall, [5.0, 0.0], 0.0, 0.1, 10.0).is_none());
     }
 }

@@ -129,6 +129,7 @@ impl DgmPolicy {
             ObstacleGuard::new(
                 config.dynamics(),
                 config.obstacles(),
+                config.problem.target,
                 h,
                 config.problem.time_step,
                 config.problem.horizon,
@@ -164,9 +165,8 @@ impl DgmPolicy {
     /// from the value's gradient at `states`, each at its own time (`times.len() ==
     /// states.len()`) or all at one (`times.len() == 1`): within the capture radius, `out[i]`
     /// becomes the baseline's heading for the target; a control whose held path would touch
-    /// an obstacle becomes the clear heading whose path ends at the least value
-    /// ([`ObstacleGuard::steer`] with `C = V`). Every path that turns gradients into controls
-    /// ends here.
+    /// an obstacle becomes the clear heading whose path ends nearest the target
+    /// ([`ObstacleGuard::steer`]). Every path that turns gradients into controls ends here.
     pub fn guide(&self, states: &[State], times: &[f64], out: &mut [f64]) {
         if let Some(c) = self.capture {
             let baseline = Baseline::towards(c.target);
@@ -179,7 +179,7 @@ impl DgmPolicy {
         if let Some(g) = &self.guard {
             for (i, (o, s)) in out.iter_mut().zip(states).enumerate() {
                 let time = if times.len() == 1 { times[0] } else { times[i] };
-                *o = g.steer(s, time, *o, |ends, t| self.values(ends, t));
+                *o = g.steer(s, time, *o);
             }
         }
     }
@@ -402,8 +402,8 @@ mod tests {
 
     /// The obstacle guard reaches a trained policy from `[problem] guard_lookahead` (none
     /// without it or without obstacles); a control whose held path is clear stays the
-    /// network's, a blocked one turns to the clear heading of least network value at the
-    /// end of its path (worked out here from the network's values over the 72 headings), and
+    /// network's, a blocked one turns to the clear heading whose path ends nearest the target
+    /// (worked out here over the 72 headings), and
     /// in closed loop the guarded controller does not touch a wall that the network's own
     /// controls run into.
     #[test]
@@ -424,6 +424,7 @@ mod tests {
                 .is_none()
         );
         cfg.problem.guard_lookahead = None;
+        cfg.problem.target = [4.0, 0.0];
         cfg.problem.obstacles = vec![crate::model::obstacle::Obstacle::Circle {
             centre: [0.0, 0.0],
             radius: 1.5,
@@ -434,12 +435,13 @@ mod tests {
         let guarded = DgmPolicy::trained(net, "DGM", &cfg);
         let g = guarded.guard().expect("a guard from the configuration");
         assert_eq!(g.lookahead(), 1.0);
-        // Starts on a ring about the disc, moving at 1 m/s in every direction.
+        // Starts on a ring about the disc, moving at 1.5 m/s towards it (every other one) or
+        // across its bearing.
         let states: Vec<State> = (0..48)
             .map(|k| {
                 let a = std::f64::consts::TAU * k as f64 / 48.0;
-                let b = 2.3 * a + 1.0;
-                [2.5 * a.cos(), 2.5 * a.sin(), b.cos(), b.sin()]
+                let b = a + std::f64::consts::PI + if k % 2 == 0 { 0.2 } else { 1.4 };
+                [2.5 * a.cos(), 2.5 * a.sin(), 1.5 * b.cos(), 1.5 * b.sin()]
             })
             .collect();
         let mut raw = vec![0.0; states.len()];
@@ -461,8 +463,10 @@ mod tests {
                 assert_eq!(o, r);
                 continue;
             }
-            let ends: Vec<State> = clear.iter().map(|c| c.1).collect();
-            let v = bare.values(&ends, 2.0);
+            let v: Vec<f64> = clear
+                .iter()
+                .map(|c| (c.1[0] - cfg.problem.target[0]).hypot(c.1[1] - cfg.problem.target[1]))
+                .collect();
             let k = (0..v.len()).fold(0, |b, k| if v[k] < v[b] { k } else { b });
             assert_eq!(o, clear[k].0);
             turned += 1;
