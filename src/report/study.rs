@@ -482,7 +482,7 @@ impl Report<'_> {
         {
             let _ = writeln!(
                 r,
-                "| obstacle guard | a DGM control whose path, its heading held for {h} s, would touch an obstacle or land turns to the clear heading (of 72) whose path ends at the least value |"
+                "| obstacle guard | a DGM control whose path, its heading held for {h} s, would touch an obstacle or land turns to the clear heading (of 72) whose path ends nearest the target |"
             );
         }
         if !p.obstacles.is_empty() {
