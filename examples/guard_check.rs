@@ -1,6 +1,6 @@
 //! Check of the obstacle guard (`control::guard`): a model's controller without the guard, with
-//! it (a blocked control turns to the clear heading ending nearest the target, as `DgmPolicy`
-//! does) and with the network's value as that choice's cost-to-go, beside the baseline with and
+//! it (a blocked control turns to the clear heading ending nearest the target through the
+//! water, as `DgmPolicy` does) and with the network's value as that choice's cost-to-go, beside the baseline with and
 //! without the guard, on a set of start states: reaches, groundings and mean reach time, and per
 //! state (`index,policy,aground,reach`) to standard output after the summary lines.
 //!
@@ -13,7 +13,8 @@ use auv_dgm::model::vehicle::State;
 use auv_dgm::train::checkpoint::load_model;
 use std::path::Path;
 
-/// The baseline kept clear by the guard (the distance to the target its cost-to-go).
+/// The baseline kept clear by the guard (its cost-to-go the distance to the target, through
+/// the water where there is land).
 struct GuardedBaseline {
     baseline: Baseline,
     guard: ObstacleGuard,

@@ -9,7 +9,9 @@
 //! (the simulator's Euler steps, in the controller's own forecast). When that path touches an
 //! obstacle, the control becomes, among [`ObstacleGuard::HEADINGS`] evenly spaced headings
 //! whose held paths stay clear, the one whose path ends nearest the target,
-//! `argmin_theta |p_H(theta) - p_T|` subject to the path keeping clear
+//! `argmin_theta D(p_H(theta))` subject to the path keeping clear, `D` the length of the
+//! shortest path to the target through the water ([`WaterDistance`], on the land map's
+//! nodes) where there is a forecast's land, else the straight distance `|p - p_T|`
 //! ([`ObstacleGuard::steer`]; [`ObstacleGuard::steer_by`] takes another cost-to-go, such as
 //! the network's value, which measured worse beside the coast where the network blurs it).
 //! Where no heading keeps clear, the control is left as it was. A control whose held path is
@@ -32,6 +34,8 @@ pub struct ObstacleGuard {
     horizon: f64,
     /// The target (m): [`ObstacleGuard::steer`]'s cost-to-go is the distance to it.
     target: [f64; 2],
+    /// That distance through the water, where the obstacles include a forecast's land.
+    water: Option<WaterDistance>,
 }
 
 impl ObstacleGuard {
@@ -53,7 +57,10 @@ impl ObstacleGuard {
         if obstacles.is_empty() || !positive(lookahead) || !positive(dt) {
             return None;
         }
+        let water = crate::model::obstacle::land(&obstacles)
+            .map(|map| WaterDistance::new(map, &obstacles, target));
         Some(ObstacleGuard {
+            water,
             dynamics,
             obstacles,
             dt,
@@ -86,14 +93,21 @@ impl ObstacleGuard {
 
     /// The guarded control at `(state, time)` for the proposed `theta`: `theta` itself when
     /// its held path is clear; otherwise the clear heading whose path ends nearest the
-    /// target ([`ObstacleGuard::steer_by`] with the distance to it).
+    /// target ([`ObstacleGuard::steer_by`] with [`ObstacleGuard::distance`]).
     pub fn steer(&self, state: &State, time: f64, theta: f64) -> f64 {
-        let t = self.target;
         self.steer_by(state, time, theta, |ends, _| {
-            ends.iter()
-                .map(|e| (e[0] - t[0]).hypot(e[1] - t[1]))
-                .collect()
+            ends.iter().map(|e| self.distance([e[0], e[1]])).collect()
         })
+    }
+
+    /// The distance from `p` to the target (m) that [`ObstacleGuard::steer`] lowers: through
+    /// the water ([`WaterDistance`]) where the obstacles include a forecast's land, else the
+    /// straight distance.
+    pub fn distance(&self, p: [f64; 2]) -> f64 {
+        match &self.water {
+            Some(w) => w.at(p),
+            None => (p[0] - self.target[0]).hypot(p[1] - self.target[1]),
+        }
     }
 
     /// The guarded control at `(state, time)` for the proposed `theta`: `theta` itself when
@@ -130,6 +144,115 @@ impl ObstacleGuard {
             theta
         }
     }
+}
+
+/// The length of the shortest path through the water to a target: Dijkstra's algorithm on the
+/// land map's water nodes from the target (each joined to the nodes at the 16 offsets `(di,
+/// dj)` with `max(|di|, |dj|) <= 2`, `gcd(|di|, |dj|) = 1`, where the segment between them
+/// touches no obstacle: directions every 26.6 degrees or closer, a straight course lengthened
+/// by at most 2.7%), seeded with the straight distance at the water nodes within two cells of
+/// the target whose segment to it is clear; at a point `p`, the least `D(n) + |p - n|` over the
+/// four nodes of its cell and its nearest node. No local minimum but the target's: a vehicle
+/// that lowers it goes round islands and out of bays.
+#[derive(Debug, Clone)]
+pub struct WaterDistance {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    /// `D` at `j * nx + i` (infinite on land and where the water does not connect).
+    distance: Vec<f64>,
+    target: [f64; 2],
+}
+
+impl WaterDistance {
+    /// The water distance to `target` on `map`'s nodes among `obstacles` (the map's land
+    /// among them).
+    pub fn new(
+        map: &crate::model::gridded::land::LandMap,
+        obstacles: &[Obstacle],
+        target: [f64; 2],
+    ) -> Self {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        let (nx, ny) = (map.x.len(), map.y.len());
+        let node = |i: usize, j: usize| [map.x[i], map.y[j]];
+        let mut distance = vec![f64::INFINITY; nx * ny];
+        let mut heap = BinaryHeap::new();
+        let key = |d: f64| Reverse(d.to_bits());
+        let (ci, cj) = (
+            crate::model::gridded::nearest_node(&map.x, target[0]),
+            crate::model::gridded::nearest_node(&map.y, target[1]),
+        );
+        for j in cj.saturating_sub(2)..(cj + 3).min(ny) {
+            for i in ci.saturating_sub(2)..(ci + 3).min(nx) {
+                let n = node(i, j);
+                if !map.land[j * nx + i] && first_contact(obstacles, n, target).is_none() {
+                    let d = (n[0] - target[0]).hypot(n[1] - target[1]);
+                    distance[j * nx + i] = d;
+                    heap.push((key(d), j * nx + i));
+                }
+            }
+        }
+        let offsets: Vec<(i64, i64)> = (-2i64..=2)
+            .flat_map(|di| (-2i64..=2).map(move |dj| (di, dj)))
+            .filter(|&(di, dj)| (di, dj) != (0, 0) && gcd(di.abs(), dj.abs()) == 1)
+            .collect();
+        while let Some((Reverse(bits), c)) = heap.pop() {
+            let d = f64::from_bits(bits);
+            if d > distance[c] {
+                continue;
+            }
+            let (i, j) = ((c % nx) as i64, (c / nx) as i64);
+            for &(di, dj) in &offsets {
+                let (a, b) = (i + di, j + dj);
+                if a < 0 || b < 0 || a >= nx as i64 || b >= ny as i64 {
+                    continue;
+                }
+                let m = b as usize * nx + a as usize;
+                if map.land[m] {
+                    continue;
+                }
+                let (p, q) = (node(i as usize, j as usize), node(a as usize, b as usize));
+                let e = d + (p[0] - q[0]).hypot(p[1] - q[1]);
+                if e < distance[m] && first_contact(obstacles, p, q).is_none() {
+                    distance[m] = e;
+                    heap.push((key(e), m));
+                }
+            }
+        }
+        WaterDistance {
+            x: map.x.clone(),
+            y: map.y.clone(),
+            distance,
+            target,
+        }
+    }
+
+    /// The water distance at `p` (m): within two cells of the target with a clear view of it,
+    /// at least the straight distance; infinite where the water does not connect to the
+    /// target.
+    pub fn at(&self, p: [f64; 2]) -> f64 {
+        let nx = self.x.len();
+        let locate = |a: &[f64], v: f64| {
+            let i = a.partition_point(|&q| q <= v).clamp(1, a.len().max(2) - 1) - 1;
+            [i, (i + 1).min(a.len() - 1)]
+        };
+        let (is, js) = (locate(&self.x, p[0]), locate(&self.y, p[1]));
+        let mut best = f64::INFINITY;
+        for &j in &js {
+            for &i in &is {
+                let d = self.distance[j * nx + i];
+                if d.is_finite() {
+                    best = best.min(d + (p[0] - self.x[i]).hypot(p[1] - self.y[j]));
+                }
+            }
+        }
+        let straight = (p[0] - self.target[0]).hypot(p[1] - self.target[1]);
+        best.max(straight)
+    }
+}
+
+fn gcd(a: i64, b: i64) -> i64 {
+    if b == 0 { a } else { gcd(b, a % b) }
 }
 
 #[cfg(test)]
@@ -222,5 +345,73 @@ mod tests {
         assert!(ObstacleGuard::new(d.clone(), Vec::new(), [5.0, 0.0], 2.0, 0.1, 10.0).is_none());
         let wall = wall_guard().obstacles;
         assert!(ObstacleGuard::new(d, wall, [5.0, 0.0], 0.0, 0.1, 10.0).is_none());
+    }
+
+    /// An 11 x 11 map of 1 m cells with a wall of land at i = 5 from j = 0 to 8 (the land
+    /// cells cover `[4.5, 5.5] x [-0.5, 8.5]`), the target (8, 2) east of it.
+    fn walled_map() -> crate::model::gridded::land::LandMap {
+        let axis: Vec<f64> = (0..11).map(f64::from).collect();
+        let land: Vec<bool> = (0..121).map(|c| c % 11 == 5 && c / 11 <= 8).collect();
+        crate::model::gridded::land::LandMap {
+            x: axis.clone(),
+            y: axis,
+            sd: vec![0.0; 121],
+            land,
+            checksum: "test".into(),
+        }
+    }
+
+    /// The water distance from (2, 2), west of the wall, goes over its end: the shortest path
+    /// by hand, round the corners (4.5, 8.5) and (5.5, 8.5), is `2 sqrt(2.5^2 + 6.5^2) + 1 =
+    /// 14.93` m (the straight line: 6 m); on the graph's nodes, which keep off the land cells
+    /// (through (4, 9) and (6, 9), with directions every 26.6 degrees) it is at most 17 m. Beside
+    /// the target it is the straight distance; on the far side of the map's water it is finite;
+    /// and a guard among that land lowers it, not the straight distance.
+    #[test]
+    fn the_water_distance_goes_round_the_land() {
+        let map = walled_map();
+        let land = vec![Obstacle::Land {
+            map: crate::model::obstacle::Land(std::sync::Arc::new(map.clone())),
+        }];
+        let w = WaterDistance::new(&map, &land, [8.0, 2.0]);
+        let d = w.at([2.0, 2.0]);
+        assert!(d > 14.93 && d < 17.0, "{d}");
+        assert_eq!(w.at([8.0, 3.0]), 1.0);
+        assert!((w.at([7.0, 2.0]) - 1.0).abs() < 1e-12);
+        assert!(w.at([0.0, 0.0]).is_finite());
+        // West of the wall at (3, 2), heading east (blocked: the wall is 1.5 m away): the
+        // straight distance picks a heading into the wall's corner of the fan, the water
+        // distance one towards the wall's end.
+        let g = ObstacleGuard::new(
+            Dynamics::kinematic(1.0, Disturbance::None),
+            land,
+            [8.0, 2.0],
+            2.0,
+            0.1,
+            10.0,
+        )
+        .unwrap();
+        assert_eq!(g.distance([2.0, 2.0]), d);
+        let s = [3.0, 2.0, 0.0, 0.0];
+        assert!(g.held(&s, 0.0, 0.0).is_none());
+        let theta = g.steer(&s, 0.0, 0.0);
+        let straight = g.steer_by(&s, 0.0, 0.0, |ends, _| {
+            ends.iter()
+                .map(|e| (e[0] - 8.0).hypot(e[1] - 2.0))
+                .collect()
+        });
+        // By hand: a heading h ends at (3 + 2 cos h, 2 + 2 sin h), clear while x < 4.5, and the
+        // clear end nearest (8, 2) of the 5-degree fan is at 45 degrees (40 degrees ends at
+        // x = 4.53); the water distance instead heads up the wall towards its end.
+        assert!(
+            (straight - 45f64.to_radians()).abs() < 1e-12,
+            "{}",
+            straight.to_degrees()
+        );
+        assert!(
+            theta > 60f64.to_radians() && theta < 120f64.to_radians(),
+            "{}",
+            theta.to_degrees()
+        );
     }
 }
