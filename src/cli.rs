@@ -90,7 +90,8 @@ pub enum Command {
         capture_radius: Option<f64>,
         /// The obstacle guard's look-ahead (s): a DGM control whose path, the heading held
         /// this long, would touch an obstacle or land turns to the clear heading whose path
-        /// ends at the least value; replaces the model's `[problem] guard_lookahead` (0: none).
+        /// ends nearest the target through the water; replaces the model's
+        /// `[problem] guard_lookahead` (0: none).
         #[arg(long)]
         guard_lookahead: Option<f64>,
     },
@@ -146,7 +147,8 @@ pub enum Command {
         capture_radius: Option<f64>,
         /// The obstacle guard's look-ahead (s): a DGM control whose path, the heading held
         /// this long, would touch an obstacle or land turns to the clear heading whose path
-        /// ends at the least value; replaces the model's `[problem] guard_lookahead` (0: none).
+        /// ends nearest the target through the water; replaces the model's
+        /// `[problem] guard_lookahead` (0: none).
         #[arg(long)]
         guard_lookahead: Option<f64>,
     },

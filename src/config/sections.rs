@@ -114,8 +114,9 @@ pub struct ProblemConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub capture_radius: Option<f64>,
     /// The obstacle guard's look-ahead `H` (s): a control whose path, the heading held for `H`,
-    /// would touch an obstacle or land becomes the clear heading whose path ends at the least
-    /// value ([`crate::control::guard::ObstacleGuard`]); absent or 0: no guard.
+    /// would touch an obstacle or land becomes the clear heading whose path ends nearest the
+    /// target through the water ([`crate::control::guard::ObstacleGuard`]); absent or 0: no
+    /// guard.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub guard_lookahead: Option<f64>,
 }
