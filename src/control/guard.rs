@@ -102,13 +102,23 @@ impl ObstacleGuard {
 
     /// The distance from `p` to the target (m) that [`ObstacleGuard::steer`] lowers: through
     /// the water ([`WaterDistance`]) where the obstacles include a forecast's land, else the
-    /// straight distance.
+    /// straight distance; in water that does not connect to the target (a lake),
+    /// [`ObstacleGuard::UNCONNECTED`] plus the straight distance, so that such ends rank after
+    /// every connected one and among themselves by the straight distance.
     pub fn distance(&self, p: [f64; 2]) -> f64 {
+        let straight = (p[0] - self.target[0]).hypot(p[1] - self.target[1]);
         match &self.water {
-            Some(w) => w.at(p),
-            None => (p[0] - self.target[0]).hypot(p[1] - self.target[1]),
+            Some(w) => match w.at(p) {
+                d if d.is_finite() => d,
+                _ => Self::UNCONNECTED + straight,
+            },
+            None => straight,
         }
     }
+
+    /// The distance (m) added for water that does not connect to the target: more than any
+    /// path on Earth, small enough that metres still count beside it (`1e12 + 1 > 1e12`).
+    pub const UNCONNECTED: f64 = 1e12;
 
     /// The guarded control at `(state, time)` for the proposed `theta`: `theta` itself when
     /// its held path is clear; otherwise the clear heading `2 pi k / HEADINGS` whose path ends
@@ -379,6 +389,41 @@ mod tests {
         assert_eq!(w.at([8.0, 3.0]), 1.0);
         assert!((w.at([7.0, 2.0]) - 1.0).abs() < 1e-12);
         assert!(w.at([0.0, 0.0]).is_finite());
+        // A pond: the water node (1, 9) walled in by land on its eight neighbours.
+        let mut pond = map.clone();
+        for (i, j) in [
+            (0, 8),
+            (1, 8),
+            (2, 8),
+            (0, 9),
+            (2, 9),
+            (0, 10),
+            (1, 10),
+            (2, 10),
+        ] {
+            pond.land[j * 11 + i] = true;
+        }
+        let shut = vec![Obstacle::Land {
+            map: crate::model::obstacle::Land(std::sync::Arc::new(pond.clone())),
+        }];
+        let w = WaterDistance::new(&pond, &shut, [8.0, 2.0]);
+        assert_eq!(w.at([1.0, 9.0]), f64::INFINITY);
+        let g = ObstacleGuard::new(
+            Dynamics::kinematic(1.0, Disturbance::None),
+            shut,
+            [8.0, 2.0],
+            2.0,
+            0.1,
+            10.0,
+        )
+        .unwrap();
+        let straight = 7.0f64.hypot(7.0);
+        assert_eq!(
+            g.distance([1.0, 9.0]),
+            ObstacleGuard::UNCONNECTED + straight
+        );
+        assert!(g.distance([1.0, 9.0]) < g.distance([1.0, 9.2]));
+        assert!(g.distance([1.0, 9.0]) > g.distance([0.0, 0.0]));
         // West of the wall at (3, 2), heading east (blocked: the wall is 1.5 m away): the
         // straight distance picks a heading into the wall's corner of the fan, the water
         // distance one towards the wall's end.
