@@ -1,8 +1,9 @@
-//! Check of the obstacle guard (`control::guard`): a model's controller without the guard, with
-//! it (a blocked control turns to the clear heading ending nearest the target through the
-//! water, as `DgmPolicy` does) and with the network's value as that choice's cost-to-go, beside the baseline with and
-//! without the guard, on a set of start states: reaches, groundings and mean reach time, and per
-//! state (`index,policy,aground,reach`) to standard output after the summary lines.
+//! Check of the obstacle guard (`control::guard`): a model's controller without the guard,
+//! with it (a blocked control turns to the clear heading ending nearest the target through the
+//! water, as `DgmPolicy` does) and with the network's value as that choice's cost-to-go,
+//! beside the baseline with and without the guard, on a set of start states: reaches,
+//! groundings and mean reach time, and per state (`index,policy,aground,reach`) to standard
+//! output after the summary lines.
 //!
 //! `cargo run --release --example guard_check -- MODEL STATES H [CAPTURE]` (`H` the
 //! look-ahead in s; `CAPTURE` replaces the model's capture radius, m, 0: none).
@@ -69,27 +70,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             radius,
         }));
     }
-    let guard = || {
-        ObstacleGuard::new(
-            p.dynamics.clone(),
-            p.obstacles.clone(),
-            p.target,
-            h,
-            p.grid.dt,
-            p.grid.horizon,
-        )
-    };
+    let guard = ObstacleGuard::new(
+        p.dynamics.clone(),
+        p.obstacles.clone(),
+        p.target,
+        h,
+        p.grid.dt,
+        p.grid.horizon,
+    )
+    .ok_or("the model's problem has no obstacles to guard against")?;
     let bare = policy.clone().with_guard(None);
-    let guarded = policy.with_guard(guard());
+    let guarded = policy.with_guard(Some(guard.clone()));
     let baseline = p.baseline();
-    let no_guard = "the model's problem has no obstacles to guard against";
     let guarded_baseline = GuardedBaseline {
         baseline,
-        guard: guard().ok_or(no_guard)?,
+        guard: guard.clone(),
     };
     let value_guarded = ValueGuarded {
         policy: &bare,
-        guard: guard().ok_or(no_guard)?,
+        guard,
     };
     let policies: [(&str, &dyn Policy); 5] = [
         ("dgm", &bare),

@@ -158,12 +158,12 @@ impl ObstacleGuard {
 
 /// The length of the shortest path through the water to a target: Dijkstra's algorithm on the
 /// land map's water nodes from the target (each joined to the nodes at the 16 offsets `(di,
-/// dj)` with `max(|di|, |dj|) <= 2`, `gcd(|di|, |dj|) = 1`, where the segment between them
-/// touches no obstacle: directions every 26.6 degrees or closer, a straight course lengthened
-/// by at most 2.7%), seeded with the straight distance at the water nodes within two cells of
-/// the target whose segment to it is clear; at a point `p`, the least `D(n) + |p - n|` over the
-/// four nodes of its cell and its nearest node. No local minimum but the target's: a vehicle
-/// that lowers it goes round islands and out of bays.
+/// dj)` of [`crate::control::grid_search::offsets`] with `max(|di|, |dj|) <= 2`, where the
+/// segment between them touches no obstacle: directions every 26.6 degrees or closer, a
+/// straight course lengthened by at most 2.7%), seeded with the straight distance at the water
+/// nodes within two cells of the target whose segment to it is clear; at a point `p`, the least
+/// `D(n) + |p - n|` over the four nodes of its cell. No local minimum but the target's: a
+/// vehicle that lowers it goes round islands and out of bays.
 #[derive(Debug, Clone)]
 pub struct WaterDistance {
     x: Vec<f64>,
@@ -202,9 +202,9 @@ impl WaterDistance {
                 }
             }
         }
-        let offsets: Vec<(i64, i64)> = (-2i64..=2)
-            .flat_map(|di| (-2i64..=2).map(move |dj| (di, dj)))
-            .filter(|&(di, dj)| (di, dj) != (0, 0) && gcd(di.abs(), dj.abs()) == 1)
+        let offsets: Vec<(i64, i64)> = crate::control::grid_search::offsets()
+            .into_iter()
+            .filter(|&(di, dj)| di.abs().max(dj.abs()) <= 2)
             .collect();
         while let Some((Reverse(bits), c)) = heap.pop() {
             let d = f64::from_bits(bits);
@@ -243,7 +243,7 @@ impl WaterDistance {
     pub fn at(&self, p: [f64; 2]) -> f64 {
         let nx = self.x.len();
         let locate = |a: &[f64], v: f64| {
-            let i = a.partition_point(|&q| q <= v).clamp(1, a.len().max(2) - 1) - 1;
+            let (i, _, _) = crate::model::gridded::locate(a, v);
             [i, (i + 1).min(a.len() - 1)]
         };
         let (is, js) = (locate(&self.x, p[0]), locate(&self.y, p[1]));
@@ -259,10 +259,6 @@ impl WaterDistance {
         let straight = (p[0] - self.target[0]).hypot(p[1] - self.target[1]);
         best.max(straight)
     }
-}
-
-fn gcd(a: i64, b: i64) -> i64 {
-    if b == 0 { a } else { gcd(b, a % b) }
 }
 
 #[cfg(test)]

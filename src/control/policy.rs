@@ -403,9 +403,8 @@ mod tests {
     /// The obstacle guard reaches a trained policy from `[problem] guard_lookahead` (none
     /// without it or without obstacles); a control whose held path is clear stays the
     /// network's, a blocked one turns to the clear heading whose path ends nearest the target
-    /// (worked out here over the 72 headings), and
-    /// in closed loop the guarded controller does not touch a wall that the network's own
-    /// controls run into.
+    /// (worked out here over the 72 headings), and in closed loop the guarded controller does
+    /// not touch a wall that the network's own controls run into.
     #[test]
     fn guard_lookahead_keeps_a_trained_policy_off_an_obstacle() {
         use crate::control::evaluate::Protocol;

@@ -102,7 +102,7 @@ pub struct CurrentSample {
 /// The interval `[a[i], a[i + 1]]` holding `v` (clamped to the ends) and the weight of
 /// `a[i + 1]`; uniform grids are found by division, others by bisection. `d` is `1 / (a[i + 1]
 /// - a[i])` inside and 0 outside (the field is held constant beyond the grid).
-fn locate(a: &[f64], v: f64) -> (usize, f64, f64) {
+pub(crate) fn locate(a: &[f64], v: f64) -> (usize, f64, f64) {
     let n = a.len();
     if n == 1 {
         return (0, 0.0, 0.0);
