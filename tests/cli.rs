@@ -1108,11 +1108,35 @@ fn a_kinematic_mission_from_the_command_line() {
         "--quiet",
     ]));
     let model = run.join("model.safetensors");
+    // Land left to a guard that is off is refused, naming the field.
+    let bad = dir.join("bad.toml");
+    let text = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(
+        &bad,
+        text.replace("[problem]\n", "[problem]\nguard_lookahead = 0.0\n")
+            + "[problem.avoidance]\nland = \"guard\"\n",
+    )
+    .unwrap();
+    let e = fails(&auv(&[
+        "train",
+        "--config",
+        &s(&bad),
+        "--steps",
+        "3",
+        "--out",
+        &s(&dir.join("bad_run")),
+        "--quiet",
+    ]));
+    assert!(
+        e.contains("problem.avoidance.land") && e.contains("guard_lookahead"),
+        "{e}"
+    );
     // A kinematic vehicle in a forecast: terminal guidance within 3 r, the obstacle guard's
-    // look-ahead of 300 s, the time-to-go output.
+    // look-ahead of 300 s, which the land is left to, the time-to-go output.
     let trained = std::fs::read_to_string(run.join("config.toml")).unwrap();
     assert!(trained.contains("capture_radius = 1500.0"), "{trained}");
     assert!(trained.contains("guard_lookahead = 300.0"), "{trained}");
+    assert!(trained.contains("land = \"guard\""), "{trained}");
     assert!(trained.contains("kind = \"time_to_go\""), "{trained}");
     assert!(!trained.contains("objective"), "{trained}");
     let json = dir.join("e.json");

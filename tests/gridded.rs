@@ -410,4 +410,26 @@ fn land_enters_training_as_the_value_of_running_aground() {
     assert_eq!(tb.len(), cfg.sampling.terminal_points);
     assert_eq!(ib.len(), cfg.sampling.interior_points);
     assert!(ib.c.iter().any(|c| *c > 1.5), "the penalty on land");
+    // Land left to the guard: land points stay interior, with no penalty (the open-water
+    // value); refused when the guard is off.
+    let text = std::fs::read_to_string(dir.join("mission.toml")).unwrap();
+    let file = dir.join("guard.toml");
+    std::fs::write(
+        &file,
+        text.clone() + "[problem.avoidance]\nland = \"guard\"\n",
+    )
+    .unwrap();
+    let cfg = assemble(&file).unwrap();
+    assert_eq!(cfg.problem.guard_lookahead, Some(300.0));
+    let sampler = Sampler::of(&cfg);
+    assert!(sampler.land_boundary().is_none());
+    let (ib, tb) = sampler.batch::<f64>(0, None);
+    assert_eq!(tb.len(), cfg.sampling.terminal_points);
+    assert_eq!(ib.len(), cfg.sampling.interior_points);
+    assert!(ib.c.iter().all(|c| c.abs() <= 1.0), "no penalty on land");
+    let off = text.replace("[problem]\n", "[problem]\nguard_lookahead = 0.0\n")
+        + "[problem.avoidance]\nland = \"guard\"\n";
+    std::fs::write(&file, off).unwrap();
+    let e = assemble(&file).unwrap_err().to_string();
+    assert!(e.contains("problem.avoidance.land"), "{e}");
 }

@@ -5,7 +5,7 @@
 //! changes: it is laid over the chosen preset.
 
 use crate::model::disturbance::{Disturbance, DisturbanceName};
-use crate::model::obstacle::containing;
+use crate::model::obstacle::{LandTreatment, containing};
 use crate::model::problem::{MinimumTimeProblem, RunningCost, SurrogateProblem, TrainingObjective};
 use crate::model::scales::Scales;
 use crate::model::vehicle::{Dynamics, VehicleKind};
@@ -26,6 +26,20 @@ pub const FORECAST_CAPTURE_RADII: f64 = 3.0;
 /// 2 m/s, under one 800 m cell of the land map; chosen on one set of start states and
 /// checked on another (docs/currents.md, session 21).
 pub const FORECAST_GUARD_LOOKAHEAD: f64 = 300.0;
+
+/// Which of the settings that [`Config::adapt_to_forecast`] adapts a configuration file names
+/// (those it names are left as they are).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Named {
+    /// `[problem] capture_radius`.
+    pub capture_radius: bool,
+    /// `[problem] guard_lookahead`.
+    pub guard_lookahead: bool,
+    /// `[network.output]`.
+    pub output: bool,
+    /// `[problem.avoidance] land`.
+    pub land: bool,
+}
 pub use sections::{
     AvoidanceRamp, GainRamp, MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS,
     MAX_TRAJECTORIES, Precision, ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig,
@@ -304,11 +318,17 @@ impl Config {
                 .and_then(|v| v.as_table())
                 .is_some_and(|t| t.contains_key(key))
         };
-        cfg.adapt_to_forecast(
-            names("problem", "capture_radius"),
-            names("problem", "guard_lookahead"),
-            names("network", "output"),
-        );
+        let avoidance = table
+            .as_ref()
+            .and_then(|t| t.get("problem"))
+            .and_then(|v| v.get("avoidance"))
+            .and_then(|v| v.as_table());
+        cfg.adapt_to_forecast(Named {
+            capture_radius: names("problem", "capture_radius"),
+            guard_lookahead: names("problem", "guard_lookahead"),
+            output: names("network", "output"),
+            land: avoidance.is_some_and(|t| t.contains_key("land")),
+        });
         // A forecast file named relative to the configuration file is found beside it.
         let folder = file
             .filter(|p| p.is_file())
@@ -435,37 +455,41 @@ impl Config {
     }
 
     /// The defaults that a mission in a time-varying forecast needs and the paper's problem
-    /// does not (docs/currents.md, session 20), each unless the file names it: the controller
-    /// heads straight for the target within `3 r` of it (`capture_radius`), the stretch beside
-    /// a coast where the network does not resolve the value (without it the vehicles hover
-    /// 600-700 m from a 500 m target, or pass it and drift onto the coast); and a kinematic
-    /// vehicle's network gives the time-to-go form `V = (T - t) N` (`[network.output]`), which
-    /// brings it in from more starts, sooner; and the controller keeps off land with the
-    /// obstacle guard's look-ahead of [`FORECAST_GUARD_LOOKAHEAD`] (`guard_lookahead`: the
-    /// value smooths across thin land, and its gradient alone runs a quarter of the starts
-    /// aground). Other problems are left as they are.
-    pub fn adapt_to_forecast(
-        &mut self,
-        names_capture: bool,
-        names_guard: bool,
-        names_output: bool,
-    ) {
+    /// does not (docs/currents.md, sessions 20-22), each unless the file names it (`named`):
+    /// the controller heads straight for the target within `3 r` of it (`capture_radius`), the
+    /// stretch beside a coast where the network does not resolve the value (without it the
+    /// vehicles hover 600-700 m from a 500 m target, or pass it and drift onto the coast); the
+    /// controller keeps off land with the obstacle guard's look-ahead of
+    /// [`FORECAST_GUARD_LOOKAHEAD`] (`guard_lookahead`: the value smooths across thin land,
+    /// and its gradient alone runs a quarter of the starts aground); and a kinematic vehicle's
+    /// network gives the time-to-go form `V = (T - t) N` (`[network.output]`), which brings it
+    /// in from more starts, sooner, and leaves the land to the guard
+    /// (`[problem.avoidance] land = "guard"`): the open-water value routes through the
+    /// currents within a few percent of the time-optimal arrival, where the land in the HJB
+    /// blurred into detours. Other problems are left as they are.
+    pub fn adapt_to_forecast(&mut self, named: Named) {
         if !self.disturbance.varies_in_time() {
             return;
         }
-        if !names_capture && self.problem.capture_radius.is_none() {
+        if !named.capture_radius && self.problem.capture_radius.is_none() {
             self.problem.capture_radius = Some(FORECAST_CAPTURE_RADII * self.problem.target_radius);
         }
-        if !names_guard && self.problem.guard_lookahead.is_none() {
+        if !named.guard_lookahead && self.problem.guard_lookahead.is_none() {
             self.problem.guard_lookahead = Some(FORECAST_GUARD_LOOKAHEAD);
         }
-        if !names_output
-            && self.vehicle.kinematic_speed().is_some()
-            && self.network.output == Output::Value
-        {
+        if self.vehicle.kinematic_speed().is_none() {
+            return;
+        }
+        if !named.output && self.network.output == Output::Value {
             self.network.output = Output::TimeToGo {
                 horizon: self.normalisation().time(self.problem.horizon),
             };
+        }
+        if !named.land
+            && self.problem.avoidance.land == LandTreatment::Boundary
+            && self.problem.guard_lookahead.is_some_and(|h| h > 0.0)
+        {
+            self.problem.avoidance.land = LandTreatment::Guard;
         }
     }
 
@@ -625,6 +649,16 @@ impl Config {
                 format!(
                     "cover the whole sampling box x in [{x0}, {x1}], y in [{y0}, {y1}]: nothing is left to move in"
                 ),
+            ));
+        }
+        if self.problem.avoidance.land == LandTreatment::Guard
+            && crate::model::obstacle::land(obstacles).is_some()
+            && !self.problem.guard_lookahead.is_some_and(|h| h > 0.0)
+        {
+            return Err(Error::invalid(
+                "problem.avoidance.land",
+                "is \"guard\", which leaves the land to the controller's obstacle guard, but \
+                 the guard is off: set problem.guard_lookahead (s, > 0), or land = \"boundary\"",
             ));
         }
         let target = self.problem.target;
@@ -1065,12 +1099,12 @@ mod tests {
         for steady in [c.clone(), kinematic.clone()] {
             let is_kinematic = steady.vehicle.kinematic_speed().is_some();
             let mut same = steady.clone();
-            same.adapt_to_forecast(false, false, false);
+            same.adapt_to_forecast(Named::default());
             assert_eq!(same, steady);
             let mut k = steady.clone();
             k.disturbance = forecast.clone();
             let mut adapted = k.clone();
-            adapted.adapt_to_forecast(false, false, false);
+            adapted.adapt_to_forecast(Named::default());
             assert_eq!(adapted.problem.capture_radius, Some(1200.0));
             assert_eq!(adapted.problem.guard_lookahead, Some(300.0));
             assert_eq!(adapted.problem.objective, TrainingObjective::Surrogate);
@@ -1080,13 +1114,27 @@ mod tests {
                 Output::Value
             };
             assert_eq!(adapted.network.output, expected);
+            let land = if is_kinematic {
+                LandTreatment::Guard
+            } else {
+                LandTreatment::Boundary
+            };
+            assert_eq!(adapted.problem.avoidance.land, land);
             let mut named = k.clone();
-            named.adapt_to_forecast(true, true, true);
+            named.adapt_to_forecast(Named {
+                capture_radius: true,
+                guard_lookahead: true,
+                output: true,
+                land: true,
+            });
             assert_eq!(named, k);
             k.problem.capture_radius = Some(700.0);
             k.problem.guard_lookahead = Some(0.0);
             let mut kept = k.clone();
-            kept.adapt_to_forecast(false, false, true);
+            kept.adapt_to_forecast(Named {
+                output: true,
+                ..Named::default()
+            });
             assert_eq!(kept, k);
         }
     }

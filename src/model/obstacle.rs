@@ -381,6 +381,14 @@ pub enum LandTreatment {
     /// The penalty `L_obs` of the other obstacles, with the forecast's smooth signed distance
     /// to the coast.
     Penalty,
+    /// Not in the HJB at all: the value is that of open water (the residual holds on land
+    /// too, in the forecast's field there), and the controller's obstacle guard
+    /// ([`crate::control::guard::ObstacleGuard`], `[problem] guard_lookahead`, which must then
+    /// be set) keeps the vehicle off the land, choosing a blocked control by the distance
+    /// through the water. A value that does not know the land cannot blur it: wherever the
+    /// guard lets it steer, it routes through the currents as the time-optimal route does
+    /// (docs/currents.md, session 22).
+    Guard,
 }
 
 impl Default for Avoidance {

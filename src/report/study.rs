@@ -11,7 +11,7 @@ use crate::control::evaluate::{
 use crate::control::optimal::{add_optimum, surrogate_trajectories};
 use crate::fsutil::write_atomic;
 use crate::model::disturbance::DisturbanceName;
-use crate::model::obstacle::Obstacle;
+use crate::model::obstacle::{LandTreatment, Obstacle};
 use crate::model::problem::TrainingObjective;
 use crate::train::checkpoint::load_model_with;
 use crate::train::{RunDir, RunOptions, extend_dir, train_to_dir};
@@ -517,6 +517,8 @@ impl Report<'_> {
                     "| land (training) | {} |",
                     if a.penalises_land() {
                         "the penalty above, on the forecast's smoothed signed distance to the coast"
+                    } else if a.land == LandTreatment::Guard {
+                        "none: the value is that of open water; the obstacle guard keeps the controller off the land"
                     } else if c.problem.objective == TrainingObjective::Kruzkov {
                         "a boundary condition: U = tau_0 on land (never reaches), the HJB residual in the water"
                     } else {

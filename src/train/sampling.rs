@@ -221,7 +221,7 @@ impl Sampler {
     /// The forecast's land when it enters as a boundary condition
     /// ([`crate::model::obstacle::LandTreatment::Boundary`]).
     pub fn land_boundary(&self) -> Option<&crate::model::gridded::land::LandMap> {
-        if self.problem.avoidance.penalises_land() {
+        if self.problem.avoidance.land != crate::model::obstacle::LandTreatment::Boundary {
             return None;
         }
         crate::model::obstacle::land(&self.problem.obstacles)
