@@ -490,7 +490,8 @@ impl Report<'_> {
             let _ = writeln!(r, "| obstacles | {} |", p.obstacles.len());
             let land = p.land().is_some();
             let others = p.obstacles.len() - usize::from(land);
-            if others > 0 || (land && !a.penalises_land()) {
+            // The penalty's row where it acts on something: other obstacles, or the land.
+            if others > 0 || a.penalises_land() {
                 let _ = writeln!(
                     r,
                     "| avoidance (training) | penalty {} per s within {} m of an obstacle{}, smoothed over {} m{} |",
