@@ -323,9 +323,10 @@ def test_a_kinematic_model_from_python(repo, tmp_path):
     # default: 300 s of look-ahead) one of the guard's 72 headings where that one's path
     # would run aground.
     assert model.problem["problem"]["guard_lookahead"] == 300.0
+    # (numpy's arctan2 and Rust's atan2 may differ in the last bit: 1e-12, not equality.)
     raw = np.arctan2(-g[:, 2], -g[:, 1])
     fan = np.isclose(np.mod(u2 * 72 / (2 * np.pi) + 0.5, 1.0), 0.5, atol=1e-9)
-    assert np.all((u2 == raw) | fan), (u2, raw)
+    assert np.all(np.isclose(u2, raw, rtol=0, atol=1e-12) | fan), (u2 - raw, fan)
     # Terminal guidance (a forecast mission's default, 3 target radii): 1 km east of the
     # target every path heads due west, at one time, per-state times and on the fast path.
     assert model.problem["problem"]["capture_radius"] == 1500.0
