@@ -319,6 +319,7 @@ def test_a_kinematic_model_from_python(repo, tmp_path):
     u2 = model.control(100.0, positions)
     np.testing.assert_array_equal(u2, model.control(100.0, states))
     _, g = model.value_and_gradient(100.0, positions)
+    assert not g[:, 3:].any()  # no velocity in a kinematic vehicle's state
     # The heading against the value's gradient, or (the obstacle guard, a forecast mission's
     # default: 300 s of look-ahead) one of the guard's 72 headings where that one's path
     # would run aground.

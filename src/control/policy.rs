@@ -221,7 +221,8 @@ impl DgmPolicy {
     /// batch of states, each at its own time (`times.len() == states.len()`) or all at one
     /// (`times.len() == 1`), through the f64 query path ([`QueryNet`]; in parallel for large
     /// batches). By the chain rule through [`Normalisation`],
-    /// `dV/dX_i = (value / scale_i) dN/dz_i` and `V = value N`.
+    /// `dV/dX_i = (value / scale_i) dN/dz_i` and `V = value N` (a kinematic vehicle's
+    /// `dV/dvx = dV/dvy = 0`: its state has no velocity).
     ///
     /// # Panics
     /// When `times` has neither one entry nor one per state (a caller's bug; the Python
@@ -239,7 +240,13 @@ impl DgmPolicy {
             states.len()
         );
         let n = &self.normalisation;
-        let f: [f64; crate::net::INPUTS] = std::array::from_fn(|i| n.value / n.scale[i]);
+        let mut f: [f64; crate::net::INPUTS] = std::array::from_fn(|i| n.value / n.scale[i]);
+        if self.control == 1 {
+            // A kinematic vehicle's state has no velocity (its network's velocity inputs are
+            // always 0, their weights untrained): the value does not depend on one.
+            f[3] = 0.0;
+            f[4] = 0.0;
+        }
         let time = |i: usize| if times.len() == 1 { times[0] } else { times[i] };
         let part = |start: usize, chunk: &[State]| -> Vec<(f64, [f64; crate::net::INPUTS])> {
             let mut ws = self.query.workspace();
