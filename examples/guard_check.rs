@@ -70,15 +70,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             radius,
         }));
     }
-    let guard = ObstacleGuard::new(
-        p.dynamics.clone(),
-        p.obstacles.clone(),
-        p.target,
-        h,
-        p.grid.dt,
-        p.grid.horizon,
-    )
-    .ok_or("the model's problem has no obstacles to guard against")?;
+    let guard = p
+        .guard(h)
+        .ok_or("the model's problem has no obstacles to guard against")?;
     let bare = policy.clone().with_guard(None);
     let guarded = policy.with_guard(Some(guard.clone()));
     let baseline = p.baseline();

@@ -8,7 +8,6 @@ use auv_dgm::control::evaluate::{
     Protocol, evaluate, outside_domain_warning, per_state_csv, read_initial_states_with_lines,
     states_csv,
 };
-use auv_dgm::control::guard::ObstacleGuard;
 use auv_dgm::control::optimal::{OptimiserSettings, Optimum, add_optimum, optimise};
 use auv_dgm::control::plan::plan;
 use auv_dgm::control::policy::{Capture, Policy};
@@ -89,15 +88,7 @@ fn with_guidance(
         if !(h.is_finite() && h >= 0.0) {
             bail!("--guard-lookahead {h}: expected a finite time >= 0 s (0: no obstacle guard)");
         }
-        let p = &m.protocol;
-        let guard = ObstacleGuard::new(
-            p.dynamics.clone(),
-            p.obstacles.clone(),
-            p.target,
-            h,
-            p.grid.dt,
-            p.grid.horizon,
-        );
+        let guard = m.protocol.guard(h);
         m.policy = m.policy.with_guard(guard);
     }
     Ok(m)

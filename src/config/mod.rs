@@ -311,23 +311,20 @@ impl Config {
         }
         // The file parsed (merge_str has already refused one that does not parse).
         let table: Option<toml::Table> = text.and_then(|t| toml::from_str(t).ok());
-        let names = |section: &str, key: &str| {
-            table
-                .as_ref()
-                .and_then(|t| t.get(section))
-                .and_then(|v| v.as_table())
-                .is_some_and(|t| t.contains_key(key))
+        // Whether the file names the key at this path of tables.
+        let names = |path: &[&str]| {
+            let (key, sections) = path.split_last().expect("a key");
+            let mut t = table.as_ref();
+            for s in sections {
+                t = t.and_then(|t| t.get(*s)).and_then(|v| v.as_table());
+            }
+            t.is_some_and(|t| t.contains_key(*key))
         };
-        let avoidance = table
-            .as_ref()
-            .and_then(|t| t.get("problem"))
-            .and_then(|v| v.get("avoidance"))
-            .and_then(|v| v.as_table());
         cfg.adapt_to_forecast(Named {
-            capture_radius: names("problem", "capture_radius"),
-            guard_lookahead: names("problem", "guard_lookahead"),
-            output: names("network", "output"),
-            land: avoidance.is_some_and(|t| t.contains_key("land")),
+            capture_radius: names(&["problem", "capture_radius"]),
+            guard_lookahead: names(&["problem", "guard_lookahead"]),
+            output: names(&["network", "output"]),
+            land: names(&["problem", "avoidance", "land"]),
         });
         // A forecast file named relative to the configuration file is found beside it.
         let folder = file
@@ -487,7 +484,7 @@ impl Config {
         }
         if !named.land
             && self.problem.avoidance.land == LandTreatment::Boundary
-            && self.problem.guard_lookahead.is_some_and(|h| h > 0.0)
+            && self.problem.guards()
         {
             self.problem.avoidance.land = LandTreatment::Guard;
         }
@@ -653,7 +650,7 @@ impl Config {
         }
         if self.problem.avoidance.land == LandTreatment::Guard
             && crate::model::obstacle::land(obstacles).is_some()
-            && !self.problem.guard_lookahead.is_some_and(|h| h > 0.0)
+            && !self.problem.guards()
         {
             return Err(Error::invalid(
                 "problem.avoidance.land",

@@ -125,6 +125,13 @@ fn is_surrogate(o: &TrainingObjective) -> bool {
     *o == TrainingObjective::Surrogate
 }
 
+impl ProblemConfig {
+    /// Whether the obstacle guard is on (`guard_lookahead > 0`).
+    pub fn guards(&self) -> bool {
+        self.guard_lookahead.is_some_and(|h| h > 0.0)
+    }
+}
+
 impl Default for ProblemConfig {
     fn default() -> Self {
         ProblemConfig {

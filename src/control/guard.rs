@@ -404,15 +404,19 @@ mod tests {
         }];
         let w = WaterDistance::new(&pond, &shut, [8.0, 2.0]);
         assert_eq!(w.at([1.0, 9.0]), f64::INFINITY);
-        let g = ObstacleGuard::new(
-            Dynamics::kinematic(1.0, Disturbance::None),
-            shut,
-            [8.0, 2.0],
-            2.0,
-            0.1,
-            10.0,
-        )
-        .unwrap();
+        // A guard of 2 s of look-ahead among `obstacles` for a 1 m/s kinematic vehicle.
+        let guard_among = |obstacles: Vec<Obstacle>| {
+            ObstacleGuard::new(
+                Dynamics::kinematic(1.0, Disturbance::None),
+                obstacles,
+                [8.0, 2.0],
+                2.0,
+                0.1,
+                10.0,
+            )
+            .unwrap()
+        };
+        let g = guard_among(shut);
         let straight = 7.0f64.hypot(7.0);
         assert_eq!(
             g.distance([1.0, 9.0]),
@@ -423,15 +427,7 @@ mod tests {
         // West of the wall at (3, 2), heading east (blocked: the wall is 1.5 m away): the
         // straight distance picks a heading into the wall's corner of the fan, the water
         // distance one towards the wall's end.
-        let g = ObstacleGuard::new(
-            Dynamics::kinematic(1.0, Disturbance::None),
-            land,
-            [8.0, 2.0],
-            2.0,
-            0.1,
-            10.0,
-        )
-        .unwrap();
+        let g = guard_among(land);
         assert_eq!(g.distance([2.0, 2.0]), d);
         let s = [3.0, 2.0, 0.0, 0.0];
         assert!(g.held(&s, 0.0, 0.0).is_none());
