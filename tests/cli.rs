@@ -1233,3 +1233,72 @@ fn a_kinematic_mission_from_the_command_line() {
         serde_json::from_str(&std::fs::read_to_string(&oj).unwrap()).unwrap();
     assert!(o["original"]["J_optimal"][0].as_f64().is_some(), "{o}");
 }
+
+/// The `min-time` preset trains a reach value (its configuration says so), which `evaluate`
+/// and `plan` drive by its level-set controller, in closed loop from every state; on-policy
+/// points and a time-varying field are refused with the field named.
+#[test]
+fn a_min_time_network_from_the_command_line() {
+    let d = common::temp_dir("cli_min_time");
+    let cfg = tiny_config(&d);
+    let run = d.join("run");
+    let out = ok(&auv(&[
+        "train",
+        "--preset",
+        "min-time",
+        "--disturbance",
+        "swirl",
+        "--config",
+        &cfg,
+        "--steps",
+        "4",
+        "--out",
+        &s(&run),
+        "--quiet",
+    ]));
+    assert!(out.contains("trained 4 steps"), "{out}");
+    let trained = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(trained.contains("objective = \"reach\""), "{trained}");
+    let states = d.join("states.csv");
+    std::fs::write(&states, "x,y,vx,vy\n1,2,0,0\n-3,4,0.5,-0.5\n").unwrap();
+    let json = d.join("eval.json");
+    let model = run.join("model.safetensors");
+    ok(&auv(&[
+        "evaluate",
+        "--model",
+        &s(&model),
+        "--initial-states",
+        &s(&states),
+        "--json",
+        &s(&json),
+    ]));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["original"]["J_dgm"].as_array().unwrap().len(), 2);
+    let out = ok(&auv(&[
+        "plan",
+        "--model",
+        &s(&model),
+        "--from",
+        "-3,2,0.5,0",
+    ]));
+    assert!(out.lines().count() > 1000, "{out}");
+    let bad = d.join("bad.toml");
+    std::fs::write(&bad, "[sampling]\ntrajectory_fraction = 0.5\n").unwrap();
+    let err = fails(&auv(&[
+        "train",
+        "--preset",
+        "min-time",
+        "--config",
+        &s(&bad),
+        "--steps",
+        "2",
+        "--out",
+        &s(&d.join("bad")),
+        "--quiet",
+    ]));
+    assert!(
+        err.contains("sampling.trajectory_fraction") && err.contains("reach"),
+        "{err}"
+    );
+}

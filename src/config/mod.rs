@@ -129,12 +129,12 @@ pub enum Preset {
     /// continuation from `k = 1` over 40,000 steps; about 7 minutes per disturbance on two
     /// cores (see `docs/recipes.md`).
     Best,
-    /// The minimum-time recipe: the `best` recipe's sampling and schedule (80,000 steps, 80%
-    /// of the interior points on the network's own closed-loop trajectories, 10% in the 2 m
-    /// disc around the target with the box's velocities), the network trained to be the time
-    /// to reach the target disc ([`TrainingObjective::MinimumTime`]) rather than a surrogate
-    /// cost-to-go. An experiment: its networks do not yet beat the baseline (see
-    /// `docs/recipes.md`, M).
+    /// The minimum-time recipe: the network trained to be the reach value
+    /// ([`TrainingObjective::Reach`]: `W(t, s) = min (d(T) - r)`, no running cost, `W(T, s) =
+    /// d - r`) and driven by its level-set controller (eq. 15 at the first zero of `W` in the
+    /// time to go: the minimum time), on `quick`'s sampling and schedule run for 72,000 steps
+    /// (the learning rate decaying from 1e-3 to 1e-4 over the last 16,000); about 9 minutes per
+    /// disturbance on two cores (see `docs/recipes.md`, N).
     MinTime,
     /// The surrogate recipe: the `best` recipe's sampling and schedule on the authors' own
     /// cost `tanh(d - 0.5)` (no sharper gain, no blend), for the surrogate optimum itself
@@ -234,11 +234,13 @@ impl Config {
                 c.training.cost_gain_ramp = None;
             }
             Preset::MinTime => {
-                c = Config::preset(Preset::Surrogate, disturbance);
-                c.problem.objective = TrainingObjective::MinimumTime;
-                // No holding phase to learn: the near-target points keep the box's velocities
-                // (the approach at speed into the disc).
-                c.sampling.near_target_speed = None;
+                c = Config::preset(Preset::Quick, disturbance);
+                c.problem.objective = TrainingObjective::Reach;
+                // Twice `quick`'s steps (36,000 steps: 3.7% above the minimum time on the
+                // reference swirl states, 72,000: 0.6%; docs/recipes.md, N), the decay over
+                // the last 16,000.
+                c.training.steps = 72_000;
+                c.training.decay_start = 56_000;
             }
         }
         c
@@ -596,6 +598,32 @@ impl Config {
             ));
         }
         self.validate_obstacles()?;
+        if self.problem.objective == TrainingObjective::Reach {
+            if self.disturbance.varies_in_time() {
+                return Err(Error::invalid(
+                    "problem.objective",
+                    "\"reach\" needs a field that does not change with time (its level-set controller reads the value at the time to go, not at the clock's time); use \"surrogate\" in a forecast",
+                ));
+            }
+            if !self.obstacles().is_empty() {
+                return Err(Error::invalid(
+                    "problem.objective",
+                    "\"reach\" has no running cost, so no obstacle penalty to keep the vehicle off obstacles; remove [[problem.obstacles]] or use \"surrogate\"",
+                ));
+            }
+            if s.trajectory_fraction > 0.0 {
+                return Err(Error::invalid(
+                    "sampling.trajectory_fraction",
+                    "must be 0 with problem.objective = \"reach\": its controller reads the value at each state's time to go, not at the trajectory's clock (on-policy points placed there measured far worse: docs/recipes.md, N)",
+                ));
+            }
+            if self.network.output != Output::Value {
+                return Err(Error::invalid(
+                    "network.output.kind",
+                    "must be \"value\" with problem.objective = \"reach\" (its terminal value d - r is learnt from the terminal points)",
+                ));
+            }
+        }
         let [t_low, t_high] = s.time;
         if !(t_low <= 0.0 && t_high >= self.problem.horizon) {
             return Err(Error::invalid(
@@ -747,6 +775,12 @@ impl Config {
                 } else {
                     "; at the horizon the still-water straight-line time, U(T, s) = tau_0 (1 - exp(-(d - r) / (V tau_0)))"
                 }
+            ));
+        }
+        if self.problem.objective == TrainingObjective::Reach {
+            return Some(format!(
+                "the reach value W(t, s) = min (d(T) - r) (no running cost, W(T, s) = d - r; the {} s horizon), its controller at the first zero of W in the time to go: the minimum time",
+                self.problem.horizon
             ));
         }
         if self.problem.objective == TrainingObjective::MinimumTime {
@@ -1199,9 +1233,37 @@ mod tests {
         assert!((moved.problem.guard_lookahead.unwrap() - 300.0).abs() < 1e-9);
     }
 
-    /// `surrogate` is `best` on the authors' cost; `min-time` is `surrogate` trained for the
-    /// time to reach with the box's velocities near the target; both survive TOML and their
-    /// problems carry the objective and the radius.
+    /// The reach value is refused where its level-set controller or its missing running cost
+    /// would be wrong (obstacles, on-policy points, the time-to-go output), each error naming
+    /// the field; the preset itself passes.
+    #[test]
+    fn reach_value_refuses_what_it_cannot_serve() {
+        let m = Config::preset(Preset::MinTime, DisturbanceName::Swirl);
+        m.validate().unwrap();
+        let mut c = m.clone();
+        c.problem.obstacles = vec![crate::model::obstacle::Obstacle::Circle {
+            centre: [3.0, 3.0],
+            radius: 1.0,
+        }];
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("problem.objective") && e.contains("obstacle"),
+            "{e}"
+        );
+        let mut c = m.clone();
+        c.sampling.trajectory_fraction = 0.2;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("sampling.trajectory_fraction"), "{e}");
+        let mut c = m.clone();
+        c.network.output = Output::TimeToGo { horizon: 10.0 };
+        c.sampling.terminal_points = 0;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("network.output.kind"), "{e}");
+    }
+
+    /// `surrogate` is `best` on the authors' cost; `min-time` is `quick` trained for the reach
+    /// value, twice as long; both survive TOML and their problems carry the objective and the
+    /// radius.
     #[test]
     fn surrogate_and_min_time_presets_are_best_on_other_objectives() {
         for name in [DisturbanceName::Swirl, DisturbanceName::Current] {
@@ -1215,18 +1277,20 @@ mod tests {
             same.training.cost_gain_ramp = b.training.cost_gain_ramp;
             assert_eq!(same, b, "{name}");
             assert_eq!(s.surrogate().objective, TrainingObjective::Surrogate);
+            let q = Config::preset(Preset::Quick, name);
             let m = Config::preset(Preset::MinTime, name);
-            assert_eq!(m.problem.objective, TrainingObjective::MinimumTime);
-            assert_eq!(m.sampling.near_target_speed, None);
+            assert_eq!(m.problem.objective, TrainingObjective::Reach);
+            assert_eq!((m.training.steps, m.training.decay_start), (72_000, 56_000));
             let mut same = m.clone();
             same.problem.objective = TrainingObjective::Surrogate;
-            same.sampling.near_target_speed = s.sampling.near_target_speed;
-            assert_eq!(same, s, "{name}");
+            same.training.steps = q.training.steps;
+            same.training.decay_start = q.training.decay_start;
+            assert_eq!(same, q, "{name}");
             let problem = m.surrogate();
-            assert_eq!(problem.objective, TrainingObjective::MinimumTime);
+            assert_eq!(problem.objective, TrainingObjective::Reach);
             assert_eq!(problem.radius, m.problem.target_radius);
             let text = m.to_toml();
-            assert!(text.contains("objective = \"minimum_time\""), "{text}");
+            assert!(text.contains("objective = \"reach\""), "{text}");
             assert_eq!(Config::from_toml(&text, Path::new("m")).unwrap(), m);
             // The surrogate's TOML names no objective (old models' metadata unchanged).
             assert!(!s.to_toml().contains("objective"));

@@ -2,7 +2,7 @@
 //! policy never touches it.
 
 use crate::control::guard::ObstacleGuard;
-use crate::model::problem::optimal_control;
+use crate::model::problem::{TrainingObjective, optimal_control};
 use crate::model::vehicle::State;
 use crate::net::lanes::LaneNet;
 use crate::net::query::QueryNet;
@@ -72,6 +72,35 @@ pub struct DgmPolicy {
     /// The look-ahead that keeps the controller off obstacles and land
     /// (`[problem] guard_lookahead`; [`ObstacleGuard`]).
     guard: Option<std::sync::Arc<ObstacleGuard>>,
+    /// The level-set controller of a reach value ([`TrainingObjective::Reach`]).
+    level_set: Option<LevelSet>,
+}
+
+/// The level-set controller of a reach value `W` ([`TrainingObjective::Reach`]): at a state
+/// `s` it finds the time to go `tau(s) = min { h : W(T - h, s) <= 0 }` (the minimum time to
+/// reach the target disc) and applies eq. (15) to `W`'s gradient at `(T - tau(s), s)`,
+/// whatever the clock says (the fields it serves do not change with time). `tau` is found on
+/// a grid of `h` in steps of [`LevelSet::SCAN`] from 0 to `T - t_min` (the network's earliest
+/// trained time), then by bisection to [`LevelSet::BISECTIONS`] halvings; where `W > 0` on
+/// the whole grid (the disc out of reach within the trained times) it takes `h = T - t_min`,
+/// the control that ends nearest the disc. In the disc (`tau = 0`) it reads `W` at the longest
+/// time to go instead: the control that ends deepest in the disc, holding station there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LevelSet {
+    /// The horizon `T` (s).
+    pub horizon: f64,
+    /// The earliest time the network was trained on (s): the longest time to go it knows is
+    /// `T - earliest`.
+    pub earliest: f64,
+}
+
+impl LevelSet {
+    /// The scan's step in the time to go (s).
+    pub const SCAN: f64 = 0.25;
+    /// Halvings of the scan's bracket.
+    pub const BISECTIONS: usize = 10;
+    /// Times to go per batch of the scan (it stops at the first block with a zero).
+    pub const BLOCK: usize = 8;
 }
 
 /// The terminal guidance of a [`DgmPolicy`]: `theta = atan2(y_T - y, x_T - x)` where
@@ -106,6 +135,7 @@ impl DgmPolicy {
             control: 3,
             capture: None,
             guard: None,
+            level_set: None,
         }
     }
 
@@ -136,7 +166,84 @@ impl DgmPolicy {
             )
             .map(std::sync::Arc::new)
         });
+        p.level_set = (config.problem.objective == TrainingObjective::Reach).then_some(LevelSet {
+            horizon: config.problem.horizon,
+            earliest: config.sampling.time[0],
+        });
         p
+    }
+
+    /// Its level-set controller, if its value is a reach value.
+    pub fn level_set(&self) -> Option<LevelSet> {
+        self.level_set
+    }
+
+    /// The times to go `tau(s_i)` of a reach value ([`LevelSet`]): the minimum times to reach
+    /// the target disc the network gives (`T - t_min` where it gives none).
+    pub fn reach_times(&self, states: &[State], level: LevelSet) -> Vec<f64> {
+        let longest = level.horizon - level.earliest;
+        let n = (longest / LevelSet::SCAN).ceil() as usize;
+        let grid: Vec<f64> = (0..=n)
+            .map(|k| (k as f64 * LevelSet::SCAN).min(longest))
+            .collect();
+        // The scan in blocks of times to go, each in one batch over the states whose first
+        // zero is not found yet (state-major: a state's times to go in a row).
+        let mut lo = vec![0.0; states.len()];
+        let mut hi: Vec<Option<f64>> = vec![None; states.len()];
+        for block in (0..grid.len()).collect::<Vec<_>>().chunks(LevelSet::BLOCK) {
+            let open: Vec<usize> = (0..states.len()).filter(|&i| hi[i].is_none()).collect();
+            if open.is_empty() {
+                break;
+            }
+            let grid = &grid;
+            let (pairs, times): (Vec<State>, Vec<f64>) = open
+                .iter()
+                .flat_map(|&i| {
+                    block
+                        .iter()
+                        .map(move |&k| (states[i], level.horizon - grid[k]))
+                })
+                .unzip();
+            let w = self.values_at(&pairs, &times);
+            for (&i, row) in open.iter().zip(w.chunks(block.len())) {
+                if let Some(j) = row.iter().position(|v| *v <= 0.0) {
+                    let k = block[j];
+                    hi[i] = Some(grid[k]);
+                    lo[i] = if k > 0 { grid[k - 1] } else { 0.0 };
+                }
+            }
+        }
+        let mut idx: Vec<usize> = Vec::new();
+        let mut out: Vec<f64> = vec![longest; states.len()];
+        let (mut a, mut b): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
+        for i in 0..states.len() {
+            if let Some(h) = hi[i] {
+                if h == 0.0 {
+                    out[i] = 0.0;
+                } else {
+                    idx.push(i);
+                    a.push(lo[i]);
+                    b.push(h);
+                }
+            }
+        }
+        let sub: Vec<State> = idx.iter().map(|&i| states[i]).collect();
+        for _ in 0..LevelSet::BISECTIONS {
+            let mid: Vec<f64> = a.iter().zip(&b).map(|(x, y)| 0.5 * (x + y)).collect();
+            let times: Vec<f64> = mid.iter().map(|m| level.horizon - m).collect();
+            let w = self.values_at(&sub, &times);
+            for k in 0..sub.len() {
+                if w[k] <= 0.0 {
+                    b[k] = mid[k];
+                } else {
+                    a[k] = mid[k];
+                }
+            }
+        }
+        for (k, &i) in idx.iter().enumerate() {
+            out[i] = b[k];
+        }
+        out
     }
 
     /// The policy with terminal guidance `capture` (or none).
@@ -207,9 +314,15 @@ impl DgmPolicy {
 
     /// `V(t, s)` for a batch of states at one time (the batched f64 engine).
     pub fn values(&self, states: &[State], time: f64) -> Vec<f64> {
-        let x: Vec<f64> = states
-            .iter()
-            .flat_map(|s| self.normalisation.input(s, time))
+        self.values_at(states, &[time])
+    }
+
+    /// `V(t_i, s_i)` for a batch of states, each at its own time (`times.len() ==
+    /// states.len()`) or all at one (`times.len() == 1`), through the batched f64 engine.
+    pub fn values_at(&self, states: &[State], times: &[f64]) -> Vec<f64> {
+        let time = |i: usize| if times.len() == 1 { times[0] } else { times[i] };
+        let x: Vec<f64> = (states.iter().enumerate())
+            .flat_map(|(i, s)| self.normalisation.input(s, time(i)))
             .collect();
         crate::net::engine::values(&self.net, &x)
             .into_iter()
@@ -318,8 +431,24 @@ impl Policy for DgmPolicy {
     /// heading straight for the target; kept clear of obstacles by the guard
     /// ([`DgmPolicy::guide`]).
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
-        for (o, g) in out.iter_mut().zip(self.control_gradients(states, time)) {
-            *o = optimal_control(g[0], g[1]);
+        if let Some(level) = self.level_set {
+            // In the disc (no time to go) the longest time to go: the control that ends
+            // deepest in it, holding station.
+            let longest = level.horizon - level.earliest;
+            let times: Vec<f64> = (self.reach_times(states, level).iter())
+                .map(|&h| level.horizon - if h == 0.0 { longest } else { h })
+                .collect();
+            let j = self.control;
+            for (o, (_, g)) in out
+                .iter_mut()
+                .zip(self.values_and_gradients(states, &times))
+            {
+                *o = optimal_control(g[j], g[j + 1]);
+            }
+        } else {
+            for (o, g) in out.iter_mut().zip(self.control_gradients(states, time)) {
+                *o = optimal_control(g[0], g[1]);
+            }
         }
         self.guide(states, &[time], out);
     }
@@ -356,6 +485,60 @@ mod tests {
         assert!((out[0].abs() - std::f64::consts::PI).abs() < 1e-15);
         assert!((out[1] + std::f64::consts::FRAC_PI_2).abs() < 1e-15);
         assert!((out[2] - std::f64::consts::FRAC_PI_4).abs() < 1e-15);
+    }
+
+    /// The level-set controller's time to go, on an untrained network whose output is moved
+    /// so that its value crosses 0 (the search does not depend on what the network learnt):
+    /// where it returns `tau < T - t_min`, `W(T - tau) <= 0`, `W > 0` a bisection tolerance
+    /// earlier and at every scanned time to go before it; where it returns `T - t_min`, no
+    /// scanned time to go has `W <= 0`; the control is eq. (15) at `(T - tau, s)`.
+    #[test]
+    fn level_set_finds_the_first_zero_of_the_reach_value() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut net: DgmNet<f64> =
+            DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
+        let states: Vec<State> = (0..200)
+            .map(|_| std::array::from_fn(|_| rng.gen_range(-8.0..8.0)))
+            .collect();
+        let mut policy = DgmPolicy::new(net.clone(), "reach");
+        let probe = policy.values(&states, 4.0);
+        let mut sorted = probe.clone();
+        sorted.sort_by(f64::total_cmp);
+        let bf = net.layout.bf;
+        net.params[bf] -= sorted[100];
+        policy = DgmPolicy::new(net, "reach");
+        let level = LevelSet {
+            horizon: 10.0,
+            earliest: -1.0,
+        };
+        policy.level_set = Some(level);
+        let tau = policy.reach_times(&states, level);
+        let tol = LevelSet::SCAN / f64::powi(2.0, LevelSet::BISECTIONS as i32);
+        let (mut found, mut none) = (0, 0);
+        for (s, &h) in states.iter().zip(&tau) {
+            let w = |h: f64| policy.values(&[*s], 10.0 - h)[0];
+            let mut scanned = (0..=44).map(|k| k as f64 * LevelSet::SCAN);
+            if h < 11.0 {
+                found += 1;
+                assert!(w(h) <= 0.0, "W(T - {h}) = {}", w(h));
+                if h > 0.0 {
+                    assert!(w(h - tol) > 0.0);
+                }
+                assert!(scanned.filter(|&g| g < h).all(|g| w(g) > 0.0));
+            } else {
+                none += 1;
+                assert!(scanned.all(|g| w(g) > 0.0));
+            }
+        }
+        assert!(found > 20 && none > 20, "{found} found, {none} none");
+        let mut out = vec![0.0; 3];
+        policy.controls(&states[..3], 7.0, &mut out);
+        for (k, s) in states[..3].iter().enumerate() {
+            let h = if tau[k] == 0.0 { 11.0 } else { tau[k] };
+            let g = policy.values_and_gradients(&[*s], &[10.0 - h])[0].1;
+            assert_eq!(out[k], optimal_control(g[3], g[4]));
+        }
     }
 
     /// Terminal guidance: inside the capture radius the control is the baseline's heading

@@ -100,6 +100,18 @@ pub enum TrainingObjective {
     /// controller is `theta = atan2(-U_vy, -U_vx)` (eq. 15: the minimiser does not depend on
     /// the transform, `U_s = exp(-tau / tau_0) tau_s`).
     Kruzkov,
+    /// The reach value (a Mayer problem): `W(t, s) = min over controls of (d(T) - r)`, the
+    /// smallest distance to the target disc's edge the vehicle can be at at the horizon
+    /// (negative inside the disc). It solves `W_t + min_theta W_s . (f + B u) = 0` (no running
+    /// cost) with `W(T, s) = d - r`: a terminal value that says where the target is at every
+    /// point, no boundary, and a value as continuous as the dynamics (the minimum time has a
+    /// jump at the disc for outward velocities). The minimum time to reach the disc from `s`
+    /// is its first zero in the time to go, `tau(s) = min { h >= 0 : W(T - h, s) <= 0 }` (the
+    /// disc can be reached within `h` exactly when some path is in it at `h`), and the
+    /// time-optimal control at `s` is eq. (15) on `W`'s gradient at `(T - tau(s), s)`: the path
+    /// that ends on the disc's edge at `T` from the time `T - tau`
+    /// ([`crate::control::policy::DgmPolicy`]'s level-set controller).
+    Reach,
 }
 
 impl TrainingObjective {
@@ -235,6 +247,7 @@ impl SurrogateProblem {
         match self.objective {
             TrainingObjective::Surrogate => self.cost.at(state, self.target),
             TrainingObjective::MinimumTime | TrainingObjective::Kruzkov => 1.0,
+            TrainingObjective::Reach => 0.0,
         }
     }
 
@@ -251,9 +264,13 @@ impl SurrogateProblem {
         }
     }
 
-    /// Terminal cost `K(s) = 0`.
-    pub fn terminal_cost(&self, _state: &State) -> f64 {
-        0.0
+    /// Terminal cost `K(s)`: 0 for the surrogate (eq. 12), `d - r` for
+    /// [`TrainingObjective::Reach`] (the distance to the disc's edge, negative inside).
+    pub fn terminal_cost(&self, state: &State) -> f64 {
+        match self.objective {
+            TrainingObjective::Reach => distance_to(state, self.target) - self.radius,
+            _ => 0.0,
+        }
     }
 
     /// Minimum over `theta` of the Hamiltonian, eqs. (13)–(15):

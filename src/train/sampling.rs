@@ -481,7 +481,9 @@ mod tests {
     /// keeps them in the interior.
     #[test]
     fn minimum_time_points_in_the_disc_are_boundary_points() {
-        let mut cfg = Config::preset(Preset::MinTime, DisturbanceName::Swirl);
+        let mut cfg = Config::preset(Preset::Surrogate, DisturbanceName::Swirl);
+        cfg.problem.objective = TrainingObjective::MinimumTime;
+        cfg.sampling.near_target_speed = None;
         cfg.sampling.interior_points = 2_000;
         cfg.sampling.terminal_points = 300;
         cfg.sampling.near_target_fraction = 0.5;
@@ -566,6 +568,41 @@ mod tests {
             ib.d.chunks(5)
                 .all(|d| d[0] == value / s.normalisation.scale[0])
         );
+    }
+
+    /// The reach value: no running cost (`c = 0`), the residual keeps `W_t`, every terminal
+    /// point at the horizon with its distance to the disc's edge `d - r` (worked out here from
+    /// the point, in the network's units), no point left out of the interior for the disc.
+    #[test]
+    fn reach_value_has_no_running_cost_and_the_distance_at_the_horizon() {
+        let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+        cfg.problem.objective = TrainingObjective::Reach;
+        cfg.problem.target = [1.0, -2.0];
+        cfg.sampling.interior_points = 800;
+        cfg.sampling.terminal_points = 300;
+        let s = Sampler {
+            seed: 2,
+            ..Sampler::of(&cfg)
+        };
+        let (a, b) = s.points(0, None);
+        assert_eq!((a.len(), b.len()), (800, 300));
+        assert!(b.iter().all(|p| p[0] == s.problem.horizon));
+        let (ib, tb) = s.batch::<f64>(0, None);
+        assert!(ib.c.iter().all(|c| *c == 0.0));
+        assert_eq!(ib.decay, 0.0);
+        let value = s.normalisation.value;
+        assert!(
+            ib.d.chunks(5)
+                .all(|d| d[0] == value / s.normalisation.scale[0])
+        );
+        for (p, k) in b.iter().zip(&tb.target) {
+            let expected = ((p[1] - 1.0).hypot(p[2] + 2.0) - 0.5) / value;
+            assert!(
+                (k - expected).abs() < 1e-12,
+                "{p:?}: {k} against {expected}"
+            );
+        }
+        assert!(tb.target.iter().any(|k| *k > 5.0 / value));
     }
 
     /// Kružkov's value in a forecast (a time-varying field): every second boundary point is a
