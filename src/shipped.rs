@@ -26,6 +26,21 @@ const FILES: &[(Preset, DisturbanceName, &[u8])] = &[
         include_bytes!("../models/best_constant.safetensors"),
     ),
     (
+        Preset::MinTime,
+        DisturbanceName::Swirl,
+        include_bytes!("../models/min_time_swirl.safetensors"),
+    ),
+    (
+        Preset::MinTime,
+        DisturbanceName::Current,
+        include_bytes!("../models/min_time_current.safetensors"),
+    ),
+    (
+        Preset::MinTime,
+        DisturbanceName::Constant,
+        include_bytes!("../models/min_time_constant.safetensors"),
+    ),
+    (
         Preset::Surrogate,
         DisturbanceName::Swirl,
         include_bytes!("../models/surrogate_swirl.safetensors"),
@@ -59,7 +74,7 @@ pub struct ShippedNetwork {
 pub fn networks(field: DisturbanceName) -> Result<Vec<ShippedNetwork>> {
     (FILES.iter().filter(|(_, f, _)| *f == field))
         .map(|&(preset, field, bytes)| {
-            let origin = PathBuf::from(format!("models/{}_{field}.safetensors", preset.as_str()));
+            let origin = PathBuf::from(preset.shipped_model(field));
             let loaded = crate::train::checkpoint::load_bytes(bytes, &origin)?;
             let config = loaded.info.config.ok_or_else(|| {
                 crate::Error::checkpoint(&origin, "a shipped model carries its configuration")
@@ -89,13 +104,12 @@ mod tests {
         ] {
             let nets = networks(field).unwrap();
             assert!(nets.iter().any(|n| n.preset == Preset::Best), "{field}");
-            assert!(
-                nets.iter().any(|n| n.preset == Preset::Surrogate),
-                "{field}"
-            );
+            for preset in [Preset::Surrogate, Preset::MinTime] {
+                assert!(nets.iter().any(|n| n.preset == preset), "{field}");
+            }
             for n in &nets {
                 let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                    .join(format!("models/{}_{field}.safetensors", n.preset.as_str()));
+                    .join(n.preset.shipped_model(field));
                 let on_disk = crate::train::checkpoint::load(&path).unwrap();
                 assert_eq!(on_disk.net.params, n.net.params);
                 let mut want = Config::preset(n.preset, field);

@@ -21,9 +21,7 @@ fn shipped_models_carry_their_recipe_and_beat_the_baseline() {
         .into_iter()
         .flat_map(|p| DisturbanceName::PAPER.map(|n| (p, n)))
     {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("models")
-            .join(format!("{}_{name}.safetensors", preset.as_str()));
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(preset.shipped_model(name));
         let loaded = checkpoint::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let config = loaded
             .info

@@ -463,16 +463,10 @@ impl Model {
 }
 
 /// The controls of `policy` at one time: the f64 query path (`plan`'s), or with `fast` the
-/// f32 lane engine.
+/// f32 lane engine ([`DgmPolicy::controls_fast`]).
 fn controls(policy: &DgmPolicy, states: &[State], time: f64, fast: bool) -> Vec<f64> {
     if fast {
-        let mut out: Vec<f64> = policy
-            .control_gradients_f32(states, time)
-            .into_iter()
-            .map(|g| optimal_control(g[0], g[1]))
-            .collect();
-        policy.guide(states, &[time], &mut out);
-        out
+        policy.controls_fast(states, time)
     } else {
         let mut out = vec![0.0; states.len()];
         policy.controls(states, time, &mut out);

@@ -133,8 +133,8 @@ pub enum Preset {
     /// ([`TrainingObjective::Reach`]: `W(t, s) = min (d(T) - r)`, no running cost, `W(T, s) =
     /// d - r`) and driven by its level-set controller (eq. 15 at the first zero of `W` in the
     /// time to go: the minimum time), on `quick`'s sampling and schedule run for 72,000 steps
-    /// (the learning rate decaying from 1e-3 to 1e-4 over the last 16,000); about 9 minutes per
-    /// disturbance on two cores (see `docs/recipes.md`, N).
+    /// (108,000 on swirl; the learning rate decaying from 1e-3 to 1e-4 over the last 16,000);
+    /// about 8-12 minutes per disturbance on two cores (see `docs/recipes.md`, N).
     MinTime,
     /// The surrogate recipe: the `best` recipe's sampling and schedule on the authors' own
     /// cost `tanh(d - 0.5)` (no sharper gain, no blend), for the surrogate optimum itself
@@ -166,6 +166,16 @@ impl Preset {
             Preset::MinTime => "min-time",
             Preset::Surrogate => "surrogate",
         }
+    }
+
+    /// The path of its shipped network for `field` inside the repository:
+    /// `models/{preset}_{field}.safetensors`, the preset's name with `_` for `-`
+    /// (`models/min_time_swirl.safetensors`).
+    pub fn shipped_model(self, field: DisturbanceName) -> String {
+        format!(
+            "models/{}_{field}.safetensors",
+            self.as_str().replace('-', "_")
+        )
     }
 }
 
@@ -236,14 +246,24 @@ impl Config {
             Preset::MinTime => {
                 c = Config::preset(Preset::Quick, disturbance);
                 c.problem.objective = TrainingObjective::Reach;
-                // Twice `quick`'s steps (36,000 steps: 3.7% above the minimum time on the
-                // reference swirl states, 72,000: 0.6%; docs/recipes.md, N), the decay over
-                // the last 16,000.
-                c.training.steps = 72_000;
-                c.training.decay_start = 56_000;
+                // Two or three times `quick`'s steps, the decay over the last 16,000 (the
+                // swirl at 36,000 steps 3.7% above the minimum time on the reference states,
+                // at 72,000 0.56%, at 108,000 0.41%; docs/recipes.md, N).
+                c.training.steps = Self::min_time_steps(disturbance);
+                c.training.decay_start = c.training.steps - 16_000;
             }
         }
         c
+    }
+
+    /// The `min-time` recipe's steps for a field (docs/recipes.md, N): 108,000 on swirl, 72,000
+    /// elsewhere (at 72,000 the swirl arrives 0.56-0.62% after the minimum time, the current and
+    /// constant fields 0.07-0.22%).
+    pub fn min_time_steps(disturbance: DisturbanceName) -> u64 {
+        match disturbance {
+            DisturbanceName::Swirl => 108_000,
+            _ => 72_000,
+        }
     }
 
     /// The `best` recipe's training-cost gain for a field (docs/recipes.md, K and L): 20 on
@@ -1280,7 +1300,15 @@ mod tests {
             let q = Config::preset(Preset::Quick, name);
             let m = Config::preset(Preset::MinTime, name);
             assert_eq!(m.problem.objective, TrainingObjective::Reach);
-            assert_eq!((m.training.steps, m.training.decay_start), (72_000, 56_000));
+            let steps = if name == DisturbanceName::Swirl {
+                108_000
+            } else {
+                72_000
+            };
+            assert_eq!(
+                (m.training.steps, m.training.decay_start),
+                (steps, steps - 16_000)
+            );
             let mut same = m.clone();
             same.problem.objective = TrainingObjective::Surrogate;
             same.training.steps = q.training.steps;

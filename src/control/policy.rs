@@ -397,6 +397,23 @@ impl DgmPolicy {
             .collect()
     }
 
+    /// The controls `theta = pi(time, s_i)` for throughput work (control maps, many queries):
+    /// eq. (15) on [`DgmPolicy::control_gradients_f32`] and then [`DgmPolicy::guide`]; a reach
+    /// value's level-set controller answers from the f64 path ([`Policy::controls`]), since it
+    /// reads the value at each state's own time to go.
+    pub fn controls_fast(&self, states: &[State], time: f64) -> Vec<f64> {
+        let mut out = vec![0.0; states.len()];
+        if self.level_set.is_some() {
+            self.controls(states, time, &mut out);
+            return out;
+        }
+        for (o, g) in out.iter_mut().zip(self.control_gradients_f32(states, time)) {
+            *o = optimal_control(g[0], g[1]);
+        }
+        self.guide(states, &[time], &mut out);
+        out
+    }
+
     /// [`DgmPolicy::control_gradients`] in f32, with the states on the SIMD lanes
     /// ([`LaneNet`]: blocks of 64 states, in parallel): several times the throughput of the
     /// f64 path for large batches, with f32 rounding (relative error of order `1e-6` in the

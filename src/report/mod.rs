@@ -171,15 +171,13 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                         },
                     )?
                 };
-                // The trained model also goes to OUT/models/{preset}_{name}.safetensors (its
-                // metadata carries the whole configuration, seed and training time).
+                // The trained model also goes to OUT/models/{preset}_{name}.safetensors, named
+                // as the shipped ones (its metadata carries the whole configuration, seed and
+                // training time).
                 let models = out.join("models");
                 std::fs::create_dir_all(&models).map_err(|e| Error::io(&models, e))?;
                 let bytes = std::fs::read(run.model()).map_err(|e| Error::io(run.model(), e))?;
-                write_atomic(
-                    &models.join(format!("{}_{name}.safetensors", opts.preset.as_str())),
-                    &bytes,
-                )?;
+                write_atomic(&out.join(opts.preset.shipped_model(name)), &bytes)?;
                 let net = checkpoint::load(&run.model())?.net;
                 let curve = plots::read_losses(&run.losses(), &format!("{name}: training losses"))?;
                 (
@@ -434,7 +432,7 @@ fn write_report(
     if !changes.is_empty() {
         let _ = writeln!(
             r,
-            "Training cost (changed from the authors' `tanh(d - 0.5)`, a sharper stand-in for minimum time): {}. Every score below uses the authors' cost.\n",
+            "Training objective (changed from the authors' `tanh(d - 0.5)`, for a closer approach to the minimum time): {}. Every score below uses the authors' cost and reach time.\n",
             changes.join("; ")
         );
     }

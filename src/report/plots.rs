@@ -9,7 +9,6 @@ use crate::control::simulate::Trajectory;
 use crate::fsutil::write_atomic;
 use crate::model::disturbance::Disturbance;
 use crate::model::obstacle::Obstacle;
-use crate::model::problem::optimal_control;
 use crate::model::vehicle::State;
 use crate::{Error, Result};
 use base64::Engine;
@@ -747,7 +746,8 @@ fn arrow(from: (f64, f64), angle: f64, len: f64) -> Vec<(f64, f64)> {
 /// Figure 4: the DGM control direction `theta(t, x, y, 0, 0)` on a 20 x 20 grid over the
 /// scene, one arrow colour per time (dark: `t -> 0`, light: `t -> T`), with the baseline's
 /// direction (towards the target) in grey; points inside obstacles are left out. The gradients
-/// come from the batched f32 path ([`DgmPolicy::control_gradients_f32`]).
+/// come from the batched f32 path ([`DgmPolicy::controls_fast`]; a reach value's time to go for
+/// each point, whatever the time: its arrows are the same at every time).
 pub fn control_figure(
     policy: &DgmPolicy,
     times: &[f64],
@@ -774,15 +774,7 @@ pub fn control_figure(
     let tgt = scene.target;
     let fields: Vec<Vec<f64>> = times
         .iter()
-        .map(|&t| {
-            let mut u: Vec<f64> = policy
-                .control_gradients_f32(&pts, t)
-                .into_iter()
-                .map(|g| optimal_control(g[0], g[1]))
-                .collect();
-            policy.guide(&pts, &[t], &mut u);
-            u
-        })
+        .map(|&t| policy.controls_fast(&pts, t))
         .collect();
     let tmax = times.iter().cloned().fold(0.0, f64::max).max(1e-9);
     let (tscale, tunit) = if tmax >= 7200.0 {
