@@ -1254,8 +1254,8 @@ mod tests {
     }
 
     /// The reach value is refused where its level-set controller or its missing running cost
-    /// would be wrong (obstacles, on-policy points, the time-to-go output), each error naming
-    /// the field; the preset itself passes.
+    /// would be wrong (obstacles, on-policy points, the time-to-go output, a forecast), each
+    /// error naming the field; the preset itself passes.
     #[test]
     fn reach_value_refuses_what_it_cannot_serve() {
         let m = Config::preset(Preset::MinTime, DisturbanceName::Swirl);
@@ -1279,6 +1279,13 @@ mod tests {
         c.sampling.terminal_points = 0;
         let e = c.validate().unwrap_err().to_string();
         assert!(e.contains("network.output.kind"), "{e}");
+        let mut c = m.clone();
+        c.disturbance = Disturbance::unread_forecast();
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("problem.objective") && e.contains("change with time"),
+            "{e}"
+        );
     }
 
     /// `surrogate` is `best` on the authors' cost; `min-time` is `quick` trained for the reach
