@@ -24,7 +24,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Ok(());
     }
     let states = auv_dgm::control::evaluate::read_initial_states(Path::new(&args[2]))?;
-    for t in model.policy.reach_times(&states, level) {
+    for t in model
+        .policy
+        .reach_times(&states)
+        .ok_or("not a reach value")?
+    {
         println!("{t:.4}");
     }
     Ok(())

@@ -95,6 +95,11 @@ pub struct LevelSet {
 }
 
 impl LevelSet {
+    /// The longest time to go the network knows, `T - t_min` (s).
+    pub fn longest(&self) -> f64 {
+        self.horizon - self.earliest
+    }
+
     /// The scan's step in the time to go (s).
     pub const SCAN: f64 = 0.25;
     /// Halvings of the scan's bracket.
@@ -179,71 +184,68 @@ impl DgmPolicy {
     }
 
     /// The times to go `tau(s_i)` of a reach value ([`LevelSet`]): the minimum times to reach
-    /// the target disc the network gives (`T - t_min` where it gives none).
-    pub fn reach_times(&self, states: &[State], level: LevelSet) -> Vec<f64> {
-        let longest = level.horizon - level.earliest;
+    /// the target disc the network gives (`T - t_min` where it gives none); `None` for a
+    /// policy without a level set.
+    pub fn reach_times(&self, states: &[State]) -> Option<Vec<f64>> {
+        let level = self.level_set?;
+        let longest = level.longest();
         let n = (longest / LevelSet::SCAN).ceil() as usize;
         let grid: Vec<f64> = (0..=n)
             .map(|k| (k as f64 * LevelSet::SCAN).min(longest))
             .collect();
-        // The scan in blocks of times to go, each in one batch over the states whose first
-        // zero is not found yet (state-major: a state's times to go in a row).
-        let mut lo = vec![0.0; states.len()];
-        let mut hi: Vec<Option<f64>> = vec![None; states.len()];
-        for block in (0..grid.len()).collect::<Vec<_>>().chunks(LevelSet::BLOCK) {
-            let open: Vec<usize> = (0..states.len()).filter(|&i| hi[i].is_none()).collect();
+        // The bracket `[lo, hi]` of each state's first zero: the scan in blocks of times to
+        // go, each in one batch over the states whose zero is not found yet (state-major: a
+        // state's times to go in a row).
+        let mut bracket: Vec<Option<(f64, f64)>> = vec![None; states.len()];
+        for start in (0..grid.len()).step_by(LevelSet::BLOCK) {
+            let block = start..(start + LevelSet::BLOCK).min(grid.len());
+            let open: Vec<usize> = (0..states.len())
+                .filter(|&i| bracket[i].is_none())
+                .collect();
             if open.is_empty() {
                 break;
             }
             let grid = &grid;
-            let (pairs, times): (Vec<State>, Vec<f64>) = open
-                .iter()
+            let (pairs, times): (Vec<State>, Vec<f64>) = (open.iter())
                 .flat_map(|&i| {
-                    block
-                        .iter()
-                        .map(move |&k| (states[i], level.horizon - grid[k]))
+                    let s = states[i];
+                    block.clone().map(move |k| (s, level.horizon - grid[k]))
                 })
                 .unzip();
             let w = self.values_at(&pairs, &times);
             for (&i, row) in open.iter().zip(w.chunks(block.len())) {
                 if let Some(j) = row.iter().position(|v| *v <= 0.0) {
-                    let k = block[j];
-                    hi[i] = Some(grid[k]);
-                    lo[i] = if k > 0 { grid[k - 1] } else { 0.0 };
+                    let k = block.start + j;
+                    bracket[i] = Some((grid[k.saturating_sub(1)], grid[k]));
                 }
             }
         }
-        let mut idx: Vec<usize> = Vec::new();
-        let mut out: Vec<f64> = vec![longest; states.len()];
-        let (mut a, mut b): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
-        for i in 0..states.len() {
-            if let Some(h) = hi[i] {
-                if h == 0.0 {
-                    out[i] = 0.0;
-                } else {
-                    idx.push(i);
-                    a.push(lo[i]);
-                    b.push(h);
-                }
-            }
-        }
+        // Bisection of the brackets not already at 0 (`hi` keeps `W <= 0`).
+        let idx: Vec<usize> = (0..states.len())
+            .filter(|&i| bracket[i].is_some_and(|(_, hi)| hi > 0.0))
+            .collect();
         let sub: Vec<State> = idx.iter().map(|&i| states[i]).collect();
         for _ in 0..LevelSet::BISECTIONS {
-            let mid: Vec<f64> = a.iter().zip(&b).map(|(x, y)| 0.5 * (x + y)).collect();
+            let mid: Vec<f64> = (idx.iter())
+                .map(|&i| bracket[i].map_or(0.0, |(lo, hi)| 0.5 * (lo + hi)))
+                .collect();
             let times: Vec<f64> = mid.iter().map(|m| level.horizon - m).collect();
-            let w = self.values_at(&sub, &times);
-            for k in 0..sub.len() {
-                if w[k] <= 0.0 {
-                    b[k] = mid[k];
-                } else {
-                    a[k] = mid[k];
+            for ((&i, m), w) in idx.iter().zip(mid).zip(self.values_at(&sub, &times)) {
+                if let Some((lo, hi)) = bracket[i].as_mut() {
+                    if w <= 0.0 {
+                        *hi = m;
+                    } else {
+                        *lo = m;
+                    }
                 }
             }
         }
-        for (k, &i) in idx.iter().enumerate() {
-            out[i] = b[k];
-        }
-        out
+        Some(
+            bracket
+                .iter()
+                .map(|b| b.map_or(longest, |(_, hi)| hi))
+                .collect(),
+        )
     }
 
     /// The policy with terminal guidance `capture` (or none).
@@ -448,12 +450,11 @@ impl Policy for DgmPolicy {
     /// heading straight for the target; kept clear of obstacles by the guard
     /// ([`DgmPolicy::guide`]).
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
-        if let Some(level) = self.level_set {
+        if let (Some(level), Some(tau)) = (self.level_set, self.reach_times(states)) {
             // In the disc (no time to go) the longest time to go: the control that ends
             // deepest in it, holding station.
-            let longest = level.horizon - level.earliest;
-            let times: Vec<f64> = (self.reach_times(states, level).iter())
-                .map(|&h| level.horizon - if h == 0.0 { longest } else { h })
+            let times: Vec<f64> = (tau.iter())
+                .map(|&h| level.horizon - if h == 0.0 { level.longest() } else { h })
                 .collect();
             let j = self.control;
             for (o, (_, g)) in out
@@ -530,7 +531,7 @@ mod tests {
             earliest: -1.0,
         };
         policy.level_set = Some(level);
-        let tau = policy.reach_times(&states, level);
+        let tau = policy.reach_times(&states).unwrap();
         let tol = LevelSet::SCAN / f64::powi(2.0, LevelSet::BISECTIONS as i32);
         let (mut found, mut none) = (0, 0);
         for (s, &h) in states.iter().zip(&tau) {
