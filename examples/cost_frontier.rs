@@ -6,10 +6,14 @@
 //! `cargo run --release --example cost_frontier -- MODEL_DIR|MODEL FIELD k:d_th[:b[:tau]] ...`
 //! (the cost `tanh(k (d - d_th)) + b tanh(d - d_th)`, discounted by `exp(-t / tau)`; env
 //! `STATES=file.csv` for other initial states, `TWO=1` for the two-phase bound)
-use auv_dgm::control::evaluate::{Protocol, reach_time, read_initial_states, surrogate_cost};
 use auv_dgm::control::optimal::{ControlProblem, Objective, optimise};
 use auv_dgm::control::policy::DgmPolicy;
 use auv_dgm::control::simulate::{Trajectory, simulate_controls};
+use auv_dgm::control::{
+    protocol::Protocol,
+    score::{reach_time, surrogate_cost},
+    states_csv::read_initial_states,
+};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::problem::RunningCost;
 use auv_dgm::model::vehicle::{Dynamics, State};
@@ -58,7 +62,7 @@ fn main() -> anyhow::Result<()> {
         bail!("usage: cost_frontier MODEL_DIR|MODEL swirl|current|constant [k:d_th ...]");
     }
     let model_dir = Path::new(&args[1]);
-    let field = <DisturbanceName as clap::ValueEnum>::from_str(&args[2], true)
+    let field = DisturbanceName::parse(&args[2])
         .map_err(|e| anyhow::anyhow!("field `{}`: {e}", args[2]))?;
     // `k:d_th[:b[:tau]]`: the cost `tanh(k (d - d_th)) + b tanh(d - d_th)`, discounted by
     // `exp(-t / tau)` when `tau` is given.
@@ -93,7 +97,7 @@ fn main() -> anyhow::Result<()> {
     } else {
         model_dir.to_path_buf()
     };
-    let loaded = auv_dgm::train::checkpoint::load(&model)?;
+    let loaded = auv_dgm::checkpoint::load(&model)?;
     let policy = DgmPolicy::new(loaded.net, "best");
     let t0 = std::time::Instant::now();
     let opt = optimise(&states, &protocol, &[&policy], &Default::default(), false);
@@ -199,7 +203,7 @@ fn main() -> anyhow::Result<()> {
                     target: protocol.target,
                     barrier: Default::default(),
                     objective: Objective::Surrogate {
-                        weights: auv_dgm::control::evaluate::simpson_weights(&nodes),
+                        weights: auv_dgm::control::score::simpson_weights(&nodes),
                         cost: protocol.cost,
                     },
                 };
@@ -219,7 +223,7 @@ fn main() -> anyhow::Result<()> {
     }
     for (cost, tau) in costs {
         let nodes = grid.nodes();
-        let weights: Vec<f64> = auv_dgm::control::evaluate::simpson_weights(&nodes)
+        let weights: Vec<f64> = auv_dgm::control::score::simpson_weights(&nodes)
             .iter()
             .zip(&nodes)
             .map(|(w, t)| w * (-t / tau).exp())

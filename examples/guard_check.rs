@@ -7,11 +7,11 @@
 //!
 //! `cargo run --release --example guard_check -- MODEL STATES H [CAPTURE]` (`H` the
 //! look-ahead in s; `CAPTURE` replaces the model's capture radius, m, 0: none).
-use auv_dgm::control::evaluate::read_initial_states;
 use auv_dgm::control::guard::ObstacleGuard;
+use auv_dgm::control::loaded::load_model;
 use auv_dgm::control::policy::{Baseline, Capture, DgmPolicy, Policy};
+use auv_dgm::control::states_csv::read_initial_states;
 use auv_dgm::model::vehicle::State;
-use auv_dgm::train::checkpoint::load_model;
 use std::path::Path;
 
 /// The baseline kept clear by the guard (its cost-to-go the distance to the target, through

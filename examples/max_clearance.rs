@@ -13,8 +13,8 @@
 //! `cargo run --release --example max_clearance -- MISSION.toml STATES.csv [INDEX ...]`
 //! (indices into the states file, 0-based; default: all)
 use auv_dgm::config::{Config, Preset};
-use auv_dgm::control::evaluate::{Protocol, read_initial_states};
 use auv_dgm::control::simulate::{simulate_controls, simulate_controls_among};
+use auv_dgm::control::{protocol::Protocol, states_csv::read_initial_states};
 use auv_dgm::model::disturbance::DisturbanceName;
 use auv_dgm::model::obstacle::Obstacle;
 use auv_dgm::model::vehicle::State;

@@ -13,11 +13,13 @@
 //!
 //! `cargo run --release --example optimiser_check -- swirl|current|constant [STATES.csv]`
 //! (default: the reference states; env `BLOCK`, `MODEL`, `LIMIT` for the first n states)
-use auv_dgm::control::evaluate::{Protocol, read_initial_states, surrogate_cost};
 use auv_dgm::control::optimal::{Certificate, OptimiserSettings};
 use auv_dgm::control::optimal::{ControlProblem, Objective, optimise};
 use auv_dgm::control::policy::DgmPolicy;
 use auv_dgm::control::simulate::{Trajectory, simulate_controls};
+use auv_dgm::control::{
+    protocol::Protocol, score::surrogate_cost, states_csv::read_initial_states,
+};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::vehicle::Dynamics;
 use rand::{Rng, SeedableRng};
@@ -29,8 +31,8 @@ fn main() -> anyhow::Result<()> {
     let Some(field) = args.get(1) else {
         anyhow::bail!("usage: optimiser_check swirl|current|constant [STATES.csv]");
     };
-    let field = <DisturbanceName as clap::ValueEnum>::from_str(field, true)
-        .map_err(|e| anyhow::anyhow!("field `{field}`: {e}"))?;
+    let field =
+        DisturbanceName::parse(field).map_err(|e| anyhow::anyhow!("field `{field}`: {e}"))?;
     let mut states = match args.get(2) {
         Some(p) => read_initial_states(Path::new(p))?,
         None => auv_dgm::reference::initial_states(),
@@ -50,7 +52,7 @@ fn main() -> anyhow::Result<()> {
     let optimal_s = t0.elapsed().as_secs_f64();
     let warm = match std::env::var("MODEL") {
         Ok(m) => {
-            let net = auv_dgm::train::checkpoint::load(Path::new(&m))?.net;
+            let net = auv_dgm::checkpoint::load(Path::new(&m))?.net;
             Some(protocol.rollout(&states, &DgmPolicy::new(net, "model")))
         }
         Err(_) => None,
@@ -76,7 +78,7 @@ fn main() -> anyhow::Result<()> {
                 dt: grid.dt,
                 target: protocol.target,
                 objective: Objective::Surrogate {
-                    weights: auv_dgm::control::evaluate::simpson_weights(&grid.nodes()),
+                    weights: auv_dgm::control::score::simpson_weights(&grid.nodes()),
                     cost: protocol.cost,
                 },
                 barrier: Default::default(),

@@ -3,7 +3,7 @@
 //! from 0 to 6 s instead.
 //!
 //! `cargo run --release --example reach_probe -- MODEL STATES.csv`
-use auv_dgm::train::checkpoint::load_model;
+use auv_dgm::control::loaded::load_model;
 use std::path::Path;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -23,7 +23,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         return Ok(());
     }
-    let states = auv_dgm::control::evaluate::read_initial_states(Path::new(&args[2]))?;
+    let states = auv_dgm::control::states_csv::read_initial_states(Path::new(&args[2]))?;
     for t in model
         .policy
         .reach_times(&states)

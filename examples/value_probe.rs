@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release --example value_probe -- MODEL [x0,x1,...]` (the positions on the
 //! x axis from the model's target; default 0, 1, 3, 5, 7 m; times 0, 2.5, 5, 7.5, 9.5 s).
-use auv_dgm::train::checkpoint::load_model;
+use auv_dgm::control::loaded::load_model;
 use std::path::Path;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

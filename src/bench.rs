@@ -55,7 +55,7 @@ pub fn time_steps<T: Real>(points: usize, steps: usize) -> StepTimings {
     };
     let (ib, tb) = sampler.batch::<T>(0, None);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let mut net: DgmNet<T> = DgmNet::glorot(cfg.network, &mut rng);
+    let mut net: DgmNet<T> = DgmNet::glorot(cfg.architecture(), &mut rng);
     let mut adam = Adam::<T>::new(net.params.len(), 1e-4, 0.9, 0.999, 1e-8);
     let mut grad = vec![T::zero(); net.params.len()];
     let mut step = |net: &mut DgmNet<T>| {
@@ -86,8 +86,8 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// The `auv-dgm bench` line: ends with `median <seconds> s/step`.
-pub fn training_step(points: usize, steps: usize, precision: Precision) -> Result<String> {
+/// Refuses `--points` outside `1..=MAX_POINTS` and `--steps` outside `1..=10000`.
+fn check_sizes(points: usize, steps: usize) -> Result<()> {
     crate::error::ensure(
         (1..=crate::config::MAX_POINTS).contains(&points),
         "--points",
@@ -100,7 +100,12 @@ pub fn training_step(points: usize, steps: usize, precision: Precision) -> Resul
         (1..=10_000).contains(&steps),
         "--steps",
         format!("must be between 1 and 10000, got {steps}"),
-    )?;
+    )
+}
+
+/// The `auv-dgm bench` line: ends with `median <seconds> s/step`.
+pub fn training_step(points: usize, steps: usize, precision: Precision) -> Result<String> {
+    check_sizes(points, steps)?;
     let t = match precision {
         Precision::F32 => time_steps::<f32>(points, steps),
         Precision::F64 => time_steps::<f64>(points, steps),
@@ -174,6 +179,12 @@ fn alternating_step_medians(
 /// and with [`ten_obstacles`] (their penalty in every interior point's cost, a fifth of the box's
 /// points near them), the two alternating over `repeats` runs of `steps` steps each.
 pub fn obstacle_step_cost(points: usize, steps: usize, repeats: usize) -> Result<String> {
+    check_sizes(points, steps)?;
+    crate::error::ensure(
+        (1..=100).contains(&repeats),
+        "--obstacles",
+        format!("must be 1 to 100 repetitions, got {repeats}"),
+    )?;
     let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Constant);
     cfg.sampling.interior_points = points;
     cfg.sampling.terminal_points = points;
@@ -201,6 +212,7 @@ pub fn gridded_step_cost(
     steps: usize,
     repeats: usize,
 ) -> Result<String> {
+    check_sizes(points, steps)?;
     use crate::config::Overrides;
     use crate::model::disturbance::Disturbance;
     let base = Config::preset(Preset::Quick, DisturbanceName::None);

@@ -1,11 +1,12 @@
-//! The command line's arguments (`clap`): one variant of [`Command`] per subcommand, with its
-//! help text. `main.rs` dispatches each to the library.
+//! The command line's arguments (`clap`, in the binary only): one variant of [`Command`] per
+//! subcommand, with its help text, each turned into the library's settings for that command.
 
-use crate::config::{Precision, Preset};
-use crate::model::disturbance::DisturbanceName;
-use crate::report::ReproduceOptions;
-use crate::report::study::StudyOptions;
-use clap::{Parser, Subcommand};
+use auv_dgm::commands::Guidance;
+use auv_dgm::config::{Precision, Preset};
+use auv_dgm::model::disturbance::DisturbanceName;
+use auv_dgm::report::ReproduceOptions;
+use auv_dgm::report::study::StudyOptions;
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
 /// `auv-dgm [--threads T] COMMAND ...`.
@@ -24,30 +25,110 @@ pub struct Cli {
     pub command: Command,
 }
 
+/// A preset field.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Field {
+    /// The paper's swirl.
+    Swirl,
+    /// The paper's horizontal current.
+    Current,
+    /// The paper's constant field.
+    Constant,
+    /// No current.
+    None,
+}
+
+impl From<Field> for DisturbanceName {
+    fn from(f: Field) -> Self {
+        match f {
+            Field::Swirl => DisturbanceName::Swirl,
+            Field::Current => DisturbanceName::Current,
+            Field::Constant => DisturbanceName::Constant,
+            Field::None => DisturbanceName::None,
+        }
+    }
+}
+
+/// A training recipe.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Recipe {
+    /// Minutes per field; beats the baseline.
+    Quick,
+    /// The authors' recipe (hours).
+    Paper,
+    /// Closest to the optimum on both costs at once (about 7 minutes per field).
+    Best,
+    /// The minimum time, from the reach value's level set (about 10 minutes per field).
+    MinTime,
+    /// The authors' cost itself, near its optimum (about 7 minutes per field).
+    Surrogate,
+}
+
+impl From<Recipe> for Preset {
+    fn from(r: Recipe) -> Self {
+        match r {
+            Recipe::Quick => Preset::Quick,
+            Recipe::Paper => Preset::Paper,
+            Recipe::Best => Preset::Best,
+            Recipe::MinTime => Preset::MinTime,
+            Recipe::Surrogate => Preset::Surrogate,
+        }
+    }
+}
+
+/// Arithmetic of a training step.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Bits {
+    /// 32-bit floats (the default).
+    F32,
+    /// 64-bit floats.
+    F64,
+}
+
+/// The controller settings that replace a model's own.
+#[derive(Args)]
+pub struct GuidanceArgs {
+    /// Within this distance (m) of the target, head straight for it (0: off); replaces the
+    /// model's own.
+    #[arg(long)]
+    pub capture_radius: Option<f64>,
+    /// Look-ahead (s) of the obstacle guard: a heading that would touch land or an obstacle
+    /// within this time turns to the nearest clear one (0: off); replaces the model's own.
+    #[arg(long)]
+    pub guard_lookahead: Option<f64>,
+}
+
+impl From<GuidanceArgs> for Guidance {
+    fn from(g: GuidanceArgs) -> Self {
+        Guidance {
+            capture_radius: g.capture_radius,
+            guard_lookahead: g.guard_lookahead,
+        }
+    }
+}
+
 /// The subcommands.
 #[derive(Subcommand)]
 pub enum Command {
-    /// Train a DGM value network on the surrogate problem.
+    /// Train a value network for a mission.
     Train {
-        /// Disturbance field (a [disturbance] table in --config replaces it).
-        #[arg(long, value_enum, default_value_t = DisturbanceName::Swirl)]
-        disturbance: DisturbanceName,
-        /// Recipe: `quick` (default, minutes), `best` (closest to the optimum) or `paper` (the
-        /// authors' full recipe).
-        #[arg(long, value_enum, default_value_t = Preset::Quick)]
-        preset: Preset,
-        /// TOML file laid over the preset (only the fields it names change); with --resume,
-        /// laid over the run's own configuration, and only its [training] table may change
-        /// (for example a late learning-rate decay).
+        /// Current field of the preset (a [disturbance] table in --config replaces it).
+        #[arg(long, value_enum, default_value = "swirl")]
+        disturbance: Field,
+        /// Training recipe.
+        #[arg(long, value_enum, default_value = "quick")]
+        preset: Recipe,
+        /// TOML file laid over the preset (only the keys it names change); with --resume,
+        /// only its [training] table may change.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Total Adam steps (overrides preset and config).
+        /// Total Adam steps (overrides preset and file).
         #[arg(long)]
         steps: Option<u64>,
-        /// Seed of every random choice (overrides preset and config).
+        /// Seed of every random choice (overrides preset and file).
         #[arg(long)]
         seed: Option<u64>,
-        /// Output directory: model.safetensors, checkpoint.safetensors, losses.csv, config.toml.
+        /// Run directory: model.safetensors, checkpoint.safetensors, losses.csv, config.toml.
         #[arg(long, required_unless_present = "resume")]
         out: Option<PathBuf>,
         /// Continue the run in this directory from its checkpoint.
@@ -65,102 +146,80 @@ pub enum Command {
         /// Network file (ours or the authors').
         #[arg(long)]
         model: PathBuf,
-        /// CSV of initial states with columns x,y,vx,vy.
+        /// CSV of initial states (columns x,y,vx,vy; x,y for a kinematic vehicle).
         #[arg(long)]
         initial_states: PathBuf,
-        /// Disturbance, needed for networks whose metadata names none (the authors').
+        /// Current field, for networks that name none (the authors').
         #[arg(long, value_enum)]
-        disturbance: Option<DisturbanceName>,
-        /// Output JSON (the shape of one entry of authors_results.json).
+        disturbance: Option<Field>,
+        /// Output JSON.
         #[arg(long)]
         json: PathBuf,
-        /// Optional per-state CSV.
+        /// Per-state CSV.
         #[arg(long)]
         csv: Option<PathBuf>,
         /// Also compute the true optimum of both problems and the gaps to it.
         #[arg(long)]
         optimal: bool,
-        /// For a model trained in a gridded field: its forecast file, moved (the data must be
-        /// the same: its checksum is recorded in the model).
+        /// A moved copy of the model's forecast file (same data).
         #[arg(long)]
         current_file: Option<PathBuf>,
-        /// Terminal guidance (m): within this distance of the target the DGM controller heads
-        /// straight for it; replaces the model's `[problem] capture_radius` (0: none).
-        #[arg(long)]
-        capture_radius: Option<f64>,
-        /// The obstacle guard's look-ahead (s): a DGM control whose path, the heading held
-        /// this long, would touch an obstacle or land turns to the clear heading whose path
-        /// ends nearest the target through the water; replaces the model's
-        /// `[problem] guard_lookahead` (0: none).
-        #[arg(long)]
-        guard_lookahead: Option<f64>,
+        #[command(flatten)]
+        guidance: GuidanceArgs,
     },
-    /// The true optimum of both problems for each initial state, by direct optimisation over the
-    /// whole control sequence (adjoint gradients, L-BFGS, multi-start).
+    /// The true optimum of both problems for each initial state.
     Optimal {
-        /// Disturbance field: the paper's problem in it, or with --model the field that
-        /// replaces the model's own (by default the model's, a gridded forecast included).
+        /// Current field: the paper's problem in it, or with --model the field that replaces
+        /// the model's own.
         #[arg(long, value_enum, required_unless_present = "model")]
-        disturbance: Option<DisturbanceName>,
-        /// CSV of initial states (x,y,vx,vy).
+        disturbance: Option<Field>,
+        /// CSV of initial states.
         #[arg(long)]
         initial_states: PathBuf,
-        /// Output JSON: surrogate and original, each with J_optimal and controls.
+        /// Output JSON.
         #[arg(long)]
         json: PathBuf,
-        /// A network whose closed-loop controls serve as an extra warm start.
+        /// A network: its problem, and its closed-loop controls as a warm start.
         #[arg(long)]
         model: Option<PathBuf>,
-        /// With --model trained in a gridded field: its forecast file, moved.
+        /// A moved copy of the model's forecast file (same data).
         #[arg(long, requires = "model")]
         current_file: Option<PathBuf>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
-        /// A kinematic vehicle among forecast land: only the land-aware grid search's
-        /// earliest arrival per state (seconds; JSON `{"grid_search": [...]}`), without the
-        /// direct optimiser (which starts from its route, and takes far longer).
+        /// Only the land-aware grid search's earliest arrival per state (a kinematic vehicle
+        /// in a forecast; seconds, JSON {"grid_search": [...]}).
         #[arg(long, requires = "model")]
         grid_search: bool,
     },
-    /// Plan one DGM trajectory from a state: time, state, control and cost so far.
+    /// Plan one trajectory from a state: time, state, control and cost so far.
     Plan {
         /// Network file.
         #[arg(long)]
         model: PathBuf,
-        /// Start state `x,y,vx,vy` (or `x,y`: at rest, or a kinematic vehicle's position).
+        /// Start state x,y,vx,vy (or x,y: at rest, or a kinematic vehicle's position).
         #[arg(long, allow_hyphen_values = true)]
         from: String,
-        /// Disturbance, for networks whose metadata names none.
+        /// Current field, for networks that name none.
         #[arg(long, value_enum)]
-        disturbance: Option<DisturbanceName>,
+        disturbance: Option<Field>,
         /// Write the trajectory here instead of printing it.
         #[arg(long)]
         csv: Option<PathBuf>,
-        /// For a model trained in a gridded field: its forecast file, moved (the data must be
-        /// the same: its checksum is recorded in the model).
+        /// A moved copy of the model's forecast file (same data).
         #[arg(long)]
         current_file: Option<PathBuf>,
-        /// Terminal guidance (m): within this distance of the target the DGM controller heads
-        /// straight for it; replaces the model's `[problem] capture_radius` (0: none).
-        #[arg(long)]
-        capture_radius: Option<f64>,
-        /// The obstacle guard's look-ahead (s): a DGM control whose path, the heading held
-        /// this long, would touch an obstacle or land turns to the clear heading whose path
-        /// ends nearest the target through the water; replaces the model's
-        /// `[problem] guard_lookahead` (0: none).
-        #[arg(long)]
-        guard_lookahead: Option<f64>,
+        #[command(flatten)]
+        guidance: GuidanceArgs,
     },
-    /// Train (or load the authors' networks for) all three disturbances, evaluate, draw every
-    /// figure and write DIR/report.md.
-    Reproduce(ReproduceOptions),
-    /// The general form of `reproduce` for one problem (any target, units, field, obstacles):
-    /// train from --config (or take --model), evaluate against the baseline and the optimum,
-    /// draw every figure and write DIR/report.md.
-    Study(StudyOptions),
-    /// Draw initial states as the paper does (x, y ~ U[-8, 8] m, vx, vy ~ U[-2, 2] m/s) into a CSV;
-    /// with --config, in that problem's units around its target and outside its obstacles.
+    /// The paper's study: train (or load the authors' networks) for the three fields,
+    /// evaluate, draw every figure, write DIR/report.md.
+    Reproduce(ReproduceArgs),
+    /// One mission end to end: train (or take --model), evaluate against the baseline and the
+    /// optimum, draw every figure, write DIR/report.md.
+    Study(StudyArgs),
+    /// Draw initial states into a CSV: the paper's, or with --config a mission's.
     SampleStates {
         /// Number of states.
         #[arg(long, default_value_t = 100)]
@@ -168,20 +227,29 @@ pub enum Command {
         /// Seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// A problem (TOML, as for `train --config`): states `x - x_T, y - y_T ~ U[-8 L, 8 L]`,
-        /// `vx, vy ~ U[-2 V, 2 V]` in its scales, drawn again while inside an obstacle.
+        /// A mission: states around its target in its units, outside its obstacles.
         #[arg(long)]
         config: Option<PathBuf>,
-        /// With --config: instead, positions at a distance `lo..hi` (m) from the target
-        /// (uniform over the ring's area) inside the sampling box and outside every obstacle
-        /// (land included), velocities `vx, vy ~ U[-V/2, V/2]`.
+        /// With --config: positions at LO..HI m from the target, in the water.
         #[arg(long, requires = "config", value_name = "LO,HI")]
         distance: Option<String>,
-        /// Output CSV (columns x,y,vx,vy).
+        /// Output CSV.
         #[arg(long)]
         out: PathBuf,
     },
-    /// Time full training steps (forward, derivatives, loss, gradients, Adam).
+    /// Print a mission's effective configuration, each value the file did not set marked
+    /// with where it came from (the preset, its units, the forecast rule).
+    Config {
+        /// The mission (TOML).
+        mission: PathBuf,
+        /// Training recipe the mission is laid over.
+        #[arg(long, value_enum, default_value = "quick")]
+        preset: Recipe,
+        /// Current field of the preset (a [disturbance] table in the mission replaces it).
+        #[arg(long, value_enum, default_value = "swirl")]
+        disturbance: Field,
+    },
+    /// Time training steps (or control queries) on this machine.
     Bench {
         /// Interior points (and as many terminal points).
         #[arg(long, default_value_t = 10_000)]
@@ -189,20 +257,139 @@ pub enum Command {
         /// Timed steps (after one warm-up step).
         #[arg(long, default_value_t = 10)]
         steps: usize,
-        /// Precision.
-        #[arg(long, value_enum, default_value_t = Precision::F32)]
-        precision: Precision,
-        /// Time control queries (one state; a batch of 10^4) instead of training steps.
+        /// Arithmetic.
+        #[arg(long, value_enum, default_value = "f32")]
+        precision: Bits,
+        /// Time control queries (one state; a batch of 10^4) instead.
         #[arg(long)]
         inference: bool,
-        /// Time whole training steps of the quick preset without and with ten obstacles
-        /// (alternating, this many repetitions of --steps steps each) instead.
+        /// Time the quick preset's steps without and with ten obstacles, alternating, this
+        /// many repetitions.
         #[arg(long, conflicts_with = "inference")]
         obstacles: Option<usize>,
-        /// Time whole training steps of the quick preset on this mission (a gridded forecast)
-        /// against the same mission in a constant field (alternating, 5 repetitions of --steps
-        /// steps each) instead.
+        /// Time the quick preset's steps on this forecast mission against a constant field.
         #[arg(long, conflicts_with_all = ["inference", "obstacles"])]
         gridded: Option<PathBuf>,
     },
+}
+
+/// The arguments of `reproduce`.
+#[derive(Args)]
+pub struct ReproduceArgs {
+    /// Training recipe.
+    #[arg(long, value_enum, default_value = "quick")]
+    preset: Recipe,
+    /// Take the authors' networks (authors_dgm_FIELD.safetensors) from this directory.
+    #[arg(long)]
+    authors: Option<PathBuf>,
+    /// Initial states (default: the paper's 100 reference states).
+    #[arg(long)]
+    initial_states: Option<PathBuf>,
+    /// Seed of the training runs.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// TOML file laid over the preset for every field (its [disturbance] is ignored).
+    #[arg(long, conflicts_with = "authors")]
+    config: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+    /// Compute the true optimum (the default).
+    #[arg(long, overrides_with = "no_optimal")]
+    optimal: bool,
+    /// Skip the true optimum.
+    #[arg(long, overrides_with = "optimal")]
+    no_optimal: bool,
+    /// Replace an earlier report in --out.
+    #[arg(long)]
+    force: bool,
+}
+
+impl From<ReproduceArgs> for ReproduceOptions {
+    fn from(a: ReproduceArgs) -> Self {
+        ReproduceOptions {
+            preset: a.preset.into(),
+            authors: a.authors,
+            initial_states: a.initial_states,
+            seed: a.seed,
+            config: a.config,
+            out: a.out,
+            quiet: a.quiet,
+            optimal: !a.no_optimal,
+            force: a.force,
+        }
+    }
+}
+
+/// The arguments of `study`.
+#[derive(Args)]
+pub struct StudyArgs {
+    /// The mission (TOML laid over --preset); required unless --model is given.
+    #[arg(long, required_unless_present = "model")]
+    config: Option<PathBuf>,
+    /// Training recipe.
+    #[arg(long, value_enum, default_value = "quick")]
+    preset: Recipe,
+    /// Current field of the preset, as for train (a [disturbance] table in --config
+    /// replaces the field; the preset's recipe for it stays).
+    #[arg(long, value_enum, default_value = "swirl")]
+    disturbance: Field,
+    /// Seed of the training run (overrides the file).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Total Adam steps (overrides preset and file).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Evaluate this model on its own problem instead of training.
+    #[arg(long, conflicts_with_all = ["config", "seed", "steps"])]
+    model: Option<PathBuf>,
+    /// With --model: a moved copy of its forecast file (same data).
+    #[arg(long, requires = "model")]
+    current_file: Option<PathBuf>,
+    /// CSV of initial states.
+    #[arg(long)]
+    initial_states: PathBuf,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Skip the true optimum.
+    #[arg(long)]
+    no_optimal: bool,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+    /// Replace an earlier study in --out.
+    #[arg(long)]
+    force: bool,
+}
+
+impl From<StudyArgs> for StudyOptions {
+    fn from(a: StudyArgs) -> Self {
+        StudyOptions {
+            config: a.config,
+            preset: a.preset.into(),
+            disturbance: a.disturbance.into(),
+            seed: a.seed,
+            steps: a.steps,
+            model: a.model,
+            current_file: a.current_file,
+            initial_states: a.initial_states,
+            out: a.out,
+            optimal: !a.no_optimal,
+            quiet: a.quiet,
+            force: a.force,
+        }
+    }
+}
+
+impl From<Bits> for Precision {
+    fn from(b: Bits) -> Self {
+        match b {
+            Bits::F32 => Precision::F32,
+            Bits::F64 => Precision::F64,
+        }
+    }
 }

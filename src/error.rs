@@ -141,6 +141,17 @@ pub fn ensure(ok: bool, what: &str, message: impl Into<String>) -> Result<()> {
     }
 }
 
+/// A number as messages print it: plain where short, else in scientific form (`1e300`, not
+/// 300 digits).
+pub fn short(v: f64) -> String {
+    let plain = format!("{v}");
+    if plain.len() <= 12 {
+        plain
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// Result alias of the library.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 

@@ -14,17 +14,19 @@
 //!   planning;
 //! - [`train`]: sampling, Adam, schedules, observers and the model files (training simulates its
 //!   own policy for on-policy points, so it builds on `control`);
-//! - [`report`]: the `reproduce` study, the `study` of one mission and their figures; [`cli`]:
-//!   the command line's arguments.
+//! - [`report`]: the `reproduce` study, the `study` of one mission and their figures;
+//! - [`commands`]: each subcommand's work, shared by the command line (the binary's `cli`
+//!   module, the only user of `clap`) and the Python bindings.
 //!
 //! Each layer imports only those above it in this list (`model` ← `net` ← `config` ← `control`
-//! ← `train` ← `report`), never the reverse.
+//! ← `train` ← `report` ← `commands`), never the reverse (`tests/layers.rs` checks it).
 #![warn(missing_docs)]
 // Numeric kernels index several arrays in lock-step; index loops say that most plainly.
 #![allow(clippy::needless_range_loop)]
 
 pub mod bench;
-pub mod cli;
+pub mod checkpoint;
+pub mod commands;
 pub mod config;
 pub mod control;
 pub mod error;

@@ -5,7 +5,7 @@
 //! `reproduce` needs nothing beside it; the tests read the folder ([`dir`]).
 
 use crate::Result;
-use crate::control::evaluate::parse_initial_states;
+use crate::control::states_csv::parse_initial_states;
 use crate::model::disturbance::DisturbanceName;
 use crate::model::vehicle::State;
 use crate::net::DgmNet;
@@ -34,7 +34,7 @@ pub fn authors_network(name: DisturbanceName) -> Option<Result<DgmNet<f64>>> {
         DisturbanceName::None => return None,
     };
     let origin = PathBuf::from(format!("reference/authors_dgm_{name}.safetensors"));
-    Some(crate::train::checkpoint::load_bytes(bytes, &origin).map(|l| l.net))
+    Some(crate::checkpoint::load_bytes(bytes, &origin).map(|l| l.net))
 }
 
 /// The folder of the reference files on disk: `$AUV_DGM_REFERENCE` when set (for example the

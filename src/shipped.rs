@@ -75,7 +75,7 @@ pub fn networks(field: DisturbanceName) -> Result<Vec<ShippedNetwork>> {
     (FILES.iter().filter(|(_, f, _)| *f == field))
         .map(|&(preset, field, bytes)| {
             let origin = PathBuf::from(preset.shipped_model(field));
-            let loaded = crate::train::checkpoint::load_bytes(bytes, &origin)?;
+            let loaded = crate::checkpoint::load_bytes(bytes, &origin)?;
             let config = loaded.info.config.ok_or_else(|| {
                 crate::Error::checkpoint(&origin, "a shipped model carries its configuration")
             })?;
@@ -110,7 +110,7 @@ mod tests {
             for n in &nets {
                 let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
                     .join(n.preset.shipped_model(field));
-                let on_disk = crate::train::checkpoint::load(&path).unwrap();
+                let on_disk = crate::checkpoint::load(&path).unwrap();
                 assert_eq!(on_disk.net.params, n.net.params);
                 let mut want = Config::preset(n.preset, field);
                 want.seed = n.config.seed;

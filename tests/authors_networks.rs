@@ -3,8 +3,8 @@
 
 mod common;
 
+use auv_dgm::checkpoint;
 use auv_dgm::model::problem::optimal_control;
-use auv_dgm::train::checkpoint;
 
 #[test]
 fn forward_pass_reproduces_authors_values() {
@@ -61,8 +61,10 @@ fn control_reproduces_authors_controls() {
 
 #[test]
 fn authors_tables_reproduce() {
-    use auv_dgm::control::evaluate::{Protocol, evaluate, read_initial_states};
     use auv_dgm::control::policy::DgmPolicy;
+    use auv_dgm::control::{
+        evaluate::evaluate, protocol::Protocol, states_csv::read_initial_states,
+    };
     use auv_dgm::model::vehicle::Dynamics;
     let dir = common::reference_dir();
     let states = read_initial_states(&dir.join("initial_states.csv")).unwrap();
@@ -136,8 +138,10 @@ fn authors_tables_reproduce() {
 /// state (a violation would be a bug or a missed optimum), and it is well below both.
 #[test]
 fn optimum_bounds_the_authors_networks_and_the_baseline_on_the_reference_states() {
-    use auv_dgm::control::evaluate::{Protocol, evaluate, read_initial_states};
     use auv_dgm::control::policy::DgmPolicy;
+    use auv_dgm::control::{
+        evaluate::evaluate, protocol::Protocol, states_csv::read_initial_states,
+    };
     use auv_dgm::model::vehicle::Dynamics;
     let dir = common::reference_dir();
     let mut states = read_initial_states(&dir.join("initial_states.csv")).unwrap();

@@ -389,7 +389,7 @@ fn reproduce_with_authors_and_with_tiny_training() {
     // The trained models are collected under models/, loadable, with their recipe.
     for name in ["swirl", "current", "constant"] {
         let m = d.join(format!("tiny/models/quick_{name}.safetensors"));
-        let loaded = auv_dgm::train::checkpoint::load(&m).unwrap();
+        let loaded = auv_dgm::checkpoint::load(&m).unwrap();
         assert_eq!(
             loaded.info.config.unwrap().network.width,
             6,
@@ -485,7 +485,7 @@ fn sample_states_writes_a_reproducible_csv() {
     ]));
     let text = std::fs::read_to_string(&a).unwrap();
     assert_eq!(text, std::fs::read_to_string(&b).unwrap());
-    let states = auv_dgm::control::evaluate::read_initial_states(&a).unwrap();
+    let states = auv_dgm::control::states_csv::read_initial_states(&a).unwrap();
     assert_eq!(states.len(), 7);
     assert!(
         states.iter().all(|s| s[0].abs() <= 8.0
@@ -750,7 +750,9 @@ fn plan_resume_and_help_say_what_is_true() {
     assert_eq!(std::fs::read_to_string(&own).unwrap(), TINY);
     let help = ok(&auv(&["train", "--help"]));
     assert!(
-        help.contains("80,000 steps") && !help.contains("240,000"),
+        help.contains("Closest to the optimum")
+            && !help.contains("240,000")
+            && !help.contains("[`"),
         "{help}"
     );
 }
@@ -955,7 +957,7 @@ fn a_gridded_mission_from_the_command_line() {
         "--out",
         &s(&dir.join("x.csv")),
     ]));
-    assert!(e.contains("--distance `35000`"), "{e}");
+    assert!(e.contains("--distance") && e.contains("`35000`"), "{e}");
     let run = dir.join("run");
     ok(&auv(&[
         "train",
@@ -1113,8 +1115,10 @@ fn a_kinematic_mission_from_the_command_line() {
     let text = std::fs::read_to_string(&config).unwrap();
     std::fs::write(
         &bad,
-        text.replace("[problem]\n", "[problem]\nguard_lookahead = 0.0\n")
-            + "[problem.avoidance]\nland = \"guard\"\n",
+        text.replace(
+            "[problem]\n",
+            "[controller]\nguard_lookahead = 0.0\n\n[problem]\n",
+        ) + "[problem.avoidance]\nland = \"guard\"\n",
     )
     .unwrap();
     let e = fails(&auv(&[

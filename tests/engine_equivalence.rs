@@ -3,10 +3,10 @@
 
 mod plain;
 
-use auv_dgm::config::{Config, Precision, Preset};
+use auv_dgm::config::{Config, NetworkConfig, OutputForm, Precision, Preset};
 use auv_dgm::model::disturbance::DisturbanceName;
 use auv_dgm::net::engine::loss_and_gradient;
-use auv_dgm::net::{Architecture, DgmNet, Output, Real};
+use auv_dgm::net::{DgmNet, Real};
 use auv_dgm::train::sampling::Sampler;
 use auv_dgm::train::{Observer, StepReport, Trainer};
 
@@ -20,12 +20,12 @@ impl<T: Real> Observer<T> for Losses {
     }
 }
 
-fn small(output: Output, terminal_points: usize) -> Config {
+fn small(output: OutputForm, terminal_points: usize) -> Config {
     let mut c = Config::preset(Preset::Quick, DisturbanceName::Current);
-    c.network = Architecture {
+    c.network = NetworkConfig {
         width: 8,
         layers: 2,
-        output,
+        output: auv_dgm::config::OutputTable { kind: output },
     };
     // More interior points than one engine chunk (128), so chunking and grouping are crossed.
     c.sampling.interior_points = 150;
@@ -44,7 +44,7 @@ fn plain_run(cfg: &Config, mut params: Vec<f64>) -> (Vec<(f64, f64)>, Vec<f64>) 
     let mut losses = Vec::new();
     for k in 0..t.steps {
         let (ib, tb) = sampler.batch::<f64>(k / cfg.sampling.resample_every, None);
-        let (li, lt, g) = plain::loss_and_gradient(cfg.network, &params, &ib, &tb);
+        let (li, lt, g) = plain::loss_and_gradient(cfg.architecture(), &params, &ib, &tb);
         losses.push((li, lt));
         adam.step(
             &mut params,
@@ -96,18 +96,18 @@ fn check_f64_training(cfg: &Config) {
 
 #[test]
 fn f64_training_matches_the_plain_implementation_for_100_steps() {
-    check_f64_training(&small(Output::Value, 40));
+    check_f64_training(&small(OutputForm::Value, 40));
 }
 
 #[test]
 fn f64_training_with_the_time_to_go_output_matches_the_plain_implementation() {
-    check_f64_training(&small(Output::TimeToGo { horizon: 10.0 }, 0));
+    check_f64_training(&small(OutputForm::TimeToGo, 0));
 }
 
 /// The kinematic vehicle: the control's norm on the position pair of the gradient.
 #[test]
 fn f64_training_of_a_kinematic_vehicle_matches_the_plain_implementation() {
-    let mut cfg = small(Output::Value, 40);
+    let mut cfg = small(OutputForm::Value, 40);
     cfg.vehicle.kind = auv_dgm::config::VehicleModel::Kinematic;
     cfg.vehicle.speed = Some(1.5);
     check_f64_training(&cfg);
@@ -115,7 +115,7 @@ fn f64_training_of_a_kinematic_vehicle_matches_the_plain_implementation() {
 
 #[test]
 fn f32_training_losses_match_the_plain_implementation_to_1e_4() {
-    let mut cfg = small(Output::Value, 40);
+    let mut cfg = small(OutputForm::Value, 40);
     cfg.training.precision = Precision::F32;
     let (init, fast_losses, _) = fast_run::<f32>(&cfg);
     // The plain run starts from the f32 initial parameters, in f64.
@@ -138,10 +138,10 @@ fn check_gradient(cfg: &Config, sampler_seed: u64, net_seed: u64) {
     };
     let (ib, tb) = sampler.batch::<f64>(0, None);
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(net_seed);
-    let net = DgmNet::<f64>::glorot(cfg.network, &mut rng);
+    let net = DgmNet::<f64>::glorot(cfg.architecture(), &mut rng);
     let mut g = vec![0.0; net.params.len()];
     let l = loss_and_gradient(&net, &ib, &tb, &mut g);
-    let (li, lt, gp) = plain::loss_and_gradient(cfg.network, &net.params, &ib, &tb);
+    let (li, lt, gp) = plain::loss_and_gradient(cfg.architecture(), &net.params, &ib, &tb);
     assert!(rel(l.interior, li, 1e-300) < 1e-12 && rel(l.terminal, lt, 1e-300) < 1e-12);
     let scale = gp.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     for (i, (a, b)) in g.iter().zip(&gp).enumerate() {
@@ -162,7 +162,7 @@ fn default_network_gradient_matches_the_plain_implementation() {
 fn gradient_over_many_chunks_per_work_group_matches_the_plain_implementation() {
     // 4,000 interior + 300 terminal points: 32 + 3 chunks of 128 in 16 groups, so each
     // group's workspace is reused across chunks.
-    let mut cfg = small(Output::Value, 300);
+    let mut cfg = small(OutputForm::Value, 300);
     cfg.sampling.interior_points = 4_000;
     check_gradient(&cfg, 9, 4);
 }

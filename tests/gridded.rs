@@ -5,8 +5,8 @@
 mod common;
 
 use auv_dgm::config::{Config, Overrides, Preset};
+use auv_dgm::control::loaded::{load_model, load_model_with};
 use auv_dgm::model::disturbance::DisturbanceName;
-use auv_dgm::train::checkpoint::{load_model, load_model_with};
 use auv_dgm::train::{RunOptions, train_to_dir};
 use std::path::{Path, PathBuf};
 
@@ -167,7 +167,7 @@ fn a_forecast_that_cannot_serve_the_mission_is_refused() {
 /// one that keeps to the water never touches land.
 #[test]
 fn land_is_an_obstacle_and_running_aground_is_a_collision() {
-    use auv_dgm::control::evaluate::{Protocol, evaluate};
+    use auv_dgm::control::{evaluate::evaluate, protocol::Protocol};
     use auv_dgm::model::obstacle::{Obstacle, containing};
     let dir = common::temp_dir("gridded_land");
     let cfg = assemble(&mission(&dir)).unwrap();
@@ -261,9 +261,9 @@ fn land_is_an_obstacle_and_running_aground_is_a_collision() {
 /// optimiser started from it is no later than the route.
 #[test]
 fn the_grid_search_routes_a_kinematic_vehicle_around_land() {
-    use auv_dgm::control::evaluate::{Protocol, reach_time};
     use auv_dgm::control::grid_search::{kinematic_route, route_controls};
     use auv_dgm::control::simulate::simulate_controls_among;
+    use auv_dgm::control::{protocol::Protocol, score::reach_time};
     use auv_dgm::model::obstacle::first_contact;
     let dir = common::temp_dir("gridded_route");
     let text = std::fs::read_to_string(mission(&dir)).unwrap().replace(
@@ -284,7 +284,7 @@ fn the_grid_search_routes_a_kinematic_vehicle_around_land() {
             .fold(0.0f64, f64::max);
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
     let starts =
-        auv_dgm::train::sampling::ring_states(&cfg, 12, [15_000.0, 30_000.0], &mut rng).unwrap();
+        auv_dgm::control::states::ring_states(&cfg, 12, [15_000.0, 30_000.0], &mut rng).unwrap();
     let base = protocol.rollout(&starts, &protocol.baseline());
     let mut routed = 0;
     for (s, b) in starts.iter().zip(&base) {
@@ -352,7 +352,7 @@ fn the_grid_search_routes_a_kinematic_vehicle_around_land() {
 /// Land as a boundary condition (the default): the training points drawn on land carry the
 /// value of running aground there, `V(t, p) = (T - t) L(p)` (over the value scale), and no HJB
 /// residual; the water's points keep theirs, with no land penalty in their cost. With
-/// `land = "penalty"` the land points stay interior points, with the penalty in their cost.
+/// `land = "guard"` the land points stay interior points, with no penalty.
 #[test]
 fn land_enters_training_as_the_value_of_running_aground() {
     use auv_dgm::train::sampling::Sampler;
@@ -398,18 +398,6 @@ fn land_enters_training_as_the_value_of_running_aground() {
         );
     }
     assert!(on_land > 10, "{on_land} boundary points");
-    // The penalty instead: land points stay interior, and pay it.
-    let text = std::fs::read_to_string(dir.join("mission.toml")).unwrap()
-        + "[problem.avoidance]\nland = \"penalty\"\n";
-    let file = dir.join("penalty.toml");
-    std::fs::write(&file, text).unwrap();
-    let cfg = assemble(&file).unwrap();
-    let sampler = Sampler::of(&cfg);
-    assert!(sampler.land_boundary().is_none());
-    let (ib, tb) = sampler.batch::<f64>(0, None);
-    assert_eq!(tb.len(), cfg.sampling.terminal_points);
-    assert_eq!(ib.len(), cfg.sampling.interior_points);
-    assert!(ib.c.iter().any(|c| *c > 1.5), "the penalty on land");
     // Land left to the guard: land points stay interior, with no penalty (the open-water
     // value); refused when the guard is off.
     let text = std::fs::read_to_string(dir.join("mission.toml")).unwrap();
@@ -420,15 +408,17 @@ fn land_enters_training_as_the_value_of_running_aground() {
     )
     .unwrap();
     let cfg = assemble(&file).unwrap();
-    assert_eq!(cfg.problem.guard_lookahead, Some(300.0));
+    assert_eq!(cfg.controller.guard_lookahead, Some(300.0));
     let sampler = Sampler::of(&cfg);
     assert!(sampler.land_boundary().is_none());
     let (ib, tb) = sampler.batch::<f64>(0, None);
     assert_eq!(tb.len(), cfg.sampling.terminal_points);
     assert_eq!(ib.len(), cfg.sampling.interior_points);
     assert!(ib.c.iter().all(|c| c.abs() <= 1.0), "no penalty on land");
-    let off = text.replace("[problem]\n", "[problem]\nguard_lookahead = 0.0\n")
-        + "[problem.avoidance]\nland = \"guard\"\n";
+    let off = text.replace(
+        "[problem]\n",
+        "[controller]\nguard_lookahead = 0.0\n\n[problem]\n",
+    ) + "[problem.avoidance]\nland = \"guard\"\n";
     std::fs::write(&file, off).unwrap();
     let e = assemble(&file).unwrap_err().to_string();
     assert!(e.contains("problem.avoidance.land"), "{e}");

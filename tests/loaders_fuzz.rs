@@ -7,12 +7,12 @@
 //! for about N seconds instead (`scripts/fuzz_loaders.sh N`). A failure prints the seed of its
 //! case, so it can be replayed with `AUV_DGM_FUZZ_SEED=S`.
 
+use auv_dgm::checkpoint;
 use auv_dgm::config::{Config, Preset};
-use auv_dgm::control::evaluate::parse_initial_states;
+use auv_dgm::control::states_csv::parse_initial_states;
 use auv_dgm::model::disturbance::DisturbanceName;
 use auv_dgm::net::DgmNet;
 use auv_dgm::train::adam::AdamState;
-use auv_dgm::train::checkpoint;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -198,7 +198,7 @@ fn valid_model_bytes(with_adam: bool) -> Vec<u8> {
     cfg.network.width = 5;
     cfg.network.layers = 2;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let net: DgmNet<f32> = DgmNet::glorot(cfg.network, &mut rng);
+    let net: DgmNet<f32> = DgmNet::glorot(cfg.architecture(), &mut rng);
     let dir = std::env::temp_dir().join(format!("auv_fuzz_{}_{with_adam}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let p = dir.join("model.safetensors");

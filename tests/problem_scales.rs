@@ -4,8 +4,8 @@
 //! rounding; and a preset's recipe follows the problem into its units.
 
 use auv_dgm::config::{Config, Preset};
-use auv_dgm::control::evaluate::{Protocol, evaluate};
 use auv_dgm::control::policy::DgmPolicy;
+use auv_dgm::control::{evaluate::evaluate, protocol::Protocol};
 use auv_dgm::model::disturbance::{Disturbance, DisturbanceName};
 use auv_dgm::model::obstacle::Obstacle;
 use auv_dgm::net::DgmNet;

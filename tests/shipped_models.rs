@@ -5,12 +5,12 @@
 //! both costs, the minimum-time networks (driven by their level-set controller) on the reach
 //! time.
 
+use auv_dgm::checkpoint;
 use auv_dgm::config::{Config, Preset};
-use auv_dgm::control::evaluate::{Protocol, evaluate};
 use auv_dgm::control::policy::DgmPolicy;
+use auv_dgm::control::states::paper_initial_states;
+use auv_dgm::control::{evaluate::evaluate, protocol::Protocol};
 use auv_dgm::model::disturbance::DisturbanceName;
-use auv_dgm::report::paper_initial_states;
-use auv_dgm::train::checkpoint;
 use std::path::Path;
 
 #[test]

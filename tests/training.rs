@@ -2,11 +2,11 @@
 
 mod common;
 
-use auv_dgm::config::{AvoidanceRamp, Config, GainRamp, Precision, Preset};
+use auv_dgm::config::{AvoidanceRamp, Config, GainRamp, OutputForm, Precision, Preset};
 use auv_dgm::model::disturbance::DisturbanceName;
 use auv_dgm::model::obstacle::Obstacle;
-use auv_dgm::net::Output;
-use auv_dgm::train::checkpoint;
+
+use auv_dgm::checkpoint;
 use auv_dgm::train::{RunOptions, extend_dir, resume_dir, train_to_dir};
 
 fn tiny(precision: Precision) -> Config {
@@ -29,7 +29,7 @@ fn resume_gives_the_same_result_as_an_uninterrupted_run() {
     // The time-to-go output (no terminal points) with iterate averaging, whose average must
     // survive the checkpoint too.
     let mut tg = tiny(Precision::F32);
-    tg.network.output = Output::TimeToGo { horizon: 10.0 };
+    tg.network.output.kind = OutputForm::TimeToGo;
     tg.sampling.terminal_points = 0;
     tg.training.average_decay = Some(0.9);
     variants.push(tg);
@@ -79,7 +79,7 @@ fn resume_gives_the_same_result_as_an_uninterrupted_run() {
         assert_eq!(ma.info.config.unwrap(), cfg);
         assert_eq!(ma.info.step, 30);
         assert!(a.join("config.toml").exists());
-        assert_eq!(ma.net.arch.output, cfg.network.output);
+        assert_eq!(ma.net.arch.output, cfg.architecture().output);
         // With averaging, the model holds the average, the checkpoint the last iterate too.
         let ck = checkpoint::load(&a.join("checkpoint.safetensors")).unwrap();
         let avg = ck.adam.unwrap().average;

@@ -97,39 +97,15 @@ pub struct ProblemConfig {
     #[serde(skip_serializing_if = "is_default_avoidance")]
     pub avoidance: Avoidance,
     /// What the network learns: `"surrogate"` (the paper's cost-to-go of the running cost
-    /// above, the default), `"minimum_time"` (the time to reach the target disc, capped at
-    /// the horizon) or `"kruzkov"` (the time to reach through Kružkov's transform,
-    /// `tau_0 (1 - exp(-tau / tau_0))`: stationary in a steady field, with a time derivative
-    /// and a terminal value in a forecast); with either of the last two the running cost's gain,
-    /// threshold and blend are unused; see [`TrainingObjective`].
+    /// above, the default) or `"reach"` (the reach value `min (d(T) - r)`, whose level set
+    /// gives the minimum time; the running cost's gain, threshold and blend are then unused);
+    /// see [`TrainingObjective`].
     #[serde(default, skip_serializing_if = "is_surrogate")]
     pub objective: TrainingObjective,
-    /// The time scale `tau_0` (s) of `objective = "kruzkov"`; absent: half the horizon.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub kruzkov_time: Option<f64>,
-    /// Terminal guidance (m): within this distance of the target the DGM controller heads
-    /// straight for it (the baseline's control) instead of following the value's gradient;
-    /// absent: the gradient everywhere. It bridges the last stretch where the network cannot
-    /// resolve the value (a target beside a coast); see [`crate::control::policy::DgmPolicy`].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub capture_radius: Option<f64>,
-    /// The obstacle guard's look-ahead `H` (s): a control whose path, the heading held for `H`,
-    /// would touch an obstacle or land becomes the clear heading whose path ends nearest the
-    /// target through the water ([`crate::control::guard::ObstacleGuard`]); absent or 0: no
-    /// guard.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub guard_lookahead: Option<f64>,
 }
 
 fn is_surrogate(o: &TrainingObjective) -> bool {
     *o == TrainingObjective::Surrogate
-}
-
-impl ProblemConfig {
-    /// Whether the obstacle guard is on (`guard_lookahead > 0`).
-    pub fn guards(&self) -> bool {
-        self.guard_lookahead.is_some_and(|h| h > 0.0)
-    }
 }
 
 impl Default for ProblemConfig {
@@ -145,9 +121,6 @@ impl Default for ProblemConfig {
             obstacles: Vec::new(),
             avoidance: Avoidance::default(),
             objective: TrainingObjective::Surrogate,
-            kruzkov_time: None,
-            capture_radius: None,
-            guard_lookahead: None,
         }
     }
 }
@@ -174,8 +147,7 @@ pub struct SamplingConfig {
     pub position_y: Option<[f64; 2]>,
     /// Range of `vx` and of `vy` (m/s).
     pub velocity: [f64; 2],
-    /// Share of the box's interior points (those not near the target, in the focus square or
-    /// on-policy) drawn near the obstacles' boundaries instead, within `obstacle_band` of them
+    /// Share of the box's interior points (those not near the target or on-policy) drawn near the obstacles' boundaries instead, within `obstacle_band` of them
     /// inside or out (only with obstacles; every preset: 0.2).
     #[serde(
         default = "default_obstacle_fraction",
@@ -200,20 +172,7 @@ pub struct SamplingConfig {
     /// this radius (m/s) instead of the box: the slow states of holding position at the target.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub near_target_speed: Option<f64>,
-    /// Share of the near-target points that get those slow velocities (the rest keep the box's
-    /// velocities); only with `near_target_speed`.
-    #[serde(default = "one", skip_serializing_if = "is_one")]
-    pub near_target_slow_share: f64,
-    /// Share of interior points (after the near-target ones) whose position is drawn uniformly
-    /// in the square `focus_position x focus_position` instead of the whole box: more points
-    /// where the evaluated trajectories run, while the box still holds where they may go
-    /// (0: none). Velocities and times are drawn as for the others.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub focus_fraction: f64,
-    /// Range of `x - x_target` and of `y - y_target` (m) of those points.
-    #[serde(default = "default_focus", skip_serializing_if = "is_default_focus")]
-    pub focus_position: [f64; 2],
-    /// Share of interior points (after the near-target and focus ones) drawn on the closed-loop
+    /// Share of interior points (after the near-target ones) drawn on the closed-loop
     /// trajectories of the network being trained (on-policy sampling): the time and state of a
     /// random step of one of [`SamplingConfig::trajectory_starts`] trajectories, moved by a
     /// uniform jitter of up to `0.25 L`, `0.1 V` and `0.05 tau` per coordinate (0: none; `L`,
@@ -256,24 +215,8 @@ fn is_default_starts(v: &usize) -> bool {
     *v == default_trajectory_starts()
 }
 
-fn default_focus() -> [f64; 2] {
-    [-10.0, 10.0]
-}
-
-fn is_default_focus(v: &[f64; 2]) -> bool {
-    *v == default_focus()
-}
-
 fn is_zero_u64(v: &u64) -> bool {
     *v == 0
-}
-
-fn one() -> f64 {
-    1.0
-}
-
-fn is_one(v: &f64) -> bool {
-    *v == 1.0
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -316,9 +259,6 @@ impl Default for SamplingConfig {
             near_target_fraction: 0.0,
             near_target_radius: default_near_radius(),
             near_target_speed: None,
-            near_target_slow_share: 1.0,
-            focus_fraction: 0.0,
-            focus_position: default_focus(),
             trajectory_fraction: 0.0,
             trajectory_refresh: default_trajectory_refresh(),
             trajectory_starts: default_trajectory_starts(),
@@ -327,7 +267,7 @@ impl Default for SamplingConfig {
 }
 
 /// Floating-point precision of training.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Precision {
     /// 32-bit (fast; the authors' TensorFlow precision).
@@ -375,24 +315,6 @@ pub struct TrainingConfig {
     /// from scratch; starting from the smooth one lets the network follow it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cost_gain_ramp: Option<GainRamp>,
-    /// A curriculum in time (steps): the interior points of step `k` are drawn at times in
-    /// `[t_k, t_max]` with `t_k = t_max - (t_max - t_min) min(k + 1, steps) / steps`, the window
-    /// opening backwards from the horizon over the first `steps` steps (absent: the whole
-    /// `sampling.time` from the first step). The value is learnt first where the terminal
-    /// condition and the boundary fix it, then carried back in time (as DeepReach does for
-    /// reachability); for a value whose running cost says little by itself, such as the
-    /// minimum time.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub time_curriculum: Option<u64>,
-    /// A curriculum in space (steps): the interior points of step `k` are drawn in the
-    /// position box shrunk about the target by `s_k = s_0 + (1 - s_0) min(k + 1, steps) /
-    /// steps`, `s_0` the share that makes its larger half-width `sampling.near_target_radius`
-    /// (absent: the whole box from the first step). For the stationary minimum-time value
-    /// (`problem.objective = "kruzkov"`), whose information travels outwards from the target
-    /// disc: the value is learnt near it first, then carried out (as a fast-marching method
-    /// does on a grid).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub space_curriculum: Option<u64>,
     /// Continuation in the obstacles' penalty: the batches of step `k` carry the weight
     /// `w_k = w min(1, max(0, k - start) / steps)` (`w` = `problem.avoidance.weight`; `steps = 0`:
     /// `w` from step `start`), so that the network first learns the obstacle-free value, whose
@@ -439,8 +361,6 @@ impl Default for TrainingConfig {
             precision: Precision::F32,
             checkpoint_every: 1000,
             cost_gain_ramp: None,
-            time_curriculum: None,
-            space_curriculum: None,
             avoidance_ramp: None,
         }
     }
@@ -589,19 +509,6 @@ impl ProblemConfig {
                 self.cost_blend
             ),
         )?;
-        if let Some(k) = self.kruzkov_time {
-            positive("problem.kruzkov_time", k)?;
-        }
-        if let Some(r) = self.capture_radius {
-            positive("problem.capture_radius", r)?;
-        }
-        if let Some(h) = self.guard_lookahead {
-            ensure(
-                h.is_finite() && h >= 0.0,
-                "problem.guard_lookahead",
-                format!("must be a finite time >= 0 s (0: no obstacle guard), got {h}"),
-            )?;
-        }
         positive("problem.target_radius", self.target_radius)
     }
 }
@@ -644,24 +551,13 @@ impl SamplingConfig {
         if let Some(v) = s.near_target_speed {
             positive("sampling.near_target_speed", v)?;
         }
-        share("sampling.near_target_slow_share", s.near_target_slow_share)?;
-        share("sampling.focus_fraction", s.focus_fraction)?;
-        ensure(
-            s.focus_fraction + s.near_target_fraction <= 1.0,
-            "sampling.focus_fraction",
-            format!(
-                "focus_fraction + near_target_fraction must be <= 1, got {} + {}",
-                s.focus_fraction, s.near_target_fraction
-            ),
-        )?;
-        interval("sampling.focus_position", s.focus_position)?;
         share("sampling.trajectory_fraction", s.trajectory_fraction)?;
         ensure(
-            s.trajectory_fraction + s.focus_fraction + s.near_target_fraction <= 1.0,
+            s.trajectory_fraction + s.near_target_fraction <= 1.0,
             "sampling.trajectory_fraction",
             format!(
-                "trajectory_fraction + focus_fraction + near_target_fraction must be <= 1, got {} + {} + {}",
-                s.trajectory_fraction, s.focus_fraction, s.near_target_fraction
+                "trajectory_fraction + near_target_fraction must be <= 1, got {} + {}",
+                s.trajectory_fraction, s.near_target_fraction
             ),
         )?;
         ensure(
@@ -698,20 +594,6 @@ impl TrainingConfig {
                 d > 0.0 && d < 1.0,
                 "training.average_decay",
                 format!("must be in (0, 1), got {d}"),
-            )?;
-        }
-        if let Some(n) = t.time_curriculum {
-            ensure(
-                n >= 1,
-                "training.time_curriculum",
-                "must be at least 1 step (or leave time_curriculum out for the whole time box)",
-            )?;
-        }
-        if let Some(n) = t.space_curriculum {
-            ensure(
-                n >= 1,
-                "training.space_curriculum",
-                "must be at least 1 step (or leave space_curriculum out for the whole position box)",
             )?;
         }
         if let Some(r) = t.cost_gain_ramp {

@@ -18,7 +18,7 @@
 //! within its disc, or from a node within three cells by the straight segment to the disc's
 //! edge.
 
-use crate::control::evaluate::Protocol;
+use crate::control::protocol::Protocol;
 use crate::model::obstacle::{Point, first_contact};
 use crate::model::vehicle::State;
 use std::cmp::Ordering;

@@ -19,7 +19,7 @@
 use crate::model::obstacle::{Obstacle, first_contact};
 use crate::model::vehicle::{Dynamics, State};
 
-/// The look-ahead guard of a controller (`[problem] guard_lookahead`).
+/// The look-ahead guard of a controller (`[controller] guard_lookahead`).
 #[derive(Debug, Clone)]
 pub struct ObstacleGuard {
     /// The dynamics the held paths are simulated in (the controller's forecast).

@@ -1,9 +1,9 @@
 //! `plan`: one closed-loop trajectory of a policy from the vehicle's state, as a table (time,
 //! state, control, distance, running cost so far) with its reach time and surrogate cost.
 
-use crate::control::evaluate::{Protocol, surrogate_cost};
 use crate::control::policy::Policy;
 use crate::control::simulate::Trajectory;
+use crate::control::{protocol::Protocol, score::surrogate_cost};
 use crate::model::vehicle::{State, distance_to};
 
 /// A planned trajectory and what it scores.

@@ -75,31 +75,6 @@ pub enum TrainingObjective {
     /// The surrogate cost-to-go of eq. (12), `V(t, s) = min int_t^T L(s) dt` (the paper).
     #[default]
     Surrogate,
-    /// The time to reach the target disc, capped at the horizon:
-    /// `V(t, s) = min over controls of min(tau, T) - t`, with `tau` the first time with
-    /// `d < r`. It solves the HJB equation with running cost 1 outside the disc,
-    /// `V_t + min_theta V_s . (f + B u) + 1 = 0`, the disc a boundary with `V = 0` at every
-    /// time, and `V(T, s) = 0`; `T - t` where the disc cannot be reached in time. Unlike any
-    /// surrogate it has no holding phase, so its controller aims at the minimum time itself.
-    MinimumTime,
-    /// The time to reach the target disc through Kružkov's transform, scaled to a time:
-    /// `U(s) = tau_0 (1 - exp(-tau(s) / tau_0))` with `tau(s)` the minimum time to reach the
-    /// disc from `s` and `tau_0` [`SurrogateProblem::kruzkov_time`] (`U ~ tau` near the target,
-    /// `U -> tau_0` where it cannot be reached). It is the discounted cost
-    /// `U = min int_0^tau exp(-t / tau_0) (1 + L_obs) dt` and solves the *stationary* HJB
-    /// equation `min_theta U_s . (f + B u) + 1 + L_obs - U / tau_0 = 0` outside the disc, with
-    /// `U = 0` on it: no horizon, no terminal condition, and the zeroth-order term `-U / tau_0`
-    /// makes its viscosity solution unique (Bardi & Capuzzo-Dolcetta, ch. IV), where the
-    /// time-dependent [`TrainingObjective::MinimumTime`] has the spurious solutions `V = T - t`
-    /// almost everywhere. Its boundary is the target circle with inward (or tangential)
-    /// velocities: a state just outside the circle moving outwards must turn back, so the
-    /// value jumps there and `U = 0` holds only where the vehicle enters. The network keeps its
-    /// time input, trained on every time alike (`U_t` is not in the residual) where the field
-    /// does not change with time; in a forecast the equation keeps `U_t` and a terminal value
-    /// ([`SurrogateProblem::is_stationary`], [`SurrogateProblem::horizon_value`]). Its
-    /// controller is `theta = atan2(-U_vy, -U_vx)` (eq. 15: the minimiser does not depend on
-    /// the transform, `U_s = exp(-tau / tau_0) tau_s`).
-    Kruzkov,
     /// The reach value (a Mayer problem): `W(t, s) = min over controls of (d(T) - r)`, the
     /// smallest distance to the target disc's edge the vehicle can be at at the horizon
     /// (negative inside the disc). It solves `W_t + min_theta W_s . (f + B u) = 0` (no running
@@ -114,21 +89,10 @@ pub enum TrainingObjective {
     Reach,
 }
 
-impl TrainingObjective {
-    /// Whether the value is a time to reach the target disc, whose points are a boundary with
-    /// value 0 ([`TrainingObjective::MinimumTime`] and [`TrainingObjective::Kruzkov`]).
-    pub fn targets_the_disc(self) -> bool {
-        matches!(
-            self,
-            TrainingObjective::MinimumTime | TrainingObjective::Kruzkov
-        )
-    }
-}
-
 /// The surrogate problem (eq. 12): minimise `J = int_t^T (L(s) + L_obs(s)) dt` with terminal
 /// cost 0 over the fixed horizon `T`; `L_obs` is the obstacles' penalty ([`Avoidance`], 0
-/// without obstacles). With [`TrainingObjective::MinimumTime`] the same form serves the
-/// minimum-time value: `L = 1` outside the target disc, whose points are a boundary.
+/// without obstacles). With [`TrainingObjective::Reach`] the same form serves the reach value:
+/// no running cost, the terminal cost `d - r`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SurrogateProblem {
     /// Vehicle and disturbance.
@@ -143,24 +107,16 @@ pub struct SurrogateProblem {
     pub obstacles: Vec<Obstacle>,
     /// Their penalty in the running cost.
     pub avoidance: Avoidance,
-    /// What the value is: the surrogate cost-to-go (the paper) or the time to reach.
+    /// What the value is: the surrogate cost-to-go (the paper) or the reach value.
     #[serde(default)]
     pub objective: TrainingObjective,
-    /// The target disc's radius (m): the boundary of [`TrainingObjective::MinimumTime`].
+    /// The target disc's radius (m): in the reach value's terminal cost `d - r`.
     #[serde(default = "default_radius")]
     pub radius: f64,
-    /// The time scale `tau_0` (s) of [`TrainingObjective::Kruzkov`]'s transform (unused by the
-    /// other objectives); the configuration's default is half the horizon.
-    #[serde(default = "default_kruzkov_time")]
-    pub kruzkov_time: f64,
 }
 
 fn default_radius() -> f64 {
     0.5
-}
-
-fn default_kruzkov_time() -> f64 {
-    5.0
 }
 
 /// The result of minimising the Hamiltonian over the control analytically.
@@ -192,61 +148,14 @@ impl SurrogateProblem {
             avoidance: Avoidance::default(),
             objective: TrainingObjective::Surrogate,
             radius: 0.5,
-            kruzkov_time: default_kruzkov_time(),
         }
     }
 
-    /// The coefficient `lambda` (1/s) of the value in the residual, `... - lambda V`:
-    /// `1 / tau_0` for [`TrainingObjective::Kruzkov`], 0 otherwise.
-    pub fn discount(&self) -> f64 {
-        match self.objective {
-            TrainingObjective::Kruzkov => 1.0 / self.kruzkov_time,
-            _ => 0.0,
-        }
-    }
-
-    /// The value of a point that never reaches the target (land, for
-    /// [`TrainingObjective::Kruzkov`]): `tau_0`.
-    pub fn unreachable_value(&self) -> f64 {
-        self.kruzkov_time
-    }
-
-    /// Whether the value solves the stationary equation (no `V_t` in the residual, no
-    /// terminal condition): [`TrainingObjective::Kruzkov`] in a field that does not change
-    /// with time. In a time-varying field (a forecast) the time to reach depends on the
-    /// instant of departure, and Kružkov's value keeps `U_t`:
-    /// `U_t + min_theta U_s . (f + B u) + 1 + L_obs - U / tau_0 = 0`, closed at the horizon
-    /// by [`SurrogateProblem::horizon_value`].
-    pub fn is_stationary(&self) -> bool {
-        self.objective == TrainingObjective::Kruzkov && !self.dynamics.disturbance.varies_in_time()
-    }
-
-    /// The terminal value at `t = T` of [`TrainingObjective::Kruzkov`] in a time-varying
-    /// field, whose forecast ends there: the transform of the still-water straight-line time,
-    /// `U(T, s) = tau_0 (1 - exp(-tau_h / tau_0))`, `tau_h = max(d - r, 0) / V` with `V` the
-    /// vehicle's top speed in still water ([`Dynamics::still_water_speed`]). It is an estimate
-    /// of what lies beyond the horizon; a departure that reaches the target before `T` does
-    /// not depend on it. (The surrogate's terminal cost is 0: [`SurrogateProblem::terminal_cost`].)
-    pub fn horizon_value(&self, state: &State) -> f64 {
-        let d = (distance_to(state, self.target) - self.radius).max(0.0);
-        let tau = d / self.dynamics.still_water_speed();
-        self.kruzkov_time * (1.0 - (-tau / self.kruzkov_time).exp())
-    }
-
-    /// Whether `state` lies on the value's boundary rather than where the HJB equation holds:
-    /// inside the target disc (`d < r`) for [`TrainingObjective::MinimumTime`] and
-    /// [`TrainingObjective::Kruzkov`], where `V = 0`; never for the surrogate.
-    pub fn on_target_boundary(&self, state: &State) -> bool {
-        self.objective.targets_the_disc() && distance_to(state, self.target) < self.radius
-    }
-
-    /// The running cost without the obstacles' penalty: `L(s)` for the surrogate, `1` for
-    /// [`TrainingObjective::MinimumTime`] and [`TrainingObjective::Kruzkov`] (every second
-    /// outside the disc counts).
+    /// The running cost without the obstacles' penalty: `L(s)` for the surrogate, 0 for
+    /// [`TrainingObjective::Reach`].
     pub fn objective_cost(&self, state: &State) -> f64 {
         match self.objective {
             TrainingObjective::Surrogate => self.cost.at(state, self.target),
-            TrainingObjective::MinimumTime | TrainingObjective::Kruzkov => 1.0,
             TrainingObjective::Reach => 0.0,
         }
     }
@@ -299,9 +208,7 @@ impl SurrogateProblem {
     }
 
     /// The residual written as `g . d - a |(g_j, g_{j+1})| + c` for the value's gradient
-    /// `g = dV/d(t, x, y, vx, vy)` (and, for [`TrainingObjective::Kruzkov`], `- lambda V`
-    /// with `lambda` [`SurrogateProblem::discount`], and `d_0 = 0` where the equation is
-    /// stationary, [`SurrogateProblem::is_stationary`]: no `V_t`): returns the direction
+    /// `g = dV/d(t, x, y, vx, vy)`: returns the direction
     /// `d = (1, f(s, t))` (dynamic:
     /// `(1, vx, vy, p_x - kf vx, p_y - kf vy)`; kinematic: `(1, w_x, w_y, 0, 0)`) and the
     /// constant `c = L(s) + L_obs(s)`; the gain `a` is [`Dynamics::control_gain`] and the pair
@@ -310,8 +217,7 @@ impl SurrogateProblem {
     /// ([`crate::net::Normalisation::residual_direction`]).
     pub fn residual_coefficients(&self, state: &State, time: f64) -> ([f64; 5], f64) {
         let f = self.dynamics.drift(state, time);
-        let dt = if self.is_stationary() { 0.0 } else { 1.0 };
-        ([dt, f[0], f[1], f[2], f[3]], self.running_cost(state))
+        ([1.0, f[0], f[1], f[2], f[3]], self.running_cost(state))
     }
 }
 
@@ -352,109 +258,15 @@ mod tests {
         assert!((c.at(&[4.0, 6.0, 0.0, 0.0], [1.0, 2.0]) - 0.999_753_210_848_027_3).abs() < 1e-14);
     }
 
-    /// The minimum-time objective: running cost 1 everywhere (1 s per second), the open
-    /// disc `d < r` around the target its boundary; the surrogate has no boundary.
+    /// Forecasts (alone or in a sum) change with time; the paper's fields do not.
     #[test]
-    fn minimum_time_objective_costs_one_and_bounds_at_the_disc() {
-        let mut p = SurrogateProblem::new(Dynamics::new(Disturbance::None));
-        p.target = [1.0, 2.0];
-        let near = [1.5, 2.0, 2.0, 0.0]; // d = 0.5 exactly: not inside
-        let inside = [1.49, 2.0, 2.0, 0.0];
-        let far = [4.0, 6.0, 0.0, 0.0]; // d = 5
-        assert!(!p.on_target_boundary(&inside));
-        assert!((p.objective_cost(&far) - 0.999_753_210_848_027_3).abs() < 1e-14);
-        p.objective = TrainingObjective::MinimumTime;
-        for s in [near, inside, far] {
-            assert_eq!(p.objective_cost(&s), 1.0);
-            assert_eq!(p.running_cost(&s), 1.0);
-            assert_eq!(p.residual_coefficients(&s, 3.0).1, 1.0);
-        }
-        assert!(p.on_target_boundary(&inside));
-        assert!(!p.on_target_boundary(&near));
-        assert!(!p.on_target_boundary(&far));
-        p.radius = 0.6;
-        assert!(p.on_target_boundary(&near));
-    }
-
-    /// In a forecast the Kružkov value keeps `U_t` and closes at the horizon with the
-    /// still-water straight-line time: kinematic, speed 2, `tau_0 = 3`, 5 m from the target
-    /// of radius 0.5: `tau_h = 4.5 / 2 = 2.25`, `U = 3 (1 - exp(-0.75)) = 1.582901...`;
-    /// dynamic, `a / kf = 0.8 / 0.4 = 2`: the same; in the disc 0.
-    #[test]
-    fn kruzkov_in_a_forecast_keeps_the_time_derivative_and_a_horizon_value() {
+    fn forecasts_vary_in_time() {
         let forecast = Disturbance::unread_forecast();
         let sum = Disturbance::Sum {
             terms: vec![Disturbance::None, forecast.clone()],
         };
         assert!(forecast.varies_in_time() && sum.varies_in_time());
         assert!(!Disturbance::preset(DisturbanceName::Swirl).varies_in_time());
-        let mut p = SurrogateProblem::new(Dynamics::kinematic(2.0, forecast));
-        p.objective = TrainingObjective::Kruzkov;
-        p.kruzkov_time = 3.0;
-        p.target = [1.0, 2.0];
-        assert!(!p.is_stationary());
-        let far = [4.0, 6.0, 0.0, 0.0];
-        assert_eq!(p.residual_coefficients(&far, 1.0).0[0], 1.0);
-        let expected = 3.0 * (1.0 - (-0.75f64).exp());
-        assert!((expected - 1.582_901).abs() < 1e-6);
-        assert!((p.horizon_value(&far) - expected).abs() < 1e-14);
-        assert_eq!(p.horizon_value(&[1.2, 2.1, 0.0, 0.0]), 0.0);
-        p.dynamics = Dynamics {
-            friction: 0.4,
-            thrust: 0.8,
-            ..Dynamics::new(Disturbance::None)
-        };
-        assert!(p.is_stationary());
-        assert_eq!(p.residual_coefficients(&far, 1.0).0[0], 0.0);
-        assert!((p.horizon_value(&far) - expected).abs() < 1e-14);
-        p.objective = TrainingObjective::MinimumTime;
-        assert!(!p.is_stationary());
-    }
-
-    /// Kružkov's value for a kinematic vehicle in still water, worked out by hand: the time to
-    /// reach the disc is `tau = (|p - p_T| - r) / c`, so `U = tau_0 (1 - exp(-tau / tau_0))`
-    /// and `U_p = exp(-tau / tau_0) (p - p_T) / (c |p - p_T|)`. Its residual in the problem's
-    /// form, `g . d - c |U_p| - lambda U + 1` (with `d_0 = 0`, `lambda = 1 / tau_0`), is
-    /// `0 - exp(-tau / tau_0) - (1 - exp(-tau / tau_0)) + 1 = 0`; a value off by 10% is not.
-    #[test]
-    fn kruzkov_value_of_a_kinematic_vehicle_solves_the_residual() {
-        let mut p = SurrogateProblem::new(Dynamics::kinematic(1.5, Disturbance::None));
-        p.objective = TrainingObjective::Kruzkov;
-        p.target = [1.0, 2.0];
-        p.kruzkov_time = 3.0;
-        assert_eq!(p.discount(), 1.0 / 3.0);
-        assert_eq!(p.unreachable_value(), 3.0);
-        let residual = |s: &State, scale: f64| {
-            let d = distance_to(s, p.target);
-            let tau = (d - p.radius) / 1.5;
-            let u = scale * 3.0 * (1.0 - (-tau / 3.0).exp());
-            let k = scale * (-tau / 3.0).exp() / (1.5 * d);
-            let g = [0.0, k * (s[0] - 1.0), k * (s[1] - 2.0), 0.0, 0.0];
-            let (dir, c) = p.residual_coefficients(s, 4.0);
-            assert_eq!(dir[0], 0.0);
-            let i = 1 + p.dynamics.control_index();
-            (0..5).map(|j| g[j] * dir[j]).sum::<f64>()
-                - p.dynamics.control_gain() * g[i].hypot(g[i + 1])
-                - p.discount() * u
-                + c
-        };
-        for s in [
-            [4.0, 6.0, 0.0, 0.0],
-            [1.2, 2.9, 0.0, 0.0],
-            [-7.0, 0.0, 0.0, 0.0],
-        ] {
-            assert!(residual(&s, 1.0).abs() < 1e-14, "{s:?}");
-            assert!(residual(&s, 1.1).abs() > 1e-3, "{s:?}");
-            assert!(!p.on_target_boundary(&s));
-        }
-        assert!(p.on_target_boundary(&[1.2, 2.3, 0.0, 0.0]));
-        // The other objectives have no discount and keep V_t.
-        p.objective = TrainingObjective::MinimumTime;
-        assert_eq!(p.discount(), 0.0);
-        assert_eq!(
-            p.residual_coefficients(&[4.0, 6.0, 0.0, 0.0], 1.0).0[0],
-            1.0
-        );
     }
 
     #[test]

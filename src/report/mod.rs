@@ -2,20 +2,23 @@
 //! Tables 1 and 2 beside the paper's own numbers, the figures, the settings and the timings;
 //! [`study`]: the same for any one problem.
 
+pub mod fields;
 pub mod plots;
 pub mod study;
 
+use crate::checkpoint;
 use crate::config::{Config, Overrides, Preset};
-use crate::control::evaluate::{Evaluation, Protocol, evaluate, read_initial_states};
 use crate::control::policy::DgmPolicy;
+use crate::control::{
+    evaluate::evaluate, protocol::Protocol, score::Evaluation, states_csv::read_initial_states,
+};
 use crate::fsutil::write_atomic;
 use crate::model::disturbance::{Disturbance, DisturbanceName};
-use crate::model::vehicle::{Dynamics, State};
-use crate::train::checkpoint;
+use crate::model::vehicle::Dynamics;
+use crate::train::observers::LossCurve;
 use crate::train::{RunDir, RunOptions, extend_dir, train_to_dir};
 use crate::{Error, Result};
-use plots::{LossCurve, TrajectorySet};
-use rand::SeedableRng;
+use plots::TrajectorySet;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -42,54 +45,28 @@ pub const PAPER_TABLES: [(DisturbanceName, [f64; 4], [f64; 4]); 3] = [
 ];
 
 /// Options of [`reproduce`] (the `reproduce` subcommand's arguments).
-#[derive(Debug, Clone, clap::Args)]
+#[derive(Debug, Clone)]
 pub struct ReproduceOptions {
     /// Recipe for training.
-    #[arg(long, value_enum, default_value_t = Preset::Quick)]
     pub preset: Preset,
     /// Use the authors' networks (`authors_dgm_{field}.safetensors`) from this directory
     /// instead of training.
-    #[arg(long)]
     pub authors: Option<PathBuf>,
     /// Initial states (default: the `initial_states.csv` beside --authors' networks, else the
     /// paper's 100 reference states, compiled in).
-    #[arg(long)]
     pub initial_states: Option<PathBuf>,
     /// Seed of the training runs.
-    #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// TOML file laid over the preset for every disturbance (its [disturbance] is ignored).
-    #[arg(long, conflicts_with = "authors")]
     pub config: Option<PathBuf>,
     /// Output directory.
-    #[arg(long)]
     pub out: PathBuf,
     /// No progress bars.
-    #[arg(long)]
     pub quiet: bool,
-    /// Compute the true optimum of both problems and the gaps to it (the default).
-    #[arg(long, overrides_with = "no_optimal")]
+    /// Compute the true optimum of both problems and the gaps to it.
     pub optimal: bool,
-    /// Skip the true optimum.
-    #[arg(long, overrides_with = "optimal")]
-    pub no_optimal: bool,
-}
-
-/// Initial states drawn as the paper describes (x, y in [-8, 8] m, vx, vy in [-2, 2] m/s).
-pub fn paper_initial_states(n: usize, seed: u64) -> Vec<State> {
-    problem_initial_states(
-        &Config::preset(Preset::Paper, DisturbanceName::Swirl),
-        n,
-        seed,
-    )
-    .expect("the paper's problem has no obstacles")
-}
-
-/// As [`paper_initial_states`], in the units of `config`'s problem around its target, outside
-/// its obstacles ([`crate::train::sampling::evaluation_states`] from a ChaCha8 stream of `seed`).
-pub fn problem_initial_states(config: &Config, n: usize, seed: u64) -> Result<Vec<State>> {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    crate::train::sampling::evaluation_states(config, n, &mut rng)
+    /// Replace an earlier report in `out`.
+    pub force: bool,
 }
 
 struct Entry {
@@ -112,6 +89,17 @@ struct Entry {
 /// report's path.
 pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
     let out = &opts.out;
+    let report = out.join("report.md");
+    if !opts.force && report.exists() {
+        return Err(Error::invalid(
+            "--out",
+            format!(
+                "{} already holds a report ({}); give --force to replace it, or another --out",
+                out.display(),
+                report.display()
+            ),
+        ));
+    }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let (states, states_origin) = match (&opts.initial_states, &opts.authors) {
         (Some(p), _) => (read_initial_states(p)?, p.display().to_string()),
@@ -179,7 +167,10 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                 let bytes = std::fs::read(run.model()).map_err(|e| Error::io(run.model(), e))?;
                 write_atomic(&out.join(opts.preset.shipped_model(name)), &bytes)?;
                 let net = checkpoint::load(&run.model())?.net;
-                let curve = plots::read_losses(&run.losses(), &format!("{name}: training losses"))?;
+                let curve = crate::train::observers::read_losses(
+                    &run.losses(),
+                    &format!("{name}: training losses"),
+                )?;
                 (
                     net,
                     Some(cfg.into_inner()),
@@ -229,7 +220,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         let mut optimal_trajectories = Vec::new();
         let mut optimal_seconds = None;
         let mut surrogate_reach = None;
-        if !opts.no_optimal {
+        if opts.optimal {
             if !opts.quiet {
                 eprintln!("optimum for {name}");
             }
@@ -260,16 +251,14 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         let times = [1e-10, 2.5, 5.0, 7.5];
         let scene = plots::Scene::paper(10.0);
         figures.extend(plots::value_figure(
-            &policy,
-            &times,
+            &fields::value_grid(&policy, &times, &scene),
             &scene,
             &format!("Value function V(t, x, y, 0, 0), {name}"),
             &figdir.join(format!("value_{name}")),
         )?);
         let ctimes: Vec<f64> = (0..=10).map(|k| k as f64 * 0.99 + 1e-10).collect();
         figures.extend(plots::control_figure(
-            &policy,
-            &ctimes,
+            &fields::control_field(&policy, &ctimes, &scene),
             &scene,
             &format!("DGM control at v = 0, {name}"),
             &figdir.join(format!("control_{name}")),
@@ -443,7 +432,7 @@ fn write_report(
     let _ = writeln!(r, "## Verdict\n");
     for e in entries {
         let (s, o) = (&e.evaluation.surrogate, &e.evaluation.original);
-        let beat = |c: &crate::control::evaluate::Comparison| c.e < 0.0;
+        let beat = |c: &crate::control::score::Comparison| c.e < 0.0;
         let _ = writeln!(
             r,
             "- **{}**: DGM {} the baseline on the surrogate cost (e = {:+.3}, improvement proportion {:.2}) and {} it on the reach time (e = {:+.3} s, proportion {:.2}).",
@@ -485,7 +474,7 @@ fn write_report(
             "e",
             "Improvement proportion",
         ];
-        type Getter = fn(&crate::control::evaluate::Comparison) -> Option<f64>;
+        type Getter = fn(&crate::control::score::Comparison) -> Option<f64>;
         let optimal_rows: [(&str, Getter); 4] = [
             ("Average J optimal", |c| c.mean_J_optimal),
             ("DGM above optimal", |c| c.relative_gap_dgm),

@@ -4,16 +4,17 @@
 
 use super::plots::{self, Scene, TrajectorySet};
 use crate::config::{Config, Overrides, Preset};
-use crate::control::evaluate::{
-    EvaluationRun, Protocol, evaluate, outside_domain_warning, per_state_csv,
-    read_initial_states_with_lines,
-};
+use crate::control::loaded::load_model_with;
 use crate::control::optimal::{add_optimum, surrogate_trajectories};
-use crate::fsutil::write_atomic;
+use crate::control::{
+    evaluate::{evaluate, per_state_csv},
+    protocol::Protocol,
+    score::EvaluationRun,
+    states_csv::{outside_domain_warning, read_initial_states_with_lines},
+};
+use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
 use crate::model::disturbance::DisturbanceName;
 use crate::model::obstacle::{LandTreatment, Obstacle};
-use crate::model::problem::TrainingObjective;
-use crate::train::checkpoint::load_model_with;
 use crate::train::{RunDir, RunOptions, extend_dir, train_to_dir};
 use crate::{Error, Result};
 use std::fmt::Write as _;
@@ -21,67 +22,85 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Options of [`study`] (the `study` subcommand's arguments).
-#[derive(Debug, Clone, clap::Args)]
+#[derive(Debug, Clone)]
 pub struct StudyOptions {
     /// The problem and recipe: a TOML file laid over --preset (its [problem], [vehicle] and
     /// [disturbance] describe the mission); required unless --model is given.
-    #[arg(long, required_unless_present = "model")]
     pub config: Option<PathBuf>,
     /// Recipe the file is laid over.
-    #[arg(long, value_enum, default_value_t = Preset::Quick)]
     pub preset: Preset,
+    /// The preset's field (as `train --disturbance`; a `[disturbance]` in the file replaces
+    /// the field, the preset's recipe for it stays).
+    pub disturbance: DisturbanceName,
     /// Seed of the training run (overrides the file).
-    #[arg(long)]
     pub seed: Option<u64>,
     /// Total Adam steps (overrides preset and file).
-    #[arg(long)]
     pub steps: Option<u64>,
     /// Evaluate this model (its own problem) instead of training; --config is then not used.
-    #[arg(long, conflicts_with_all = ["config", "seed", "steps"])]
     pub model: Option<PathBuf>,
     /// With --model trained in a gridded field: its forecast file, moved (the data must be the
     /// same: its checksum is recorded in the model).
-    #[arg(long, requires = "model")]
     pub current_file: Option<PathBuf>,
     /// Initial states (CSV with columns x,y,vx,vy).
-    #[arg(long)]
     pub initial_states: PathBuf,
     /// Output directory.
-    #[arg(long)]
     pub out: PathBuf,
-    /// Skip the true optimum.
-    #[arg(long)]
-    pub no_optimal: bool,
+    /// Compute the true optimum of both problems and the gaps to it.
+    pub optimal: bool,
     /// No progress bars.
-    #[arg(long)]
     pub quiet: bool,
+    /// Replace an earlier study's report in `out`.
+    pub force: bool,
 }
 
 /// Runs the study and writes `out/report.md`, `out/results.json`, `out/per_state.csv` and the
 /// figures; returns the report's path.
 pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
     let out = &opts.out;
+    let mut inputs = vec![("--initial-states", opts.initial_states.as_path())];
+    inputs.extend(opts.config.as_deref().map(|c| ("--config", c)));
+    inputs.extend(opts.model.as_deref().map(|m| ("--model", m)));
+    let outputs = [
+        ("report", out.join("report.md")),
+        ("results", out.join("results.json")),
+        ("per-state CSV", out.join("per_state.csv")),
+    ];
+    let outs: Vec<(&str, &Path)> = outputs.iter().map(|(n, p)| (*n, p.as_path())).collect();
+    refuse_overwriting_inputs(&outs, &inputs)?;
+    if !opts.force && outputs[0].1.exists() {
+        return Err(Error::invalid(
+            "--out",
+            format!(
+                "{} already holds a study ({}); give --force to replace it, or another --out",
+                out.display(),
+                outputs[0].1.display()
+            ),
+        ));
+    }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let (states, lines) = read_initial_states_with_lines(&opts.initial_states)?;
     let t_train = Instant::now();
+    let mut settings = None;
     let (model_path, trained) = match &opts.model {
         Some(m) => (m.clone(), false),
         None => {
-            let file = opts
-                .config
-                .as_deref()
-                .expect("clap requires --config without --model");
-            // The field's preset name does not matter: the file's [disturbance] replaces it
-            // (`best` takes the gain it has for a field without a measured choice).
-            let cfg = Config::assemble(
-                &Config::preset(opts.preset, DisturbanceName::None),
-                Some(file),
-                Overrides {
-                    steps: opts.steps,
-                    seed: opts.seed,
-                    disturbance: None,
-                },
-            )?;
+            let file = opts.config.as_deref().ok_or_else(|| {
+                Error::invalid(
+                    "--config",
+                    "give the mission (or --model to evaluate a model)",
+                )
+            })?;
+            // As `train` lays it: the preset in the preset field (a [disturbance] in the file
+            // replaces the field, the preset's recipe for it stays).
+            let base = Config::preset(opts.preset, opts.disturbance);
+            let overrides = Overrides {
+                steps: opts.steps,
+                seed: opts.seed,
+                disturbance: None,
+            };
+            let text = std::fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
+            let cfg = Config::assemble_text(&base, Some((&text, file)), overrides.clone())?;
+            settings = Some(Config::explain(&base, opts.preset, &text, file, overrides)?);
             // Refuse bad states before minutes of training.
             Protocol::of(&cfg).check_initial_states(&states, &lines, &opts.initial_states)?;
             let run = RunDir {
@@ -133,7 +152,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
     let mut optimal_seconds = None;
     let mut optimal = Vec::new();
     let mut surrogate_reach = None;
-    if !opts.no_optimal {
+    if opts.optimal {
         if !opts.quiet {
             eprintln!("optimum");
         }
@@ -178,6 +197,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
         surrogate_reach,
         seconds: [train_seconds, Some(eval_seconds), optimal_seconds],
         figures: &figures,
+        settings: settings.unwrap_or_else(|| config.to_toml()),
     };
     let path = out.join("report.md");
     write_atomic(&path, report.markdown().as_bytes())?;
@@ -239,8 +259,7 @@ fn draw(
     // A kinematic vehicle's state is the position: its maps are of V(t, x, y) itself.
     let kinematic = protocol.dynamics.is_kinematic();
     let [png, _] = plots::value_figure(
-        policy,
-        &times,
+        &super::fields::value_grid(policy, &times, &scene),
         &scene,
         if kinematic {
             "Value function V(t, x, y)"
@@ -262,8 +281,7 @@ fn draw(
         .map(|j| j as f64 * 0.099 * horizon + 1e-10)
         .collect();
     let [png, _] = plots::control_figure(
-        policy,
-        &ctimes,
+        &super::fields::control_field(policy, &ctimes, &scene),
         &scene,
         if kinematic {
             "DGM heading"
@@ -297,7 +315,7 @@ fn draw(
     figures.push(("Per-state differences DGM - baseline".into(), png));
     let losses = model.with_file_name("losses.csv");
     if losses.exists() {
-        let curve = plots::read_losses(&losses, "training losses")?;
+        let curve = crate::train::observers::read_losses(&losses, "training losses")?;
         let [png, _] = plots::losses_figure(&[curve], &dir.join("losses"))?;
         figures.push(("Training losses".into(), png));
     }
@@ -317,6 +335,9 @@ struct Report<'a> {
     /// Training, evaluation, optimum (s).
     seconds: [Option<f64>; 3],
     figures: &'a [(String, PathBuf)],
+    /// The configuration as TOML (from a mission: each value the file did not set marked
+    /// with where it came from, [`Config::explain`]).
+    settings: String,
 }
 
 /// The field in words: a forecast by its file, start time, variables, level and checksum;
@@ -471,13 +492,13 @@ impl Report<'_> {
         for (k, v) in rows {
             let _ = writeln!(r, "| {k} | {v} |");
         }
-        if let Some(radius) = c.problem.capture_radius {
+        if let Some(radius) = c.controller.capture() {
             let _ = writeln!(
                 r,
                 "| terminal guidance | within {radius} m of the target the DGM controller heads straight for it |"
             );
         }
-        if let Some(h) = c.problem.guard_lookahead.filter(|&h| h > 0.0)
+        if let Some(h) = c.controller.lookahead()
             && !p.obstacles.is_empty()
         {
             let _ = writeln!(
@@ -491,17 +512,13 @@ impl Report<'_> {
             let land = p.land().is_some();
             let others = p.obstacles.len() - usize::from(land);
             // The penalty's row where it acts on something: other obstacles, or the land.
-            if others > 0 || a.penalises_land() {
+            if others > 0 {
                 let _ = writeln!(
                     r,
                     "| avoidance (training) | penalty {} per s within {} m of an obstacle{}, smoothed over {} m{} |",
                     a.weight,
                     a.margin,
-                    if land && !a.penalises_land() {
-                        " other than land"
-                    } else {
-                        ""
-                    },
+                    if land { " other than land" } else { "" },
                     a.smoothing,
                     match c.training.avoidance_ramp {
                         Some(r) => format!(
@@ -516,12 +533,8 @@ impl Report<'_> {
                 let _ = writeln!(
                     r,
                     "| land (training) | {} |",
-                    if a.penalises_land() {
-                        "the penalty above, on the forecast's smoothed signed distance to the coast"
-                    } else if a.land == LandTreatment::Guard {
+                    if a.land == LandTreatment::Guard {
                         "none: the value is that of open water; the obstacle guard keeps the controller off the land"
-                    } else if c.problem.objective == TrainingObjective::Kruzkov {
-                        "a boundary condition: U = tau_0 on land (never reaches), the HJB residual in the water"
                     } else {
                         "a boundary condition: V(t, p) = (T - t) L(p) on land (run aground, stopped there), the HJB residual in the water"
                     }
@@ -622,7 +635,7 @@ impl Report<'_> {
             r,
             "\nFiles: `results.json` (both comparisons with per-state costs, collisions), `per_state.csv`.\n"
         );
-        let _ = writeln!(r, "## Settings\n\n```toml\n{}```", c.to_toml());
+        let _ = writeln!(r, "## Settings\n\n```toml\n{}```", self.settings);
         r
     }
 }

@@ -4,17 +4,7 @@
 
 use crate::net::Real;
 
-/// Adam's state: the moments and the moving average of the iterates (what a checkpoint stores
-/// to resume a run exactly).
-#[derive(Debug, Clone, PartialEq)]
-pub struct AdamState<T> {
-    /// First moments.
-    pub m: Vec<T>,
-    /// Second moments.
-    pub v: Vec<T>,
-    /// Moving average of the iterates (`training.average_decay`); empty when not used.
-    pub average: Vec<T>,
-}
+pub use crate::checkpoint::AdamState;
 
 impl<T: Real> AdamState<T> {
     /// The state of a fresh run of `n` parameters: zero moments, no average yet.

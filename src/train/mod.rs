@@ -6,7 +6,6 @@
 //! why it stopped.
 
 pub mod adam;
-pub mod checkpoint;
 pub mod observers;
 pub mod run_dir;
 pub mod sampling;
@@ -121,7 +120,7 @@ impl<T: Real> Trainer<T> {
     /// A fresh run: Glorot initialisation from the seed.
     pub fn new(config: Validated) -> Self {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
-        let net = DgmNet::glorot(config.network, &mut rng);
+        let net = DgmNet::glorot(config.architecture(), &mut rng);
         let fresh = AdamState::zeros(net.params.len());
         Self::resume(config, net, fresh, 0, 0.0)
     }
@@ -215,25 +214,6 @@ impl<T: Real> Trainer<T> {
                 // The obstacles' terms likewise (a continuation from none, when configured).
                 let share = schedule::avoidance_share(&self.config.training, b * every);
                 sampler.problem.avoidance.weight = share * final_weight;
-                // The time window of the batch's first step (a curriculum, when configured).
-                sampler.config.time[0] = schedule::earliest_time(
-                    &self.config.training,
-                    b * every,
-                    self.config.sampling.time,
-                );
-                // The position box likewise (a curriculum outwards from the target).
-                if self.config.training.space_curriculum.is_some() {
-                    let full = self.config.sampling.position_box();
-                    let target = self.config.problem.target;
-                    let half = (0..2)
-                        .flat_map(|i| full[i].map(|v| (v - target[i]).abs()))
-                        .fold(0.0f64, f64::max);
-                    let s0 = (self.config.sampling.near_target_radius / half).min(1.0);
-                    let s = schedule::box_share(&self.config.training, b * every, s0);
-                    let [bx, by] = schedule::shrunk_box(full, target, s);
-                    sampler.config.position_x = Some(bx);
-                    sampler.config.position_y = Some(by);
-                }
                 let (ib, tb) = sampler.batch::<T>(b, pool.as_ref().map(|p| &p.1[..]));
                 current = Some((b, ib, tb));
             }
@@ -370,7 +350,7 @@ pub fn resume_dir(
         dir: dir.to_path_buf(),
     };
     let path = run.checkpoint();
-    let loaded = crate::train::checkpoint::load(&path)?;
+    let loaded = crate::checkpoint::load(&path)?;
     let config = loaded.info.config.clone().ok_or_else(|| {
         Error::checkpoint(
             &path,
@@ -433,7 +413,7 @@ pub fn extend_dir(
     let run = RunDir {
         dir: dir.to_path_buf(),
     };
-    let Ok(loaded) = crate::train::checkpoint::load(&run.checkpoint()) else {
+    let Ok(loaded) = crate::checkpoint::load(&run.checkpoint()) else {
         return Ok(None);
     };
     match &loaded.info.config {
@@ -447,7 +427,7 @@ pub fn extend_dir(
 
 fn continue_run(
     run: &RunDir,
-    loaded: crate::train::checkpoint::Loaded,
+    loaded: crate::checkpoint::Loaded,
     config: Validated,
     options: RunOptions,
 ) -> Result<TrainResult> {

@@ -1,8 +1,8 @@
 //! Observers of a training run: progress bar, loss log, checkpoints.
 
 use super::{Observer, RunDir, StepReport, StopReason};
+use crate::checkpoint;
 use crate::net::Real;
-use crate::train::checkpoint;
 use crate::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -162,4 +162,37 @@ impl<T: Real> Observer<T> for Progress {
         }
         Ok(())
     }
+}
+
+/// One run's loss history: `(step, interior, terminal, total)`.
+#[derive(Debug, Clone)]
+pub struct LossCurve {
+    /// Panel title.
+    pub label: String,
+    /// Rows of `losses.csv`.
+    pub rows: Vec<[f64; 4]>,
+}
+
+/// Reads `losses.csv` (`step,interior,terminal,total`).
+pub fn read_losses(path: &Path, label: &str) -> Result<LossCurve> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut rows = Vec::new();
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let v: Vec<f64> = line
+            .split(',')
+            .filter_map(|s| s.trim().parse().ok())
+            .collect();
+        if v.len() != 4 {
+            return Err(Error::Csv {
+                path: path.to_path_buf(),
+                line: i + 1,
+                message: "expected 4 numbers step,interior,terminal,total".into(),
+            });
+        }
+        rows.push([v[0], v[1], v[2], v[3]]);
+    }
+    Ok(LossCurve {
+        label: label.to_string(),
+        rows,
+    })
 }

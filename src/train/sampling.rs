@@ -6,7 +6,7 @@
 //! replaying the others (that is what makes `train --resume` exact).
 
 use crate::config::{Config, SamplingConfig};
-use crate::model::problem::{SurrogateProblem, TrainingObjective};
+use crate::model::problem::SurrogateProblem;
 use crate::model::scales::Scales;
 use crate::net::engine::{InteriorBatch, TerminalBatch};
 use crate::net::{Normalisation, Real};
@@ -51,14 +51,22 @@ impl Sampler {
         rng
     }
 
+    /// A state uniform in the box. A kinematic vehicle's velocity slots are drawn all the same
+    /// (from `[-1, 1]`, and set to 0 later), so that the positions' stream does not depend on
+    /// the vehicle.
     fn state(&self, rng: &mut ChaCha8Rng) -> [f64; 4] {
         let c = &self.config;
         let [bx, by] = c.position_box();
+        let v = if self.problem.dynamics.is_kinematic() {
+            [-1.0, 1.0]
+        } else {
+            c.velocity
+        };
         [
             rng.gen_range(bx[0]..bx[1]),
             rng.gen_range(by[0]..by[1]),
-            rng.gen_range(c.velocity[0]..c.velocity[1]),
-            rng.gen_range(c.velocity[0]..c.velocity[1]),
+            rng.gen_range(v[0]..v[1]),
+            rng.gen_range(v[0]..v[1]),
         ]
     }
 
@@ -90,12 +98,6 @@ impl Sampler {
         let mut rng = self.rng(batch);
         let c = &self.config;
         let near = (c.near_target_fraction * c.interior_points as f64).round() as usize;
-        // The last `slow` of the near-target points get slow velocities.
-        let slow = match c.near_target_speed {
-            Some(_) => (c.near_target_slow_share * near as f64).round() as usize,
-            None => 0,
-        };
-        let focus = (c.focus_fraction * c.interior_points as f64).round() as usize;
         let target = self.problem.target;
         let sc = &self.scales;
         let j = [
@@ -110,7 +112,7 @@ impl Sampler {
             _ => 0,
         };
         // The first of the box's points go near the obstacles.
-        let shares = near + focus + on_policy;
+        let shares = near + on_policy;
         let near_obstacles = if self.problem.obstacles.is_empty() {
             0
         } else {
@@ -127,17 +129,13 @@ impl Sampler {
                     let a = rng.gen_range(0.0..std::f64::consts::TAU);
                     s[0] = target[0] + r * a.cos();
                     s[1] = target[1] + r * a.sin();
-                    if let Some(vmax) = c.near_target_speed.filter(|_| i >= near - slow) {
+                    if let Some(vmax) = c.near_target_speed {
                         let r = vmax * rng.gen_range(0.0f64..1.0).sqrt();
                         let a = rng.gen_range(0.0..std::f64::consts::TAU);
                         s[2] = r * a.cos();
                         s[3] = r * a.sin();
                     }
-                } else if i < near + focus {
-                    let [lo, hi] = c.focus_position;
-                    s[0] = target[0] + rng.gen_range(lo..hi);
-                    s[1] = target[1] + rng.gen_range(lo..hi);
-                } else if i < near + focus + on_policy {
+                } else if i < near + on_policy {
                     let pool = pool.expect("on_policy > 0 only with a pool");
                     let p = pool[rng.gen_range(0..pool.len())];
                     // Before the time window of a curriculum: the same state at a time in it.
@@ -159,31 +157,9 @@ impl Sampler {
                 [t, s[0], s[1], s[2], s[3]]
             })
             .collect();
-        let kruzkov = self.problem.objective == TrainingObjective::Kruzkov;
-        let stationary = self.problem.is_stationary();
         let terminal = (0..c.terminal_points)
-            .map(|i| {
+            .map(|_| {
                 let s = self.state(&mut rng);
-                // In a time-varying field every second point is a terminal point at the
-                // horizon (the value there: `SurrogateProblem::horizon_value`).
-                if kruzkov && (stationary || i % 2 == 0) {
-                    // The boundary points lie on the target circle (at
-                    // uniform times and angles) with the box's velocities turned inwards (the
-                    // outward radial part reflected), where U = 0. A state on the circle moving
-                    // outwards has just left the disc: its value is the exterior one, reached
-                    // by turning back, not 0, and the boundary does not hold there.
-                    let t = rng.gen_range(c.time[0]..c.time[1]);
-                    let a = rng.gen_range(0.0..std::f64::consts::TAU);
-                    let n = [a.cos(), a.sin()];
-                    let r = self.problem.radius;
-                    let out = s[2] * n[0] + s[3] * n[1];
-                    let v = if out > 0.0 {
-                        [s[2] - 2.0 * out * n[0], s[3] - 2.0 * out * n[1]]
-                    } else {
-                        [s[2], s[3]]
-                    };
-                    return [t, target[0] + r * n[0], target[1] + r * n[1], v[0], v[1]];
-                }
                 [self.problem.horizon, s[0], s[1], s[2], s[3]]
             })
             .collect();
@@ -195,17 +171,6 @@ impl Sampler {
                 .partition(|p| land.contains([p[1], p[2]]));
             interior = off;
             terminal.extend(on);
-        }
-        if self.problem.objective.targets_the_disc() {
-            // Points in the target disc carry the minimum-time value's boundary, V = 0; for
-            // the stationary value they are left out (its boundary is the circle, above).
-            let (on, off): (Vec<Point>, Vec<Point>) = interior
-                .into_iter()
-                .partition(|p| self.problem.on_target_boundary(&[p[1], p[2], p[3], p[4]]));
-            interior = off;
-            if !kruzkov {
-                terminal.extend(on);
-            }
         }
         if self.problem.dynamics.is_kinematic() {
             // A kinematic vehicle's state is (x, y): the velocity slots are 0 (drawn all the
@@ -231,10 +196,7 @@ impl Sampler {
     /// points with their residual coefficients and terminal points with the terminal cost
     /// (over the value scale) as target; with land as a boundary, the points drawn on land
     /// join the terminal points with the value of running aground there,
-    /// `V(t, p) = (T - t) L(p)` ([`crate::model::obstacle::LandTreatment::Boundary`]; for
-    /// [`TrainingObjective::Kruzkov`], `tau_0`: never reached); for the minimum-time values the
-    /// points drawn in the target disc join them with `V = 0`. The batch's decay is
-    /// `lambda value` ([`SurrogateProblem::discount`] in the network's units: `V = value N`).
+    /// `V(t, p) = (T - t) L(p)` ([`crate::model::obstacle::LandTreatment::Boundary`]).
     pub fn batch<T: Real>(
         &self,
         batch: u64,
@@ -251,7 +213,6 @@ impl Sampler {
             c: Vec::with_capacity(ip.len()),
             gain: T::of(gain),
             control,
-            decay: T::of(self.problem.discount() * norm.value),
         };
         for p in &ip {
             let s = [p[1], p[2], p[3], p[4]];
@@ -266,106 +227,19 @@ impl Sampler {
             target: Vec::with_capacity(tp.len()),
         };
         let land = self.land_boundary();
-        let kruzkov = self.problem.objective == TrainingObjective::Kruzkov;
         for p in &tp {
             let s = [p[1], p[2], p[3], p[4]];
             tb.x.extend(norm.input(&s, p[0]).map(T::of));
             let k = match land {
-                Some(l) if l.contains([s[0], s[1]]) && kruzkov => self.problem.unreachable_value(),
                 Some(l) if l.contains([s[0], s[1]]) => {
                     (self.problem.horizon - p[0]) * self.problem.objective_cost(&s)
                 }
-                _ if kruzkov && p[0] >= self.problem.horizon => self.problem.horizon_value(&s),
                 _ => self.problem.terminal_cost(&s),
             };
             tb.target.push(T::of(k / norm.value));
         }
         (ib, tb)
     }
-}
-
-/// `n` states drawn as the paper's evaluation states are, in the units of `config`'s problem
-/// ([`Scales`]) around its target: `x - x_T, y - y_T ~ U[-8 L, 8 L]`, `vx, vy ~ U[-2 V, 2 V]`
-/// (in this order from `rng`), each drawn again while it lies inside an obstacle (at most 1000
-/// times, then an error: the obstacles cover that area). For the paper's problem these are
-/// exactly `x, y ~ U[-8, 8]`, `vx, vy ~ U[-2, 2]`. A kinematic vehicle's states have
-/// `vx = vy = 0` (the velocities are drawn all the same, so the positions do not depend on
-/// the vehicle).
-pub fn evaluation_states(
-    config: &Config,
-    n: usize,
-    rng: &mut ChaCha8Rng,
-) -> crate::Result<Vec<[f64; 4]>> {
-    let sc = config.scales();
-    let t = config.problem.target;
-    let obstacles = &config.obstacles();
-    let kinematic = config.vehicle.kinematic_speed().is_some();
-    (0..n)
-        .map(|_| {
-            for _ in 0..1000 {
-                let s = [
-                    t[0] + sc.length * rng.gen_range(-8.0..8.0),
-                    t[1] + sc.length * rng.gen_range(-8.0..8.0),
-                    sc.speed * rng.gen_range(-2.0..2.0),
-                    sc.speed * rng.gen_range(-2.0..2.0),
-                ];
-                if crate::model::obstacle::containing(obstacles, [s[0], s[1]]).is_none() {
-                    return Ok(if kinematic { [s[0], s[1], 0.0, 0.0] } else { s });
-                }
-            }
-            Err(crate::Error::invalid(
-                "problem.obstacles",
-                "cover the area the states are drawn from (within 8 L of the target)",
-            ))
-        })
-        .collect()
-}
-
-/// `n` start states at a distance `distance = [lo, hi]` (m) from the target: `r` uniform over
-/// the ring's area (`r^2 ~ U[lo^2, hi^2]`), the bearing uniform, inside the sampling box and
-/// outside every obstacle (land included), drawn again otherwise (up to 10,000 tries each);
-/// velocities `vx, vy ~ U[-V/2, V/2]` in the problem's speed scale (below the vehicle's top
-/// speed in still water, `2 V` being the box's; 0 for a kinematic vehicle, drawn all the same).
-pub fn ring_states(
-    config: &Config,
-    n: usize,
-    distance: [f64; 2],
-    rng: &mut ChaCha8Rng,
-) -> crate::Result<Vec<[f64; 4]>> {
-    let sc = config.scales();
-    let t = config.problem.target;
-    let obstacles = config.obstacles();
-    let kinematic = config.vehicle.kinematic_speed().is_some();
-    let [[x0, x1], [y0, y1]] = config.sampling.position_box();
-    let (lo2, hi2) = (distance[0].powi(2), distance[1].powi(2));
-    (0..n)
-        .map(|_| {
-            for _ in 0..10_000 {
-                let r = rng.gen_range(lo2..hi2).sqrt();
-                let a = rng.gen_range(0.0..std::f64::consts::TAU);
-                let p = [t[0] + r * a.cos(), t[1] + r * a.sin()];
-                let v = [
-                    0.5 * sc.speed * rng.gen_range(-1.0..1.0),
-                    0.5 * sc.speed * rng.gen_range(-1.0..1.0),
-                ];
-                let inside = (x0..=x1).contains(&p[0]) && (y0..=y1).contains(&p[1]);
-                if inside && crate::model::obstacle::containing(&obstacles, p).is_none() {
-                    return Ok(if kinematic {
-                        [p[0], p[1], 0.0, 0.0]
-                    } else {
-                        [p[0], p[1], v[0], v[1]]
-                    });
-                }
-            }
-            Err(crate::Error::invalid(
-                "--distance",
-                format!(
-                    "no free position at {} to {} m from the target inside the sampling box in 10,000 tries: widen the ring or the box",
-                    distance[0], distance[1]
-                ),
-            ))
-        })
-        .collect()
 }
 
 /// Half-widths of the uniform jitter of on-policy points in the problem's units
@@ -386,10 +260,14 @@ pub fn trajectory_pool(
     seed: u64,
     refresh: u64,
 ) -> crate::Result<Vec<Point>> {
-    use crate::control::evaluate::Protocol;
+    use crate::control::protocol::Protocol;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7A0_0000_0000_0000);
     rng.set_stream(refresh + 1);
-    let starts = evaluation_states(config, config.sampling.trajectory_starts, &mut rng)?;
+    let starts = crate::control::states::evaluation_states(
+        config,
+        config.sampling.trajectory_starts,
+        &mut rng,
+    )?;
     let policy = crate::control::policy::DgmPolicy::trained(net.clone(), "on-policy", config);
     let protocol = Protocol::of(config);
     let nodes = protocol.grid.nodes();
@@ -413,6 +291,7 @@ mod tests {
     use super::*;
     use crate::config::{Config, Preset};
     use crate::model::disturbance::DisturbanceName;
+    use crate::model::problem::TrainingObjective;
 
     #[test]
     fn batches_are_reproducible_distinct_and_in_the_box() {
@@ -465,109 +344,9 @@ mod tests {
         let (b, _) = slow.points(0, None);
         assert!(b[..500].iter().all(|p| p[3].hypot(p[4]) <= 0.5));
         assert!(b[500..].iter().any(|p| p[3].hypot(p[4]) > 2.0));
-        // Half of them slow: the first half keep the box's velocities.
-        let mut half_slow = slow.clone();
-        half_slow.config.near_target_slow_share = 0.5;
-        let (h, _) = half_slow.points(0, None);
-        assert!(h[250..500].iter().all(|p| p[3].hypot(p[4]) <= 0.5));
-        assert!(h[..250].iter().any(|p| p[3].hypot(p[4]) > 2.0));
         // Uniform in the disc: a quarter of them within half the radius.
         let half = b[..500].iter().filter(|p| p[3].hypot(p[4]) <= 0.25).count() as f64 / 500.0;
         assert!((half - 0.25).abs() < 0.06, "{half}");
-    }
-
-    /// For the minimum-time value the points drawn in the target disc leave the interior
-    /// batch for the boundary batch, at their own times, with the value 0; the surrogate
-    /// keeps them in the interior.
-    #[test]
-    fn minimum_time_points_in_the_disc_are_boundary_points() {
-        let mut cfg = Config::preset(Preset::Surrogate, DisturbanceName::Swirl);
-        cfg.problem.objective = TrainingObjective::MinimumTime;
-        cfg.sampling.near_target_speed = None;
-        cfg.sampling.interior_points = 2_000;
-        cfg.sampling.terminal_points = 300;
-        cfg.sampling.near_target_fraction = 0.5;
-        cfg.sampling.near_target_radius = 1.0;
-        let s = Sampler {
-            seed: 4,
-            ..Sampler::of(&cfg)
-        };
-        let inside = |p: &Point| p[1].hypot(p[2]) < 0.5;
-        let (a, b) = s.points(0, None);
-        assert!(!a.iter().any(inside));
-        let moved: Vec<&Point> = b[300..].iter().collect();
-        // A quarter of the 1,000 near-target points (radius 0.5 of 1), and a few of the box's.
-        assert!((200..=300).contains(&moved.len()), "{}", moved.len());
-        assert_eq!(a.len() + moved.len(), 2_000);
-        assert!(moved.iter().all(|p| inside(p)));
-        assert!(
-            moved.iter().any(|p| p[0] < 5.0),
-            "at their own times, not the horizon"
-        );
-        let (ib, tb) = s.batch::<f64>(0, None);
-        assert_eq!(ib.c.len(), a.len());
-        assert_eq!(tb.target.len(), b.len());
-        assert!(tb.target.iter().all(|v| *v == 0.0));
-        // The same running cost (1, in the network's units) at every interior point.
-        assert!(ib.c[0] > 0.0 && ib.c.iter().all(|c| *c == ib.c[0]));
-        let mut sur = s.clone();
-        sur.problem.objective = TrainingObjective::Surrogate;
-        let (a2, b2) = sur.points(0, None);
-        assert_eq!(a2.len(), 2_000);
-        assert_eq!(b2.len(), 300);
-        assert_eq!(a2.iter().filter(|p| inside(p)).count(), moved.len());
-    }
-
-    /// The stationary Kružkov value: no terminal condition, so every boundary point lies on
-    /// the target circle (at times across the window, velocities across the box turned
-    /// inwards) with value 0;
-    /// the residual has no time derivative (`d_0 = 0`), the running cost 1 and the decay
-    /// `value / tau_0`.
-    #[test]
-    fn kruzkov_boundary_points_lie_in_the_disc_at_every_time() {
-        let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
-        cfg.problem.objective = TrainingObjective::Kruzkov;
-        cfg.problem.target = [1.0, -2.0];
-        cfg.problem.kruzkov_time = Some(4.0);
-        cfg.sampling.position_x = Some([-19.0, 21.0]);
-        cfg.sampling.position_y = Some([-22.0, 18.0]);
-        cfg.sampling.interior_points = 1_500;
-        cfg.sampling.terminal_points = 400;
-        let s = Sampler {
-            seed: 3,
-            ..Sampler::of(&cfg)
-        };
-        let in_disc = |p: &Point| (p[1] - 1.0).hypot(p[2] + 2.0) < 0.5;
-        let (a, b) = s.points(0, None);
-        assert_eq!(b.len(), 400);
-        for p in &b {
-            // On the circle, moving inwards or along it.
-            let n = [p[1] - 1.0, p[2] + 2.0];
-            assert!((n[0].hypot(n[1]) - 0.5).abs() < 1e-12, "{p:?}");
-            assert!(p[3] * n[0] + p[4] * n[1] <= 1e-12, "{p:?}");
-        }
-        // The interior points drawn in the disc are left out of both batches.
-        assert!(!a.iter().any(in_disc));
-        assert!(a.len() < 1_500);
-        let times: Vec<f64> = b.iter().map(|p| p[0]).collect();
-        assert!(times.iter().any(|t| *t < 2.0) && times.iter().any(|t| *t > 8.0));
-        assert!(b.iter().any(|p| p[3].hypot(p[4]) > 2.0));
-        let (ib, tb) = s.batch::<f64>(0, None);
-        assert!(tb.target.iter().all(|v| *v == 0.0));
-        assert!(ib.d.chunks(5).all(|d| d[0] == 0.0));
-        assert!(ib.d.chunks(5).any(|d| d[1] != 0.0));
-        let value = s.normalisation.value;
-        assert!(ib.c.iter().all(|c| *c == 1.0));
-        assert!((ib.decay - value / 4.0).abs() < 1e-15, "{}", ib.decay);
-        // The time-dependent objectives have no decay and keep V_t.
-        let mut m = s.clone();
-        m.problem.objective = TrainingObjective::MinimumTime;
-        let (ib, _) = m.batch::<f64>(0, None);
-        assert_eq!(ib.decay, 0.0);
-        assert!(
-            ib.d.chunks(5)
-                .all(|d| d[0] == value / s.normalisation.scale[0])
-        );
     }
 
     /// The reach value: no running cost (`c = 0`), the residual keeps `W_t`, every terminal
@@ -589,7 +368,6 @@ mod tests {
         assert!(b.iter().all(|p| p[0] == s.problem.horizon));
         let (ib, tb) = s.batch::<f64>(0, None);
         assert!(ib.c.iter().all(|c| *c == 0.0));
-        assert_eq!(ib.decay, 0.0);
         let value = s.normalisation.value;
         assert!(
             ib.d.chunks(5)
@@ -605,72 +383,6 @@ mod tests {
         assert!(tb.target.iter().any(|k| *k > 5.0 / value));
     }
 
-    /// Kružkov's value in a forecast (a time-varying field): every second boundary point is a
-    /// terminal point at the horizon with the still-water value
-    /// (`SurrogateProblem::horizon_value`), the others on the target circle with 0, and the
-    /// residual keeps `U_t`.
-    #[test]
-    fn kruzkov_in_a_forecast_closes_at_the_horizon() {
-        let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
-        cfg.problem.objective = TrainingObjective::Kruzkov;
-        cfg.problem.kruzkov_time = Some(4.0);
-        cfg.sampling.terminal_points = 300;
-        let mut s = Sampler {
-            seed: 5,
-            ..Sampler::of(&cfg)
-        };
-        s.problem.dynamics.disturbance = crate::model::disturbance::Disturbance::unread_forecast();
-        let (_, b) = s.points(0, None);
-        let (ib, tb) = s.batch::<f64>(0, None);
-        let horizon = s.problem.horizon;
-        let at_horizon: Vec<usize> = (0..b.len()).filter(|i| b[*i][0] == horizon).collect();
-        assert_eq!(at_horizon.len(), 150);
-        for (i, p) in b.iter().enumerate() {
-            let v = tb.target[i] * s.normalisation.value;
-            if p[0] == horizon {
-                let d = p[1].hypot(p[2]);
-                let expected = 4.0 * (1.0 - (-(d - 0.5).max(0.0) / 2.0 / 4.0).exp());
-                assert!((v - expected).abs() < 1e-12, "{p:?} {v}");
-                assert!(d < 1.0 || v > 0.1, "{p:?}");
-            } else {
-                assert!((p[1].hypot(p[2]) - 0.5).abs() < 1e-12, "{p:?}");
-                assert_eq!(v, 0.0);
-            }
-        }
-        assert!(ib.d.chunks(5).all(|d| d[0] != 0.0));
-    }
-
-    #[test]
-    fn focus_share_lands_in_the_focus_square() {
-        let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
-        cfg.sampling.interior_points = 2_000;
-        cfg.sampling.near_target_fraction = 0.1;
-        cfg.sampling.focus_fraction = 0.3;
-        cfg.sampling.focus_position = [-4.0, 6.0];
-        let s = Sampler {
-            seed: 2,
-            ..Sampler::of(&cfg)
-        };
-        let (a, _) = s.points(0, None);
-        let in_square = |p: &Point| (-4.0..6.0).contains(&p[1]) && (-4.0..6.0).contains(&p[2]);
-        // Points 200..800 are the focus share; the box's points are not confined to it.
-        assert!(a[200..800].iter().all(in_square));
-        assert!(a[800..].iter().filter(|p| !in_square(p)).count() > 1_000);
-        // Uniform over the square: a half of them have x above its middle.
-        let right = a[200..800].iter().filter(|p| p[1] > 1.0).count() as f64 / 600.0;
-        assert!((right - 0.5).abs() < 0.07, "{right}");
-        // Velocities keep the box's range.
-        assert!(a[200..800].iter().any(|p| p[3].abs() > 3.0));
-        // Without a focus share the same positions come from the box.
-        let mut plain = s.clone();
-        plain.config.focus_fraction = 0.0;
-        assert!(
-            plain.points(0, None).0[200..800]
-                .iter()
-                .any(|p| !in_square(p))
-        );
-    }
-
     /// On-policy points: the share after the near-target ones lies within the jitter of a pool
     /// point; without a pool they come from the box; the pool is the closed-loop trajectories
     /// (reproducible, every step of every trajectory, starting in the evaluation box at t0).
@@ -684,7 +396,7 @@ mod tests {
         cfg.sampling.trajectory_fraction = 0.2;
         cfg.sampling.trajectory_starts = 5;
         let mut rng = ChaCha8Rng::seed_from_u64(4);
-        let net = crate::net::DgmNet::<f64>::glorot(cfg.network, &mut rng);
+        let net = crate::net::DgmNet::<f64>::glorot(cfg.architecture(), &mut rng);
         let pool = trajectory_pool(&net, &cfg, 3, 0).unwrap();
         assert_eq!(pool.len(), 5 * 1001);
         assert_eq!(pool, trajectory_pool(&net, &cfg, 3, 0).unwrap());

@@ -31,33 +31,6 @@ pub fn cost_gain(training: &TrainingConfig, k: u64, target: f64) -> f64 {
     }
 }
 
-/// The earliest time of the interior points of step `k` (0-based) for the time box
-/// `[t_min, t_max]`: with a curriculum of `n` steps, `t_max - (t_max - t_min) min(k + 1, n) / n`
-/// (the window opens backwards from `t_max`, never empty); `t_min` otherwise.
-pub fn earliest_time(training: &TrainingConfig, k: u64, [t_min, t_max]: [f64; 2]) -> f64 {
-    match training.time_curriculum {
-        Some(n) if n > 0 && k + 1 < n => t_max - (t_max - t_min) * (k + 1) as f64 / n as f64,
-        _ => t_min,
-    }
-}
-
-/// The share `s_k` of the position box (about the target) that the interior points of step `k`
-/// (0-based) are drawn in, for the initial share `s0`: with a curriculum of `n` steps,
-/// `s_k = s0 + (1 - s0) min(k + 1, n) / n`; 1 otherwise
-/// ([`crate::config::TrainingConfig::space_curriculum`]).
-pub fn box_share(training: &TrainingConfig, k: u64, s0: f64) -> f64 {
-    match training.space_curriculum {
-        Some(n) if n > 0 && k + 1 < n => s0 + (1.0 - s0) * (k + 1) as f64 / n as f64,
-        _ => 1.0,
-    }
-}
-
-/// The position box `[[x0, x1], [y0, y1]]` shrunk about `target` by the share `s`:
-/// `target + s (box - target)`.
-pub fn shrunk_box(position_box: [[f64; 2]; 2], target: [f64; 2], s: f64) -> [[f64; 2]; 2] {
-    std::array::from_fn(|i| position_box[i].map(|v| target[i] + s * (v - target[i])))
-}
-
 /// How much of the obstacles' terms the batches of step `k` (0-based) carry, in `[0, 1]`: with
 /// a ramp `(start, steps)`, `a_k = min(1, max(0, k - start) / steps)` (a jump to 1 at `start`
 /// when `steps = 0`); 1 otherwise. The penalty weight is `a_k w`
@@ -81,8 +54,6 @@ pub fn is_prefix(shorter: &TrainingConfig, longer: &TrainingConfig, done: u64) -
         && shorter.average_decay == longer.average_decay
         && shorter.precision == longer.precision
         && shorter.cost_gain_ramp == longer.cost_gain_ramp
-        && shorter.time_curriculum == longer.time_curriculum
-        && shorter.space_curriculum == longer.space_curriculum
         && shorter.avoidance_ramp == longer.avoidance_ramp;
     same_optimiser
         && done <= shorter.steps
@@ -94,46 +65,6 @@ pub fn is_prefix(shorter: &TrainingConfig, longer: &TrainingConfig, done: u64) -
 mod tests {
     use super::*;
     use crate::config::{AvoidanceRamp, GainRamp};
-
-    /// The space curriculum by hand: from 0.1 over 4 steps, 0.325, 0.55, 0.775, then 1; the
-    /// box `[-20, 20]^2` about the target (1, 2) at share 0.25 is `[-4.25, 5.75] x [-3.5, 6.5]`.
-    #[test]
-    fn space_curriculum_widens_the_box_about_the_target() {
-        let mut t = TrainingConfig {
-            space_curriculum: Some(4),
-            ..TrainingConfig::default()
-        };
-        let got: Vec<f64> = (0..6).map(|k| box_share(&t, k, 0.1)).collect();
-        for (g, w) in got.iter().zip([0.325, 0.55, 0.775, 1.0, 1.0, 1.0]) {
-            assert!((g - w).abs() < 1e-15, "{got:?}");
-        }
-        let b = shrunk_box([[-20.0, 20.0], [-20.0, 20.0]], [1.0, 2.0], 0.25);
-        assert_eq!(b, [[-4.25, 5.75], [-3.5, 6.5]]);
-        t.space_curriculum = None;
-        assert_eq!(box_share(&t, 0, 0.1), 1.0);
-        let other = TrainingConfig {
-            space_curriculum: Some(5),
-            ..t
-        };
-        assert!(!is_prefix(&t, &other, 0));
-    }
-
-    /// The window by hand: `[-1, 10]` over 4 steps opens to 7.25, 4.5, 1.75, then -1.
-    #[test]
-    fn time_curriculum_opens_backwards_then_holds() {
-        let mut t = TrainingConfig {
-            time_curriculum: Some(4),
-            ..TrainingConfig::default()
-        };
-        let at: Vec<f64> = (0..7).map(|k| earliest_time(&t, k, [-1.0, 10.0])).collect();
-        assert_eq!(at, [7.25, 4.5, 1.75, -1.0, -1.0, -1.0, -1.0]);
-        t.time_curriculum = None;
-        assert_eq!(earliest_time(&t, 0, [-1.0, 10.0]), -1.0);
-        let mut other = t;
-        other.time_curriculum = Some(4);
-        assert!(!is_prefix(&t, &other, 1));
-        assert!(is_prefix(&other, &other, 1));
-    }
 
     /// The ramp's gains against values worked out by hand: `2 (8 / 2)^(k / 4)`.
     #[test]

@@ -5,7 +5,7 @@
 use super::*;
 
 /// Interior (collocation) points with the coefficients of their HJB residual
-/// `r = g . d - a |(g_j, g_{j+1})| - lambda V + c` in the network's units (see
+/// `r = g . d - a |(g_j, g_{j+1})| + c` in the network's units (see
 /// [`crate::model::problem::SurrogateProblem::residual_coefficients`] and
 /// [`crate::net::Normalisation::residual_direction`]); `j` is [`InteriorBatch::control`].
 #[derive(Debug, Clone)]
@@ -22,10 +22,6 @@ pub struct InteriorBatch<T> {
     /// The input index `j` of the pair the control drives: 3 (`vx, vy`: the dynamic
     /// vehicle) or 1 (`x, y`: the kinematic vehicle).
     pub control: usize,
-    /// The coefficient `lambda` of the value `V` (in the network's units) in the residual: 0
-    /// for the time-dependent equations, `value / tau_0` for the stationary Kružkov form
-    /// ([`crate::model::problem::TrainingObjective::Kruzkov`]).
-    pub decay: T,
 }
 
 impl<T: Real> Default for InteriorBatch<T> {
@@ -36,7 +32,6 @@ impl<T: Real> Default for InteriorBatch<T> {
             c: Vec::new(),
             gain: T::one(),
             control: 3,
-            decay: T::zero(),
         }
     }
 }
@@ -93,13 +88,12 @@ impl LossParts {
 /// With the raw output `N`, its input gradient `gN` and the factor `s` of the output form
 /// ([`Output::scale`]: `s = 1` for [`Output::Value`], `s = T - t` for [`Output::TimeToGo`]), the
 /// residual of `V = s N` is
-/// `r = s gN . d - a |s| |(gN_j, gN_{j+1})| - [TimeToGo] N d_0 - lambda s N + c` (as
+/// `r = s gN . d - a |s| |(gN_j, gN_{j+1})| - [TimeToGo] N d_0 + c` (as
 /// `dV/ds = s dN/ds` and `dV/dt = s dN/dt - N`; `a` the batch's gain, `j` its control pair:
-/// 3 for the dynamic vehicle, 1 for the kinematic; `lambda` its decay). Fills the adjoints of
+/// 3 for the dynamic vehicle, 1 for the kinematic). Fills the adjoints of
 /// `scale r^2 / 2`: `gx_bar = scale r (s d - a |s| e_j(gN_j, gN_{j+1}) / |gN_u|)` (the pair's
-/// components in slots `j, j+1`; no normalised part where `|gN_u| = 0`) and, for `TimeToGo`
-/// or `lambda != 0`, `v_bar = dr/dN scale r = -scale r ([TimeToGo] d_0 + lambda s)`
-/// (overwriting `v`, which holds `N`; [`seeds_output`]).
+/// components in slots `j, j+1`; no normalised part where `|gN_u| = 0`) and, for `TimeToGo`,
+/// `v_bar = dr/dN scale r = -scale r d_0` (overwriting `v`, which holds `N`; [`seeds_output`]).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn residual_and_adjoint<T: Real>(
@@ -109,34 +103,28 @@ fn residual_and_adjoint<T: Real>(
     gx: &[T],
     d: &[T],
     c: &[T],
-    (thrust, j, decay): (T, usize, T),
+    (thrust, j): (T, usize),
     n: usize,
     scale: f64,
     gx_bar: &mut [T],
 ) -> f64 {
     let mut sum = 0.0f64;
-    let discounted = decay != T::zero();
     for i in 0..n {
         let g = &gx[i * INPUTS..(i + 1) * INPUTS];
         let dd = &d[i * INPUTS..(i + 1) * INPUTS];
         let norm = thrust * g[j].hypot(g[j + 1]);
         let lin: T = (0..INPUTS).map(|k| g[k] * dd[k]).sum();
-        let (sf, mut r) = match output {
+        let (sf, r) = match output {
             Output::Value => (T::one(), lin - norm + c[i]),
             Output::TimeToGo { horizon } => {
                 let sf = T::of(horizon) - x[i * INPUTS];
                 (sf, sf * lin - sf.abs() * norm - v[i] * dd[0] + c[i])
             }
         };
-        if discounted {
-            r = r - decay * sf * v[i];
-        }
         sum += r.as_f64() * r.as_f64();
         let sr = T::of(scale) * r;
         match output {
-            Output::TimeToGo { .. } if discounted => v[i] = -sr * (dd[0] + decay * sf),
             Output::TimeToGo { .. } => v[i] = -sr * dd[0],
-            Output::Value if discounted => v[i] = -sr * decay,
             Output::Value => {}
         }
         let (srl, srn) = (sr * sf, sr * sf.abs());
@@ -180,10 +168,9 @@ fn seed_output_adjoint<T: Real>(
 }
 
 /// Whether the residual depends on the network's output `N` itself, not only on its input
-/// gradient (the time-to-go output, or a decay `lambda != 0`): its interior adjoint then seeds
-/// the output layer too.
-fn seeds_output<T: Real>(output: Output, interior: &InteriorBatch<T>) -> bool {
-    matches!(output, Output::TimeToGo { .. }) || interior.decay != T::zero()
+/// gradient (the time-to-go output): its interior adjoint then seeds the output layer too.
+fn seeds_output(output: Output) -> bool {
+    matches!(output, Output::TimeToGo { .. })
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -299,7 +286,7 @@ impl<T: Real> Group<'_, T> {
                     li += interior_chunk(net, wt, interior, s..e, si, ws);
                     let x = &interior.x[s * INPUTS..e * INPUTS];
                     reverse_input_gradient(net, n, &ws.fwd, &ws.bwd, &mut ws.adj, g);
-                    if seeds_output(net.arch.output, interior) {
+                    if seeds_output(net.arch.output) {
                         // ws.fwd.v now holds N_bar = dr/dN scale r.
                         let top = net.layout.layers.len();
                         seed_output_adjoint(
@@ -365,7 +352,7 @@ fn interior_chunk<T: Real>(
         &ws.bwd.gx,
         &interior.d[s * INPUTS..e * INPUTS],
         &interior.c[s..e],
-        (interior.gain, interior.control, interior.decay),
+        (interior.gain, interior.control),
         n,
         scale,
         &mut ws.adj.gx_bar,

@@ -383,20 +383,8 @@ mod tests {
         every: usize,
         control: usize,
     ) {
-        check_all_parameter_gradients_with(arch, n, every, control, 0.0)
-    }
-
-    /// The check with the residual's decay `lambda` (the stationary Kružkov form).
-    fn check_all_parameter_gradients_with(
-        arch: Architecture,
-        n: usize,
-        every: usize,
-        control: usize,
-        decay: f64,
-    ) {
         let mut net = random_net(arch, 5);
-        let (mut ib, tb) = random_batches_on(n, 9, control);
-        ib.decay = decay;
+        let (ib, tb) = random_batches_on(n, 9, control);
         let mut grad = vec![0.0; net.params.len()];
         let l0 = loss_and_gradient(&net, &ib, &tb, &mut grad);
         let l1 = loss(&net, &ib, &tb);
@@ -456,51 +444,25 @@ mod tests {
         }
     }
 
-    /// The residual with a decay term `- lambda V` (Kružkov's stationary form): the output
-    /// itself enters the residual, so its adjoint seeds the output layer.
+    /// The interior loss is the mean of `r^2`, `r = g . d - a |g_v| + c`, computed here from
+    /// the network's input gradient point by point.
     #[test]
-    fn every_parameter_gradient_matches_finite_differences_with_decay() {
-        for output in [Output::Value, TIME_TO_GO] {
-            for control in [3, 1] {
-                check_all_parameter_gradients_with(
-                    Architecture {
-                        width: 6,
-                        layers: 2,
-                        output,
-                    },
-                    CHUNK + 9,
-                    1,
-                    control,
-                    0.35,
-                );
-            }
-        }
-    }
-
-    /// The decayed residual is `g . d - a |g_v| - lambda V + c`, computed here from the
-    /// network's value and input gradient point by point.
-    #[test]
-    fn decayed_residual_is_the_plain_residual_minus_lambda_v() {
+    fn interior_loss_is_the_mean_squared_residual() {
         for output in [Output::Value, TIME_TO_GO] {
             let mut net = random_net(Architecture::default(), 8);
             net.arch.output = output;
-            let (mut ib, tb) = random_batches(50, 3);
-            ib.decay = 0.4;
+            let (ib, tb) = random_batches(50, 3);
             let l = loss(&net, &ib, &tb).interior;
             let mut want = 0.0;
             for i in 0..50 {
                 let x = &ib.x[i * 5..i * 5 + 5];
-                let (v, g) = net.value_and_gradient(&[x[1], x[2], x[3], x[4]], x[0]);
+                let (_, g) = net.value_and_gradient(&[x[1], x[2], x[3], x[4]], x[0]);
                 let d = &ib.d[i * 5..i * 5 + 5];
                 let r: f64 =
-                    (0..5).map(|k| g[k] * d[k]).sum::<f64>() - ib.gain * g[3].hypot(g[4]) - 0.4 * v
-                        + ib.c[i];
+                    (0..5).map(|k| g[k] * d[k]).sum::<f64>() - ib.gain * g[3].hypot(g[4]) + ib.c[i];
                 want += r * r / 50.0;
             }
             assert!(rel(l, want) < 1e-12, "{output:?}: {l} vs {want}");
-            // And it differs from the undecayed residual's loss.
-            ib.decay = 0.0;
-            assert!(rel(loss(&net, &ib, &tb).interior, want) > 1e-3);
         }
     }
 

@@ -5,17 +5,11 @@
 //! add metadata: `auv_dgm.format`, `auv_dgm.config` (the whole [`Config`] as TOML: architecture,
 //! disturbance, problem, sampling, training, seed), `auv_dgm.step`, `auv_dgm.seconds`; a
 //! training checkpoint also holds Adam's moments as tensors `adam.m` and `adam.v`. Writes are
-//! atomic. [`load_model`] turns a file into a feedback policy with the dynamics it was trained
-//! for (what `evaluate`, `plan` and `optimal --model` run).
+//! atomic. The file gives what it holds; [`crate::control::loaded`] makes a controller of it.
 
 use crate::config::Config;
-use crate::control::evaluate::Protocol;
-use crate::control::policy::DgmPolicy;
 use crate::fsutil::write_atomic;
-use crate::model::disturbance::{Disturbance, DisturbanceName};
-use crate::model::vehicle::Dynamics;
 use crate::net::{Architecture, DgmNet, INPUTS, Output, Real};
-use crate::train::adam::AdamState;
 use crate::{Error, Result};
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use std::collections::HashMap;
@@ -25,6 +19,18 @@ use std::path::Path;
 /// [`crate::net::MAX_LAYERS`]: 68 million parameters) with Adam's three vectors, in f64, is
 /// 2.2 GB.
 pub const MAX_FILE_BYTES: u64 = 3 << 30;
+
+/// Adam's state: the moments and the moving average of the iterates (what a checkpoint stores
+/// to resume a run exactly).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdamState<T> {
+    /// First moments.
+    pub m: Vec<T>,
+    /// Second moments.
+    pub v: Vec<T>,
+    /// Moving average of the iterates (`training.average_decay`); empty when not used.
+    pub average: Vec<T>,
+}
 
 /// Value of `auv_dgm.format` in files we write.
 pub const FORMAT: &str = "auv-dgm/1";
@@ -295,7 +301,7 @@ pub fn load_bytes(bytes: &[u8], path: &Path) -> Result<Loaded> {
     // The output form is not in the tensors: our metadata says it (the authors': plain value).
     let net = match &config {
         Some(c) => {
-            arch.output = c.network.output;
+            arch.output = c.architecture().output;
             DgmNet { arch, ..net }
         }
         None => net,
@@ -361,92 +367,6 @@ pub fn load_bytes(bytes: &[u8], path: &Path) -> Result<Loaded> {
     })
 }
 
-/// A network file loaded for control.
-#[derive(Debug, Clone)]
-pub struct LoadedModel {
-    /// Its feedback policy (in the units of its problem).
-    pub policy: DgmPolicy,
-    /// The dynamics it is run in: those it was trained for, or the field asked for.
-    pub dynamics: Dynamics,
-    /// The problem it is scored on: its own (target, radius, horizon, time step, vehicle,
-    /// obstacles) with these dynamics; the paper's for a file without metadata.
-    pub protocol: Protocol,
-    /// The configuration it was trained with (`None` for foreign files such as the authors').
-    pub config: Option<Config>,
-    /// Set when the field asked for is not the one it was trained for.
-    pub warning: Option<String>,
-}
-
-/// Loads the network at `path` with the dynamics it is meant for: those of its metadata, or
-/// the preset field `disturbance` when given (needed for files whose metadata names none).
-pub fn load_model(path: &Path, disturbance: Option<DisturbanceName>) -> Result<LoadedModel> {
-    load_model_with(path, disturbance, None)
-}
-
-/// [`load_model`]; a model trained in a gridded field reads its forecast file (the path its
-/// metadata records, or `current_file`, a moved copy) and refuses one whose data differs from
-/// the data it was trained on (the recorded checksum).
-pub fn load_model_with(
-    path: &Path,
-    disturbance: Option<DisturbanceName>,
-    current_file: Option<&Path>,
-) -> Result<LoadedModel> {
-    let mut loaded = load(path)?;
-    if let Some(c) = loaded.info.config.as_mut() {
-        c.disturbance.load_data(Path::new("."), current_file)?;
-        c.validate()?;
-    }
-    let mut warning = None;
-    let dynamics = match (&loaded.info.config, disturbance) {
-        (Some(c), None) => c.dynamics(),
-        (Some(c), Some(d)) => {
-            if c.disturbance != Disturbance::preset(d) {
-                let trained = match &c.disturbance {
-                    Disturbance::Gridded { file, .. } => {
-                        format!("the gridded forecast {}", file.display())
-                    }
-                    other => format!("{other:?}"),
-                };
-                warning = Some(format!(
-                    "{} was trained for {trained}; evaluating it in the `{d}` field as asked",
-                    path.display()
-                ));
-            }
-            Dynamics {
-                disturbance: Disturbance::preset(d),
-                ..c.dynamics()
-            }
-        }
-        (None, Some(d)) => Dynamics::new(Disturbance::preset(d)),
-        (None, None) => {
-            return Err(Error::checkpoint(
-                path,
-                "the file's metadata names no disturbance (an authors' network?); pass --disturbance swirl|current|constant|none",
-            ));
-        }
-    };
-    let (policy, protocol) = match &loaded.info.config {
-        Some(c) => (
-            DgmPolicy::trained(loaded.net, "DGM", c),
-            Protocol {
-                dynamics: dynamics.clone(),
-                ..Protocol::of(c)
-            },
-        ),
-        None => (
-            DgmPolicy::new(loaded.net, "DGM"),
-            Protocol::paper(dynamics.clone()),
-        ),
-    };
-    Ok(LoadedModel {
-        policy,
-        protocol,
-        dynamics,
-        config: loaded.info.config,
-        warning,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -464,7 +384,7 @@ mod tests {
     fn round_trip_f32_and_f64_with_adam() {
         let cfg = Config::preset(Preset::Quick, DisturbanceName::Current);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let net: DgmNet<f32> = DgmNet::glorot(cfg.network, &mut rng);
+        let net: DgmNet<f32> = DgmNet::glorot(cfg.architecture(), &mut rng);
         let adam = AdamState {
             m: vec![0.25f32; net.params.len()],
             v: vec![0.5f32; net.params.len()],
@@ -478,7 +398,7 @@ mod tests {
         assert_eq!(l.info.step, 42);
         let a = l.adam.unwrap();
         assert_eq!((a.m[7], a.average[9]), (0.25, -0.75));
-        let net64: DgmNet<f64> = DgmNet::glorot(cfg.network, &mut rng);
+        let net64: DgmNet<f64> = DgmNet::glorot(cfg.architecture(), &mut rng);
         save(&p, &net64, &cfg, 1, 0.0, None).unwrap();
         let l = load(&p).unwrap();
         assert_eq!(l.net.params, net64.params);
@@ -489,7 +409,7 @@ mod tests {
     fn bad_files_name_the_problem() {
         let cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
-        let net: DgmNet<f32> = DgmNet::glorot(cfg.network, &mut rng);
+        let net: DgmNet<f32> = DgmNet::glorot(cfg.architecture(), &mut rng);
         let p = tmp("bad");
         save(&p, &net, &cfg, 0, 0.0, None).unwrap();
         let bytes = std::fs::read(&p).unwrap();
@@ -565,7 +485,7 @@ mod tests {
         small.network.width = 4;
         small.network.layers = 1;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let net: DgmNet<f32> = DgmNet::glorot(small.network, &mut rng);
+        let net: DgmNet<f32> = DgmNet::glorot(small.architecture(), &mut rng);
         let p = tmp("hostile");
         let n = net.params.len();
         let mut adam = AdamState::<f32>::zeros(n);

@@ -1,0 +1,60 @@
+//! `plan`: one closed-loop trajectory of a network from a start, as CSV.
+
+use super::{Guidance, Warn, load_model, warn_outside};
+use crate::Result;
+use crate::control::plan::{Plan, plan as run_plan};
+use crate::control::states::{check_start, parse_start};
+use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
+use crate::model::disturbance::DisturbanceName;
+use std::path::PathBuf;
+
+/// The settings of `plan`.
+#[derive(Debug, Clone)]
+pub struct PlanArgs {
+    /// The network file.
+    pub model: PathBuf,
+    /// The start, `x,y,vx,vy` or `x,y`.
+    pub from: String,
+    /// The field to run it in (for files that name none).
+    pub disturbance: Option<DisturbanceName>,
+    /// The CSV written (else the trajectory is returned for printing).
+    pub csv: Option<PathBuf>,
+    /// A moved copy of the model's forecast file.
+    pub current_file: Option<PathBuf>,
+    /// Controller settings in place of the model's.
+    pub guidance: Guidance,
+}
+
+/// What `plan` shows: the trajectory's CSV when no file was asked for, and its summary.
+#[derive(Debug, Clone)]
+pub struct PlanOutput {
+    /// The plan.
+    pub plan: Plan,
+    /// The summary line (naming the CSV written, if any).
+    pub summary: String,
+}
+
+/// Plans from the start and writes the CSV if asked; returns the plan and its summary.
+pub fn plan(args: &PlanArgs, warn: Warn<'_>) -> Result<PlanOutput> {
+    let s0 = parse_start(&args.from)?;
+    if let Some(c) = &args.csv {
+        refuse_overwriting_inputs(&[("--csv", c)], &[("--model", &args.model)])?;
+    }
+    let m = args.guidance.apply(load_model(
+        &args.model,
+        args.disturbance,
+        args.current_file.as_deref(),
+        warn,
+    )?)?;
+    check_start(&s0, &m.protocol, &format!("--from `{}`", args.from))?;
+    warn_outside(&[s0], m.config.as_ref(), "--from", warn);
+    let p = run_plan(&s0, &m.protocol, &m.policy);
+    let summary = match &args.csv {
+        Some(path) => {
+            write_atomic(path, p.csv().as_bytes())?;
+            format!("{}; trajectory -> {}", p.summary(), path.display())
+        }
+        None => format!("{} (cost_so_far is the trapezoid running sum)", p.summary()),
+    };
+    Ok(PlanOutput { plan: p, summary })
+}

@@ -1,0 +1,69 @@
+//! `train`: a new run from a preset, a file laid over it and overrides, or a run continued
+//! from its checkpoint.
+
+use crate::config::{Config, Overrides, Preset};
+use crate::model::disturbance::DisturbanceName;
+use crate::train::{RunDir, RunOptions, resume_dir, train_to_dir};
+use crate::{Error, Result};
+use std::path::PathBuf;
+
+/// The settings of `train`.
+#[derive(Debug, Clone)]
+pub struct TrainArgs {
+    /// The field of the preset (a `[disturbance]` table in `config` replaces it).
+    pub disturbance: DisturbanceName,
+    /// The recipe.
+    pub preset: Preset,
+    /// A TOML file laid over the preset (with `resume`, over the run's own configuration).
+    pub config: Option<PathBuf>,
+    /// Total Adam steps.
+    pub steps: Option<u64>,
+    /// Seed of every random choice.
+    pub seed: Option<u64>,
+    /// The new run's directory.
+    pub out: Option<PathBuf>,
+    /// The run to continue.
+    pub resume: Option<PathBuf>,
+    /// Replace an existing run in `out`.
+    pub force: bool,
+    /// Show a progress bar.
+    pub progress: bool,
+}
+
+/// Trains (or continues) the run; returns its summary line.
+pub fn train(args: &TrainArgs) -> Result<String> {
+    let options = RunOptions {
+        progress: args.progress,
+        force: args.force,
+        interrupt: None,
+    };
+    // The run rewrites its own files: none of them may be the --config read.
+    if let (Some(c), Some(dir)) = (&args.config, args.resume.as_ref().or(args.out.as_ref())) {
+        RunDir { dir: dir.clone() }.refuse_overwriting("--config", c)?;
+    }
+    let (result, dir) = match (&args.resume, &args.out) {
+        (Some(dir), _) => (
+            resume_dir(dir, args.steps, args.config.as_deref(), options)?,
+            dir,
+        ),
+        (None, Some(dir)) => {
+            let cfg = Config::assemble(
+                &Config::preset(args.preset, args.disturbance),
+                args.config.as_deref(),
+                Overrides {
+                    steps: args.steps,
+                    seed: args.seed,
+                    ..Overrides::default()
+                },
+            )?;
+            (train_to_dir(&cfg, dir, options)?, dir)
+        }
+        (None, None) => {
+            return Err(Error::invalid(
+                "--out",
+                "give the run's directory (or --resume DIR to continue one)",
+            ));
+        }
+    };
+    Ok(result.summary(&dir.join("model.safetensors")))
+}

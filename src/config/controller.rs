@@ -1,0 +1,72 @@
+//! `[controller]`: how a trained value becomes the control a vehicle runs, beside eq. (15):
+//! terminal guidance near the target and the obstacle guard.
+
+use crate::Result;
+use crate::error::ensure;
+use serde::{Deserialize, Serialize};
+
+/// The controller's settings. Each is off at 0; absent, off for the paper's problem and set by
+/// the forecast rule in a forecast ([`super::FORECAST_CAPTURE_RADII`],
+/// [`super::FORECAST_GUARD_LOOKAHEAD`]; `auv-dgm config MISSION` shows which applied).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// Terminal guidance (m): within this distance of the target the controller heads
+    /// straight for it (the baseline's control) instead of following the value's gradient. It
+    /// bridges the last stretch where the network cannot resolve the value (a target beside a
+    /// coast); see [`crate::control::policy::DgmPolicy`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub capture_radius: Option<f64>,
+    /// The obstacle guard's look-ahead `H` (s): a control whose path, the heading held for
+    /// `H`, would touch an obstacle or land becomes the clear heading whose path ends nearest
+    /// the target through the water ([`crate::control::guard::ObstacleGuard`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub guard_lookahead: Option<f64>,
+}
+
+impl ControllerConfig {
+    /// The capture radius when terminal guidance is on (`> 0`).
+    pub fn capture(&self) -> Option<f64> {
+        self.capture_radius.filter(|&r| r > 0.0)
+    }
+
+    /// The look-ahead when the obstacle guard is on (`> 0`).
+    pub fn lookahead(&self) -> Option<f64> {
+        self.guard_lookahead.filter(|&h| h > 0.0)
+    }
+
+    /// Whether the obstacle guard is on.
+    pub fn guards(&self) -> bool {
+        self.lookahead().is_some()
+    }
+
+    /// Whether nothing is set (the section is then left out of a saved configuration).
+    pub fn is_unset(&self) -> bool {
+        *self == ControllerConfig::default()
+    }
+
+    /// Checks each setting: finite and `>= 0`.
+    pub fn validate(&self) -> Result<()> {
+        if let Some(r) = self.capture_radius {
+            ensure(
+                r.is_finite() && r >= 0.0,
+                "controller.capture_radius",
+                format!(
+                    "must be a finite distance >= 0 m (0: no terminal guidance), got {}",
+                    crate::error::short(r)
+                ),
+            )?;
+        }
+        if let Some(h) = self.guard_lookahead {
+            ensure(
+                h.is_finite() && h >= 0.0,
+                "controller.guard_lookahead",
+                format!(
+                    "must be a finite time >= 0 s (0: no obstacle guard), got {}",
+                    crate::error::short(h)
+                ),
+            )?;
+        }
+        Ok(())
+    }
+}

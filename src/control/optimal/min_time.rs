@@ -1,0 +1,141 @@
+//! The minimum time of one state: the fewest Euler steps after which some control sequence
+//! has `d < r` before any collision (reach time `t_{M-1}`, the evaluation's rule), by
+//! bisection on the count between an infeasible and a feasible one, each count decided by
+//! minimising the final squared distance with L-BFGS until it falls below `r^2`; then one
+//! step fewer tried again with a longer minimisation (the certificate's check).
+
+use super::OptimiserSettings;
+use super::adjoint::{Barrier, ControlProblem, Objective};
+use crate::control::protocol::Protocol;
+use crate::control::score::reach_time;
+use crate::control::simulate::simulate_controls_among;
+use crate::model::vehicle::State;
+
+/// The minimum time found, its controls, and how close one step fewer came.
+pub(super) struct MinimumTime {
+    /// The reach time (s); the horizon's last node where no start reaches.
+    pub time: f64,
+    /// The controls that reach (`fallback` where none does).
+    pub controls: Vec<f64>,
+    /// The least final distance (m) one step sooner, where that check ran.
+    pub closest_one_step_sooner: Option<f64>,
+}
+
+/// The minimum time from `initial`, from each control sequence of `pool` in turn (`fallback`
+/// the controls returned when none reaches).
+pub(super) fn minimum_time(
+    initial: &State,
+    pool: &[Vec<f64>],
+    protocol: &Protocol,
+    settings: &OptimiserSettings,
+    fallback: &[f64],
+) -> MinimumTime {
+    let grid = &protocol.grid;
+    let (t0, dt) = (grid.t0, grid.dt);
+    let dynamics = &protocol.dynamics;
+    let obstacles = &protocol.obstacles[..];
+    let target = protocol.target;
+    let barrier = Barrier::of(protocol);
+    // Minimum time: M steps are feasible when some controls bring d(s_M) below the radius
+    // before any collision.
+    let r2 = protocol.radius * protocol.radius;
+    let reach_steps = |u: &[f64]| -> Option<usize> {
+        let t = simulate_controls_among(initial, u, dynamics, obstacles, t0, dt);
+        let stop = t.contact_index().unwrap_or(usize::MAX);
+        t.states[1..]
+            .iter()
+            .enumerate()
+            .position(|(k, s)| {
+                k + 1 < stop && (s[0] - target[0]).powi(2) + (s[1] - target[1]).powi(2) < r2
+            })
+            .map(|k| k + 1)
+    };
+    let mut feasible: Option<(usize, Vec<f64>)> = pool
+        .iter()
+        .filter_map(|u| reach_steps(u).map(|m| (m, u[..m].to_vec())))
+        .min_by_key(|(m, _)| *m);
+    // Minimises the final distance after `m` steps from each start of `pool` in turn: the
+    // first controls that reach within `m` steps, or the least final distance found.
+    let try_steps = |m: usize, pool: &[Vec<f64>], iters: u64| -> Result<Vec<f64>, f64> {
+        let p = ControlProblem {
+            dynamics: dynamics.clone(),
+            initial: *initial,
+            t0,
+            dt,
+            target,
+            objective: Objective::FinalDistance,
+            barrier: barrier.clone(),
+        };
+        let mut closest = f64::INFINITY;
+        for s in pool {
+            let mut u: Vec<f64> = s.iter().take(m).cloned().collect();
+            let last = u.last().copied().unwrap_or(0.0);
+            u.resize(m, last);
+            let found = p.minimise(&u, iters, Some(r2 * (1.0 - 1e-9)));
+            if reach_steps(&found.controls).is_some_and(|k| k <= m) {
+                return Ok(found.controls);
+            }
+            closest = closest.min(found.cost.sqrt());
+        }
+        Err(closest)
+    };
+    if feasible.is_none()
+        && let Ok(u) = try_steps(grid.steps, pool, settings.reach_iters)
+    {
+        let m = reach_steps(&u).expect("feasible");
+        feasible = Some((m, u[..m].to_vec()));
+    }
+    let mut closest_one_step_sooner = None;
+    let (reach_controls, reach) = match feasible {
+        None => (fallback.to_vec(), grid.step_time(grid.steps - 1)),
+        Some((mut hi, mut hu)) => {
+            // Bisection on the number of steps: lo infeasible, hi feasible.
+            let mut lo = 0usize;
+            while hi - lo > 1 {
+                let mid = (lo + hi) / 2;
+                let mut p2 = vec![hu.clone()];
+                p2.extend(pool.iter().cloned());
+                match try_steps(mid, &p2, settings.reach_iters) {
+                    Ok(u) => {
+                        let m = reach_steps(&u).expect("feasible").min(mid);
+                        hi = m;
+                        hu = u[..m].to_vec();
+                    }
+                    Err(_) => lo = mid,
+                }
+            }
+            // The check: one step fewer, from every start (the answer's own controls
+            // first), minimised for longer; taken while it succeeds.
+            while hi > 1 {
+                let mut p2 = vec![hu.clone()];
+                p2.extend(pool.iter().cloned());
+                match try_steps(hi - 1, &p2, settings.polish_iters) {
+                    Ok(u) => {
+                        let m = reach_steps(&u).expect("feasible").min(hi - 1);
+                        hi = m;
+                        hu = u[..m].to_vec();
+                    }
+                    Err(d) => {
+                        closest_one_step_sooner = Some(d);
+                        break;
+                    }
+                }
+            }
+            let t = reach_time(
+                &simulate_controls_among(initial, &hu, dynamics, obstacles, t0, dt),
+                target,
+                protocol.radius,
+                &crate::control::simulate::TimeGrid {
+                    steps: hu.len().max(1),
+                    ..*grid
+                },
+            );
+            (hu, t)
+        }
+    };
+    MinimumTime {
+        time: reach,
+        controls: reach_controls,
+        closest_one_step_sooner,
+    }
+}

@@ -1,0 +1,322 @@
+//! The true optimum of exactly the problems that `evaluate` scores, by direct optimisation over
+//! the whole control sequence: the oracle every policy is measured against.
+//!
+//! - **Surrogate optimum**: `min over theta_0..theta_{N-1}` of `sum_k w_k L(s_k)` (Simpson
+//!   weights `w` over the evaluation grid, `s_{k+1}` the Euler step of eq. 16), with the exact
+//!   gradient from the discrete adjoint
+//!   `lambda_N = w_N dL/ds(s_N)`, `lambda_k = w_k dL/ds(s_k) + (I + dt df/ds(s_k))^T lambda_{k+1}`,
+//!   `dJ/dtheta_k = dt lambda_{k+1} . dB u/dtheta = dt g (-lambda_j sin theta_k + lambda_{j+1} cos theta_k)`
+//!   (`g`, `j`: the control's gain and pair, [`Dynamics::control_gain`],
+//!   [`Dynamics::control_index`]; the dynamic vehicle's `(0, 0, -a sin, a cos)`), and L-BFGS (`argmin`).
+//! - **Minimum time**: the fewest steps `M` after which some control sequence has `d < r`
+//!   (reach time `t_{M-1}`, the evaluation's rule), found by bisection on `M` between an
+//!   infeasible and a feasible count, each count decided by minimising the final squared
+//!   distance `x_M^2 + y_M^2` with L-BFGS until it falls below `r^2`.
+//!
+//! Both are multi-start: the closed-loop control sequences of the baseline and of every given
+//! policy, the open-loop "full thrust at the initial bearing of the target", and the
+//! baseline's controls perturbed by `0.05 sin(0.013 k + 0.5)` rad (from a state at rest on a
+//! line of symmetry through the target the baseline's controls are a critical point, where
+//! L-BFGS does not move); the best is kept.
+//!
+//! **Obstacles** are state constraints: both objectives get the exterior penalty
+//! `P = mu dt sum_k sum_j max(0, m - sd_j(p_k))^2` (margin `m = 0.05 L`, `mu = 10 / m^2` per
+//! second, `L` the problem's length scale), whose adjoint adds `dP/dp_k = -2 mu dt
+//! max(0, m - sd_j) grad sd_j` at each node; the controls found are then scored as `evaluate`
+//! scores them, collisions included, so the optimum never counts a trajectory through an
+//! obstacle as free. Around obstacles the multi-start adds, for each obstacle, the closed-loop
+//! "accelerate towards a waypoint beside the obstacle, then towards the target" through each
+
+mod adjoint;
+mod min_time;
+mod result;
+mod starts;
+#[cfg(test)]
+mod tests;
+
+pub use adjoint::{Barrier, ControlProblem, Minimised, Objective};
+pub use result::{Certificate, OptimalPart, Optimum, StateOptimum};
+
+use crate::control::policy::Policy;
+use crate::control::simulate::{Trajectory, simulate_controls_among};
+use crate::control::{
+    protocol::Protocol,
+    score::{Evaluation, EvaluationRun, simpson_weights, surrogate_cost},
+};
+use crate::model::vehicle::State;
+use adjoint::norm;
+use rayon::prelude::*;
+use starts::detour_starts;
+
+/// Settings of the optimiser.
+#[derive(Debug, Clone, Copy)]
+pub struct OptimiserSettings {
+    /// L-BFGS iterations per start, surrogate problem.
+    pub surrogate_iters: u64,
+    /// L-BFGS iterations per start and step count, minimum time, during the bisection.
+    pub reach_iters: u64,
+    /// L-BFGS iterations per start for the final checks of the minimum time: one step fewer
+    /// than the bisection's answer is tried again with these (and taken when it succeeds).
+    pub polish_iters: u64,
+}
+
+impl Default for OptimiserSettings {
+    fn default() -> Self {
+        OptimiserSettings {
+            surrogate_iters: 3000,
+            reach_iters: 150,
+            polish_iters: 2000,
+        }
+    }
+}
+
+/// The optimum of both problems for one state, from the given starting control sequences:
+/// the surrogate optimum ([`surrogate_optimum`]), then the minimum time
+/// ([`min_time::minimum_time`]) from the same starts and the surrogate's controls.
+pub fn optimise_state(
+    initial: &State,
+    starts: &[Vec<f64>],
+    protocol: &Protocol,
+    settings: &OptimiserSettings,
+) -> StateOptimum {
+    let sur = surrogate_optimum(initial, starts, protocol, settings);
+    let mut pool: Vec<Vec<f64>> = starts.to_vec();
+    pool.push(sur.controls.clone());
+    let reach = min_time::minimum_time(initial, &pool, protocol, settings, &sur.controls);
+    let grid = &protocol.grid;
+    let best = simulate_controls_among(
+        initial,
+        &sur.controls,
+        &protocol.dynamics,
+        &protocol.obstacles,
+        grid.t0,
+        grid.dt,
+    );
+    let surrogate_reach_time =
+        crate::control::score::reach_time(&best, protocol.target, protocol.radius, grid);
+    let worst = sur.finals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    StateOptimum {
+        surrogate: sur.cost,
+        surrogate_controls: sur.controls,
+        surrogate_reach_time,
+        reach_time: reach.time,
+        reach_controls: reach.controls,
+        collided: best.collision.is_some(),
+        grid_search: None,
+        certificate: Certificate {
+            gradient_norm: sur.gradient_norm,
+            starts: sur.finals.len(),
+            agreeing: sur
+                .finals
+                .iter()
+                .filter(|&&j| j <= sur.cost + Certificate::AGREEMENT)
+                .count(),
+            spread: worst - sur.cost,
+            closest_one_step_sooner: reach.closest_one_step_sooner,
+        },
+    }
+}
+
+/// The surrogate optimum of one state: the best scored controls over the starts.
+struct SurrogateOptimum {
+    /// The controls.
+    controls: Vec<f64>,
+    /// Their cost, scored as `evaluate` scores (collisions included).
+    cost: f64,
+    /// The best cost each start reached (its minimised controls or itself).
+    finals: Vec<f64>,
+    /// The penalised objective's gradient norm at the controls.
+    gradient_norm: f64,
+}
+
+/// `min sum_k w_k L(s_k)` from each start in turn (L-BFGS on the penalised objective), each
+/// result and each start itself scored as `evaluate` scores them; the best is kept.
+fn surrogate_optimum(
+    initial: &State,
+    starts: &[Vec<f64>],
+    protocol: &Protocol,
+    settings: &OptimiserSettings,
+) -> SurrogateOptimum {
+    let grid = &protocol.grid;
+    let (t0, dt) = (grid.t0, grid.dt);
+    let dynamics = &protocol.dynamics;
+    let obstacles = &protocol.obstacles[..];
+    let target = protocol.target;
+    let score = |u: &[f64]| {
+        surrogate_cost(
+            &simulate_controls_among(initial, u, dynamics, obstacles, t0, dt),
+            &protocol.cost,
+            target,
+            grid,
+        )
+    };
+    let sp = ControlProblem {
+        dynamics: dynamics.clone(),
+        initial: *initial,
+        t0,
+        dt,
+        target,
+        objective: Objective::Surrogate {
+            weights: simpson_weights(&grid.nodes()),
+            cost: protocol.cost,
+        },
+        barrier: Barrier::of(protocol),
+    };
+    let mut best: Option<(Vec<f64>, f64)> = None;
+    let mut finals = Vec::with_capacity(starts.len());
+    for s in starts {
+        let u = sp.minimise(s, settings.surrogate_iters, None).controls;
+        // The start itself competes: with obstacles the penalised minimum may score worse.
+        let mut end = f64::INFINITY;
+        for u in [u, s.clone()] {
+            let j = score(&u);
+            end = end.min(j);
+            if best.as_ref().is_none_or(|b| j < b.1) {
+                best = Some((u, j));
+            }
+        }
+        finals.push(end);
+    }
+    let (controls, cost) = best.expect("at least one start");
+    let gradient_norm = norm(&sp.cost_and_gradient(&controls).1);
+    SurrogateOptimum {
+        controls,
+        cost,
+        finals,
+        gradient_norm,
+    }
+}
+
+/// Optima for many states, in parallel; `policies` supply warm starts (their closed-loop control
+/// sequences), the baseline always does; with the tool's progress bar when `progress`.
+pub fn optimise(
+    initial: &[State],
+    protocol: &Protocol,
+    policies: &[&dyn Policy],
+    settings: &OptimiserSettings,
+    progress: bool,
+) -> Vec<StateOptimum> {
+    let mut runs: Vec<Vec<Trajectory>> = vec![protocol.rollout(initial, &protocol.baseline())];
+    for p in policies {
+        runs.push(protocol.rollout(initial, *p));
+    }
+    let warm: Vec<&[Trajectory]> = runs.iter().map(|r| &r[..]).collect();
+    optimise_warm(initial, protocol, &warm, settings, progress)
+}
+
+/// Optima for many states, in parallel, from closed-loop trajectories already simulated:
+/// `warm[j][i]` is start `j`'s trajectory from state `i` (its controls are the start; the
+/// baseline's should be among them), followed by full thrust at the initial bearing of the
+/// target and, with obstacles, the waypoint detours (see the module docs); with the tool's
+/// progress bar when `progress`.
+pub fn optimise_warm(
+    initial: &[State],
+    protocol: &Protocol,
+    warm: &[&[Trajectory]],
+    settings: &OptimiserSettings,
+    progress: bool,
+) -> Vec<StateOptimum> {
+    assert!(
+        warm.iter().all(|w| w.len() == initial.len()),
+        "one warm-start trajectory per state"
+    );
+    let bar = crate::progress::bar(progress, "optimum ", initial.len() as u64, 0, "states");
+    let states = initial
+        .par_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let mut starts: Vec<Vec<f64>> = warm.iter().map(|t| t[i].controls.clone()).collect();
+            starts.push(vec![protocol.baseline().control(s); protocol.grid.steps]);
+            // The first start (the baseline's), perturbed: from a symmetric state (at rest on
+            // a line of symmetry through the target) the baseline's controls are a critical
+            // point where the gradient vanishes, and L-BFGS would not move.
+            if let Some(first) = starts.first() {
+                let nudged: Vec<f64> = (first.iter().enumerate())
+                    .map(|(k, u)| u + 0.05 * (0.013 * k as f64 + 0.5).sin())
+                    .collect();
+                starts.push(nudged);
+            }
+            starts.extend(detour_starts(s, protocol, 2));
+            // A kinematic vehicle among forecast land: the grid search's route.
+            let route = crate::control::grid_search::kinematic_route(s, protocol);
+            if let Some(r) = &route {
+                starts.push(crate::control::grid_search::route_controls(s, r, protocol));
+            }
+            let mut o = optimise_state(s, &starts, protocol, settings);
+            o.grid_search = route.map(|r| r.arrival);
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
+            o
+        })
+        .collect();
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    states
+}
+
+/// The optimum for the states of `run`, warm-started from the closed-loop trajectories it
+/// already holds (the baseline's, then the policy's, then those of `more`), added to its
+/// evaluation; with a progress bar when `progress`.
+pub fn add_optimum(
+    run: &EvaluationRun,
+    initial: &[State],
+    protocol: &Protocol,
+    more: &[&[Trajectory]],
+    progress: bool,
+) -> (Evaluation, Vec<StateOptimum>) {
+    let mut warm: Vec<&[Trajectory]> = vec![&run.baseline, &run.policy];
+    warm.extend_from_slice(more);
+    let states = optimise_warm(
+        initial,
+        protocol,
+        &warm,
+        &OptimiserSettings::default(),
+        progress,
+    );
+    let o = Optimum::from_states(&states);
+    let unavoidable: Vec<usize> = (0..states.len()).filter(|&i| states[i].collided).collect();
+    let ev = Evaluation {
+        collisions: crate::control::score::Collisions {
+            optimal: Some(unavoidable.len()),
+            optimal_states: Some(unavoidable),
+            ..run.evaluation.collisions.clone()
+        },
+        surrogate: run
+            .evaluation
+            .surrogate
+            .clone()
+            .with_optimal(o.surrogate.J_optimal),
+        original: run
+            .evaluation
+            .original
+            .clone()
+            .with_optimal(o.original.J_optimal),
+        certificates: Some(o.certificates),
+    };
+    (ev, states)
+}
+
+/// The surrogate-optimal trajectories of `per_state` (from `initial`, in order) as `evaluate`
+/// simulates them, stopped at a collision.
+pub fn surrogate_trajectories(
+    per_state: &[StateOptimum],
+    initial: &[State],
+    protocol: &Protocol,
+) -> Vec<Trajectory> {
+    per_state
+        .iter()
+        .zip(initial)
+        .map(|(o, s)| {
+            simulate_controls_among(
+                s,
+                &o.surrogate_controls,
+                &protocol.dynamics,
+                &protocol.obstacles,
+                protocol.grid.t0,
+                protocol.grid.dt,
+            )
+        })
+        .collect()
+}
