@@ -152,6 +152,27 @@ pub fn short(v: f64) -> String {
     }
 }
 
+/// A number shown as messages show it ([`short`]): `1e300`, not 300 digits.
+#[derive(Debug, Clone, Copy)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&short(self.0))
+    }
+}
+
+/// Numbers shown as messages show them, `[a, b, ...]` ([`short`] each).
+#[derive(Debug, Clone, Copy)]
+pub struct Nums<'a>(pub &'a [f64]);
+
+impl std::fmt::Display for Nums<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let parts: Vec<String> = self.0.iter().map(|v| short(*v)).collect();
+        write!(f, "[{}]", parts.join(", "))
+    }
+}
+
 /// Result alias of the library.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 

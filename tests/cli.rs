@@ -828,9 +828,30 @@ fn study_of_a_mission_with_obstacles() {
         "collision",
         "| collisions |",
         "figures/trajectories.png",
+        // The settings with where each value came from.
+        "horizon = 1000.0\n",
+        "# preset quick, carried into the mission's units",
     ] {
         assert!(report.contains(want), "report lacks `{want}`:\n{report}");
     }
+    // A finished study is not written over without --force, and the refusal comes first.
+    let before = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let e = fails(&auv(&[
+        "study",
+        "--model",
+        &s(&out.join("train/model.safetensors")),
+        "--initial-states",
+        &s(&states),
+        "--out",
+        &s(&out),
+        "--no-optimal",
+        "--quiet",
+    ]));
+    assert!(e.contains("--force") && e.contains("report.md"), "{e}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("report.md")).unwrap(),
+        before
+    );
     for f in ["trajectories", "value", "control", "differences", "losses"] {
         for ext in ["png", "svg"] {
             assert!(out.join(format!("figures/{f}.{ext}")).exists(), "{f}.{ext}");
@@ -1305,4 +1326,68 @@ fn a_min_time_network_from_the_command_line() {
         err.contains("sampling.trajectory_fraction") && err.contains("reach"),
         "{err}"
     );
+}
+
+/// `config` prints the effective configuration with where each value the file did not set
+/// came from; `[controller]` settings switch off at 0; a kinematic vehicle has no dynamic-only
+/// settings; numbers in refusals are short.
+#[test]
+fn config_shows_the_effective_configuration_and_its_origins() {
+    let d = common::temp_dir("cli_config");
+    let mission = common::repo_dir().join("missions/norkyst_kinematic.toml");
+    let out = ok(&auv(&["config", &s(&mission)]));
+    for want in [
+        "capture_radius = 1500.0  # forecast rule\n",
+        "guard_lookahead = 300.0  # forecast rule\n",
+        "kind = \"time_to_go\"  # forecast rule\n",
+        "land = \"guard\"  # forecast rule\n",
+        "distance_threshold = 500.0  # preset quick, carried into the mission's units\n",
+        "steps = 36000  # preset quick\n",
+        "target_radius = 500.0\n",
+        "speed = 2.0\n",
+    ] {
+        assert!(out.contains(want), "lacks `{want}`:\n{out}");
+    }
+    assert!(
+        !out.contains("friction") && !out.contains("velocity"),
+        "{out}"
+    );
+    // Switched off in the file: kept off, no forecast rule.
+    let text = std::fs::read_to_string(&mission).unwrap().replace(
+        "../data/",
+        &format!("{}/", common::repo_dir().join("data").display()),
+    );
+    let off = d.join("off.toml");
+    std::fs::write(
+        &off,
+        text.clone() + "\n[controller]\ncapture_radius = 0.0\n",
+    )
+    .unwrap();
+    let out = ok(&auv(&["config", &s(&off)]));
+    assert!(out.contains("capture_radius = 0.0\n"), "{out}");
+    // A dynamic-only setting for a kinematic vehicle is refused by name.
+    let bad = d.join("bad.toml");
+    std::fs::write(
+        &bad,
+        text.replace("speed = 2.0", "speed = 2.0\nfriction = 0.3"),
+    )
+    .unwrap();
+    let e = fails(&auv(&["config", &s(&bad)]));
+    assert!(
+        e.contains("vehicle.friction") && e.contains("kinematic"),
+        "{e}"
+    );
+    // Short numbers: 1e300, not 300 digits.
+    let huge = d.join("huge.toml");
+    std::fs::write(&huge, "[vehicle]\nthrust = -1e300\n").unwrap();
+    let e = fails(&auv(&["config", &s(&huge)]));
+    assert!(e.contains("-1e300") && !e.contains("000000000"), "{e}");
+    let e = fails(&auv(&[
+        "plan",
+        "--model",
+        &s(&common::repo_dir().join("models/best_swirl.safetensors")),
+        "--from",
+        "1e300,0",
+    ]));
+    assert!(e.contains("`1e300`") && e.contains("--from"), "{e}");
 }

@@ -125,6 +125,11 @@ pub(crate) fn check_finite(states: &[State], name: &str) -> PyResult<()> {
     auv_dgm::control::states::check_finite(states, name).map_err(py_err)
 }
 
+/// Refuses query states that are not finite (none at all is an empty answer).
+pub(crate) fn check_query(states: &[State]) -> PyResult<()> {
+    auv_dgm::control::states::check_query(states, "states").map_err(py_err)
+}
+
 /// One state from a sequence of four numbers.
 pub(crate) fn state_of(state: &PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<State> {
     let v = state.as_array();

@@ -135,7 +135,7 @@ impl Model {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let s = states_of(&states, "states")?;
         let s = s.as_slice();
-        check_finite(s, "states")?;
+        check_query(s)?;
         if let Ok(time) = t.extract::<f64>() {
             auv_dgm::control::states::check_times(&[time], "t").map_err(py_err)?;
             let policy = &self.inner.policy;
@@ -171,7 +171,7 @@ impl Model {
         states: PyArrayLike2<'py, f64, AllowTypeChange>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let s = states_of(&states, "states")?;
-        check_finite(s.as_slice(), "states")?;
+        check_query(s.as_slice())?;
         let q = self.query(py, t, s.as_slice())?;
         Ok(q.iter()
             .map(|(v, _)| *v)
@@ -188,7 +188,7 @@ impl Model {
         states: PyArrayLike2<'py, f64, AllowTypeChange>,
     ) -> PyResult<ValueAndGradient<'py>> {
         let s = states_of(&states, "states")?;
-        check_finite(s.as_slice(), "states")?;
+        check_query(s.as_slice())?;
         let q = self.query(py, t, s.as_slice())?;
         let n = q.len();
         let values: Vec<f64> = q.iter().map(|(v, _)| *v).collect();

@@ -172,7 +172,7 @@ def test_errors_are_python_exceptions_with_the_command_line_message(repo, swirl,
         auv_dgm.evaluate(swirl, [[1.0, 1.0, 0.0, 0.0], [1.0, 1.0, np.inf, 0.0]])
     with pytest.raises(ValueError, match="four numbers"):
         swirl.rollout([1.0, 2.0])
-    with pytest.raises(ValueError, match="not one of `swirl`"):
+    with pytest.raises(ValueError, match="expected one of swirl"):
         auv_dgm.load(repo / SWIRL, disturbance="tornado")
     with pytest.raises(ValueError, match="give a model"):
         auv_dgm.baseline_rollout([1.0, 1.0, 0.0, 0.0])
@@ -183,6 +183,27 @@ def test_errors_are_python_exceptions_with_the_command_line_message(repo, swirl,
     # A field other than the model's: the command line's warning.
     with pytest.warns(UserWarning, match="was trained for"):
         auv_dgm.load(repo / SWIRL, disturbance="constant")
+
+
+def test_the_bindings_refuse_what_the_command_line_refuses(repo, swirl, run_cli):
+    # A state that is not a finite number: the command line's check, in its words.
+    words = "`NaN` is not a finite number within ±1e8 (m, m/s)"
+    for call in (swirl.control, swirl.value, swirl.value_and_gradient):
+        with pytest.raises(ValueError) as e:
+            call(0.0, [[np.nan, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]])
+        assert "states[0, 0] (x)" in str(e.value) and words in str(e.value)
+    p = run_cli("plan", "--model", str(repo / SWIRL), "--from", "nan,0,0,0", check=False)
+    assert p.returncode == 1 and words in p.stderr, p.stderr
+    # A time that is not finite, one for all states or one per state.
+    for t in (np.inf, -np.inf, np.nan):
+        with pytest.raises(ValueError, match="not a finite time"):
+            swirl.control(t, [[1.0, 0.0, 0.0, 0.0]])
+    with pytest.raises(ValueError, match=r"t\[1\].*not a finite time"):
+        swirl.value(np.array([0.0, np.inf]), np.zeros((2, 4)))
+    # Numbers in messages in short form.
+    with pytest.raises(ValueError) as e:
+        swirl.rollout([1e300, 0.0, 0.0, 0.0])
+    assert "`1e300`" in str(e.value) and "0000000000" not in str(e.value)
 
 
 def test_obstacles_refuse_states_inside_them(repo, tmp_path):
@@ -323,14 +344,14 @@ def test_a_kinematic_model_from_python(repo, tmp_path):
     # The heading against the value's gradient, or (the obstacle guard, a forecast mission's
     # default: 300 s of look-ahead) one of the guard's 72 headings where that one's path
     # would run aground.
-    assert model.problem["problem"]["guard_lookahead"] == 300.0
+    assert model.problem["controller"]["guard_lookahead"] == 300.0
     # (numpy's arctan2 and Rust's atan2 may differ in the last bit: 1e-12, not equality.)
     raw = np.arctan2(-g[:, 2], -g[:, 1])
     fan = np.isclose(np.mod(u2 * 72 / (2 * np.pi) + 0.5, 1.0), 0.5, atol=1e-9)
     assert np.all(np.isclose(u2, raw, rtol=0, atol=1e-12) | fan), (u2 - raw, fan)
     # Terminal guidance (a forecast mission's default, 3 target radii): 1 km east of the
     # target every path heads due west, at one time, per-state times and on the fast path.
-    assert model.problem["problem"]["capture_radius"] == 1500.0
+    assert model.problem["controller"]["capture_radius"] == 1500.0
     near = np.array([[-2824000.0 + 1000.0, -1298000.0]])
     for u in (model.control(100.0, near), model.control(np.array([100.0]), near),
               model.control(100.0, near, fast=True)):

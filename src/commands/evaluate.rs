@@ -1,7 +1,7 @@
 //! `evaluate`: a network in closed loop against the baseline (Tables 1 and 2), optionally
 //! with the optimum, written as JSON (and a per-state CSV).
 
-use super::{Guidance, Warn, load_model, warn_outside};
+use super::{Guidance, Warn, load_guided, warn_outside};
 use crate::control::evaluate::{evaluate as run_evaluation, per_state_csv};
 use crate::control::optimal::add_optimum;
 use crate::control::states_csv::read_initial_states_with_lines;
@@ -40,12 +40,13 @@ pub fn evaluate(args: &EvaluateArgs, warn: Warn<'_>) -> Result<String> {
         ("--initial-states", args.initial_states.as_path()),
     ];
     refuse_overwriting_inputs(&outputs, &inputs)?;
-    let m = args.guidance.apply(load_model(
+    let m = load_guided(
         &args.model,
         args.disturbance,
         args.current_file.as_deref(),
+        args.guidance,
         warn,
-    )?)?;
+    )?;
     let (states, lines) = read_initial_states_with_lines(&args.initial_states)?;
     m.protocol
         .check_initial_states(&states, &lines, &args.initial_states)?;

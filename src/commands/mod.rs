@@ -99,6 +99,17 @@ pub fn load_model(
     Ok(m)
 }
 
+/// [`load_model`] with the controller settings `guidance` in place of the model's own.
+fn load_guided(
+    model: &Path,
+    disturbance: Option<DisturbanceName>,
+    current_file: Option<&Path>,
+    guidance: Guidance,
+    warn: Warn<'_>,
+) -> Result<LoadedModel> {
+    guidance.apply(load_model(model, disturbance, current_file, warn)?)
+}
+
 /// Passes the warning for states outside the network's training box to `warn`.
 fn warn_outside(
     states: &[crate::model::vehicle::State],

@@ -1,6 +1,6 @@
 //! `plan`: one closed-loop trajectory of a network from a start, as CSV.
 
-use super::{Guidance, Warn, load_model, warn_outside};
+use super::{Guidance, Warn, load_guided, warn_outside};
 use crate::Result;
 use crate::control::plan::{Plan, plan as run_plan};
 use crate::control::states::{check_start, parse_start};
@@ -40,12 +40,13 @@ pub fn plan(args: &PlanArgs, warn: Warn<'_>) -> Result<PlanOutput> {
     if let Some(c) = &args.csv {
         refuse_overwriting_inputs(&[("--csv", c)], &[("--model", &args.model)])?;
     }
-    let m = args.guidance.apply(load_model(
+    let m = load_guided(
         &args.model,
         args.disturbance,
         args.current_file.as_deref(),
+        args.guidance,
         warn,
-    )?)?;
+    )?;
     check_start(&s0, &m.protocol, &format!("--from `{}`", args.from))?;
     warn_outside(&[s0], m.config.as_ref(), "--from", warn);
     let p = run_plan(&s0, &m.protocol, &m.policy);

@@ -6,13 +6,13 @@ use crate::model::obstacle::LandTreatment;
 
 /// The default capture radius of a mission in a forecast, in target radii
 /// ([`Config::adapt_to_forecast`]): the network's value puts its minimum 600-700 m from a
-/// 500 m target beside a coast (docs/currents.md), so the guidance takes over beyond that.
+/// 500 m target beside a coast (docs/lab/currents.md), so the guidance takes over beyond that.
 pub const FORECAST_CAPTURE_RADII: f64 = 3.0;
 /// The default look-ahead (s) of the obstacle guard of a mission in a forecast
 /// ([`Config::adapt_to_forecast`], [`crate::control::guard::ObstacleGuard`]): three time
 /// constants of the paper's vehicle in the NorKyst mission (`1 / friction = 100 s`), 600 m at
 /// 2 m/s, under one 800 m cell of the land map; chosen on one set of start states and
-/// checked on another (docs/currents.md, session 21).
+/// checked on another (docs/lab/currents.md).
 pub const FORECAST_GUARD_LOOKAHEAD: f64 = 300.0;
 
 /// Which of the settings that [`Config::adapt_to_forecast`] adapts a configuration file names
@@ -27,7 +27,7 @@ pub struct Named {
 
 impl Config {
     /// The defaults that a mission in a time-varying forecast needs and the paper's problem
-    /// does not (docs/currents.md, sessions 20-22), each unless the file names it (`named`):
+    /// does not (docs/lab/currents.md), each unless the file names it (`named`):
     /// the controller heads straight for the target within `3 r` of it (`capture_radius`), the
     /// stretch beside a coast where the network does not resolve the value (without it the
     /// vehicles hover 600-700 m from a 500 m target, or pass it and drift onto the coast); the

@@ -120,7 +120,7 @@ impl Config {
                 c.training.average_decay = Some(0.999);
                 c.training.checkpoint_every = 2_000;
                 // With obstacles: the obstacle-free value first, then the penalty brought in
-                // over the next 10,000 steps (docs/missions.md, session 18: without it two of
+                // over the next 10,000 steps (docs/lab/missions.md: without it two of
                 // four training seeds arrived later than the baseline).
                 c.training.avoidance_ramp = Some(AvoidanceRamp {
                     start: 6_000,

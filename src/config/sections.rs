@@ -4,7 +4,7 @@
 //! and the network's [`crate::net::Architecture`], which check themselves too.
 
 use crate::Result;
-use crate::error::ensure;
+use crate::error::{Num, Nums, ensure};
 use crate::model::obstacle::{Avoidance, Obstacle};
 use crate::model::problem::TrainingObjective;
 use serde::{Deserialize, Serialize};
@@ -321,7 +321,7 @@ pub struct TrainingConfig {
     /// slope points to the target from everywhere, and then bends it around the obstacles
     /// (absent: `w` from the first step). No effect on a problem without penalised obstacles
     /// (a forecast's land as a boundary condition keeps it from the first step: a ramp of that
-    /// boundary was tried and grounded more, docs/currents.md); a run that stops before
+    /// boundary was tried and grounded more, docs/lab/currents.md); a run that stops before
     /// `start + steps` ends at a lower weight.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub avoidance_ramp: Option<AvoidanceRamp>,
@@ -383,7 +383,7 @@ fn positive(what: &str, v: f64) -> Result<()> {
     ensure(
         v.is_finite() && v > 0.0,
         what,
-        format!("must be finite and > 0, got {v}"),
+        format!("must be finite and > 0, got {}", Num(v)),
     )
 }
 
@@ -392,7 +392,7 @@ fn non_negative(what: &str, v: f64) -> Result<()> {
     ensure(
         v.is_finite() && v >= 0.0,
         what,
-        format!("must be finite and >= 0, got {v}"),
+        format!("must be finite and >= 0, got {}", Num(v)),
     )
 }
 
@@ -401,7 +401,7 @@ fn share(what: &str, v: f64) -> Result<()> {
     ensure(
         (0.0..=1.0).contains(&v),
         what,
-        format!("must be in [0, 1], got {v}"),
+        format!("must be in [0, 1], got {}", Num(v)),
     )
 }
 
@@ -415,7 +415,7 @@ fn interval(what: &str, r: [f64; 2]) -> Result<()> {
     ensure(
         r[0].is_finite() && r[1].is_finite() && r[0] < r[1],
         what,
-        format!("must be [low, high] with low < high, got {r:?}"),
+        format!("must be [low, high] with low < high, got {}", Nums(&r)),
     )
 }
 
@@ -466,7 +466,10 @@ impl ProblemConfig {
         ensure(
             self.target.iter().all(|v| v.is_finite()),
             "problem.target",
-            format!("must be two finite numbers [x, y], got {:?}", self.target),
+            format!(
+                "must be two finite numbers [x, y], got {}",
+                Nums(&self.target)
+            ),
         )?;
         positive("problem.horizon", self.horizon)?;
         positive("problem.time_step", self.time_step)?;
@@ -483,8 +486,10 @@ impl ProblemConfig {
             n >= 2.0 && (n - n.round()).abs() <= 1e-9 * n.max(1.0),
             "problem.time_step",
             format!(
-                "must divide problem.horizon = {} into a whole number (at least 2) of steps, got {} ({n} steps)",
-                self.horizon, self.time_step
+                "must divide problem.horizon = {} into a whole number (at least 2) of steps, got {} ({} steps)",
+                Num(self.horizon),
+                Num(self.time_step),
+                Num(n)
             ),
         )?;
         ensure(
@@ -506,7 +511,7 @@ impl ProblemConfig {
             "problem.cost_blend",
             format!(
                 "must be finite and >= 0, got {} (0 leaves the cost tanh(k (d - d_th)))",
-                self.cost_blend
+                Num(self.cost_blend)
             ),
         )?;
         positive("problem.target_radius", self.target_radius)
@@ -593,7 +598,7 @@ impl TrainingConfig {
             ensure(
                 d > 0.0 && d < 1.0,
                 "training.average_decay",
-                format!("must be in (0, 1), got {d}"),
+                format!("must be in (0, 1), got {}", Num(d)),
             )?;
         }
         if let Some(r) = t.cost_gain_ramp {
@@ -608,7 +613,7 @@ impl TrainingConfig {
             ensure(
                 (0.0..1.0).contains(&b),
                 name,
-                format!("must be in [0, 1), got {b}"),
+                format!("must be in [0, 1), got {}", Num(b)),
             )?;
         }
         positive("training.epsilon", t.epsilon)?;

@@ -85,8 +85,9 @@ impl Config {
             return Err(Error::invalid(
                 "sampling.time",
                 format!(
-                    "must cover [0, problem.horizon] = [0, {}] (the times the policy is used at), got {:?}",
-                    self.problem.horizon, s.time
+                    "must cover [0, problem.horizon] = [0, {}] (the times the policy is used at), got {}",
+                    crate::error::Num(self.problem.horizon),
+                    crate::error::Nums(&s.time)
                 ),
             ));
         }

@@ -1,7 +1,7 @@
 //! The obstacle guard: a look-ahead that keeps a feedback controller off obstacles and land.
 //!
 //! A value network smooths the value across a thin skerry or a narrow strait, so its gradient
-//! can point through land (docs/currents.md). The guard checks each control before it is
+//! can point through land (docs/lab/currents.md). The guard checks each control before it is
 //! applied: the vehicle's path with the heading `theta` held for the look-ahead `H`,
 //!
 //! `s_{k+1} = s_k + dt (f(s_k, t + k dt) + B(theta))`, `k = 0 .. H / dt - 1`

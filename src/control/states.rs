@@ -155,13 +155,18 @@ pub fn ring_states(
         })
         .collect()
 }
-/// Refuses query states that are empty, more than [`MAX_POINTS`], or not finite within
-/// ±[`MAX_STATE_MAGNITUDE`], naming `name[row, column]`: the check of `evaluate`'s CSV rows,
-/// `plan --from` and every Python query.
+/// Refuses states that are empty, more than [`MAX_POINTS`], or not finite within
+/// ±[`MAX_STATE_MAGNITUDE`], naming `name[row, column]` (`name (column)` for one state): the
+/// check of `plan --from`, every evaluation's states and the Python bindings' queries.
 pub fn check_finite(states: &[State], name: &str) -> Result<()> {
     if states.is_empty() {
         return Err(Error::invalid(name, "no states (expected at least one)"));
     }
+    check_query(states, name)
+}
+
+/// [`check_finite`] for a query of the network, where no states ask for no answers.
+pub fn check_query(states: &[State], name: &str) -> Result<()> {
     if states.len() > MAX_POINTS {
         return Err(Error::invalid(
             name,
@@ -176,8 +181,13 @@ pub fn check_finite(states: &[State], name: &str) -> Result<()> {
             .iter()
             .position(|v| !(v.is_finite() && v.abs() <= MAX_STATE_MAGNITUDE))
         {
+            let column = ["x", "y", "vx", "vy"][k];
             return Err(Error::invalid(
-                format!("{name}[{i}, {k}] ({})", ["x", "y", "vx", "vy"][k]),
+                if states.len() == 1 {
+                    format!("{name} ({column})")
+                } else {
+                    format!("{name}[{i}, {k}] ({column})")
+                },
                 format!(
                     "`{}` is not a finite number within ±{MAX_STATE_MAGNITUDE:e} (m, m/s)",
                     short(s[k])
@@ -226,13 +236,13 @@ pub fn check_start(s0: &State, protocol: &Protocol, name: &str) -> Result<()> {
 }
 
 /// A start state from text `x,y,vx,vy` or `x,y` (at rest, or a kinematic vehicle's position),
-/// as `plan --from` takes it.
+/// as `plan --from` takes it, checked by [`check_finite`].
 pub fn parse_start(text: &str) -> Result<State> {
     let bad = || {
         Error::invalid(
             "--from",
             format!(
-                "`{text}`: expected four finite numbers x,y,vx,vy (or two, x,y: at rest, or a kinematic vehicle's position) within ±{MAX_STATE_MAGNITUDE:e}"
+                "`{text}`: expected four numbers x,y,vx,vy (or two, x,y: at rest, or a kinematic vehicle's position)"
             ),
         )
     };
@@ -241,17 +251,13 @@ pub fn parse_start(text: &str) -> Result<State> {
         .map(|v| v.trim().parse::<f64>())
         .collect::<std::result::Result<_, _>>()
         .map_err(|_| bad())?;
-    if vals
-        .iter()
-        .any(|v| !(v.is_finite() && v.abs() <= MAX_STATE_MAGNITUDE))
-    {
-        return Err(bad());
-    }
-    match vals[..] {
-        [x, y] => Ok([x, y, 0.0, 0.0]),
-        [x, y, vx, vy] => Ok([x, y, vx, vy]),
-        _ => Err(bad()),
-    }
+    let s = match vals[..] {
+        [x, y] => [x, y, 0.0, 0.0],
+        [x, y, vx, vy] => [x, y, vx, vy],
+        _ => return Err(bad()),
+    };
+    check_finite(&[s], "--from")?;
+    Ok(s)
 }
 
 /// Two distances `LO,HI` (m) from text, as `sample-states --distance` takes them (checked by

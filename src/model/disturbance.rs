@@ -387,7 +387,7 @@ impl Disturbance {
             } else {
                 Err(crate::Error::invalid(
                     format!("disturbance.{name}"),
-                    format!("must be a finite number, got {v}"),
+                    format!("must be a finite number, got {}", crate::error::Num(v)),
                 ))
             }
         };
@@ -411,7 +411,7 @@ impl Disturbance {
                 if !(eps.is_finite() && *eps >= 0.0) {
                     return Err(crate::Error::invalid(
                         "disturbance.eps",
-                        format!("must be finite and >= 0, got {eps}"),
+                        format!("must be finite and >= 0, got {}", crate::error::Num(*eps)),
                     ));
                 }
                 Ok(())
@@ -426,7 +426,7 @@ impl Disturbance {
                 if !(width.is_finite() && *width != 0.0) {
                     return Err(crate::Error::invalid(
                         "disturbance.width",
-                        format!("must be finite and non-zero, got {width}"),
+                        format!("must be finite and non-zero, got {}", crate::error::Num(*width)),
                     ));
                 }
                 Ok(())

@@ -264,12 +264,15 @@ impl Obstacle {
                 ensure(
                     centre.iter().all(|v| v.is_finite()),
                     &format!("{what}.centre"),
-                    format!("must be two finite numbers, got {centre:?}"),
+                    format!(
+                        "must be two finite numbers, got {}",
+                        crate::error::Nums(centre)
+                    ),
                 )?;
                 ensure(
                     radius.is_finite() && *radius > 0.0,
                     &format!("{what}.radius"),
-                    format!("must be finite and > 0, got {radius}"),
+                    format!("must be finite and > 0, got {}", crate::error::Num(*radius)),
                 )
             }
             Obstacle::Polygon { vertices } => {
@@ -383,7 +386,7 @@ pub enum LandTreatment {
     /// be set) keeps the vehicle off the land, choosing a blocked control by the distance
     /// through the water. A value that does not know the land cannot blur it: wherever the
     /// guard lets it steer, it routes through the currents as the time-optimal route does
-    /// (docs/currents.md).
+    /// (docs/lab/currents.md).
     Guard,
 }
 
@@ -440,17 +443,26 @@ impl Avoidance {
         ensure(
             self.weight.is_finite() && self.weight >= 0.0,
             &format!("{what}.weight"),
-            format!("must be finite and >= 0, got {}", self.weight),
+            format!(
+                "must be finite and >= 0, got {}",
+                crate::error::Num(self.weight)
+            ),
         )?;
         ensure(
             self.margin.is_finite() && self.margin >= 0.0,
             &format!("{what}.margin"),
-            format!("must be finite and >= 0, got {}", self.margin),
+            format!(
+                "must be finite and >= 0, got {}",
+                crate::error::Num(self.margin)
+            ),
         )?;
         ensure(
             self.smoothing.is_finite() && self.smoothing > 0.0,
             &format!("{what}.smoothing"),
-            format!("must be finite and > 0, got {}", self.smoothing),
+            format!(
+                "must be finite and > 0, got {}",
+                crate::error::Num(self.smoothing)
+            ),
         )
     }
 }

@@ -402,6 +402,28 @@ fn check_extension(old: &Config, new: &Config, done: u64) -> std::result::Result
     Ok(())
 }
 
+/// Trains `config` in `dir` for a study: reuses or continues an earlier run of the same
+/// configuration there, or one that is its beginning (an earlier, shorter schedule)
+/// ([`extend_dir`]), and replaces any other; with a progress bar when `progress`.
+pub fn reuse_or_train(config: &Validated, dir: &Path, progress: bool) -> Result<TrainResult> {
+    let options = RunOptions {
+        progress,
+        force: false,
+        interrupt: None,
+    };
+    match extend_dir(dir, config, options.clone())? {
+        Some(r) => Ok(r),
+        None => train_to_dir(
+            config,
+            dir,
+            RunOptions {
+                force: true,
+                ..options
+            },
+        ),
+    }
+}
+
 /// When the run in `dir` is the beginning of a run of `config` (see [`resume_dir`]'s overlay
 /// rule), continues it as such and returns `Some`; `None` when there is no such run there
 /// (no checkpoint, or one of something else), leaving `dir` untouched.

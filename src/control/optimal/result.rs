@@ -50,7 +50,7 @@ pub struct Certificate {
 }
 
 impl Certificate {
-    /// The cost difference within which two starts agree (issue #20's tolerance).
+    /// The cost difference within which two starts agree.
     pub const AGREEMENT: f64 = 0.005;
 
     /// One line over many states: on how many all starts agree, the largest spread, the

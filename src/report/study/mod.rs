@@ -1,0 +1,310 @@
+//! `study`: the general form of `reproduce` for one problem (any target, units, field and
+//! obstacles): train (or take a model), evaluate against the baseline and the optimum, draw
+//! every figure and write `report.md`, `results.json` and a per-state CSV.
+
+mod writeup;
+
+use super::plots::{self, Scene, TrajectorySet};
+use crate::config::{Config, Overrides, Preset};
+use crate::control::loaded::load_model_with;
+use crate::control::optimal::{add_optimum, surrogate_trajectories};
+use crate::control::{
+    evaluate::{evaluate, per_state_csv},
+    protocol::Protocol,
+    score::EvaluationRun,
+    states_csv::{outside_domain_warning, read_initial_states_with_lines},
+};
+use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
+use crate::model::disturbance::DisturbanceName;
+use crate::train::RunDir;
+use crate::{Error, Result};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use writeup::Report;
+
+/// Options of [`study`] (the `study` subcommand's arguments).
+#[derive(Debug, Clone)]
+pub struct StudyOptions {
+    /// The problem and recipe: a TOML file laid over --preset (its [problem], [vehicle] and
+    /// [disturbance] describe the mission); required unless --model is given.
+    pub config: Option<PathBuf>,
+    /// Recipe the file is laid over.
+    pub preset: Preset,
+    /// The preset's field (as `train --disturbance`; a `[disturbance]` in the file replaces
+    /// the field, the preset's recipe for it stays).
+    pub disturbance: DisturbanceName,
+    /// Seed of the training run (overrides the file).
+    pub seed: Option<u64>,
+    /// Total Adam steps (overrides preset and file).
+    pub steps: Option<u64>,
+    /// Evaluate this model (its own problem) instead of training; --config is then not used.
+    pub model: Option<PathBuf>,
+    /// With --model trained in a gridded field: its forecast file, moved (the data must be the
+    /// same: its checksum is recorded in the model).
+    pub current_file: Option<PathBuf>,
+    /// Initial states (CSV with columns x,y,vx,vy).
+    pub initial_states: PathBuf,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Compute the true optimum of both problems and the gaps to it.
+    pub optimal: bool,
+    /// No progress bars.
+    pub quiet: bool,
+    /// Replace an earlier study's report in `out`.
+    pub force: bool,
+}
+
+/// Runs the study and writes `out/report.md`, `out/results.json`, `out/per_state.csv` and the
+/// figures; returns the report's path.
+pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
+    let out = &opts.out;
+    let mut inputs = vec![("--initial-states", opts.initial_states.as_path())];
+    inputs.extend(opts.config.as_deref().map(|c| ("--config", c)));
+    inputs.extend(opts.model.as_deref().map(|m| ("--model", m)));
+    let outputs = [
+        ("report", out.join("report.md")),
+        ("results", out.join("results.json")),
+        ("per-state CSV", out.join("per_state.csv")),
+    ];
+    let outs: Vec<(&str, &Path)> = outputs.iter().map(|(n, p)| (*n, p.as_path())).collect();
+    refuse_overwriting_inputs(&outs, &inputs)?;
+    if !opts.force && outputs[0].1.exists() {
+        return Err(Error::invalid(
+            "--out",
+            format!(
+                "{} already holds a study ({}); give --force to replace it, or another --out",
+                out.display(),
+                outputs[0].1.display()
+            ),
+        ));
+    }
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let (states, lines) = read_initial_states_with_lines(&opts.initial_states)?;
+    let t_train = Instant::now();
+    let mut settings = None;
+    let (model_path, trained) = match &opts.model {
+        Some(m) => (m.clone(), false),
+        None => {
+            let file = opts.config.as_deref().ok_or_else(|| {
+                Error::invalid(
+                    "--config",
+                    "give the mission (or --model to evaluate a model)",
+                )
+            })?;
+            // As `train` lays it: the preset in the preset field (a [disturbance] in the file
+            // replaces the field, the preset's recipe for it stays).
+            let base = Config::preset(opts.preset, opts.disturbance);
+            let overrides = Overrides {
+                steps: opts.steps,
+                seed: opts.seed,
+                disturbance: None,
+            };
+            let text = std::fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
+            let cfg = Config::assemble_text(&base, Some((&text, file)), overrides.clone())?;
+            settings = Some(Config::explain(&base, opts.preset, &text, file, overrides)?);
+            // Refuse bad states before minutes of training.
+            Protocol::of(&cfg).check_initial_states(&states, &lines, &opts.initial_states)?;
+            let run = RunDir {
+                dir: out.join("train"),
+            };
+            if !opts.quiet {
+                eprintln!(
+                    "training ({} preset, seed {})",
+                    opts.preset.as_str(),
+                    cfg.seed
+                );
+            }
+            crate::train::reuse_or_train(&cfg, &run.dir, !opts.quiet)?;
+            (run.model(), true)
+        }
+    };
+    let train_seconds = trained.then(|| t_train.elapsed().as_secs_f64());
+    let m = load_model_with(&model_path, None, opts.current_file.as_deref())?;
+    let config = m.config.clone().ok_or_else(|| {
+        Error::checkpoint(
+            &model_path,
+            "the file carries no problem (an authors' network?): `study` needs a model trained by this tool; use `reproduce --authors` for the authors' networks",
+        )
+    })?;
+    let protocol = m.protocol.clone();
+    protocol.check_initial_states(&states, &lines, &opts.initial_states)?;
+    let origin = opts.initial_states.display().to_string();
+    let outside = outside_domain_warning(&states, Some(&config), &origin);
+    if let Some(w) = &outside {
+        eprintln!("warning: {w}");
+    }
+    let t_eval = Instant::now();
+    let mut run = evaluate(&states, &protocol, &m.policy);
+    let eval_seconds = t_eval.elapsed().as_secs_f64();
+    let mut optimal_seconds = None;
+    let mut optimal = Vec::new();
+    let mut surrogate_reach = None;
+    if opts.optimal {
+        if !opts.quiet {
+            eprintln!("optimum");
+        }
+        let t = Instant::now();
+        let (ev, per_state) = add_optimum(&run, &states, &protocol, &[], !opts.quiet);
+        run.evaluation = ev;
+        surrogate_reach = Some(
+            per_state
+                .iter()
+                .map(|o| o.surrogate_reach_time)
+                .sum::<f64>()
+                / per_state.len().max(1) as f64,
+        );
+        optimal = surrogate_trajectories(&per_state, &states, &protocol);
+        optimal_seconds = Some(t.elapsed().as_secs_f64());
+    }
+    let figures = draw(
+        &m.policy,
+        &protocol,
+        &states,
+        &run,
+        &optimal,
+        out,
+        &model_path,
+    )?;
+    let json = serde_json::to_string_pretty(&run.evaluation)
+        .map_err(|e| Error::invalid("results", e.to_string()))?;
+    write_atomic(&out.join("results.json"), json.as_bytes())?;
+    write_atomic(
+        &out.join("per_state.csv"),
+        per_state_csv(&states, &run.evaluation).as_bytes(),
+    )?;
+    let report = Report {
+        opts,
+        config: &config,
+        protocol: &protocol,
+        run: &run,
+        model: &model_path,
+        trained,
+        states: states.len(),
+        outside,
+        surrogate_reach,
+        seconds: [train_seconds, Some(eval_seconds), optimal_seconds],
+        figures: &figures,
+        settings: settings.unwrap_or_else(|| config.to_toml()),
+    };
+    let path = out.join("report.md");
+    write_atomic(&path, report.markdown().as_bytes())?;
+    Ok(path)
+}
+
+/// Every figure of the study; returns `(caption, png path)` pairs (the SVG lies beside).
+#[allow(clippy::too_many_arguments)]
+fn draw(
+    policy: &crate::control::policy::DgmPolicy,
+    protocol: &Protocol,
+    states: &[crate::model::vehicle::State],
+    run: &EvaluationRun,
+    optimal: &[crate::control::simulate::Trajectory],
+    out: &Path,
+    model: &Path,
+) -> Result<Vec<(String, PathBuf)>> {
+    let dir = out.join("figures");
+    let scene = Scene::of(protocol, states);
+    let horizon = protocol.grid.horizon;
+    let mut figures = Vec::new();
+    let k = states.len().min(12);
+    let sets = TrajectorySet::comparison(&run.policy, &run.baseline, optimal, k);
+    let [png, _] = plots::trajectory_figure(
+        &protocol.dynamics.disturbance,
+        &sets,
+        &scene,
+        &format!("Trajectories (first {k} initial states)"),
+        &dir.join("trajectories"),
+    )?;
+    figures.push((
+        "Closed-loop trajectories with the target disc, the obstacles and the field (a cross: a collision)".into(),
+        png,
+    ));
+    // A time-varying field (a forecast): the current at four instants with the vehicles then.
+    if protocol.dynamics.disturbance.gridded().is_some() {
+        let times: Vec<f64> = [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0]
+            .iter()
+            .map(|f| f * horizon)
+            .collect();
+        let [png, _] = plots::current_figure(
+            &protocol.dynamics.disturbance,
+            &times,
+            protocol.grid.dt,
+            &sets,
+            &scene,
+            "The current and the vehicles at four instants",
+            &dir.join("current"),
+        )?;
+        figures.push((
+            "The forecast's current at four instants, with land, the target and the trajectories up to each instant (a dot: where the vehicle is then)".into(),
+            png,
+        ));
+    }
+    let times: Vec<f64> = [1e-10, 0.25, 0.5, 0.75]
+        .iter()
+        .map(|f| f * horizon)
+        .collect();
+    // A kinematic vehicle's state is the position: its maps are of V(t, x, y) itself.
+    let kinematic = protocol.dynamics.is_kinematic();
+    let [png, _] = plots::value_figure(
+        &super::fields::value_grid(policy, &times, &scene),
+        &scene,
+        if kinematic {
+            "Value function V(t, x, y)"
+        } else {
+            "Value function V(t, x, y, 0, 0)"
+        },
+        &dir.join("value"),
+    )?;
+    figures.push((
+        if kinematic {
+            "Value function, four times"
+        } else {
+            "Value function at rest, four times"
+        }
+        .into(),
+        png,
+    ));
+    let ctimes: Vec<f64> = (0..=10)
+        .map(|j| j as f64 * 0.099 * horizon + 1e-10)
+        .collect();
+    let [png, _] = plots::control_figure(
+        &super::fields::control_field(policy, &ctimes, &scene),
+        &scene,
+        if kinematic {
+            "DGM heading"
+        } else {
+            "DGM control at v = 0"
+        },
+        &dir.join("control"),
+    )?;
+    figures.push((
+        if kinematic {
+            "DGM heading (grey: the baseline's)"
+        } else {
+            "DGM control direction at rest (grey: the baseline's)"
+        }
+        .into(),
+        png,
+    ));
+    let [png, _] = plots::histogram_figure(
+        &[
+            (
+                "surrogate cost".into(),
+                run.evaluation.surrogate.differences(),
+            ),
+            (
+                "reach time (s)".into(),
+                run.evaluation.original.differences(),
+            ),
+        ],
+        &dir.join("differences"),
+    )?;
+    figures.push(("Per-state differences DGM - baseline".into(), png));
+    let losses = model.with_file_name("losses.csv");
+    if losses.exists() {
+        let curve = crate::train::observers::read_losses(&losses, "training losses")?;
+        let [png, _] = plots::losses_figure(&[curve], &dir.join("losses"))?;
+        figures.push(("Training losses".into(), png));
+    }
+    Ok(figures)
+}
