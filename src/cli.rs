@@ -2,6 +2,11 @@
 //! subcommand, with its help text, each turned into the library's settings for that command.
 
 use auv_dgm::commands::Guidance;
+use auv_dgm::commands::evaluate::EvaluateArgs;
+use auv_dgm::commands::optimal::OptimalArgs;
+use auv_dgm::commands::plan::PlanArgs;
+use auv_dgm::commands::sample::SampleArgs;
+use auv_dgm::commands::train::TrainArgs;
 use auv_dgm::config::{Precision, Preset};
 use auv_dgm::model::disturbance::DisturbanceName;
 use auv_dgm::report::ReproduceOptions;
@@ -111,108 +116,13 @@ impl From<GuidanceArgs> for Guidance {
 #[derive(Subcommand)]
 pub enum Command {
     /// Train a value network for a mission.
-    Train {
-        /// Current field of the preset (a [disturbance] table in --config replaces it).
-        #[arg(long, value_enum, default_value = "swirl")]
-        disturbance: Field,
-        /// Training recipe.
-        #[arg(long, value_enum, default_value = "quick")]
-        preset: Recipe,
-        /// TOML file laid over the preset (only the keys it names change); with --resume,
-        /// only its [training] table may change.
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Total Adam steps (overrides preset and file).
-        #[arg(long)]
-        steps: Option<u64>,
-        /// Seed of every random choice (overrides preset and file).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Run directory: model.safetensors, checkpoint.safetensors, losses.csv, config.toml.
-        #[arg(long, required_unless_present = "resume")]
-        out: Option<PathBuf>,
-        /// Continue the run in this directory from its checkpoint.
-        #[arg(long, conflicts_with_all = ["out", "seed", "preset", "disturbance"])]
-        resume: Option<PathBuf>,
-        /// Replace an existing run in --out.
-        #[arg(long)]
-        force: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Train(TrainCli),
     /// Evaluate a network in closed loop against the baseline (the paper's Tables 1 and 2).
-    Evaluate {
-        /// Network file (ours or the authors').
-        #[arg(long)]
-        model: PathBuf,
-        /// CSV of initial states (columns x,y,vx,vy; x,y for a kinematic vehicle).
-        #[arg(long)]
-        initial_states: PathBuf,
-        /// Current field, for networks that name none (the authors').
-        #[arg(long, value_enum)]
-        disturbance: Option<Field>,
-        /// Output JSON.
-        #[arg(long)]
-        json: PathBuf,
-        /// Per-state CSV.
-        #[arg(long)]
-        csv: Option<PathBuf>,
-        /// Also compute the true optimum of both problems and the gaps to it.
-        #[arg(long)]
-        optimal: bool,
-        /// A moved copy of the model's forecast file (same data).
-        #[arg(long)]
-        current_file: Option<PathBuf>,
-        #[command(flatten)]
-        guidance: GuidanceArgs,
-    },
+    Evaluate(EvaluateCli),
     /// The true optimum of both problems for each initial state.
-    Optimal {
-        /// Current field: the paper's problem in it, or with --model the field that replaces
-        /// the model's own.
-        #[arg(long, value_enum, required_unless_present = "model")]
-        disturbance: Option<Field>,
-        /// CSV of initial states.
-        #[arg(long)]
-        initial_states: PathBuf,
-        /// Output JSON.
-        #[arg(long)]
-        json: PathBuf,
-        /// A network: its problem, and its closed-loop controls as a warm start.
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// A moved copy of the model's forecast file (same data).
-        #[arg(long, requires = "model")]
-        current_file: Option<PathBuf>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-        /// Only the land-aware grid search's earliest arrival per state (a kinematic vehicle
-        /// in a forecast; seconds, JSON {"grid_search": [...]}).
-        #[arg(long, requires = "model")]
-        grid_search: bool,
-    },
+    Optimal(OptimalCli),
     /// Plan one trajectory from a state: time, state, control and cost so far.
-    Plan {
-        /// Network file.
-        #[arg(long)]
-        model: PathBuf,
-        /// Start state x,y,vx,vy (or x,y: at rest, or a kinematic vehicle's position).
-        #[arg(long, allow_hyphen_values = true)]
-        from: String,
-        /// Current field, for networks that name none.
-        #[arg(long, value_enum)]
-        disturbance: Option<Field>,
-        /// Write the trajectory here instead of printing it.
-        #[arg(long)]
-        csv: Option<PathBuf>,
-        /// A moved copy of the model's forecast file (same data).
-        #[arg(long)]
-        current_file: Option<PathBuf>,
-        #[command(flatten)]
-        guidance: GuidanceArgs,
-    },
+    Plan(PlanCli),
     /// The paper's study: train (or load the authors' networks) for the three fields,
     /// evaluate, draw every figure, write DIR/report.md.
     Reproduce(ReproduceArgs),
@@ -220,23 +130,7 @@ pub enum Command {
     /// optimum, draw every figure, write DIR/report.md.
     Study(StudyArgs),
     /// Draw initial states into a CSV: the paper's, or with --config a mission's.
-    SampleStates {
-        /// Number of states.
-        #[arg(long, default_value_t = 100)]
-        count: usize,
-        /// Seed.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// A mission: states around its target in its units, outside its obstacles.
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// With --config: positions at LO..HI m from the target, in the water.
-        #[arg(long, requires = "config", value_name = "LO,HI")]
-        distance: Option<String>,
-        /// Output CSV.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    SampleStates(SampleStatesCli),
     /// Print a mission's effective configuration, each value the file did not set marked
     /// with where it came from (the preset, its units, the forecast rule).
     Config {
@@ -271,6 +165,137 @@ pub enum Command {
         #[arg(long, conflicts_with_all = ["inference", "obstacles"])]
         gridded: Option<PathBuf>,
     },
+}
+
+/// The arguments of `train`.
+#[derive(Args)]
+pub struct TrainCli {
+    /// Current field of the preset (a [disturbance] table in --config replaces it).
+    #[arg(long, value_enum, default_value = "swirl")]
+    disturbance: Field,
+    /// Training recipe.
+    #[arg(long, value_enum, default_value = "quick")]
+    preset: Recipe,
+    /// TOML file laid over the preset (only the keys it names change); with --resume,
+    /// only its [training] table may change.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Total Adam steps (overrides preset and file).
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Seed of every random choice (overrides preset and file).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run directory: model.safetensors, checkpoint.safetensors, losses.csv, config.toml.
+    #[arg(long, required_unless_present = "resume")]
+    out: Option<PathBuf>,
+    /// Continue the run in this directory from its checkpoint.
+    #[arg(long, conflicts_with_all = ["out", "seed", "preset", "disturbance"])]
+    resume: Option<PathBuf>,
+    /// Replace an existing run in --out.
+    #[arg(long)]
+    force: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// The arguments of `evaluate`.
+#[derive(Args)]
+pub struct EvaluateCli {
+    /// Network file (ours or the authors').
+    #[arg(long)]
+    model: PathBuf,
+    /// CSV of initial states (columns x,y,vx,vy; x,y for a kinematic vehicle).
+    #[arg(long)]
+    initial_states: PathBuf,
+    /// Current field, for networks that name none (the authors').
+    #[arg(long, value_enum)]
+    disturbance: Option<Field>,
+    /// Output JSON.
+    #[arg(long)]
+    json: PathBuf,
+    /// Per-state CSV.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Also compute the true optimum of both problems and the gaps to it.
+    #[arg(long)]
+    optimal: bool,
+    /// A moved copy of the model's forecast file (same data).
+    #[arg(long)]
+    current_file: Option<PathBuf>,
+    #[command(flatten)]
+    guidance: GuidanceArgs,
+}
+
+/// The arguments of `optimal`.
+#[derive(Args)]
+pub struct OptimalCli {
+    /// Current field: the paper's problem in it, or with --model the field that replaces
+    /// the model's own.
+    #[arg(long, value_enum, required_unless_present = "model")]
+    disturbance: Option<Field>,
+    /// CSV of initial states.
+    #[arg(long)]
+    initial_states: PathBuf,
+    /// Output JSON.
+    #[arg(long)]
+    json: PathBuf,
+    /// A network: its problem, and its closed-loop controls as a warm start.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// A moved copy of the model's forecast file (same data).
+    #[arg(long, requires = "model")]
+    current_file: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Only the land-aware grid search's earliest arrival per state (a kinematic vehicle
+    /// in a forecast; seconds, JSON {"grid_search": [...]}).
+    #[arg(long, requires = "model")]
+    grid_search: bool,
+}
+
+/// The arguments of `plan`.
+#[derive(Args)]
+pub struct PlanCli {
+    /// Network file.
+    #[arg(long)]
+    model: PathBuf,
+    /// Start state x,y,vx,vy (or x,y: at rest, or a kinematic vehicle's position).
+    #[arg(long, allow_hyphen_values = true)]
+    from: String,
+    /// Current field, for networks that name none.
+    #[arg(long, value_enum)]
+    disturbance: Option<Field>,
+    /// Write the trajectory here instead of printing it.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// A moved copy of the model's forecast file (same data).
+    #[arg(long)]
+    current_file: Option<PathBuf>,
+    #[command(flatten)]
+    guidance: GuidanceArgs,
+}
+
+/// The arguments of `sample-states`.
+#[derive(Args)]
+pub struct SampleStatesCli {
+    /// Number of states.
+    #[arg(long, default_value_t = 100)]
+    count: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// A mission: states around its target in its units, outside its obstacles.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// With --config: positions at LO..HI m from the target, in the water.
+    #[arg(long, requires = "config", value_name = "LO,HI")]
+    distance: Option<String>,
+    /// Output CSV.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 /// The arguments of `reproduce`.
@@ -390,6 +415,76 @@ impl From<Bits> for Precision {
         match b {
             Bits::F32 => Precision::F32,
             Bits::F64 => Precision::F64,
+        }
+    }
+}
+
+impl From<TrainCli> for TrainArgs {
+    fn from(a: TrainCli) -> Self {
+        TrainArgs {
+            disturbance: a.disturbance.into(),
+            preset: a.preset.into(),
+            config: a.config,
+            steps: a.steps,
+            seed: a.seed,
+            out: a.out,
+            resume: a.resume,
+            force: a.force,
+            progress: !a.quiet,
+        }
+    }
+}
+
+impl From<EvaluateCli> for EvaluateArgs {
+    fn from(a: EvaluateCli) -> Self {
+        EvaluateArgs {
+            model: a.model,
+            initial_states: a.initial_states,
+            disturbance: a.disturbance.map(Into::into),
+            json: a.json,
+            csv: a.csv,
+            optimal: a.optimal,
+            current_file: a.current_file,
+            guidance: a.guidance.into(),
+        }
+    }
+}
+
+impl From<OptimalCli> for OptimalArgs {
+    fn from(a: OptimalCli) -> Self {
+        OptimalArgs {
+            disturbance: a.disturbance.map(Into::into),
+            initial_states: a.initial_states,
+            json: a.json,
+            model: a.model,
+            current_file: a.current_file,
+            progress: !a.quiet,
+            grid_search: a.grid_search,
+        }
+    }
+}
+
+impl From<PlanCli> for PlanArgs {
+    fn from(a: PlanCli) -> Self {
+        PlanArgs {
+            model: a.model,
+            from: a.from,
+            disturbance: a.disturbance.map(Into::into),
+            csv: a.csv,
+            current_file: a.current_file,
+            guidance: a.guidance.into(),
+        }
+    }
+}
+
+impl From<SampleStatesCli> for SampleArgs {
+    fn from(a: SampleStatesCli) -> Self {
+        SampleArgs {
+            count: a.count,
+            seed: a.seed,
+            out: a.out,
+            config: a.config,
+            distance: a.distance,
         }
     }
 }

@@ -6,11 +6,7 @@
 mod cli;
 
 use anyhow::{Context, Result};
-use auv_dgm::commands::evaluate::EvaluateArgs;
-use auv_dgm::commands::optimal::OptimalArgs;
 use auv_dgm::commands::plan::PlanArgs;
-use auv_dgm::commands::sample::SampleArgs;
-use auv_dgm::commands::train::TrainArgs;
 use auv_dgm::commands::{self, set_threads};
 use clap::Parser;
 use cli::{Cli, Command};
@@ -54,89 +50,16 @@ fn warn(w: &str) {
 
 fn run(command: Command) -> Result<()> {
     let line = match command {
-        Command::Train {
-            disturbance,
-            preset,
-            config,
-            steps,
-            seed,
-            out,
-            resume,
-            force,
-            quiet,
-        } => commands::train::train(&TrainArgs {
-            disturbance: disturbance.into(),
-            preset: preset.into(),
-            config,
-            steps,
-            seed,
-            out,
-            resume,
-            force,
-            progress: !quiet,
-        })?,
-        Command::Evaluate {
-            model,
-            initial_states,
-            disturbance,
-            json,
-            csv,
-            optimal,
-            current_file,
-            guidance,
-        } => {
-            let args = EvaluateArgs {
-                model,
-                initial_states,
-                disturbance: disturbance.map(Into::into),
-                json,
-                csv,
-                optimal,
-                current_file,
-                guidance: guidance.into(),
-            };
-            // The summary is several lines, already ending in a newline.
-            return say(&commands::evaluate::evaluate(&args, &mut warn)?);
+        Command::Train(args) => commands::train::train(&args.into())?,
+        // The summary is several lines, already ending in a newline.
+        Command::Evaluate(args) => {
+            return say(&commands::evaluate::evaluate(&args.into(), &mut warn)?);
         }
-        Command::Optimal {
-            disturbance,
-            initial_states,
-            json,
-            model,
-            current_file,
-            quiet,
-            grid_search,
-        } => {
-            let args = OptimalArgs {
-                disturbance: disturbance.map(Into::into),
-                initial_states,
-                json,
-                model,
-                current_file,
-                progress: !quiet,
-                grid_search,
-            };
-            commands::optimal::optimal(&args, &mut warn)?
-        }
-        Command::Plan {
-            model,
-            from,
-            disturbance,
-            csv,
-            current_file,
-            guidance,
-        } => {
-            let printed = csv.is_none();
-            let args = PlanArgs {
-                model,
-                from,
-                disturbance: disturbance.map(Into::into),
-                csv,
-                current_file,
-                guidance: guidance.into(),
-            };
+        Command::Optimal(args) => commands::optimal::optimal(&args.into(), &mut warn)?,
+        Command::Plan(args) => {
+            let args: PlanArgs = args.into();
             let out = commands::plan::plan(&args, &mut warn)?;
-            if !printed {
+            if args.csv.is_some() {
                 out.summary
             } else {
                 say(&out.plan.csv())?;
@@ -152,19 +75,7 @@ fn run(command: Command) -> Result<()> {
             let report = auv_dgm::report::reproduce(&args.into())?;
             format!("report -> {}", report.display())
         }
-        Command::SampleStates {
-            count,
-            seed,
-            out,
-            config,
-            distance,
-        } => commands::sample::sample(&SampleArgs {
-            count,
-            seed,
-            out,
-            config,
-            distance,
-        })?,
+        Command::SampleStates(args) => commands::sample::sample(&args.into())?,
         Command::Config {
             mission,
             preset,
