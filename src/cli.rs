@@ -1,13 +1,12 @@
 //! The command line's arguments (`clap`, in the binary only): one variant of [`Command`] per
 //! subcommand, with its help text, each turned into the library's settings for that command.
 
-use auv_dgm::commands::Guidance;
 use auv_dgm::commands::evaluate::EvaluateArgs;
 use auv_dgm::commands::optimal::OptimalArgs;
 use auv_dgm::commands::plan::PlanArgs;
 use auv_dgm::commands::sample::SampleArgs;
 use auv_dgm::commands::train::TrainArgs;
-use auv_dgm::config::{Precision, Preset};
+use auv_dgm::config::{ControllerConfig, Precision, Preset};
 use auv_dgm::model::disturbance::DisturbanceName;
 use auv_dgm::report::ReproduceOptions;
 use auv_dgm::report::study::StudyOptions;
@@ -103,9 +102,9 @@ pub struct GuidanceArgs {
     pub guard_lookahead: Option<f64>,
 }
 
-impl From<GuidanceArgs> for Guidance {
+impl From<GuidanceArgs> for ControllerConfig {
     fn from(g: GuidanceArgs) -> Self {
-        Guidance {
+        ControllerConfig {
             capture_radius: g.capture_radius,
             guard_lookahead: g.guard_lookahead,
         }
@@ -445,7 +444,7 @@ impl From<EvaluateCli> for EvaluateArgs {
             csv: a.csv,
             optimal: a.optimal,
             current_file: a.current_file,
-            guidance: a.guidance.into(),
+            controller: a.guidance.into(),
         }
     }
 }
@@ -472,7 +471,7 @@ impl From<PlanCli> for PlanArgs {
             disturbance: a.disturbance.map(Into::into),
             csv: a.csv,
             current_file: a.current_file,
-            guidance: a.guidance.into(),
+            controller: a.guidance.into(),
         }
     }
 }

@@ -166,7 +166,8 @@ pub(crate) fn sample_states<'py>(
     config: Option<&Bound<'py, PyAny>>,
     distance: Option<(f64, f64)>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    use auv_dgm::control::states::{StateDraw, draw_config, sample_states as draw};
+    use auv_dgm::control::states::{StateDraw, check_count, draw_config, sample_states as draw};
+    check_count(count, "count").map_err(py_err)?;
     let config = match config {
         Some(c) => {
             let (text, origin) = config_text(py, c)?;

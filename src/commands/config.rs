@@ -10,11 +10,7 @@ use std::path::Path;
 /// ([`Config::explain`]).
 pub fn show(mission: &Path, preset: Preset, disturbance: DisturbanceName) -> Result<String> {
     let text = std::fs::read_to_string(mission).map_err(|e| Error::io(mission, e))?;
-    Config::explain(
-        &Config::preset(preset, disturbance),
-        preset,
-        &text,
-        mission,
-        Overrides::default(),
-    )
+    let base = Config::preset(preset, disturbance);
+    let config = Config::assemble_text(&base, Some((&text, mission)), Overrides::default())?;
+    config.explain(&base, preset, &text, mission, Overrides::default())
 }

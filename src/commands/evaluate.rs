@@ -1,7 +1,8 @@
 //! `evaluate`: a network in closed loop against the baseline (Tables 1 and 2), optionally
 //! with the optimum, written as JSON (and a per-state CSV).
 
-use super::{Guidance, Warn, load_guided, warn_outside};
+use super::{Warn, load_guided, warn_outside};
+use crate::config::ControllerConfig;
 use crate::control::evaluate::{evaluate as run_evaluation, per_state_csv};
 use crate::control::optimal::add_optimum;
 use crate::control::states_csv::read_initial_states_with_lines;
@@ -27,8 +28,8 @@ pub struct EvaluateArgs {
     pub optimal: bool,
     /// A moved copy of the model's forecast file.
     pub current_file: Option<PathBuf>,
-    /// Controller settings in place of the model's.
-    pub guidance: Guidance,
+    /// Controller settings in place of the model's (`None`: the model's own; 0: off).
+    pub controller: ControllerConfig,
 }
 
 /// Evaluates and writes the files; returns the summary `evaluate` prints.
@@ -44,7 +45,7 @@ pub fn evaluate(args: &EvaluateArgs, warn: Warn<'_>) -> Result<String> {
         &args.model,
         args.disturbance,
         args.current_file.as_deref(),
-        args.guidance,
+        args.controller,
         warn,
     )?;
     let (states, lines) = read_initial_states_with_lines(&args.initial_states)?;

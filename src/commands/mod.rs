@@ -10,6 +10,7 @@ pub mod plan;
 pub mod sample;
 pub mod train;
 
+use crate::config::ControllerConfig;
 use crate::control::loaded::{LoadedModel, load_model_with};
 use crate::control::policy::Capture;
 use crate::model::disturbance::DisturbanceName;
@@ -37,51 +38,23 @@ pub fn set_threads(threads: usize) -> Result<()> {
         .map_err(|e| Error::invalid("threads", format!("cannot set up {threads} threads: {e}")))
 }
 
-/// Controller settings given on the command line in place of the model's own: terminal
-/// guidance within `capture_radius` m of the target and the obstacle guard's look-ahead
-/// `guard_lookahead` s (0 switches either off; `None` keeps the model's).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Guidance {
-    /// `--capture-radius` (m).
-    pub capture_radius: Option<f64>,
-    /// `--guard-lookahead` (s).
-    pub guard_lookahead: Option<f64>,
-}
-
-impl Guidance {
-    /// `m` with these settings in place of its own, each checked to be finite and `>= 0`.
-    pub fn apply(self, mut m: LoadedModel) -> Result<LoadedModel> {
-        if let Some(r) = self.capture_radius {
-            if !(r.is_finite() && r >= 0.0) {
-                return Err(Error::invalid(
-                    "--capture-radius",
-                    format!(
-                        "{}: expected a finite distance >= 0 m (0: no terminal guidance)",
-                        crate::error::short(r)
-                    ),
-                ));
-            }
-            let capture = (r > 0.0).then_some(Capture {
-                target: m.protocol.target,
-                radius: r,
-            });
-            m.policy = m.policy.with_capture(capture);
-        }
-        if let Some(h) = self.guard_lookahead {
-            if !(h.is_finite() && h >= 0.0) {
-                return Err(Error::invalid(
-                    "--guard-lookahead",
-                    format!(
-                        "{}: expected a finite time >= 0 s (0: no obstacle guard)",
-                        crate::error::short(h)
-                    ),
-                ));
-            }
-            let guard = m.protocol.guard(h);
-            m.policy = m.policy.with_guard(guard);
-        }
-        Ok(m)
+/// `m` with the controller settings `settings` (the command line's `--capture-radius` and
+/// `--guard-lookahead`; `None` keeps the model's, 0 switches off) in place of its own, each
+/// checked to be finite and `>= 0`.
+fn override_controller(mut m: LoadedModel, settings: ControllerConfig) -> Result<LoadedModel> {
+    settings.validate_as(["--capture-radius", "--guard-lookahead"])?;
+    if let Some(r) = settings.capture_radius {
+        let capture = (r > 0.0).then_some(Capture {
+            target: m.protocol.target,
+            radius: r,
+        });
+        m.policy = m.policy.with_capture(capture);
     }
+    if let Some(h) = settings.guard_lookahead {
+        let guard = m.protocol.guard(h);
+        m.policy = m.policy.with_guard(guard);
+    }
+    Ok(m)
 }
 
 /// Loads a model for control in the field `disturbance` (its own if `None`), its forecast
@@ -99,15 +72,19 @@ pub fn load_model(
     Ok(m)
 }
 
-/// [`load_model`] with the controller settings `guidance` in place of the model's own.
+/// [`load_model`] with the controller settings `controller` in place of the model's own
+/// ([`override_controller`]).
 fn load_guided(
     model: &Path,
     disturbance: Option<DisturbanceName>,
     current_file: Option<&Path>,
-    guidance: Guidance,
+    controller: ControllerConfig,
     warn: Warn<'_>,
 ) -> Result<LoadedModel> {
-    guidance.apply(load_model(model, disturbance, current_file, warn)?)
+    override_controller(
+        load_model(model, disturbance, current_file, warn)?,
+        controller,
+    )
 }
 
 /// Passes the warning for states outside the network's training box to `warn`.

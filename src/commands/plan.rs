@@ -1,7 +1,8 @@
 //! `plan`: one closed-loop trajectory of a network from a start, as CSV.
 
-use super::{Guidance, Warn, load_guided, warn_outside};
+use super::{Warn, load_guided, warn_outside};
 use crate::Result;
+use crate::config::ControllerConfig;
 use crate::control::plan::{Plan, plan as run_plan};
 use crate::control::states::{check_start, parse_start};
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
@@ -21,8 +22,8 @@ pub struct PlanArgs {
     pub csv: Option<PathBuf>,
     /// A moved copy of the model's forecast file.
     pub current_file: Option<PathBuf>,
-    /// Controller settings in place of the model's.
-    pub guidance: Guidance,
+    /// Controller settings in place of the model's (`None`: the model's own; 0: off).
+    pub controller: ControllerConfig,
 }
 
 /// What `plan` shows: the trajectory's CSV when no file was asked for, and its summary.
@@ -44,7 +45,7 @@ pub fn plan(args: &PlanArgs, warn: Warn<'_>) -> Result<PlanOutput> {
         &args.model,
         args.disturbance,
         args.current_file.as_deref(),
-        args.guidance,
+        args.controller,
         warn,
     )?;
     check_start(&s0, &m.protocol, &format!("--from `{}`", args.from))?;

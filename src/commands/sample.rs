@@ -1,6 +1,6 @@
 //! `sample-states`: fresh initial states into a CSV (`x,y` for a kinematic vehicle).
 
-use crate::control::states::{StateDraw, draw_config, parse_distance, sample_states};
+use crate::control::states::{StateDraw, check_count, draw_config, parse_distance, sample_states};
 use crate::control::states_csv::{positions_csv, states_csv};
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
 use crate::{Error, Result};
@@ -23,17 +23,7 @@ pub struct SampleArgs {
 
 /// Draws the states and writes them; returns the summary line.
 pub fn sample(args: &SampleArgs) -> Result<String> {
-    // The library's check, named for the command line's flag.
-    if !(1..=crate::config::MAX_POINTS).contains(&args.count) {
-        return Err(Error::invalid(
-            "--count",
-            format!(
-                "must be between 1 and {}, got {}",
-                crate::config::MAX_POINTS,
-                args.count
-            ),
-        ));
-    }
+    check_count(args.count, "--count")?;
     if let Some(c) = &args.config {
         refuse_overwriting_inputs(&[("--out", &args.out)], &[("--config", c)])?;
     }

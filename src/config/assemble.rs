@@ -46,8 +46,7 @@ impl Config {
         file: Option<(&str, &Path)>,
         overrides: Overrides,
     ) -> Result<Validated> {
-        let mut cfg = Self::laid(base, file, overrides)?;
-        let table: Option<toml::Table> = file.and_then(|(t, _)| toml::from_str(t).ok());
+        let (mut cfg, table) = Self::laid(base, file, overrides)?;
         let file = file.map(|(_, path)| path);
         cfg.adapt_to_forecast(Named {
             output: names(table.as_ref(), &["network", "output"]),
@@ -66,13 +65,13 @@ impl Config {
     }
 
     /// `base` with the file laid over it and the overrides set, before the forecast rule
-    /// ([`Config::adapt_to_forecast`]) and unchecked; refuses dynamic-only keys for a
-    /// kinematic vehicle ([`Config::DYNAMIC_ONLY`]).
+    /// ([`Config::adapt_to_forecast`]) and unchecked, with the file's own table; refuses
+    /// dynamic-only keys for a kinematic vehicle ([`Config::DYNAMIC_ONLY`]).
     pub(super) fn laid(
         base: &Config,
         file: Option<(&str, &Path)>,
         overrides: Overrides,
-    ) -> Result<Config> {
+    ) -> Result<(Config, Option<toml::Table>)> {
         let mut cfg = match file {
             Some((text, path)) => Self::merge_str(base, text, path)?,
             None => base.clone(),
@@ -103,7 +102,7 @@ impl Config {
                 ),
             ));
         }
-        Ok(cfg)
+        Ok((cfg, table))
     }
 
     /// `base` with the TOML text laid over it, unchecked: errors on syntax, types and unknown

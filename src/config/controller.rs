@@ -47,10 +47,16 @@ impl ControllerConfig {
 
     /// Checks each setting: finite and `>= 0`.
     pub fn validate(&self) -> Result<()> {
+        self.validate_as(["controller.capture_radius", "controller.guard_lookahead"])
+    }
+
+    /// [`ControllerConfig::validate`], the settings named `names` (the command line's
+    /// `--capture-radius` and `--guard-lookahead`, say).
+    pub fn validate_as(&self, names: [&str; 2]) -> Result<()> {
         if let Some(r) = self.capture_radius {
             ensure(
                 r.is_finite() && r >= 0.0,
-                "controller.capture_radius",
+                names[0],
                 format!(
                     "must be a finite distance >= 0 m (0: no terminal guidance), got {}",
                     crate::error::short(r)
@@ -60,7 +66,7 @@ impl ControllerConfig {
         if let Some(h) = self.guard_lookahead {
             ensure(
                 h.is_finite() && h >= 0.0,
-                "controller.guard_lookahead",
+                names[1],
                 format!(
                     "must be a finite time >= 0 s (0: no obstacle guard), got {}",
                     crate::error::short(h)

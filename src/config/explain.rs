@@ -34,21 +34,22 @@ fn at<'a>(table: &'a toml::Table, path: &[&str]) -> Option<&'a toml::Value> {
 }
 
 impl Config {
-    /// The configuration `file` (TOML `text`) laid over `preset` in the field `base` comes
-    /// from gives, as TOML (what [`Config::to_toml`] writes), each `key = value` line that the
-    /// file does not set followed by a comment naming its [`Origin`]. The disturbance and
-    /// obstacles are the file's whole when it names them.
+    /// This configuration, assembled ([`Config::assemble_text`]) from the file `origin` (TOML
+    /// `text`) laid over `base` (the recipe `preset`) with `overrides`, as TOML (what
+    /// [`Config::to_toml`] writes), each `key = value` line that the file does not set
+    /// followed by a comment naming its [`Origin`]. The disturbance and obstacles are the
+    /// file's whole when it names them.
     pub fn explain(
+        &self,
         base: &Config,
         preset: Preset,
         text: &str,
         origin: &Path,
         overrides: Overrides,
     ) -> Result<String> {
-        let file: toml::Table =
-            toml::from_str(text).map_err(|e| crate::Error::config(origin, e))?;
-        let before = Config::laid(base, Some((text, origin)), overrides.clone())?;
-        let after = Config::assemble_text(base, Some((text, origin)), overrides.clone())?;
+        let after = self;
+        let (before, file) = Config::laid(base, Some((text, origin)), overrides.clone())?;
+        let file = file.unwrap_or_default();
         let table = |c: &Config| toml::Table::try_from(c).expect("a Config always serialises");
         let (t_base, t_before) = (table(base), table(&before));
         let t_after: toml::Table = toml::from_str(&after.to_toml()).expect("written by to_toml");

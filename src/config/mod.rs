@@ -146,7 +146,7 @@ impl Config {
 
     /// This configuration with the settings its vehicle does not use at their defaults (for a
     /// kinematic vehicle, [`Config::DYNAMIC_ONLY`]), so that equal problems compare equal.
-    pub fn without_unused(&self) -> Config {
+    fn without_unused(&self) -> Config {
         let mut c = self.clone();
         if c.vehicle.kinematic_speed().is_some() {
             let (v, s) = (VehicleConfig::default(), SamplingConfig::default());

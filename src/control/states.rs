@@ -23,16 +23,23 @@ pub enum StateDraw<'a> {
     Ring(&'a Config, [f64; 2]),
 }
 
-/// `count` initial states drawn from a ChaCha8 stream of `seed` as `draw` says (what `auv-dgm
-/// sample-states` writes and `auv_dgm.sample_states` returns). Refuses a count outside
-/// `1..=MAX_POINTS` and a ring that is not `0 <= lo < hi`, by name.
-pub fn sample_states(draw: StateDraw<'_>, count: usize, seed: u64) -> Result<Vec<State>> {
-    if !(1..=MAX_POINTS).contains(&count) {
-        return Err(Error::invalid(
-            "count",
+/// Refuses a number of states outside `1..=MAX_POINTS`, naming `name` (the caller's word for
+/// it: `--count`, `count`).
+pub fn check_count(count: usize, name: &str) -> Result<()> {
+    if (1..=MAX_POINTS).contains(&count) {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            name,
             format!("must be between 1 and {MAX_POINTS}, got {count}"),
-        ));
+        ))
     }
+}
+
+/// `count` initial states drawn from a ChaCha8 stream of `seed` as `draw` says (what `auv-dgm
+/// sample-states` writes and `auv_dgm.sample_states` returns; the caller checks `count` with
+/// [`check_count`]). Refuses a ring that is not `0 <= lo < hi`, by name.
+pub fn sample_states(draw: StateDraw<'_>, count: usize, seed: u64) -> Result<Vec<State>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     match draw {
         StateDraw::Paper => Ok(paper_initial_states(count, seed)),
@@ -155,6 +162,7 @@ pub fn ring_states(
         })
         .collect()
 }
+
 /// Refuses states that are empty, more than [`MAX_POINTS`], or not finite within
 /// ±[`MAX_STATE_MAGNITUDE`], naming `name[row, column]` (`name (column)` for one state): the
 /// check of `plan --from`, every evaluation's states and the Python bindings' queries.

@@ -51,22 +51,14 @@ impl Sampler {
         rng
     }
 
-    /// A state uniform in the box. A kinematic vehicle's velocity slots are drawn all the same
-    /// (from `[-1, 1]`, and set to 0 later), so that the positions' stream does not depend on
-    /// the vehicle.
     fn state(&self, rng: &mut ChaCha8Rng) -> [f64; 4] {
         let c = &self.config;
         let [bx, by] = c.position_box();
-        let v = if self.problem.dynamics.is_kinematic() {
-            [-1.0, 1.0]
-        } else {
-            c.velocity
-        };
         [
             rng.gen_range(bx[0]..bx[1]),
             rng.gen_range(by[0]..by[1]),
-            rng.gen_range(v[0]..v[1]),
-            rng.gen_range(v[0]..v[1]),
+            rng.gen_range(c.velocity[0]..c.velocity[1]),
+            rng.gen_range(c.velocity[0]..c.velocity[1]),
         ]
     }
 
@@ -138,7 +130,7 @@ impl Sampler {
                 } else if i < near + on_policy {
                     let pool = pool.expect("on_policy > 0 only with a pool");
                     let p = pool[rng.gen_range(0..pool.len())];
-                    // Before the time window of a curriculum: the same state at a time in it.
+                    // A pool point before the sampled time window: the same state at a time in it.
                     let t = if p[0] < c.time[0] {
                         t
                     } else {

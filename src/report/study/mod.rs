@@ -101,7 +101,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
             };
             let text = std::fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
             let cfg = Config::assemble_text(&base, Some((&text, file)), overrides.clone())?;
-            settings = Some(Config::explain(&base, opts.preset, &text, file, overrides)?);
+            settings = Some(cfg.explain(&base, opts.preset, &text, file, overrides)?);
             // Refuse bad states before minutes of training.
             Protocol::of(&cfg).check_initial_states(&states, &lines, &opts.initial_states)?;
             let run = RunDir {
