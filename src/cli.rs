@@ -1,6 +1,7 @@
 //! The command line's arguments (`clap`, in the binary only): one variant of [`Command`] per
 //! subcommand, with its help text, each turned into the library's settings for that command.
 
+use auv_dgm::commands::ModelToRun;
 use auv_dgm::commands::evaluate::EvaluateArgs;
 use auv_dgm::commands::optimal::OptimalArgs;
 use auv_dgm::commands::plan::PlanArgs;
@@ -437,14 +438,16 @@ impl From<TrainCli> for TrainArgs {
 impl From<EvaluateCli> for EvaluateArgs {
     fn from(a: EvaluateCli) -> Self {
         EvaluateArgs {
-            model: a.model,
+            run: ModelToRun {
+                model: a.model,
+                disturbance: a.disturbance.map(Into::into),
+                current_file: a.current_file,
+                controller: a.guidance.into(),
+            },
             initial_states: a.initial_states,
-            disturbance: a.disturbance.map(Into::into),
             json: a.json,
             csv: a.csv,
             optimal: a.optimal,
-            current_file: a.current_file,
-            controller: a.guidance.into(),
         }
     }
 }
@@ -466,12 +469,14 @@ impl From<OptimalCli> for OptimalArgs {
 impl From<PlanCli> for PlanArgs {
     fn from(a: PlanCli) -> Self {
         PlanArgs {
-            model: a.model,
+            run: ModelToRun {
+                model: a.model,
+                disturbance: a.disturbance.map(Into::into),
+                current_file: a.current_file,
+                controller: a.guidance.into(),
+            },
             from: a.from,
-            disturbance: a.disturbance.map(Into::into),
             csv: a.csv,
-            current_file: a.current_file,
-            controller: a.guidance.into(),
         }
     }
 }

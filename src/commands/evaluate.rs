@@ -1,35 +1,27 @@
 //! `evaluate`: a network in closed loop against the baseline (Tables 1 and 2), optionally
 //! with the optimum, written as JSON (and a per-state CSV).
 
-use super::{Warn, load_guided, warn_outside};
-use crate::config::ControllerConfig;
+use super::{ModelToRun, Warn, warn_outside};
 use crate::control::evaluate::{evaluate as run_evaluation, per_state_csv};
 use crate::control::optimal::add_optimum;
 use crate::control::states_csv::read_initial_states_with_lines;
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
-use crate::model::disturbance::DisturbanceName;
 use crate::{Error, Result};
 use std::path::PathBuf;
 
 /// The settings of `evaluate`.
 #[derive(Debug, Clone)]
 pub struct EvaluateArgs {
-    /// The network file.
-    pub model: PathBuf,
+    /// The network and how to run it.
+    pub run: ModelToRun,
     /// The states CSV.
     pub initial_states: PathBuf,
-    /// The field to run it in (needed for files that name none, the authors').
-    pub disturbance: Option<DisturbanceName>,
     /// The JSON written.
     pub json: PathBuf,
     /// The per-state CSV written, if any.
     pub csv: Option<PathBuf>,
     /// Add the optimum and the gaps to it.
     pub optimal: bool,
-    /// A moved copy of the model's forecast file.
-    pub current_file: Option<PathBuf>,
-    /// Controller settings in place of the model's (`None`: the model's own; 0: off).
-    pub controller: ControllerConfig,
 }
 
 /// Evaluates and writes the files; returns the summary `evaluate` prints.
@@ -37,17 +29,11 @@ pub fn evaluate(args: &EvaluateArgs, warn: Warn<'_>) -> Result<String> {
     let mut outputs = vec![("--json", args.json.as_path())];
     outputs.extend(args.csv.as_deref().map(|c| ("--csv", c)));
     let inputs = [
-        ("--model", args.model.as_path()),
+        ("--model", args.run.model.as_path()),
         ("--initial-states", args.initial_states.as_path()),
     ];
     refuse_overwriting_inputs(&outputs, &inputs)?;
-    let m = load_guided(
-        &args.model,
-        args.disturbance,
-        args.current_file.as_deref(),
-        args.controller,
-        warn,
-    )?;
+    let m = args.run.load(warn)?;
     let (states, lines) = read_initial_states_with_lines(&args.initial_states)?;
     m.protocol
         .check_initial_states(&states, &lines, &args.initial_states)?;

@@ -15,7 +15,7 @@ use crate::control::loaded::{LoadedModel, load_model_with};
 use crate::control::policy::Capture;
 use crate::model::disturbance::DisturbanceName;
 use crate::{Error, Result};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The most worker threads `--threads` (and `auv_dgm.set_threads`) may ask for.
 pub const MAX_THREADS: usize = 1024;
@@ -72,19 +72,34 @@ pub fn load_model(
     Ok(m)
 }
 
-/// [`load_model`] with the controller settings `controller` in place of the model's own
-/// ([`override_controller`]).
-fn load_guided(
-    model: &Path,
-    disturbance: Option<DisturbanceName>,
-    current_file: Option<&Path>,
-    controller: ControllerConfig,
-    warn: Warn<'_>,
-) -> Result<LoadedModel> {
-    override_controller(
-        load_model(model, disturbance, current_file, warn)?,
-        controller,
-    )
+/// A network to control with: its file, the field to run it in, a moved forecast and
+/// controller settings in place of its own (what `evaluate` and `plan` share).
+#[derive(Debug, Clone)]
+pub struct ModelToRun {
+    /// The network file.
+    pub model: PathBuf,
+    /// The field to run it in (needed for files that name none, the authors').
+    pub disturbance: Option<DisturbanceName>,
+    /// A moved copy of the model's forecast file.
+    pub current_file: Option<PathBuf>,
+    /// Controller settings in place of the model's (`None`: the model's own; 0: off).
+    pub controller: ControllerConfig,
+}
+
+impl ModelToRun {
+    /// [`load_model`] with the controller settings in place of the model's own
+    /// ([`override_controller`]).
+    pub fn load(&self, warn: Warn<'_>) -> Result<LoadedModel> {
+        override_controller(
+            load_model(
+                &self.model,
+                self.disturbance,
+                self.current_file.as_deref(),
+                warn,
+            )?,
+            self.controller,
+        )
+    }
 }
 
 /// Passes the warning for states outside the network's training box to `warn`.

@@ -1,29 +1,21 @@
 //! `plan`: one closed-loop trajectory of a network from a start, as CSV.
 
-use super::{Warn, load_guided, warn_outside};
+use super::{ModelToRun, Warn, warn_outside};
 use crate::Result;
-use crate::config::ControllerConfig;
 use crate::control::plan::{Plan, plan as run_plan};
 use crate::control::states::{check_start, parse_start};
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
-use crate::model::disturbance::DisturbanceName;
 use std::path::PathBuf;
 
 /// The settings of `plan`.
 #[derive(Debug, Clone)]
 pub struct PlanArgs {
-    /// The network file.
-    pub model: PathBuf,
+    /// The network and how to run it.
+    pub run: ModelToRun,
     /// The start, `x,y,vx,vy` or `x,y`.
     pub from: String,
-    /// The field to run it in (for files that name none).
-    pub disturbance: Option<DisturbanceName>,
     /// The CSV written (else the trajectory is returned for printing).
     pub csv: Option<PathBuf>,
-    /// A moved copy of the model's forecast file.
-    pub current_file: Option<PathBuf>,
-    /// Controller settings in place of the model's (`None`: the model's own; 0: off).
-    pub controller: ControllerConfig,
 }
 
 /// What `plan` shows: the trajectory's CSV when no file was asked for, and its summary.
@@ -39,15 +31,9 @@ pub struct PlanOutput {
 pub fn plan(args: &PlanArgs, warn: Warn<'_>) -> Result<PlanOutput> {
     let s0 = parse_start(&args.from)?;
     if let Some(c) = &args.csv {
-        refuse_overwriting_inputs(&[("--csv", c)], &[("--model", &args.model)])?;
+        refuse_overwriting_inputs(&[("--csv", c)], &[("--model", &args.run.model)])?;
     }
-    let m = load_guided(
-        &args.model,
-        args.disturbance,
-        args.current_file.as_deref(),
-        args.controller,
-        warn,
-    )?;
+    let m = args.run.load(warn)?;
     check_start(&s0, &m.protocol, &format!("--from `{}`", args.from))?;
     warn_outside(&[s0], m.config.as_ref(), "--from", warn);
     let p = run_plan(&s0, &m.protocol, &m.policy);

@@ -18,6 +18,7 @@ mod forecast;
 mod network;
 mod presets;
 mod problems;
+mod section_checks;
 mod sections;
 mod units;
 mod validate;
@@ -26,10 +27,10 @@ pub use controller::ControllerConfig;
 pub use forecast::{FORECAST_CAPTURE_RADII, FORECAST_GUARD_LOOKAHEAD, Named};
 pub use network::{NetworkConfig, OutputForm, OutputTable};
 pub use presets::Preset;
+pub use section_checks::{MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS, MAX_TRAJECTORIES};
 pub use sections::{
-    AvoidanceRamp, GainRamp, MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS,
-    MAX_TRAJECTORIES, Precision, ProblemConfig, SamplingConfig, TrainingConfig, VehicleConfig,
-    VehicleModel,
+    AvoidanceRamp, GainRamp, Precision, ProblemConfig, SamplingConfig, TrainingConfig,
+    VehicleConfig, VehicleModel,
 };
 
 /// A whole run: problem, network, sampling, training and seed.

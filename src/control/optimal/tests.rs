@@ -51,22 +51,11 @@ fn adjoint_gradient_matches_finite_differences() {
                 let u: Vec<f64> = (0..1000)
                     .map(|k| -2.55 + 0.3 * (0.01 * k as f64).sin())
                     .collect();
-                let (_, g) = p.cost_and_gradient(&u);
-                let scale = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                for k in [0, 1, 457, 998, 999] {
-                    // Five-point stencil: truncation O(h^4) and round-off both far below 1e-6.
-                    let h = 1e-3;
-                    let at = |d: f64| {
-                        let mut v = u.clone();
-                        v[k] += d;
-                        p.cost_and_gradient(&v).0
-                    };
-                    let fd = (8.0 * (at(h) - at(-h)) - (at(2.0 * h) - at(-2.0 * h))) / (12.0 * h);
-                    let err = (fd - g[k]).abs() / g[k].abs().max(1e-3 * scale);
+                // Five-point stencil: truncation O(h^4) and round-off both far below 1e-6.
+                for (k, fd, adjoint, err) in adjoint_errors(&p, &u, &[0, 1, 457, 998, 999], 1e-3) {
                     assert!(
                         err < 1e-6,
-                        "{name:?} kinematic {kinematic} step {k}: fd {fd} vs adjoint {}",
-                        g[k]
+                        "{name:?} kinematic {kinematic} step {k}: fd {fd} vs adjoint {adjoint}"
                     );
                 }
             }
@@ -306,17 +295,36 @@ fn barrier_gradient_matches_finite_differences() {
             .any(|s| protocol.obstacles[0].signed_distance([s[0], s[1]]) < p.barrier.margin),
         "the test trajectory must enter the barrier's margin"
     );
-    let (_, g) = p.cost_and_gradient(&u);
-    let scale = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    for k in [0, 40, 80, 120, 149] {
-        let h = 1e-4;
-        let at = |d: f64| {
-            let mut v = u.clone();
-            v[k] += d;
-            p.cost_and_gradient(&v).0
-        };
-        let fd = (8.0 * (at(h) - at(-h)) - (at(2.0 * h) - at(-2.0 * h))) / (12.0 * h);
-        let err = (fd - g[k]).abs() / g[k].abs().max(1e-3 * scale);
-        assert!(err < 1e-5, "step {k}: fd {fd} vs adjoint {}", g[k]);
+    for (k, fd, adjoint, err) in adjoint_errors(&p, &u, &[0, 40, 80, 120, 149], 1e-4) {
+        assert!(err < 1e-5, "step {k}: fd {fd} vs adjoint {adjoint}");
     }
+}
+
+/// For each step `k`: the five-point finite difference of the cost in `u[k]` (step `h`), the
+/// adjoint's `dJ/du[k]`, and their difference relative to `max(|adjoint|, 1e-3 max|dJ/du|)`.
+fn adjoint_errors(
+    p: &ControlProblem,
+    u: &[f64],
+    steps: &[usize],
+    h: f64,
+) -> Vec<(usize, f64, f64, f64)> {
+    let (_, g) = p.cost_and_gradient(u);
+    let scale = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    steps
+        .iter()
+        .map(|&k| {
+            let at = |d: f64| {
+                let mut v = u.to_vec();
+                v[k] += d;
+                p.cost_and_gradient(&v).0
+            };
+            let fd = (8.0 * (at(h) - at(-h)) - (at(2.0 * h) - at(-2.0 * h))) / (12.0 * h);
+            (
+                k,
+                fd,
+                g[k],
+                (fd - g[k]).abs() / g[k].abs().max(1e-3 * scale),
+            )
+        })
+        .collect()
 }

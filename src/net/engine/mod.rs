@@ -498,19 +498,8 @@ mod tests {
         assert!((v - 1.25 * n).abs() < 1e-14);
         assert!((gv[0] - (1.25 * gn[0] - n)).abs() < 1e-14);
         assert!((gv[3] - 1.25 * gn[3]).abs() < 1e-14);
-        // The residual of the time-to-go loss is the plain residual of V.
-        let (ib, tb) = random_batches(50, 3);
-        let l = loss(&net, &ib, &tb).interior;
-        let mut want = 0.0;
-        for i in 0..50 {
-            let x = &ib.x[i * 5..i * 5 + 5];
-            let (_, g) = net.value_and_gradient(&[x[1], x[2], x[3], x[4]], x[0]);
-            let d = &ib.d[i * 5..i * 5 + 5];
-            let r: f64 =
-                (0..5).map(|k| g[k] * d[k]).sum::<f64>() - ib.gain * g[3].hypot(g[4]) + ib.c[i];
-            want += r * r / 50.0;
-        }
-        assert!(rel(l, want) < 1e-12, "{l} vs {want}");
+        // The time-to-go loss's residual is the plain residual of V: checked for both outputs
+        // by `interior_loss_is_the_mean_squared_residual`.
     }
 
     #[test]

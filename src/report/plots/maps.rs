@@ -28,20 +28,7 @@ impl ValueGrid {
 
     /// The states `(x, y, 0, 0)` at the cell centres, row by row from the lowest `y`.
     pub fn points(scene: &Scene) -> Vec<State> {
-        let n = Self::CELLS;
-        let hx = (scene.x[1] - scene.x[0]) / n as f64;
-        let hy = (scene.y[1] - scene.y[0]) / n as f64;
-        (0..n * n)
-            .map(|k| {
-                let (i, j) = (k % n, k / n);
-                [
-                    scene.x[0] + (i as f64 + 0.5) * hx,
-                    scene.y[0] + (j as f64 + 0.5) * hy,
-                    0.0,
-                    0.0,
-                ]
-            })
-            .collect()
+        lattice(scene, Self::CELLS, 0.5, 0).collect()
     }
 }
 
@@ -64,23 +51,28 @@ impl ControlField {
 
     /// The grid's nodes inside the scene (a margin of one spacing), outside its obstacles.
     pub fn points(scene: &Scene) -> Vec<State> {
-        let n = Self::SIDE;
-        let h = (scene.x[1] - scene.x[0]) / (n + 1) as f64;
-        let hy = (scene.y[1] - scene.y[0]) / (n + 1) as f64;
-        (0..n * n)
-            .map(|k| {
-                [
-                    scene.x[0] + ((k % n) + 1) as f64 * h,
-                    scene.y[0] + ((k / n) + 1) as f64 * hy,
-                    0.0,
-                    0.0,
-                ]
-            })
+        lattice(scene, Self::SIDE, 1.0, 1)
             .filter(|p| {
                 crate::model::obstacle::containing(&scene.obstacles, [p[0], p[1]]).is_none()
             })
             .collect()
     }
+}
+
+/// The states `(x, y, 0, 0)` of an `n`-by-`n` lattice over the scene, row by row from the
+/// lowest `y`: `x_i = x_0 + (i + lead) h_x` with `h_x = (x_1 - x_0) / (n + extra)` (cell
+/// centres: `lead = 0.5, extra = 0`; interior nodes: `lead = 1, extra = 1`), likewise in `y`.
+fn lattice(scene: &Scene, n: usize, lead: f64, extra: usize) -> impl Iterator<Item = State> + '_ {
+    let hx = (scene.x[1] - scene.x[0]) / (n + extra) as f64;
+    let hy = (scene.y[1] - scene.y[0]) / (n + extra) as f64;
+    (0..n * n).map(move |k| {
+        [
+            scene.x[0] + ((k % n) as f64 + lead) * hx,
+            scene.y[0] + ((k / n) as f64 + lead) * hy,
+            0.0,
+            0.0,
+        ]
+    })
 }
 
 /// Figure 3: `V(t, x, y, 0, 0)` over the scene's region for each time, with a shared colour
@@ -260,15 +252,7 @@ pub fn control_figure(
     };
     render!(stem, (760, 660), |root| {
         let (main, bar) = root.split_horizontally(650);
-        let (rx, ry) = scene.ranges();
-        let mut chart = ChartBuilder::on(&main)
-            .caption(title, font(20))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(rx, ry)
-            .map_err(e2s)?;
-        scene.axes(&mut chart, 14)?;
+        let mut chart = scene.map(&main, title)?;
         scene.draw(&mut chart, true)?;
         chart
             .draw_series(pts.iter().map(|p| {
@@ -359,15 +343,7 @@ pub fn trajectory_figure(
     stem: &Path,
 ) -> Result<[PathBuf; 2]> {
     render!(stem, (700, 700), |root| {
-        let (rx, ry) = scene.ranges();
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, font(20))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(rx, ry)
-            .map_err(e2s)?;
-        scene.axes(&mut chart, 14)?;
+        let mut chart = scene.map(root, title)?;
         let grid = ArrowGrid::of(disturbance, scene, 0.0);
         let pmax = grid.largest();
         if pmax > 0.0 {

@@ -194,6 +194,18 @@ impl Scene {
         Ok(())
     }
 
+    /// A figure's single map: the scene's axes under `title`.
+    pub(super) fn map<'a, DB: DrawingBackend + 'a>(
+        &self,
+        area: &'a DrawingArea<DB, plotters::coord::Shift>,
+        title: &str,
+    ) -> std::result::Result<
+        ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        String,
+    > {
+        self.chart(area, title, font(20), [10, 40, 50], 14)
+    }
+
     /// One panel of a figure of several times: the scene's axes, captioned with `time`.
     pub(super) fn time_panel<'a, DB: DrawingBackend + 'a>(
         &self,
@@ -203,15 +215,31 @@ impl Scene {
         ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
         String,
     > {
+        self.chart(area, &time_caption(time), font(16), [8, 35, 45], 13)
+    }
+
+    /// A chart over the scene's ranges with its axes: `sizes` are the margin and the `x` and
+    /// `y` label areas (px), `desc_size` the axis descriptions' font size.
+    fn chart<'a, DB: DrawingBackend + 'a>(
+        &self,
+        area: &'a DrawingArea<DB, plotters::coord::Shift>,
+        caption: &str,
+        caption_font: TextStyle<'static>,
+        sizes: [u32; 3],
+        desc_size: u32,
+    ) -> std::result::Result<
+        ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+        String,
+    > {
         let (rx, ry) = self.ranges();
         let mut chart = ChartBuilder::on(area)
-            .caption(time_caption(time), font(16))
-            .margin(8)
-            .x_label_area_size(35)
-            .y_label_area_size(45)
+            .caption(caption, caption_font)
+            .margin(sizes[0])
+            .x_label_area_size(sizes[1])
+            .y_label_area_size(sizes[2])
             .build_cartesian_2d(rx, ry)
             .map_err(e2s)?;
-        self.axes(&mut chart, 13)?;
+        self.axes(&mut chart, desc_size)?;
         Ok(chart)
     }
 
