@@ -71,7 +71,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }));
     }
     let guard = p
-        .guard(h)
+        .guard(h, 0.0)
         .ok_or("the model's problem has no obstacles to guard against")?;
     let bare = policy.clone().with_guard(None);
     let guarded = policy.with_guard(Some(guard.clone()));

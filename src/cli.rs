@@ -3,12 +3,15 @@
 
 use auv_dgm::commands::ModelToRun;
 use auv_dgm::commands::evaluate::EvaluateArgs;
+use auv_dgm::commands::operate::OperateArgs;
 use auv_dgm::commands::optimal::OptimalArgs;
+use auv_dgm::commands::perturb::PerturbArgs;
 use auv_dgm::commands::plan::PlanArgs;
 use auv_dgm::commands::sample::SampleArgs;
 use auv_dgm::commands::train::TrainArgs;
 use auv_dgm::config::{ControllerConfig, Precision, Preset};
 use auv_dgm::model::disturbance::DisturbanceName;
+use auv_dgm::model::gridded::perturb::Perturbation;
 use auv_dgm::report::ReproduceOptions;
 use auv_dgm::report::study::StudyOptions;
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -101,6 +104,10 @@ pub struct GuidanceArgs {
     /// within this time turns to the nearest clear one (0: off); replaces the model's own.
     #[arg(long)]
     pub guard_lookahead: Option<f64>,
+    /// The obstacle guard's allowance for a wrong forecast (m/s): its held paths drift this
+    /// fast towards the nearest land (0: the forecast as it is); replaces the model's own.
+    #[arg(long)]
+    pub guard_drift: Option<f64>,
 }
 
 impl From<GuidanceArgs> for ControllerConfig {
@@ -108,6 +115,7 @@ impl From<GuidanceArgs> for ControllerConfig {
         ControllerConfig {
             capture_radius: g.capture_radius,
             guard_lookahead: g.guard_lookahead,
+            guard_drift: g.guard_drift,
         }
     }
 }
@@ -131,6 +139,14 @@ pub enum Command {
     Study(StudyArgs),
     /// Draw initial states into a CSV: the paper's, or with --config a mission's.
     SampleStates(SampleStatesCli),
+    /// Write a forecast made wrong on purpose (shifted in time, a smooth random error added)
+    /// in its layout: a truth for `evaluate --truth` and `plan --truth`. A stress test, not a
+    /// model of any forecast system's errors.
+    Perturb(PerturbCli),
+    /// Sail a mission in the truth while forecasts arrive: at each issue the controller is
+    /// re-trained from the previous one (its wall time charged to the mission), and the latest
+    /// one ready steers; beside it, the first forecast's controller alone.
+    Operate(OperateCli),
     /// Print a mission's effective configuration, each value the file did not set marked
     /// with where it came from (the preset, its units, the forecast rule).
     Config {
@@ -198,6 +214,10 @@ pub struct TrainCli {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Start from this model's weights (same network shape) on the preset's short
+    /// fine-tuning schedule: another target, start time, forecast or speed in minutes.
+    #[arg(long, conflicts_with = "resume")]
+    init: Option<PathBuf>,
 }
 
 /// The arguments of `evaluate`.
@@ -221,6 +241,11 @@ pub struct EvaluateCli {
     /// Also compute the true optimum of both problems and the gaps to it.
     #[arg(long)]
     optimal: bool,
+    /// Sail in this field (a CF-NetCDF file, on its own grid and times) while the controller
+    /// keeps its forecast: vehicle, land, baseline and optimum in the truth, and the forecast's
+    /// own route sailed open loop there.
+    #[arg(long)]
+    truth: Option<PathBuf>,
     /// A moved copy of the model's forecast file (same data).
     #[arg(long)]
     current_file: Option<PathBuf>,
@@ -271,11 +296,79 @@ pub struct PlanCli {
     /// Write the trajectory here instead of printing it.
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Sail in this field (a CF-NetCDF file) while the controller keeps its forecast.
+    #[arg(long)]
+    truth: Option<PathBuf>,
     /// A moved copy of the model's forecast file (same data).
     #[arg(long)]
     current_file: Option<PathBuf>,
     #[command(flatten)]
     guidance: GuidanceArgs,
+}
+
+/// The arguments of `operate`.
+#[derive(Args)]
+pub struct OperateCli {
+    /// The mission (its [disturbance] gives the forecast's start time and variables).
+    #[arg(long)]
+    config: PathBuf,
+    /// Recipe of the first controller (the others fine-tune it).
+    #[arg(long, value_enum, default_value = "quick")]
+    preset: Recipe,
+    /// Starts (CSV as for evaluate).
+    #[arg(long)]
+    initial_states: PathBuf,
+    /// The field sailed in (CF-NetCDF).
+    #[arg(long)]
+    truth: PathBuf,
+    /// A forecast and its issue time, ISSUE=FILE (s after the mission's t = 0); repeat, the
+    /// first at 0.
+    #[arg(long = "forecast", required = true, value_name = "ISSUE=FILE")]
+    forecasts: Vec<String>,
+    /// A controller already trained on the first forecast (else it is trained here).
+    #[arg(long)]
+    first_model: Option<PathBuf>,
+    /// Adam steps of each re-training (default: the fine-tuning schedule's).
+    #[arg(long)]
+    retrain_steps: Option<u64>,
+    /// Output folder (results.json, report.md, figures/, one training run per forecast).
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace an earlier result in --out.
+    #[arg(long)]
+    force: bool,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// The arguments of `perturb`.
+#[derive(Args)]
+pub struct PerturbCli {
+    /// The forecast (CF-NetCDF, as a mission's [disturbance] file).
+    #[arg(long)]
+    forecast: PathBuf,
+    /// The field written (NetCDF-3, the forecast's grid, times, variables and land).
+    #[arg(long)]
+    out: PathBuf,
+    /// Time shift (hours): the new field at t is the forecast's at t - H.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    time_shift: f64,
+    /// RMS of the added error over the water (m/s).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    rms: f64,
+    /// Its correlation length (m).
+    #[arg(long, default_value_t = 10_000.0, allow_negative_numbers = true)]
+    length: f64,
+    /// Its time scale (s).
+    #[arg(long, default_value_t = 21_600.0, allow_negative_numbers = true)]
+    period: f64,
+    /// Seed of the error.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Depth level read (default: the surface).
+    #[arg(long)]
+    depth_index: Option<usize>,
 }
 
 /// The arguments of `sample-states`.
@@ -389,6 +482,10 @@ pub struct StudyArgs {
     /// Replace an earlier study in --out.
     #[arg(long)]
     force: bool,
+    /// Sail in this field (a CF-NetCDF file) while the controller keeps its forecast: the
+    /// scores, the optimum and the figures in the truth, the forecast's own route beside them.
+    #[arg(long)]
+    truth: Option<PathBuf>,
 }
 
 impl From<StudyArgs> for StudyOptions {
@@ -406,6 +503,7 @@ impl From<StudyArgs> for StudyOptions {
             optimal: !a.no_optimal,
             quiet: a.quiet,
             force: a.force,
+            truth: a.truth,
         }
     }
 }
@@ -431,6 +529,7 @@ impl From<TrainCli> for TrainArgs {
             resume: a.resume,
             force: a.force,
             progress: !a.quiet,
+            init: a.init,
         }
     }
 }
@@ -448,6 +547,7 @@ impl From<EvaluateCli> for EvaluateArgs {
             json: a.json,
             csv: a.csv,
             optimal: a.optimal,
+            truth: a.truth,
         }
     }
 }
@@ -477,6 +577,41 @@ impl From<PlanCli> for PlanArgs {
             },
             from: a.from,
             csv: a.csv,
+            truth: a.truth,
+        }
+    }
+}
+
+impl From<OperateCli> for OperateArgs {
+    fn from(a: OperateCli) -> Self {
+        OperateArgs {
+            config: a.config,
+            preset: a.preset.into(),
+            initial_states: a.initial_states,
+            truth: a.truth,
+            forecasts: a.forecasts,
+            first_model: a.first_model,
+            retrain_steps: a.retrain_steps,
+            out: a.out,
+            force: a.force,
+            progress: !a.quiet,
+        }
+    }
+}
+
+impl From<PerturbCli> for PerturbArgs {
+    fn from(a: PerturbCli) -> Self {
+        PerturbArgs {
+            forecast: a.forecast,
+            out: a.out,
+            depth_index: a.depth_index,
+            perturbation: Perturbation {
+                time_shift: a.time_shift * 3600.0,
+                rms: a.rms,
+                length: a.length,
+                period: a.period,
+                seed: a.seed,
+            },
         }
     }
 }

@@ -76,6 +76,8 @@ fn run(command: Command) -> Result<()> {
             format!("report -> {}", report.display())
         }
         Command::SampleStates(args) => commands::sample::sample(&args.into())?,
+        Command::Perturb(args) => commands::perturb::perturb(&args.into())?,
+        Command::Operate(args) => commands::operate::operate(&args.into())?,
         Command::Config {
             mission,
             preset,

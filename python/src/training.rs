@@ -125,6 +125,7 @@ pub(crate) fn train(
         progress,
         force,
         interrupt: Some(flag.clone()),
+        init: None,
     };
     let dir = out.clone();
     interruptible(py, flag, move || train_to_dir(&cfg, &dir, options))?;
@@ -146,6 +147,7 @@ pub(crate) fn resume(
         progress,
         force: false,
         interrupt: Some(flag.clone()),
+        init: None,
     };
     let dir = out.clone();
     interruptible(py, flag, move || resume_dir(&dir, steps, None, options))?;

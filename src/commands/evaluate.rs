@@ -5,6 +5,7 @@ use super::{ModelToRun, Warn, warn_outside};
 use crate::control::evaluate::{evaluate as run_evaluation, per_state_csv};
 use crate::control::optimal::add_optimum;
 use crate::control::states_csv::read_initial_states_with_lines;
+use crate::control::truth::{ScoredEvaluation, Truth, TruthResults, truth_results};
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
 use crate::{Error, Result};
 use std::path::PathBuf;
@@ -22,16 +23,95 @@ pub struct EvaluateArgs {
     pub csv: Option<PathBuf>,
     /// Add the optimum and the gaps to it.
     pub optimal: bool,
+    /// Sail in this field instead of the forecast (the controller keeps the forecast).
+    pub truth: Option<PathBuf>,
+}
+
+/// The per-state CSV with the truth's columns: `scored_in` (the truth's file), then per route
+/// `T_reach_forecast_<route>` and `collided_forecast_<route>`, then `T_reach_hindsight_grid`
+/// (empty where the search finds no route).
+fn with_truth_columns(csv: &str, t: &TruthResults) -> String {
+    let file = t
+        .scored_in
+        .file
+        .as_ref()
+        .map(|f| f.display().to_string().replace(',', "_"))
+        .unwrap_or_default();
+    let mut out = String::new();
+    for (i, line) in csv.lines().enumerate() {
+        out.push_str(line);
+        if i == 0 {
+            out.push_str(",scored_in");
+            for r in &t.forecast_routes {
+                let name = serde_json::to_value(r.route)
+                    .ok()
+                    .and_then(|v| v.as_str().map(String::from))
+                    .unwrap_or_default();
+                out.push_str(&format!(
+                    ",T_reach_forecast_{name},collided_forecast_{name}"
+                ));
+            }
+            if t.hindsight_grid_search.is_some() {
+                out.push_str(",T_reach_hindsight_grid");
+            }
+        } else {
+            let k = i - 1;
+            out.push_str(&format!(",{file}"));
+            for r in &t.forecast_routes {
+                out.push_str(&format!(",{},{}", r.reach_time[k], r.collided[k] as u8));
+            }
+            if let Some(h) = &t.hindsight_grid_search {
+                out.push(',');
+                if let Some(v) = h[k] {
+                    out.push_str(&v.to_string());
+                }
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// The lines `evaluate` adds in a truth.
+fn truth_summary(t: &TruthResults) -> String {
+    let mut s = format!(
+        "scored in the truth {} (the controller keeps its forecast)\n",
+        t.scored_in
+            .file
+            .as_ref()
+            .map(|f| f.display().to_string())
+            .unwrap_or_default()
+    );
+    for r in &t.forecast_routes {
+        s.push_str(&format!(
+            "the forecast's {:?} route open loop in the truth: mean reach time {:.1} s, aground {} of {}\n",
+            r.route,
+            r.mean_reach_time,
+            r.collisions,
+            r.reach_time.len()
+        ));
+    }
+    if let Some(h) = &t.hindsight_grid_search {
+        let found: Vec<f64> = h.iter().flatten().copied().collect();
+        s.push_str(&format!(
+            "hindsight grid search in the truth: {} of {} reached, mean {:.1} s",
+            found.len(),
+            h.len(),
+            found.iter().sum::<f64>() / found.len().max(1) as f64
+        ));
+    }
+    s
 }
 
 /// Evaluates and writes the files; returns the summary `evaluate` prints.
 pub fn evaluate(args: &EvaluateArgs, warn: Warn<'_>) -> Result<String> {
     let mut outputs = vec![("--json", args.json.as_path())];
     outputs.extend(args.csv.as_deref().map(|c| ("--csv", c)));
-    let inputs = [
+    let mut inputs = vec![
         ("--model", args.run.model.as_path()),
         ("--initial-states", args.initial_states.as_path()),
     ];
+    inputs.extend(args.truth.as_deref().map(|t| ("--truth", t)));
     refuse_overwriting_inputs(&outputs, &inputs)?;
     let m = args.run.load(warn)?;
     let (states, lines) = read_initial_states_with_lines(&args.initial_states)?;
@@ -39,19 +119,42 @@ pub fn evaluate(args: &EvaluateArgs, warn: Warn<'_>) -> Result<String> {
         .check_initial_states(&states, &lines, &args.initial_states)?;
     let origin = args.initial_states.display().to_string();
     warn_outside(&states, m.config.as_ref(), &origin, warn);
-    let run = run_evaluation(&states, &m.protocol, &m.policy);
+    let truth = match &args.truth {
+        Some(t) => Some(Truth::for_protocol(t, &m.protocol, &states)?),
+        None => None,
+    };
+    let scored = match &truth {
+        Some(t) => t.protocol(&m.protocol),
+        None => m.protocol.clone(),
+    };
+    let run = run_evaluation(&states, &scored, &m.policy);
     let ev = if args.optimal {
-        add_optimum(&run, &states, &m.protocol, &[], true).0
+        add_optimum(&run, &states, &scored, &[], true).0
     } else {
         run.evaluation
     };
-    let text = serde_json::to_string_pretty(&ev)
+    let truth_results = truth
+        .as_ref()
+        .map(|t| truth_results(&states, &m.protocol, t, &m.policy, args.optimal, true));
+    let file = ScoredEvaluation {
+        evaluation: &ev,
+        truth: truth_results.as_ref(),
+    };
+    let text = serde_json::to_string_pretty(&file)
         .map_err(|e| Error::invalid("--json", format!("cannot serialise the evaluation: {e}")))?;
     write_atomic(&args.json, text.as_bytes())?;
     if let Some(c) = &args.csv {
-        write_atomic(c, per_state_csv(&states, &ev).as_bytes())?;
+        let mut csv = per_state_csv(&states, &ev);
+        if let Some(t) = &truth_results {
+            csv = with_truth_columns(&csv, t);
+        }
+        write_atomic(c, csv.as_bytes())?;
     }
-    let (summary, warnings) = ev.summary();
+    let (mut summary, warnings) = ev.summary();
+    if let Some(t) = &truth_results {
+        summary.push_str(&truth_summary(t));
+        summary.push('\n');
+    }
     for w in warnings {
         warn(&w);
     }

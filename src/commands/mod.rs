@@ -5,7 +5,9 @@
 
 pub mod config;
 pub mod evaluate;
+pub mod operate;
 pub mod optimal;
+pub mod perturb;
 pub mod plan;
 pub mod sample;
 pub mod train;
@@ -42,7 +44,7 @@ pub fn set_threads(threads: usize) -> Result<()> {
 /// `--guard-lookahead`; `None` keeps the model's, 0 switches off) in place of its own, each
 /// checked to be finite and `>= 0`.
 fn override_controller(mut m: LoadedModel, settings: ControllerConfig) -> Result<LoadedModel> {
-    settings.validate_as(["--capture-radius", "--guard-lookahead"])?;
+    settings.validate_as(["--capture-radius", "--guard-lookahead", "--guard-drift"])?;
     if let Some(r) = settings.capture_radius {
         let capture = (r > 0.0).then_some(Capture {
             target: m.protocol.target,
@@ -50,8 +52,15 @@ fn override_controller(mut m: LoadedModel, settings: ControllerConfig) -> Result
         });
         m.policy = m.policy.with_capture(capture);
     }
-    if let Some(h) = settings.guard_lookahead {
-        let guard = m.protocol.guard(h);
+    if settings.guard_lookahead.is_some() || settings.guard_drift.is_some() {
+        let own = m.policy.guard();
+        let h = settings
+            .guard_lookahead
+            .unwrap_or_else(|| own.map_or(0.0, |g| g.lookahead()));
+        let c = settings
+            .guard_drift
+            .unwrap_or_else(|| own.map_or(0.0, |g| g.drift()));
+        let guard = m.protocol.guard(h, c);
         m.policy = m.policy.with_guard(guard);
     }
     Ok(m)

@@ -16,6 +16,8 @@ pub struct PlanArgs {
     pub from: String,
     /// The CSV written (else the trajectory is returned for printing).
     pub csv: Option<PathBuf>,
+    /// Sail in this field instead of the forecast (the controller keeps the forecast).
+    pub truth: Option<PathBuf>,
 }
 
 /// What `plan` shows: the trajectory's CSV when no file was asked for, and its summary.
@@ -36,13 +38,23 @@ pub fn plan(args: &PlanArgs, warn: Warn<'_>) -> Result<PlanOutput> {
     let m = args.run.load(warn)?;
     check_start(&s0, &m.protocol, &format!("--from `{}`", args.from))?;
     warn_outside(&[s0], m.config.as_ref(), "--from", warn);
-    let p = run_plan(&s0, &m.protocol, &m.policy);
+    let (p, field) = match &args.truth {
+        Some(t) => {
+            let truth = crate::control::truth::Truth::for_protocol(t, &m.protocol, &[s0])?;
+            let p = run_plan(&s0, &truth.protocol(&m.protocol), &m.policy);
+            (p, format!("; sailed in the truth {}", t.display()))
+        }
+        None => (run_plan(&s0, &m.protocol, &m.policy), String::new()),
+    };
     let summary = match &args.csv {
         Some(path) => {
             write_atomic(path, p.csv().as_bytes())?;
-            format!("{}; trajectory -> {}", p.summary(), path.display())
+            format!("{}{field}; trajectory -> {}", p.summary(), path.display())
         }
-        None => format!("{} (cost_so_far is the trapezoid running sum)", p.summary()),
+        None => format!(
+            "{}{field} (cost_so_far is the trapezoid running sum)",
+            p.summary()
+        ),
     };
     Ok(PlanOutput { plan: p, summary })
 }

@@ -28,6 +28,9 @@ pub struct TrainArgs {
     pub force: bool,
     /// Show a progress bar.
     pub progress: bool,
+    /// Start from this model's weights, on the preset's fine-tuning schedule
+    /// ([`crate::config::TrainingConfig::fine_tuning`]).
+    pub init: Option<PathBuf>,
 }
 
 /// Trains (or continues) the run; returns its summary line.
@@ -36,7 +39,14 @@ pub fn train(args: &TrainArgs) -> Result<String> {
         progress: args.progress,
         force: args.force,
         interrupt: None,
+        init: args.init.clone(),
     };
+    if args.init.is_some() && args.resume.is_some() {
+        return Err(Error::invalid(
+            "--init",
+            "starts a new run; a resumed run continues from its own checkpoint (leave out --init or --resume)",
+        ));
+    }
     // The run rewrites its own files: none of them may be the --config read.
     if let (Some(c), Some(dir)) = (&args.config, args.resume.as_ref().or(args.out.as_ref())) {
         RunDir { dir: dir.clone() }.refuse_overwriting("--config", c)?;
@@ -47,8 +57,12 @@ pub fn train(args: &TrainArgs) -> Result<String> {
             dir,
         ),
         (None, Some(dir)) => {
+            let mut base = Config::preset(args.preset, args.disturbance);
+            if args.init.is_some() {
+                base.training = base.training.fine_tuning();
+            }
             let cfg = Config::assemble(
-                &Config::preset(args.preset, args.disturbance),
+                &base,
                 args.config.as_deref(),
                 Overrides {
                     steps: args.steps,

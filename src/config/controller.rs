@@ -22,6 +22,11 @@ pub struct ControllerConfig {
     /// the target through the water ([`crate::control::guard::ObstacleGuard`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub guard_lookahead: Option<f64>,
+    /// The obstacle guard's allowance for a wrong forecast `e` (m/s): its held paths drift at
+    /// `e` towards the nearest obstacle or land besides the forecast's current, so a heading
+    /// that grazes the coast in the forecast is blocked ([`crate::control::guard::ObstacleGuard`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub guard_drift: Option<f64>,
 }
 
 impl ControllerConfig {
@@ -33,6 +38,11 @@ impl ControllerConfig {
     /// The look-ahead when the obstacle guard is on (`> 0`).
     pub fn lookahead(&self) -> Option<f64> {
         self.guard_lookahead.filter(|&h| h > 0.0)
+    }
+
+    /// The guard's drift allowance (m/s; 0 when unset).
+    pub fn drift(&self) -> f64 {
+        self.guard_drift.unwrap_or(0.0)
     }
 
     /// Whether the obstacle guard is on.
@@ -47,12 +57,16 @@ impl ControllerConfig {
 
     /// Checks each setting: finite and `>= 0`.
     pub fn validate(&self) -> Result<()> {
-        self.validate_as(["controller.capture_radius", "controller.guard_lookahead"])
+        self.validate_as([
+            "controller.capture_radius",
+            "controller.guard_lookahead",
+            "controller.guard_drift",
+        ])
     }
 
     /// [`ControllerConfig::validate`], the settings named `names` (the command line's
-    /// `--capture-radius` and `--guard-lookahead`, say).
-    pub fn validate_as(&self, names: [&str; 2]) -> Result<()> {
+    /// `--capture-radius`, `--guard-lookahead` and `--guard-drift`, say).
+    pub fn validate_as(&self, names: [&str; 3]) -> Result<()> {
         if let Some(r) = self.capture_radius {
             ensure(
                 r.is_finite() && r >= 0.0,
@@ -70,6 +84,16 @@ impl ControllerConfig {
                 format!(
                     "must be a finite time >= 0 s (0: no obstacle guard), got {}",
                     crate::error::short(h)
+                ),
+            )?;
+        }
+        if let Some(c) = self.guard_drift {
+            ensure(
+                c.is_finite() && c >= 0.0,
+                names[2],
+                format!(
+                    "must be a finite speed >= 0 m/s (0: the forecast taken as it is), got {}",
+                    crate::error::short(c)
                 ),
             )?;
         }

@@ -14,6 +14,12 @@ pub const FORECAST_CAPTURE_RADII: f64 = 3.0;
 /// 2 m/s, under one 800 m cell of the land map; chosen on one set of start states and
 /// checked on another (docs/lab/currents.md).
 pub const FORECAST_GUARD_LOOKAHEAD: f64 = 300.0;
+/// The default drift allowance (m/s) of the obstacle guard of a mission in a forecast
+/// ([`Config::adapt_to_forecast`], [`crate::control::guard::ObstacleGuard`]): the guard's held
+/// paths drift this fast towards the nearest land, so a controller sailed in a current the
+/// forecast got wrong keeps off the coasts it grazes in the forecast; chosen on one set of
+/// starts in perturbed truths and checked on another (docs/seatrials.md).
+pub const FORECAST_GUARD_DRIFT: f64 = 0.6;
 
 /// Which of the settings that [`Config::adapt_to_forecast`] adapts a configuration file names
 /// (those it names are left as they are).
@@ -33,7 +39,8 @@ impl Config {
     /// vehicles hover 600-700 m from a 500 m target, or pass it and drift onto the coast); the
     /// controller keeps off land with the obstacle guard's look-ahead of
     /// [`FORECAST_GUARD_LOOKAHEAD`] (`guard_lookahead`: the value smooths across thin land,
-    /// and its gradient alone runs a quarter of the starts aground); and a kinematic vehicle's
+    /// and its gradient alone runs a quarter of the starts aground), its held paths drifting
+    /// towards land at [`FORECAST_GUARD_DRIFT`] (`guard_drift`: a margin for a wrong forecast); and a kinematic vehicle's
     /// network gives the time-to-go form `V = (T - t) N` (`[network.output]`), which brings it
     /// in from more starts, sooner, and leaves the land to the guard
     /// (`[problem.avoidance] land = "guard"`): the open-water value routes through the
@@ -49,6 +56,9 @@ impl Config {
         }
         if k.guard_lookahead.is_none() {
             k.guard_lookahead = Some(FORECAST_GUARD_LOOKAHEAD);
+        }
+        if k.guard_drift.is_none() {
+            k.guard_drift = Some(FORECAST_GUARD_DRIFT);
         }
         if self.vehicle.kinematic_speed().is_none() {
             return;

@@ -24,7 +24,7 @@ mod units;
 mod validate;
 
 pub use controller::ControllerConfig;
-pub use forecast::{FORECAST_CAPTURE_RADII, FORECAST_GUARD_LOOKAHEAD, Named};
+pub use forecast::{FORECAST_CAPTURE_RADII, FORECAST_GUARD_DRIFT, FORECAST_GUARD_LOOKAHEAD, Named};
 pub use network::{NetworkConfig, OutputForm, OutputTable};
 pub use presets::Preset;
 pub use section_checks::{MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS, MAX_TRAJECTORIES};

@@ -191,3 +191,28 @@ impl Config {
         }
     }
 }
+
+impl super::TrainingConfig {
+    /// The fine-tuning schedule of a run warm-started from another model (`train --init`): a
+    /// sixth of the steps (at least 1,000; checkpoints every `checkpoint_every` steps or at the
+    /// end), the learning rate from `min(lr, 3 final)` decaying to `final` (`lr / 10` without a
+    /// decay) over the run, no continuation ramps (the network already carries the final
+    /// cost's gain and the obstacles), the same averaging. For the `quick` preset: 6,000 steps
+    /// from 3e-4 to 1e-4.
+    pub fn fine_tuning(&self) -> Self {
+        let last = self
+            .final_learning_rate
+            .unwrap_or(self.learning_rate / 10.0);
+        let steps = (self.steps / 6).max(1_000);
+        super::TrainingConfig {
+            steps,
+            learning_rate: self.learning_rate.min(3.0 * last),
+            final_learning_rate: Some(last),
+            decay_start: 0,
+            checkpoint_every: self.checkpoint_every.min(steps),
+            cost_gain_ramp: None,
+            avoidance_ramp: None,
+            ..*self
+        }
+    }
+}

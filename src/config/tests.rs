@@ -259,9 +259,11 @@ fn a_mission_in_a_forecast_gets_terminal_guidance_and_a_guard() {
         assert_eq!(named.network, k.network);
         assert_eq!(named.problem, k.problem);
         assert_eq!(named.controller.capture_radius, Some(1200.0));
+        assert_eq!(named.controller.guard_drift, Some(FORECAST_GUARD_DRIFT));
         // Set (0: off) they stay as set.
         k.controller.capture_radius = Some(0.0);
         k.controller.guard_lookahead = Some(0.0);
+        k.controller.guard_drift = Some(0.0);
         let mut kept = k.clone();
         kept.adapt_to_forecast(Named {
             output: true,

@@ -32,6 +32,7 @@ impl Config {
         let k = &mut c.controller;
         k.capture_radius = k.capture_radius.map(|r| r * l);
         k.guard_lookahead = k.guard_lookahead.map(|h| h * t);
+        k.guard_drift = k.guard_drift.map(|c| c * l / t);
         let s = &mut c.sampling;
         s.time = s.time.map(|x| x * t);
         let [bx, by] = self.sampling.position_box();

@@ -36,6 +36,9 @@ pub struct ObstacleGuard {
     target: [f64; 2],
     /// That distance through the water, where the obstacles include a forecast's land.
     water: Option<WaterDistance>,
+    /// The drift allowance `e` (m/s): each step of a held path moves `e dt` more towards the
+    /// nearest obstacle (0: the forecast as it is).
+    drift: f64,
 }
 
 impl ObstacleGuard {
@@ -43,13 +46,14 @@ impl ObstacleGuard {
     pub const HEADINGS: usize = 72;
 
     /// The guard of a controller steering for `target` with look-ahead `lookahead` (s, rounded
-    /// up to whole steps of `dt`) among `obstacles`; `None` when there is nothing to keep
-    /// clear of or no look-ahead (`lookahead <= 0`).
+    /// up to whole steps of `dt`) and drift allowance `drift` (m/s) among `obstacles`; `None` when
+    /// there is nothing to keep clear of or no look-ahead (`lookahead <= 0`).
     pub fn new(
         dynamics: Dynamics,
         obstacles: Vec<Obstacle>,
         target: [f64; 2],
         lookahead: f64,
+        drift: f64,
         dt: f64,
         horizon: f64,
     ) -> Option<Self> {
@@ -67,7 +71,30 @@ impl ObstacleGuard {
             steps: ((lookahead / dt).ceil() as usize).max(1),
             horizon,
             target,
+            drift: if drift.is_finite() {
+                drift.max(0.0)
+            } else {
+                0.0
+            },
         })
+    }
+
+    /// The drift allowance (m/s).
+    pub fn drift(&self) -> f64 {
+        self.drift
+    }
+
+    /// The gradient of the signed distance of the obstacle nearest to `p` (the unit vector
+    /// away from it).
+    fn away(&self, p: [f64; 2]) -> [f64; 2] {
+        self.obstacles
+            .iter()
+            .map(|o| o.signed_distance_and_gradient(p))
+            .fold(
+                (f64::INFINITY, [0.0, 0.0]),
+                |b, d| if d.0 < b.0 { d } else { b },
+            )
+            .1
     }
 
     /// The look-ahead `H` (s): whole steps.
@@ -76,13 +103,25 @@ impl ObstacleGuard {
     }
 
     /// The end `s_H` of the path from `(state, time)` with `theta` held, or `None` when one of
-    /// its steps touches an obstacle.
+    /// its steps touches an obstacle. With a drift allowance `e`, each step also moves `e dt`
+    /// towards the nearest obstacle (along `-grad sd`): the worst a current wrong by `e` could
+    /// do, so a path that grazes a coast in the forecast is blocked.
     pub fn held(&self, state: &State, time: f64, theta: f64) -> Option<State> {
+        self.held_with(state, time, theta, self.drift)
+    }
+
+    /// [`ObstacleGuard::held`] with drift allowance `drift` (m/s).
+    fn held_with(&self, state: &State, time: f64, theta: f64, drift: f64) -> Option<State> {
         let mut s = *state;
         for k in 0..self.steps {
-            let next = self
+            let mut next = self
                 .dynamics
                 .euler_step(&s, time + k as f64 * self.dt, theta, self.dt);
+            if drift > 0.0 {
+                let g = self.away([next[0], next[1]]);
+                next[0] -= drift * self.dt * g[0];
+                next[1] -= drift * self.dt * g[1];
+            }
             if first_contact(&self.obstacles, [s[0], s[1]], [next[0], next[1]]).is_some() {
                 return None;
             }
@@ -123,7 +162,8 @@ impl ObstacleGuard {
     /// The guarded control at `(state, time)` for the proposed `theta`: `theta` itself when
     /// its held path is clear; otherwise the clear heading `2 pi k / HEADINGS` whose path ends
     /// at the least `cost(ends, t + H)` (`cost` gives the cost-to-go of a batch of states at
-    /// one time; ties go to the first heading); `theta` when none is clear.
+    /// one time; ties go to the first heading); when none is clear with the drift allowance,
+    /// the same among those clear without it; `theta` when none is clear.
     pub fn steer_by(
         &self,
         state: &State,
@@ -134,12 +174,19 @@ impl ObstacleGuard {
         if self.held(state, time, theta).is_some() {
             return theta;
         }
-        let (headings, ends): (Vec<f64>, Vec<State>) = (0..Self::HEADINGS)
-            .filter_map(|k| {
-                let h = std::f64::consts::TAU * k as f64 / Self::HEADINGS as f64;
-                self.held(state, time, h).map(|e| (h, e))
-            })
-            .unzip();
+        let clear = |drift: f64| -> (Vec<f64>, Vec<State>) {
+            (0..Self::HEADINGS)
+                .filter_map(|k| {
+                    let h = std::f64::consts::TAU * k as f64 / Self::HEADINGS as f64;
+                    self.held_with(state, time, h, drift).map(|e| (h, e))
+                })
+                .unzip()
+        };
+        let (mut headings, mut ends) = clear(self.drift);
+        if ends.is_empty() && self.drift > 0.0 {
+            // No heading is clear with the drift: those clear in the forecast as it is.
+            (headings, ends) = clear(0.0);
+        }
         if ends.is_empty() {
             return theta;
         }
@@ -277,10 +324,51 @@ mod tests {
             vec![wall],
             [7.0, 0.5],
             2.0,
+            0.0,
             0.1,
             10.0,
         )
         .unwrap()
+    }
+
+    /// A heading that runs 0.5 m beside a wall: clear in the forecast as it is; with a drift
+    /// allowance of `e` m/s over the 2 s look-ahead the path moves `2 e` m towards the wall, so
+    /// it is blocked from `e = 0.25` on (0.3: blocked, 0.2: clear), and the guard then turns
+    /// away from the wall.
+    #[test]
+    fn the_drift_allowance_blocks_a_path_that_grazes_a_wall() {
+        let wall = Obstacle::Polygon {
+            vertices: vec![[0.0, 0.5], [10.0, 0.5], [10.0, 0.7], [0.0, 0.7]],
+        };
+        let guard = |drift: f64| {
+            ObstacleGuard::new(
+                Dynamics::kinematic(1.0, Disturbance::None),
+                vec![wall.clone()],
+                [9.0, 0.0],
+                2.0,
+                drift,
+                0.1,
+                10.0,
+            )
+            .unwrap()
+        };
+        let s = [1.0, 0.0, 0.0, 0.0];
+        assert!(guard(0.0).held(&s, 0.0, 0.0).is_some());
+        assert!(guard(0.2).held(&s, 0.0, 0.0).is_some());
+        assert!(guard(0.3).held(&s, 0.0, 0.0).is_none());
+        assert_eq!(guard(0.3).drift(), 0.3);
+        // Blocked east: the guard picks a clear heading, away from the wall (south of east).
+        let h = guard(0.3).steer(&s, 0.0, 0.0);
+        assert!(h.sin() < 0.0, "{h}");
+        // Drifted, the held path ends nearer the wall than the forecast's.
+        let (a, b) = (
+            guard(0.0).held(&s, 0.0, -0.5).unwrap(),
+            guard(0.2).held(&s, 0.0, -0.5).unwrap(),
+        );
+        assert!(
+            b[1] > a[1] && (b[1] - a[1] - 0.4).abs() < 1e-9,
+            "{a:?} {b:?}"
+        );
     }
 
     #[test]
@@ -346,11 +434,13 @@ mod tests {
             })
             .collect();
         let d = Dynamics::kinematic(1.0, Disturbance::None);
-        let g = ObstacleGuard::new(d.clone(), ring, [5.0, 0.0], 2.0, 0.1, 10.0).unwrap();
+        let g = ObstacleGuard::new(d.clone(), ring, [5.0, 0.0], 2.0, 0.0, 0.1, 10.0).unwrap();
         assert_eq!(g.steer(&[0.0, 0.0, 0.0, 0.0], 0.0, 0.3), 0.3);
-        assert!(ObstacleGuard::new(d.clone(), Vec::new(), [5.0, 0.0], 2.0, 0.1, 10.0).is_none());
+        assert!(
+            ObstacleGuard::new(d.clone(), Vec::new(), [5.0, 0.0], 2.0, 0.0, 0.1, 10.0).is_none()
+        );
         let wall = wall_guard().obstacles;
-        assert!(ObstacleGuard::new(d, wall, [5.0, 0.0], 0.0, 0.1, 10.0).is_none());
+        assert!(ObstacleGuard::new(d, wall, [5.0, 0.0], 0.0, 0.0, 0.1, 10.0).is_none());
     }
 
     /// An 11 x 11 map of 1 m cells with a wall of land at i = 5 from j = 0 to 8 (the land
@@ -411,6 +501,7 @@ mod tests {
                 obstacles,
                 [8.0, 2.0],
                 2.0,
+                0.0,
                 0.1,
                 10.0,
             )

@@ -14,6 +14,8 @@ pub mod score;
 pub mod simulate;
 pub mod states;
 pub mod states_csv;
+pub mod switching;
+pub mod truth;
 
 pub use evaluate::evaluate;
 pub use protocol::Protocol;

@@ -166,6 +166,7 @@ impl DgmPolicy {
                 config.obstacles(),
                 config.problem.target,
                 h,
+                config.controller.drift(),
                 config.problem.time_step,
                 config.problem.horizon,
             )

@@ -72,15 +72,20 @@ impl Protocol {
         1.0 / self.cost.gain
     }
 
-    /// The obstacle guard of this problem with look-ahead `lookahead` (s) among its obstacles,
-    /// on its grid's time step and horizon; `None` without obstacles or look-ahead
-    /// ([`crate::control::guard::ObstacleGuard::new`]).
-    pub fn guard(&self, lookahead: f64) -> Option<crate::control::guard::ObstacleGuard> {
+    /// The obstacle guard of this problem with look-ahead `lookahead` (s) and drift allowance
+    /// `drift` (m/s) among its obstacles, on its grid's time step and horizon; `None` without
+    /// obstacles or look-ahead ([`crate::control::guard::ObstacleGuard::new`]).
+    pub fn guard(
+        &self,
+        lookahead: f64,
+        drift: f64,
+    ) -> Option<crate::control::guard::ObstacleGuard> {
         crate::control::guard::ObstacleGuard::new(
             self.dynamics.clone(),
             self.obstacles.clone(),
             self.target,
             lookahead,
+            drift,
             self.grid.dt,
             self.grid.horizon,
         )

@@ -308,6 +308,27 @@ impl Disturbance {
         }
     }
 
+    /// A [`Disturbance::Gridded`] field's settings (start time, variables, depth level) with
+    /// another file, not yet read; `None` for the other kinds.
+    pub fn with_file(&self, other: &Path) -> Option<Disturbance> {
+        match self {
+            Disturbance::Gridded {
+                start_time,
+                variables,
+                depth_index,
+                ..
+            } => Some(Disturbance::Gridded {
+                file: other.to_path_buf(),
+                start_time: start_time.clone(),
+                variables: variables.clone(),
+                depth_index: *depth_index,
+                checksum: None,
+                data: LoadedCurrent::default(),
+            }),
+            _ => None,
+        }
+    }
+
     /// Whether the field is a water velocity that acts through the drag (`p = kf w`).
     pub fn is_water_velocity(&self) -> bool {
         matches!(self, Disturbance::Gridded { .. })
@@ -354,6 +375,7 @@ impl Disturbance {
                 variables: variables.clone(),
                 depth_index: *depth_index,
                 start_time: start_time.clone(),
+                origin: None,
             },
         )?;
         if let Some(want) = checksum.as_ref()

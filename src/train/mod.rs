@@ -21,7 +21,7 @@ use adam::Adam;
 use rand::SeedableRng;
 pub use run_dir::RunDir;
 use run_dir::{RunLock, Stash};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -123,6 +123,35 @@ impl<T: Real> Trainer<T> {
         let net = DgmNet::glorot(config.architecture(), &mut rng);
         let fresh = AdamState::zeros(net.params.len());
         Self::resume(config, net, fresh, 0, 0.0)
+    }
+
+    /// A fresh run that starts from the weights of the model at `from` (`train --init`),
+    /// with fresh Adam moments: the network must have the run's width, layers and output form.
+    pub fn warm(config: Validated, from: &Path) -> Result<Self> {
+        let loaded = crate::checkpoint::load(from)?;
+        let (have, want) = (loaded.net.arch, config.architecture());
+        if have.width != want.width
+            || have.layers != want.layers
+            || std::mem::discriminant(&have.output) != std::mem::discriminant(&want.output)
+        {
+            return Err(Error::invalid(
+                "--init",
+                format!(
+                    "{} holds a network of width {}, {} layers, output {:?}, but this run's is width {}, {} layers, output {:?}: give a model of the same shape, or set [network] to its shape",
+                    from.display(),
+                    have.width,
+                    have.layers,
+                    have.output,
+                    want.width,
+                    want.layers,
+                    want.output
+                ),
+            ));
+        }
+        let mut net = loaded.net.cast::<T>();
+        net.arch = want;
+        let fresh = AdamState::zeros(net.params.len());
+        Ok(Self::resume(config, net, fresh, 0, 0.0))
     }
 
     /// Continues a run from its parameters, Adam state and step count.
@@ -294,6 +323,9 @@ pub struct RunOptions {
     /// When set during the run, it stops before the next step with a checkpoint of the steps
     /// done and returns [`Error::Interrupted`] (the run directory stays resumable).
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// A model whose weights start a fresh run ([`Trainer::warm`]); recorded in the run's
+    /// `init.json` with the file's checksum.
+    pub init: Option<PathBuf>,
 }
 
 /// Trains `config` into `dir` (fresh run), writing model, checkpoints, losses and config.
@@ -320,12 +352,21 @@ pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Resu
     } else {
         None
     };
-    let result =
-        crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes()).and_then(|()| {
-            match config.training.precision {
-                Precision::F32 => run_with::<f32>(Trainer::new(config.clone()), &run, options, 0),
-                Precision::F64 => run_with::<f64>(Trainer::new(config.clone()), &run, options, 0),
-            }
+    fn start<T: Real>(config: &Validated, init: Option<&Path>) -> Result<Trainer<T>> {
+        match init {
+            Some(from) => Trainer::warm(config.clone(), from),
+            None => Ok(Trainer::new(config.clone())),
+        }
+    }
+    let init = options.init.clone();
+    let result = crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes())
+        .and_then(|()| match &init {
+            Some(from) => record_init(&run, from),
+            None => Ok(()),
+        })
+        .and_then(|()| match config.training.precision {
+            Precision::F32 => run_with(start::<f32>(config, init.as_deref())?, &run, options, 0),
+            Precision::F64 => run_with(start::<f64>(config, init.as_deref())?, &run, options, 0),
         });
     match stash {
         Some(s) if result.is_err() && !run.checkpoint().exists() => s.restore()?,
@@ -333,6 +374,20 @@ pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Resu
         None => {}
     }
     result
+}
+
+/// Writes `init.json` in the run: the model whose weights started it and the FNV-1a 64-bit hash
+/// of that file's bytes.
+fn record_init(run: &RunDir, from: &Path) -> Result<()> {
+    let bytes = std::fs::read(from).map_err(|e| Error::io(from, e))?;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    let path = std::fs::canonicalize(from).unwrap_or_else(|_| from.to_path_buf());
+    let text = serde_json::json!({"init": path, "fnv1a64": format!("{h:016x}")});
+    crate::fsutil::write_atomic(&run.dir.join("init.json"), format!("{text:#}\n").as_bytes())
 }
 
 /// Continues the run in `dir` from its checkpoint; `steps` (if given) replaces the total.
@@ -408,8 +463,7 @@ fn check_extension(old: &Config, new: &Config, done: u64) -> std::result::Result
 pub fn reuse_or_train(config: &Validated, dir: &Path, progress: bool) -> Result<TrainResult> {
     let options = RunOptions {
         progress,
-        force: false,
-        interrupt: None,
+        ..RunOptions::default()
     };
     match extend_dir(dir, config, options.clone())? {
         Some(r) => Ok(r),

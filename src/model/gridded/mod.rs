@@ -14,8 +14,10 @@
 
 mod cf;
 pub mod land;
+pub mod perturb;
 mod read;
 pub mod time;
+pub mod write;
 
 pub use read::read;
 
@@ -61,6 +63,9 @@ pub struct ReadOptions {
     pub depth_index: Option<usize>,
     /// The instant of `t = 0` (ISO 8601, e.g. `2015-11-16T06:00:00Z`).
     pub start_time: String,
+    /// For a longitude/latitude grid, the projection's origin `(lon0, lat0)` (degrees) in
+    /// place of the grid's centre: a second file (a truth) read into its forecast's plane.
+    pub origin: Option<[f64; 2]>,
 }
 
 /// Water velocity on a grid, in the problem's units: `u, v` (m/s) at node `(k, j, i)` of

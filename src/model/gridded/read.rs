@@ -156,8 +156,10 @@ fn read_inner(path: &Path, options: &ReadOptions, start: f64) -> Result<GriddedC
     let (xs, xu, _) = axis_units(xname)?;
     let (ys, yu, _) = axis_units(yname)?;
     let (mut x, mut y, projection) = if is_degrees(&xu) && is_degrees(&yu) {
-        let lat0 = 0.5 * (ys[0] + ys[ys.len() - 1]);
-        let lon0 = 0.5 * (xs[0] + xs[xs.len() - 1]);
+        let [lon0, lat0] = options.origin.unwrap_or([
+            0.5 * (xs[0] + xs[xs.len() - 1]),
+            0.5 * (ys[0] + ys[ys.len() - 1]),
+        ]);
         let rad = std::f64::consts::PI / 180.0;
         let wrap = |d: f64| (d + 540.0).rem_euclid(360.0) - 180.0;
         let x: Vec<f64> = xs

@@ -233,120 +233,7 @@ fn derivatives_match_finite_differences() {
     assert_eq!(out.dt, [0.0; 2]);
 }
 
-/// A minimal NetCDF-3 (CDF-1) writer for the defect files: fixed dimensions, attributes of
-/// text, doubles and shorts, variables of doubles or shorts.
-mod nc3 {
-    pub enum Attr {
-        Text(&'static str),
-        Double(f64),
-        Short(i16),
-    }
-    pub enum Data {
-        Double(Vec<f64>),
-        Short(Vec<i16>),
-    }
-    pub struct Var {
-        pub name: &'static str,
-        pub dims: Vec<usize>,
-        pub attrs: Vec<(&'static str, Attr)>,
-        pub data: Data,
-    }
-
-    fn pad(b: &mut Vec<u8>) {
-        while !b.len().is_multiple_of(4) {
-            b.push(0);
-        }
-    }
-    fn name(b: &mut Vec<u8>, s: &str) {
-        b.extend((s.len() as u32).to_be_bytes());
-        b.extend(s.as_bytes());
-        pad(b);
-    }
-    fn attrs(b: &mut Vec<u8>, a: &[(&str, Attr)]) {
-        if a.is_empty() {
-            b.extend([0u8; 8]);
-            return;
-        }
-        b.extend(12u32.to_be_bytes());
-        b.extend((a.len() as u32).to_be_bytes());
-        for (n, v) in a {
-            name(b, n);
-            match v {
-                Attr::Text(t) => {
-                    b.extend(2u32.to_be_bytes());
-                    name(b, t);
-                }
-                Attr::Double(d) => {
-                    b.extend(6u32.to_be_bytes());
-                    b.extend(1u32.to_be_bytes());
-                    b.extend(d.to_be_bytes());
-                }
-                Attr::Short(s) => {
-                    b.extend(3u32.to_be_bytes());
-                    b.extend(1u32.to_be_bytes());
-                    b.extend(s.to_be_bytes());
-                    pad(b);
-                }
-            }
-        }
-    }
-
-    /// The file's bytes: `dims` (name, length), then the variables.
-    pub fn write(dims: &[(&str, usize)], vars: &[Var]) -> Vec<u8> {
-        let body = |offsets: &[u32]| {
-            let mut b = b"CDF\x01".to_vec();
-            b.extend(0u32.to_be_bytes());
-            b.extend(10u32.to_be_bytes());
-            b.extend((dims.len() as u32).to_be_bytes());
-            for (n, l) in dims {
-                name(&mut b, n);
-                b.extend((*l as u32).to_be_bytes());
-            }
-            b.extend([0u8; 8]);
-            b.extend(11u32.to_be_bytes());
-            b.extend((vars.len() as u32).to_be_bytes());
-            for (v, off) in vars.iter().zip(offsets) {
-                name(&mut b, v.name);
-                b.extend((v.dims.len() as u32).to_be_bytes());
-                for d in &v.dims {
-                    b.extend((*d as u32).to_be_bytes());
-                }
-                attrs(&mut b, &v.attrs);
-                let (ty, size) = match &v.data {
-                    Data::Double(d) => (6u32, d.len() * 8),
-                    Data::Short(s) => (3u32, (s.len() * 2).div_ceil(4) * 4),
-                };
-                b.extend(ty.to_be_bytes());
-                b.extend((size as u32).to_be_bytes());
-                b.extend(off.to_be_bytes());
-            }
-            b
-        };
-        let header_len = body(&vec![0; vars.len()]).len();
-        let mut offsets = Vec::new();
-        let mut at = header_len as u32;
-        for v in vars {
-            offsets.push(at);
-            at += match &v.data {
-                Data::Double(d) => d.len() * 8,
-                Data::Short(s) => (s.len() * 2).div_ceil(4) * 4,
-            } as u32;
-        }
-        let mut b = body(&offsets);
-        for v in vars {
-            match &v.data {
-                Data::Double(d) => d.iter().for_each(|x| b.extend(x.to_be_bytes())),
-                Data::Short(s) => {
-                    s.iter().for_each(|x| b.extend(x.to_be_bytes()));
-                    pad(&mut b);
-                }
-            }
-        }
-        b
-    }
-}
-
-use nc3::{Attr, Data, Var};
+use super::write::{Attr, Data, Var, encode};
 
 /// A 3 x 2 x 4 (time, y, x) file in km and hours; `edit` changes it before it is written.
 fn small_file(dir: &str, edit: impl FnOnce(&mut Vec<Var>)) -> PathBuf {
@@ -358,51 +245,65 @@ fn small_file(dir: &str, edit: impl FnOnce(&mut Vec<Var>)) -> PathBuf {
     u[2 * ny * nx] = -32767;
     let mut vars = vec![
         Var {
-            name: "time",
+            name: "time".into(),
             dims: vec![0],
-            attrs: vec![("units", Attr::Text("hours since 2020-01-01 00:00:00"))],
+            attrs: vec![(
+                "units".into(),
+                Attr::text("hours since 2020-01-01 00:00:00"),
+            )],
             data: Data::Double(vec![0.0, 1.0, 2.0]),
         },
         Var {
-            name: "y",
+            name: "y".into(),
             dims: vec![1],
             attrs: vec![
-                ("units", Attr::Text("km")),
-                ("standard_name", Attr::Text("projection_y_coordinate")),
+                ("units".into(), Attr::text("km")),
+                (
+                    "standard_name".into(),
+                    Attr::text("projection_y_coordinate"),
+                ),
             ],
             data: Data::Double(vec![10.0, 11.0]),
         },
         Var {
-            name: "x",
+            name: "x".into(),
             dims: vec![2],
             attrs: vec![
-                ("units", Attr::Text("km")),
-                ("standard_name", Attr::Text("projection_x_coordinate")),
+                ("units".into(), Attr::text("km")),
+                (
+                    "standard_name".into(),
+                    Attr::text("projection_x_coordinate"),
+                ),
             ],
             data: Data::Double(vec![0.0, 1.0, 2.0, 3.0]),
         },
         Var {
-            name: "u",
+            name: "u".into(),
             dims: vec![0, 1, 2],
             attrs: vec![
-                ("units", Attr::Text("m/s")),
-                ("scale_factor", Attr::Double(0.001)),
-                ("_FillValue", Attr::Short(-32767)),
+                ("units".into(), Attr::text("m/s")),
+                ("scale_factor".into(), Attr::Double(0.001)),
+                ("_FillValue".into(), Attr::Short(-32767)),
             ],
             data: Data::Short(u),
         },
         Var {
-            name: "v",
+            name: "v".into(),
             dims: vec![0, 1, 2],
             attrs: vec![
-                ("units", Attr::Text("cm/s")),
-                ("_FillValue", Attr::Short(-32767)),
+                ("units".into(), Attr::text("cm/s")),
+                ("_FillValue".into(), Attr::Short(-32767)),
             ],
             data: Data::Short(v),
         },
     ];
     edit(&mut vars);
-    let bytes = nc3::write(&[("time", nt), ("y", ny), ("x", nx)], &vars);
+    let bytes = encode(
+        &[("time".into(), nt), ("y".into(), ny), ("x".into(), nx)],
+        &[],
+        &vars,
+    )
+    .unwrap();
     let d = std::env::temp_dir().join(format!("auv_dgm_nc3_{}_{dir}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     let p = d.join("f.nc");
@@ -443,25 +344,25 @@ fn files_that_cannot_serve_are_refused_naming_the_variable_or_attribute() {
         (
             "novel",
             Box::new(|v: &mut Vec<Var>| {
-                v[3].name = "speed_e";
-                v[4].name = "speed_n";
+                v[3].name = "speed_e".into();
+                v[4].name = "speed_n".into();
             }),
             "no water velocity found",
         ),
         (
             "units",
-            Box::new(|v: &mut Vec<Var>| v[3].attrs[0] = ("units", Attr::Text("knots"))),
+            Box::new(|v: &mut Vec<Var>| v[3].attrs[0] = ("units".into(), Attr::text("knots"))),
             "`u:units` is `knots`",
         ),
         (
             "xunits",
-            Box::new(|v: &mut Vec<Var>| v[2].attrs[0] = ("units", Attr::Text("furlong"))),
+            Box::new(|v: &mut Vec<Var>| v[2].attrs[0] = ("units".into(), Attr::text("furlong"))),
             "`x:units` is `furlong`",
         ),
         (
             "tunits",
             Box::new(|v: &mut Vec<Var>| {
-                v[0].attrs[0] = ("units", Attr::Text("months since 2020-01-01"))
+                v[0].attrs[0] = ("units".into(), Attr::text("months since 2020-01-01"))
             }),
             "`time:units`",
         ),
@@ -482,7 +383,7 @@ fn files_that_cannot_serve_are_refused_naming_the_variable_or_attribute() {
         (
             "nan",
             Box::new(|v: &mut Vec<Var>| {
-                v[4].attrs = vec![("units", Attr::Text("m/s"))];
+                v[4].attrs = vec![("units".into(), Attr::text("m/s"))];
                 v[4].data = Data::Double(
                     (0..24)
                         .map(|q| if q == 17 { f64::NAN } else { 0.1 })

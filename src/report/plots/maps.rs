@@ -299,6 +299,9 @@ pub struct TrajectorySet<'a> {
     pub color: RGBColor,
     /// The trajectories.
     pub trajectories: &'a [Trajectory],
+    /// Steps at which the controller changed (a triangle on each trajectory still under way
+    /// there; none: empty).
+    pub switches: Vec<usize>,
 }
 
 impl<'a> TrajectorySet<'a> {
@@ -315,11 +318,13 @@ impl<'a> TrajectorySet<'a> {
                 label: "DGM".into(),
                 color: RGBColor(210, 30, 30),
                 trajectories: &policy[..k],
+                switches: Vec::new(),
             },
             TrajectorySet {
                 label: "baseline".into(),
                 color: RGBColor(30, 60, 210),
                 trajectories: &baseline[..k],
+                switches: Vec::new(),
             },
         ];
         if !optimal.is_empty() {
@@ -327,6 +332,7 @@ impl<'a> TrajectorySet<'a> {
                 label: "optimal (surrogate)".into(),
                 color: RGBColor(20, 150, 60),
                 trajectories: &optimal[..k],
+                switches: Vec::new(),
             });
         }
         sets
@@ -395,6 +401,14 @@ pub fn trajectory_figure(
                         color.filled(),
                     )))
                     .map_err(e2s)?;
+                let marks = set.switches.iter().filter(|&&k| k < end).map(|&k| {
+                    TriangleMarker::new(scene.at(t.states[k][0], t.states[k][1]), 6, BLACK.filled())
+                });
+                let m = chart.draw_series(marks).map_err(e2s)?;
+                if i == 0 && !set.switches.is_empty() {
+                    m.label("controller switch")
+                        .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, BLACK.filled()));
+                }
             }
         }
         let (rx, ry) = scene.ranges();

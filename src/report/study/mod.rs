@@ -8,6 +8,7 @@ use super::plots::{self, Scene, TrajectorySet};
 use crate::config::{Config, Overrides, Preset};
 use crate::control::loaded::load_model_with;
 use crate::control::optimal::{add_optimum, surrogate_trajectories};
+use crate::control::truth::{ScoredEvaluation, Truth, truth_results};
 use crate::control::{
     evaluate::{evaluate, per_state_csv},
     protocol::Protocol,
@@ -52,6 +53,8 @@ pub struct StudyOptions {
     pub quiet: bool,
     /// Replace an earlier study's report in `out`.
     pub force: bool,
+    /// Sail in this field instead of the forecast (the controller keeps the forecast).
+    pub truth: Option<PathBuf>,
 }
 
 /// Runs the study and writes `out/report.md`, `out/results.json`, `out/per_state.csv` and the
@@ -61,6 +64,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
     let mut inputs = vec![("--initial-states", opts.initial_states.as_path())];
     inputs.extend(opts.config.as_deref().map(|c| ("--config", c)));
     inputs.extend(opts.model.as_deref().map(|m| ("--model", m)));
+    inputs.extend(opts.truth.as_deref().map(|t| ("--truth", t)));
     let outputs = [
         ("report", out.join("report.md")),
         ("results", out.join("results.json")),
@@ -126,8 +130,16 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
             "the file carries no problem (an authors' network?): `study` needs a model trained by this tool; use `reproduce --authors` for the authors' networks",
         )
     })?;
-    let protocol = m.protocol.clone();
-    protocol.check_initial_states(&states, &lines, &opts.initial_states)?;
+    m.protocol
+        .check_initial_states(&states, &lines, &opts.initial_states)?;
+    let truth = match &opts.truth {
+        Some(t) => Some(Truth::for_protocol(t, &m.protocol, &states)?),
+        None => None,
+    };
+    let protocol = match &truth {
+        Some(t) => t.protocol(&m.protocol),
+        None => m.protocol.clone(),
+    };
     let origin = opts.initial_states.display().to_string();
     let outside = outside_domain_warning(&states, Some(&config), &origin);
     if let Some(w) = &outside {
@@ -165,8 +177,21 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
         out,
         &model_path,
     )?;
-    let json = serde_json::to_string_pretty(&run.evaluation)
-        .map_err(|e| Error::invalid("results", e.to_string()))?;
+    let truth_results = truth.as_ref().map(|t| {
+        truth_results(
+            &states,
+            &m.protocol,
+            t,
+            &m.policy,
+            opts.optimal,
+            !opts.quiet,
+        )
+    });
+    let json = serde_json::to_string_pretty(&ScoredEvaluation {
+        evaluation: &run.evaluation,
+        truth: truth_results.as_ref(),
+    })
+    .map_err(|e| Error::invalid("results", e.to_string()))?;
     write_atomic(&out.join("results.json"), json.as_bytes())?;
     write_atomic(
         &out.join("per_state.csv"),
@@ -185,6 +210,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
         seconds: [train_seconds, Some(eval_seconds), optimal_seconds],
         figures: &figures,
         settings: settings.unwrap_or_else(|| config.to_toml()),
+        truth: truth_results.as_ref(),
     };
     let path = out.join("report.md");
     write_atomic(&path, report.markdown().as_bytes())?;

@@ -24,6 +24,8 @@ pub(super) struct Report<'a> {
     /// The configuration as TOML (from a mission: each value the file did not set marked
     /// with where it came from, [`Config::explain`]).
     pub(super) settings: String,
+    /// Sailed in a truth: what scored and the forecast's routes there.
+    pub(super) truth: Option<&'a crate::control::truth::TruthResults>,
 }
 
 /// The field in words: a forecast by its file, start time, variables, level and checksum;
@@ -119,6 +121,38 @@ impl Report<'_> {
         );
         if let Some(w) = &self.outside {
             let _ = writeln!(r, "**Warning**: {w}.\n");
+        }
+        if let Some(t) = self.truth {
+            let _ = writeln!(
+                r,
+                "**Sailed in the truth** `{}` (checksum {}): the controller keeps its forecast; the vehicle, its groundings, the baseline, the optimum and the figures are the truth's.\n",
+                t.scored_in
+                    .file
+                    .as_deref()
+                    .map_or("-".into(), |f| f.display().to_string()),
+                t.scored_in.checksum.as_deref().unwrap_or("-")
+            );
+            for route in &t.forecast_routes {
+                let _ = writeln!(
+                    r,
+                    "- The forecast's own route ({:?}) sailed open loop in the truth: mean reach time {:.1} s, aground before arriving from {} of {} starts.",
+                    route.route,
+                    route.mean_reach_time,
+                    route.collisions,
+                    route.reach_time.len()
+                );
+            }
+            if let Some(h) = &t.hindsight_grid_search {
+                let found: Vec<f64> = h.iter().flatten().copied().collect();
+                let _ = writeln!(
+                    r,
+                    "- The hindsight grid search (the truth known): {} of {} reached, mean earliest arrival {:.1} s.",
+                    found.len(),
+                    h.len(),
+                    found.iter().sum::<f64>() / found.len().max(1) as f64
+                );
+            }
+            let _ = writeln!(r);
         }
         let _ = writeln!(r, "## Problem\n");
         let _ = writeln!(r, "| Setting | Value |\n|---|---|");
