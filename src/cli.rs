@@ -1,21 +1,12 @@
 //! The command line's arguments (`clap`, in the binary only): one variant of [`Command`] per
 //! subcommand, with its help text, each turned into the library's settings for that command.
 
-use auv_dgm::commands::ModelToRun;
-use auv_dgm::commands::evaluate::EvaluateArgs;
-use auv_dgm::commands::operate::OperateArgs;
-use auv_dgm::commands::optimal::OptimalArgs;
-use auv_dgm::commands::perturb::PerturbArgs;
-use auv_dgm::commands::plan::PlanArgs;
-use auv_dgm::commands::sample::SampleArgs;
-use auv_dgm::commands::train::TrainArgs;
 use auv_dgm::config::{ControllerConfig, Precision, Preset};
 use auv_dgm::model::disturbance::DisturbanceName;
-use auv_dgm::model::gridded::perturb::Perturbation;
-use auv_dgm::report::ReproduceOptions;
-use auv_dgm::report::study::StudyOptions;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
+
+mod convert;
 
 /// `auv-dgm [--threads T] COMMAND ...`.
 #[derive(Parser)]
@@ -426,22 +417,6 @@ pub struct ReproduceArgs {
     force: bool,
 }
 
-impl From<ReproduceArgs> for ReproduceOptions {
-    fn from(a: ReproduceArgs) -> Self {
-        ReproduceOptions {
-            preset: a.preset.into(),
-            authors: a.authors,
-            initial_states: a.initial_states,
-            seed: a.seed,
-            config: a.config,
-            out: a.out,
-            quiet: a.quiet,
-            optimal: !a.no_optimal,
-            force: a.force,
-        }
-    }
-}
-
 /// The arguments of `study`.
 #[derive(Args)]
 pub struct StudyArgs {
@@ -488,142 +463,11 @@ pub struct StudyArgs {
     truth: Option<PathBuf>,
 }
 
-impl From<StudyArgs> for StudyOptions {
-    fn from(a: StudyArgs) -> Self {
-        StudyOptions {
-            config: a.config,
-            preset: a.preset.into(),
-            disturbance: a.disturbance.into(),
-            seed: a.seed,
-            steps: a.steps,
-            model: a.model,
-            current_file: a.current_file,
-            initial_states: a.initial_states,
-            out: a.out,
-            optimal: !a.no_optimal,
-            quiet: a.quiet,
-            force: a.force,
-            truth: a.truth,
-        }
-    }
-}
-
 impl From<Bits> for Precision {
     fn from(b: Bits) -> Self {
         match b {
             Bits::F32 => Precision::F32,
             Bits::F64 => Precision::F64,
-        }
-    }
-}
-
-impl From<TrainCli> for TrainArgs {
-    fn from(a: TrainCli) -> Self {
-        TrainArgs {
-            disturbance: a.disturbance.into(),
-            preset: a.preset.into(),
-            config: a.config,
-            steps: a.steps,
-            seed: a.seed,
-            out: a.out,
-            resume: a.resume,
-            force: a.force,
-            progress: !a.quiet,
-            init: a.init,
-        }
-    }
-}
-
-impl From<EvaluateCli> for EvaluateArgs {
-    fn from(a: EvaluateCli) -> Self {
-        EvaluateArgs {
-            run: ModelToRun {
-                model: a.model,
-                disturbance: a.disturbance.map(Into::into),
-                current_file: a.current_file,
-                controller: a.guidance.into(),
-            },
-            initial_states: a.initial_states,
-            json: a.json,
-            csv: a.csv,
-            optimal: a.optimal,
-            truth: a.truth,
-        }
-    }
-}
-
-impl From<OptimalCli> for OptimalArgs {
-    fn from(a: OptimalCli) -> Self {
-        OptimalArgs {
-            disturbance: a.disturbance.map(Into::into),
-            initial_states: a.initial_states,
-            json: a.json,
-            model: a.model,
-            current_file: a.current_file,
-            progress: !a.quiet,
-            grid_search: a.grid_search,
-        }
-    }
-}
-
-impl From<PlanCli> for PlanArgs {
-    fn from(a: PlanCli) -> Self {
-        PlanArgs {
-            run: ModelToRun {
-                model: a.model,
-                disturbance: a.disturbance.map(Into::into),
-                current_file: a.current_file,
-                controller: a.guidance.into(),
-            },
-            from: a.from,
-            csv: a.csv,
-            truth: a.truth,
-        }
-    }
-}
-
-impl From<OperateCli> for OperateArgs {
-    fn from(a: OperateCli) -> Self {
-        OperateArgs {
-            config: a.config,
-            preset: a.preset.into(),
-            initial_states: a.initial_states,
-            truth: a.truth,
-            forecasts: a.forecasts,
-            first_model: a.first_model,
-            retrain_steps: a.retrain_steps,
-            out: a.out,
-            force: a.force,
-            progress: !a.quiet,
-        }
-    }
-}
-
-impl From<PerturbCli> for PerturbArgs {
-    fn from(a: PerturbCli) -> Self {
-        PerturbArgs {
-            forecast: a.forecast,
-            out: a.out,
-            depth_index: a.depth_index,
-            perturbation: Perturbation {
-                time_shift: a.time_shift * 3600.0,
-                rms: a.rms,
-                length: a.length,
-                period: a.period,
-                seed: a.seed,
-            },
-        }
-    }
-}
-
-impl From<SampleStatesCli> for SampleArgs {
-    fn from(a: SampleStatesCli) -> Self {
-        SampleArgs {
-            count: a.count,
-            seed: a.seed,
-            out: a.out,
-            config: a.config,
-            distance: a.distance,
         }
     }
 }

@@ -2,42 +2,14 @@
 
 mod common;
 
+use common::{auv, fails, ok, s};
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn auv(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_auv-dgm"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(o: &Output) -> String {
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(
-        o.status.success(),
-        "failed: {err}\n{}",
-        String::from_utf8_lossy(&o.stdout)
-    );
-    String::from_utf8_lossy(&o.stdout).to_string() + &err
-}
-
-fn fails(o: &Output) -> String {
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(!o.status.success(), "should have failed: {err}");
-    assert!(!err.contains("panicked"), "panicked: {err}");
-    err
-}
 
 const TINY: &str = "[network]\nwidth = 6\nlayers = 1\n[sampling]\ninterior_points = 64\nterminal_points = 32\n[training]\ncheckpoint_every = 3\n";
 
 fn tiny_config(dir: &Path) -> String {
     let p = dir.join("tiny.toml");
     std::fs::write(&p, TINY).unwrap();
-    p.display().to_string()
-}
-
-fn s(p: &Path) -> String {
     p.display().to_string()
 }
 
@@ -624,7 +596,7 @@ fn hostile_command_lines_fail_cleanly_and_keep_their_inputs() {
     // A full standard output is an error, not a panic.
     if Path::new("/dev/full").exists() {
         let full = std::fs::File::create("/dev/full").unwrap();
-        let o = Command::new(env!("CARGO_BIN_EXE_auv-dgm"))
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_auv-dgm"))
             .args(["sample-states", "--count", "3", "--out", &out])
             .stdout(full)
             .output()

@@ -4,32 +4,8 @@
 
 mod common;
 
+use common::{auv, fails, ok, s};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn auv(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_auv-dgm"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(o: &Output) -> String {
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(o.status.success(), "failed: {err}");
-    String::from_utf8_lossy(&o.stdout).to_string() + &err
-}
-
-fn fails(o: &Output) -> String {
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(!o.status.success(), "should have failed: {err}");
-    assert!(!err.contains("panicked"), "panicked: {err}");
-    err
-}
-
-fn s(p: &Path) -> String {
-    p.display().to_string()
-}
 
 fn json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()

@@ -333,18 +333,19 @@ fn report(
                 .max(0.0) as usize
         })
         .collect();
+    // The first forecast's drawn first: the re-planned trajectories on top where they agree.
     let sets = [
-        TrajectorySet {
-            label: "re-planning at every forecast".into(),
-            color: plotters::style::RGBColor(210, 30, 30),
-            trajectories: &operated[..k],
-            switches,
-        },
         TrajectorySet {
             label: "first forecast only".into(),
             color: plotters::style::RGBColor(30, 60, 210),
             trajectories: &alone[..k],
             switches: Vec::new(),
+        },
+        TrajectorySet {
+            label: "re-planning at every forecast".into(),
+            color: plotters::style::RGBColor(210, 30, 30),
+            trajectories: &operated[..k],
+            switches,
         },
     ];
     let scene = Scene::of(sailed, &states[..k]);

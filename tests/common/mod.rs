@@ -41,3 +41,35 @@ pub fn temp_dir(name: &str) -> PathBuf {
 pub fn repo_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
+
+/// Runs the command line with `args`.
+pub fn auv(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_auv-dgm"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// The output of a run that must succeed (stdout, then stderr).
+pub fn ok(o: &std::process::Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(
+        o.status.success(),
+        "failed: {err}\n{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    String::from_utf8_lossy(&o.stdout).to_string() + &err
+}
+
+/// The standard error of a run that must fail without a panic.
+pub fn fails(o: &std::process::Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(!o.status.success(), "should have failed: {err}");
+    assert!(!err.contains("panicked"), "panicked: {err}");
+    err
+}
+
+/// A path as a string argument.
+pub fn s(p: &std::path::Path) -> String {
+    p.display().to_string()
+}
