@@ -258,12 +258,23 @@ def test_train_from_a_dict_a_string_and_a_file(tmp_path, repo):
 
 def test_ctrl_c_stops_training_with_a_checkpoint_that_resumes(tmp_path):
     out = tmp_path / "long"
-    timer = threading.Timer(2.0, _thread.interrupt_main)
-    timer.start()
+    stop = threading.Event()
+
+    def interrupter():
+        # Ctrl-C after 2 s, repeated each second until the call returns (one interrupt that
+        # arrives between two polls of the signal flag must not leave the run going).
+        stop.wait(2.0)
+        while not stop.is_set():
+            _thread.interrupt_main()
+            stop.wait(1.0)
+
     t0 = time.monotonic()
+    worker = threading.Thread(target=interrupter, daemon=True)
+    worker.start()
     with pytest.raises(KeyboardInterrupt) as e:
         auv_dgm.train(TINY, out, steps=10_000_000, seed=2, progress=False)
-    timer.cancel()
+    stop.set()
+    worker.join()
     assert time.monotonic() - t0 < 60
     message = str(e.value)
     assert "--resume" in message, message
