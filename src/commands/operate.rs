@@ -12,7 +12,7 @@ use crate::control::states_csv::read_initial_states_with_lines;
 use crate::control::switching::Switching;
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
 use crate::model::disturbance::DisturbanceName;
-use crate::model::vehicle::{State, distance_to};
+use crate::model::vehicle::State;
 use crate::report::plots::{Scene, TrajectorySet, trajectory_figure};
 use crate::train::{RunDir, RunOptions, train_to_dir};
 use crate::{Error, Result};
@@ -147,15 +147,7 @@ pub fn voyages(
     let per_start: Vec<Voyage> = trajectories
         .iter()
         .map(|t| {
-            let arrived_at = t.states[1..]
-                .iter()
-                .position(|s| distance_to(s, protocol.target) < protocol.radius);
-            let arrival = protocol.score(t).1;
-            let grounded = match (t.collision, arrived_at) {
-                (Some(c), Some(a)) => c < a,
-                (Some(_), None) => true,
-                (None, _) => false,
-            };
+            let (arrival, arrived, grounded) = crate::control::truth::arrival(t, protocol);
             let controllers = ready
                 .iter()
                 .enumerate()
@@ -164,7 +156,7 @@ pub fn voyages(
                 .collect();
             Voyage {
                 arrival,
-                arrived: arrived_at.is_some() && !grounded,
+                arrived,
                 grounded,
                 controllers,
             }

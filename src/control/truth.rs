@@ -172,19 +172,24 @@ pub fn sail_open_loop(
                 truth.grid.t0,
                 truth.grid.dt,
             );
-            let reach = truth.score(&t).1;
-            // Aground before arriving (a route sailed on past the target may touch land later).
-            let arrived = t.states[1..]
-                .iter()
-                .position(|s| crate::model::vehicle::distance_to(s, truth.target) < truth.radius);
-            let aground = match (t.collision, arrived) {
-                (Some(c), Some(a)) => c < a,
-                (Some(_), None) => true,
-                (None, _) => false,
-            };
+            let (reach, _, aground) = arrival(&t, truth);
             (reach, aground)
         })
         .collect()
+}
+
+/// A trajectory's reach time as [`Protocol::score`] scores it, whether it arrived, and whether
+/// it ran aground before arriving (a route sailed on past the target may touch land later).
+pub fn arrival(t: &crate::control::simulate::Trajectory, protocol: &Protocol) -> (f64, bool, bool) {
+    let arrived = t.states[1..]
+        .iter()
+        .position(|s| crate::model::vehicle::distance_to(s, protocol.target) < protocol.radius);
+    let aground = match (t.collision, arrived) {
+        (Some(c), Some(a)) => c < a,
+        (Some(_), None) => true,
+        (None, _) => false,
+    };
+    (protocol.score(t).1, arrived.is_some() && !aground, aground)
 }
 
 /// Where the open-loop route sailed in the truth came from.
