@@ -214,15 +214,11 @@ pub struct TrainCli {
 /// The arguments of `evaluate`.
 #[derive(Args)]
 pub struct EvaluateCli {
-    /// Network file (ours or the authors').
-    #[arg(long)]
-    model: PathBuf,
+    #[command(flatten)]
+    run: RunCli,
     /// CSV of initial states (columns x,y,vx,vy; x,y for a kinematic vehicle).
     #[arg(long)]
     initial_states: PathBuf,
-    /// Current field, for networks that name none (the authors').
-    #[arg(long, value_enum)]
-    disturbance: Option<Field>,
     /// Output JSON.
     #[arg(long)]
     json: PathBuf,
@@ -232,16 +228,32 @@ pub struct EvaluateCli {
     /// Also compute the true optimum of both problems and the gaps to it.
     #[arg(long)]
     optimal: bool,
+    /// Also write every trajectory (the DGM's and the baseline's) as one GeoJSON
+    /// FeatureCollection in longitude/latitude (a model trained in a forecast).
+    #[arg(long)]
+    geojson: Option<PathBuf>,
+}
+
+/// The model a command runs, the field it sails in and the guidance about it (`evaluate`,
+/// `plan`).
+#[derive(Args)]
+pub struct RunCli {
+    /// Network file (ours or the authors').
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Current field, for networks that name none (the authors').
+    #[arg(long, value_enum)]
+    pub disturbance: Option<Field>,
+    /// A moved copy of the model's forecast file (same data).
+    #[arg(long)]
+    pub current_file: Option<PathBuf>,
     /// Sail in this field (a CF-NetCDF file, on its own grid and times) while the controller
     /// keeps its forecast: vehicle, land, baseline and optimum in the truth, and the forecast's
     /// own route sailed open loop there.
     #[arg(long)]
-    truth: Option<PathBuf>,
-    /// A moved copy of the model's forecast file (same data).
-    #[arg(long)]
-    current_file: Option<PathBuf>,
+    pub truth: Option<PathBuf>,
     #[command(flatten)]
-    guidance: GuidanceArgs,
+    pub guidance: GuidanceArgs,
 }
 
 /// The arguments of `optimal`.
@@ -275,26 +287,25 @@ pub struct OptimalCli {
 /// The arguments of `plan`.
 #[derive(Args)]
 pub struct PlanCli {
-    /// Network file.
-    #[arg(long)]
-    model: PathBuf,
-    /// Start state x,y,vx,vy (or x,y: at rest, or a kinematic vehicle's position).
+    #[command(flatten)]
+    run: RunCli,
+    /// Start state x,y,vx,vy (or x,y: at rest, or a kinematic vehicle's position), or in a
+    /// forecast lon=..,lat=.. in degrees (vx=..,vy=.. may follow).
     #[arg(long, allow_hyphen_values = true)]
     from: String,
-    /// Current field, for networks that name none.
-    #[arg(long, value_enum)]
-    disturbance: Option<Field>,
     /// Write the trajectory here instead of printing it.
     #[arg(long)]
     csv: Option<PathBuf>,
-    /// Sail in this field (a CF-NetCDF file) while the controller keeps its forecast.
+    /// Also write the route as GeoJSON (longitude/latitude): the start, the target disc and
+    /// the route up to arrival, with its times.
     #[arg(long)]
-    truth: Option<PathBuf>,
-    /// A moved copy of the model's forecast file (same data).
+    geojson: Option<PathBuf>,
+    /// Also write waypoints as CSV (time, lon, lat, heading, distance to go).
     #[arg(long)]
-    current_file: Option<PathBuf>,
-    #[command(flatten)]
-    guidance: GuidanceArgs,
+    waypoints: Option<PathBuf>,
+    /// Seconds between waypoints.
+    #[arg(long, default_value_t = 600.0, requires = "waypoints")]
+    every: f64,
 }
 
 /// The arguments of `operate`.
@@ -377,6 +388,9 @@ pub struct SampleStatesCli {
     /// With --config: positions at LO..HI m from the target, in the water.
     #[arg(long, requires = "config", value_name = "LO,HI")]
     distance: Option<String>,
+    /// With --config in a forecast: write positions as lon,lat (degrees).
+    #[arg(long, requires = "config")]
+    lonlat: bool,
     /// Output CSV.
     #[arg(long)]
     out: PathBuf,

@@ -141,6 +141,25 @@ pub fn ensure(ok: bool, what: &str, message: impl Into<String>) -> Result<()> {
     }
 }
 
+/// `v` finite and above zero, else [`Error::Invalid`] for the field `what`.
+pub fn ensure_positive(what: &str, v: f64) -> Result<()> {
+    ensure(
+        v.is_finite() && v > 0.0,
+        what,
+        format!("must be finite and > 0, got {}", Num(v)),
+    )
+}
+
+/// `v` finite and not below zero, else [`Error::Invalid`] for the field `what`; `unit` (say
+/// `" m (0: off)"`) follows the bound in the message.
+pub fn ensure_non_negative(what: &str, v: f64, unit: &str) -> Result<()> {
+    ensure(
+        v.is_finite() && v >= 0.0,
+        what,
+        format!("must be finite and >= 0{unit}, got {}", Num(v)),
+    )
+}
+
 /// A number as messages print it: plain where short, else in scientific form (`1e300`, not
 /// 300 digits).
 pub fn short(v: f64) -> String {

@@ -6,6 +6,22 @@ use crate::{Error, Result};
 use std::io::Write;
 use std::path::Path;
 
+/// Refuses to write over a finished `what` (a report, a study, a result) in `--out` `dir`,
+/// recognised by its file `marker`, unless `force`.
+pub fn refuse_finished(dir: &Path, marker: &Path, what: &str, force: bool) -> Result<()> {
+    if force || !marker.exists() {
+        return Ok(());
+    }
+    Err(Error::invalid(
+        "--out",
+        format!(
+            "{} already holds {what} ({}); give --force to replace it, or another --out",
+            dir.display(),
+            marker.display()
+        ),
+    ))
+}
+
 /// Refuses a command whose output paths name one of its inputs or each other (compared after
 /// resolving links and `..`): `outputs` and `inputs` are `(option, path)` pairs, for example
 /// `("--json", path)`, and the error names both options.

@@ -4,59 +4,8 @@
 
 mod common;
 
-use common::{auv, fails, ok, s};
-use std::path::{Path, PathBuf};
-
-fn json(p: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-}
-
-/// The kinematic NorKyst mission at tiny settings in `dir` (its forecast copied beside it),
-/// four starts, and a tiny run of it.
-fn mission(dir: &Path, width: usize) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let forecast = dir.join("forecast.nc");
-    std::fs::copy(repo.join("data/norkyst800_subset_16Nov2015.nc"), &forecast).unwrap();
-    let text = std::fs::read_to_string(repo.join("missions/norkyst_kinematic.toml"))
-        .unwrap()
-        .replace("../data/norkyst800_subset_16Nov2015.nc", "forecast.nc")
-        .replace(
-            "[sampling]\n",
-            "[sampling]\ninterior_points = 64\nterminal_points = 32\n",
-        );
-    let config = dir.join("mission.toml");
-    std::fs::write(
-        &config,
-        format!("{text}[network]\nwidth = {width}\nlayers = 1\n[training]\ncheckpoint_every = 2\n"),
-    )
-    .unwrap();
-    let states = dir.join("s.csv");
-    ok(&auv(&[
-        "sample-states",
-        "--config",
-        &s(&config),
-        "--distance",
-        "15000,30000",
-        "--count",
-        "4",
-        "--seed",
-        "5",
-        "--out",
-        &s(&states),
-    ]));
-    let run = dir.join("run");
-    ok(&auv(&[
-        "train",
-        "--config",
-        &s(&config),
-        "--steps",
-        "2",
-        "--out",
-        &s(&run),
-        "--quiet",
-    ]));
-    (config, states, forecast, run.join("model.safetensors"))
-}
+use common::{auv, fails, json, mission, ok, s};
+use std::path::Path;
 
 #[test]
 fn plan_on_the_forecast_sail_in_the_truth() {
@@ -175,6 +124,10 @@ fn plan_on_the_forecast_sail_in_the_truth() {
     assert_eq!(r["original"], wrong["original"]);
     let md = std::fs::read_to_string(study.join("report.md")).unwrap();
     assert!(md.contains("Sailed in the truth") && md.contains("truth.nc"));
+    // A mission on the Earth: its trajectories in longitude/latitude beside the report.
+    let geo = json(&study.join("trajectories.geojson"));
+    assert_eq!(geo["features"].as_array().unwrap().len(), 1 + 4 * 3);
+    assert!(md.contains("trajectories.geojson"));
     // A truth that does not last the horizon is refused by name.
     let short = dir.join("short.nc");
     let cmems = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/cmems_style_analytic.nc");

@@ -9,6 +9,7 @@ use auv_dgm::commands::perturb::PerturbArgs;
 use auv_dgm::commands::plan::PlanArgs;
 use auv_dgm::commands::sample::SampleArgs;
 use auv_dgm::commands::train::TrainArgs;
+use auv_dgm::config::Recipe;
 use auv_dgm::model::gridded::perturb::Perturbation;
 use auv_dgm::report::ReproduceOptions;
 use auv_dgm::report::study::StudyOptions;
@@ -32,11 +33,13 @@ impl From<ReproduceArgs> for ReproduceOptions {
 impl From<StudyArgs> for StudyOptions {
     fn from(a: StudyArgs) -> Self {
         StudyOptions {
-            config: a.config,
-            preset: a.preset.into(),
-            disturbance: a.disturbance.into(),
-            seed: a.seed,
-            steps: a.steps,
+            recipe: Recipe {
+                preset: a.preset.into(),
+                disturbance: a.disturbance.into(),
+                config: a.config,
+                steps: a.steps,
+                seed: a.seed,
+            },
             model: a.model,
             current_file: a.current_file,
             initial_states: a.initial_states,
@@ -52,11 +55,13 @@ impl From<StudyArgs> for StudyOptions {
 impl From<TrainCli> for TrainArgs {
     fn from(a: TrainCli) -> Self {
         TrainArgs {
-            disturbance: a.disturbance.into(),
-            preset: a.preset.into(),
-            config: a.config,
-            steps: a.steps,
-            seed: a.seed,
+            recipe: Recipe {
+                preset: a.preset.into(),
+                disturbance: a.disturbance.into(),
+                config: a.config,
+                steps: a.steps,
+                seed: a.seed,
+            },
             out: a.out,
             resume: a.resume,
             force: a.force,
@@ -66,20 +71,27 @@ impl From<TrainCli> for TrainArgs {
     }
 }
 
+impl From<RunCli> for ModelToRun {
+    fn from(a: RunCli) -> Self {
+        ModelToRun {
+            model: a.model,
+            disturbance: a.disturbance.map(Into::into),
+            current_file: a.current_file,
+            controller: a.guidance.into(),
+        }
+    }
+}
+
 impl From<EvaluateCli> for EvaluateArgs {
     fn from(a: EvaluateCli) -> Self {
         EvaluateArgs {
-            run: ModelToRun {
-                model: a.model,
-                disturbance: a.disturbance.map(Into::into),
-                current_file: a.current_file,
-                controller: a.guidance.into(),
-            },
+            truth: a.run.truth.clone(),
+            run: a.run.into(),
             initial_states: a.initial_states,
             json: a.json,
             csv: a.csv,
             optimal: a.optimal,
-            truth: a.truth,
+            geojson: a.geojson,
         }
     }
 }
@@ -101,15 +113,13 @@ impl From<OptimalCli> for OptimalArgs {
 impl From<PlanCli> for PlanArgs {
     fn from(a: PlanCli) -> Self {
         PlanArgs {
-            run: ModelToRun {
-                model: a.model,
-                disturbance: a.disturbance.map(Into::into),
-                current_file: a.current_file,
-                controller: a.guidance.into(),
-            },
+            truth: a.run.truth.clone(),
+            run: a.run.into(),
             from: a.from,
             csv: a.csv,
-            truth: a.truth,
+            geojson: a.geojson,
+            waypoints: a.waypoints,
+            every: a.every,
         }
     }
 }
@@ -156,6 +166,7 @@ impl From<SampleStatesCli> for SampleArgs {
             out: a.out,
             config: a.config,
             distance: a.distance,
+            lonlat: a.lonlat,
         }
     }
 }

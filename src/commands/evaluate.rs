@@ -4,9 +4,9 @@
 use super::{ModelToRun, Warn, warn_outside};
 use crate::control::evaluate::{evaluate as run_evaluation, per_state_csv};
 use crate::control::optimal::add_optimum;
-use crate::control::states_csv::read_initial_states_with_lines;
 use crate::control::truth::{ScoredEvaluation, Truth, TruthResults, truth_results};
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
+use crate::report::geojson::GeoFrame;
 use crate::{Error, Result};
 use std::path::PathBuf;
 
@@ -25,6 +25,8 @@ pub struct EvaluateArgs {
     pub optimal: bool,
     /// Sail in this field instead of the forecast (the controller keeps the forecast).
     pub truth: Option<PathBuf>,
+    /// Every trajectory (the DGM's and the baseline's) as one GeoJSON `FeatureCollection`.
+    pub geojson: Option<PathBuf>,
 }
 
 /// The per-state CSV with the truth's columns: `scored_in` (the truth's file), then per route
@@ -82,24 +84,7 @@ fn truth_summary(t: &TruthResults) -> String {
             .map(|f| f.display().to_string())
             .unwrap_or_default()
     );
-    for r in &t.forecast_routes {
-        s.push_str(&format!(
-            "the forecast's {:?} route open loop in the truth: mean reach time {:.1} s, aground {} of {}\n",
-            r.route,
-            r.mean_reach_time,
-            r.collisions,
-            r.reach_time.len()
-        ));
-    }
-    if let Some(h) = &t.hindsight_grid_search {
-        let found: Vec<f64> = h.iter().flatten().copied().collect();
-        s.push_str(&format!(
-            "hindsight grid search in the truth: {} of {} reached, mean {:.1} s",
-            found.len(),
-            h.len(),
-            found.iter().sum::<f64>() / found.len().max(1) as f64
-        ));
-    }
+    s.push_str(&t.findings().join("\n"));
     s
 }
 
@@ -107,6 +92,7 @@ fn truth_summary(t: &TruthResults) -> String {
 pub fn evaluate(args: &EvaluateArgs, warn: Warn<'_>) -> Result<String> {
     let mut outputs = vec![("--json", args.json.as_path())];
     outputs.extend(args.csv.as_deref().map(|c| ("--csv", c)));
+    outputs.extend(args.geojson.as_deref().map(|c| ("--geojson", c)));
     let mut inputs = vec![
         ("--model", args.run.model.as_path()),
         ("--initial-states", args.initial_states.as_path()),
@@ -114,20 +100,20 @@ pub fn evaluate(args: &EvaluateArgs, warn: Warn<'_>) -> Result<String> {
     inputs.extend(args.truth.as_deref().map(|t| ("--truth", t)));
     refuse_overwriting_inputs(&outputs, &inputs)?;
     let m = args.run.load(warn)?;
-    let (states, lines) = read_initial_states_with_lines(&args.initial_states)?;
-    m.protocol
-        .check_initial_states(&states, &lines, &args.initial_states)?;
+    let states = m.protocol.read_initial_states(&args.initial_states)?;
     let origin = args.initial_states.display().to_string();
     warn_outside(&states, m.config.as_ref(), &origin, warn);
-    let truth = match &args.truth {
-        Some(t) => Some(Truth::for_protocol(t, &m.protocol, &states)?),
+    let (truth, scored) = Truth::scoring(args.truth.as_deref(), &m.protocol, &states)?;
+    let frame = match &args.geojson {
+        Some(_) => Some(GeoFrame::of(&m.protocol, "--geojson")?),
         None => None,
     };
-    let scored = match &truth {
-        Some(t) => t.protocol(&m.protocol),
-        None => m.protocol.clone(),
-    };
     let run = run_evaluation(&states, &scored, &m.policy);
+    if let (Some(f), Some(path)) = (&frame, &args.geojson) {
+        let sets = [("dgm", &run.policy[..]), ("baseline", &run.baseline[..])];
+        let text = f.evaluation(&scored, &sets, &scored.grid.nodes())?;
+        write_atomic(path, text.as_bytes())?;
+    }
     let ev = if args.optimal {
         add_optimum(&run, &states, &scored, &[], true).0
     } else {

@@ -8,7 +8,6 @@ use crate::config::{Config, Overrides, Preset, Validated};
 use crate::control::loaded::load_model_with;
 use crate::control::policy::Policy;
 use crate::control::simulate::Trajectory;
-use crate::control::states_csv::read_initial_states_with_lines;
 use crate::control::switching::Switching;
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
 use crate::model::disturbance::DisturbanceName;
@@ -207,15 +206,7 @@ fn mission_in(
 pub fn operate(args: &OperateArgs) -> Result<String> {
     let forecasts = parse_forecasts(&args.forecasts)?;
     let results = args.out.join("results.json");
-    if results.exists() && !args.force {
-        return Err(Error::invalid(
-            "--out",
-            format!(
-                "{} already holds a result: use --force to replace it, or another --out",
-                args.out.display()
-            ),
-        ));
-    }
+    crate::fsutil::refuse_finished(&args.out, &results, "a result", args.force)?;
     let mut inputs = vec![
         ("--config", args.config.as_path()),
         ("--initial-states", args.initial_states.as_path()),
@@ -267,10 +258,7 @@ pub fn operate(args: &OperateArgs) -> Result<String> {
         .map(|s| load_model_with(&s.model, None, Some(&s.file)))
         .collect::<Result<_>>()?;
     let first = &loaded[0];
-    let (states, lines) = read_initial_states_with_lines(&args.initial_states)?;
-    first
-        .protocol
-        .check_initial_states(&states, &lines, &args.initial_states)?;
+    let states = first.protocol.read_initial_states(&args.initial_states)?;
     let truth = crate::control::truth::Truth::for_protocol(&args.truth, &first.protocol, &states)?;
     let sailed = truth.protocol(&first.protocol);
     let ready: Vec<f64> = stages.iter().map(|s| s.ready).collect();

@@ -5,7 +5,6 @@ use super::{Warn, load_model};
 use crate::control::Protocol;
 use crate::control::optimal::{OptimiserSettings, Optimum, optimise};
 use crate::control::policy::Policy;
-use crate::control::states_csv::read_initial_states_with_lines;
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
 use crate::model::disturbance::{Disturbance, DisturbanceName};
 use crate::model::vehicle::Dynamics;
@@ -36,7 +35,6 @@ pub fn optimal(args: &OptimalArgs, warn: Warn<'_>) -> Result<String> {
     let mut inputs = vec![("--initial-states", args.initial_states.as_path())];
     inputs.extend(args.model.as_deref().map(|m| ("--model", m)));
     refuse_overwriting_inputs(&[("--json", &args.json)], &inputs)?;
-    let (states, lines) = read_initial_states_with_lines(&args.initial_states)?;
     // With a model, its problem in the field asked for; without, the paper's.
     let (protocol, policies) = match &args.model {
         Some(m) => {
@@ -53,7 +51,7 @@ pub fn optimal(args: &OptimalArgs, warn: Warn<'_>) -> Result<String> {
             )
         }
     };
-    protocol.check_initial_states(&states, &lines, &args.initial_states)?;
+    let states = protocol.read_initial_states(&args.initial_states)?;
     let t = std::time::Instant::now();
     let (text, summary) = if args.grid_search {
         if !protocol.dynamics.is_kinematic() || protocol.land().is_none() {

@@ -1,7 +1,7 @@
 //! `sample-states`: fresh initial states into a CSV (`x,y` for a kinematic vehicle).
 
 use crate::control::states::{StateDraw, check_count, draw_config, parse_distance, sample_states};
-use crate::control::states_csv::{positions_csv, states_csv};
+use crate::control::states_csv::{lonlat_csv, positions_csv, states_csv};
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
 use crate::{Error, Result};
 use std::path::PathBuf;
@@ -19,6 +19,8 @@ pub struct SampleArgs {
     pub config: Option<PathBuf>,
     /// With `config`: `LO,HI` (m), a ring about the target.
     pub distance: Option<String>,
+    /// Write positions as `lon,lat` (a mission in a forecast with a map projection).
+    pub lonlat: bool,
 }
 
 /// Draws the states and writes them; returns the summary line.
@@ -50,10 +52,28 @@ pub fn sample(args: &SampleArgs) -> Result<String> {
     let kinematic = config
         .as_ref()
         .is_some_and(|c| c.vehicle.kinematic_speed().is_some());
-    let text = if kinematic {
-        positions_csv(&states)
-    } else {
-        states_csv(&states)
+    let text = match (args.lonlat, &config) {
+        (true, Some(c)) => {
+            let map = c
+                .disturbance
+                .gridded()
+                .ok_or_else(|| {
+                    Error::invalid(
+                        "--lonlat",
+                        "needs a mission in a forecast ([disturbance] kind = \"gridded\")",
+                    )
+                })?
+                .geo()?;
+            lonlat_csv(&states, map, kinematic)?
+        }
+        (true, None) => {
+            return Err(Error::invalid(
+                "--lonlat",
+                "needs --config (a mission in a forecast)",
+            ));
+        }
+        (false, _) if kinematic => positions_csv(&states),
+        (false, _) => states_csv(&states),
     };
     write_atomic(&args.out, text.as_bytes())?;
     Ok(format!(

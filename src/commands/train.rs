@@ -1,8 +1,7 @@
 //! `train`: a new run from a preset, a file laid over it and overrides, or a run continued
 //! from its checkpoint.
 
-use crate::config::{Config, Overrides, Preset};
-use crate::model::disturbance::DisturbanceName;
+use crate::config::{Config, Recipe};
 use crate::train::{RunDir, RunOptions, resume_dir, train_to_dir};
 use crate::{Error, Result};
 use std::path::PathBuf;
@@ -10,16 +9,9 @@ use std::path::PathBuf;
 /// The settings of `train`.
 #[derive(Debug, Clone)]
 pub struct TrainArgs {
-    /// The field of the preset (a `[disturbance]` table in `config` replaces it).
-    pub disturbance: DisturbanceName,
-    /// The recipe.
-    pub preset: Preset,
-    /// A TOML file laid over the preset (with `resume`, over the run's own configuration).
-    pub config: Option<PathBuf>,
-    /// Total Adam steps.
-    pub steps: Option<u64>,
-    /// Seed of every random choice.
-    pub seed: Option<u64>,
+    /// Preset, field, mission file (with `resume`, laid over the run's own configuration),
+    /// seed and steps.
+    pub recipe: Recipe,
     /// The new run's directory.
     pub out: Option<PathBuf>,
     /// The run to continue.
@@ -48,27 +40,31 @@ pub fn train(args: &TrainArgs) -> Result<String> {
         ));
     }
     // The run rewrites its own files: none of them may be the --config read.
-    if let (Some(c), Some(dir)) = (&args.config, args.resume.as_ref().or(args.out.as_ref())) {
+    if let (Some(c), Some(dir)) = (
+        &args.recipe.config,
+        args.resume.as_ref().or(args.out.as_ref()),
+    ) {
         RunDir { dir: dir.clone() }.refuse_overwriting("--config", c)?;
     }
     let (result, dir) = match (&args.resume, &args.out) {
         (Some(dir), _) => (
-            resume_dir(dir, args.steps, args.config.as_deref(), options)?,
+            resume_dir(
+                dir,
+                args.recipe.steps,
+                args.recipe.config.as_deref(),
+                options,
+            )?,
             dir,
         ),
         (None, Some(dir)) => {
-            let mut base = Config::preset(args.preset, args.disturbance);
+            let mut base = args.recipe.base();
             if args.init.is_some() {
                 base.training = base.training.fine_tuning();
             }
             let cfg = Config::assemble(
                 &base,
-                args.config.as_deref(),
-                Overrides {
-                    steps: args.steps,
-                    seed: args.seed,
-                    ..Overrides::default()
-                },
+                args.recipe.config.as_deref(),
+                args.recipe.overrides(),
             )?;
             (train_to_dir(&cfg, dir, options)?, dir)
         }

@@ -109,6 +109,7 @@ impl Config {
     /// fields name `origin` and the line. The base is first carried into the units and target
     /// of the merged problem ([`Config::rescaled`]).
     fn merge_str(base: &Config, text: &str, origin: &Path) -> Result<Config> {
+        let text = &*super::geo::positions_in_metres(base, text, origin)?;
         let cfg_err = |e: &dyn std::fmt::Display| Error::config(origin, e);
         // First pass: the file alone, for line-accurate errors on unknown fields and types.
         let _: Config = toml::from_str(text).map_err(|e| cfg_err(&e))?;

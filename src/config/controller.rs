@@ -2,7 +2,6 @@
 //! terminal guidance near the target and the obstacle guard.
 
 use crate::Result;
-use crate::error::ensure;
 use serde::{Deserialize, Serialize};
 
 /// The controller's settings. Each is off at 0; absent, off for the paper's problem and set by
@@ -67,35 +66,16 @@ impl ControllerConfig {
     /// [`ControllerConfig::validate`], the settings named `names` (the command line's
     /// `--capture-radius`, `--guard-lookahead` and `--guard-drift`, say).
     pub fn validate_as(&self, names: [&str; 3]) -> Result<()> {
-        if let Some(r) = self.capture_radius {
-            ensure(
-                r.is_finite() && r >= 0.0,
-                names[0],
-                format!(
-                    "must be a finite distance >= 0 m (0: no terminal guidance), got {}",
-                    crate::error::short(r)
-                ),
-            )?;
-        }
-        if let Some(h) = self.guard_lookahead {
-            ensure(
-                h.is_finite() && h >= 0.0,
-                names[1],
-                format!(
-                    "must be a finite time >= 0 s (0: no obstacle guard), got {}",
-                    crate::error::short(h)
-                ),
-            )?;
-        }
-        if let Some(c) = self.guard_drift {
-            ensure(
-                c.is_finite() && c >= 0.0,
-                names[2],
-                format!(
-                    "must be a finite speed >= 0 m/s (0: the forecast taken as it is), got {}",
-                    crate::error::short(c)
-                ),
-            )?;
+        let notes = [
+            " m (0: no terminal guidance)",
+            " s (0: no obstacle guard)",
+            " m/s (0: the forecast taken as it is)",
+        ];
+        let values = [self.capture_radius, self.guard_lookahead, self.guard_drift];
+        for ((v, name), note) in values.into_iter().zip(names).zip(notes) {
+            if let Some(v) = v {
+                crate::error::ensure_non_negative(name, v, note)?;
+            }
         }
         Ok(())
     }

@@ -15,6 +15,7 @@ mod assemble;
 mod controller;
 mod explain;
 mod forecast;
+mod geo;
 mod network;
 mod presets;
 mod problems;
@@ -91,6 +92,39 @@ pub struct Overrides {
     pub seed: Option<u64>,
     /// The disturbance field (`reproduce` trains each paper field whatever the file says).
     pub disturbance: Option<Disturbance>,
+}
+
+/// A training recipe as `train` and `study` name it: a preset for a field, a mission file laid
+/// over it (a `[disturbance]` there replaces the field, the preset's recipe for it stays), and a
+/// seed and step count that override both.
+#[derive(Debug, Clone)]
+pub struct Recipe {
+    /// The recipe.
+    pub preset: Preset,
+    /// The preset's field.
+    pub disturbance: DisturbanceName,
+    /// The mission file laid over the preset.
+    pub config: Option<std::path::PathBuf>,
+    /// Total Adam steps (over preset and file).
+    pub steps: Option<u64>,
+    /// Seed of every random choice (over the file).
+    pub seed: Option<u64>,
+}
+
+impl Recipe {
+    /// The preset in its field, before the file is laid over it.
+    pub fn base(&self) -> Config {
+        Config::preset(self.preset, self.disturbance)
+    }
+
+    /// The seed and step count that override the file.
+    pub fn overrides(&self) -> Overrides {
+        Overrides {
+            steps: self.steps,
+            seed: self.seed,
+            disturbance: None,
+        }
+    }
 }
 
 fn default_disturbance() -> Disturbance {

@@ -16,22 +16,11 @@ fn at_most(what: &str, n: usize, max: usize) -> Result<()> {
     ensure(n <= max, what, format!("must be at most {max}, got {n}"))
 }
 
-/// `v` finite and above zero.
-fn positive(what: &str, v: f64) -> Result<()> {
-    ensure(
-        v.is_finite() && v > 0.0,
-        what,
-        format!("must be finite and > 0, got {}", Num(v)),
-    )
-}
+use crate::error::ensure_positive as positive;
 
 /// `v` finite and not below zero.
 fn non_negative(what: &str, v: f64) -> Result<()> {
-    ensure(
-        v.is_finite() && v >= 0.0,
-        what,
-        format!("must be finite and >= 0, got {}", Num(v)),
-    )
+    crate::error::ensure_non_negative(what, v, "")
 }
 
 /// `v` a share, in `[0, 1]`.
@@ -144,13 +133,10 @@ impl ProblemConfig {
         self.avoidance.validate("problem.avoidance")?;
         positive("problem.cost_gain", self.cost_gain)?;
         non_negative("problem.distance_threshold", self.distance_threshold)?;
-        ensure(
-            self.cost_blend.is_finite() && self.cost_blend >= 0.0,
+        crate::error::ensure_non_negative(
             "problem.cost_blend",
-            format!(
-                "must be finite and >= 0, got {} (0 leaves the cost tanh(k (d - d_th)))",
-                Num(self.cost_blend)
-            ),
+            self.cost_blend,
+            " (0 leaves the cost tanh(k (d - d_th)))",
         )?;
         positive("problem.target_radius", self.target_radius)
     }

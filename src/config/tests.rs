@@ -3,6 +3,13 @@ use crate::model::obstacle::LandTreatment;
 use crate::model::problem::TrainingObjective;
 use crate::net::Output;
 
+/// The message with which `text`, laid over `base` as the file `file`, is refused.
+pub(crate) fn refusal(base: &Config, text: &str, file: &str) -> String {
+    Config::overlay_str(base, text, Path::new(file))
+        .unwrap_err()
+        .to_string()
+}
+
 #[test]
 fn the_training_cost_is_described_when_changed() {
     let mut c = Config::preset(Preset::Quick, DisturbanceName::Current);
@@ -70,40 +77,16 @@ fn overlay_changes_only_named_fields() {
 #[test]
 fn errors_name_file_line_and_field() {
     let base = Config::preset(Preset::Paper, DisturbanceName::Swirl);
-    let e = Config::overlay_str(
-        &base,
-        "seed = 1\n[training]\nstepz = 3\n",
-        Path::new("run.toml"),
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refusal(&base, "seed = 1\n[training]\nstepz = 3\n", "run.toml");
     assert!(
         e.contains("run.toml") && e.contains("line 3") && e.contains("stepz"),
         "{e}"
     );
-    let e = Config::overlay_str(
-        &base,
-        "[training]\nsteps = \"many\"\n",
-        Path::new("run.toml"),
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refusal(&base, "[training]\nsteps = \"many\"\n", "run.toml");
     assert!(e.contains("line 2") && e.contains("steps"), "{e}");
-    let e = Config::overlay_str(
-        &base,
-        "[training]\nlearning_rate = -1.0\n",
-        Path::new("run.toml"),
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refusal(&base, "[training]\nlearning_rate = -1.0\n", "run.toml");
     assert!(e.contains("training.learning_rate"), "{e}");
-    let e = Config::overlay_str(
-        &base,
-        "[disturbance]\nkind = \"tornado\"\n",
-        Path::new("run.toml"),
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refusal(&base, "[disturbance]\nkind = \"tornado\"\n", "run.toml");
     assert!(e.contains("tornado") && e.contains("line"), "{e}");
 }
 
@@ -118,9 +101,7 @@ fn output_form_terminal_points_and_averaging_are_checked() {
     assert_eq!(c.architecture().output, Output::TimeToGo { horizon: 10.0 });
     assert_eq!((c.network.width, c.network.layers), (50, 3));
     // The plain value output needs terminal points.
-    let e = Config::overlay_str(&base, "[sampling]\nterminal_points = 0\n", p)
-        .unwrap_err()
-        .to_string();
+    let e = refusal(&base, "[sampling]\nterminal_points = 0\n", "r.toml");
     assert!(e.contains("sampling.terminal_points"), "{e}");
     // The output's horizon is the problem's in the network's time unit, always 10: a problem
     // of another horizon carries it along, and no file can set another.
@@ -129,13 +110,9 @@ fn output_form_terminal_points_and_averaging_are_checked() {
         other.architecture().output,
         Output::TimeToGo { horizon: 10.0 }
     );
-    let e = Config::overlay_str(&base, &format!("{tg}horizon = 10.0\n"), p)
-        .unwrap_err()
-        .to_string();
+    let e = refusal(&base, &format!("{tg}horizon = 10.0\n"), "r.toml");
     assert!(e.contains("horizon") && e.contains("r.toml"), "{e}");
-    let e = Config::overlay_str(&base, "[training]\naverage_decay = 1.0\n", p)
-        .unwrap_err()
-        .to_string();
+    let e = refusal(&base, "[training]\naverage_decay = 1.0\n", "r.toml");
     assert!(e.contains("training.average_decay"), "{e}");
     for (field, text) in [
         (
@@ -157,16 +134,14 @@ fn output_form_terminal_points_and_averaging_are_checked() {
             "[sampling]\ntrajectory_fraction = 0.2\ntrajectory_starts = 0\n",
         ),
     ] {
-        let e = Config::overlay_str(&base, text, p).unwrap_err().to_string();
+        let e = refusal(&base, text, "r.toml");
         assert!(e.contains(field), "{e}");
     }
     let c = Config::overlay_str(&base, "[sampling]\ntrajectory_fraction = 0.2\n", p).unwrap();
     assert_eq!(c.sampling.trajectory_refresh, 2_000);
     // A decay start needs a rate to decay to (the paper's recipe has none).
     let paper = Config::preset(Preset::Paper, DisturbanceName::Swirl);
-    let e = Config::overlay_str(&paper, "[training]\ndecay_start = 10\n", p)
-        .unwrap_err()
-        .to_string();
+    let e = refusal(&paper, "[training]\ndecay_start = 10\n", "r.toml");
     assert!(e.contains("training.decay_start"), "{e}");
 }
 
@@ -280,40 +255,31 @@ fn controller_settings_scale_with_the_units() {
         .unwrap()
         .into_inner();
     let sc = set.scales();
-    // Lengths by 100: the capture radius too, read from the file and written back.
-    let guided = Config::overlay_str(
-        &set,
-        "[controller]\ncapture_radius = 1.5\n",
-        Path::new("g.toml"),
-    )
-    .unwrap();
-    assert!(guided.to_toml().contains("capture_radius = 1.5"));
-    let moved = guided.rescaled(
-        Scales {
-            time: 100.0 * sc.time,
-            speed: sc.speed,
-            length: 100.0 * sc.length,
-        },
-        [0.0, 0.0],
-    );
-    assert!((moved.controller.capture_radius.unwrap() - 150.0).abs() < 1e-9);
-    // Times by 100: the guard's look-ahead too, read from the file and written back.
-    let guarded = Config::overlay_str(
-        &set,
-        "[controller]\nguard_lookahead = 3.0\n",
-        Path::new("g.toml"),
-    )
-    .unwrap();
-    assert!(guarded.to_toml().contains("guard_lookahead = 3.0"));
-    let moved = guarded.rescaled(
-        Scales {
-            time: 100.0 * sc.time,
-            speed: sc.speed,
-            length: 100.0 * sc.length,
-        },
-        [0.0, 0.0],
-    );
-    assert!((moved.controller.guard_lookahead.unwrap() - 300.0).abs() < 1e-9);
+    // Lengths by 100 move the capture radius, times by 100 the guard's look-ahead: each read
+    // from the file and written back.
+    let pick: [fn(&ControllerConfig) -> Option<f64>; 2] =
+        [|c| c.capture_radius, |c| c.guard_lookahead];
+    for (line, key, moved_to) in [
+        ("capture_radius = 1.5", 0, 150.0),
+        ("guard_lookahead = 3.0", 1, 300.0),
+    ] {
+        let guided = Config::overlay_str(
+            &set,
+            &format!("[controller]\n{line}\n"),
+            Path::new("g.toml"),
+        )
+        .unwrap();
+        assert!(guided.to_toml().contains(line));
+        let moved = guided.rescaled(
+            Scales {
+                time: 100.0 * sc.time,
+                speed: sc.speed,
+                length: 100.0 * sc.length,
+            },
+            [0.0, 0.0],
+        );
+        assert!((pick[key](&moved.controller).unwrap() - moved_to).abs() < 1e-9);
+    }
 }
 
 /// The reach value is refused where its level-set controller or its missing running cost
@@ -506,12 +472,6 @@ fn stored_configurations_of_the_older_layout_still_read() {
     assert_eq!(back, c);
     // A mission file is not upgraded: the key is refused where it stands.
     let base = Config::preset(Preset::Quick, DisturbanceName::Swirl);
-    let e = Config::overlay_str(
-        &base,
-        "[problem]\ncapture_radius = 1.5\n",
-        Path::new("a.toml"),
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refusal(&base, "[problem]\ncapture_radius = 1.5\n", "a.toml");
     assert!(e.contains("capture_radius") && e.contains("a.toml"), "{e}");
 }

@@ -37,6 +37,20 @@ impl Protocol {
         crate::model::obstacle::land(&self.obstacles)
     }
 
+    /// The forecast's longitude/latitude map, if the field is a forecast that has one.
+    pub fn map(&self) -> Option<&crate::model::gridded::GeoMapping> {
+        self.dynamics.disturbance.gridded()?.mapping.as_ref().ok()
+    }
+
+    /// Reads initial states from `path` ([`read_initial_states_mapped`]: `x,y` in metres, or
+    /// `lon,lat` through this problem's forecast map) and checks them for this problem.
+    pub fn read_initial_states(&self, path: &std::path::Path) -> crate::Result<Vec<State>> {
+        let (states, lines) =
+            crate::control::states_csv::read_initial_states_mapped(path, self.map())?;
+        self.check_initial_states(&states, &lines, path)?;
+        Ok(states)
+    }
+
     /// The authors' protocol for the given dynamics.
     pub fn paper(dynamics: Dynamics) -> Self {
         Protocol {

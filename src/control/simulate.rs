@@ -75,6 +75,17 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// A trajectory at `initial`, with room for the steps of `grid`.
+    fn start(initial: &State, grid: &TimeGrid) -> Trajectory {
+        let mut states = Vec::with_capacity(grid.steps + 1);
+        states.push(*initial);
+        Trajectory {
+            states,
+            controls: Vec::with_capacity(grid.steps),
+            collision: None,
+        }
+    }
+
     /// The index of the first state at which the vehicle is stopped by a collision (the point
     /// of contact).
     pub fn contact_index(&self) -> Option<usize> {
@@ -97,7 +108,31 @@ pub fn rollout(
     let chunk = initial.len().div_ceil(2 * threads).max(1);
     initial
         .par_chunks(chunk)
-        .flat_map_iter(|part| rollout_chunk(part, dynamics, obstacles, policy, grid))
+        .flat_map_iter(|part| {
+            let mut trajs: Vec<Trajectory> =
+                part.iter().map(|s| Trajectory::start(s, grid)).collect();
+            let mut current: Vec<State> = part.to_vec();
+            let mut u = vec![0.0; part.len()];
+            for k in 0..grid.steps {
+                policy.controls(&current, grid.step_time(k), &mut u);
+                for ((tr, s), &u) in trajs.iter_mut().zip(current.iter_mut()).zip(&u) {
+                    if let Some(c) = tr.collision {
+                        tr.states.push(*s);
+                        tr.controls.push(tr.controls[c]);
+                        continue;
+                    }
+                    let next = dynamics.euler_step(s, grid.step_time(k), u, grid.dt);
+                    let (next, hit) = step_or_contact(obstacles, s, next);
+                    *s = next;
+                    tr.states.push(next);
+                    tr.controls.push(u);
+                    if hit {
+                        tr.collision = Some(k);
+                    }
+                }
+            }
+            trajs
+        })
         .collect()
 }
 
@@ -119,50 +154,6 @@ pub fn step_or_contact(obstacles: &[Obstacle], from: &State, to: State) -> (Stat
             true,
         ),
     }
-}
-
-fn rollout_chunk(
-    initial: &[State],
-    dynamics: &Dynamics,
-    obstacles: &[Obstacle],
-    policy: &dyn Policy,
-    grid: &TimeGrid,
-) -> Vec<Trajectory> {
-    let n = initial.len();
-    let mut trajs: Vec<Trajectory> = initial
-        .iter()
-        .map(|s| {
-            let mut states = Vec::with_capacity(grid.steps + 1);
-            states.push(*s);
-            Trajectory {
-                states,
-                controls: Vec::with_capacity(grid.steps),
-                collision: None,
-            }
-        })
-        .collect();
-    let mut current: Vec<State> = initial.to_vec();
-    let mut u = vec![0.0; n];
-    for k in 0..grid.steps {
-        policy.controls(&current, grid.step_time(k), &mut u);
-        for i in 0..n {
-            let tr = &mut trajs[i];
-            if let Some(c) = tr.collision {
-                tr.states.push(current[i]);
-                tr.controls.push(tr.controls[c]);
-                continue;
-            }
-            let next = dynamics.euler_step(&current[i], grid.step_time(k), u[i], grid.dt);
-            let (next, hit) = step_or_contact(obstacles, &current[i], next);
-            current[i] = next;
-            tr.states.push(next);
-            tr.controls.push(u[i]);
-            if hit {
-                tr.collision = Some(k);
-            }
-        }
-    }
-    trajs
 }
 
 /// The trajectory of the open-loop `controls` from `initial` as [`rollout`] simulates it among

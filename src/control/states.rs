@@ -7,6 +7,7 @@ use crate::control::protocol::Protocol;
 use crate::control::states_csv::MAX_STATE_MAGNITUDE;
 use crate::error::short;
 use crate::model::disturbance::DisturbanceName;
+use crate::model::gridded::GeoMapping;
 use crate::model::vehicle::State;
 use crate::{Error, Result};
 use rand::{Rng, SeedableRng};
@@ -244,8 +245,12 @@ pub fn check_start(s0: &State, protocol: &Protocol, name: &str) -> Result<()> {
 }
 
 /// A start state from text `x,y,vx,vy` or `x,y` (at rest, or a kinematic vehicle's position),
-/// as `plan --from` takes it, checked by [`check_finite`].
-pub fn parse_start(text: &str) -> Result<State> {
+/// or `lon=..,lat=..` (degrees; then `vx=..,vy=..` may follow) turned into metres by `map` (the
+/// forecast's), as `plan --from` takes it, checked by [`check_finite`].
+pub fn parse_start(text: &str, map: Option<&GeoMapping>) -> Result<State> {
+    if text.contains('=') {
+        return parse_lonlat_start(text, map);
+    }
     let bad = || {
         Error::invalid(
             "--from",
@@ -264,6 +269,45 @@ pub fn parse_start(text: &str) -> Result<State> {
         [x, y, vx, vy] => [x, y, vx, vy],
         _ => return Err(bad()),
     };
+    check_finite(&[s], "--from")?;
+    Ok(s)
+}
+
+/// `lon=..,lat=..[,vx=..,vy=..]` through `map`.
+fn parse_lonlat_start(text: &str, map: Option<&GeoMapping>) -> Result<State> {
+    let bad = |why: String| Error::invalid("--from", format!("`{text}`: {why}"));
+    let mut v = [None; 4];
+    for part in text.split(',') {
+        let (key, value) = part
+            .split_once('=')
+            .ok_or_else(|| bad(format!("`{part}` is not KEY=VALUE")))?;
+        let k = ["lon", "lat", "vx", "vy"]
+            .iter()
+            .position(|n| *n == key.trim())
+            .ok_or_else(|| {
+                bad(format!(
+                    "unknown key `{}` (expected lon, lat, vx, vy)",
+                    key.trim()
+                ))
+            })?;
+        v[k] = Some(
+            value
+                .trim()
+                .parse::<f64>()
+                .map_err(|_| bad(format!("`{}` is not a number", value.trim())))?,
+        );
+    }
+    let (Some(lon), Some(lat)) = (v[0], v[1]) else {
+        return Err(bad("give both lon= and lat= (degrees)".into()));
+    };
+    if v[2].is_some() != v[3].is_some() {
+        return Err(bad("give vx= and vy= together".into()));
+    }
+    let map = map.ok_or_else(|| {
+        bad("a start in longitude/latitude needs a model trained in a forecast with a map projection; give x,y in metres".into())
+    })?;
+    let [x, y] = map.to_plane(lon, lat).map_err(|e| bad(e.to_string()))?;
+    let s = [x, y, v[2].unwrap_or(0.0), v[3].unwrap_or(0.0)];
     check_finite(&[s], "--from")?;
     Ok(s)
 }

@@ -2,6 +2,7 @@
 //! vehicle), checked line by line, and written back; the warning for states outside the
 //! network's training box.
 
+use crate::model::gridded::GeoMapping;
 use crate::model::vehicle::State;
 use crate::{Error, Result};
 use std::path::Path;
@@ -16,6 +17,7 @@ pub const MAX_STATE_MAGNITUDE: f64 = 1e8;
 pub const MAX_CSV_BYTES: u64 = 1 << 30;
 
 /// Reads initial states from a CSV with a header naming the columns `x,y,vx,vy` (any order;
+/// `lon,lat` in place of `x,y` with [`read_initial_states_mapped`];
 /// without `vx,vy`, velocities 0: a kinematic vehicle's `x,y`; other columns allowed, each named once; every row as many fields as the header; a leading
 /// byte-order mark ignored). Limits: [`MAX_CSV_BYTES`], [`MAX_STATES`],
 /// [`MAX_STATE_MAGNITUDE`]. Errors name the file, the line and the column.
@@ -25,6 +27,16 @@ pub fn read_initial_states(path: &Path) -> Result<Vec<State>> {
 
 /// As [`read_initial_states`], with the line number of each state.
 pub fn read_initial_states_with_lines(path: &Path) -> Result<(Vec<State>, Vec<usize>)> {
+    read_initial_states_mapped(path, None)
+}
+
+/// As [`read_initial_states_with_lines`], positions also in the columns `lon,lat` (degrees)
+/// in place of `x,y`, turned into the problem's metres by `map` (the forecast's); refused
+/// without one.
+pub fn read_initial_states_mapped(
+    path: &Path,
+    map: Option<&GeoMapping>,
+) -> Result<(Vec<State>, Vec<usize>)> {
     let size = std::fs::metadata(path)
         .map_err(|e| Error::io(path, e))?
         .len();
@@ -38,7 +50,7 @@ pub fn read_initial_states_with_lines(path: &Path) -> Result<(Vec<State>, Vec<us
         });
     }
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    parse_initial_states_with_lines(&text, path)
+    parse_initial_states_mapped(&text, path, map)
 }
 
 /// As [`read_initial_states`], from text; `origin` names the source in errors.
@@ -50,6 +62,15 @@ pub fn parse_initial_states(text: &str, origin: &Path) -> Result<Vec<State>> {
 pub fn parse_initial_states_with_lines(
     text: &str,
     origin: &Path,
+) -> Result<(Vec<State>, Vec<usize>)> {
+    parse_initial_states_mapped(text, origin, None)
+}
+
+/// As [`read_initial_states_mapped`], from text.
+pub fn parse_initial_states_mapped(
+    text: &str,
+    origin: &Path,
+    map: Option<&GeoMapping>,
 ) -> Result<(Vec<State>, Vec<usize>)> {
     let err = |line: usize, message: String| Error::Csv {
         path: origin.to_path_buf(),
@@ -83,10 +104,23 @@ pub fn parse_initial_states_with_lines(
     // Positions are required; the velocity columns come as a pair or not at all (a
     // kinematic vehicle's states, or a dynamic vehicle at rest).
     let position_only = !names.contains(&"vx") && !names.contains(&"vy");
-    let wanted: &[&str] = if position_only {
-        &["x", "y"]
-    } else {
-        &["x", "y", "vx", "vy"]
+    // Longitude/latitude in place of x, y (a file with x,y too is read in metres).
+    let geo = names.contains(&"lon") && names.contains(&"lat") && !names.contains(&"x");
+    let map = match (geo, map) {
+        (true, None) => {
+            return Err(err(
+                1,
+                "columns lon,lat need the model's forecast map (a model trained in a forecast whose file has a CF grid_mapping); give x,y in metres otherwise".into(),
+            ));
+        }
+        (true, Some(m)) => Some(m),
+        (false, _) => None,
+    };
+    let wanted: &[&str] = match (position_only, geo) {
+        (true, false) => &["x", "y"],
+        (false, false) => &["x", "y", "vx", "vy"],
+        (true, true) => &["lon", "lat"],
+        (false, true) => &["lon", "lat", "vx", "vy"],
     };
     let mut cols = [0usize; 4];
     for (k, want) in wanted.iter().enumerate() {
@@ -129,6 +163,12 @@ pub fn parse_initial_states_with_lines(
                 ));
             }
             s[k] = v;
+        }
+        if let Some(m) = map {
+            let [x, y] = m
+                .to_plane(s[0], s[1])
+                .map_err(|e| err(i + 1, format!("columns `lon`, `lat`: {e}")))?;
+            (s[0], s[1]) = (x, y);
         }
         if fields.len() != names.len() {
             return Err(err(
@@ -215,5 +255,25 @@ pub fn states_csv(states: &[State]) -> String {
     }
     text
 }
+
+/// Initial states as CSV in longitude/latitude through `map`: `lon,lat` (degrees, 1e-9) for
+/// positions only, else `lon,lat,vx,vy`, as [`read_initial_states_mapped`] reads them back.
+pub fn lonlat_csv(states: &[State], map: &GeoMapping, positions_only: bool) -> Result<String> {
+    let mut text = String::from(if positions_only {
+        "lon,lat\n"
+    } else {
+        "lon,lat,vx,vy\n"
+    });
+    for st in states {
+        let [lon, lat] = map.to_lonlat(st[0], st[1])?;
+        text.push_str(&format!("{lon:.9},{lat:.9}"));
+        if !positions_only {
+            text.push_str(&format!(",{:.17},{:.17}", st[2], st[3]));
+        }
+        text.push('\n');
+    }
+    Ok(text)
+}
+
 #[cfg(test)]
 mod tests;

@@ -114,6 +114,23 @@ impl Truth {
         })
     }
 
+    /// The truth in `path`, if one is given ([`Truth::for_protocol`]), and the protocol that
+    /// scores: the truth's ([`Truth::protocol`]) or, without one, `protocol` itself.
+    pub fn scoring(
+        path: Option<&Path>,
+        protocol: &Protocol,
+        starts: &[State],
+    ) -> Result<(Option<Truth>, Protocol)> {
+        match path {
+            Some(p) => {
+                let truth = Truth::for_protocol(p, protocol, starts)?;
+                let scored = truth.protocol(protocol);
+                Ok((Some(truth), scored))
+            }
+            None => Ok((None, protocol.clone())),
+        }
+    }
+
     /// [`Truth::read`] for the forecast problem `protocol` (its field and horizon), refusing a
     /// truth that does not cover the box around `starts` and its target.
     pub fn for_protocol(path: &Path, protocol: &Protocol, starts: &[State]) -> Result<Truth> {
@@ -245,6 +262,36 @@ pub struct TruthResults {
     /// truth (the hindsight bound of the search; `None` where it finds no route).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hindsight_grid_search: Option<Vec<Option<f64>>>,
+}
+
+impl TruthResults {
+    /// One sentence per route sailed open loop in the truth and for the hindsight grid search
+    /// (what `evaluate` prints and the study report lists).
+    pub fn findings(&self) -> Vec<String> {
+        let mut lines: Vec<String> = self
+            .forecast_routes
+            .iter()
+            .map(|r| {
+                format!(
+                    "The forecast's own route ({:?}) sailed open loop in the truth: mean reach time {:.1} s, aground before arriving from {} of {} starts.",
+                    r.route,
+                    r.mean_reach_time,
+                    r.collisions,
+                    r.reach_time.len()
+                )
+            })
+            .collect();
+        if let Some(h) = &self.hindsight_grid_search {
+            let found: Vec<f64> = h.iter().flatten().copied().collect();
+            lines.push(format!(
+                "The hindsight grid search (the truth known): {} of {} reached, mean earliest arrival {:.1} s.",
+                found.len(),
+                h.len(),
+                found.iter().sum::<f64>() / found.len().max(1) as f64
+            ));
+        }
+        lines
+    }
 }
 
 /// A kinematic vehicle among a forecast's land: the grid search's route in the `forecast`

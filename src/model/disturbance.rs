@@ -329,6 +329,14 @@ impl Disturbance {
         }
     }
 
+    /// A forecast's `start_time` (the instant of `t = 0`), `None` for the other kinds.
+    pub fn start_time(&self) -> Option<&str> {
+        match self {
+            Disturbance::Gridded { start_time, .. } => Some(start_time),
+            _ => None,
+        }
+    }
+
     /// Whether the field is a water velocity that acts through the drag (`p = kf w`).
     pub fn is_water_velocity(&self) -> bool {
         matches!(self, Disturbance::Gridded { .. })

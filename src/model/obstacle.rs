@@ -440,30 +440,10 @@ impl Avoidance {
 
     /// Checks the numbers (`what` is `problem.avoidance`).
     pub fn validate(&self, what: &str) -> Result<()> {
-        ensure(
-            self.weight.is_finite() && self.weight >= 0.0,
-            &format!("{what}.weight"),
-            format!(
-                "must be finite and >= 0, got {}",
-                crate::error::Num(self.weight)
-            ),
-        )?;
-        ensure(
-            self.margin.is_finite() && self.margin >= 0.0,
-            &format!("{what}.margin"),
-            format!(
-                "must be finite and >= 0, got {}",
-                crate::error::Num(self.margin)
-            ),
-        )?;
-        ensure(
-            self.smoothing.is_finite() && self.smoothing > 0.0,
-            &format!("{what}.smoothing"),
-            format!(
-                "must be finite and > 0, got {}",
-                crate::error::Num(self.smoothing)
-            ),
-        )
+        use crate::error::{ensure_non_negative, ensure_positive};
+        ensure_non_negative(&format!("{what}.weight"), self.weight, "")?;
+        ensure_non_negative(&format!("{what}.margin"), self.margin, "")?;
+        ensure_positive(&format!("{what}.smoothing"), self.smoothing)
     }
 }
 

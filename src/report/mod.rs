@@ -1,8 +1,10 @@
 //! The studies and their reports: [`reproduce`] (the paper's whole study from one command,
 //! `report.md` with Tables 1 and 2 beside the paper's own numbers), [`study`] (the same for
-//! any one mission), their figures ([`plots`]) and the network's values for them ([`fields`]).
+//! any one mission), their figures ([`plots`]) and the network's values for them ([`fields`]);
+//! routes in longitude/latitude for pilots ([`geojson`]).
 
 pub mod fields;
+pub mod geojson;
 pub mod plots;
 pub mod reproduce;
 pub mod study;

@@ -1,7 +1,7 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The authors' reference files: the repository's `reference/`, or `$AUV_DGM_REFERENCE`
 /// ([`auv_dgm::reference::dir`]).
@@ -72,4 +72,56 @@ pub fn fails(o: &std::process::Output) -> String {
 /// A path as a string argument.
 pub fn s(p: &std::path::Path) -> String {
     p.display().to_string()
+}
+
+/// A JSON file, parsed.
+pub fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// The kinematic NorKyst mission at tiny settings in `dir` (its forecast copied beside it),
+/// four starts, and a tiny run of it.
+pub fn mission(dir: &Path, width: usize) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let forecast = dir.join("forecast.nc");
+    std::fs::copy(repo.join("data/norkyst800_subset_16Nov2015.nc"), &forecast).unwrap();
+    let text = std::fs::read_to_string(repo.join("missions/norkyst_kinematic.toml"))
+        .unwrap()
+        .replace("../data/norkyst800_subset_16Nov2015.nc", "forecast.nc")
+        .replace(
+            "[sampling]\n",
+            "[sampling]\ninterior_points = 64\nterminal_points = 32\n",
+        );
+    let config = dir.join("mission.toml");
+    std::fs::write(
+        &config,
+        format!("{text}[network]\nwidth = {width}\nlayers = 1\n[training]\ncheckpoint_every = 2\n"),
+    )
+    .unwrap();
+    let states = dir.join("s.csv");
+    ok(&auv(&[
+        "sample-states",
+        "--config",
+        &s(&config),
+        "--distance",
+        "15000,30000",
+        "--count",
+        "4",
+        "--seed",
+        "5",
+        "--out",
+        &s(&states),
+    ]));
+    let run = dir.join("run");
+    ok(&auv(&[
+        "train",
+        "--config",
+        &s(&config),
+        "--steps",
+        "2",
+        "--out",
+        &s(&run),
+        "--quiet",
+    ]));
+    (config, states, forecast, run.join("model.safetensors"))
 }

@@ -1,6 +1,5 @@
 use crate::config::{Config, GainRamp, Preset, TrainingConfig};
 use crate::model::disturbance::DisturbanceName;
-use std::path::Path;
 
 #[test]
 fn cost_gain_and_blend_are_validated() {
@@ -59,7 +58,6 @@ fn cost_gain_ramp_is_validated() {
 #[test]
 fn limits_and_inconsistencies_are_refused_by_field() {
     let base = Config::preset(Preset::Quick, DisturbanceName::Swirl);
-    let p = Path::new("r.toml");
     for (text, field, says) in [
         (
             "[sampling]\ninterior_points = 1000000000000\n",
@@ -102,7 +100,7 @@ fn limits_and_inconsistencies_are_refused_by_field() {
             "at least one",
         ),
     ] {
-        let e = Config::overlay_str(&base, text, p).unwrap_err().to_string();
+        let e = crate::config::tests::refusal(&base, text, "r.toml");
         assert!(
             e.contains("r.toml") && e.contains(field) && e.contains(says),
             "{text}: {e}"

@@ -2,27 +2,26 @@ use super::*;
 use crate::control::Protocol;
 use crate::model::vehicle::Dynamics;
 
+/// The message with which the CSV `text`, read as `s.csv`, is refused.
+fn refusal(text: &str) -> String {
+    parse_initial_states(text, Path::new("s.csv"))
+        .unwrap_err()
+        .to_string()
+}
+
 #[test]
 fn csv_errors_name_line_and_column() {
     let p = Path::new("s.csv");
-    let e = parse_initial_states("x,y,vx\n1,2,3\n", p)
-        .unwrap_err()
-        .to_string();
+    let e = refusal("x,y,vx\n1,2,3\n");
     assert!(e.contains("s.csv:1") && e.contains("`vy`"), "{e}");
-    let e = parse_initial_states("x,y,vx,vy\n1,2,3,4\n1,abc,3,4\n", p)
-        .unwrap_err()
-        .to_string();
+    let e = refusal("x,y,vx,vy\n1,2,3,4\n1,abc,3,4\n");
     assert!(
         e.contains("s.csv:3") && e.contains("`y`") && e.contains("abc"),
         "{e}"
     );
-    let e = parse_initial_states("x,y,vx,vy\n1,2,NaN,4\n", p)
-        .unwrap_err()
-        .to_string();
+    let e = refusal("x,y,vx,vy\n1,2,NaN,4\n");
     assert!(e.contains("s.csv:2") && e.contains("`vx`"), "{e}");
-    let e = parse_initial_states("x,y,vx,vy\n1,2,3\n", p)
-        .unwrap_err()
-        .to_string();
+    let e = refusal("x,y,vx,vy\n1,2,3\n");
     assert!(e.contains("s.csv:2") && e.contains("`vy`"), "{e}");
     let s = parse_initial_states("vy,vx,y,x,extra\n4,3,2,1,9\n", p).unwrap();
     assert_eq!(s, vec![[1.0, 2.0, 3.0, 4.0]]);

@@ -29,6 +29,7 @@ fn uniform(w: [f32; 2], hours: usize, corner: usize) -> GriddedCurrent {
         v: (0..nt * n * n).map(|q| at(q, w[1])).collect(),
         land,
         projection: Projection::Projected { unit: 1.0 },
+        mapping: Err("a test grid".into()),
         variables: ["u".into(), "v".into()],
         depth_index: None,
         checksum: "forecast".into(),
@@ -45,6 +46,13 @@ fn forecast_field(g: GriddedCurrent) -> Disturbance {
         checksum: None,
         data: LoadedCurrent(Some(Arc::new(g)), land),
     }
+}
+
+/// Writes the truth `truth` to `path` and returns the forecast beside it: 0.2 m/s east for
+/// 2 h, land in the lowest corner.
+fn write_pair(truth: &GriddedCurrent, path: &Path) -> Disturbance {
+    write_cf(truth, "2020-01-01T00:00:00Z", "test", path).unwrap();
+    forecast_field(uniform([0.2, 0.0], 2, 0))
 }
 
 /// Always heading east.
@@ -72,14 +80,7 @@ fn dir() -> PathBuf {
 fn the_vehicle_sails_in_the_truth_with_the_truths_land() {
     let d = dir();
     let path = d.join("truth.nc");
-    write_cf(
-        &uniform([0.0, 0.3], 2, 1),
-        "2020-01-01T00:00:00Z",
-        "test",
-        &path,
-    )
-    .unwrap();
-    let forecast = forecast_field(uniform([0.2, 0.0], 2, 0));
+    let forecast = write_pair(&uniform([0.0, 0.3], 2, 1), &path);
     let mut protocol = Protocol::paper(Dynamics::kinematic(1.0, forecast.clone()));
     protocol.grid = TimeGrid::of(600.0, 10.0);
     protocol.target = [800.0, 0.0];
@@ -114,14 +115,7 @@ fn a_truth_that_cannot_serve_is_refused_by_name() {
     let d = dir().join("refusals");
     std::fs::create_dir_all(&d).unwrap();
     let path = d.join("short.nc");
-    write_cf(
-        &uniform([0.0, 0.3], 1, 1),
-        "2020-01-01T00:00:00Z",
-        "test",
-        &path,
-    )
-    .unwrap();
-    let forecast = forecast_field(uniform([0.2, 0.0], 2, 0));
+    let forecast = write_pair(&uniform([0.0, 0.3], 1, 1), &path);
     let e = Truth::read(&path, &forecast, 7200.0, [0.0, 1.0], [0.0, 1.0])
         .unwrap_err()
         .to_string();

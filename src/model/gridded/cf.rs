@@ -32,6 +32,18 @@ pub(super) enum Axis {
     X,
 }
 
+/// A horizontal axis named by `[name, letter, compass]` (`["latitude", "y", "n"]`): the
+/// standard name `name`, `projection_{letter}_coordinate` or `grid_{name}`, the axis `LETTER`,
+/// or units `degrees_{compass}...` / `degree_{compass}...`.
+fn horizontal(sn: &str, axis: &str, units: &str, [name, letter, compass]: [&str; 3]) -> bool {
+    sn == name
+        || sn == format!("projection_{letter}_coordinate")
+        || sn == format!("grid_{name}")
+        || axis.eq_ignore_ascii_case(letter)
+        || units.starts_with(&format!("degrees_{compass}"))
+        || units.starts_with(&format!("degree_{compass}"))
+}
+
 /// The role of a dimension from its coordinate variable (`axis`, `standard_name`, `units`),
 /// `None` when it says nothing.
 pub(super) fn axis_of(var: &NcVariable) -> Option<Axis> {
@@ -52,21 +64,9 @@ pub(super) fn axis_of(var: &NcVariable) -> Option<Axis> {
         || text_attr(var, "positive").is_some()
     {
         Some(Axis::Depth)
-    } else if sn == "latitude"
-        || sn == "projection_y_coordinate"
-        || sn == "grid_latitude"
-        || axis == "Y"
-        || units.starts_with("degrees_n")
-        || units.starts_with("degree_n")
-    {
+    } else if horizontal(&sn, &axis, &units, ["latitude", "y", "n"]) {
         Some(Axis::Y)
-    } else if sn == "longitude"
-        || sn == "projection_x_coordinate"
-        || sn == "grid_longitude"
-        || axis == "X"
-        || units.starts_with("degrees_e")
-        || units.starts_with("degree_e")
-    {
+    } else if horizontal(&sn, &axis, &units, ["longitude", "x", "e"]) {
         Some(Axis::X)
     } else {
         None

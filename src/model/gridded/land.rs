@@ -274,6 +274,7 @@ mod tests {
             times: vec![0.0],
             land,
             projection: super::super::Projection::Projected { unit: 1.0 },
+            mapping: Err("a test grid".into()),
             variables: ["u".into(), "v".into()],
             depth_index: None,
             checksum: "test".into(),

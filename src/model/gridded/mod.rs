@@ -14,11 +14,13 @@
 
 mod cf;
 pub mod land;
+pub mod mapping;
 pub mod perturb;
 mod read;
 pub mod time;
 pub mod write;
 
+pub use mapping::GeoMapping;
 pub use read::read;
 
 use crate::{Error, Result};
@@ -87,6 +89,9 @@ pub struct GriddedCurrent {
     pub land: Vec<bool>,
     /// How the coordinates became metres.
     pub projection: Projection,
+    /// How the plane maps to longitude/latitude, or why it does not (a projected grid without
+    /// a usable CF `grid_mapping`).
+    pub mapping: std::result::Result<GeoMapping, String>,
     /// The variables read, `[u, v]`.
     pub variables: [String; 2],
     /// The depth level read (`None`: the file has no depth dimension).
@@ -184,6 +189,19 @@ impl GriddedCurrent {
     /// separately; beyond the grid, the edge's) is masked.
     pub fn is_land(&self, x: f64, y: f64) -> bool {
         self.land[nearest_node(&self.y, y) * self.x.len() + nearest_node(&self.x, x)]
+    }
+
+    /// The grid's longitude/latitude mapping; refused, naming what the file lacks, where it
+    /// has none.
+    pub fn geo(&self) -> Result<&GeoMapping> {
+        self.mapping.as_ref().map_err(|why| {
+            Error::invalid(
+                "disturbance.file",
+                format!(
+                    "positions in longitude/latitude need the forecast's map projection: {why}"
+                ),
+            )
+        })
     }
 
     /// The share of land cells.

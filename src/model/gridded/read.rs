@@ -390,6 +390,7 @@ fn read_inner(path: &Path, options: &ReadOptions, start: f64) -> Result<GriddedC
         v,
         land,
         projection,
+        mapping: super::mapping::mapping_of(&file, &uvar, projection),
         variables: [un, vn],
         depth_index,
         checksum,

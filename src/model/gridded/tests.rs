@@ -10,6 +10,11 @@ fn data(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// The file `name` of `data/` read from `start`.
+fn analytic(name: &str, start: &str) -> GriddedCurrent {
+    read(&data(name), &options(start)).unwrap()
+}
+
 fn options(start: &str) -> ReadOptions {
     ReadOptions {
         start_time: start.into(),
@@ -23,11 +28,7 @@ fn options(start: &str) -> ReadOptions {
 /// 60.10 <= lat <= 60.20.
 #[test]
 fn copernicus_layout_gives_the_formula() {
-    let g = read(
-        &data("cmems_style_analytic.nc"),
-        &options("2016-01-09T00:00:00Z"),
-    )
-    .unwrap();
+    let g = analytic("cmems_style_analytic.nc", "2016-01-09T00:00:00Z");
     assert_eq!(g.shape(), (5, 41, 61));
     assert_eq!(g.variables, ["uo".to_string(), "vo".to_string()]);
     assert_eq!(g.depth_index, Some(0), "the surface level (0.494 m)");
@@ -97,11 +98,7 @@ fn copernicus_layout_gives_the_formula() {
 /// land where lon >= 355.40 and lat >= 40.28.
 #[test]
 fn hycom_layout_with_longitudes_in_0_360() {
-    let g = read(
-        &data("hycom_style_analytic.nc"),
-        &options("2016-01-01T03:00:00Z"),
-    )
-    .unwrap();
+    let g = analytic("hycom_style_analytic.nc", "2016-01-01T03:00:00Z");
     assert_eq!(g.shape(), (4, 11, 16));
     assert_eq!(g.variables, ["water_u".to_string(), "water_v".to_string()]);
     assert_eq!(g.times[1], 0.0, "t = 0 is the second record");
@@ -141,11 +138,7 @@ fn hycom_layout_with_longitudes_in_0_360() {
 /// figures of the data README.
 #[test]
 fn the_real_forecasts() {
-    let n = read(
-        &data("norkyst800_subset_16Nov2015.nc"),
-        &options("2015-11-16T06:00:00Z"),
-    )
-    .unwrap();
+    let n = analytic("norkyst800_subset_16Nov2015.nc", "2015-11-16T06:00:00Z");
     assert_eq!(n.shape(), (67, 201, 301));
     assert_eq!(n.projection, Projection::Projected { unit: 1.0 });
     assert_eq!((n.x[0], n.x[300]), (-2_952_800.0, -2_712_800.0));
@@ -169,11 +162,7 @@ fn the_real_forecasts() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("does not cover the horizon"), "{e}");
-    let a = read(
-        &data("Arctic20_1to5Feb_2016.nc"),
-        &options("2016-02-01T00:00:00Z"),
-    )
-    .unwrap();
+    let a = analytic("Arctic20_1to5Feb_2016.nc", "2016-02-01T00:00:00Z");
     assert_eq!(a.projection, Projection::Projected { unit: 1000.0 });
     assert_eq!(a.shape(), (5, 51, 91));
     assert_eq!(a.x[1] - a.x[0], 20_000.0);
@@ -198,11 +187,7 @@ fn the_real_forecasts() {
 /// the real NorKyst field, where every component varies).
 #[test]
 fn derivatives_match_finite_differences() {
-    let g = read(
-        &data("norkyst800_subset_16Nov2015.nc"),
-        &options("2015-11-16T06:00:00Z"),
-    )
-    .unwrap();
+    let g = analytic("norkyst800_subset_16Nov2015.nc", "2015-11-16T06:00:00Z");
     let mut checked = 0;
     for (x, y, t) in [
         (-2_900_123.0, -1_300_456.0, 1234.0),

@@ -14,6 +14,34 @@ pub fn days_from_civil(y: i64, m: i64, d: i64) -> i64 {
     era * 146_097 + doe - 719_468
 }
 
+/// The date `(y, m, d)` of day `z` after 1970-01-01 (Howard Hinnant's `civil_from_days`, the
+/// inverse of [`days_from_civil`]).
+pub fn civil_from_days(z: i64) -> (i64, i64, i64) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    (yoe + era * 400 + (m <= 2) as i64, m, d)
+}
+
+/// The instant `seconds` after 1970-01-01T00:00:00Z as ISO 8601, `YYYY-MM-DDThh:mm:ssZ`
+/// (rounded to the second): what [`parse_instant`] reads back.
+pub fn format_instant(seconds: f64) -> String {
+    let s = seconds.round() as i64;
+    let (days, rem) = (s.div_euclid(86_400), s.rem_euclid(86_400));
+    let (y, m, d) = civil_from_days(days);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
 /// Whether `y` is a Gregorian leap year.
 fn leap(y: i64) -> bool {
     (y % 4 == 0 && y % 100 != 0) || y % 400 == 0
@@ -174,6 +202,26 @@ mod tests {
     /// 2015-11-16T06:00:00Z = 16755 days (1970..2015: 45 years, 11 leap days: 16436; Jan–Oct
     /// 2015: 304 days; then 15 days) and 6 hours: 1447653600 s (also `date -u -d` on this
     /// machine).
+    /// The inverse, on the same hand counts and on every day from 1900 to 2100; an instant
+    /// written and read back is the same second.
+    #[test]
+    fn civil_dates_and_instants_round_trip() {
+        assert_eq!(civil_from_days(11_017), (2000, 3, 1));
+        assert_eq!(civil_from_days(-7_305), (1950, 1, 1));
+        assert_eq!(civil_from_days(-1), (1969, 12, 31));
+        for z in days_from_civil(1900, 1, 1)..days_from_civil(2100, 1, 1) {
+            let (y, m, d) = civil_from_days(z);
+            assert_eq!(days_from_civil(y, m, d), z);
+        }
+        assert_eq!(format_instant(1_447_653_600.0), "2015-11-16T06:00:00Z");
+        assert_eq!(
+            format_instant(1_447_653_600.0 + 86_399.6),
+            "2015-11-17T06:00:00Z"
+        );
+        let t = 1_447_653_600.0 + 12_345.0;
+        assert_eq!(parse_instant(&format_instant(t)).unwrap(), t);
+    }
+
     #[test]
     fn instants_in_every_accepted_spelling() {
         let want = 1_447_653_600.0;

@@ -68,16 +68,7 @@ struct Entry {
 pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
     let out = &opts.out;
     let report = out.join("report.md");
-    if !opts.force && report.exists() {
-        return Err(Error::invalid(
-            "--out",
-            format!(
-                "{} already holds a report ({}); give --force to replace it, or another --out",
-                out.display(),
-                report.display()
-            ),
-        ));
-    }
+    crate::fsutil::refuse_finished(out, &report, "a report", opts.force)?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let (states, states_origin) = match (&opts.initial_states, &opts.authors) {
         (Some(p), _) => (read_initial_states(p)?, p.display().to_string()),

@@ -5,7 +5,7 @@
 mod writeup;
 
 use super::plots::{self, Scene, TrajectorySet};
-use crate::config::{Config, Overrides, Preset};
+use crate::config::{Config, Recipe};
 use crate::control::loaded::load_model_with;
 use crate::control::optimal::{add_optimum, surrogate_trajectories};
 use crate::control::truth::{ScoredEvaluation, Truth, truth_results};
@@ -13,10 +13,9 @@ use crate::control::{
     evaluate::{evaluate, per_state_csv},
     protocol::Protocol,
     score::EvaluationRun,
-    states_csv::{outside_domain_warning, read_initial_states_with_lines},
+    states_csv::outside_domain_warning,
 };
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
-use crate::model::disturbance::DisturbanceName;
 use crate::train::RunDir;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -26,18 +25,9 @@ use writeup::Report;
 /// Options of [`study`] (the `study` subcommand's arguments).
 #[derive(Debug, Clone)]
 pub struct StudyOptions {
-    /// The problem and recipe: a TOML file laid over --preset (its [problem], [vehicle] and
-    /// [disturbance] describe the mission); required unless --model is given.
-    pub config: Option<PathBuf>,
-    /// Recipe the file is laid over.
-    pub preset: Preset,
-    /// The preset's field (as `train --disturbance`; a `[disturbance]` in the file replaces
-    /// the field, the preset's recipe for it stays).
-    pub disturbance: DisturbanceName,
-    /// Seed of the training run (overrides the file).
-    pub seed: Option<u64>,
-    /// Total Adam steps (overrides preset and file).
-    pub steps: Option<u64>,
+    /// The mission and recipe, as `train` takes them: the file (its `[problem]`, `[vehicle]`
+    /// and `[disturbance]` describe the mission) is required unless `model` is given.
+    pub recipe: Recipe,
     /// Evaluate this model (its own problem) instead of training; --config is then not used.
     pub model: Option<PathBuf>,
     /// With --model trained in a gridded field: its forecast file, moved (the data must be the
@@ -62,7 +52,7 @@ pub struct StudyOptions {
 pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
     let out = &opts.out;
     let mut inputs = vec![("--initial-states", opts.initial_states.as_path())];
-    inputs.extend(opts.config.as_deref().map(|c| ("--config", c)));
+    inputs.extend(opts.recipe.config.as_deref().map(|c| ("--config", c)));
     inputs.extend(opts.model.as_deref().map(|m| ("--model", m)));
     inputs.extend(opts.truth.as_deref().map(|t| ("--truth", t)));
     let outputs = [
@@ -72,24 +62,14 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
     ];
     let outs: Vec<(&str, &Path)> = outputs.iter().map(|(n, p)| (*n, p.as_path())).collect();
     refuse_overwriting_inputs(&outs, &inputs)?;
-    if !opts.force && outputs[0].1.exists() {
-        return Err(Error::invalid(
-            "--out",
-            format!(
-                "{} already holds a study ({}); give --force to replace it, or another --out",
-                out.display(),
-                outputs[0].1.display()
-            ),
-        ));
-    }
+    crate::fsutil::refuse_finished(out, &outputs[0].1, "a study", opts.force)?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let (states, lines) = read_initial_states_with_lines(&opts.initial_states)?;
     let t_train = Instant::now();
     let mut settings = None;
     let (model_path, trained) = match &opts.model {
         Some(m) => (m.clone(), false),
         None => {
-            let file = opts.config.as_deref().ok_or_else(|| {
+            let file = opts.recipe.config.as_deref().ok_or_else(|| {
                 Error::invalid(
                     "--config",
                     "give the mission (or --model to evaluate a model)",
@@ -97,24 +77,20 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
             })?;
             // As `train` lays it: the preset in the preset field (a [disturbance] in the file
             // replaces the field, the preset's recipe for it stays).
-            let base = Config::preset(opts.preset, opts.disturbance);
-            let overrides = Overrides {
-                steps: opts.steps,
-                seed: opts.seed,
-                disturbance: None,
-            };
+            let base = opts.recipe.base();
+            let overrides = opts.recipe.overrides();
             let text = std::fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
             let cfg = Config::assemble_text(&base, Some((&text, file)), overrides.clone())?;
-            settings = Some(cfg.explain(&base, opts.preset, &text, file, overrides)?);
+            settings = Some(cfg.explain(&base, opts.recipe.preset, &text, file, overrides)?);
             // Refuse bad states before minutes of training.
-            Protocol::of(&cfg).check_initial_states(&states, &lines, &opts.initial_states)?;
+            Protocol::of(&cfg).read_initial_states(&opts.initial_states)?;
             let run = RunDir {
                 dir: out.join("train"),
             };
             if !opts.quiet {
                 eprintln!(
                     "training ({} preset, seed {})",
-                    opts.preset.as_str(),
+                    opts.recipe.preset.as_str(),
                     cfg.seed
                 );
             }
@@ -130,16 +106,8 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
             "the file carries no problem (an authors' network?): `study` needs a model trained by this tool; use `reproduce --authors` for the authors' networks",
         )
     })?;
-    m.protocol
-        .check_initial_states(&states, &lines, &opts.initial_states)?;
-    let truth = match &opts.truth {
-        Some(t) => Some(Truth::for_protocol(t, &m.protocol, &states)?),
-        None => None,
-    };
-    let protocol = match &truth {
-        Some(t) => t.protocol(&m.protocol),
-        None => m.protocol.clone(),
-    };
+    let states = m.protocol.read_initial_states(&opts.initial_states)?;
+    let (truth, protocol) = Truth::scoring(opts.truth.as_deref(), &m.protocol, &states)?;
     let origin = opts.initial_states.display().to_string();
     let outside = outside_domain_warning(&states, Some(&config), &origin);
     if let Some(w) = &outside {
@@ -197,6 +165,25 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
         &out.join("per_state.csv"),
         per_state_csv(&states, &run.evaluation).as_bytes(),
     )?;
+    // A mission on the Earth: every trajectory in longitude/latitude for a pilot's map (the
+    // forecast's map: a truth lies in the same plane).
+    let geojson = match crate::report::geojson::GeoFrame::of(&m.protocol, "trajectories.geojson") {
+        Ok(frame) => {
+            let mut sets = vec![("dgm", &run.policy[..]), ("baseline", &run.baseline[..])];
+            if !optimal.is_empty() {
+                sets.push(("optimal", &optimal[..]));
+            }
+            let path = out.join("trajectories.geojson");
+            write_atomic(
+                &path,
+                frame
+                    .evaluation(&protocol, &sets, &protocol.grid.nodes())?
+                    .as_bytes(),
+            )?;
+            Some(path)
+        }
+        Err(_) => None,
+    };
     let report = Report {
         opts,
         config: &config,
@@ -211,6 +198,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
         figures: &figures,
         settings: settings.unwrap_or_else(|| config.to_toml()),
         truth: truth_results.as_ref(),
+        geojson,
     };
     let path = out.join("report.md");
     write_atomic(&path, report.markdown().as_bytes())?;

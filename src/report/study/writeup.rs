@@ -26,6 +26,8 @@ pub(super) struct Report<'a> {
     pub(super) settings: String,
     /// Sailed in a truth: what scored and the forecast's routes there.
     pub(super) truth: Option<&'a crate::control::truth::TruthResults>,
+    /// The trajectories in longitude/latitude, when the mission's forecast has a map.
+    pub(super) geojson: Option<std::path::PathBuf>,
 }
 
 /// The field in words: a forecast by its file, start time, variables, level and checksum;
@@ -98,8 +100,9 @@ impl Report<'_> {
         let source = if self.trained {
             format!(
                 "trained here: the `{}` preset with `{}` laid over it, seed {}; model `{}`",
-                self.opts.preset.as_str(),
+                self.opts.recipe.preset.as_str(),
                 self.opts
+                    .recipe
                     .config
                     .as_deref()
                     .map_or("-".into(), |f| f.display().to_string()),
@@ -132,25 +135,8 @@ impl Report<'_> {
                     .map_or("-".into(), |f| f.display().to_string()),
                 t.scored_in.checksum.as_deref().unwrap_or("-")
             );
-            for route in &t.forecast_routes {
-                let _ = writeln!(
-                    r,
-                    "- The forecast's own route ({:?}) sailed open loop in the truth: mean reach time {:.1} s, aground before arriving from {} of {} starts.",
-                    route.route,
-                    route.mean_reach_time,
-                    route.collisions,
-                    route.reach_time.len()
-                );
-            }
-            if let Some(h) = &t.hindsight_grid_search {
-                let found: Vec<f64> = h.iter().flatten().copied().collect();
-                let _ = writeln!(
-                    r,
-                    "- The hindsight grid search (the truth known): {} of {} reached, mean earliest arrival {:.1} s.",
-                    found.len(),
-                    h.len(),
-                    found.iter().sum::<f64>() / found.len().max(1) as f64
-                );
+            for line in t.findings() {
+                let _ = writeln!(r, "- {line}");
             }
             let _ = writeln!(r);
         }
@@ -351,9 +337,14 @@ impl Report<'_> {
                 let _ = writeln!(r, "- {name}: {s:.1} s");
             }
         }
+        let geo = if self.geojson.is_some() {
+            ", `trajectories.geojson` (every trajectory in longitude/latitude, for a map)"
+        } else {
+            ""
+        };
         let _ = writeln!(
             r,
-            "\nFiles: `results.json` (both comparisons with per-state costs, collisions), `per_state.csv`.\n"
+            "\nFiles: `results.json` (both comparisons with per-state costs, collisions), `per_state.csv`{geo}.\n"
         );
         let _ = writeln!(r, "## Settings\n\n```toml\n{}```", self.settings);
         r

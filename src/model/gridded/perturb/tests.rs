@@ -28,6 +28,7 @@ fn grid(n: usize, h: f64, times: &[f64], land: usize, projection: Projection) ->
         v,
         land: is_land,
         projection,
+        mapping: Err("a test grid".into()),
         variables: ["u".into(), "v".into()],
         depth_index: None,
         checksum: "c".into(),

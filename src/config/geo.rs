@@ -1,0 +1,155 @@
+//! Positions given in longitude/latitude: `target = { lon = 4.685, lat = 60.698 }`, an
+//! obstacle's `centre` and `vertices` likewise, turned into the problem's metres through the
+//! forecast's own map ([`crate::model::gridded::GeoMapping`]) before the file is read, on the
+//! same line of the text (so every later error still names the line the user wrote).
+
+use super::Config;
+use crate::model::disturbance::Disturbance;
+use crate::model::gridded::GeoMapping;
+use crate::{Error, Result};
+use serde::Deserialize;
+use std::borrow::Cow;
+use std::path::Path;
+use toml::{Spanned, Value};
+
+/// The positions of a mission file, with where they stand in its text.
+#[derive(Deserialize, Default)]
+struct Positions {
+    #[serde(default)]
+    problem: Option<ProblemPositions>,
+    #[serde(default)]
+    disturbance: Option<Value>,
+}
+
+#[derive(Deserialize, Default)]
+struct ProblemPositions {
+    #[serde(default)]
+    target: Option<Spanned<Value>>,
+    #[serde(default)]
+    obstacles: Vec<ObstaclePositions>,
+}
+
+#[derive(Deserialize, Default)]
+struct ObstaclePositions {
+    #[serde(default)]
+    centre: Option<Spanned<Value>>,
+    #[serde(default)]
+    vertices: Vec<Spanned<Value>>,
+}
+
+/// The 1-based line of byte `at` in `text`.
+fn line_of(text: &str, at: usize) -> usize {
+    text[..at.min(text.len())].matches('\n').count() + 1
+}
+
+/// `(lon, lat)` of a `{ lon = .., lat = .. }` table, `None` for any other value (metres are
+/// read as they are); a table with other keys is refused naming them.
+fn lonlat(field: &str, v: &Value) -> std::result::Result<Option<[f64; 2]>, String> {
+    let Value::Table(t) = v else {
+        return Ok(None);
+    };
+    let number = |key: &str| match t.get(key) {
+        Some(Value::Float(f)) => Ok(*f),
+        Some(Value::Integer(i)) => Ok(*i as f64),
+        Some(other) => Err(format!(
+            "{field}.{key} must be a number of degrees, got {other}"
+        )),
+        None => Err(format!(
+            "{field} must be [x, y] (m) or {{ lon = .., lat = .. }} (degrees): `{key}` is missing"
+        )),
+    };
+    if let Some(k) = t.keys().find(|k| *k != "lon" && *k != "lat") {
+        return Err(format!(
+            "{field} has the key `{k}`: a position is [x, y] (m) or {{ lon = .., lat = .. }} (degrees)"
+        ));
+    }
+    Ok(Some([number("lon")?, number("lat")?]))
+}
+
+/// The forecast's map for a file that gives positions in lon/lat: its `[disturbance]` (or the
+/// base's), read from the file's folder.
+fn forecast_map(base: &Config, file: &Positions, origin: &Path) -> Result<GeoMapping> {
+    let mut d: Disturbance = match &file.disturbance {
+        Some(v) => v
+            .clone()
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::config(origin, e))?,
+        None => base.disturbance.clone(),
+    };
+    if !d.is_water_velocity() {
+        return Err(Error::config(
+            origin,
+            "positions in longitude/latitude need a forecast ([disturbance] kind = \"gridded\") whose map projection turns them into metres; give them as [x, y] (m) for this field",
+        ));
+    }
+    let folder = Some(origin)
+        .filter(|p| p.is_file())
+        .and_then(|p| p.parent())
+        .unwrap_or(Path::new("."));
+    d.load_data(folder, None)?;
+    let grid = d
+        .gridded()
+        .expect("a gridded field holds its data once loaded");
+    grid.geo().cloned().map_err(|e| Error::config(origin, e))
+}
+
+/// `text` with every position given as `{ lon, lat }` replaced, on its line, by `[x, y]` (m)
+/// in the forecast's plane; unchanged (borrowed) when it gives none.
+pub(super) fn positions_in_metres<'a>(
+    base: &Config,
+    text: &'a str,
+    origin: &Path,
+) -> Result<Cow<'a, str>> {
+    if !text.contains("lon") {
+        return Ok(Cow::Borrowed(text));
+    }
+    // A file that does not parse is refused by the reader that follows, with its line.
+    let Ok(file) = toml::from_str::<Positions>(text) else {
+        return Ok(Cow::Borrowed(text));
+    };
+    let mut found: Vec<(String, &Spanned<Value>)> = Vec::new();
+    if let Some(p) = &file.problem {
+        found.extend(p.target.iter().map(|t| ("problem.target".to_string(), t)));
+        for (i, o) in p.obstacles.iter().enumerate() {
+            let name = format!("problem.obstacles[{i}]");
+            found.extend(o.centre.iter().map(|c| (format!("{name}.centre"), c)));
+            for (k, v) in o.vertices.iter().enumerate() {
+                found.push((format!("{name}.vertices[{k}]"), v));
+            }
+        }
+    }
+    let mut geo: Vec<(std::ops::Range<usize>, String, [f64; 2])> = Vec::new();
+    for (field, value) in found {
+        let at = value.span();
+        let here =
+            |m: String| Error::config(origin, format!("line {}: {m}", line_of(text, at.start)));
+        if let Some(p) = lonlat(&field, value.get_ref()).map_err(here)? {
+            if !text[at.clone()].starts_with('{') {
+                return Err(here(format!(
+                    "write {field} inline, `{{ lon = {}, lat = {} }}`",
+                    p[0], p[1]
+                )));
+            }
+            geo.push((at, field, p));
+        }
+    }
+    if geo.is_empty() {
+        return Ok(Cow::Borrowed(text));
+    }
+    let map = forecast_map(base, &file, origin)?;
+    let mut out = text.to_string();
+    geo.sort_by_key(|(at, ..)| std::cmp::Reverse(at.start));
+    for (at, field, [lon, lat]) in geo {
+        let [x, y] = map.to_plane(lon, lat).map_err(|e| {
+            Error::config(
+                origin,
+                format!("line {}: {field}: {e}", line_of(text, at.start)),
+            )
+        })?;
+        out.replace_range(at, &format!("[{x:?}, {y:?}]"));
+    }
+    Ok(Cow::Owned(out))
+}
+
+#[cfg(test)]
+mod tests;
