@@ -417,7 +417,14 @@ pub fn trajectory_figure(
                 .iter()
                 .flat_map(|t| t.states.iter().map(|s| scene.at(s[0], s[1])))
         });
-        let corner = emptiest_corner(drawn, [rx.start, rx.end], [ry.start, ry.end], (0.4, 0.22));
+        let taken = scene.geo.as_ref().map(|_| super::graticule::BAR_CORNER);
+        let corner = emptiest_corner(
+            drawn,
+            [rx.start, rx.end],
+            [ry.start, ry.end],
+            (0.4, 0.22),
+            taken,
+        );
         legend_at(&mut chart, 13, 0.85, corner)?;
         Ok(())
     })

@@ -7,6 +7,7 @@
 #[macro_use]
 mod render;
 mod charts;
+mod graticule;
 mod maps;
 mod scene;
 

@@ -56,12 +56,13 @@ pub(super) fn legend_at<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
 }
 
 /// The corner of the region `x` x `y` whose box of `share` of the width and height holds the
-/// fewest of `points`: where a legend hides the least data.
+/// fewest of `points`, other than `taken` (a scale bar's): where a legend hides the least data.
 pub(super) fn emptiest_corner(
     points: impl Iterator<Item = (f64, f64)> + Clone,
     x: [f64; 2],
     y: [f64; 2],
     share: (f64, f64),
+    taken: Option<SeriesLabelPosition>,
 ) -> SeriesLabelPosition {
     let (w, h) = ((x[1] - x[0]) * share.0, (y[1] - y[0]) * share.1);
     let corners = [
@@ -88,6 +89,7 @@ pub(super) fn emptiest_corner(
     ];
     corners
         .into_iter()
+        .filter(|(pos, ..)| Some(pos) != taken.as_ref())
         .map(|(pos, bx, by)| {
             let n = points
                 .clone()

@@ -22,6 +22,8 @@ pub struct Scene {
     pub radius: f64,
     /// Obstacles to draw (filled grey).
     pub obstacles: Vec<Obstacle>,
+    /// The forecast's map: a longitude/latitude graticule and a scale bar are drawn.
+    pub geo: Option<crate::model::gridded::GeoMapping>,
 }
 
 impl Scene {
@@ -33,6 +35,7 @@ impl Scene {
             target: [0.0, 0.0],
             radius: 0.5,
             obstacles: Vec::new(),
+            geo: None,
         }
     }
 
@@ -73,6 +76,7 @@ impl Scene {
             target: protocol.target,
             radius: protocol.radius,
             obstacles: protocol.obstacles.clone(),
+            geo: protocol.map().cloned(),
         }
     }
 
@@ -97,13 +101,20 @@ impl Scene {
         (x / u, y / u)
     }
 
-    /// Draws the obstacles (filled grey, dark outline) and the target disc (outline) with its
-    /// centre.
+    /// Draws the graticule and scale bar of a map on the Earth, the obstacles (filled grey, dark
+    /// outline) and the target disc (outline) with its centre.
     pub(super) fn draw<DB: DrawingBackend>(
         &self,
         chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
         legend: bool,
     ) -> Drawn {
+        let graticule = self
+            .geo
+            .as_ref()
+            .and_then(|m| super::graticule::Graticule::of(self, m));
+        if let Some(g) = &graticule {
+            g.draw_lines(chart)?;
+        }
         let fill = RGBColor(150, 150, 150);
         for (i, o) in self.obstacles.iter().enumerate() {
             let outline: Vec<(f64, f64)> = match o {
@@ -191,6 +202,9 @@ impl Scene {
                 BLACK.filled(),
             )))
             .map_err(e2s)?;
+        if let Some(g) = &graticule {
+            g.draw_labels(chart)?;
+        }
         Ok(())
     }
 
