@@ -56,6 +56,8 @@ impl Truth {
                 start_time,
                 variables,
                 depth_index,
+                depth_average,
+                shallow,
                 ..
             },
             Some(grid),
@@ -77,6 +79,8 @@ impl Truth {
                 depth_index: *depth_index,
                 start_time: start_time.clone(),
                 origin,
+                depth_average: *depth_average,
+                shallow: *shallow,
             },
         )?;
         let same_kind = matches!(
@@ -105,6 +109,8 @@ impl Truth {
             start_time: start_time.clone(),
             variables: variables.clone(),
             depth_index: *depth_index,
+            depth_average: *depth_average,
+            shallow: *shallow,
             checksum: Some(checksum),
             data: LoadedCurrent(Some(Arc::new(truth)), land),
         };

@@ -3,7 +3,7 @@
 //! ([`Disturbance::Gridded`], acting through the drag: `p = kf w`).
 
 use crate::model::gridded::land::LandMap;
-use crate::model::gridded::{GriddedCurrent, ReadOptions};
+use crate::model::gridded::{GriddedCurrent, ReadOptions, Shallow};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -91,6 +91,14 @@ pub enum Disturbance {
         /// Depth level (default: the surface).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         depth_index: Option<usize>,
+        /// The range of depths `[top, bottom]` (m) whose thickness-weighted mean current the
+        /// vehicle feels, in place of one level ([`crate::model::gridded::depth`]).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        depth_average: Option<[f64; 2]>,
+        /// Where the water is shallower than `depth_average`'s bottom: an obstacle
+        /// (`"obstacle"`, the default) or the mean over the water there is (`"surface"`).
+        #[serde(default, skip_serializing_if = "Shallow::is_default")]
+        shallow: Shallow,
         /// The checksum of the data read (written when it is read; a model checks that the
         /// file it is given holds the same data).
         #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -201,6 +209,8 @@ impl Disturbance {
             start_time: "2015-11-16T06:00:00Z".into(),
             variables: None,
             depth_index: None,
+            depth_average: None,
+            shallow: Shallow::Obstacle,
             checksum: None,
             data: LoadedCurrent::default(),
         }
@@ -316,12 +326,16 @@ impl Disturbance {
                 start_time,
                 variables,
                 depth_index,
+                depth_average,
+                shallow,
                 ..
             } => Some(Disturbance::Gridded {
                 file: other.to_path_buf(),
                 start_time: start_time.clone(),
                 variables: variables.clone(),
                 depth_index: *depth_index,
+                depth_average: *depth_average,
+                shallow: *shallow,
                 checksum: None,
                 data: LoadedCurrent::default(),
             }),
@@ -360,6 +374,8 @@ impl Disturbance {
             start_time,
             variables,
             depth_index,
+            depth_average,
+            shallow,
             checksum,
             data,
         } = self
@@ -384,6 +400,8 @@ impl Disturbance {
                 depth_index: *depth_index,
                 start_time: start_time.clone(),
                 origin: None,
+                depth_average: *depth_average,
+                shallow: *shallow,
             },
         )?;
         if let Some(want) = checksum.as_ref()

@@ -43,6 +43,8 @@ fn forecast_field(g: GriddedCurrent) -> Disturbance {
         start_time: "2020-01-01T00:00:00Z".into(),
         variables: None,
         depth_index: None,
+        depth_average: None,
+        shallow: Default::default(),
         checksum: None,
         data: LoadedCurrent(Some(Arc::new(g)), land),
     }

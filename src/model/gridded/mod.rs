@@ -13,6 +13,7 @@
 //! grid's centre ([`Projection::Equirectangular`]).
 
 mod cf;
+pub mod depth;
 pub mod land;
 pub mod mapping;
 pub mod perturb;
@@ -20,6 +21,7 @@ mod read;
 pub mod time;
 pub mod write;
 
+pub use depth::Shallow;
 pub use mapping::GeoMapping;
 pub use read::read;
 
@@ -68,6 +70,11 @@ pub struct ReadOptions {
     /// For a longitude/latitude grid, the projection's origin `(lon0, lat0)` (degrees) in
     /// place of the grid's centre: a second file (a truth) read into its forecast's plane.
     pub origin: Option<[f64; 2]>,
+    /// The range of depths `[top, bottom]` (m) to average over ([`depth`]) in place of one
+    /// level.
+    pub depth_average: Option<[f64; 2]>,
+    /// What the average does where the water is shallower than the range's bottom.
+    pub shallow: Shallow,
 }
 
 /// Water velocity on a grid, in the problem's units: `u, v` (m/s) at node `(k, j, i)` of

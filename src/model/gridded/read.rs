@@ -223,7 +223,13 @@ fn read_inner(path: &Path, options: &ReadOptions, start: f64) -> Result<GriddedC
     } else {
         1
     };
-    let depth_index = if n == 4 {
+    if options.depth_average.is_some() && options.depth_index.is_some() {
+        return Err(Error::invalid(
+            "disturbance.depth_average",
+            "averages over a range of depths; leave out disturbance.depth_index (one level) or the range",
+        ));
+    }
+    let depth_index = if n == 4 && options.depth_average.is_none() {
         let k = match options.depth_index {
             Some(k) => k,
             None => match coord_var(&dims[1]) {
@@ -257,21 +263,42 @@ fn read_inner(path: &Path, options: &ReadOptions, start: f64) -> Result<GriddedC
         None
     };
     // The velocities, masked and unpacked.
-    let read_level = |name: &str, scale: f64| -> Result<Vec<f64>> {
+    let read_all = |name: &str, scale: f64| -> Result<Vec<f64>> {
         let a = file
             .read_variable_unpacked_masked(name)
             .map_err(|e| forecast(path, format!("cannot read `{name}`: {e}")))?;
-        let all: Vec<f64> = a.iter().copied().collect();
-        let level = depth_index.unwrap_or(0);
-        let mut out = Vec::with_capacity(nt * ny * nx);
-        for k in 0..nt {
-            let base = (k * nz + level) * ny * nx;
-            out.extend(all[base..base + ny * nx].iter().map(|v| v * scale));
-        }
-        Ok(out)
+        Ok(a.iter().map(|v| v * scale).collect())
     };
-    let mut uu = read_level(&un, uscale)?;
-    let mut vv = read_level(&vn, vscale)?;
+    let (ua, va) = (read_all(&un, uscale)?, read_all(&vn, vscale)?);
+    let (mut uu, mut vv, shallow) = match options.depth_average {
+        Some(range) => {
+            let z = match (n, coord_var(&dims[1])) {
+                (4, Some(_)) => coordinate(&file, &dims[1], path)?,
+                _ => {
+                    return Err(forecast(
+                        path,
+                        format!(
+                            "disturbance.depth_average needs depth levels, but `{un}` has no depth coordinate"
+                        ),
+                    ));
+                }
+            };
+            super::depth::average(&ua, &va, (nt, ny, nx), &z, range, options.shallow)
+                .map_err(|e| forecast(path, e))?
+        }
+        None => {
+            let level = depth_index.unwrap_or(0);
+            let pick = |all: &[f64]| -> Vec<f64> {
+                (0..nt)
+                    .flat_map(|k| {
+                        let base = (k * nz + level) * ny * nx;
+                        all[base..base + ny * nx].iter().copied()
+                    })
+                    .collect()
+            };
+            (pick(&ua), pick(&va), vec![false; ny * nx])
+        }
+    };
     // Land: the mask variable if there is one, else cells without data at every time.
     let mask_var = file.variables().ok().and_then(|vars| {
         vars.iter()
@@ -315,6 +342,10 @@ fn read_inner(path: &Path, options: &ReadOptions, start: f64) -> Result<GriddedC
                 *l = cell_missing(c).all(|m| m);
             }
         }
+    }
+    // Too shallow for the depth average: an obstacle, whatever the mask says.
+    for (l, s) in land.iter_mut().zip(&shallow) {
+        *l |= *s;
     }
     // A cell of water with no data at some time cannot be interpolated.
     for c in 0..ny * nx {
