@@ -30,16 +30,28 @@ impl From<ReproduceArgs> for ReproduceOptions {
     }
 }
 
+/// The recipe a command line names: its preset, the preset's field, the mission file, steps
+/// and seed.
+fn recipe(
+    preset: super::Recipe,
+    disturbance: Field,
+    config: Option<PathBuf>,
+    steps: Option<u64>,
+    seed: Option<u64>,
+) -> Recipe {
+    Recipe {
+        preset: preset.into(),
+        disturbance: disturbance.into(),
+        config,
+        steps,
+        seed,
+    }
+}
+
 impl From<StudyArgs> for StudyOptions {
     fn from(a: StudyArgs) -> Self {
         StudyOptions {
-            recipe: Recipe {
-                preset: a.preset.into(),
-                disturbance: a.disturbance.into(),
-                config: a.config,
-                steps: a.steps,
-                seed: a.seed,
-            },
+            recipe: recipe(a.preset, a.disturbance, a.config, a.steps, a.seed),
             model: a.model,
             current_file: a.current_file,
             initial_states: a.initial_states,
@@ -55,13 +67,7 @@ impl From<StudyArgs> for StudyOptions {
 impl From<TrainCli> for TrainArgs {
     fn from(a: TrainCli) -> Self {
         TrainArgs {
-            recipe: Recipe {
-                preset: a.preset.into(),
-                disturbance: a.disturbance.into(),
-                config: a.config,
-                steps: a.steps,
-                seed: a.seed,
-            },
+            recipe: recipe(a.preset, a.disturbance, a.config, a.steps, a.seed),
             out: a.out,
             resume: a.resume,
             force: a.force,

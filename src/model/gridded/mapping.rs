@@ -32,17 +32,21 @@ pub enum GeoMapping {
     },
 }
 
-/// The longitudes and latitudes of a PROJ `longlat` system on the same Earth as `proj`.
-fn geographic(proj: &str) -> String {
-    let shape: Vec<&str> = proj
-        .split_whitespace()
+/// The parameters of a PROJ string that give the Earth's shape (`+a=`, `+b=`, `+R=`, `+rf=`,
+/// `+ellps=`).
+fn shape_of(proj: &str) -> Vec<&str> {
+    proj.split_whitespace()
         .filter(|t| {
             ["+a=", "+b=", "+R=", "+rf=", "+ellps="]
                 .iter()
                 .any(|k| t.starts_with(k))
         })
-        .collect();
-    format!("+proj=longlat {}", shape.join(" "))
+        .collect()
+}
+
+/// The longitudes and latitudes of a PROJ `longlat` system on the same Earth as `proj`.
+fn geographic(proj: &str) -> String {
+    format!("+proj=longlat {}", shape_of(proj).join(" "))
 }
 
 fn build(proj: &str) -> Result<Proj> {
@@ -155,14 +159,7 @@ fn earth(var: &NcVariable) -> String {
     }
     for key in ["proj4", "proj4_string", "proj4text", "proj4_params"] {
         if let Some(text) = text_attr(var, key) {
-            let shape: Vec<&str> = text
-                .split_whitespace()
-                .filter(|t| {
-                    ["+a=", "+b=", "+R=", "+rf=", "+ellps="]
-                        .iter()
-                        .any(|k| t.starts_with(k))
-                })
-                .collect();
+            let shape = shape_of(&text);
             // `+e=0` with `+a` is a sphere of radius `a`.
             if !shape.is_empty() {
                 let sphere = text.split_whitespace().any(|t| t == "+e=0" || t == "+es=0");
