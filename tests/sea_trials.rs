@@ -128,6 +128,8 @@ fn plan_on_the_forecast_sail_in_the_truth() {
     let geo = json(&study.join("trajectories.geojson"));
     assert_eq!(geo["features"].as_array().unwrap().len(), 1 + 4 * 3);
     assert!(md.contains("trajectories.geojson"));
+    let way = std::fs::read_to_string(study.join("waypoints.csv")).unwrap();
+    assert!(way.starts_with("start,time_s,time,lon,lat,heading_deg,distance_to_go_m\n0,0.0,"));
     // A truth that does not last the horizon is refused by name.
     let short = dir.join("short.nc");
     let cmems = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/cmems_style_analytic.nc");

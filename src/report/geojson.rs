@@ -174,6 +174,29 @@ impl GeoFrame {
     }
 }
 
+impl GeoFrame {
+    /// The DGM's waypoints of every start ([`GeoFrame::waypoints`] every `every` seconds up to
+    /// arrival or grounding) as one CSV with a leading column `start` (its row in the states
+    /// file, from 0).
+    pub fn all_waypoints(
+        &self,
+        protocol: &Protocol,
+        trajectories: &[Trajectory],
+        times: &[f64],
+        every: f64,
+    ) -> Result<String> {
+        let mut out = String::from("start,time_s,time,lon,lat,heading_deg,distance_to_go_m\n");
+        for (i, tr) in trajectories.iter().enumerate() {
+            let (end, _) = route_end(tr, protocol);
+            let csv = self.waypoints(&tr.states[..=end], &times[..=end], every)?;
+            for line in csv.lines().skip(1) {
+                out.push_str(&format!("{i},{line}\n"));
+            }
+        }
+        Ok(out)
+    }
+}
+
 /// The index of a trajectory's last point worth drawing: the first state in the target disc
 /// (and `true`), else the point of contact with an obstacle, else the last state.
 pub fn route_end(tr: &Trajectory, protocol: &Protocol) -> (usize, bool) {

@@ -47,6 +47,9 @@ pub struct StudyOptions {
     pub truth: Option<PathBuf>,
 }
 
+/// Seconds between the waypoints `study` writes for each start (as `plan --every`'s default).
+pub const STUDY_WAYPOINT_EVERY: f64 = 600.0;
+
 /// Runs the study and writes `out/report.md`, `out/results.json`, `out/per_state.csv` and the
 /// figures; returns the report's path.
 pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
@@ -173,13 +176,14 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
             if !optimal.is_empty() {
                 sets.push(("optimal", &optimal[..]));
             }
-            let path = out.join("trajectories.geojson");
+            let (path, nodes) = (out.join("trajectories.geojson"), protocol.grid.nodes());
             write_atomic(
                 &path,
-                frame
-                    .evaluation(&protocol, &sets, &protocol.grid.nodes())?
-                    .as_bytes(),
+                frame.evaluation(&protocol, &sets, &nodes)?.as_bytes(),
             )?;
+            let every = STUDY_WAYPOINT_EVERY;
+            let waypoints = frame.all_waypoints(&protocol, &run.policy, &nodes, every)?;
+            write_atomic(&out.join("waypoints.csv"), waypoints.as_bytes())?;
             Some(path)
         }
         Err(_) => None,

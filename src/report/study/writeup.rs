@@ -40,18 +40,30 @@ fn describe_field(d: &crate::model::disturbance::Disturbance, kinematic: bool) -
                 file,
                 start_time,
                 checksum,
+                depth_average,
+                shallow,
                 ..
             },
             Some(g),
         ) => {
             let (nt, ny, nx) = g.shape();
+            let level = match (depth_average, g.depth_index) {
+                (Some([a, b]), _) => format!(
+                    ", averaged over {a}-{b} m depth (shallower water: {})",
+                    match shallow {
+                        crate::model::gridded::Shallow::Obstacle => "an obstacle",
+                        crate::model::gridded::Shallow::Surface => "its own mean",
+                    }
+                ),
+                (None, Some(k)) => format!(", depth level {k}"),
+                (None, None) => String::new(),
+            };
             format!(
                 "water velocity `{}`/`{}` of `{}` (t = 0 at {start_time}; {nt} times, {ny} x {nx} cells{}; data checksum {}), {}",
                 g.variables[0],
                 g.variables[1],
                 file.display(),
-                g.depth_index
-                    .map_or(String::new(), |k| format!(", depth level {k}")),
+                level,
                 checksum.as_deref().unwrap_or("-"),
                 if kinematic {
                     "carrying the vehicle: dx/dt = speed u + w"
@@ -338,7 +350,7 @@ impl Report<'_> {
             }
         }
         let geo = if self.geojson.is_some() {
-            ", `trajectories.geojson` (every trajectory in longitude/latitude, for a map)"
+            ", `trajectories.geojson` (every trajectory in longitude/latitude, for a map), `waypoints.csv` (the DGM's waypoints of each start every 600 s: start, time, lon, lat, heading, distance to go)"
         } else {
             ""
         };
