@@ -138,6 +138,9 @@ pub enum Command {
     /// re-trained from the previous one (its wall time charged to the mission), and the latest
     /// one ready steers; beside it, the first forecast's controller alone.
     Operate(OperateCli),
+    /// Draw a GeoJSON file of routes (from plan, evaluate or study, or any LineStrings in
+    /// longitude/latitude) over a mission's forecast: land, current, target, graticule.
+    Map(MapCli),
     /// Print a mission's effective configuration, each value the file did not set marked
     /// with where it came from (the preset, its units, the forecast rule).
     Config {
@@ -306,6 +309,20 @@ pub struct PlanCli {
     /// Seconds between waypoints.
     #[arg(long, default_value_t = 600.0, requires = "waypoints")]
     every: f64,
+}
+
+/// The arguments of `map`.
+#[derive(Args)]
+pub struct MapCli {
+    /// The GeoJSON file of routes.
+    #[arg(long)]
+    geojson: PathBuf,
+    /// The mission (a forecast with a map projection) to draw them over.
+    #[arg(long)]
+    config: PathBuf,
+    /// The figure: OUT.png and OUT.svg.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 /// The arguments of `operate`.

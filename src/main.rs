@@ -78,6 +78,7 @@ fn run(command: Command) -> Result<()> {
         Command::SampleStates(args) => commands::sample::sample(&args.into())?,
         Command::Perturb(args) => commands::perturb::perturb(&args.into())?,
         Command::Operate(args) => commands::operate::operate(&args.into())?,
+        Command::Map(args) => commands::map::map(&args.into())?,
         Command::Config {
             mission,
             preset,

@@ -1,6 +1,6 @@
 //! Longitude/latitude in, routes and waypoints out, on the kinematic NorKyst mission at tiny
 //! settings: a lon/lat target and start, a states file in lon/lat, `plan --geojson
-//! --waypoints`, `evaluate --geojson`. Metres of the lon/lat points from pyproj (see
+//! --waypoints`, `map`, `evaluate --geojson`. Metres of the lon/lat points from pyproj (see
 //! `src/model/gridded/mapping/tests.rs`).
 
 mod common;
@@ -52,6 +52,30 @@ fn lonlat_in_geojson_and_waypoints_out() {
     let times = f[2]["properties"]["coordTimes"].as_array().unwrap();
     assert_eq!(route.len(), times.len());
     assert_eq!(times[0], "2015-11-16T06:00:00Z");
+    // The GeoJSON drawn back over the mission's forecast; a mission without a map refused.
+    let fig = dir.join("map");
+    let said = ok(&auv(&[
+        "map",
+        "--geojson",
+        &s(&geo),
+        "--config",
+        &s(&lonlat),
+        "--out",
+        &s(&fig),
+    ]));
+    assert!(said.starts_with("1 route(s)"), "{said}");
+    assert!(dir.join("map.png").exists() && dir.join("map.svg").exists());
+    let paper = common::repo_dir().join("missions/constant.toml");
+    let e = fails(&auv(&[
+        "map",
+        "--geojson",
+        &s(&geo),
+        "--config",
+        &s(&paper),
+        "--out",
+        &s(&fig),
+    ]));
+    assert!(e.contains("map projection"), "{e}");
     let rows: Vec<Vec<String>> = std::fs::read_to_string(&way)
         .unwrap()
         .lines()

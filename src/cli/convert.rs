@@ -3,6 +3,7 @@
 use super::*;
 use auv_dgm::commands::ModelToRun;
 use auv_dgm::commands::evaluate::EvaluateArgs;
+use auv_dgm::commands::map::MapArgs;
 use auv_dgm::commands::operate::OperateArgs;
 use auv_dgm::commands::optimal::OptimalArgs;
 use auv_dgm::commands::perturb::PerturbArgs;
@@ -126,6 +127,16 @@ impl From<PlanCli> for PlanArgs {
             geojson: a.geojson,
             waypoints: a.waypoints,
             every: a.every,
+        }
+    }
+}
+
+impl From<MapCli> for MapArgs {
+    fn from(a: MapCli) -> Self {
+        MapArgs {
+            geojson: a.geojson,
+            config: a.config,
+            out: a.out,
         }
     }
 }

@@ -5,6 +5,7 @@
 
 pub mod config;
 pub mod evaluate;
+pub mod map;
 pub mod operate;
 pub mod optimal;
 pub mod perturb;

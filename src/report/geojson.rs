@@ -197,6 +197,66 @@ impl GeoFrame {
     }
 }
 
+/// The routes of a GeoJSON `FeatureCollection` in the plane of `map`: each `LineString`
+/// feature's positions as a trajectory (at rest: positions only), grouped by its `controller`
+/// property (else `name`, else `route`) in the order first seen; the `Point` features'
+/// positions beside them. Errors name the feature and what is wrong.
+pub fn read_routes(text: &str, map: &GeoMapping) -> Result<(RouteGroups, Vec<State>)> {
+    let bad = |m: String| Error::invalid("--geojson", m);
+    let v: Value = serde_json::from_str(text).map_err(|e| bad(format!("not JSON: {e}")))?;
+    let features = v["features"]
+        .as_array()
+        .ok_or_else(|| bad("not a FeatureCollection (no `features` array)".into()))?;
+    let mut groups: RouteGroups = Vec::new();
+    let mut points = Vec::new();
+    let position = |i: usize, p: &Value| -> Result<State> {
+        let (Some(lon), Some(lat)) = (p[0].as_f64(), p[1].as_f64()) else {
+            return Err(bad(format!(
+                "feature {i}: a position is not [lon, lat]: {p}"
+            )));
+        };
+        let [x, y] = map.to_plane(lon, lat)?;
+        Ok([x, y, 0.0, 0.0])
+    };
+    for (i, f) in features.iter().enumerate() {
+        let g = &f["geometry"];
+        match g["type"].as_str() {
+            Some("LineString") => {
+                let states = g["coordinates"]
+                    .as_array()
+                    .ok_or_else(|| bad(format!("feature {i}: a LineString without coordinates")))?
+                    .iter()
+                    .map(|p| position(i, p))
+                    .collect::<Result<Vec<_>>>()?;
+                let p = &f["properties"];
+                let name = p["controller"]
+                    .as_str()
+                    .or(p["name"].as_str())
+                    .unwrap_or("route")
+                    .to_string();
+                let tr = Trajectory {
+                    controls: vec![0.0; states.len().saturating_sub(1)],
+                    states,
+                    collision: None,
+                };
+                match groups.iter_mut().find(|(n, _)| *n == name) {
+                    Some((_, set)) => set.push(tr),
+                    None => groups.push((name, vec![tr])),
+                }
+            }
+            Some("Point") => points.push(position(i, &g["coordinates"])?),
+            _ => {}
+        }
+    }
+    if groups.is_empty() {
+        return Err(bad("holds no LineString (no route to draw)".into()));
+    }
+    Ok((groups, points))
+}
+
+/// Routes by name, in the order first seen.
+pub type RouteGroups = Vec<(String, Vec<Trajectory>)>;
+
 /// The index of a trajectory's last point worth drawing: the first state in the target disc
 /// (and `true`), else the point of contact with an obstacle, else the last state.
 pub fn route_end(tr: &Trajectory, protocol: &Protocol) -> (usize, bool) {

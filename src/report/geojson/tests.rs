@@ -89,3 +89,38 @@ fn target_ring_and_route_follow_rfc_7946() {
     );
     assert_eq!(r["properties"]["name"], "r");
 }
+
+/// Routes read back: the collection `evaluation` writes comes back as its sets, in order, each
+/// position where it was (to the 1e-7 degrees written); a file without a route is refused.
+#[test]
+fn routes_read_back_where_they_were_written() {
+    let f = frame();
+    let route = |dy: f64| {
+        f.route(
+            &[[0.0, dy, 0.0, 0.0], [100.0, dy, 0.0, 0.0]],
+            &[0.0, 10.0],
+            json!({"controller": if dy > 0.0 { "baseline" } else { "dgm" }}),
+        )
+        .unwrap()
+    };
+    let text = collection(vec![
+        f.point([0.0, 0.0], json!({"name": "start"})).unwrap(),
+        route(0.0),
+        route(50.0),
+        route(-50.0),
+    ]);
+    let (groups, points) = read_routes(&text, &f.map).unwrap();
+    let names: Vec<&str> = groups.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["dgm", "baseline"]);
+    assert_eq!(groups[0].1.len(), 2);
+    let p = groups[1].1[0].states[1];
+    assert!(
+        (p[0] - 100.0).abs() < 0.02 && (p[1] - 50.0).abs() < 0.02,
+        "{p:?}"
+    );
+    assert_eq!(points.len(), 1);
+    let e = read_routes(&collection(vec![]), &f.map)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("LineString"), "{e}");
+}

@@ -125,6 +125,19 @@ impl Graticule {
             words,
             scene.at(bx0, by + 0.9 * h),
         );
+        // A label that would crowd an earlier one or the scale bar is left out (its line stays).
+        let (w, h) = scene.at(x1 - x0, y1 - y0);
+        let near = |a: (f64, f64), b: (f64, f64)| {
+            (a.0 - b.0).abs() < 0.12 * w && (a.1 - b.1).abs() < 0.05 * h
+        };
+        let mut placed: Vec<(f64, f64)> = vec![bar.2, bar.0[1], bar.0[2]];
+        for line in lines.iter_mut() {
+            if placed.iter().any(|p| near(*p, line.2)) {
+                line.1.clear();
+            } else {
+                placed.push(line.2);
+            }
+        }
         Some(Graticule { lines, bar })
     }
 
@@ -154,6 +167,7 @@ impl Graticule {
             .draw_series(
                 self.lines
                     .iter()
+                    .filter(|(_, text, _)| !text.is_empty())
                     .map(|(_, text, at)| Text::new(text.clone(), *at, label.clone())),
             )
             .map_err(e2s)?;
