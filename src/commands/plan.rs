@@ -44,8 +44,16 @@ pub fn plan(args: &PlanArgs, warn: Warn<'_>) -> Result<PlanOutput> {
     outputs.extend(args.geojson.as_deref().map(|c| ("--geojson", c)));
     outputs.extend(args.waypoints.as_deref().map(|c| ("--waypoints", c)));
     refuse_overwriting_inputs(&outputs, &[("--model", &args.run.model)])?;
+    // A start in metres is checked before the model is read; one in lon/lat needs its map.
+    let metres = match args.from.contains('=') {
+        false => Some(parse_start(&args.from, None)?),
+        true => None,
+    };
     let m = args.run.load(warn)?;
-    let s0 = parse_start(&args.from, m.protocol.map())?;
+    let s0 = match metres {
+        Some(s) => s,
+        None => parse_start(&args.from, m.protocol.map())?,
+    };
     let frame = match (&args.geojson, &args.waypoints) {
         (None, None) => None,
         (g, _) => Some(GeoFrame::of(
