@@ -144,11 +144,8 @@ fn optimum_bounds_the_authors_networks_and_the_baseline_on_the_reference_states(
     };
     use auv_dgm::model::vehicle::Dynamics;
     let dir = common::reference_dir();
-    let mut states = read_initial_states(&dir.join("initial_states.csv")).unwrap();
-    // The first 20 (the optimum takes about 16 CPU-seconds per state: all 100 per field would
-    // take most of CI's budget; the bound holds by construction on every state, as the
-    // networks' controls are starts the optimiser never ends above).
-    states.truncate(20);
+    // All 100 (the optimum takes a fraction of a CPU-second per state).
+    let states = read_initial_states(&dir.join("initial_states.csv")).unwrap();
     for name in auv_dgm::model::disturbance::DisturbanceName::PAPER {
         let net = checkpoint::load(&dir.join(format!("authors_dgm_{name}.safetensors")))
             .unwrap()

@@ -58,13 +58,24 @@ impl RunningCost {
 
     /// `(L(d), dL/dd)` from one evaluation of each `tanh` (the optimiser's adjoint needs both).
     pub fn of_distance_and_slope(&self, d: f64) -> (f64, f64) {
+        let [l, slope, _] = self.derivatives(d);
+        (l, slope)
+    }
+
+    /// `[L(d), dL/dd, d^2L/dd^2]`, the curvature
+    /// `-2 k^2 tanh(k x) (1 - tanh^2(k x)) - 2 b tanh(x) (1 - tanh^2(x))` (`x = d - d_th`) for
+    /// the optimiser's second-order steps.
+    pub fn derivatives(&self, d: f64) -> [f64; 3] {
         let x = d - self.threshold;
         let sharp = (self.gain * x).tanh();
-        let smooth = x.tanh();
-        (
+        // The authors' cost has no blend: one tanh.
+        let smooth = if self.blend == 0.0 { 0.0 } else { x.tanh() };
+        let (s2, m2) = (1.0 - sharp * sharp, 1.0 - smooth * smooth);
+        [
             sharp + self.blend * smooth,
-            self.gain * (1.0 - sharp * sharp) + self.blend * (1.0 - smooth * smooth),
-        )
+            self.gain * s2 + self.blend * m2,
+            -2.0 * self.gain * self.gain * sharp * s2 - 2.0 * self.blend * smooth * m2,
+        ]
     }
 }
 
@@ -287,6 +298,12 @@ mod tests {
                 (c.slope(d) - fd).abs() < 1e-7,
                 "d = {d}: {} vs {fd}",
                 c.slope(d)
+            );
+            let fd2 = (c.slope(d + h) - c.slope(d - h)) / (2.0 * h);
+            let curvature = c.derivatives(d)[2];
+            assert!(
+                (curvature - fd2).abs() < 1e-5 * (1.0 + fd2.abs()),
+                "d = {d}: {curvature} vs {fd2}"
             );
         }
         // Without the blend it is the authors' shape.

@@ -46,20 +46,26 @@ impl Barrier {
         }
     }
 
-    /// `(sum_j max(0, m - sd_j(p))^2 mu, its gradient in p)` (per second).
-    fn at(&self, p: Point) -> (f64, [f64; 2]) {
+    /// `(sum_j max(0, m - sd_j(p))^2 mu, its gradient in p, its Gauss-Newton Hessian
+    /// 2 mu sum_j grad sd_j grad sd_j^T over the active j)` (per second).
+    fn at(&self, p: Point) -> (f64, [f64; 2], [[f64; 2]; 2]) {
         let mut v = 0.0;
         let mut g = [0.0; 2];
+        let mut h = [[0.0; 2]; 2];
         for o in &self.obstacles {
             let (sd, gs) = o.signed_distance_and_gradient(p);
             let e = self.margin - sd;
             if e > 0.0 {
                 v += self.weight * e * e;
-                g[0] -= 2.0 * self.weight * e * gs[0];
-                g[1] -= 2.0 * self.weight * e * gs[1];
+                for i in 0..2 {
+                    g[i] -= 2.0 * self.weight * e * gs[i];
+                    for j in 0..2 {
+                        h[i][j] += 2.0 * self.weight * gs[i] * gs[j];
+                    }
+                }
             }
         }
-        (v, g)
+        (v, g, h)
     }
 }
 
@@ -82,43 +88,79 @@ pub struct ControlProblem {
     pub barrier: Barrier,
 }
 
+/// One node's term of the objective: its value, gradient and Hessian in the state.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Node {
+    /// The term.
+    pub j: f64,
+    /// Its gradient in `s_k`.
+    pub g: [f64; 4],
+    /// Its Hessian in `s_k`, convexified (positive semi-definite): the surrogate's radial
+    /// curvature `max(L'', 0)`, the barrier's Gauss-Newton part.
+    pub h: [[f64; 4]; 4],
+}
+
 impl ControlProblem {
+    /// Node `k`'s term of the objective at state `s` (`n` controls in all): the surrogate's
+    /// `w_k L(d)` with gradient `w_k L'(d) e / d` and Hessian
+    /// `w_k (max(L''(d), 0) e e^T / d^2 + L'(d) / d (I - e e^T / d^2))` (`e = p - p_T`; `L'' < 0`
+    /// beyond the threshold, left out so that DDP's model stays convex), or at `k = n`
+    /// the final distance `|e|^2` (gradient `2 e`, Hessian `2 I`); plus for `k > 0` the
+    /// barrier `dt P(p)`.
+    pub(super) fn node(&self, k: usize, s: &State, n: usize) -> Node {
+        let (ex, ey) = (s[0] - self.target[0], s[1] - self.target[1]);
+        let mut node = Node {
+            j: 0.0,
+            g: [0.0; 4],
+            h: [[0.0; 4]; 4],
+        };
+        match &self.objective {
+            Objective::Surrogate { weights, cost } => {
+                let w = weights[k];
+                let d = (ex * ex + ey * ey).sqrt();
+                let [l, slope, curvature] = cost.derivatives(d);
+                node.j = w * l;
+                // dL/dx = L'(d) (x - x_T) / d (and 0 at the target, where L is least).
+                if d > 0.0 {
+                    let (ux, uy) = (ex / d, ey / d);
+                    let (radial, tangential) = (w * curvature.max(0.0), w * slope / d);
+                    node.g = [w * slope * ux, w * slope * uy, 0.0, 0.0];
+                    node.h[0][0] = radial * ux * ux + tangential * (1.0 - ux * ux);
+                    node.h[1][1] = radial * uy * uy + tangential * (1.0 - uy * uy);
+                    node.h[0][1] = (radial - tangential) * ux * uy;
+                    node.h[1][0] = node.h[0][1];
+                }
+            }
+            Objective::FinalDistance => {
+                if k == n {
+                    node.j = ex * ex + ey * ey;
+                    node.g = [2.0 * ex, 2.0 * ey, 0.0, 0.0];
+                    node.h[0][0] = 2.0;
+                    node.h[1][1] = 2.0;
+                }
+            }
+        }
+        if k > 0 && !self.barrier.obstacles.is_empty() {
+            let (b, gb, hb) = self.barrier.at([s[0], s[1]]);
+            node.j += self.dt * b;
+            for i in 0..2 {
+                node.g[i] += self.dt * gb[i];
+                for j in 0..2 {
+                    node.h[i][j] += self.dt * hb[i][j];
+                }
+            }
+        }
+        node
+    }
+
     /// Objective and its exact gradient by the discrete adjoint (see the module docs).
     pub fn cost_and_gradient(&self, controls: &[f64]) -> (f64, Vec<f64>) {
         let states = simulate_controls(&self.initial, controls, &self.dynamics, self.t0, self.dt);
         let n = controls.len();
-        let [tx, ty] = self.target;
-        let barrier = !self.barrier.obstacles.is_empty();
-        // dJ/ds_k of the running part at node k.
-        let local = |k: usize| -> (f64, [f64; 4]) {
-            let s = &states[k];
-            let (ex, ey) = (s[0] - tx, s[1] - ty);
-            let (mut j, mut g) = match &self.objective {
-                Objective::Surrogate { weights, cost } => {
-                    let d = ex.hypot(ey);
-                    let (l, slope) = cost.of_distance_and_slope(d);
-                    // dL/dx = L'(d) (x - x_T) / d (and 0 at the target, where L is least).
-                    let dl = if d > 0.0 { slope / d } else { 0.0 };
-                    let w = weights[k];
-                    (w * l, [w * dl * ex, w * dl * ey, 0.0, 0.0])
-                }
-                Objective::FinalDistance => {
-                    if k == n {
-                        (ex * ex + ey * ey, [2.0 * ex, 2.0 * ey, 0.0, 0.0])
-                    } else {
-                        (0.0, [0.0; 4])
-                    }
-                }
-            };
-            if barrier && k > 0 {
-                let (b, gb) = self.barrier.at([s[0], s[1]]);
-                j += self.dt * b;
-                g[0] += self.dt * gb[0];
-                g[1] += self.dt * gb[1];
-            }
-            (j, g)
-        };
-        let (mut j, mut lam) = local(n);
+        let local = |k: usize| self.node(k, &states[k], n);
+        let Node {
+            mut j, g: mut lam, ..
+        } = local(n);
         let mut grad = vec![0.0; n];
         let (a, c) = (self.dynamics.control_gain(), self.dynamics.control_index());
         let dt = self.dt;
@@ -132,7 +174,7 @@ impl ControlProblem {
             let back: [f64; 4] = std::array::from_fn(|i| {
                 lam[i] + dt * (0..4).map(|r| jac[r][i] * lam[r]).sum::<f64>()
             });
-            let (jk, gk) = local(k);
+            let Node { j: jk, g: gk, .. } = local(k);
             j += jk;
             lam = [
                 back[0] + gk[0],

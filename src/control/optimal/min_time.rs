@@ -1,8 +1,9 @@
 //! The minimum time of one state: the fewest Euler steps after which some control sequence
-//! has `d < r` before any collision (reach time `t_{M-1}`, the evaluation's rule), by
-//! bisection on the count between an infeasible and a feasible one, each count decided by
-//! minimising the final squared distance with L-BFGS until it falls below `r^2`; then one
-//! step fewer tried again with a longer minimisation (the certificate's check).
+//! has `d < r` before any collision (reach time `t_{M-1}`, the evaluation's rule): from the
+//! fewest steps any start reaches in, counts 1, 2, 4, ... fewer until one is infeasible, then
+//! bisection between it and the feasible one; each count decided by minimising the final
+//! squared distance by DDP until it falls below `r^2`; then one step fewer tried again with
+//! a longer minimisation (the certificate's check).
 
 use super::OptimiserSettings;
 use super::adjoint::{Barrier, ControlProblem, Objective};
@@ -71,7 +72,7 @@ pub(super) fn minimum_time(
             let mut u: Vec<f64> = s.iter().take(m).cloned().collect();
             let last = u.last().copied().unwrap_or(0.0);
             u.resize(m, last);
-            let found = p.minimise(&u, iters, Some(r2 * (1.0 - 1e-9)));
+            let found = p.minimise_ddp(&u, iters, Some(r2 * (1.0 - 1e-9)));
             if reach_steps(&found.controls).is_some_and(|k| k <= m) {
                 return Ok(found.controls);
             }
@@ -89,8 +90,27 @@ pub(super) fn minimum_time(
     let (reach_controls, reach) = match feasible {
         None => (fallback.to_vec(), grid.step_time(grid.steps - 1)),
         Some((mut hi, mut hu)) => {
-            // Bisection on the number of steps: lo infeasible, hi feasible.
+            // Steps down from the feasible count, doubling, until one is infeasible; then
+            // bisection between lo (infeasible) and hi (feasible).
             let mut lo = 0usize;
+            let mut down = 1;
+            while hi > down + lo + 1 {
+                let m = hi - down;
+                let mut p2 = vec![hu.clone()];
+                p2.extend(pool.iter().cloned());
+                match try_steps(m, &p2, settings.reach_iters) {
+                    Ok(u) => {
+                        let k = reach_steps(&u).expect("feasible").min(m);
+                        hi = k;
+                        hu = u[..k].to_vec();
+                        down *= 2;
+                    }
+                    Err(_) => {
+                        lo = m;
+                        break;
+                    }
+                }
+            }
             while hi - lo > 1 {
                 let mid = (lo + hi) / 2;
                 let mut p2 = vec![hu.clone()];

@@ -28,6 +28,7 @@
 //! "accelerate towards a waypoint beside the obstacle, then towards the target" through each
 
 mod adjoint;
+mod ddp;
 mod min_time;
 mod result;
 mod starts;
@@ -48,41 +49,44 @@ use adjoint::norm;
 use rayon::prelude::*;
 use starts::detour_starts;
 
-/// Settings of the optimiser.
+/// Settings of the optimiser (DDP iterations: accepted steps).
 #[derive(Debug, Clone, Copy)]
 pub struct OptimiserSettings {
-    /// L-BFGS iterations per start, surrogate problem.
+    /// Iterations per start, surrogate problem.
     pub surrogate_iters: u64,
-    /// L-BFGS iterations per start and step count, minimum time, during the bisection.
+    /// Iterations per start and step count, minimum time, during the search.
     pub reach_iters: u64,
-    /// L-BFGS iterations per start for the final checks of the minimum time: one step fewer
-    /// than the bisection's answer is tried again with these (and taken when it succeeds).
+    /// Iterations per start for the final check of the minimum time: one step fewer than the
+    /// search's answer is tried again with these (and taken when it succeeds).
     pub polish_iters: u64,
 }
 
 impl Default for OptimiserSettings {
     fn default() -> Self {
         OptimiserSettings {
-            surrogate_iters: 3000,
-            reach_iters: 150,
-            polish_iters: 2000,
+            surrogate_iters: 100,
+            reach_iters: 30,
+            polish_iters: 100,
         }
     }
 }
 
 /// The optimum of both problems for one state, from the given starting control sequences:
-/// the surrogate optimum ([`surrogate_optimum`]), then the minimum time
-/// ([`min_time::minimum_time`]) from the same starts and the surrogate's controls.
+/// the minimum time ([`min_time::minimum_time`]), then the surrogate optimum
+/// ([`surrogate_optimum`]) from the same starts and the minimum time's controls completed by
+/// the baseline (a time-optimal path lies in the surrogate optimum's basin more often than the
+/// starts do); the minimum time is searched again from the surrogate's controls when they
+/// reach sooner.
 pub fn optimise_state(
     initial: &State,
     starts: &[Vec<f64>],
     protocol: &Protocol,
     settings: &OptimiserSettings,
 ) -> StateOptimum {
-    let sur = surrogate_optimum(initial, starts, protocol, settings);
+    let first = min_time::minimum_time(initial, starts, protocol, settings, &starts[0]);
     let mut pool: Vec<Vec<f64>> = starts.to_vec();
-    pool.push(sur.controls.clone());
-    let reach = min_time::minimum_time(initial, &pool, protocol, settings, &sur.controls);
+    pool.push(completed(initial, &first.controls, protocol));
+    let sur = surrogate_optimum(initial, &pool, protocol, settings);
     let grid = &protocol.grid;
     let best = simulate_controls_among(
         initial,
@@ -94,6 +98,12 @@ pub fn optimise_state(
     );
     let surrogate_reach_time =
         crate::control::score::reach_time(&best, protocol.target, protocol.radius, grid);
+    let reach = if surrogate_reach_time < first.time {
+        pool.push(sur.controls.clone());
+        min_time::minimum_time(initial, &pool, protocol, settings, &sur.controls)
+    } else {
+        first
+    };
     let worst = sur.finals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     StateOptimum {
         surrogate: sur.cost,
@@ -117,6 +127,29 @@ pub fn optimise_state(
     }
 }
 
+/// `controls`, then the baseline's closed loop from where they end, to the horizon.
+fn completed(initial: &State, controls: &[f64], protocol: &Protocol) -> Vec<f64> {
+    let grid = &protocol.grid;
+    let states = crate::control::simulate::simulate_controls(
+        initial,
+        controls,
+        &protocol.dynamics,
+        grid.t0,
+        grid.dt,
+    );
+    let mut s = *states.last().expect("the initial state");
+    let mut u = controls[..controls.len().min(grid.steps)].to_vec();
+    let baseline = protocol.baseline();
+    while u.len() < grid.steps {
+        let c = baseline.control(&s);
+        s = protocol
+            .dynamics
+            .euler_step(&s, grid.step_time(u.len()), c, grid.dt);
+        u.push(c);
+    }
+    u
+}
+
 /// The surrogate optimum of one state: the best scored controls over the starts.
 struct SurrogateOptimum {
     /// The controls.
@@ -129,7 +162,7 @@ struct SurrogateOptimum {
     gradient_norm: f64,
 }
 
-/// `min sum_k w_k L(s_k)` from each start in turn (L-BFGS on the penalised objective), each
+/// `min sum_k w_k L(s_k)` from each start in turn (DDP on the penalised objective), each
 /// result and each start itself scored as `evaluate` scores them; the best is kept.
 fn surrogate_optimum(
     initial: &State,
@@ -165,7 +198,7 @@ fn surrogate_optimum(
     let mut best: Option<(Vec<f64>, f64)> = None;
     let mut finals = Vec::with_capacity(starts.len());
     for s in starts {
-        let u = sp.minimise(s, settings.surrogate_iters, None).controls;
+        let u = sp.minimise_ddp(s, settings.surrogate_iters, None).controls;
         // The start itself competes: with obstacles the penalised minimum may score worse.
         let mut end = f64::INFINITY;
         for u in [u, s.clone()] {

@@ -131,7 +131,7 @@ fn minimise_keeps_its_best_point_and_ends_stationary() {
     let short = p.minimise(&start, 5, None);
     assert!(short.cost < j0 - 0.1, "{} vs {j0}", short.cost);
     assert_eq!(short.cost, p.cost_and_gradient(&short.controls).0);
-    let long = p.minimise(&start, OptimiserSettings::default().surrogate_iters, None);
+    let long = p.minimise(&start, 3000, None);
     assert!(long.cost <= short.cost);
     assert_eq!(long.cost, p.cost_and_gradient(&long.controls).0);
     // From J = 10.00 (driving away) to 4.36; the gradient's norm from 3.2e-2 after five

@@ -83,6 +83,18 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
     };
     let figdir = out.join("figures");
     let mut entries = Vec::new();
+    let per_field: &[&'static str] = if opts.authors.is_some() {
+        &["evaluation"]
+    } else {
+        &["training", "evaluation"]
+    };
+    let mut stages = crate::progress::Stages::new(
+        !opts.quiet,
+        DisturbanceName::PAPER
+            .iter()
+            .flat_map(|_| per_field.iter().copied())
+            .collect(),
+    );
     for name in DisturbanceName::PAPER {
         let (net, config, losses, train_seconds) = match &opts.authors {
             Some(dir) => {
@@ -102,13 +114,11 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                 let run = RunDir {
                     dir: out.join(format!("train_{name}")),
                 };
-                if !opts.quiet {
-                    eprintln!(
-                        "training {name} ({} preset, seed {})",
-                        opts.preset.as_str(),
-                        opts.seed
-                    );
-                }
+                stages.next(&format!(
+                    "training {name} ({} preset, seed {})",
+                    opts.preset.as_str(),
+                    opts.seed
+                ));
                 let result = crate::train::reuse_or_train(&cfg, &run.dir, !opts.quiet)?;
                 // The trained model also goes to OUT/models/{preset}_{name}.safetensors, named
                 // as the shipped ones (its metadata carries the whole configuration, seed and
@@ -138,6 +148,10 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             Some(c) => DgmPolicy::trained(net, "DGM", c),
             None => DgmPolicy::new(net, "DGM"),
         };
+        stages.next(&format!(
+            "evaluating {name}{}",
+            if opts.optimal { " and its optimum" } else { "" }
+        ));
         let te = Instant::now();
         let protocol = config
             .as_ref()
@@ -172,9 +186,6 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         let mut optimal_seconds = None;
         let mut surrogate_reach = None;
         if opts.optimal {
-            if !opts.quiet {
-                eprintln!("optimum for {name}");
-            }
             let more: Vec<&[crate::control::simulate::Trajectory]> =
                 beside_runs.iter().map(|r| &r.policy[..]).collect();
             let (ev, per_state) =
@@ -249,6 +260,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             figures,
         });
     }
+    stages.end();
     let curves: Vec<LossCurve> = entries.iter().filter_map(|e| e.losses.clone()).collect();
     let loss_fig = if curves.is_empty() {
         None
