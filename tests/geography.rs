@@ -11,11 +11,19 @@ use common::{auv, fails, json, mission, ok, s};
 fn lonlat_in_geojson_and_waypoints_out() {
     let dir = common::temp_dir("geography");
     let (config, _, _, model) = mission(&dir, 6);
-    // The same target in lon/lat: the effective configuration holds its metres.
-    let text = std::fs::read_to_string(&config).unwrap().replace(
-        "target = [-2824000.0, -1298000.0]",
+    // The mission's lon/lat target is the metres its figures were measured with, to 5e-10 m;
+    // a rounder one is 7 m away: the effective configuration holds their metres.
+    let original = std::fs::read_to_string(&config).unwrap();
+    let shown = ok(&auv(&["config", &s(&config)]));
+    assert!(
+        shown.contains("-2824000.0,") && shown.contains("-1297999.9999999995"),
+        "{shown}"
+    );
+    let text = original.replace(
+        "target = { lon = 4.685012450678089, lat = 60.69793497582486 }",
         "target = { lon = 4.685, lat = 60.698 }",
     );
+    assert_ne!(text, original);
     let lonlat = dir.join("lonlat.toml");
     std::fs::write(&lonlat, text).unwrap();
     let shown = ok(&auv(&["config", &s(&lonlat)]));
