@@ -64,7 +64,7 @@ pub struct OptimiserSettings {
 impl Default for OptimiserSettings {
     fn default() -> Self {
         OptimiserSettings {
-            surrogate_iters: 100,
+            surrogate_iters: 125,
             reach_iters: 30,
             polish_iters: 100,
         }
