@@ -1,6 +1,7 @@
 //! The control problem over a whole control sequence: its objective (the surrogate cost or
 //! the final distance), the obstacles' exterior penalty, the cost and its exact gradient by
-//! the discrete adjoint, and L-BFGS (`argmin`) on it.
+//! the discrete adjoint, and L-BFGS (`argmin`) on it (the examples' independent check; the
+//! optimiser itself is DDP, `ddp.rs`).
 
 use crate::control::protocol::Protocol;
 use crate::control::simulate::simulate_controls;
@@ -298,7 +299,8 @@ pub struct Minimised {
     /// unconstrained angles, so this is the projected gradient of the discrete problem): 0 at
     /// a stationary point.
     pub gradient_norm: f64,
-    /// L-BFGS runs it took (each restart from the best point with fresh memory).
+    /// L-BFGS runs it took (each restart from the best point with fresh memory); for
+    /// [`ControlProblem::minimise_ddp`], the DDP iterations (accepted steps).
     pub runs: usize,
 }
 

@@ -1,23 +1,25 @@
 //! The true optimum of exactly the problems that `evaluate` scores, by direct optimisation over
 //! the whole control sequence: the oracle every policy is measured against.
 //!
+//! - **Minimum time** (`min_time.rs`): the fewest steps `M` after which some control sequence
+//!   has `d < r` (reach time `t_{M-1}`, the evaluation's rule): from the fewest any start
+//!   reaches in, counts 1, 2, 4, ... fewer until one is infeasible, then bisection; each count
+//!   decided by minimising the final squared distance `|p_M - p_T|^2` by DDP (`ddp.rs`) until it
+//!   falls below `r^2`.
 //! - **Surrogate optimum**: `min over theta_0..theta_{N-1}` of `sum_k w_k L(s_k)` (Simpson
-//!   weights `w` over the evaluation grid, `s_{k+1}` the Euler step of eq. 16), with the exact
-//!   gradient from the discrete adjoint
+//!   weights `w` over the evaluation grid, `s_{k+1}` the Euler step of eq. 16) by DDP, from the
+//!   starts and the minimum time's controls completed by the baseline; the certificate's
+//!   gradient is the exact one of the discrete adjoint
 //!   `lambda_N = w_N dL/ds(s_N)`, `lambda_k = w_k dL/ds(s_k) + (I + dt df/ds(s_k))^T lambda_{k+1}`,
 //!   `dJ/dtheta_k = dt lambda_{k+1} . dB u/dtheta = dt g (-lambda_j sin theta_k + lambda_{j+1} cos theta_k)`
-//!   (`g`, `j`: the control's gain and pair, [`Dynamics::control_gain`],
-//!   [`Dynamics::control_index`]; the dynamic vehicle's `(0, 0, -a sin, a cos)`), and L-BFGS (`argmin`).
-//! - **Minimum time**: the fewest steps `M` after which some control sequence has `d < r`
-//!   (reach time `t_{M-1}`, the evaluation's rule), found by bisection on `M` between an
-//!   infeasible and a feasible count, each count decided by minimising the final squared
-//!   distance `x_M^2 + y_M^2` with L-BFGS until it falls below `r^2`.
+//!   (`g`, `j`: the control's gain and pair, [`crate::model::vehicle::Dynamics::control_gain`],
+//!   [`crate::model::vehicle::Dynamics::control_index`]; the dynamic vehicle's `(0, 0, -a sin, a cos)`).
 //!
 //! Both are multi-start: the closed-loop control sequences of the baseline and of every given
 //! policy, the open-loop "full thrust at the initial bearing of the target", and the
 //! baseline's controls perturbed by `0.05 sin(0.013 k + 0.5)` rad (from a state at rest on a
 //! line of symmetry through the target the baseline's controls are a critical point, where
-//! L-BFGS does not move); the best is kept.
+//! a descent does not move); the best is kept.
 //!
 //! **Obstacles** are state constraints: both objectives get the exterior penalty
 //! `P = mu dt sum_k sum_j max(0, m - sd_j(p_k))^2` (margin `m = 0.05 L`, `mu = 10 / m^2` per
