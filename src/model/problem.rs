@@ -53,16 +53,10 @@ impl RunningCost {
 
     /// `dL/dd = k (1 - tanh^2(k (d - d_th))) + b (1 - tanh^2(d - d_th))`.
     pub fn slope(&self, d: f64) -> f64 {
-        self.of_distance_and_slope(d).1
+        self.derivatives(d)[1]
     }
 
-    /// `(L(d), dL/dd)` from one evaluation of each `tanh` (the optimiser's adjoint needs both).
-    pub fn of_distance_and_slope(&self, d: f64) -> (f64, f64) {
-        let [l, slope, _] = self.derivatives(d);
-        (l, slope)
-    }
-
-    /// `[L(d), dL/dd, d^2L/dd^2]`, the curvature
+    /// `[L(d), dL/dd, d^2L/dd^2]` from one evaluation of each `tanh`, the curvature
     /// `-2 k^2 tanh(k x) (1 - tanh^2(k x)) - 2 b tanh(x) (1 - tanh^2(x))` (`x = d - d_th`) for
     /// the optimiser's second-order steps.
     pub fn derivatives(&self, d: f64) -> [f64; 3] {

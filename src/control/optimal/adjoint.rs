@@ -299,8 +299,7 @@ pub struct Minimised {
     /// unconstrained angles, so this is the projected gradient of the discrete problem): 0 at
     /// a stationary point.
     pub gradient_norm: f64,
-    /// L-BFGS runs it took (each restart from the best point with fresh memory); for
-    /// [`ControlProblem::minimise_ddp`], the DDP iterations (accepted steps).
+    /// L-BFGS runs it took (each restart from the best point with fresh memory).
     pub runs: usize,
 }
 

@@ -28,11 +28,22 @@
 //! one, doubled up to 1 when it was accepted at once); the scale-free `mu` grows tenfold when
 //! no step is accepted and shrinks tenfold after one is.
 
-use super::adjoint::{ControlProblem, Minimised, Node, norm};
+use super::adjoint::{ControlProblem, Node};
 use crate::model::vehicle::State;
 
 /// The largest change of one control in one step (rad).
 const MAX_STEP: f64 = 0.5;
+
+/// The end of one [`ControlProblem::minimise_ddp`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Descended {
+    /// The controls (one per step), never worse than the start.
+    pub controls: Vec<f64>,
+    /// Their objective.
+    pub cost: f64,
+    /// The iterations run (accepted steps).
+    pub iterations: u64,
+}
 
 /// The nominal trajectory, its nodes' terms and its cost.
 struct Nominal {
@@ -177,9 +188,8 @@ impl ControlProblem {
 
     /// DDP from `start` (see the module docs) until the model predicts a gain below
     /// `1e-13 (1 + |J|)`, `target` is reached, or `max_iters` iterations (accepted steps) have
-    /// run: the controls, never worse than `start`, their objective and the exact gradient's
-    /// norm there ([`ControlProblem::cost_and_gradient`]).
-    pub fn minimise_ddp(&self, start: &[f64], max_iters: u64, target: Option<f64>) -> Minimised {
+    /// run.
+    pub fn minimise_ddp(&self, start: &[f64], max_iters: u64, target: Option<f64>) -> Descended {
         let mut nominal = self.roll(start.to_vec());
         let mut mu = 0.0;
         let mut iters = 0;
@@ -227,11 +237,10 @@ impl ControlProblem {
                 }
             }
         }
-        Minimised {
-            gradient_norm: norm(&self.cost_and_gradient(&nominal.controls).1),
-            cost: nominal.cost,
-            runs: iters as usize,
+        Descended {
             controls: nominal.controls,
+            cost: nominal.cost,
+            iterations: iters,
         }
     }
 }

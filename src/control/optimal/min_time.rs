@@ -55,9 +55,10 @@ pub(super) fn minimum_time(
         .iter()
         .filter_map(|u| reach_steps(u).map(|m| (m, u[..m].to_vec())))
         .min_by_key(|(m, _)| *m);
-    // Minimises the final distance after `m` steps from each start of `pool` in turn: the
-    // first controls that reach within `m` steps, or the least final distance found.
-    let try_steps = |m: usize, pool: &[Vec<f64>], iters: u64| -> Result<Vec<f64>, f64> {
+    // Minimises the final distance after `m` steps from `first` (if any), then each start of
+    // `pool` in turn: the first controls that reach within `m` steps, as the steps they reach
+    // in and the controls up to there, or the least final distance found.
+    let try_steps = |m: usize, first: Option<&[f64]>, iters: u64| {
         let p = ControlProblem {
             dynamics: dynamics.clone(),
             initial: *initial,
@@ -68,41 +69,35 @@ pub(super) fn minimum_time(
             barrier: barrier.clone(),
         };
         let mut closest = f64::INFINITY;
-        for s in pool {
+        for s in first.into_iter().chain(pool.iter().map(|u| &u[..])) {
             let mut u: Vec<f64> = s.iter().take(m).cloned().collect();
             let last = u.last().copied().unwrap_or(0.0);
             u.resize(m, last);
             let found = p.minimise_ddp(&u, iters, Some(r2 * (1.0 - 1e-9)));
-            if reach_steps(&found.controls).is_some_and(|k| k <= m) {
-                return Ok(found.controls);
+            if let Some(k) = reach_steps(&found.controls).filter(|&k| k <= m) {
+                return Ok((k, found.controls[..k].to_vec()));
             }
             closest = closest.min(found.cost.sqrt());
         }
         Err(closest)
     };
-    if feasible.is_none()
-        && let Ok(u) = try_steps(grid.steps, pool, settings.reach_iters)
-    {
-        let m = reach_steps(&u).expect("feasible");
-        feasible = Some((m, u[..m].to_vec()));
+    if feasible.is_none() {
+        feasible = try_steps(grid.steps, None, settings.reach_iters).ok();
     }
     let mut closest_one_step_sooner = None;
     let (reach_controls, reach) = match feasible {
         None => (fallback.to_vec(), grid.step_time(grid.steps - 1)),
         Some((mut hi, mut hu)) => {
             // Steps down from the feasible count, doubling, until one is infeasible; then
-            // bisection between lo (infeasible) and hi (feasible).
+            // bisection between lo (infeasible) and hi (feasible); each count tried from the
+            // best controls so far, then from every start.
             let mut lo = 0usize;
             let mut down = 1;
             while hi > down + lo + 1 {
                 let m = hi - down;
-                let mut p2 = vec![hu.clone()];
-                p2.extend(pool.iter().cloned());
-                match try_steps(m, &p2, settings.reach_iters) {
-                    Ok(u) => {
-                        let k = reach_steps(&u).expect("feasible").min(m);
-                        hi = k;
-                        hu = u[..k].to_vec();
+                match try_steps(m, Some(&hu), settings.reach_iters) {
+                    Ok(found) => {
+                        (hi, hu) = found;
                         down *= 2;
                     }
                     Err(_) => {
@@ -113,28 +108,15 @@ pub(super) fn minimum_time(
             }
             while hi - lo > 1 {
                 let mid = (lo + hi) / 2;
-                let mut p2 = vec![hu.clone()];
-                p2.extend(pool.iter().cloned());
-                match try_steps(mid, &p2, settings.reach_iters) {
-                    Ok(u) => {
-                        let m = reach_steps(&u).expect("feasible").min(mid);
-                        hi = m;
-                        hu = u[..m].to_vec();
-                    }
+                match try_steps(mid, Some(&hu), settings.reach_iters) {
+                    Ok(found) => (hi, hu) = found,
                     Err(_) => lo = mid,
                 }
             }
-            // The check: one step fewer, from every start (the answer's own controls
-            // first), minimised for longer; taken while it succeeds.
+            // The check: one step fewer, minimised for longer; taken while it succeeds.
             while hi > 1 {
-                let mut p2 = vec![hu.clone()];
-                p2.extend(pool.iter().cloned());
-                match try_steps(hi - 1, &p2, settings.polish_iters) {
-                    Ok(u) => {
-                        let m = reach_steps(&u).expect("feasible").min(hi - 1);
-                        hi = m;
-                        hu = u[..m].to_vec();
-                    }
+                match try_steps(hi - 1, Some(&hu), settings.polish_iters) {
+                    Ok(found) => (hi, hu) = found,
                     Err(d) => {
                         closest_one_step_sooner = Some(d);
                         break;

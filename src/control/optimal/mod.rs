@@ -38,6 +38,7 @@ mod starts;
 mod tests;
 
 pub use adjoint::{Barrier, ControlProblem, Minimised, Objective};
+pub use ddp::Descended;
 pub use result::{Certificate, OptimalPart, Optimum, StateOptimum};
 
 use crate::control::policy::Policy;

@@ -110,7 +110,7 @@ fn ddp_descends_from_a_poor_start_and_the_state_optimum_finds_the_lower_basin() 
         &settings,
     );
     assert!(o.surrogate < 4.37, "{}", o.surrogate);
-    assert!(long.runs as u64 <= settings.surrogate_iters);
+    assert!(long.iterations <= settings.surrogate_iters);
     let met = p.minimise_ddp(&start, 1000, Some(j0 - 0.05));
     assert!(met.cost <= j0 - 0.05 && met.cost > long.cost);
 }
