@@ -306,44 +306,55 @@ mod peak {
     /// Independent accumulator chains: enough to cover the FMA latency on two ports.
     pub const CHAINS: usize = 12;
 
-    /// `iters` rounds of `CHAINS` 16-wide fused multiply-adds.
-    #[target_feature(enable = "avx512f")]
-    pub unsafe fn fma512(iters: u64, seed: f32) -> f32 {
-        let a = _mm512_set1_ps(0.999_999);
-        let b = _mm512_set1_ps(1e-7);
-        let mut acc = [_mm512_set1_ps(seed); CHAINS];
-        for _ in 0..iters {
-            for c in acc.iter_mut() {
-                *c = _mm512_fmadd_ps(*c, a, b);
+    /// `pub unsafe fn $name(iters, seed) -> f32`: `iters` rounds of `CHAINS` fused
+    /// multiply-adds of one vector width, summed at the end (so nothing is optimised away).
+    macro_rules! fma_chains {
+        ($doc:literal, $feature:literal, $name:ident, $set1:ident, $fmadd:ident, $add:ident, $setzero:ident, $sum:expr) => {
+            #[doc = $doc]
+            #[target_feature(enable = $feature)]
+            pub unsafe fn $name(iters: u64, seed: f32) -> f32 {
+                let a = $set1(0.999_999);
+                let b = $set1(1e-7);
+                let mut acc = [$set1(seed); CHAINS];
+                for _ in 0..iters {
+                    for c in acc.iter_mut() {
+                        *c = $fmadd(*c, a, b);
+                    }
+                }
+                let mut s = $setzero();
+                for c in acc {
+                    s = $add(s, c);
+                }
+                $sum(s)
             }
-        }
-        let mut s = _mm512_setzero_ps();
-        for c in acc {
-            s = _mm512_add_ps(s, c);
-        }
-        _mm512_reduce_add_ps(s)
+        };
     }
 
-    /// `iters` rounds of `CHAINS` 8-wide fused multiply-adds.
-    #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn fma256(iters: u64, seed: f32) -> f32 {
-        let a = _mm256_set1_ps(0.999_999);
-        let b = _mm256_set1_ps(1e-7);
-        let mut acc = [_mm256_set1_ps(seed); CHAINS];
-        for _ in 0..iters {
-            for c in acc.iter_mut() {
-                *c = _mm256_fmadd_ps(*c, a, b);
-            }
+    fma_chains!(
+        "`iters` rounds of `CHAINS` 16-wide fused multiply-adds.",
+        "avx512f",
+        fma512,
+        _mm512_set1_ps,
+        _mm512_fmadd_ps,
+        _mm512_add_ps,
+        _mm512_setzero_ps,
+        |s| _mm512_reduce_add_ps(s)
+    );
+    fma_chains!(
+        "`iters` rounds of `CHAINS` 8-wide fused multiply-adds.",
+        "avx2,fma",
+        fma256,
+        _mm256_set1_ps,
+        _mm256_fmadd_ps,
+        _mm256_add_ps,
+        _mm256_setzero_ps,
+        |s| {
+            let mut out = [0.0f32; 8];
+            // SAFETY: `out` holds exactly the 8 lanes written.
+            unsafe { _mm256_storeu_ps(out.as_mut_ptr(), s) };
+            out.iter().sum::<f32>()
         }
-        let mut s = _mm256_setzero_ps();
-        for c in acc {
-            s = _mm256_add_ps(s, c);
-        }
-        let mut out = [0.0f32; 8];
-        // SAFETY: `out` holds exactly the 8 lanes written.
-        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), s) };
-        out.iter().sum()
-    }
+    );
 }
 
 /// Median seconds of control queries on the default network ([`control_queries`]).

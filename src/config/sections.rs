@@ -147,16 +147,10 @@ pub struct SamplingConfig {
     pub velocity: [f64; 2],
     /// Share of the box's interior points (those not near the target or on-policy) drawn near the obstacles' boundaries instead, within `obstacle_band` of them
     /// inside or out (only with obstacles; every preset: 0.2).
-    #[serde(
-        default = "default_obstacle_fraction",
-        skip_serializing_if = "is_default_obstacle_fraction"
-    )]
+    #[serde(skip_serializing_if = "is_default_obstacle_fraction")]
     pub obstacle_fraction: f64,
     /// Half-width (m) of that band.
-    #[serde(
-        default = "default_obstacle_band",
-        skip_serializing_if = "is_default_band"
-    )]
+    #[serde(skip_serializing_if = "is_default_band")]
     pub obstacle_band: f64,
     /// Share of interior points whose position is drawn uniformly in the disc of radius
     /// `near_target_radius` around the target instead of in the box (0: the authors' uniform
@@ -164,7 +158,6 @@ pub struct SamplingConfig {
     #[serde(default, skip_serializing_if = "is_zero")]
     pub near_target_fraction: f64,
     /// Radius (m) of that disc.
-    #[serde(default = "default_near_radius")]
     pub near_target_radius: f64,
     /// When set, the velocities of those near-target points are drawn uniformly in the disc of
     /// this radius (m/s) instead of the box: the slow states of holding position at the target.
@@ -184,16 +177,10 @@ pub struct SamplingConfig {
     /// Adam steps between refreshes of those trajectories from the current model (the moving
     /// average when one is kept). `training.checkpoint_every` must be a multiple of it, so a
     /// resumed run rebuilds exactly the trajectories the uninterrupted one used.
-    #[serde(
-        default = "default_trajectory_refresh",
-        skip_serializing_if = "is_default_refresh"
-    )]
+    #[serde(skip_serializing_if = "is_default_refresh")]
     pub trajectory_refresh: u64,
     /// Trajectories per refresh.
-    #[serde(
-        default = "default_trajectory_starts",
-        skip_serializing_if = "is_default_starts"
-    )]
+    #[serde(skip_serializing_if = "is_default_starts")]
     pub trajectory_starts: usize,
 }
 

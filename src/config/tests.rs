@@ -311,10 +311,8 @@ fn reach_value_refuses_what_it_cannot_serve() {
     let mut c = m.clone();
     c.disturbance = Disturbance::unread_forecast();
     let e = c.validate().unwrap_err().to_string();
-    assert!(
-        e.contains("problem.objective") && e.contains("change with time"),
-        "{e}"
-    );
+    assert!(e.contains("problem.objective"), "{e}");
+    assert!(e.contains("change with time"), "{e}");
 }
 
 /// `surrogate` is `best` on the authors' cost; `min-time` is `quick` trained for the reach

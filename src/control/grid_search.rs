@@ -302,6 +302,8 @@ pub fn route_controls(initial: &State, route: &Route, protocol: &Protocol) -> Ve
 mod tests {
     use super::*;
 
+    /// The search's moves: the 32 directions `(i, j)` with `|i|, |j| <= 3` and
+    /// `gcd(|i|, |j|) = 1`, none a multiple of another.
     #[test]
     fn offsets_are_the_32_primitive_directions() {
         let o = offsets();

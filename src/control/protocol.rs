@@ -3,7 +3,7 @@
 
 use crate::control::policy::{Baseline, Policy};
 use crate::control::score::{reach_time, surrogate_cost};
-use crate::control::simulate::{TimeGrid, Trajectory, rollout};
+use crate::control::simulate::{TimeGrid, Trajectory, rollout, simulate_controls_among};
 use crate::model::obstacle::{Obstacle, Point, containing};
 use crate::model::problem::{MinimumTimeProblem, RunningCost};
 use crate::model::vehicle::{Dynamics, State};
@@ -32,6 +32,19 @@ pub struct Protocol {
 }
 
 impl Protocol {
+    /// The open-loop `controls` from `initial` on the protocol's dynamics, obstacles and time
+    /// grid ([`simulate_controls_among`]: stopped at the first contact).
+    pub fn open_loop(&self, initial: &State, controls: &[f64]) -> Trajectory {
+        simulate_controls_among(
+            initial,
+            controls,
+            &self.dynamics,
+            &self.obstacles,
+            self.grid.t0,
+            self.grid.dt,
+        )
+    }
+
     /// The forecast's land among the obstacles, if any.
     pub fn land(&self) -> Option<&crate::model::gridded::land::LandMap> {
         crate::model::obstacle::land(&self.obstacles)

@@ -5,10 +5,9 @@
 //! truth as well: the optimum knows the truth (the hindsight bound).
 
 use crate::control::protocol::Protocol;
-use crate::control::simulate::simulate_controls_among;
 use crate::model::disturbance::{Disturbance, LoadedCurrent};
 use crate::model::gridded::land::LandMap;
-use crate::model::gridded::{Projection, ReadOptions, read};
+use crate::model::gridded::{Projection, read};
 use crate::model::obstacle::Obstacle;
 use crate::model::vehicle::State;
 use crate::{Error, Result};
@@ -51,18 +50,7 @@ impl Truth {
         xr: [f64; 2],
         yr: [f64; 2],
     ) -> Result<Truth> {
-        let (
-            Disturbance::Gridded {
-                start_time,
-                variables,
-                depth_index,
-                depth_average,
-                shallow,
-                ..
-            },
-            Some(grid),
-        ) = (forecast, forecast.gridded())
-        else {
+        let Some(grid) = forecast.gridded() else {
             return Err(Error::invalid(
                 "--truth",
                 "the model was not trained in a forecast file: a truth replaces a forecast (train with [disturbance] kind = \"gridded\")",
@@ -72,17 +60,10 @@ impl Truth {
             Projection::Equirectangular { lon0, lat0 } => Some([lon0, lat0]),
             Projection::Projected { .. } => None,
         };
-        let truth = read(
-            path,
-            &ReadOptions {
-                variables: variables.clone(),
-                depth_index: *depth_index,
-                start_time: start_time.clone(),
-                origin,
-                depth_average: *depth_average,
-                shallow: *shallow,
-            },
-        )?;
+        let options = forecast
+            .read_options(origin)
+            .expect("a field with gridded data is a gridded field");
+        let truth = read(path, &options)?;
         let same_kind = matches!(
             (&grid.projection, &truth.projection),
             (Projection::Projected { .. }, Projection::Projected { .. })
@@ -103,17 +84,13 @@ impl Truth {
         truth.check_covers_horizon(horizon, path)?;
         truth.check_covers_box(xr, yr, path)?;
         let land = LandMap::of(&truth).map(Arc::new);
-        let checksum = truth.checksum.clone();
-        let disturbance = Disturbance::Gridded {
-            file: path.to_path_buf(),
-            start_time: start_time.clone(),
-            variables: variables.clone(),
-            depth_index: *depth_index,
-            depth_average: *depth_average,
-            shallow: *shallow,
-            checksum: Some(checksum),
-            data: LoadedCurrent(Some(Arc::new(truth)), land),
-        };
+        let mut disturbance = forecast
+            .with_file(path)
+            .expect("a field with gridded data is a gridded field");
+        if let Disturbance::Gridded { checksum, data, .. } = &mut disturbance {
+            *checksum = Some(truth.checksum.clone());
+            *data = LoadedCurrent(Some(Arc::new(truth)), land);
+        }
         Ok(Truth {
             path: path.to_path_buf(),
             disturbance,
@@ -187,14 +164,7 @@ pub fn sail_open_loop(
         .iter()
         .zip(controls)
         .map(|(s, u)| {
-            let t = simulate_controls_among(
-                s,
-                u,
-                &truth.dynamics,
-                &truth.obstacles,
-                truth.grid.t0,
-                truth.grid.dt,
-            );
+            let t = truth.open_loop(s, u);
             let (reach, _, aground) = arrival(&t, truth);
             (reach, aground)
         })

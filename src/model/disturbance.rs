@@ -218,87 +218,60 @@ impl Disturbance {
 
     /// The field `(p_x, p_y)` at position `(x, y)` and time `time` (the paper's fields do not
     /// depend on the time).
+    #[inline]
     pub fn at(&self, x: f64, y: f64, time: f64) -> [f64; 2] {
-        match self {
-            Disturbance::None => [0.0, 0.0],
-            Disturbance::Constant {
-                strength,
-                direction,
-            } => [strength * direction.cos(), strength * direction.sin()],
-            Disturbance::Swirl {
-                strength,
-                centre,
-                eps,
-            } => {
-                let (dx, dy) = (x - centre[0], y - centre[1]);
-                let r = (dx * dx + dy * dy + eps).sqrt();
-                [(strength * dy + eps) / r, -(strength * dx + eps) / r]
-            }
-            Disturbance::Current {
-                strength,
-                centre_y,
-                width,
-            } => {
-                let u = (y - centre_y) / width;
-                [strength * (-u * u).exp(), 0.0]
-            }
-            Disturbance::Sum { terms } => terms.iter().fold([0.0, 0.0], |acc, d| {
-                let p = d.at(x, y, time);
-                [acc[0] + p[0], acc[1] + p[1]]
-            }),
-            // The water velocity; the dynamics multiply it by the friction.
-            Disturbance::Gridded { data, .. } => match &data.0 {
-                Some(d) => d.sample(x, y, time).w,
-                None => [0.0, 0.0],
-            },
-        }
+        self.with_jacobian(x, y, time).0
     }
 
     /// The Jacobian `[[dp_x/dx, dp_x/dy], [dp_y/dx, dp_y/dy]]` at `(x, y)`, used by the adjoint
     /// of the closed-loop dynamics.
+    #[inline]
     pub fn jacobian(&self, x: f64, y: f64, time: f64) -> [[f64; 2]; 2] {
+        self.with_jacobian(x, y, time).1
+    }
+
+    /// The field ([`Disturbance::at`]) and its Jacobian ([`Disturbance::jacobian`]) together,
+    /// each kind's formula and its derivative in one place; a gridded field gives the water
+    /// velocity (the dynamics multiply it by the friction).
+    #[inline]
+    pub fn with_jacobian(&self, x: f64, y: f64, time: f64) -> ([f64; 2], [[f64; 2]; 2]) {
         match self {
-            Disturbance::None | Disturbance::Constant { .. } => [[0.0; 2]; 2],
+            Disturbance::None => ([0.0, 0.0], [[0.0; 2]; 2]),
+            Disturbance::Constant {
+                strength,
+                direction,
+            } => (
+                [strength * direction.cos(), strength * direction.sin()],
+                [[0.0; 2]; 2],
+            ),
             Disturbance::Swirl {
                 strength,
                 centre,
                 eps,
-            } => {
-                let (dx, dy) = (x - centre[0], y - centre[1]);
-                let r2 = dx * dx + dy * dy + eps;
-                let r = r2.sqrt();
-                let r3 = r2 * r;
-                let nx = strength * dy + eps; // numerator of p_x
-                let ny = -(strength * dx + eps); // numerator of p_y
-                [
-                    [-nx * dx / r3, strength / r - nx * dy / r3],
-                    [-strength / r - ny * dx / r3, -ny * dy / r3],
-                ]
-            }
+            } => swirl(*strength, *centre, *eps, x, y),
             Disturbance::Current {
                 strength,
                 centre_y,
                 width,
-            } => {
-                let u = (y - centre_y) / width;
-                [
-                    [0.0, strength * (-u * u).exp() * (-2.0 * u / width)],
-                    [0.0, 0.0],
-                ]
+            } => current(*strength, *centre_y, *width, y),
+            Disturbance::Sum { terms } => {
+                terms.iter().fold(([0.0, 0.0], [[0.0; 2]; 2]), |(p, j), d| {
+                    let (q, k) = d.with_jacobian(x, y, time);
+                    (
+                        [p[0] + q[0], p[1] + q[1]],
+                        [
+                            [j[0][0] + k[0][0], j[0][1] + k[0][1]],
+                            [j[1][0] + k[1][0], j[1][1] + k[1][1]],
+                        ],
+                    )
+                })
             }
-            Disturbance::Sum { terms } => terms.iter().fold([[0.0; 2]; 2], |acc, d| {
-                let j = d.jacobian(x, y, time);
-                [
-                    [acc[0][0] + j[0][0], acc[0][1] + j[0][1]],
-                    [acc[1][0] + j[1][0], acc[1][1] + j[1][1]],
-                ]
-            }),
             Disturbance::Gridded { data, .. } => match &data.0 {
                 Some(d) => {
                     let s = d.sample(x, y, time);
-                    [[s.dx[0], s.dy[0]], [s.dx[1], s.dy[1]]]
+                    (s.w, [[s.dx[0], s.dy[0]], [s.dx[1], s.dy[1]]])
                 }
-                None => [[0.0; 2]; 2],
+                None => ([0.0, 0.0], [[0.0; 2]; 2]),
             },
         }
     }
@@ -321,6 +294,23 @@ impl Disturbance {
     /// A [`Disturbance::Gridded`] field's settings (start time, variables, depth level) with
     /// another file, not yet read; `None` for the other kinds.
     pub fn with_file(&self, other: &Path) -> Option<Disturbance> {
+        let options = self.read_options(None)?;
+        Some(Disturbance::Gridded {
+            file: other.to_path_buf(),
+            start_time: options.start_time,
+            variables: options.variables,
+            depth_index: options.depth_index,
+            depth_average: options.depth_average,
+            shallow: options.shallow,
+            checksum: None,
+            data: LoadedCurrent::default(),
+        })
+    }
+
+    /// How a [`Disturbance::Gridded`] field's file is read (its start time, variables and
+    /// depth), a longitude/latitude grid projected about `origin` when given (else about its
+    /// own centre); `None` for the other kinds.
+    pub fn read_options(&self, origin: Option<[f64; 2]>) -> Option<ReadOptions> {
         match self {
             Disturbance::Gridded {
                 start_time,
@@ -329,15 +319,13 @@ impl Disturbance {
                 depth_average,
                 shallow,
                 ..
-            } => Some(Disturbance::Gridded {
-                file: other.to_path_buf(),
-                start_time: start_time.clone(),
+            } => Some(ReadOptions {
                 variables: variables.clone(),
                 depth_index: *depth_index,
+                start_time: start_time.clone(),
+                origin,
                 depth_average: *depth_average,
                 shallow: *shallow,
-                checksum: None,
-                data: LoadedCurrent::default(),
             }),
             _ => None,
         }
@@ -369,15 +357,14 @@ impl Disturbance {
     /// command line) instead. With a recorded checksum (a model's field), the data read must
     /// match it; the resolved path and the checksum are recorded.
     pub fn load_data(&mut self, base: &Path, replacement: Option<&Path>) -> crate::Result<()> {
+        let Some(options) = self.read_options(None) else {
+            return Ok(());
+        };
         let Disturbance::Gridded {
             file,
-            start_time,
-            variables,
-            depth_index,
-            depth_average,
-            shallow,
             checksum,
             data,
+            ..
         } = self
         else {
             return Ok(());
@@ -393,17 +380,7 @@ impl Disturbance {
                 message: "the forecast file this model was trained on is not there: give it (or a copy of it) with --current-file".into(),
             });
         }
-        let grid = crate::model::gridded::read(
-            &path,
-            &ReadOptions {
-                variables: variables.clone(),
-                depth_index: *depth_index,
-                start_time: start_time.clone(),
-                origin: None,
-                depth_average: *depth_average,
-                shallow: *shallow,
-            },
-        )?;
+        let grid = crate::model::gridded::read(&path, &options)?;
         if let Some(want) = checksum.as_ref()
             && *want != grid.checksum
         {
@@ -504,6 +481,33 @@ impl Disturbance {
             }
         }
     }
+}
+
+/// The swirl (eq. 3) and its Jacobian at `(x, y)`: with `(dx, dy) = (x, y) - centre` and
+/// `r = sqrt(dx^2 + dy^2 + eps)`, `p = ((k dy + eps) / r, -(k dx + eps) / r)`; each row of the
+/// Jacobian is `dp_i = k e_i' / r - n_i (dx, dy) / r^3` (`n_i` the numerator of `p_i`).
+fn swirl(strength: f64, centre: [f64; 2], eps: f64, x: f64, y: f64) -> ([f64; 2], [[f64; 2]; 2]) {
+    let (dx, dy) = (x - centre[0], y - centre[1]);
+    let r2 = dx * dx + dy * dy + eps;
+    let r = r2.sqrt();
+    let r3 = r2 * r;
+    let nx = strength * dy + eps; // numerator of p_x
+    let ny = -(strength * dx + eps); // numerator of p_y
+    (
+        [nx / r, ny / r],
+        [
+            [-nx * dx / r3, strength / r - nx * dy / r3],
+            [-strength / r - ny * dx / r3, -ny * dy / r3],
+        ],
+    )
+}
+
+/// The current (eq. 4) and its Jacobian at height `y`: `p = (k exp(-u^2), 0)` with
+/// `u = (y - centre_y) / width`, so `dp_x/dy = -2 u p_x / width`.
+fn current(strength: f64, centre_y: f64, width: f64, y: f64) -> ([f64; 2], [[f64; 2]; 2]) {
+    let u = (y - centre_y) / width;
+    let px = strength * (-u * u).exp();
+    ([px, 0.0], [[0.0, px * (-2.0 * u / width)], [0.0, 0.0]])
 }
 
 #[cfg(test)]

@@ -151,22 +151,21 @@ pub fn kernel_name() -> &'static str {
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use super::*;
-    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-    pub(super) unsafe fn avx512(
-        n: &QueryNet,
-        x: &[f64; INPUTS],
-        w: &mut QueryWorkspace,
-    ) -> (f64, [f64; INPUTS]) {
-        kernel::<true, true>(n, x, w)
+    /// `$name`: [`kernel`] with FMA rows, compiled for `$features` (`$avx512`: 512-bit rows).
+    macro_rules! compiled_for {
+        ($name:ident, $features:literal, $avx512:literal) => {
+            #[target_feature(enable = $features)]
+            pub(super) unsafe fn $name(
+                n: &QueryNet,
+                x: &[f64; INPUTS],
+                w: &mut QueryWorkspace,
+            ) -> (f64, [f64; INPUTS]) {
+                kernel::<true, $avx512>(n, x, w)
+            }
+        };
     }
-    #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn avx2(
-        n: &QueryNet,
-        x: &[f64; INPUTS],
-        w: &mut QueryWorkspace,
-    ) -> (f64, [f64; INPUTS]) {
-        kernel::<true, false>(n, x, w)
-    }
+    compiled_for!(avx512, "avx512f,avx512vl,avx2,fma", true);
+    compiled_for!(avx2, "avx2,fma", false);
 }
 
 /// Forward and input-gradient passes for one point (formulas: [`super::engine`]).

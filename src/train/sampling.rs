@@ -285,13 +285,18 @@ mod tests {
     use crate::model::disturbance::DisturbanceName;
     use crate::model::problem::TrainingObjective;
 
+    /// The sampler of `cfg` with its seed replaced.
+    fn seeded(cfg: &Config, seed: u64) -> Sampler {
+        Sampler {
+            seed,
+            ..Sampler::of(cfg)
+        }
+    }
+
     #[test]
     fn batches_are_reproducible_distinct_and_in_the_box() {
         let cfg = Config::preset(Preset::Paper, DisturbanceName::Swirl);
-        let s = Sampler {
-            seed: 3,
-            ..Sampler::of(&cfg)
-        };
+        let s = seeded(&cfg, 3);
         let (a, b) = s.points(5, None);
         assert_eq!(s.points(5, None), (a.clone(), b.clone()));
         assert_ne!(s.points(6, None).0, a);
@@ -320,10 +325,7 @@ mod tests {
         cfg.sampling.interior_points = 2_000;
         cfg.sampling.near_target_fraction = 0.25;
         cfg.sampling.near_target_radius = 3.0;
-        let s = Sampler {
-            seed: 1,
-            ..Sampler::of(&cfg)
-        };
+        let s = seeded(&cfg, 1);
         let (a, _) = s.points(0, None);
         let inside = a.iter().filter(|p| p[1].hypot(p[2]) <= 3.0).count() as f64 / a.len() as f64;
         // 25% by construction plus the box's own share of the disc (pi 9 / 1600 = 1.8%).
@@ -351,10 +353,7 @@ mod tests {
         cfg.problem.target = [1.0, -2.0];
         cfg.sampling.interior_points = 800;
         cfg.sampling.terminal_points = 300;
-        let s = Sampler {
-            seed: 2,
-            ..Sampler::of(&cfg)
-        };
+        let s = seeded(&cfg, 2);
         let (a, b) = s.points(0, None);
         assert_eq!((a.len(), b.len()), (800, 300));
         assert!(b.iter().all(|p| p[0] == s.problem.horizon));
@@ -383,8 +382,7 @@ mod tests {
         let mut cfg = Config::preset(Preset::Quick, DisturbanceName::Swirl);
         cfg.network.width = 6;
         cfg.network.layers = 1;
-        cfg.sampling.interior_points = 1_000;
-        cfg.sampling.near_target_fraction = 0.1;
+        // The quick preset's 1,000 interior points, 10% of them near the target.
         cfg.sampling.trajectory_fraction = 0.2;
         cfg.sampling.trajectory_starts = 5;
         let mut rng = ChaCha8Rng::seed_from_u64(4);
@@ -412,10 +410,7 @@ mod tests {
                 );
             }
         }
-        let s = Sampler {
-            seed: 2,
-            ..Sampler::of(&cfg)
-        };
+        let s = seeded(&cfg, 2);
         let (a, _) = s.points(0, Some(&pool));
         let j = TRAJECTORY_JITTER;
         // Within the jitter of a trajectory point, in state only or in time and state.

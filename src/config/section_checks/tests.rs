@@ -58,49 +58,26 @@ fn cost_gain_ramp_is_validated() {
 #[test]
 fn limits_and_inconsistencies_are_refused_by_field() {
     let base = Config::preset(Preset::Quick, DisturbanceName::Swirl);
-    for (text, field, says) in [
-        (
-            "[sampling]\ninterior_points = 1000000000000\n",
-            "sampling.interior_points",
-            "at most 10000000",
-        ),
-        (
-            "[sampling]\nterminal_points = 1000000000000\n",
-            "sampling.terminal_points",
-            "at most",
-        ),
-        (
-            "[sampling]\ntrajectory_fraction = 0.2\ntrajectory_starts = 1000000000000\n",
-            "sampling.trajectory_starts",
-            "at most",
-        ),
-        ("[network]\nwidth = 4096\n", "network.width", "1024"),
-        ("[network]\nlayers = 64\n", "network.layers", "16"),
-        ("[training]\nsteps = 0\n", "training.steps", "at least 1"),
-        (
-            "[controller]\ncapture_radius = -1.0\n",
-            "controller.capture_radius",
-            "0: no terminal guidance",
-        ),
-        (
-            "[controller]\nguard_lookahead = -60.0\n",
-            "controller.guard_lookahead",
-            ">= 0 s",
-        ),
-        ("[sampling]\ntime = [-1.0, 5.0]\n", "sampling.time", "cover"),
-        ("[sampling]\ntime = [1.0, 10.0]\n", "sampling.time", "cover"),
-        (
-            "[problem]\ndistance_threshold = -0.5\n",
-            "problem.distance_threshold",
-            ">= 0",
-        ),
-        (
-            "[disturbance]\nkind = \"sum\"\nterms = []\n",
-            "disturbance.terms",
-            "at least one",
-        ),
+    const HUGE: &str = "1000000000000";
+    let starts = format!("{HUGE}\ntrajectory_fraction = 0.2");
+    for (field, value, says) in [
+        ("sampling.interior_points", HUGE, "at most 10000000"),
+        ("sampling.terminal_points", HUGE, "at most"),
+        ("sampling.trajectory_starts", starts.as_str(), "at most"),
+        ("network.width", "4096", "1024"),
+        ("network.layers", "64", "16"),
+        ("training.steps", "0", "at least 1"),
+        ("controller.capture_radius", "-1.0", "0: no terminal"),
+        ("controller.guard_lookahead", "-60.0", ">= 0 s"),
+        ("sampling.time", "[-1.0, 5.0]", "cover"),
+        ("sampling.time", "[1.0, 10.0]", "cover"),
+        ("problem.distance_threshold", "-0.5", ">= 0"),
+        ("disturbance.terms", "[]\nkind = \"sum\"", "at least one"),
     ] {
-        let e = crate::config::tests::refusal(&base, text, "r.toml");
+        // `field = value` in its section (a value may add lines of the same section).
+        let (section, key) = field.split_once('.').unwrap();
+        let text = format!("[{section}]\n{key} = {value}\n");
+        let e = crate::config::tests::refusal(&base, &text, "r.toml");
         assert!(
             e.contains("r.toml") && e.contains(field) && e.contains(says),
             "{text}: {e}"

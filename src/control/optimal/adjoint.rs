@@ -102,6 +102,20 @@ pub(super) struct Node {
 }
 
 impl ControlProblem {
+    /// `objective` from `initial` on `protocol`'s dynamics, target and time grid, its obstacles
+    /// penalised by [`Barrier::of`].
+    pub fn of(protocol: &Protocol, initial: &State, objective: Objective) -> Self {
+        ControlProblem {
+            dynamics: protocol.dynamics.clone(),
+            initial: *initial,
+            t0: protocol.grid.t0,
+            dt: protocol.grid.dt,
+            target: protocol.target,
+            objective,
+            barrier: Barrier::of(protocol),
+        }
+    }
+
     /// Node `k`'s term of the objective at state `s` (`n` controls in all): the surrogate's
     /// `w_k L(d)` with gradient `w_k L'(d) e / d` and Hessian
     /// `w_k (max(L''(d), 0) e e^T / d^2 + L'(d) / d (I - e e^T / d^2))` (`e = p - p_T`; `L'' < 0`

@@ -6,10 +6,9 @@
 //! a longer minimisation (the certificate's check).
 
 use super::OptimiserSettings;
-use super::adjoint::{Barrier, ControlProblem, Objective};
+use super::adjoint::{ControlProblem, Objective};
 use crate::control::protocol::Protocol;
 use crate::control::score::reach_time;
-use crate::control::simulate::simulate_controls_among;
 use crate::model::vehicle::State;
 
 /// The minimum time found, its controls, and how close one step fewer came.
@@ -32,16 +31,12 @@ pub(super) fn minimum_time(
     fallback: &[f64],
 ) -> MinimumTime {
     let grid = &protocol.grid;
-    let (t0, dt) = (grid.t0, grid.dt);
-    let dynamics = &protocol.dynamics;
-    let obstacles = &protocol.obstacles[..];
     let target = protocol.target;
-    let barrier = Barrier::of(protocol);
     // Minimum time: M steps are feasible when some controls bring d(s_M) below the radius
     // before any collision.
     let r2 = protocol.radius * protocol.radius;
     let reach_steps = |u: &[f64]| -> Option<usize> {
-        let t = simulate_controls_among(initial, u, dynamics, obstacles, t0, dt);
+        let t = protocol.open_loop(initial, u);
         let stop = t.contact_index().unwrap_or(usize::MAX);
         t.states[1..]
             .iter()
@@ -59,15 +54,7 @@ pub(super) fn minimum_time(
     // `pool` in turn: the first controls that reach within `m` steps, as the steps they reach
     // in and the controls up to there, or the least final distance found.
     let try_steps = |m: usize, first: Option<&[f64]>, iters: u64| {
-        let p = ControlProblem {
-            dynamics: dynamics.clone(),
-            initial: *initial,
-            t0,
-            dt,
-            target,
-            objective: Objective::FinalDistance,
-            barrier: barrier.clone(),
-        };
+        let p = ControlProblem::of(protocol, initial, Objective::FinalDistance);
         let mut closest = f64::INFINITY;
         for s in first.into_iter().chain(pool.iter().map(|u| &u[..])) {
             let mut u: Vec<f64> = s.iter().take(m).cloned().collect();
@@ -124,7 +111,7 @@ pub(super) fn minimum_time(
                 }
             }
             let t = reach_time(
-                &simulate_controls_among(initial, &hu, dynamics, obstacles, t0, dt),
+                &protocol.open_loop(initial, &hu),
                 target,
                 protocol.radius,
                 &crate::control::simulate::TimeGrid {

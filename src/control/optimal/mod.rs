@@ -42,7 +42,7 @@ pub use ddp::Descended;
 pub use result::{Certificate, OptimalPart, Optimum, StateOptimum};
 
 use crate::control::policy::Policy;
-use crate::control::simulate::{Trajectory, simulate_controls_among};
+use crate::control::simulate::Trajectory;
 use crate::control::{
     protocol::Protocol,
     score::{Evaluation, EvaluationRun, simpson_weights, surrogate_cost},
@@ -91,14 +91,7 @@ pub fn optimise_state(
     pool.push(completed(initial, &first.controls, protocol));
     let sur = surrogate_optimum(initial, &pool, protocol, settings);
     let grid = &protocol.grid;
-    let best = simulate_controls_among(
-        initial,
-        &sur.controls,
-        &protocol.dynamics,
-        &protocol.obstacles,
-        grid.t0,
-        grid.dt,
-    );
+    let best = protocol.open_loop(initial, &sur.controls);
     let surrogate_reach_time =
         crate::control::score::reach_time(&best, protocol.target, protocol.radius, grid);
     let reach = if surrogate_reach_time < first.time {
@@ -174,30 +167,22 @@ fn surrogate_optimum(
     settings: &OptimiserSettings,
 ) -> SurrogateOptimum {
     let grid = &protocol.grid;
-    let (t0, dt) = (grid.t0, grid.dt);
-    let dynamics = &protocol.dynamics;
-    let obstacles = &protocol.obstacles[..];
-    let target = protocol.target;
     let score = |u: &[f64]| {
         surrogate_cost(
-            &simulate_controls_among(initial, u, dynamics, obstacles, t0, dt),
+            &protocol.open_loop(initial, u),
             &protocol.cost,
-            target,
+            protocol.target,
             grid,
         )
     };
-    let sp = ControlProblem {
-        dynamics: dynamics.clone(),
-        initial: *initial,
-        t0,
-        dt,
-        target,
-        objective: Objective::Surrogate {
+    let sp = ControlProblem::of(
+        protocol,
+        initial,
+        Objective::Surrogate {
             weights: simpson_weights(&grid.nodes()),
             cost: protocol.cost,
         },
-        barrier: Barrier::of(protocol),
-    };
+    );
     let mut best: Option<(Vec<f64>, f64)> = None;
     let mut finals = Vec::with_capacity(starts.len());
     for s in starts {
@@ -344,15 +329,6 @@ pub fn surrogate_trajectories(
     per_state
         .iter()
         .zip(initial)
-        .map(|(o, s)| {
-            simulate_controls_among(
-                s,
-                &o.surrogate_controls,
-                &protocol.dynamics,
-                &protocol.obstacles,
-                protocol.grid.t0,
-                protocol.grid.dt,
-            )
-        })
+        .map(|(o, s)| protocol.open_loop(s, &o.surrogate_controls))
         .collect()
 }

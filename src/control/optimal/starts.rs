@@ -2,7 +2,7 @@
 //! each obstacle, then towards the target.
 
 use crate::control::protocol::Protocol;
-use crate::control::simulate::{Trajectory, simulate_controls_among};
+use crate::control::simulate::Trajectory;
 use crate::model::obstacle::Point;
 use crate::model::vehicle::State;
 
@@ -61,14 +61,7 @@ impl ViaPoint {
                 .dynamics
                 .euler_step(&s, protocol.grid.step_time(k), u, protocol.grid.dt);
         }
-        let t = simulate_controls_among(
-            initial,
-            &controls,
-            &protocol.dynamics,
-            &protocol.obstacles,
-            protocol.grid.t0,
-            protocol.grid.dt,
-        );
+        let t = protocol.open_loop(initial, &controls);
         (controls, t)
     }
 }

@@ -1,5 +1,5 @@
 use super::*;
-use crate::control::simulate::simulate_controls;
+use crate::control::simulate::{simulate_controls, simulate_controls_among};
 use crate::model::disturbance::{Disturbance, DisturbanceName};
 use crate::model::obstacle::Obstacle;
 use crate::model::vehicle::Dynamics;

@@ -114,23 +114,16 @@ impl GeoMapping {
 
 /// Refuses a longitude outside `[-360, 360]` or a latitude outside `[-90, 90]`.
 pub fn check_lonlat(lon: f64, lat: f64) -> Result<()> {
-    if !(lon.is_finite() && (-360.0..=360.0).contains(&lon)) {
-        return Err(Error::invalid(
-            "lon",
-            format!(
-                "must be a longitude in degrees, got {}",
-                crate::error::Num(lon)
-            ),
-        ));
-    }
-    if !(lat.is_finite() && (-90.0..=90.0).contains(&lat)) {
-        return Err(Error::invalid(
-            "lat",
-            format!(
-                "must be a latitude in [-90, 90] degrees, got {}",
-                crate::error::Num(lat)
-            ),
-        ));
+    for (name, value, limit, what) in [
+        ("lon", lon, 360.0, "a longitude in degrees"),
+        ("lat", lat, 90.0, "a latitude in [-90, 90] degrees"),
+    ] {
+        if !(value.is_finite() && value.abs() <= limit) {
+            return Err(Error::invalid(
+                name,
+                format!("must be {what}, got {}", crate::error::Num(value)),
+            ));
+        }
     }
     Ok(())
 }

@@ -106,19 +106,24 @@ fn read_inner(path: &Path, options: &ReadOptions, start: f64) -> Result<GriddedC
     }
     let n = dims.len();
     let (tname, yname, xname) = (&dims[0], &dims[n - 2], &dims[n - 1]);
+    // A dimension's coordinate variable and its units (`role` says what it holds).
+    let with_units = |name: &str, role: &str| -> Result<(netcdf_reader::NcVariable, String)> {
+        let var = coord_var(name).ok_or_else(|| {
+            forecast(
+                path,
+                format!("dimension `{name}` of `{un}` has no coordinate variable ({role})"),
+            )
+        })?;
+        let units = text_attr(&var, "units").ok_or_else(|| {
+            forecast(
+                path,
+                format!("{role} coordinate `{name}` has no `units` attribute"),
+            )
+        })?;
+        Ok((var, units))
+    };
     // Time.
-    let tvar = coord_var(tname).ok_or_else(|| {
-        forecast(
-            path,
-            format!("dimension `{tname}` of `{un}` has no coordinate variable (times)"),
-        )
-    })?;
-    let tunits = text_attr(&tvar, "units").ok_or_else(|| {
-        forecast(
-            path,
-            format!("time variable `{tname}` has no `units` attribute"),
-        )
-    })?;
+    let (tvar, tunits) = with_units(tname, "time")?;
     if let Some(cal) = text_attr(&tvar, "calendar")
         && !time::calendar_is_gregorian(&cal)
     {
@@ -137,24 +142,12 @@ fn read_inner(path: &Path, options: &ReadOptions, start: f64) -> Result<GriddedC
     }
     let times: Vec<f64> = traw.iter().map(|t| epoch + t * tscale - start).collect();
     // Horizontal coordinates.
-    let axis_units = |name: &str| -> Result<(Vec<f64>, String, String)> {
-        let var = coord_var(name).ok_or_else(|| {
-            forecast(
-                path,
-                format!("dimension `{name}` of `{un}` has no coordinate variable"),
-            )
-        })?;
-        let units = text_attr(&var, "units").ok_or_else(|| {
-            forecast(
-                path,
-                format!("coordinate `{name}` has no `units` attribute"),
-            )
-        })?;
-        let sn = text_attr(&var, "standard_name").unwrap_or_default();
-        Ok((coordinate(&file, name, path)?, units, sn))
+    let axis_units = |name: &str, role: &str| -> Result<(Vec<f64>, String)> {
+        let (_, units) = with_units(name, role)?;
+        Ok((coordinate(&file, name, path)?, units))
     };
-    let (xs, xu, _) = axis_units(xname)?;
-    let (ys, yu, _) = axis_units(yname)?;
+    let (xs, xu) = axis_units(xname, "x")?;
+    let (ys, yu) = axis_units(yname, "y")?;
     let (mut x, mut y, projection) = if is_degrees(&xu) && is_degrees(&yu) {
         let [lon0, lat0] = options.origin.unwrap_or([
             0.5 * (xs[0] + xs[xs.len() - 1]),

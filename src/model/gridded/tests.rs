@@ -15,6 +15,22 @@ fn analytic(name: &str, start: &str) -> GriddedCurrent {
     read(&data(name), &options(start)).unwrap()
 }
 
+/// A projected coordinate `name` ("x" or "y") in kilometres along dimension `dim`.
+fn km_axis(name: &str, dim: usize, values: Vec<f64>) -> Var {
+    Var {
+        name: name.into(),
+        dims: vec![dim],
+        attrs: vec![
+            ("units".into(), Attr::text("km")),
+            (
+                "standard_name".into(),
+                Attr::text(&format!("projection_{name}_coordinate")),
+            ),
+        ],
+        data: Data::Double(values),
+    }
+}
+
 fn options(start: &str) -> ReadOptions {
     ReadOptions {
         start_time: start.into(),
@@ -238,30 +254,8 @@ fn small_file(dir: &str, edit: impl FnOnce(&mut Vec<Var>)) -> PathBuf {
             )],
             data: Data::Double(vec![0.0, 1.0, 2.0]),
         },
-        Var {
-            name: "y".into(),
-            dims: vec![1],
-            attrs: vec![
-                ("units".into(), Attr::text("km")),
-                (
-                    "standard_name".into(),
-                    Attr::text("projection_y_coordinate"),
-                ),
-            ],
-            data: Data::Double(vec![10.0, 11.0]),
-        },
-        Var {
-            name: "x".into(),
-            dims: vec![2],
-            attrs: vec![
-                ("units".into(), Attr::text("km")),
-                (
-                    "standard_name".into(),
-                    Attr::text("projection_x_coordinate"),
-                ),
-            ],
-            data: Data::Double(vec![0.0, 1.0, 2.0, 3.0]),
-        },
+        km_axis("y", 1, vec![10.0, 11.0]),
+        km_axis("x", 2, vec![0.0, 1.0, 2.0, 3.0]),
         Var {
             name: "u".into(),
             dims: vec![0, 1, 2],

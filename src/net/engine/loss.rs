@@ -143,18 +143,14 @@ fn residual_and_adjoint<T: Real>(
     sum
 }
 
-/// Seeds the reverse of the output layer `N = S_L W_1 + b_1` with `N_bar` (`n` values):
-/// `S_L_hat += N_bar W_1^T`, `W_1_grad += S_L^T N_bar`, `b_1_grad += sum N_bar`.
+/// Seeds the reverse of the output layer `N = S_L W_1 + b_1` with `N_bar` (`n` values, held
+/// in `ws.fwd.v`): `S_L_hat += N_bar W_1^T`, `W_1_grad += S_L^T N_bar`, `b_1_grad += sum N_bar`.
 #[inline(always)]
-fn seed_output_adjoint<T: Real>(
-    net: &DgmNet<T>,
-    n: usize,
-    s_top: &[T],
-    v_bar: &[T],
-    s_hat_top: &mut [T],
-    grad: &mut [T],
-) {
+fn seed_output_adjoint<T: Real>(net: &DgmNet<T>, n: usize, ws: &mut Workspace<T>, grad: &mut [T]) {
     let (w, lay) = (net.arch.width, &net.layout);
+    let top = lay.layers.len();
+    let (s_top, v_bar) = (&ws.fwd.s[top], &ws.fwd.v);
+    let s_hat_top = &mut ws.adj.s_hat[top];
     let wf = &net.params[lay.wf..lay.wf + w];
     for i in 0..n {
         let vb = v_bar[i];
@@ -288,15 +284,7 @@ impl<T: Real> Group<'_, T> {
                     reverse_input_gradient(net, n, &ws.fwd, &ws.bwd, &mut ws.adj, g);
                     if seeds_output(net.arch.output) {
                         // ws.fwd.v now holds N_bar = dr/dN scale r.
-                        let top = net.layout.layers.len();
-                        seed_output_adjoint(
-                            net,
-                            n,
-                            &ws.fwd.s[top],
-                            &ws.fwd.v,
-                            &mut ws.adj.s_hat[top],
-                            g,
-                        );
+                        seed_output_adjoint(net, n, ws, g);
                     }
                     reverse_forward(net, wt, x, n, &ws.fwd, &mut ws.adj, true, g);
                 }
@@ -312,14 +300,7 @@ impl<T: Real> Group<'_, T> {
                         ws.fwd.v[i] = T::of(st) * err * sf; // reuse as N_bar
                     }
                     ws.adj.s_hat[top][..n * w].fill(T::zero());
-                    seed_output_adjoint(
-                        net,
-                        n,
-                        &ws.fwd.s[top],
-                        &ws.fwd.v,
-                        &mut ws.adj.s_hat[top],
-                        g,
-                    );
+                    seed_output_adjoint(net, n, ws, g);
                     reverse_forward(net, wt, x, n, &ws.fwd, &mut ws.adj, false, g);
                 }
             }

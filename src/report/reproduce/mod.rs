@@ -210,21 +210,12 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
             optimal_seconds = Some(to.elapsed().as_secs_f64());
         }
         let mut figures = Vec::new();
-        let times = [1e-10, 2.5, 5.0, 7.5];
         let scene = plots::Scene::paper(10.0);
-        figures.extend(plots::value_figure(
-            &fields::value_grid(&policy, &times, &scene),
-            &scene,
-            &format!("Value function V(t, x, y, 0, 0), {name}"),
-            &figdir.join(format!("value_{name}")),
-        )?);
-        let ctimes: Vec<f64> = (0..=10).map(|k| k as f64 * 0.99 + 1e-10).collect();
-        figures.extend(plots::control_figure(
-            &fields::control_field(&policy, &ctimes, &scene),
-            &scene,
-            &format!("DGM control at v = 0, {name}"),
-            &figdir.join(format!("control_{name}")),
-        )?);
+        // The paper's horizon, T = 10 s.
+        let named = Some(name.as_str());
+        for maps in fields::network_maps(&policy, &scene, 10.0, false, named, &figdir)? {
+            figures.extend(maps);
+        }
         let k = states.len().min(8);
         let sets = TrajectorySet::comparison(&run.policy, &run.baseline, &optimal_trajectories, k);
         figures.extend(plots::trajectory_figure(

@@ -153,6 +153,7 @@ pub(super) fn write_report(
         ),
     ] {
         let _ = writeln!(r, "\n## {title}\n");
+        let scored = |e| scored(e, pick);
         let _ = writeln!(
             r,
             "| Disturbance | {} |",
@@ -182,11 +183,7 @@ pub(super) fn write_report(
             let cells: Vec<String> = entries
                 .iter()
                 .map(|e| {
-                    let c = if pick == 0 {
-                        &e.evaluation.surrogate
-                    } else {
-                        &e.evaluation.original
-                    };
+                    let c = scored(e);
                     let ours = [
                         c.mean_J_dgm,
                         c.mean_J_baseline,
@@ -208,13 +205,7 @@ pub(super) fn write_report(
         for (k, (row, get)) in optimal_rows.iter().enumerate() {
             let cells: Vec<String> = entries
                 .iter()
-                .filter_map(|e| {
-                    get(if pick == 0 {
-                        &e.evaluation.surrogate
-                    } else {
-                        &e.evaluation.original
-                    })
-                })
+                .filter_map(|e| get(scored(e)))
                 .map(|v| {
                     if k == 0 {
                         format!("{v:.2}")
@@ -245,12 +236,8 @@ pub(super) fn write_report(
         let missed: Vec<String> = entries
             .iter()
             .filter_map(|e| {
-                let c = if pick == 0 {
-                    &e.evaluation.surrogate
-                } else {
-                    &e.evaluation.original
-                };
-                c.lower_bound_violations
+                scored(e)
+                    .lower_bound_violations
                     .as_ref()
                     .filter(|v| !v.is_empty())
                     .map(|v| format!("{}: states {v:?}", e.name))
@@ -336,4 +323,13 @@ pub(super) fn write_report(
     let path = out.join("report.md");
     write_atomic(&path, r.as_bytes())?;
     Ok(path)
+}
+
+/// An entry's scores on the surrogate problem (`pick` 0) or on the minimum-time problem.
+fn scored(e: &Entry, pick: usize) -> &crate::control::score::Comparison {
+    if pick == 0 {
+        &e.evaluation.surrogate
+    } else {
+        &e.evaluation.original
+    }
 }

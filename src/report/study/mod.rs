@@ -257,22 +257,10 @@ fn draw(
             png,
         ));
     }
-    let times: Vec<f64> = [1e-10, 0.25, 0.5, 0.75]
-        .iter()
-        .map(|f| f * horizon)
-        .collect();
     // A kinematic vehicle's state is the position: its maps are of V(t, x, y) itself.
     let kinematic = protocol.dynamics.is_kinematic();
-    let [png, _] = plots::value_figure(
-        &super::fields::value_grid(policy, &times, &scene),
-        &scene,
-        if kinematic {
-            "Value function V(t, x, y)"
-        } else {
-            "Value function V(t, x, y, 0, 0)"
-        },
-        &dir.join("value"),
-    )?;
+    let [[value, _], [control, _]] =
+        super::fields::network_maps(policy, &scene, horizon, kinematic, None, &dir)?;
     figures.push((
         if kinematic {
             "Value function, four times"
@@ -280,21 +268,8 @@ fn draw(
             "Value function at rest, four times"
         }
         .into(),
-        png,
+        value,
     ));
-    let ctimes: Vec<f64> = (0..=10)
-        .map(|j| j as f64 * 0.099 * horizon + 1e-10)
-        .collect();
-    let [png, _] = plots::control_figure(
-        &super::fields::control_field(policy, &ctimes, &scene),
-        &scene,
-        if kinematic {
-            "DGM heading"
-        } else {
-            "DGM control at v = 0"
-        },
-        &dir.join("control"),
-    )?;
     figures.push((
         if kinematic {
             "DGM heading (grey: the baseline's)"
@@ -302,7 +277,7 @@ fn draw(
             "DGM control direction at rest (grey: the baseline's)"
         }
         .into(),
-        png,
+        control,
     ));
     let [png, _] = plots::histogram_figure(
         &[

@@ -270,41 +270,38 @@ impl Report<'_> {
         }
         let _ = writeln!(r, "\n## Results\n");
         let col = &ev.collisions;
-        let _ = writeln!(
-            r,
-            "| | DGM | baseline |{}\n|---|---|---|{}",
-            if ev.surrogate.mean_J_optimal.is_some() {
-                " optimum |"
-            } else {
-                ""
-            },
-            if ev.surrogate.mean_J_optimal.is_some() {
-                "---|"
-            } else {
-                ""
-            }
-        );
+        // One row: the DGM's cell, the baseline's and (when computed) the optimum's.
+        let row = |name: &str, dgm: String, baseline: String, optimal: Option<String>| {
+            let optimal = optimal.map_or(String::new(), |o| format!(" {o} |"));
+            format!("| {name} | {dgm} | {baseline} |{optimal}")
+        };
+        let has_optimum = ev.surrogate.mean_J_optimal.is_some();
+        let (optimum, rule) = if has_optimum {
+            (" optimum |", "---|")
+        } else {
+            ("", "")
+        };
+        let _ = writeln!(r, "| | DGM | baseline |{optimum}\n|---|---|---|{rule}");
         for (name, cmp, unit) in [
             ("mean surrogate cost (Table 1)", &ev.surrogate, ""),
             ("mean reach time (Table 2)", &ev.original, " s"),
         ] {
-            let _ = writeln!(
-                r,
-                "| {name} | {:.4}{unit} | {:.4}{unit} |{}",
-                cmp.mean_J_dgm,
-                cmp.mean_J_baseline,
-                cmp.mean_J_optimal
-                    .map_or(String::new(), |o| format!(" {o:.4}{unit} |"))
+            let cell = |v: f64| format!("{v:.4}{unit}");
+            let line = row(
+                name,
+                cell(cmp.mean_J_dgm),
+                cell(cmp.mean_J_baseline),
+                cmp.mean_J_optimal.map(cell),
             );
+            let _ = writeln!(r, "{line}");
         }
-        let _ = writeln!(
-            r,
-            "| collisions | {} | {} |{}",
-            col.dgm,
-            col.baseline,
-            col.optimal
-                .map_or(String::new(), |n| format!(" {n} (unavoidable) |"))
+        let line = row(
+            "collisions",
+            col.dgm.to_string(),
+            col.baseline.to_string(),
+            col.optimal.map(|n| format!("{n} (unavoidable)")),
         );
+        let _ = writeln!(r, "{line}");
         let _ = writeln!(r);
         for (name, cmp) in [
             ("surrogate cost", &ev.surrogate),

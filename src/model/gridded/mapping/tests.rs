@@ -50,22 +50,23 @@ fn norkyst_polar_stereographic_matches_pyproj() {
     ] {
         let p = m.to_plane(lon, lat).unwrap();
         assert!((p[0] - x).abs() < 1e-3 && (p[1] - y).abs() < 1e-3, "{p:?}");
-        let q = m.to_lonlat(x, y).unwrap();
-        assert!(
-            (q[0] - lon).abs() < 1e-9 && (q[1] - lat).abs() < 1e-9,
-            "{q:?}"
-        );
+        assert_lonlat(&m, [x, y], [lon, lat], 1e-9);
     }
     for (x, y, lon, lat) in [
         (-2952800.0, -1384000.0, 5.112846306, 59.321597685),
         (-2712800.0, -1224000.0, 4.284626757, 61.890896979),
     ] {
-        let q = m.to_lonlat(x, y).unwrap();
-        assert!(
-            (q[0] - lon).abs() < 1e-8 && (q[1] - lat).abs() < 1e-8,
-            "{q:?}"
-        );
+        assert_lonlat(&m, [x, y], [lon, lat], 1e-8);
     }
+}
+
+/// `m` maps the plane's `p` to `lonlat` within `tol` degrees.
+fn assert_lonlat(m: &GeoMapping, p: [f64; 2], lonlat: [f64; 2], tol: f64) {
+    let q = m.to_lonlat(p[0], p[1]).unwrap();
+    assert!(
+        (q[0] - lonlat[0]).abs() < tol && (q[1] - lonlat[1]).abs() < tol,
+        "{p:?}: {q:?}, not {lonlat:?}"
+    );
 }
 
 /// The Arctic file's grid in kilometres: the mapping works in the problem's metres, its sphere
@@ -78,11 +79,7 @@ fn arctic_grid_in_kilometres_matches_pyproj() {
         (-1071e3, -1257e3, 17.568051993, 74.183622437),
         (-171e3, -757e3, 45.270998209, 82.530104463),
     ] {
-        let q = m.to_lonlat(x, y).unwrap();
-        assert!(
-            (q[0] - lon).abs() < 1e-8 && (q[1] - lat).abs() < 1e-8,
-            "{q:?}"
-        );
+        assert_lonlat(&m, [x, y], [lon, lat], 1e-8);
     }
 }
 
