@@ -9,6 +9,6 @@ venv=target/python-venv
 rm -rf "$venv"
 python3 -m venv "$venv"
 "$venv/bin/python" -m pip install --quiet --upgrade pip
-"$venv/bin/python" -m pip install --quiet ./python pytest matplotlib
+"$venv/bin/python" -m pip install --quiet "./python[ray]" pytest matplotlib
 cargo build --release --quiet
 "$venv/bin/python" -m pytest -q python/tests

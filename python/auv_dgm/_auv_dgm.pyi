@@ -64,8 +64,11 @@ class Model:
         self, t: float | ArrayLike, states: ArrayLike
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """``V`` (N,) and ``dV/d(t, x, y, vx, vy)`` (N, 5)."""
-    def rollout(self, state: ArrayLike) -> Trajectory:
-        """The DGM controller's closed-loop trajectory from ``state``, as ``plan`` gives it."""
+    def rollout(
+        self, state: ArrayLike, truth: str | os.PathLike[str] | None = None
+    ) -> Trajectory:
+        """The DGM controller's closed-loop trajectory from ``state``, as ``plan`` gives it;
+        with ``truth``, sailed in that field while the controller keeps its forecast."""
     def _time_control(
         self, t: float, states: ArrayLike, repeats: int = 10, fast: bool = False
     ) -> list[float]:
@@ -84,8 +87,20 @@ def baseline_rollout(
 ) -> Trajectory:
     """The baseline's trajectory (eq. (17)) on the model's problem or the paper's."""
 
-def evaluate(model: Model, states: ArrayLike, optimal: bool = False) -> dict[str, Any]:
-    """Tables 1 and 2 against the baseline (and the optimum), the shape of evaluate's JSON."""
+def evaluate(
+    model: Model,
+    states: ArrayLike,
+    optimal: bool = False,
+    truth: str | os.PathLike[str] | None = None,
+) -> dict[str, Any]:
+    """Tables 1 and 2 against the baseline (and the optimum), the shape of evaluate's JSON;
+    with ``truth`` (``--truth``) sailed in that field while the controller keeps its forecast."""
+
+def read_states(
+    path: str | os.PathLike[str], model: Model | None = None
+) -> npt.NDArray[np.float64]:
+    """Initial states from a CSV file as ``--initial-states`` reads them (x,y or lon,lat through
+    the model's forecast map), checked for the model's problem; shape (N, 4)."""
 
 def optimal(
     states: ArrayLike,
@@ -105,8 +120,10 @@ def train(
     preset: Preset = "quick",
     disturbance: Disturbance = "swirl",
     force: bool = False,
+    init: str | os.PathLike[str] | None = None,
 ) -> Model:
-    """Trains into the run directory ``out``; Ctrl-C keeps a checkpoint (KeyboardInterrupt)."""
+    """Trains into the run directory ``out`` (``init``: warm start from that model's weights on
+    the fine-tuning schedule); Ctrl-C keeps a checkpoint (KeyboardInterrupt)."""
 
 def resume(
     out: str | os.PathLike[str], steps: int | None = None, progress: bool = True

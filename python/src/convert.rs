@@ -202,3 +202,14 @@ pub(crate) fn plan_dict<'py>(
     d.set_item("summary", p.summary())?;
     Ok(d)
 }
+
+/// States as a numpy array of shape (N, 4).
+pub(crate) fn states_array<'py>(
+    py: Python<'py>,
+    states: &[State],
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let flat: Vec<f64> = states.iter().flatten().copied().collect();
+    let a = Array2::from_shape_vec((states.len(), 4), flat)
+        .map_err(|e| PyValueError::new_err(format!("states shape: {e}")))?;
+    Ok(a.into_pyarray(py))
+}

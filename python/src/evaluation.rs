@@ -6,6 +6,7 @@ use crate::model::*;
 use auv_dgm::control::optimal::{OptimiserSettings, Optimum, add_optimum, optimise};
 use auv_dgm::control::plan::plan;
 use auv_dgm::control::policy::Policy;
+use auv_dgm::control::truth::{ScoredEvaluation, Truth, truth_results};
 use auv_dgm::control::{protocol::Protocol, states_csv::outside_domain_warning};
 use auv_dgm::model::disturbance::Disturbance;
 use auv_dgm::model::vehicle::{Dynamics, State};
@@ -13,7 +14,7 @@ use numpy::{AllowTypeChange, PyArrayLike1, PyArrayLike2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The protocol of `model` (if given, with `disturbance` replacing its field) or of the
 /// paper's problem in the preset field `disturbance`.
@@ -60,15 +61,19 @@ pub(crate) fn check_states(states: &[State], protocol: &Protocol) -> PyResult<()
 
 /// Evaluates `model` in closed loop against the baseline from each state (shape (N, 4)):
 /// the paper's Tables 1 and 2, as `auv-dgm evaluate`. With `optimal`, also the true optimum
-/// of both problems and the gaps to it (`evaluate --optimal`; minutes for many states).
-/// Returns a dict with the shape of `evaluate`'s JSON.
+/// of both problems and the gaps to it (`evaluate --optimal`; minutes for many states). With
+/// `truth` (a forecast file, as `--truth`), the vehicle sails in that field while the
+/// controller keeps its forecast: scores, baseline and optimum are the truth's, and the dict's
+/// `truth` holds the forecast's routes sailed open loop there. Returns a dict with the shape
+/// of `evaluate`'s JSON.
 #[pyfunction]
-#[pyo3(signature = (model, states, optimal = false))]
+#[pyo3(signature = (model, states, optimal = false, truth = None))]
 pub(crate) fn evaluate<'py>(
     py: Python<'py>,
     model: PyRef<'py, Model>,
     states: PyArrayLike2<'py, f64, AllowTypeChange>,
     optimal: bool,
+    truth: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let s = states_of(&states, "states")?;
     let s = s.as_slice();
@@ -77,18 +82,49 @@ pub(crate) fn evaluate<'py>(
     if let Some(w) = outside_domain_warning(s, m.config.as_ref(), "states") {
         warn(py, &w)?;
     }
-    let ev = py.detach(|| {
-        let run = auv_dgm::control::evaluate::evaluate(s, &m.protocol, &m.policy);
-        if optimal {
-            add_optimum(&run, s, &m.protocol, &[], false).0
+    let (truth, scored) = py
+        .detach(|| Truth::scoring(truth.as_deref(), &m.protocol, s))
+        .map_err(py_err)?;
+    let (ev, truth_results) = py.detach(|| {
+        let run = auv_dgm::control::evaluate::evaluate(s, &scored, &m.policy);
+        let ev = if optimal {
+            add_optimum(&run, s, &scored, &[], false).0
         } else {
             run.evaluation
-        }
+        };
+        let t = truth
+            .as_ref()
+            .map(|t| truth_results(s, &m.protocol, t, &m.policy, optimal, false));
+        (ev, t)
     });
     for w in ev.summary().1 {
         warn(py, &w)?;
     }
-    to_python(py, &ev)
+    to_python(
+        py,
+        &ScoredEvaluation {
+            evaluation: &ev,
+            truth: truth_results.as_ref(),
+        },
+    )
+}
+
+/// Initial states read from a CSV file as `--initial-states` reads them (`x,y[,vx,vy]` in
+/// metres, or `lon,lat[,vx,vy]` through the forecast's map of `model`), checked for the
+/// problem of `model` (without one: metres, checked only as a file). Shape (N, 4).
+#[pyfunction]
+#[pyo3(signature = (path, model = None))]
+pub(crate) fn read_states<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    model: Option<PyRef<'py, Model>>,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let states = match model.as_deref() {
+        Some(m) => m.inner.protocol.read_initial_states(&path),
+        None => auv_dgm::control::states_csv::read_initial_states(&path),
+    }
+    .map_err(py_err)?;
+    states_array(py, &states)
 }
 
 /// The true optimum of both problems (surrogate cost and minimum time) from each state

@@ -24,6 +24,7 @@ fn _auv_dgm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluation::baseline_rollout, m)?)?;
     m.add_function(wrap_pyfunction!(evaluation::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(evaluation::optimal, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluation::read_states, m)?)?;
     m.add_function(wrap_pyfunction!(training::train, m)?)?;
     m.add_function(wrap_pyfunction!(training::resume, m)?)?;
     m.add_function(wrap_pyfunction!(training::sample_states, m)?)?;

@@ -6,6 +6,7 @@ use auv_dgm::control::loaded::{LoadedModel, load_model_with};
 use auv_dgm::control::plan::plan;
 use auv_dgm::control::policy::{DgmPolicy, Policy};
 use auv_dgm::control::protocol::Protocol;
+use auv_dgm::control::truth::Truth;
 use auv_dgm::model::disturbance::DisturbanceName;
 use auv_dgm::model::problem::optimal_control;
 use auv_dgm::model::vehicle::State;
@@ -203,15 +204,24 @@ impl Model {
     /// `control` (K,; NaN at the last node), `distance`, `cost_so_far` (trapezoid running
     /// sum), and `surrogate_cost` (Simpson), `reach_time` (None if not reached),
     /// `collision_time` (None without a collision), `target`, `radius`, `horizon`, `summary`.
+    /// With `truth` (a forecast file, as `--truth`), the vehicle sails in that field while the
+    /// controller keeps its forecast.
+    #[pyo3(signature = (state, truth = None))]
     fn rollout<'py>(
         &self,
         py: Python<'py>,
         state: PyArrayLike1<'py, f64, AllowTypeChange>,
+        truth: Option<PathBuf>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let s0 = state_of(&state)?;
         let m = &self.inner;
         check_start(&m.protocol, &s0)?;
-        let p = py.detach(|| plan(&s0, &m.protocol, &m.policy));
+        let p = py
+            .detach(|| {
+                let (_, sailed) = Truth::scoring(truth.as_deref(), &m.protocol, &[s0])?;
+                Ok::<_, auv_dgm::Error>(plan(&s0, &sailed, &m.policy))
+            })
+            .map_err(py_err)?;
         plan_dict(py, &p, m.policy.name())
     }
 

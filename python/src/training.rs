@@ -5,8 +5,7 @@ use crate::convert::*;
 use crate::model::*;
 use auv_dgm::config::{Config, Overrides};
 use auv_dgm::train::{RunDir, RunOptions, resume_dir, train_to_dir};
-use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray2};
+use numpy::PyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
@@ -86,10 +85,11 @@ pub(crate) fn interruptible<T: Send + 'static>(
 /// checkpoint.safetensors, losses.csv, config.toml), as `auv-dgm train`: the `preset`
 /// (`"quick"`, `"best"`, `"paper"`) in the field `disturbance`, with `config` laid over it
 /// (a path, a TOML string or a dict, as `--config`), then `steps` and `seed`. `force`
-/// replaces an existing run. Ctrl-C stops it with a checkpoint (`KeyboardInterrupt`); `resume`
-/// continues it. Returns the trained model.
+/// replaces an existing run. `init` (a model file of the same network shape) starts from its
+/// weights on the preset's fine-tuning schedule, as `--init`. Ctrl-C stops it with a
+/// checkpoint (`KeyboardInterrupt`); `resume` continues it. Returns the trained model.
 #[pyfunction]
-#[pyo3(signature = (config, out, steps = None, seed = None, progress = true, *, preset = "quick", disturbance = "swirl", force = false))]
+#[pyo3(signature = (config, out, steps = None, seed = None, progress = true, *, preset = "quick", disturbance = "swirl", force = false, init = None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn train(
     py: Python<'_>,
@@ -101,8 +101,12 @@ pub(crate) fn train(
     preset: &str,
     disturbance: &str,
     force: bool,
+    init: Option<PathBuf>,
 ) -> PyResult<Model> {
-    let base = Config::preset(preset_name(preset)?, disturbance_name(disturbance)?);
+    let mut base = Config::preset(preset_name(preset)?, disturbance_name(disturbance)?);
+    if init.is_some() {
+        base.training = base.training.fine_tuning();
+    }
     let file = config.map(|c| config_text(py, c)).transpose()?;
     let overrides = Overrides {
         steps,
@@ -125,7 +129,7 @@ pub(crate) fn train(
         progress,
         force,
         interrupt: Some(flag.clone()),
-        init: None,
+        init,
     };
     let dir = out.clone();
     interruptible(py, flag, move || train_to_dir(&cfg, &dir, options))?;
@@ -188,10 +192,7 @@ pub(crate) fn sample_states<'py>(
         }
     };
     let states = draw(how, count, seed).map_err(py_err)?;
-    let flat: Vec<f64> = states.iter().flatten().copied().collect();
-    let a = Array2::from_shape_vec((count, 4), flat)
-        .map_err(|e| PyValueError::new_err(format!("states shape: {e}")))?;
-    Ok(a.into_pyarray(py))
+    states_array(py, &states)
 }
 
 /// Sets the number of worker threads of the engine (default: all cores). Only the first call
