@@ -216,7 +216,10 @@ pub fn gridded_step_cost(
     use crate::config::Overrides;
     use crate::model::disturbance::Disturbance;
     let base = Config::preset(Preset::Quick, DisturbanceName::None);
-    let mut cfg = Config::assemble(&base, Some(mission), Overrides::default())?.into_inner();
+    // The problem a run trains (the kinematic one under the tracking law).
+    let mut cfg = Config::assemble(&base, Some(mission), Overrides::default())?
+        .into_inner()
+        .value_config();
     cfg.sampling.interior_points = points;
     cfg.sampling.terminal_points = points;
     cfg.training.steps = steps as u64;

@@ -107,6 +107,7 @@ impl From<GuidanceArgs> for ControllerConfig {
             capture_radius: g.capture_radius,
             guard_lookahead: g.guard_lookahead,
             guard_drift: g.guard_drift,
+            law: None,
         }
     }
 }
@@ -281,8 +282,9 @@ pub struct OptimalCli {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
-    /// Only the land-aware grid search's earliest arrival per state (a kinematic vehicle
-    /// in a forecast; seconds, JSON {"grid_search": [...]}).
+    /// Only the land-aware grid search's earliest arrival per state (in a forecast; for a
+    /// dynamic vehicle, that of the kinematic vehicle of its still-water speed; seconds,
+    /// JSON {"grid_search": [...]}).
     #[arg(long, requires = "model")]
     grid_search: bool,
 }

@@ -824,11 +824,19 @@ fn study_of_a_mission_with_obstacles() {
         std::fs::read_to_string(out.join("report.md")).unwrap(),
         before
     );
-    for f in ["trajectories", "value", "control", "differences", "losses"] {
+    for f in [
+        "trajectories",
+        "value",
+        "control",
+        "differences",
+        "losses",
+        "velocity_lag",
+    ] {
         for ext in ["png", "svg"] {
             assert!(out.join(format!("figures/{f}.{ext}")).exists(), "{f}.{ext}");
         }
     }
+    assert!(report.contains("figures/velocity_lag.png"), "{report}");
     let results: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     // The baseline from (-300, -200) heads east for the target through the circle.
@@ -1031,6 +1039,25 @@ fn a_gridded_mission_from_the_command_line() {
     let o: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&oj).unwrap()).unwrap();
     assert!(o["surrogate"]["J_optimal"][0].as_f64().is_some(), "{o}");
+    // The dynamic vehicle's certificate names the kinematic route's bound, whose arrival
+    // the grid search alone gives.
+    let bound = &o["certificates"][0]["route_bound"];
+    assert_eq!(bound["acceleration"].as_f64(), Some(100.0), "{o}");
+    let arrival = bound["arrival"].as_f64().expect("a route");
+    let (m, o1) = (s(&model), s(&one));
+    let out = ok(&auv(&[
+        "optimal",
+        "--model",
+        &m,
+        "--initial-states",
+        &o1,
+        "--json",
+        &s(&oj),
+        "--grid-search",
+    ]));
+    assert!(out.contains("still-water speed, 2 m/s"), "{out}");
+    let g = common::json(&oj);
+    assert_eq!(g["grid_search"][0].as_f64(), Some(arrival), "{g}");
     let e = fails(&auv(&[
         "optimal",
         "--initial-states",

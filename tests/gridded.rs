@@ -258,7 +258,9 @@ fn land_is_an_obstacle_and_running_aground_is_a_collision() {
 /// aground (less the search's direction error, at most 1.3%), no earlier than the bound of
 /// making good `speed + max |w|` over the distance, and the route's controls, simulated as
 /// `evaluate` does, reach the target without running aground within 2% of its time; the direct
-/// optimiser started from it is no later than the route.
+/// optimiser started from it is no later than the route. The dynamic vehicle of the same
+/// still-water speed gets the same route and follows it afloat, later by less than the time
+/// to accelerate.
 #[test]
 fn the_grid_search_routes_a_kinematic_vehicle_around_land() {
     use auv_dgm::control::grid_search::{kinematic_route, route_controls};
@@ -337,6 +339,34 @@ fn the_grid_search_routes_a_kinematic_vehicle_around_land() {
         );
     }
     assert!(routed >= 10, "{routed} of 12 routed");
+    // The dynamic vehicle of the same still-water speed (the mission as written): the same
+    // route, followed through the tracking law from rest, afloat, arriving after the
+    // kinematic follower by less than the time to accelerate (1/kf = 100 s) and its 2%.
+    let dynamic = Protocol::of(&assemble(&dir.join("mission.toml")).unwrap());
+    assert!(!dynamic.dynamics.is_kinematic());
+    let lag = 1.0 / dynamic.dynamics.friction;
+    for s in &starts {
+        let Some(route) = kinematic_route(s, &protocol) else {
+            continue;
+        };
+        assert_eq!(kinematic_route(s, &dynamic).as_ref(), Some(&route));
+        let u = route_controls(s, &route, &dynamic);
+        let t = simulate_controls_among(
+            s,
+            &u,
+            &dynamic.dynamics,
+            &dynamic.obstacles,
+            dynamic.grid.t0,
+            dynamic.grid.dt,
+        );
+        assert!(t.collision.is_none(), "aground from {s:?}");
+        let tr = reach_time(&t, dynamic.target, dynamic.radius, &dynamic.grid);
+        assert!(
+            tr <= route.arrival + lag + 0.02 * route.arrival + 20.0 && tr >= route.arrival,
+            "{tr} vs {}",
+            route.arrival
+        );
+    }
     // The direct optimiser from the route (and the other starts) on one state.
     let o = auv_dgm::control::optimal::optimise(
         &starts[..1],
@@ -349,15 +379,19 @@ fn the_grid_search_routes_a_kinematic_vehicle_around_land() {
     assert!(o[0].reach_time <= gs + 10.0, "{} vs {gs}", o[0].reach_time);
 }
 
-/// Land as a boundary condition (the default): the training points drawn on land carry the
-/// value of running aground there, `V(t, p) = (T - t) L(p)` (over the value scale), and no HJB
-/// residual; the water's points keep theirs, with no land penalty in their cost. With
-/// `land = "guard"` the land points stay interior points, with no penalty.
+/// Land as a boundary condition (the default of a dynamic vehicle steered by its own value,
+/// `law = "value"`): the training points drawn on land carry the value of running aground
+/// there, `V(t, p) = (T - t) L(p)` (over the value scale), and no HJB residual; the water's
+/// points keep theirs, with no land penalty in their cost. With `land = "guard"` the land
+/// points stay interior points, with no penalty.
 #[test]
 fn land_enters_training_as_the_value_of_running_aground() {
     use auv_dgm::train::sampling::Sampler;
     let dir = common::temp_dir("gridded_boundary");
-    let cfg = assemble(&mission(&dir)).unwrap();
+    let file = mission(&dir);
+    let own = std::fs::read_to_string(&file).unwrap() + "\n[controller]\nlaw = \"value\"\n";
+    std::fs::write(&file, own).unwrap();
+    let cfg = assemble(&file).unwrap();
     let sampler = Sampler::of(&cfg);
     let land = sampler
         .land_boundary()
@@ -415,11 +449,58 @@ fn land_enters_training_as_the_value_of_running_aground() {
     assert_eq!(tb.len(), cfg.sampling.terminal_points);
     assert_eq!(ib.len(), cfg.sampling.interior_points);
     assert!(ib.c.iter().all(|c| c.abs() <= 1.0), "no penalty on land");
-    let off = text.replace(
-        "[problem]\n",
-        "[controller]\nguard_lookahead = 0.0\n\n[problem]\n",
-    ) + "[problem.avoidance]\nland = \"guard\"\n";
+    let off = text.replace("[controller]\n", "[controller]\nguard_lookahead = 0.0\n")
+        + "[problem.avoidance]\nland = \"guard\"\n";
     std::fs::write(&file, off).unwrap();
     let e = assemble(&file).unwrap_err().to_string();
     assert!(e.contains("problem.avoidance.land"), "{e}");
+}
+
+/// A dynamic vehicle's forecast mission with nothing else named takes the tracking law: it
+/// trains exactly the network of the same mission for the kinematic vehicle of its
+/// still-water speed (on-policy points included, which roll out that vehicle's controller),
+/// keeps its own vehicle in its metadata, and its loaded controller is that network's heading
+/// turned into the dynamic vehicle's thrust.
+#[test]
+fn a_dynamic_forecast_mission_trains_the_kinematic_value_and_tracks_it() {
+    use auv_dgm::train::Trainer;
+    let dir = common::temp_dir("tracking_mission");
+    let on_policy = "interior_points = 64\ntrajectory_fraction = 0.25\ntrajectory_refresh = 2\ntrajectory_starts = 2\n";
+    let dynamic = std::fs::read_to_string(mission(&dir))
+        .unwrap()
+        .replace("interior_points = 64\n", on_policy)
+        .replace("steps = 3", "steps = 5");
+    let kinematic = dynamic.replace(
+        "thrust = 0.02\nfriction = 0.01",
+        "kind = \"kinematic\"\nspeed = 2.0",
+    );
+    assert_ne!(dynamic, kinematic);
+    let mut nets = Vec::new();
+    for (name, text) in [("dynamic.toml", &dynamic), ("kinematic.toml", &kinematic)] {
+        let file = dir.join(name);
+        std::fs::write(&file, text).unwrap();
+        let cfg = assemble(&file).unwrap();
+        assert_eq!(cfg.controller.tracks(), name == "dynamic.toml");
+        let mut trainer = Trainer::<f32>::new(cfg);
+        trainer.run(&mut []).unwrap();
+        assert_eq!(trainer.adam.step, 5);
+        nets.push(trainer.net.params);
+    }
+    assert_eq!(nets[0], nets[1]);
+    let run = dir.join("run");
+    train_to_dir(
+        &assemble(&dir.join("dynamic.toml")).unwrap(),
+        &run,
+        RunOptions::default(),
+    )
+    .unwrap();
+    let m = load_model(&run.join("model.safetensors"), None).unwrap();
+    assert!(!m.dynamics.is_kinematic());
+    assert_eq!(m.policy.control_pair(), 1);
+    let t = m
+        .policy
+        .tracking()
+        .expect("the tracking law in the loaded model");
+    assert_eq!(t.value.still_water_speed(), 2.0);
+    assert!(m.policy.guard().is_some_and(|g| g.lookahead() == 300.0));
 }

@@ -121,7 +121,9 @@ impl Model {
     /// The DGM control `theta = atan2(-dV/dvy, -dV/dvx)` (the paper's eq. (15); within the model's
     /// `controller.capture_radius` of the target, the heading straight for it; where the heading,
     /// held for the model's `controller.guard_lookahead`, would run into land or an obstacle, the
-    /// clear heading whose path ends nearest the target through the water) at each state:
+    /// clear heading whose path ends nearest the target through the water; under the tracking
+    /// law, `controller.law = "tracking"`, a dynamic vehicle's thrust that tracks the velocity
+    /// the kinematic value's heading asks for) at each state:
     /// `t` a float or shape (N,), `states` shape (N, 4) (x, y, vx, vy); returns shape (N,),
     /// radians. The same control as `plan` and `Model.rollout` (the f64 query path). With
     /// `fast=True` (one time `t` only), the f32 engine with the states on the SIMD lanes:

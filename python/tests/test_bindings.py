@@ -323,6 +323,12 @@ def test_a_gridded_model_from_python(repo, tmp_path, run_cli):
     np.testing.assert_allclose(states, read_states(out), rtol=1e-15, atol=1e-9)
     model = auv_dgm.train(str(config), tmp_path / "run", steps=2, progress=False)
     assert model.protocol["obstacles"][-1]["kind"] == "land"
+    # A dynamic vehicle in a forecast: the tracking law by the forecast rule, so the value is
+    # the kinematic vehicle's (no velocity in its gradient) and the time-to-go output.
+    assert model.problem["controller"]["law"] == "tracking"
+    assert model.problem["network"]["output"]["kind"] == "time_to_go"
+    _, g = model.value_and_gradient(100.0, states)
+    assert not g[:, 3:].any()
     moved = tmp_path / "moved.nc"
     forecast.rename(moved)
     with pytest.raises(ValueError, match="--current-file"):

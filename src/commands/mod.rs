@@ -17,6 +17,7 @@ use crate::config::ControllerConfig;
 use crate::control::loaded::{LoadedModel, load_model_with};
 use crate::control::policy::Capture;
 use crate::model::disturbance::DisturbanceName;
+use crate::model::vehicle::Dynamics;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -61,7 +62,19 @@ fn override_controller(mut m: LoadedModel, settings: ControllerConfig) -> Result
         let c = settings
             .guard_drift
             .unwrap_or_else(|| own.map_or(0.0, |g| g.drift()));
-        let guard = m.protocol.guard(h, c);
+        // Under the tracking law the guard holds the kinematic vehicle's heading, as the
+        // model's own guard does.
+        let guard = match m.policy.tracking() {
+            Some(t) => crate::control::protocol::Protocol {
+                dynamics: Dynamics::kinematic(
+                    t.value.still_water_speed(),
+                    m.protocol.dynamics.disturbance.clone(),
+                ),
+                ..m.protocol.clone()
+            }
+            .guard(h, c),
+            None => m.protocol.guard(h, c),
+        };
         m.policy = m.policy.with_guard(guard);
     }
     Ok(m)

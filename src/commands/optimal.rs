@@ -54,17 +54,10 @@ pub fn optimal(args: &OptimalArgs, warn: Warn<'_>) -> Result<String> {
     let states = protocol.read_initial_states(&args.initial_states)?;
     let t = std::time::Instant::now();
     let (text, summary) = if args.grid_search {
-        if !protocol.dynamics.is_kinematic() || protocol.land().is_none() {
+        if protocol.land().is_none() {
             return Err(Error::invalid(
                 "--grid-search",
-                format!(
-                    "the search is for a kinematic vehicle in a gridded forecast; the model's problem has {}",
-                    if protocol.dynamics.is_kinematic() {
-                        "no forecast land"
-                    } else {
-                        "a dynamic vehicle"
-                    }
-                ),
+                "the search runs on a gridded forecast's land and water; the model's problem has no forecast land",
             ));
         }
         let arrivals = crate::control::grid_search::earliest_arrivals(&states, &protocol);
@@ -72,7 +65,15 @@ pub fn optimal(args: &OptimalArgs, warn: Warn<'_>) -> Result<String> {
         (
             serde_json::to_string(&serde_json::json!({ "grid_search": arrivals })),
             format!(
-                "the grid search reaches from {}, mean earliest arrival {:.1} s",
+                "the grid search{} reaches from {}, mean earliest arrival {:.1} s",
+                if protocol.dynamics.is_kinematic() {
+                    String::new()
+                } else {
+                    format!(
+                        " (the kinematic vehicle of the still-water speed, {} m/s)",
+                        protocol.dynamics.still_water_speed()
+                    )
+                },
                 found.len(),
                 found.iter().sum::<f64>() / found.len().max(1) as f64
             ),

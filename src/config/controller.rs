@@ -26,6 +26,25 @@ pub struct ControllerConfig {
     /// that grazes the coast in the forecast is blocked ([`crate::control::guard::ObstacleGuard`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub guard_drift: Option<f64>,
+    /// How the value becomes a dynamic vehicle's thrust ([`ControlLaw`]); absent, eq. (15)
+    /// on the dynamic vehicle's own value, except in a forecast (the forecast rule,
+    /// [`super::Config::adapt_to_forecast`]: [`ControlLaw::Tracking`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub law: Option<ControlLaw>,
+}
+
+/// How a dynamic vehicle is steered (`[controller] law`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlLaw {
+    /// Eq. (15) on the value of the vehicle's own problem, `V(t, x, y, vx, vy)`.
+    Value,
+    /// The value is that of the kinematic vehicle of the same still-water speed `S = a / kf`,
+    /// `V(t, x, y)` (trained so), and the thrust tracks the velocity it asks for
+    /// ([`crate::control::tracking::Tracking`]): over hours the dynamic vehicle's velocity
+    /// follows its heading within a few time constants, and the kinematic value's routes are
+    /// learnt far better than the dynamic value's (docs/currents.md).
+    Tracking,
 }
 
 impl ControllerConfig {
@@ -52,6 +71,12 @@ impl ControllerConfig {
     /// Whether nothing is set (the section is then left out of a saved configuration).
     pub fn is_unset(&self) -> bool {
         *self == ControllerConfig::default()
+    }
+
+    /// Whether the value is the kinematic vehicle's and the thrust tracks it
+    /// ([`ControlLaw::Tracking`]).
+    pub fn tracks(&self) -> bool {
+        self.law == Some(ControlLaw::Tracking)
     }
 
     /// Checks each setting: finite and `>= 0`.

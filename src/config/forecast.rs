@@ -1,7 +1,7 @@
 //! The defaults a mission in a time-varying forecast gets and the paper's problem does not.
 
 use super::Config;
-use super::OutputForm;
+use super::{ControlLaw, OutputForm};
 use crate::model::obstacle::LandTreatment;
 
 /// The default capture radius of a mission in a forecast, in target radii
@@ -45,7 +45,11 @@ impl Config {
     /// in from more starts, sooner, and leaves the land to the guard
     /// (`[problem.avoidance] land = "guard"`): the open-water value routes through the
     /// currents within a few percent of the time-optimal arrival, where the land in the HJB
-    /// blurred into detours. Other problems are left as they are.
+    /// blurred into detours. A dynamic vehicle in a forecast is steered by the tracking law
+    /// (`law = "tracking"`, [`super::ControlLaw::Tracking`]) unless the file names `law`: its
+    /// value is then the kinematic vehicle's, with that vehicle's defaults (its own dynamic
+    /// value reached the target from 34 of 60 starts of a held-out mission where the kinematic
+    /// vehicle's reached from all; docs/currents.md). Other problems are left as they are.
     pub fn adapt_to_forecast(&mut self, named: Named) {
         if !self.disturbance.varies_in_time() {
             return;
@@ -60,7 +64,13 @@ impl Config {
         if k.guard_drift.is_none() {
             k.guard_drift = Some(FORECAST_GUARD_DRIFT);
         }
-        if self.vehicle.kinematic_speed().is_none() {
+        if self.vehicle.kinematic_speed().is_none()
+            && self.disturbance.is_water_velocity()
+            && k.law.is_none()
+        {
+            k.law = Some(ControlLaw::Tracking);
+        }
+        if self.vehicle.kinematic_speed().is_none() && !self.controller.tracks() {
             return;
         }
         if !named.output && self.network.output.kind == OutputForm::Value {

@@ -24,7 +24,7 @@ mod sections;
 mod units;
 mod validate;
 
-pub use controller::ControllerConfig;
+pub use controller::{ControlLaw, ControllerConfig};
 pub use forecast::{FORECAST_CAPTURE_RADII, FORECAST_GUARD_DRIFT, FORECAST_GUARD_LOOKAHEAD, Named};
 pub use network::{NetworkConfig, OutputForm, OutputTable};
 pub use presets::Preset;

@@ -1,7 +1,7 @@
 //! The optimal control problems a configuration describes: its dynamics, the surrogate problem
 //! trained on, the minimum-time problem scored, and the training cost in words.
 
-use super::Config;
+use super::{Config, VehicleConfig, VehicleModel};
 use crate::model::problem::{MinimumTimeProblem, RunningCost, SurrogateProblem, TrainingObjective};
 use crate::model::vehicle::{Dynamics, VehicleKind};
 
@@ -17,6 +17,24 @@ impl Config {
                 kind: VehicleKind::Dynamic,
             },
         }
+    }
+
+    /// The configuration of the problem the value network is trained on: this one, or under
+    /// the tracking law ([`super::ControlLaw::Tracking`]) the same mission for the kinematic
+    /// vehicle of the dynamic vehicle's still-water speed `S = a / kf`, the law left out and
+    /// the dynamic-only settings at their defaults ([`Config::DYNAMIC_ONLY`]).
+    pub fn value_config(&self) -> Config {
+        if !self.controller.tracks() || self.vehicle.kinematic_speed().is_some() {
+            return self.clone();
+        }
+        let mut c = self.clone();
+        c.vehicle = VehicleConfig {
+            kind: VehicleModel::Kinematic,
+            speed: Some(self.dynamics().still_water_speed()),
+            ..VehicleConfig::default()
+        };
+        c.controller.law = None;
+        c.without_unused()
     }
 
     /// The surrogate problem the network is trained on.

@@ -189,9 +189,11 @@ fn best_preset_is_the_quick_recipe_longer_with_slow_near_target_and_on_policy_po
 }
 
 /// A mission in a forecast (either vehicle) gets terminal guidance within `3 r`, the
-/// obstacle guard's look-ahead of 300 s, and a kinematic vehicle the time-to-go output,
-/// each unless the file names it; a steady field is left as it is, and so is the
-/// objective.
+/// obstacle guard's look-ahead of 300 s, a dynamic vehicle the tracking law, and a kinematic
+/// vehicle (or the dynamic one under the tracking law) the time-to-go output and the land to
+/// the guard, each unless the file names it; a steady field is left as it is, and so is the
+/// objective. A dynamic vehicle whose file names `law = "value"` keeps the value output and
+/// the land as a boundary.
 #[test]
 fn a_mission_in_a_forecast_gets_terminal_guidance_and_a_guard() {
     let forecast = Disturbance::unread_forecast();
@@ -212,18 +214,19 @@ fn a_mission_in_a_forecast_gets_terminal_guidance_and_a_guard() {
         assert_eq!(adapted.controller.capture_radius, Some(1200.0));
         assert_eq!(adapted.controller.guard_lookahead, Some(300.0));
         assert_eq!(adapted.problem.objective, TrainingObjective::Surrogate);
-        let expected = if is_kinematic {
-            OutputForm::TimeToGo
-        } else {
-            OutputForm::Value
-        };
-        assert_eq!(adapted.network.output.kind, expected);
-        let land = if is_kinematic {
-            LandTreatment::Guard
-        } else {
-            LandTreatment::Boundary
-        };
-        assert_eq!(adapted.problem.avoidance.land, land);
+        let law = (!is_kinematic).then_some(ControlLaw::Tracking);
+        assert_eq!(adapted.controller.law, law);
+        assert_eq!(adapted.network.output.kind, OutputForm::TimeToGo);
+        assert_eq!(adapted.problem.avoidance.land, LandTreatment::Guard);
+        if !is_kinematic {
+            let mut own = k.clone();
+            own.controller.law = Some(ControlLaw::Value);
+            own.adapt_to_forecast(Named::default());
+            assert_eq!(own.controller.law, Some(ControlLaw::Value));
+            assert_eq!(own.network.output.kind, OutputForm::Value);
+            assert_eq!(own.problem.avoidance.land, LandTreatment::Boundary);
+            assert_eq!(own.controller.capture_radius, Some(1200.0));
+        }
         // Named in the file: the output form and the land treatment stay; the controller's
         // absent settings still get the forecast's.
         let mut named = k.clone();
@@ -239,6 +242,7 @@ fn a_mission_in_a_forecast_gets_terminal_guidance_and_a_guard() {
         k.controller.capture_radius = Some(0.0);
         k.controller.guard_lookahead = Some(0.0);
         k.controller.guard_drift = Some(0.0);
+        k.controller.law = law;
         let mut kept = k.clone();
         kept.adapt_to_forecast(Named {
             output: true,
@@ -246,6 +250,45 @@ fn a_mission_in_a_forecast_gets_terminal_guidance_and_a_guard() {
         });
         assert_eq!(kept, k);
     }
+}
+
+/// Under the tracking law the value is trained on the kinematic mission of the dynamic
+/// vehicle's still-water speed `a / kf`: the same configuration a kinematic file of that speed
+/// gives, after the forecast rule; the law is refused for a kinematic vehicle and for a field
+/// that is not a water velocity, naming the key.
+#[test]
+fn the_tracking_law_trains_the_kinematic_mission_and_is_checked() {
+    let mut c = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+    c.problem.target_radius = 500.0;
+    c.disturbance = Disturbance::unread_forecast();
+    c.vehicle.thrust = 0.02;
+    c.vehicle.friction = 0.01;
+    let mut kinematic = c.clone();
+    kinematic.vehicle.kind = VehicleModel::Kinematic;
+    kinematic.vehicle.speed = Some(2.0);
+    kinematic.vehicle.thrust = 1.0;
+    kinematic.vehicle.friction = 0.5;
+    for m in [&mut c, &mut kinematic] {
+        m.adapt_to_forecast(Named::default());
+    }
+    assert!(c.controller.tracks());
+    assert_eq!(c.value_config(), kinematic.without_unused());
+    assert_ne!(c.value_config(), c);
+    assert_eq!(kinematic.value_config(), kinematic);
+    c.validate().unwrap();
+    let mut wrong = kinematic.clone();
+    wrong.controller.law = Some(ControlLaw::Tracking);
+    let e = wrong.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("controller.law") && e.contains("kinematic"),
+        "{e}"
+    );
+    let mut steady = Config::preset(Preset::Quick, DisturbanceName::Swirl);
+    steady.controller.law = Some(ControlLaw::Tracking);
+    let e = steady.validate().unwrap_err().to_string();
+    assert!(e.contains("controller.law") && e.contains("gridded"), "{e}");
+    steady.controller.law = Some(ControlLaw::Value);
+    steady.validate().unwrap();
 }
 
 #[test]

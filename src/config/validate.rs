@@ -25,6 +25,20 @@ impl Config {
     /// The checks across sections: the output form against the terminal points and the
     /// horizon, the trajectory refresh against the checkpoint interval.
     fn validate_links(&self) -> Result<()> {
+        if self.controller.tracks() {
+            if self.vehicle.kinematic_speed().is_some() {
+                return Err(Error::invalid(
+                    "controller.law",
+                    "is \"tracking\", which steers a dynamic vehicle by the kinematic value, but the vehicle is kinematic: remove the key",
+                ));
+            }
+            if !self.disturbance.is_water_velocity() {
+                return Err(Error::invalid(
+                    "controller.law",
+                    "is \"tracking\", which needs a forecast's water velocity (`[disturbance] kind = \"gridded\"`), but this field is an acceleration: use \"value\" or remove the key",
+                ));
+            }
+        }
         let s = &self.sampling;
         match self.network.output.kind {
             OutputForm::Value if s.terminal_points == 0 => {

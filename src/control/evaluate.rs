@@ -116,6 +116,7 @@ mod tests {
                 agreeing: 3,
                 spread: 0.25,
                 closest_one_step_sooner: Some(0.5004),
+                route_bound: None,
             }]),
         };
         let text = per_state_csv(&states, &ev);

@@ -17,6 +17,12 @@
 //! when the current changes slowly against a crossing). The target is reached from a node
 //! within its disc, or from a node within three cells by the straight segment to the disc's
 //! edge.
+//!
+//! A dynamic vehicle in a forecast is searched as the kinematic vehicle of its still-water
+//! speed `S = a / kf` (its velocity settles on the heading's within a few time constants
+//! `1 / kf`), and follows the route through the tracking law
+//! ([`crate::control::tracking::Tracking`]): the route is then the direct optimiser's warm
+//! start for that vehicle too, and its arrival a kinematic bound.
 
 use crate::control::protocol::Protocol;
 use crate::model::obstacle::{Point, first_contact};
@@ -99,15 +105,13 @@ impl PartialOrd for Entry {
     }
 }
 
-/// The earliest route of the protocol's kinematic vehicle from `initial` at the grid's first
-/// time to the target disc (see the module docs); `None` when the problem's vehicle is not
-/// kinematic, it has no forecast land (the graph is the forecast's grid), or the target cannot
-/// be reached within the horizon.
+/// The earliest route of the protocol's kinematic vehicle (or of the kinematic vehicle of a
+/// dynamic one's still-water speed, in a forecast) from `initial` at the grid's first time to
+/// the target disc (see the module docs); `None` when the problem's field is not a forecast
+/// with land (the graph is the forecast's grid) or the target cannot be reached within the
+/// horizon.
 pub fn kinematic_route(initial: &State, protocol: &Protocol) -> Option<Route> {
-    if !protocol.dynamics.is_kinematic() {
-        return None;
-    }
-    let speed = protocol.dynamics.control_gain();
+    let speed = protocol.dynamics.still_water_speed();
     let map = protocol.land()?;
     let obstacles = &protocol.obstacles[..];
     let (nx, ny) = (map.x.len(), map.y.len());
@@ -264,10 +268,14 @@ pub fn earliest_arrivals(initial: &[State], protocol: &Protocol) -> Vec<Option<f
 }
 
 /// The control sequence that follows `route` on the protocol's grid: the track heading
-/// ([`track_heading`]) from the vehicle towards the next waypoint, passed when within two
-/// time steps' travel of it (or beyond it along its segment), then towards the target.
+/// ([`track_heading`], at the still-water speed) from the vehicle towards the next waypoint,
+/// passed when within two time steps' travel of it (or beyond it along its segment), then
+/// towards the target; a dynamic vehicle thrusts so as to track that heading's velocity
+/// ([`crate::control::tracking::Tracking::thrust_heading`]).
 pub fn route_controls(initial: &State, route: &Route, protocol: &Protocol) -> Vec<f64> {
-    let speed = protocol.dynamics.control_gain();
+    let speed = protocol.dynamics.still_water_speed();
+    let tracking = (!protocol.dynamics.is_kinematic())
+        .then(|| crate::control::tracking::Tracking::of(protocol.dynamics.clone()));
     let grid = protocol.grid;
     let pass = 2.0 * speed * grid.dt;
     let mut s = *initial;
@@ -291,7 +299,10 @@ pub fn route_controls(initial: &State, route: &Route, protocol: &Protocol) -> Ve
         let (dx, dy) = (b[0] - s[0], b[1] - s[1]);
         let l = dx.hypot(dy).max(1e-300);
         let w = protocol.dynamics.disturbance.at(s[0], s[1], t);
-        let u = track_heading(w, [dx / l, dy / l], speed);
+        let h = track_heading(w, [dx / l, dy / l], speed);
+        let u = tracking
+            .as_ref()
+            .map_or(h, |tr| tr.thrust_heading(&s, t, h));
         controls.push(u);
         s = protocol.dynamics.euler_step(&s, t, u, grid.dt);
     }

@@ -15,6 +15,7 @@ pub mod simulate;
 pub mod states;
 pub mod states_csv;
 pub mod switching;
+pub mod tracking;
 pub mod truth;
 
 pub use evaluate::evaluate;

@@ -2,6 +2,7 @@
 //! policy never touches it.
 
 use crate::control::guard::ObstacleGuard;
+use crate::control::tracking::Tracking;
 use crate::model::problem::{TrainingObjective, optimal_control};
 use crate::model::vehicle::State;
 use crate::net::lanes::LaneNet;
@@ -74,6 +75,9 @@ pub struct DgmPolicy {
     guard: Option<std::sync::Arc<ObstacleGuard>>,
     /// The level-set controller of a reach value ([`TrainingObjective::Reach`]).
     level_set: Option<LevelSet>,
+    /// The tracking law of a dynamic vehicle steered by a kinematic value
+    /// (`[controller] law = "tracking"`, [`Tracking`]).
+    tracking: Option<Tracking>,
 }
 
 /// The level-set controller of a reach value `W` ([`TrainingObjective::Reach`]): at a state
@@ -141,6 +145,7 @@ impl DgmPolicy {
             capture: None,
             guard: None,
             level_set: None,
+            tracking: None,
         }
     }
 
@@ -148,12 +153,19 @@ impl DgmPolicy {
     /// control from `dV/d(vx, vy)` for the dynamic vehicle, from `dV/d(x, y)` for the
     /// kinematic one), its terminal guidance (`[controller] capture_radius`) and its obstacle
     /// guard (`[controller] guard_lookahead`, among the problem's obstacles and land, in its
-    /// forecast).
+    /// forecast). Under the tracking law (`[controller] law = "tracking"`) all of these are
+    /// those of the kinematic vehicle whose value the network is ([`Config::value_config`]),
+    /// and the dynamic vehicle's thrust tracks the velocity that vehicle's heading asks for
+    /// ([`Tracking`]).
+    ///
+    /// [`Config::value_config`]: crate::config::Config::value_config
     pub fn trained(
         net: DgmNet<f64>,
         label: impl Into<String>,
-        config: &crate::config::Config,
+        mission: &crate::config::Config,
     ) -> Self {
+        let tracking = (mission.controller.tracks()).then(|| Tracking::of(mission.dynamics()));
+        let config = &mission.value_config();
         let mut p = Self::normalised(net, label, config.normalisation());
         p.control = 1 + config.dynamics().control_index();
         p.capture = config.controller.capture().map(|radius| Capture {
@@ -176,7 +188,13 @@ impl DgmPolicy {
             horizon: config.problem.horizon,
             earliest: config.sampling.time[0],
         });
+        p.tracking = tracking;
         p
+    }
+
+    /// Its tracking law, if a dynamic vehicle is steered by its kinematic value.
+    pub fn tracking(&self) -> Option<&Tracking> {
+        self.tracking.as_ref()
     }
 
     /// Its level-set controller, if its value is a reach value.
@@ -276,7 +294,9 @@ impl DgmPolicy {
     /// states.len()`) or all at one (`times.len() == 1`): within the capture radius, `out[i]`
     /// becomes the baseline's heading for the target; a control whose held path would touch
     /// an obstacle becomes the clear heading whose path ends nearest the target
-    /// ([`ObstacleGuard::steer`]). Every path that turns gradients into controls ends here.
+    /// ([`ObstacleGuard::steer`]); under the tracking law the heading so found is the kinematic
+    /// vehicle's, and `out[i]` becomes the dynamic vehicle's thrust direction that tracks it
+    /// ([`Tracking::thrust_heading`]). Every path that turns gradients into controls ends here.
     pub fn guide(&self, states: &[State], times: &[f64], out: &mut [f64]) {
         if let Some(c) = self.capture {
             let baseline = Baseline::towards(c.target);
@@ -290,6 +310,12 @@ impl DgmPolicy {
             for (i, (o, s)) in out.iter_mut().zip(states).enumerate() {
                 let time = if times.len() == 1 { times[0] } else { times[i] };
                 *o = g.steer(s, time, *o);
+            }
+        }
+        if let Some(t) = &self.tracking {
+            for (i, (o, s)) in out.iter_mut().zip(states).enumerate() {
+                let time = if times.len() == 1 { times[0] } else { times[i] };
+                *o = t.thrust_heading(s, time, *o);
             }
         }
     }
@@ -309,9 +335,20 @@ impl DgmPolicy {
         &self.normalisation
     }
 
+    /// The state the value is read at: `state`, or for a kinematic value its position only
+    /// (`vx = vy = 0`: the velocity of a dynamic vehicle under the tracking law is not the
+    /// value's).
+    fn value_state(&self, state: &State) -> State {
+        if self.control == 1 {
+            [state[0], state[1], 0.0, 0.0]
+        } else {
+            *state
+        }
+    }
+
     /// The network's input for `(state, time)`: the time and state in its units.
     fn network_input(&self, state: &State, time: f64) -> (State, f64) {
-        let z = self.normalisation.input(state, time);
+        let z = self.normalisation.input(&self.value_state(state), time);
         ([z[1], z[2], z[3], z[4]], z[0])
     }
 
@@ -325,7 +362,7 @@ impl DgmPolicy {
     pub fn values_at(&self, states: &[State], times: &[f64]) -> Vec<f64> {
         let time = |i: usize| if times.len() == 1 { times[0] } else { times[i] };
         let x: Vec<f64> = (states.iter().enumerate())
-            .flat_map(|(i, s)| self.normalisation.input(s, time(i)))
+            .flat_map(|(i, s)| self.normalisation.input(&self.value_state(s), time(i)))
             .collect();
         crate::net::engine::values(&self.net, &x)
             .into_iter()

@@ -194,6 +194,16 @@ impl Dynamics {
         [f[0] + b[0], f[1] + b[1], f[2] + b[2], f[3] + b[3]]
     }
 
+    /// The velocity a dynamic vehicle settles at with the thrust direction `theta` held at the
+    /// position and time of `state`: `v_s = (a e(theta) + p(x, y, t)) / kf`, where eq. (1)'s
+    /// `dv/dt` vanishes (in a forecast, `p = kf w`: `v_s = w + (a / kf) e(theta)`). Its gap to
+    /// the velocity, `|v - v_s|`, is the vehicle's velocity lag.
+    pub fn steady_velocity(&self, state: &State, time: f64, theta: f64) -> [f64; 2] {
+        let [px, py] = self.disturbance_at(state[0], state[1], time);
+        let (a, k) = (self.thrust, self.friction);
+        [(a * theta.cos() + px) / k, (a * theta.sin() + py) / k]
+    }
+
     /// One explicit Euler step of length `dt` from time `time`, eq. (16):
     /// `s_{n+1} = s_n + dt (f(s_n, t_n) + B u(theta_n))`.
     pub fn euler_step(&self, state: &State, time: f64, theta: f64, dt: f64) -> State {
@@ -219,6 +229,26 @@ pub fn distance_to(state: &State, target: [f64; 2]) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    /// At the steady velocity the acceleration of eq. (1) vanishes: by hand for the constant
+    /// field `p = 0.3 (cos 0.4, sin 0.4)`, `a = 1`, `kf = 0.5`, `theta = 2`:
+    /// `v_s = (e(2) + p) / 0.5`.
+    #[test]
+    fn the_steady_velocity_zeroes_the_acceleration() {
+        use super::*;
+        let d = Dynamics::new(Disturbance::Constant {
+            strength: 0.3,
+            direction: 0.4,
+        });
+        let v = d.steady_velocity(&[1.0, -2.0, 0.0, 0.0], 0.0, 2.0);
+        let want = [
+            (2.0f64.cos() + 0.3 * 0.4f64.cos()) / 0.5,
+            (2.0f64.sin() + 0.3 * 0.4f64.sin()) / 0.5,
+        ];
+        assert!((v[0] - want[0]).abs() < 1e-15 && (v[1] - want[1]).abs() < 1e-15);
+        let f = d.derivative(&[1.0, -2.0, v[0], v[1]], 0.0, 2.0);
+        assert!(f[2].abs() < 1e-15 && f[3].abs() < 1e-15, "{f:?}");
+    }
+
     use super::*;
     use crate::model::disturbance::DisturbanceName;
 

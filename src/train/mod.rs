@@ -194,7 +194,9 @@ impl<T: Real> Trainer<T> {
         observers: &mut [&mut dyn Observer<T>],
         interrupt: Option<&AtomicBool>,
     ) -> Result<TrainResult> {
-        let mut sampler = Sampler::of(&self.config);
+        // The problem the value is trained on (the kinematic one under the tracking law).
+        let value = self.config.value_config();
+        let mut sampler = Sampler::of(&value);
         let final_gain = sampler.problem.cost.gain;
         let final_weight = sampler.problem.avoidance.weight;
         let total = self.config.training.steps;
@@ -226,12 +228,8 @@ impl<T: Real> Trainer<T> {
                         .map(|v| v.as_f64())
                         .collect(),
                 };
-                let points = crate::train::sampling::trajectory_pool(
-                    &model,
-                    &self.config,
-                    self.config.seed,
-                    r,
-                )?;
+                let points =
+                    crate::train::sampling::trajectory_pool(&model, &value, self.config.seed, r)?;
                 pool = Some((r, points));
                 // The batch in use was drawn from the previous pool.
                 current = None;

@@ -39,7 +39,7 @@ mod tests;
 
 pub use adjoint::{Barrier, ControlProblem, Minimised, Objective};
 pub use ddp::Descended;
-pub use result::{Certificate, OptimalPart, Optimum, StateOptimum};
+pub use result::{Certificate, OptimalPart, Optimum, RouteBound, StateOptimum};
 
 use crate::control::policy::Policy;
 use crate::control::simulate::Trajectory;
@@ -119,6 +119,7 @@ pub fn optimise_state(
                 .count(),
             spread: worst - sur.cost,
             closest_one_step_sooner: reach.closest_one_step_sooner,
+            route_bound: None,
         },
     }
 }
@@ -258,13 +259,24 @@ pub fn optimise_warm(
                 starts.push(nudged);
             }
             starts.extend(detour_starts(s, protocol, 2));
-            // A kinematic vehicle among forecast land: the grid search's route.
+            // Among forecast land: the grid search's route (the kinematic one of the still-water
+            // speed, tracked, for a dynamic vehicle), and its bound on the minimum time.
             let route = crate::control::grid_search::kinematic_route(s, protocol);
             if let Some(r) = &route {
                 starts.push(crate::control::grid_search::route_controls(s, r, protocol));
             }
             let mut o = optimise_state(s, &starts, protocol, settings);
-            o.grid_search = route.map(|r| r.arrival);
+            o.grid_search = route.as_ref().map(|r| r.arrival);
+            let acceleration = if protocol.dynamics.is_kinematic() {
+                0.0
+            } else {
+                1.0 / protocol.dynamics.friction
+            };
+            o.certificate.route_bound = route.map(|r| RouteBound {
+                arrival: r.arrival,
+                acceleration,
+                excess: o.reach_time - r.arrival - acceleration,
+            });
             if let Some(b) = &bar {
                 b.inc(1);
             }

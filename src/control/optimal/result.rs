@@ -21,9 +21,10 @@ pub struct StateOptimum {
     /// optimiser found avoids it (a collision from this state is unavoidable as far as it can
     /// tell, typically a start close to an obstacle at speed towards it).
     pub collided: bool,
-    /// A kinematic vehicle among forecast land: the earliest arrival of the land-aware grid
-    /// search ([`crate::control::grid_search`]), whose route is one of the starts (`None`
-    /// otherwise, or where it finds no route within the horizon).
+    /// A vehicle among forecast land: the earliest arrival of the land-aware grid search
+    /// ([`crate::control::grid_search`]; for a dynamic vehicle, of the kinematic vehicle of
+    /// its still-water speed), whose route is one of the starts (`None` otherwise, or where
+    /// it finds no route within the horizon).
     pub grid_search: Option<f64>,
     /// How far the optimiser can be trusted on this state.
     pub certificate: Certificate,
@@ -47,6 +48,25 @@ pub struct Certificate {
     /// distance (above the radius: that step count was not feasible for any start); `None`
     /// where the target is not reached, or is reached at the first step.
     pub closest_one_step_sooner: Option<f64>,
+    /// The bound of the grid search's route on the minimum time, where it found one
+    /// ([`RouteBound`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub route_bound: Option<RouteBound>,
+}
+
+/// The grid search's route as an upper bound on the minimum time: the route's kinematic
+/// arrival `T_g` plus the time to accelerate, `T* <= T_g + 1 / kf` for a dynamic vehicle
+/// (from rest, `v = v* (1 - exp(-kf t))` falls behind the route by `|v*| / kf`, i.e. `1 / kf`
+/// of travel) and `T* <= T_g` for a kinematic one (the route's follower is one of the
+/// optimiser's starts; the search is an upper estimate of the discrete optimum).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RouteBound {
+    /// The route's kinematic arrival `T_g` (s).
+    pub arrival: f64,
+    /// The time to accelerate added (s): `1 / kf`, or 0 for a kinematic vehicle.
+    pub acceleration: f64,
+    /// The minimum time's excess over the bound, `T* - T_g - acceleration` (s; `<= 0`: met).
+    pub excess: f64,
 }
 
 impl Certificate {
@@ -68,12 +88,33 @@ impl Certificate {
             .iter()
             .filter(|c| c.closest_one_step_sooner.is_some())
             .count();
-        format!(
+        let mut text = format!(
             "optimiser certificate: all surrogate starts end within {} of the optimum on {agree} of {n} states (largest spread {spread:.4}); gradient norm at the optimum median {:.1e}, largest {:.1e}; minimum time one step sooner not reached by any start on {checked} of {n} states (the others never reach or reach at once)",
             Self::AGREEMENT,
             norms.get(n / 2).copied().unwrap_or(0.0),
             norms.last().copied().unwrap_or(0.0),
-        )
+        );
+        let bounds: Vec<RouteBound> = certificates.iter().filter_map(|c| c.route_bound).collect();
+        if let Some(b) = bounds.first() {
+            let met = bounds.iter().filter(|b| b.excess <= 0.0).count();
+            let worst = bounds
+                .iter()
+                .map(|b| b.excess)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let bound = if b.acceleration > 0.0 {
+                format!(
+                    "the kinematic route (the grid search at the still-water speed) plus the time to accelerate, 1/kf = {:.0} s",
+                    b.acceleration
+                )
+            } else {
+                "the grid search's route".to_string()
+            };
+            text.push_str(&format!(
+                "; minimum time within {bound} on {met} of {} states with a route (largest excess {worst:+.1} s)",
+                bounds.len()
+            ));
+        }
+        text
     }
 }
 

@@ -163,6 +163,7 @@ fn certificate_summary_counts_by_hand() {
         agreeing,
         spread,
         closest_one_step_sooner: closest,
+        route_bound: None,
     };
     let s = Certificate::summary(&[
         c(3, 0.001, 1e-3, Some(0.52)),
@@ -175,6 +176,27 @@ fn certificate_summary_counts_by_hand() {
     );
     assert!(s.contains("median 2.0e-3, largest 4.0e-3"), "{s}");
     assert!(s.contains("on 2 of 3 states (the others"), "{s}");
+    assert!(!s.contains("route"), "{s}");
+    // With the grid search's route: the bound named, states within it counted, the largest
+    // excess shown.
+    let bound = |excess| {
+        let mut k = c(3, 0.0, 1e-3, None);
+        k.route_bound = Some(RouteBound {
+            arrival: 1000.0,
+            acceleration: 100.0,
+            excess,
+        });
+        k
+    };
+    let s = Certificate::summary(&[bound(-20.0), c(3, 0.0, 1e-3, None), bound(12.5), bound(0.0)]);
+    assert!(
+        s.contains("plus the time to accelerate, 1/kf = 100 s"),
+        "{s}"
+    );
+    assert!(
+        s.contains("on 2 of 3 states with a route (largest excess +12.5 s)"),
+        "{s}"
+    );
 }
 
 #[test]

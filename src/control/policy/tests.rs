@@ -297,3 +297,60 @@ fn values_and_gradients_match_finite_differences_in_the_problem_units() {
         assert_eq!(one, each[i], "a batch and a single query agree bit for bit");
     }
 }
+
+/// Under the tracking law the policy is the kinematic value's (read at the position only,
+/// whatever the velocity) and its controls are the tracking law's thrust on that value's
+/// headings; the guard and capture are the kinematic vehicle's.
+#[test]
+fn the_tracking_law_steers_by_the_kinematic_value() {
+    use crate::config::ControlLaw;
+    use crate::model::gridded::fixtures::{forecast_field, uniform};
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+    let net: DgmNet<f64> =
+        DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
+    let mut cfg = crate::config::Config::preset(
+        crate::config::Preset::Quick,
+        crate::model::disturbance::DisturbanceName::None,
+    );
+    cfg.disturbance = forecast_field(uniform([0.25, -0.5], 3, 1));
+    cfg.vehicle.thrust = 0.02;
+    cfg.vehicle.friction = 0.01;
+    cfg.problem.target = [300.0, -200.0];
+    cfg.problem.horizon = 3000.0;
+    cfg.controller.capture_radius = Some(100.0);
+    cfg.controller.law = Some(ControlLaw::Tracking);
+    let tracking = DgmPolicy::trained(net.clone(), "DGM", &cfg);
+    let value = DgmPolicy::trained(net.clone(), "DGM", &cfg.value_config());
+    let own = DgmPolicy::trained(net, "DGM", &{
+        let mut c = cfg.clone();
+        c.controller.law = None;
+        c
+    });
+    assert_eq!(tracking.control_pair(), 1);
+    assert_eq!(own.control_pair(), 3);
+    assert!(value.tracking().is_none() && own.tracking().is_none());
+    let t = tracking.tracking().expect("the tracking law");
+    assert_eq!(t.value.still_water_speed(), 2.0);
+    let states: Vec<State> = vec![
+        [-500.0, 400.0, 0.3, -1.2],
+        [250.0, -150.0, 1.0, 1.0],
+        [600.0, 100.0, -0.4, 0.0],
+    ];
+    let still: Vec<State> = states.iter().map(|s| [s[0], s[1], 0.0, 0.0]).collect();
+    assert_eq!(tracking.values(&states, 100.0), value.values(&still, 100.0));
+    assert_eq!(
+        tracking.control_gradients(&states, 100.0),
+        value.control_gradients(&still, 100.0)
+    );
+    let (mut got, mut headings) = ([0.0; 3], [0.0; 3]);
+    tracking.controls(&states, 100.0, &mut got);
+    value.controls(&states, 100.0, &mut headings);
+    for ((g, h), s) in got.iter().zip(headings).zip(&states) {
+        assert_eq!(*g, t.thrust_heading(s, 100.0, h));
+        assert!(
+            (g - h).abs() > 1e-6,
+            "the law changes a lagging vehicle's thrust"
+        );
+    }
+}

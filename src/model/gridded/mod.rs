@@ -14,6 +14,8 @@
 
 mod cf;
 pub mod depth;
+#[cfg(test)]
+pub(crate) mod fixtures;
 pub mod land;
 pub mod mapping;
 pub mod perturb;

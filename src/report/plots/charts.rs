@@ -126,3 +126,129 @@ pub fn histogram_figure(panels: &[(String, Vec<f64>)], stem: &Path) -> Result<[P
         Ok(())
     })
 }
+
+/// A vehicle's velocity along its route, one series per trajectory: `(time (s), value (m/s))`.
+pub struct SpeedSeries {
+    /// Legend label.
+    pub label: String,
+    /// Line colour.
+    pub color: RGBColor,
+    /// `(time, |v - v_s|)`: the velocity lag ([`crate::model::vehicle::Dynamics::steady_velocity`]).
+    pub lag: Vec<(f64, f64)>,
+    /// `(time, |v|)`: the speed over ground.
+    pub speed: Vec<(f64, f64)>,
+}
+
+/// The dynamic vehicle's velocity lag along its routes: the speed over ground (left) and the
+/// gap `|v - v_s|` between its velocity and the steady velocity of the thrust it applies
+/// (right, log scale), against the time in hours, minutes or seconds (whichever spans at least
+/// two).
+pub fn velocity_lag_figure(series: &[SpeedSeries], stem: &Path) -> Result<[PathBuf; 2]> {
+    let last = (series.iter())
+        .flat_map(|s| s.lag.last().map(|p| p.0))
+        .fold(0.0f64, f64::max);
+    let (scale, unit) = if last >= 7200.0 {
+        (3600.0, "h")
+    } else if last >= 120.0 {
+        (60.0, "min")
+    } else {
+        (1.0, "s")
+    };
+    let hours = move |t: f64| t / scale;
+    let end = hours(last).max(1e-3);
+    let x_desc = format!("time ({unit})");
+    let decimals = if end >= 10.0 { 0 } else { 1 };
+    let top = (series.iter())
+        .flat_map(|s| s.speed.iter().map(|p| p.1))
+        .fold(0.0f64, f64::max)
+        .max(0.1);
+    let lags: Vec<f64> = (series.iter())
+        .flat_map(|s| s.lag.iter().map(|p| p.1))
+        .filter(|v| *v > 0.0)
+        .collect();
+    let lo = lags.iter().cloned().fold(f64::INFINITY, f64::min).max(1e-6);
+    let hi = lags.iter().cloned().fold(0.0, f64::max).max(lo * 10.0);
+    let series_points = |p: usize| {
+        (series.iter()).flat_map(move |s| {
+            let v = if p == 0 { &s.speed } else { &s.lag };
+            v.iter().filter(move |q| p == 0 || q.1 > 0.0).map(move |q| {
+                let y = if p == 0 { q.1 } else { q.1.log10() };
+                (hours(q.0), y)
+            })
+        })
+    };
+    let corner = [
+        emptiest_corner(
+            series_points(0),
+            [0.0, end],
+            [0.0, top * 1.25],
+            (0.4, 0.3),
+            None,
+        ),
+        emptiest_corner(
+            series_points(1),
+            [0.0, end],
+            [(lo * 0.8).log10(), (hi * 1.5).log10()],
+            (0.4, 0.3),
+            None,
+        ),
+    ];
+    render!(stem, (1040, 420), |root| {
+        let panels = root.split_evenly((1, 2));
+        let mut speed = ChartBuilder::on(&panels[0])
+            .caption("Speed over ground", font(18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..end, 0.0..top * 1.25)
+            .map_err(e2s)?;
+        speed
+            .configure_mesh()
+            .x_desc(&x_desc)
+            .y_desc("speed (m/s)")
+            .label_style(font(13))
+            .axis_desc_style(font(15))
+            .x_label_formatter(&|v| format!("{v:.decimals$}"))
+            .y_label_formatter(&|v| format!("{v:.1}"))
+            .draw()
+            .map_err(e2s)?;
+        let mut lag = ChartBuilder::on(&panels[1])
+            .caption("Velocity lag |v - v_s|", font(18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..end, (lo * 0.8..hi * 1.5).log_scale())
+            .map_err(e2s)?;
+        lag.configure_mesh()
+            .x_desc(&x_desc)
+            .y_desc("lag (m/s)")
+            .label_style(font(13))
+            .axis_desc_style(font(15))
+            .x_label_formatter(&|v| format!("{v:.decimals$}"))
+            .y_label_formatter(&|v| format!("{}", (v * 1e6).round() / 1e6))
+            .draw()
+            .map_err(e2s)?;
+        for s in series {
+            let color = s.color;
+            let key = move |(x, y): (i32, i32)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            };
+            let line = (s.speed.iter()).map(|q| (hours(q.0), q.1));
+            speed
+                .draw_series(LineSeries::new(line, color.stroke_width(2)))
+                .map_err(e2s)?
+                .label(&s.label)
+                .legend(key);
+            let line = (s.lag.iter())
+                .filter(|q| q.1 > 0.0)
+                .map(|q| (hours(q.0), q.1));
+            lag.draw_series(LineSeries::new(line, color.stroke_width(2)))
+                .map_err(e2s)?
+                .label(&s.label)
+                .legend(key);
+        }
+        legend_at(&mut speed, 13, 0.8, corner[0].clone())?;
+        legend_at(&mut lag, 13, 0.8, corner[1].clone())?;
+        Ok(())
+    })
+}

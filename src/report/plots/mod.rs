@@ -11,7 +11,7 @@ mod graticule;
 mod maps;
 mod scene;
 
-pub use charts::{histogram_figure, losses_figure};
+pub use charts::{SpeedSeries, histogram_figure, losses_figure, velocity_lag_figure};
 pub use maps::{
     ControlField, TrajectorySet, ValueGrid, control_figure, current_figure, trajectory_figure,
     value_figure,

@@ -279,6 +279,21 @@ fn draw(
         .into(),
         control,
     ));
+    // A dynamic vehicle: its velocity against the steady velocity of its thrust along the
+    // first start's routes.
+    if !kinematic {
+        let series: Vec<plots::SpeedSeries> = (sets.iter())
+            .filter_map(|set| {
+                let t = set.trajectories.first()?;
+                Some(speed_series(set, t, protocol))
+            })
+            .collect();
+        let [png, _] = plots::velocity_lag_figure(&series, &dir.join("velocity_lag"))?;
+        figures.push((
+            "The dynamic vehicle's speed over ground and velocity lag |v - v_s| (v_s: the velocity its thrust settles at, (a e(θ) + p) / kf) along the first start's routes, up to arrival".into(),
+            png,
+        ));
+    }
     let [png, _] = plots::histogram_figure(
         &[
             (
@@ -300,4 +315,32 @@ fn draw(
         figures.push(("Training losses".into(), png));
     }
     Ok(figures)
+}
+
+/// The speed over ground and the velocity lag `|v - v_s(theta)|`
+/// ([`crate::model::vehicle::Dynamics::steady_velocity`]) of trajectory `t` at each step, up
+/// to its arrival in the target disc or its collision.
+fn speed_series(
+    set: &TrajectorySet<'_>,
+    t: &crate::control::simulate::Trajectory,
+    protocol: &Protocol,
+) -> plots::SpeedSeries {
+    let end = t.contact_index().unwrap_or(t.controls.len());
+    let mut series = plots::SpeedSeries {
+        label: set.label.clone(),
+        color: set.color,
+        lag: Vec::new(),
+        speed: Vec::new(),
+    };
+    for (k, (s, theta)) in t.states[..end].iter().zip(&t.controls).enumerate() {
+        let time = protocol.grid.step_time(k);
+        let vs = protocol.dynamics.steady_velocity(s, time, *theta);
+        series.lag.push((time, (s[2] - vs[0]).hypot(s[3] - vs[1])));
+        series.speed.push((time, s[2].hypot(s[3])));
+        let target = protocol.target;
+        if (s[0] - target[0]).hypot(s[1] - target[1]) < protocol.radius {
+            break;
+        }
+    }
+    series
 }

@@ -210,6 +210,14 @@ impl Report<'_> {
         for (k, v) in rows {
             let _ = writeln!(r, "| {k} | {v} |");
         }
+        if c.controller.tracks() {
+            let _ = writeln!(
+                r,
+                "| control law | tracking: the value is the kinematic vehicle's at the still-water speed {} m/s, and the thrust tracks the velocity its heading asks for, u = a e(θk) + kf (w + {} e(θk) - v) |",
+                p.dynamics.still_water_speed(),
+                p.dynamics.still_water_speed()
+            );
+        }
         if let Some(radius) = c.controller.capture() {
             let _ = writeln!(
                 r,
