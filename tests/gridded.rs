@@ -501,6 +501,6 @@ fn a_dynamic_forecast_mission_trains_the_kinematic_value_and_tracks_it() {
         .policy
         .tracking()
         .expect("the tracking law in the loaded model");
-    assert_eq!(t.value.still_water_speed(), 2.0);
+    assert_eq!(t.value().still_water_speed(), 2.0);
     assert!(m.policy.guard().is_some_and(|g| g.lookahead() == 300.0));
 }

@@ -66,10 +66,10 @@ fn override_controller(mut m: LoadedModel, settings: ControllerConfig) -> Result
         // model's own guard does.
         let guard = match m.policy.tracking() {
             Some(t) => crate::control::protocol::Protocol {
-                dynamics: Dynamics::kinematic(
-                    t.value.still_water_speed(),
-                    m.protocol.dynamics.disturbance.clone(),
-                ),
+                dynamics: Dynamics {
+                    disturbance: m.protocol.dynamics.disturbance.clone(),
+                    ..t.value()
+                },
                 ..m.protocol.clone()
             }
             .guard(h, c),

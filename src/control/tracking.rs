@@ -20,15 +20,21 @@ use crate::model::vehicle::{Dynamics, State};
 pub struct Tracking {
     /// The dynamic vehicle steered, in the field the controller knows (the forecast).
     pub vehicle: Dynamics,
-    /// The kinematic vehicle of its still-water speed, in the same field: the value's.
-    pub value: Dynamics,
 }
 
 impl Tracking {
     /// The law for the dynamic vehicle `vehicle`.
     pub fn of(vehicle: Dynamics) -> Self {
-        let value = Dynamics::kinematic(vehicle.still_water_speed(), vehicle.disturbance.clone());
-        Tracking { vehicle, value }
+        Tracking { vehicle }
+    }
+
+    /// The kinematic vehicle of the still-water speed `S = a / kf`, in the same field: the
+    /// vehicle whose value the law follows.
+    pub fn value(&self) -> Dynamics {
+        Dynamics::kinematic(
+            self.vehicle.still_water_speed(),
+            self.vehicle.disturbance.clone(),
+        )
     }
 
     /// The tracking gain `lambda` (1/s): the vehicle's friction `kf`.
@@ -76,8 +82,8 @@ mod tests {
         // w = (0.5, 0), a = 0.02, kf = lambda = 0.01, S = 2, theta_k = pi/2, v = 0:
         // v* = (0.5, 2), u = 0.02 (0, 1) + 0.01 (0.5, 2) = (0.005, 0.04).
         let t = Tracking::of(vehicle([0.5, 0.0]));
-        assert_eq!(t.value.still_water_speed(), 2.0);
-        assert!(t.value.is_kinematic());
+        assert_eq!(t.value().still_water_speed(), 2.0);
+        assert!(t.value().is_kinematic());
         let theta = t.thrust_heading(&[0.0, 0.0, 0.0, 0.0], 0.0, std::f64::consts::FRAC_PI_2);
         assert!((theta - 0.04f64.atan2(0.005)).abs() < 1e-12, "{theta}");
     }

@@ -229,12 +229,14 @@ pub fn distance_to(state: &State, target: [f64; 2]) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+    use crate::model::disturbance::DisturbanceName;
+
     /// At the steady velocity the acceleration of eq. (1) vanishes: by hand for the constant
     /// field `p = 0.3 (cos 0.4, sin 0.4)`, `a = 1`, `kf = 0.5`, `theta = 2`:
     /// `v_s = (e(2) + p) / 0.5`.
     #[test]
     fn the_steady_velocity_zeroes_the_acceleration() {
-        use super::*;
         let d = Dynamics::new(Disturbance::Constant {
             strength: 0.3,
             direction: 0.4,
@@ -248,9 +250,6 @@ mod tests {
         let f = d.derivative(&[1.0, -2.0, v[0], v[1]], 0.0, 2.0);
         assert!(f[2].abs() < 1e-15 && f[3].abs() < 1e-15, "{f:?}");
     }
-
-    use super::*;
-    use crate::model::disturbance::DisturbanceName;
 
     #[test]
     fn euler_step_by_hand() {

@@ -331,7 +331,7 @@ fn the_tracking_law_steers_by_the_kinematic_value() {
     assert_eq!(own.control_pair(), 3);
     assert!(value.tracking().is_none() && own.tracking().is_none());
     let t = tracking.tracking().expect("the tracking law");
-    assert_eq!(t.value.still_water_speed(), 2.0);
+    assert_eq!(t.value().still_water_speed(), 2.0);
     let states: Vec<State> = vec![
         [-500.0, 400.0, 0.3, -1.2],
         [250.0, -150.0, 1.0, 1.0],

@@ -154,8 +154,8 @@ pub fn velocity_lag_figure(series: &[SpeedSeries], stem: &Path) -> Result<[PathB
     } else {
         (1.0, "s")
     };
-    let hours = move |t: f64| t / scale;
-    let end = hours(last).max(1e-3);
+    let in_unit = move |t: f64| t / scale;
+    let end = in_unit(last).max(1e-3);
     let x_desc = format!("time ({unit})");
     let decimals = if end >= 10.0 { 0 } else { 1 };
     let top = (series.iter())
@@ -173,7 +173,7 @@ pub fn velocity_lag_figure(series: &[SpeedSeries], stem: &Path) -> Result<[PathB
             let v = if p == 0 { &s.speed } else { &s.lag };
             v.iter().filter(move |q| p == 0 || q.1 > 0.0).map(move |q| {
                 let y = if p == 0 { q.1 } else { q.1.log10() };
-                (hours(q.0), y)
+                (in_unit(q.0), y)
             })
         })
     };
@@ -233,7 +233,7 @@ pub fn velocity_lag_figure(series: &[SpeedSeries], stem: &Path) -> Result<[PathB
             let key = move |(x, y): (i32, i32)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
             };
-            let line = (s.speed.iter()).map(|q| (hours(q.0), q.1));
+            let line = (s.speed.iter()).map(|q| (in_unit(q.0), q.1));
             speed
                 .draw_series(LineSeries::new(line, color.stroke_width(2)))
                 .map_err(e2s)?
@@ -241,7 +241,7 @@ pub fn velocity_lag_figure(series: &[SpeedSeries], stem: &Path) -> Result<[PathB
                 .legend(key);
             let line = (s.lag.iter())
                 .filter(|q| q.1 > 0.0)
-                .map(|q| (hours(q.0), q.1));
+                .map(|q| (in_unit(q.0), q.1));
             lag.draw_series(LineSeries::new(line, color.stroke_width(2)))
                 .map_err(e2s)?
                 .label(&s.label)
