@@ -15,7 +15,9 @@
 //! ([`ObstacleGuard::steer`]; [`ObstacleGuard::steer_by`] takes another cost-to-go, such as
 //! the network's value, which measured worse beside the coast where the network blurs it).
 //! Where no heading keeps clear, the control is left as it was. A control whose held path is
-//! clear is never changed.
+//! clear is never changed, nor is one within the target radius, where the vehicle has arrived
+//! ([`ObstacleGuard::arrived_within`]; the route there was guarded, and holding the target is
+//! the terminal guidance's).
 use crate::model::obstacle::{Obstacle, first_contact};
 use crate::model::vehicle::{Dynamics, State};
 
@@ -39,6 +41,8 @@ pub struct ObstacleGuard {
     /// The drift allowance `e` (m/s): each step of a held path moves `e dt` more towards the
     /// nearest obstacle (0: the forecast as it is).
     drift: f64,
+    /// The target radius (m): within it the vehicle has arrived and the guard stands down.
+    arrived: f64,
 }
 
 impl ObstacleGuard {
@@ -76,7 +80,20 @@ impl ObstacleGuard {
             } else {
                 0.0
             },
+            arrived: 0.0,
         })
+    }
+
+    /// The guard standing down within `radius` (m) of the target (the target radius): a
+    /// vehicle there has arrived, and its control is left as it is (the terminal guidance's
+    /// heading for the target). The collision rule of the simulation still holds.
+    pub fn arrived_within(mut self, radius: f64) -> Self {
+        self.arrived = if radius.is_finite() {
+            radius.max(0.0)
+        } else {
+            0.0
+        };
+        self
     }
 
     /// The drift allowance (m/s).
@@ -112,17 +129,39 @@ impl ObstacleGuard {
 
     /// [`ObstacleGuard::held`] with drift allowance `drift` (m/s).
     fn held_with(&self, state: &State, time: f64, theta: f64, drift: f64) -> Option<State> {
+        if self.on_obstacle(state) {
+            return None;
+        }
+        self.held_from_clear(state, time, theta, drift)
+    }
+
+    /// Whether the position of `state` lies on an obstacle (a held path from there is never
+    /// clear).
+    fn on_obstacle(&self, state: &State) -> bool {
+        crate::model::obstacle::containing(&self.obstacles, [state[0], state[1]]).is_some()
+    }
+
+    /// [`ObstacleGuard::held_with`] from a state off every obstacle: the Euler steps
+    /// `s_{k+1} = s_k + dt (f(s_k, t_k) + B(theta))` with `B(theta)` formed once, each
+    /// segment's contact checked after its start (its start ended the segment before).
+    fn held_from_clear(&self, state: &State, time: f64, theta: f64, drift: f64) -> Option<State> {
+        let b = self.dynamics.control_effect(theta);
         let mut s = *state;
         for k in 0..self.steps {
-            let mut next = self
-                .dynamics
-                .euler_step(&s, time + k as f64 * self.dt, theta, self.dt);
+            let f = self.dynamics.drift(&s, time + k as f64 * self.dt);
+            let mut next = [
+                s[0] + self.dt * (f[0] + b[0]),
+                s[1] + self.dt * (f[1] + b[1]),
+                s[2] + self.dt * (f[2] + b[2]),
+                s[3] + self.dt * (f[3] + b[3]),
+            ];
             if drift > 0.0 {
                 let g = self.away([next[0], next[1]]);
                 next[0] -= drift * self.dt * g[0];
                 next[1] -= drift * self.dt * g[1];
             }
-            if first_contact(&self.obstacles, [s[0], s[1]], [next[0], next[1]]).is_some() {
+            let (from, to) = ([s[0], s[1]], [next[0], next[1]]);
+            if self.obstacles.iter().any(|o| o.reached_from(from, to)) {
                 return None;
             }
             s = next;
@@ -160,7 +199,8 @@ impl ObstacleGuard {
     pub const UNCONNECTED: f64 = 1e12;
 
     /// The guarded control at `(state, time)` for the proposed `theta`: `theta` itself when
-    /// its held path is clear; otherwise the clear heading `2 pi k / HEADINGS` whose path ends
+    /// the vehicle is within the target radius ([`ObstacleGuard::arrived_within`]) or its held
+    /// path is clear; otherwise the clear heading `2 pi k / HEADINGS` whose path ends
     /// at the least `cost(ends, t + H)` (`cost` gives the cost-to-go of a batch of states at
     /// one time; ties go to the first heading); when none is clear with the drift allowance,
     /// the same among those clear without it; `theta` when none is clear.
@@ -171,14 +211,21 @@ impl ObstacleGuard {
         theta: f64,
         cost: impl Fn(&[State], f64) -> Vec<f64>,
     ) -> f64 {
-        if self.held(state, time, theta).is_some() {
+        let arrived = (state[0] - self.target[0]).hypot(state[1] - self.target[1]) < self.arrived;
+        // On an obstacle no held path is clear: the control is left as it was.
+        if arrived
+            || self.on_obstacle(state)
+            || self
+                .held_from_clear(state, time, theta, self.drift)
+                .is_some()
+        {
             return theta;
         }
         let clear = |drift: f64| -> (Vec<f64>, Vec<State>) {
             (0..Self::HEADINGS)
                 .filter_map(|k| {
                     let h = std::f64::consts::TAU * k as f64 / Self::HEADINGS as f64;
-                    self.held_with(state, time, h, drift).map(|e| (h, e))
+                    self.held_from_clear(state, time, h, drift).map(|e| (h, e))
                 })
                 .unzip()
         };
@@ -419,6 +466,22 @@ mod tests {
             theta.to_degrees()
         );
         assert_eq!(asked.get(), 3.0);
+    }
+
+    /// Within the target radius the vehicle has arrived and the guard stands down: west from
+    /// (6, 0.5), 1 m from the target (7, 0.5), the held path crosses the wall (x = 5.2 is
+    /// 0.8 m away), so the guard turns the control, unless it stands down within 1.5 m; from
+    /// (6, -0.8), 1.64 m away, it turns it either way.
+    #[test]
+    fn the_guard_stands_down_within_the_target_radius() {
+        let west = std::f64::consts::PI;
+        let (near, far) = ([6.0, 0.5, 0.0, 0.0], [6.0, -0.8, 0.0, 0.0]);
+        assert!(wall_guard().held(&near, 0.0, west).is_none());
+        assert_ne!(wall_guard().steer(&near, 0.0, west), west);
+        let arrived = wall_guard().arrived_within(1.5);
+        assert_eq!(arrived.steer(&near, 0.0, west), west);
+        assert!(arrived.held(&far, 0.0, west).is_none());
+        assert_ne!(arrived.steer(&far, 0.0, west), west);
     }
 
     /// Boxed in on every side: no heading is clear, and the control is left as it was; no

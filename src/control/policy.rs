@@ -182,7 +182,7 @@ impl DgmPolicy {
                 config.problem.time_step,
                 config.problem.horizon,
             )
-            .map(std::sync::Arc::new)
+            .map(|g| std::sync::Arc::new(g.arrived_within(config.problem.target_radius)))
         });
         p.level_set = (config.problem.objective == TrainingObjective::Reach).then_some(LevelSet {
             horizon: config.problem.horizon,

@@ -100,7 +100,8 @@ impl Protocol {
     }
 
     /// The obstacle guard of this problem with look-ahead `lookahead` (s) and drift allowance
-    /// `drift` (m/s) among its obstacles, on its grid's time step and horizon; `None` without
+    /// `drift` (m/s) among its obstacles, on its grid's time step and horizon, standing down
+    /// within the target radius; `None` without
     /// obstacles or look-ahead ([`crate::control::guard::ObstacleGuard::new`]).
     pub fn guard(
         &self,
@@ -116,6 +117,7 @@ impl Protocol {
             self.grid.dt,
             self.grid.horizon,
         )
+        .map(|g| g.arrived_within(self.radius))
     }
 
     /// The baseline of this problem: accelerate towards its target.

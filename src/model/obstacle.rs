@@ -233,6 +233,16 @@ impl Obstacle {
         }
     }
 
+    /// Whether the segment `a -> b`, with `a` outside the obstacle, touches it: as
+    /// [`Obstacle::first_contact`] finds, without its check of `a` and (for land) its
+    /// bisection of the point of contact.
+    pub fn reached_from(&self, a: Point, b: Point) -> bool {
+        match self {
+            Obstacle::Land { map } => map.0.reached_from(a, b),
+            _ => self.first_contact(a, b).is_some(),
+        }
+    }
+
     /// The smallest box `[[x_lo, x_hi], [y_lo, y_hi]]` holding the obstacle.
     pub fn bounding_box(&self) -> [[f64; 2]; 2] {
         match self {

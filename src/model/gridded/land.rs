@@ -180,7 +180,7 @@ impl LandMap {
             if a.len() == 1 {
                 return (0, 0.0, 0.0);
             }
-            let i = a.partition_point(|&q| q <= v).clamp(1, a.len() - 1) - 1;
+            let i = cell_index(a, v);
             let h = a[i + 1] - a[i];
             (i, ((v - a[i]) / h).clamp(0.0, 1.0), 1.0 / h)
         };
@@ -217,6 +217,30 @@ impl LandMap {
         if self.contains(a) {
             return Some(0.0);
         }
+        let at = |s: f64| [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])];
+        let (mut lo, mut hi) = self.first_sample_on_land(a, b)?;
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if self.contains(at(mid)) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Some(hi)
+    }
+
+    /// Whether the segment `a -> b` from water reaches land: [`LandMap::first_contact`]'s
+    /// samples after `a` (every quarter of the smallest cell), without the check of `a` itself
+    /// and the bisection (a path whose previous segment ended at `a` has checked it).
+    pub fn reached_from(&self, a: [f64; 2], b: [f64; 2]) -> bool {
+        self.first_sample_on_land(a, b).is_some()
+    }
+
+    /// The first sample `s_k = k / n` (`k = 1..=n`, `n` segments of at most a quarter of the
+    /// smallest cell) of the segment `a -> b` on land, with the sample before it: `(s_{k-1},
+    /// s_k)`.
+    fn first_sample_on_land(&self, a: [f64; 2], b: [f64; 2]) -> Option<(f64, f64)> {
         let step = |v: &[f64]| {
             if v.len() > 1 {
                 (v[v.len() - 1] - v[0]) / (v.len() - 1) as f64
@@ -225,23 +249,19 @@ impl LandMap {
             }
         };
         let h = 0.25 * step(&self.x).min(step(&self.y));
-        let len = (b[0] - a[0]).hypot(b[1] - a[1]);
-        let n = ((len / h).ceil() as usize).clamp(1, 1_000_000);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        // One sample (the end) for a segment no longer than `h`, the common case of a step.
+        let n = if dx * dx + dy * dy <= h * h {
+            1
+        } else {
+            ((dx.hypot(dy) / h).ceil() as usize).clamp(1, 1_000_000)
+        };
         let at = |s: f64| [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])];
         let mut prev = 0.0;
         for k in 1..=n {
             let s = k as f64 / n as f64;
             if self.contains(at(s)) {
-                let (mut lo, mut hi) = (prev, s);
-                for _ in 0..40 {
-                    let mid = 0.5 * (lo + hi);
-                    if self.contains(at(mid)) {
-                        hi = mid;
-                    } else {
-                        lo = mid;
-                    }
-                }
-                return Some(hi);
+                return Some((prev, s));
             }
             prev = s;
         }
@@ -255,6 +275,23 @@ impl LandMap {
             [self.y[0], self.y[self.y.len() - 1]],
         ]
     }
+}
+
+/// The index `i` of the cell `[a[i], a[i + 1]]` of the increasing axis `a` (at least two
+/// nodes) holding `v`, as `a.partition_point(|q| q <= v).clamp(1, n - 1) - 1` gives it (the
+/// first or last cell beyond the ends): guessed by division on an even axis and checked, else
+/// found by bisection.
+fn cell_index(a: &[f64], v: f64) -> usize {
+    let n = a.len();
+    let step = (a[n - 1] - a[0]) / (n - 1) as f64;
+    let guess = ((v - a[0]) / step).max(0.0);
+    if guess.is_finite() {
+        let i = (guess as usize).min(n - 2);
+        if (i == 0 || a[i] <= v) && (i == n - 2 || v < a[i + 1]) {
+            return i;
+        }
+    }
+    a.partition_point(|&q| q <= v).clamp(1, n - 1) - 1
 }
 
 #[cfg(test)]
@@ -335,5 +372,29 @@ mod tests {
             - m.signed_distance_and_gradient([p[0] - h, p[1]]).0)
             / (2.0 * h);
         assert!((fd - g[0]).abs() < 1e-9, "{fd} {}", g[0]);
+        // From water: reached where the contact is after the start, never for a miss.
+        assert!(m.reached_from([100.0, 200.0], [500.0, 200.0]));
+        assert!(!m.reached_from([100.0, 200.0], [340.0, 260.0]));
+    }
+
+    /// The cell by division is bisection's, on even and uneven axes: at the nodes (the cell
+    /// that starts there), between them, beyond both ends, at the infinities and at NaN.
+    #[test]
+    fn the_cell_by_division_is_the_cell_by_bisection() {
+        let even: Vec<f64> = (0..9).map(|i| -2.824e6 + 800.0 * i as f64).collect();
+        let uneven = vec![0.0, 1.0, 1.5, 4.0, 4.1, 9.0];
+        let two = vec![3.0, 5.0];
+        for a in [&even, &uneven, &two] {
+            let (lo, hi) = (a[0], a[a.len() - 1]);
+            let mut probes: Vec<f64> = a.clone();
+            probes.extend((0..=400).map(|k| lo - 2.0 + (hi - lo + 4.0) * k as f64 / 400.0));
+            probes.extend(a.iter().map(|v| v + 1e-9 * v.abs().max(1.0)));
+            probes.extend(a.iter().map(|v| v - 1e-9 * v.abs().max(1.0)));
+            probes.extend([f64::INFINITY, f64::NEG_INFINITY, f64::NAN]);
+            for v in probes {
+                let want = a.partition_point(|&q| q <= v).clamp(1, a.len() - 1) - 1;
+                assert_eq!(cell_index(a, v), want, "{v} on {a:?}");
+            }
+        }
     }
 }

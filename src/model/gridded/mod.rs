@@ -126,6 +126,7 @@ pub struct CurrentSample {
 /// The interval `[a[i], a[i + 1]]` holding `v` (clamped to the ends) and the weight of
 /// `a[i + 1]`; uniform grids are found by division, others by bisection. `d` is `1 / (a[i + 1]
 /// - a[i])` inside and 0 outside (the field is held constant beyond the grid).
+#[inline]
 pub(crate) fn locate(a: &[f64], v: f64) -> (usize, f64, f64) {
     let n = a.len();
     if n == 1 {
@@ -163,6 +164,7 @@ impl GriddedCurrent {
     /// between the two nodes around it; held constant beyond the grid and the time range (the
     /// derivatives there are 0). With `a, b` the cell's weights and `c` the time weight:
     /// `w = sum (1-c|c) (1-a|a) (1-b|b) w_node`, `dw/dx = sum (1-c|c) (1-b|b) (w_{i+1} - w_i) / hx`.
+    #[inline]
     pub fn sample(&self, x: f64, y: f64, t: f64) -> CurrentSample {
         let (nt, ny, nx) = self.shape();
         let (i, a, dxi) = locate(&self.x, x);
