@@ -301,7 +301,7 @@ impl DgmPolicy {
         if let Some(c) = self.capture {
             let baseline = Baseline::towards(c.target);
             for (o, s) in out.iter_mut().zip(states) {
-                if (s[0] - c.target[0]).hypot(s[1] - c.target[1]) < c.radius {
+                if self.captured(s) {
                     *o = baseline.control(s);
                 }
             }
@@ -488,6 +488,35 @@ impl Policy for DgmPolicy {
     /// heading straight for the target; kept clear of obstacles by the guard
     /// ([`DgmPolicy::guide`]).
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
+        // Within the capture radius the terminal guidance decides: the network is asked for
+        // the other states only.
+        let asked: Vec<usize> = (0..states.len())
+            .filter(|&i| !self.captured(&states[i]))
+            .collect();
+        if asked.len() < states.len() {
+            let some: Vec<State> = asked.iter().map(|&i| states[i]).collect();
+            let mut theirs = vec![0.0; some.len()];
+            self.network_controls(&some, time, &mut theirs);
+            for (&i, &o) in asked.iter().zip(&theirs) {
+                out[i] = o;
+            }
+        } else {
+            self.network_controls(states, time, out);
+        }
+        self.guide(states, &[time], out);
+    }
+}
+
+impl DgmPolicy {
+    /// Whether the terminal guidance steers at `state` (within the capture radius).
+    fn captured(&self, state: &State) -> bool {
+        self.capture
+            .is_some_and(|c| (state[0] - c.target[0]).hypot(state[1] - c.target[1]) < c.radius)
+    }
+
+    /// Eq. (15) at every state, before [`DgmPolicy::guide`]: from the value's gradient at
+    /// `time`, or for a reach value at each state's own time to go.
+    fn network_controls(&self, states: &[State], time: f64, out: &mut [f64]) {
         if let (Some(level), Some(tau)) = (self.level_set, self.reach_times(states)) {
             // In the disc (no time to go) the longest time to go: the control that ends
             // deepest in it, holding station.
@@ -506,7 +535,6 @@ impl Policy for DgmPolicy {
                 *o = optimal_control(g[0], g[1]);
             }
         }
-        self.guide(states, &[time], out);
     }
 }
 
