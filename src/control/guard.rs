@@ -19,7 +19,7 @@
 //! ([`ObstacleGuard::arrived_within`]; the route there was guarded, and holding the target is
 //! the terminal guidance's).
 use crate::model::obstacle::{Obstacle, first_contact};
-use crate::model::vehicle::{Dynamics, State};
+use crate::model::vehicle::{Dynamics, State, distance_to};
 
 /// The look-ahead guard of a controller (`[controller] guard_lookahead`).
 #[derive(Debug, Clone)]
@@ -148,13 +148,8 @@ impl ObstacleGuard {
         let b = self.dynamics.control_effect(theta);
         let mut s = *state;
         for k in 0..self.steps {
-            let f = self.dynamics.drift(&s, time + k as f64 * self.dt);
-            let mut next = [
-                s[0] + self.dt * (f[0] + b[0]),
-                s[1] + self.dt * (f[1] + b[1]),
-                s[2] + self.dt * (f[2] + b[2]),
-                s[3] + self.dt * (f[3] + b[3]),
-            ];
+            let mut next =
+                (self.dynamics).euler_step_by(&s, time + k as f64 * self.dt, &b, self.dt);
             if drift > 0.0 {
                 let g = self.away([next[0], next[1]]);
                 next[0] -= drift * self.dt * g[0];
@@ -211,7 +206,7 @@ impl ObstacleGuard {
         theta: f64,
         cost: impl Fn(&[State], f64) -> Vec<f64>,
     ) -> f64 {
-        let arrived = (state[0] - self.target[0]).hypot(state[1] - self.target[1]) < self.arrived;
+        let arrived = distance_to(state, self.target) < self.arrived;
         // On an obstacle no held path is clear: the control is left as it was.
         if arrived
             || self.on_obstacle(state)
@@ -356,253 +351,4 @@ impl WaterDistance {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::model::disturbance::Disturbance;
-
-    /// A wall across the x axis at x = 5 (0.2 m thick, from y = -1 to 1), a kinematic vehicle
-    /// at 1 m/s in still water, look-ahead 2 s, the target (7, 0.5) behind the wall.
-    fn wall_guard() -> ObstacleGuard {
-        let wall = Obstacle::Polygon {
-            vertices: vec![[5.0, -1.0], [5.2, -1.0], [5.2, 1.0], [5.0, 1.0]],
-        };
-        ObstacleGuard::new(
-            Dynamics::kinematic(1.0, Disturbance::None),
-            vec![wall],
-            [7.0, 0.5],
-            2.0,
-            0.0,
-            0.1,
-            10.0,
-        )
-        .unwrap()
-    }
-
-    /// A heading that runs 0.5 m beside a wall: clear in the forecast as it is; with a drift
-    /// allowance of `e` m/s over the 2 s look-ahead the path moves `2 e` m towards the wall, so
-    /// it is blocked from `e = 0.25` on (0.3: blocked, 0.2: clear), and the guard then turns
-    /// away from the wall.
-    #[test]
-    fn the_drift_allowance_blocks_a_path_that_grazes_a_wall() {
-        let wall = Obstacle::Polygon {
-            vertices: vec![[0.0, 0.5], [10.0, 0.5], [10.0, 0.7], [0.0, 0.7]],
-        };
-        let guard = |drift: f64| {
-            ObstacleGuard::new(
-                Dynamics::kinematic(1.0, Disturbance::None),
-                vec![wall.clone()],
-                [9.0, 0.0],
-                2.0,
-                drift,
-                0.1,
-                10.0,
-            )
-            .unwrap()
-        };
-        let s = [1.0, 0.0, 0.0, 0.0];
-        assert!(guard(0.0).held(&s, 0.0, 0.0).is_some());
-        assert!(guard(0.2).held(&s, 0.0, 0.0).is_some());
-        assert!(guard(0.3).held(&s, 0.0, 0.0).is_none());
-        assert_eq!(guard(0.3).drift(), 0.3);
-        // Blocked east: the guard picks a clear heading, away from the wall (south of east).
-        let h = guard(0.3).steer(&s, 0.0, 0.0);
-        assert!(h.sin() < 0.0, "{h}");
-        // Drifted, the held path ends nearer the wall than the forecast's.
-        let (a, b) = (
-            guard(0.0).held(&s, 0.0, -0.5).unwrap(),
-            guard(0.2).held(&s, 0.0, -0.5).unwrap(),
-        );
-        assert!(
-            b[1] > a[1] && (b[1] - a[1] - 0.4).abs() < 1e-9,
-            "{a:?} {b:?}"
-        );
-    }
-
-    #[test]
-    fn a_clear_control_is_left_alone() {
-        let g = wall_guard();
-        assert_eq!(g.lookahead(), 2.0);
-        // Heading north from (3, 0): the held path ends at (3, 2), clear.
-        let theta = std::f64::consts::FRAC_PI_2;
-        let e = g.held(&[3.0, 0.0, 0.0, 0.0], 0.0, theta).unwrap();
-        assert!((e[0] - 3.0).abs() < 1e-12 && (e[1] - 2.0).abs() < 1e-9);
-        let cost = |_: &[State], _: f64| -> Vec<f64> { panic!("not asked for a clear control") };
-        assert_eq!(g.steer_by(&[3.0, 0.0, 0.0, 0.0], 0.0, theta, cost), theta);
-        assert_eq!(g.steer(&[3.0, 0.0, 0.0, 0.0], 0.0, theta), theta);
-    }
-
-    /// Heading east from (3.5, 0) runs into the wall within 2 s (it is 1.5 m away); the guard
-    /// picks the clear heading whose path ends nearest the target (7, 0.5) behind it. Worked
-    /// out by hand: a heading `h` ends at `(3.5 + 2 cos h, 2 sin h)`; it clears the wall's
-    /// corner (5, 1) when `tan h >= 1 / 1.5` (h >= 33.69 deg), and the distance to the target
-    /// grows with `h` beyond that, so the choice of the 5-degree fan is 35 degrees. With
-    /// another cost-to-go (the distance to (3.5, 2), least straight north) it is 90 degrees,
-    /// asked for at `t + H`.
-    #[test]
-    fn a_blocked_control_turns_to_the_best_clear_heading() {
-        let g = wall_guard();
-        let s = [3.5, 0.0, 0.0, 0.0];
-        assert!(g.held(&s, 0.0, 0.0).is_none());
-        let theta = g.steer(&s, 1.0, 0.0);
-        assert!(
-            (theta - 35f64.to_radians()).abs() < 1e-12,
-            "{}",
-            theta.to_degrees()
-        );
-        assert!(g.held(&s, 1.0, theta).is_some());
-        // 30 degrees ends inside the wall's shadow: blocked.
-        assert!(g.held(&s, 1.0, 30f64.to_radians()).is_none());
-        let asked = std::cell::Cell::new(0.0);
-        let north = |ends: &[State], t: f64| -> Vec<f64> {
-            asked.set(t);
-            ends.iter()
-                .map(|e| (e[0] - 3.5).hypot(e[1] - 2.0))
-                .collect()
-        };
-        let theta = g.steer_by(&s, 1.0, 0.0, north);
-        assert!(
-            (theta - 90f64.to_radians()).abs() < 1e-12,
-            "{}",
-            theta.to_degrees()
-        );
-        assert_eq!(asked.get(), 3.0);
-    }
-
-    /// Within the target radius the vehicle has arrived and the guard stands down: west from
-    /// (6, 0.5), 1 m from the target (7, 0.5), the held path crosses the wall (x = 5.2 is
-    /// 0.8 m away), so the guard turns the control, unless it stands down within 1.5 m; from
-    /// (6, -0.8), 1.64 m away, it turns it either way.
-    #[test]
-    fn the_guard_stands_down_within_the_target_radius() {
-        let west = std::f64::consts::PI;
-        let (near, far) = ([6.0, 0.5, 0.0, 0.0], [6.0, -0.8, 0.0, 0.0]);
-        assert!(wall_guard().held(&near, 0.0, west).is_none());
-        assert_ne!(wall_guard().steer(&near, 0.0, west), west);
-        let arrived = wall_guard().arrived_within(1.5);
-        assert_eq!(arrived.steer(&near, 0.0, west), west);
-        assert!(arrived.held(&far, 0.0, west).is_none());
-        assert_ne!(arrived.steer(&far, 0.0, west), west);
-    }
-
-    /// Boxed in on every side: no heading is clear, and the control is left as it was; no
-    /// obstacles or no look-ahead: no guard.
-    #[test]
-    fn a_boxed_in_vehicle_keeps_its_control_and_no_obstacles_no_guard() {
-        // Four discs of radius 0.8 at distance 1 overlap (centres 1.41 m apart): a closed ring.
-        let ring: Vec<Obstacle> = [[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]]
-            .into_iter()
-            .map(|centre| Obstacle::Circle {
-                centre,
-                radius: 0.8,
-            })
-            .collect();
-        let d = Dynamics::kinematic(1.0, Disturbance::None);
-        let g = ObstacleGuard::new(d.clone(), ring, [5.0, 0.0], 2.0, 0.0, 0.1, 10.0).unwrap();
-        assert_eq!(g.steer(&[0.0, 0.0, 0.0, 0.0], 0.0, 0.3), 0.3);
-        assert!(
-            ObstacleGuard::new(d.clone(), Vec::new(), [5.0, 0.0], 2.0, 0.0, 0.1, 10.0).is_none()
-        );
-        let wall = wall_guard().obstacles;
-        assert!(ObstacleGuard::new(d, wall, [5.0, 0.0], 0.0, 0.0, 0.1, 10.0).is_none());
-    }
-
-    /// An 11 x 11 map of 1 m cells with a wall of land at i = 5 from j = 0 to 8 (the land
-    /// cells cover `[4.5, 5.5] x [-0.5, 8.5]`), the target (8, 2) east of it.
-    fn walled_map() -> crate::model::gridded::land::LandMap {
-        let axis: Vec<f64> = (0..11).map(f64::from).collect();
-        let land: Vec<bool> = (0..121).map(|c| c % 11 == 5 && c / 11 <= 8).collect();
-        crate::model::gridded::land::LandMap {
-            x: axis.clone(),
-            y: axis,
-            sd: vec![0.0; 121],
-            land,
-            checksum: "test".into(),
-        }
-    }
-
-    /// The water distance from (2, 2), west of the wall, goes over its end: the shortest path
-    /// by hand, round the corners (4.5, 8.5) and (5.5, 8.5), is `2 sqrt(2.5^2 + 6.5^2) + 1 =
-    /// 14.93` m (the straight line: 6 m); on the graph's nodes, which keep off the land cells
-    /// (through (4, 9) and (6, 9), with directions every 26.6 degrees) it is at most 17 m. Beside
-    /// the target it is the straight distance; on the far side of the map's water it is finite;
-    /// and a guard among that land lowers it, not the straight distance.
-    #[test]
-    fn the_water_distance_goes_round_the_land() {
-        let map = walled_map();
-        let land = vec![Obstacle::Land {
-            map: crate::model::obstacle::Land(std::sync::Arc::new(map.clone())),
-        }];
-        let w = WaterDistance::new(&map, &land, [8.0, 2.0]);
-        let d = w.at([2.0, 2.0]);
-        assert!(d > 14.93 && d < 17.0, "{d}");
-        assert_eq!(w.at([8.0, 3.0]), 1.0);
-        assert!((w.at([7.0, 2.0]) - 1.0).abs() < 1e-12);
-        assert!(w.at([0.0, 0.0]).is_finite());
-        // A pond: the water node (1, 9) walled in by land on its eight neighbours.
-        let mut pond = map.clone();
-        for (i, j) in [
-            (0, 8),
-            (1, 8),
-            (2, 8),
-            (0, 9),
-            (2, 9),
-            (0, 10),
-            (1, 10),
-            (2, 10),
-        ] {
-            pond.land[j * 11 + i] = true;
-        }
-        let shut = vec![Obstacle::Land {
-            map: crate::model::obstacle::Land(std::sync::Arc::new(pond.clone())),
-        }];
-        let w = WaterDistance::new(&pond, &shut, [8.0, 2.0]);
-        assert_eq!(w.at([1.0, 9.0]), f64::INFINITY);
-        // A guard of 2 s of look-ahead among `obstacles` for a 1 m/s kinematic vehicle.
-        let guard_among = |obstacles: Vec<Obstacle>| {
-            ObstacleGuard::new(
-                Dynamics::kinematic(1.0, Disturbance::None),
-                obstacles,
-                [8.0, 2.0],
-                2.0,
-                0.0,
-                0.1,
-                10.0,
-            )
-            .unwrap()
-        };
-        let g = guard_among(shut);
-        let straight = 7.0f64.hypot(7.0);
-        assert_eq!(
-            g.distance([1.0, 9.0]),
-            ObstacleGuard::UNCONNECTED + straight
-        );
-        assert!(g.distance([1.0, 9.0]) < g.distance([1.0, 9.2]));
-        assert!(g.distance([1.0, 9.0]) > g.distance([0.0, 0.0]));
-        // West of the wall at (3, 2), heading east (blocked: the wall is 1.5 m away): the
-        // straight distance picks a heading into the wall's corner of the fan, the water
-        // distance one towards the wall's end.
-        let g = guard_among(land);
-        assert_eq!(g.distance([2.0, 2.0]), d);
-        let s = [3.0, 2.0, 0.0, 0.0];
-        assert!(g.held(&s, 0.0, 0.0).is_none());
-        let theta = g.steer(&s, 0.0, 0.0);
-        let straight = g.steer_by(&s, 0.0, 0.0, |ends, _| {
-            ends.iter()
-                .map(|e| (e[0] - 8.0).hypot(e[1] - 2.0))
-                .collect()
-        });
-        // By hand: a heading h ends at (3 + 2 cos h, 2 + 2 sin h), clear while x < 4.5, and the
-        // clear end nearest (8, 2) of the 5-degree fan is at 45 degrees (40 degrees ends at
-        // x = 4.53); the water distance instead heads up the wall towards its end.
-        assert!(
-            (straight - 45f64.to_radians()).abs() < 1e-12,
-            "{}",
-            straight.to_degrees()
-        );
-        assert!(
-            theta > 60f64.to_radians() && theta < 120f64.to_radians(),
-            "{}",
-            theta.to_degrees()
-        );
-    }
-}
+mod tests;

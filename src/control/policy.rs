@@ -4,7 +4,7 @@
 use crate::control::guard::ObstacleGuard;
 use crate::control::tracking::Tracking;
 use crate::model::problem::{TrainingObjective, optimal_control};
-use crate::model::vehicle::State;
+use crate::model::vehicle::{State, distance_to};
 use crate::net::lanes::LaneNet;
 use crate::net::query::QueryNet;
 use crate::net::{DgmNet, Normalisation};
@@ -490,10 +490,10 @@ impl Policy for DgmPolicy {
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
         // Within the capture radius the terminal guidance decides: the network is asked for
         // the other states only.
-        let asked: Vec<usize> = (0..states.len())
-            .filter(|&i| !self.captured(&states[i]))
-            .collect();
-        if asked.len() < states.len() {
+        if states.iter().any(|s| self.captured(s)) {
+            let asked: Vec<usize> = (0..states.len())
+                .filter(|&i| !self.captured(&states[i]))
+                .collect();
             let some: Vec<State> = asked.iter().map(|&i| states[i]).collect();
             let mut theirs = vec![0.0; some.len()];
             self.network_controls(&some, time, &mut theirs);
@@ -510,8 +510,7 @@ impl Policy for DgmPolicy {
 impl DgmPolicy {
     /// Whether the terminal guidance steers at `state` (within the capture radius).
     fn captured(&self, state: &State) -> bool {
-        self.capture
-            .is_some_and(|c| (state[0] - c.target[0]).hypot(state[1] - c.target[1]) < c.radius)
+        (self.capture).is_some_and(|c| distance_to(state, c.target) < c.radius)
     }
 
     /// Eq. (15) at every state, before [`DgmPolicy::guide`]: from the value's gradient at

@@ -207,12 +207,20 @@ impl Dynamics {
     /// One explicit Euler step of length `dt` from time `time`, eq. (16):
     /// `s_{n+1} = s_n + dt (f(s_n, t_n) + B u(theta_n))`.
     pub fn euler_step(&self, state: &State, time: f64, theta: f64, dt: f64) -> State {
-        let d = self.derivative(state, time, theta);
+        self.euler_step_by(state, time, &self.control_effect(theta), dt)
+    }
+
+    /// [`Dynamics::euler_step`] with the control effect `b = B u(theta)` given
+    /// ([`Dynamics::control_effect`]), for a heading held over many steps:
+    /// `s_{n+1} = s_n + dt (f(s_n, t_n) + b)`.
+    #[inline]
+    pub fn euler_step_by(&self, state: &State, time: f64, effect: &State, dt: f64) -> State {
+        let f = self.drift(state, time);
         [
-            state[0] + dt * d[0],
-            state[1] + dt * d[1],
-            state[2] + dt * d[2],
-            state[3] + dt * d[3],
+            state[0] + dt * (f[0] + effect[0]),
+            state[1] + dt * (f[1] + effect[1]),
+            state[2] + dt * (f[2] + effect[2]),
+            state[3] + dt * (f[3] + effect[3]),
         ]
     }
 }
