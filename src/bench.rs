@@ -382,13 +382,18 @@ pub struct QueryTimes {
 /// Times control queries ([`QueryTimes`]) with a batch of `batch` states; the two f32 batch
 /// paths are timed alternately.
 pub fn control_queries(batch: usize) -> QueryTimes {
-    use crate::control::policy::{DgmPolicy, Policy};
-    use crate::net::query::QueryNet;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     // f32 weights, as every trained network (ours and the authors') has.
     let net: DgmNet<f64> = DgmNet::<f32>::glorot(Architecture::default(), &mut rng).cast();
-    let query = QueryNet::new(&net);
-    let policy = DgmPolicy::new(net, "DGM");
+    control_queries_of(&crate::control::policy::DgmPolicy::new(net, "DGM"), batch)
+}
+
+/// [`control_queries`] of `policy` (its network, units and terminal guidance; give it no
+/// guard to time the network alone).
+pub fn control_queries_of(policy: &crate::control::policy::DgmPolicy, batch: usize) -> QueryTimes {
+    use crate::control::policy::Policy;
+    use crate::net::query::QueryNet;
+    let query = QueryNet::new(policy.net());
     let median = |mut v: Vec<f64>| {
         v.sort_by(|a, b| a.total_cmp(b));
         v[v.len() / 2]
@@ -481,6 +486,47 @@ pub fn inference_report() -> String {
         None => format!("lane engine: {:.2} GFLOP per batch (counted)", q / 1e9),
     });
     text
+}
+
+/// What `bench --inference --model M ...` prints: [`control_queries_of`] each model's policy
+/// (its network in its units, without the obstacle guard: the network's cost alone), and each
+/// against the first, in the same process.
+pub fn model_query_report(models: &[std::path::PathBuf]) -> crate::Result<String> {
+    let mut text = String::new();
+    let mut first: Option<QueryTimes> = None;
+    for path in models {
+        let loaded = crate::checkpoint::load(path)?;
+        let arch = loaded.net.arch;
+        let policy = match &loaded.info.config {
+            Some(c) => crate::control::policy::DgmPolicy::trained(loaded.net, "DGM", c),
+            None => crate::control::policy::DgmPolicy::new(loaded.net, "DGM"),
+        }
+        .with_guard(None);
+        let t = control_queries_of(&policy, 10_000);
+        text.push_str(&format!(
+            "{} (width {}, {} layers): one state median {:.2} us (through the policy {:.2} us); batch of 10000: f64 policy path {:.2} ms, f32 lane engine {:.2} ms",
+            path.display(),
+            arch.width,
+            arch.layers,
+            t.single * 1e6,
+            t.single_policy * 1e6,
+            t.batch_f64 * 1e3,
+            t.batch_lanes * 1e3
+        ));
+        if let Some(f) = first {
+            text.push_str(&format!(
+                "; against the first: one state x{:.3}, through the policy x{:.3}, f64 batch x{:.3}, lanes x{:.3}",
+                t.single / f.single,
+                t.single_policy / f.single_policy,
+                t.batch_f64 / f.batch_f64,
+                t.batch_lanes / f.batch_lanes
+            ));
+        } else {
+            first = Some(t);
+        }
+        text.push('\n');
+    }
+    Ok(text.trim_end().to_string())
 }
 
 #[cfg(test)]

@@ -6,6 +6,11 @@ use auv_dgm::model::disturbance::DisturbanceName;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
+/// `--target X,Y` through the library's parser ([`auv_dgm::control::states::parse_target`]).
+fn target_arg(text: &str) -> Result<[f64; 2], String> {
+    auv_dgm::control::states::parse_target(text).map_err(|e| e.to_string())
+}
+
 mod convert;
 
 /// `auv-dgm [--threads T] COMMAND ...`.
@@ -168,6 +173,10 @@ pub enum Command {
         /// Time control queries (one state; a batch of 10^4) instead.
         #[arg(long)]
         inference: bool,
+        /// With --inference: time these models' control queries (the network in its units,
+        /// without the obstacle guard), each against the first.
+        #[arg(long, requires = "inference")]
+        model: Vec<PathBuf>,
         /// Time the quick preset's steps without and with ten obstacles, alternating, this
         /// many repetitions.
         #[arg(long, conflicts_with = "inference")]
@@ -256,6 +265,10 @@ pub struct RunCli {
     /// own route sailed open loop there.
     #[arg(long)]
     pub truth: Option<PathBuf>,
+    /// The target X,Y (m) of a network conditioned on it (trained with
+    /// problem.target_region).
+    #[arg(long, value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y")]
+    pub target: Option<[f64; 2]>,
     #[command(flatten)]
     pub guidance: GuidanceArgs,
 }
@@ -287,6 +300,9 @@ pub struct OptimalCli {
     /// JSON {"grid_search": [...]}).
     #[arg(long, requires = "model")]
     grid_search: bool,
+    /// The target X,Y (m) of a model conditioned on it (trained with problem.target_region).
+    #[arg(long, requires = "model", value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y")]
+    target: Option<[f64; 2]>,
 }
 
 /// The arguments of `plan`.
@@ -410,6 +426,14 @@ pub struct SampleStatesCli {
     /// With --config in a forecast: write positions as lon,lat (degrees).
     #[arg(long, requires = "config")]
     lonlat: bool,
+    /// With --config conditioned on the target (problem.target_region): the target X,Y (m)
+    /// the states are drawn about.
+    #[arg(long, requires = "config", value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y")]
+    target: Option<[f64; 2]>,
+    /// With --config conditioned on the target: draw targets of its region (x,y), as training
+    /// draws them, instead of states.
+    #[arg(long, requires = "config")]
+    targets: bool,
     /// Output CSV.
     #[arg(long)]
     out: PathBuf,
@@ -494,6 +518,9 @@ pub struct StudyArgs {
     /// scores, the optimum and the figures in the truth, the forecast's own route beside them.
     #[arg(long)]
     truth: Option<PathBuf>,
+    /// The target X,Y (m) of a mission or model conditioned on it (problem.target_region).
+    #[arg(long, value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y")]
+    target: Option<[f64; 2]>,
 }
 
 impl From<Bits> for Precision {

@@ -92,11 +92,13 @@ fn run(command: Command) -> Result<()> {
             steps,
             precision,
             inference,
+            model,
             obstacles,
             gridded,
         } => match (gridded, obstacles) {
             (Some(mission), _) => auv_dgm::bench::gridded_step_cost(&mission, points, steps, 5)?,
             (None, Some(repeats)) => auv_dgm::bench::obstacle_step_cost(points, steps, repeats)?,
+            (None, None) if !model.is_empty() => auv_dgm::bench::model_query_report(&model)?,
             (None, None) if inference => auv_dgm::bench::inference_report(),
             (None, None) => auv_dgm::bench::training_step(points, steps, precision.into())?,
         },

@@ -1086,17 +1086,7 @@ fn a_gridded_mission_from_the_command_line() {
 #[test]
 fn a_kinematic_mission_from_the_command_line() {
     let dir = common::temp_dir("cli_kinematic");
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mission = std::fs::read_to_string(repo.join("missions/norkyst_kinematic.toml"))
-        .unwrap()
-        .replace(
-            "../data/norkyst800_subset_16Nov2015.nc",
-            &s(&repo.join("data/norkyst800_subset_16Nov2015.nc")),
-        )
-        .replace(
-            "[sampling]\n",
-            "[sampling]\ninterior_points = 64\nterminal_points = 32\n",
-        );
+    let mission = common::tiny_mission("norkyst_kinematic.toml");
     let config = dir.join("mission.toml");
     let tiny = "[network]\nwidth = 6\nlayers = 1\n[training]\ncheckpoint_every = 3\n";
     std::fs::write(&config, mission + tiny).unwrap();

@@ -117,7 +117,7 @@ fn a_model_records_its_forecast_and_refuses_other_data() {
     std::fs::rename(dir.join("forecast.nc"), &copy).unwrap();
     let e = load_model(&model, None).unwrap_err().to_string();
     assert!(e.contains("--current-file"), "{e}");
-    assert!(load_model_with(&model, None, Some(&copy)).is_ok());
+    assert!(load_model_with(&model, None, Some(&copy), None).is_ok());
     // Other data under the file's name is refused, naming both checksums.
     std::fs::copy(data("Arctic20_1to5Feb_2016.nc"), dir.join("forecast.nc")).unwrap();
     let e = load_model(&model, None).unwrap_err().to_string();

@@ -53,11 +53,16 @@ class Model:
     def warning(self) -> str | None:
         """The warning of ``load`` (a field other than the one it was trained for)."""
     def control(
-        self, t: float | ArrayLike, states: ArrayLike, fast: bool = False
+        self,
+        t: float | ArrayLike,
+        states: ArrayLike,
+        fast: bool = False,
+        target: tuple[float, float] | None = None,
     ) -> npt.NDArray[np.float64]:
         """The DGM control ``theta = atan2(-dV/dvy, -dV/dvx)`` (eq. (15)), shape (N,), radians;
         ``t`` a float or shape (N,), ``states`` shape (N, 4) (or (N, 2): positions); ``fast``: the f32 lane engine
-        (one time only)."""
+        (one time only); ``target``: the target of a network conditioned on it (default: the one
+        given to ``load``)."""
     def value(self, t: float | ArrayLike, states: ArrayLike) -> npt.NDArray[np.float64]:
         """``V(t, s)``, shape (N,)."""
     def value_and_gradient(
@@ -78,9 +83,11 @@ def load(
     path: str | os.PathLike[str],
     disturbance: Disturbance | None = None,
     current_file: str | os.PathLike[str] | None = None,
+    target: tuple[float, float] | None = None,
 ) -> Model:
     """Loads a model file (ours or the authors'); ``disturbance`` replaces its field;
-    ``current_file``: a gridded model's forecast file, moved."""
+    ``current_file``: a gridded model's forecast file, moved; ``target``: the target a network
+    conditioned on it steers for (``--target``)."""
 
 def baseline_rollout(
     state: ArrayLike, model: Model | None = None, disturbance: Disturbance | None = None
@@ -121,12 +128,17 @@ def train(
     disturbance: Disturbance = "swirl",
     force: bool = False,
     init: str | os.PathLike[str] | None = None,
+    target: tuple[float, float] | None = None,
 ) -> Model:
     """Trains into the run directory ``out`` (``init``: warm start from that model's weights on
-    the fine-tuning schedule); Ctrl-C keeps a checkpoint (KeyboardInterrupt)."""
+    the fine-tuning schedule); Ctrl-C keeps a checkpoint (KeyboardInterrupt); ``target``: the
+    target the returned model steers for, for a mission conditioned on it."""
 
 def resume(
-    out: str | os.PathLike[str], steps: int | None = None, progress: bool = True
+    out: str | os.PathLike[str],
+    steps: int | None = None,
+    progress: bool = True,
+    target: tuple[float, float] | None = None,
 ) -> Model:
     """Continues the run in ``out`` from its checkpoint."""
 
@@ -135,9 +147,10 @@ def sample_states(
     seed: int = 0,
     config: ConfigLike | None = None,
     distance: tuple[float, float] | None = None,
+    target: tuple[float, float] | None = None,
 ) -> npt.NDArray[np.float64]:
-    """Initial states as ``auv-dgm sample-states`` draws them (``distance``: ``--distance``),
-    shape (count, 4)."""
+    """Initial states as ``auv-dgm sample-states`` draws them (``distance``: ``--distance``;
+    ``target``: ``--target``), shape (count, 4)."""
 
 def set_threads(threads: int) -> None:
     """The engine's worker threads (the first call of a process takes effect)."""

@@ -34,8 +34,9 @@ impl Model {
         path: &Path,
         disturbance: Option<DisturbanceName>,
         current_file: Option<&Path>,
+        target: Option<[f64; 2]>,
     ) -> PyResult<Model> {
-        let inner = load_model_with(path, disturbance, current_file).map_err(py_err)?;
+        let inner = load_model_with(path, disturbance, current_file, target).map_err(py_err)?;
         Ok(Model {
             inner: Arc::new(inner),
             path: path.to_path_buf(),
@@ -51,8 +52,24 @@ impl Model {
                 &self.path,
                 Some(disturbance_name(d)?),
                 self.current_file.as_deref(),
+                self.target(),
             )?
             .inner),
+        }
+    }
+
+    /// The target of a network conditioned on it (the one it was loaded for), else None.
+    fn target(&self) -> Option<[f64; 2]> {
+        let conditioned = self.inner.config.as_ref()?.problem.target_region.is_some();
+        conditioned.then_some(self.inner.protocol.target)
+    }
+
+    /// The model as loaded, or steering for `target` (a network conditioned on it).
+    fn for_target(&self, target: Option<[f64; 2]>) -> PyResult<Arc<LoadedModel>> {
+        match target {
+            None => Ok(self.inner.clone()),
+            Some(t) if self.target() == Some(t) => Ok(self.inner.clone()),
+            Some(t) => Ok(Arc::new(self.inner.towards(t).map_err(py_err)?)),
         }
     }
 
@@ -128,20 +145,24 @@ impl Model {
     /// radians. The same control as `plan` and `Model.rollout` (the f64 query path). With
     /// `fast=True` (one time `t` only), the f32 engine with the states on the SIMD lanes:
     /// several times the throughput, angles within about 1e-5 rad of the f64 ones.
-    #[pyo3(signature = (t, states, fast = false))]
+    /// A network conditioned on the target (trained with `problem.target_region`) takes
+    /// `target=(x, y)` (m; default: the one given to `load`), as `--target` does.
+    #[pyo3(signature = (t, states, fast = false, target = None))]
     fn control<'py>(
         &self,
         py: Python<'py>,
         t: &Bound<'py, PyAny>,
         states: PyArrayLike2<'py, f64, AllowTypeChange>,
         fast: bool,
+        target: Option<[f64; 2]>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let s = states_of(&states, "states")?;
         let s = s.as_slice();
         check_query(s)?;
+        let model = self.for_target(target)?;
         if let Ok(time) = t.extract::<f64>() {
             auv_dgm::control::states::check_times(&[time], "t").map_err(py_err)?;
-            let policy = &self.inner.policy;
+            let policy = &model.policy;
             let out = py.detach(|| controls(policy, s, time, fast));
             return Ok(out.into_pyarray(py));
         }
@@ -151,7 +172,7 @@ impl Model {
             ));
         }
         let times = times_of(t, s.len())?;
-        let policy = &self.inner.policy;
+        let policy = &model.policy;
         let out = py.detach(|| {
             let j = policy.control_pair();
             let mut out: Vec<f64> = policy
@@ -287,17 +308,19 @@ pub(crate) fn check_start(protocol: &Protocol, s0: &State) -> PyResult<()> {
 /// `"constant"`, `"none"`) replaces the field it is run in; it is needed for files whose
 /// metadata names none (the authors'). `current_file`: for a model trained in a gridded
 /// field, its forecast file moved (the same data). As `--model`, `--disturbance` and
-/// `--current-file` on the command line.
+/// `--current-file` on the command line. `target=(x, y)` (m): the target a network conditioned
+/// on it steers for (required for one, refused for a network of one target), as `--target`.
 #[pyfunction]
-#[pyo3(signature = (path, disturbance = None, current_file = None))]
+#[pyo3(signature = (path, disturbance = None, current_file = None, target = None))]
 pub(crate) fn load(
     py: Python<'_>,
     path: PathBuf,
     disturbance: Option<&str>,
     current_file: Option<PathBuf>,
+    target: Option<[f64; 2]>,
 ) -> PyResult<Model> {
     let d = disturbance.map(disturbance_name).transpose()?;
-    let m = Model::open(&path, d, current_file.as_deref())?;
+    let m = Model::open(&path, d, current_file.as_deref(), target)?;
     if let Some(w) = &m.inner.warning {
         warn(py, w)?;
     }

@@ -87,9 +87,11 @@ pub(crate) fn interruptible<T: Send + 'static>(
 /// (a path, a TOML string or a dict, as `--config`), then `steps` and `seed`. `force`
 /// replaces an existing run. `init` (a model file of the same network shape) starts from its
 /// weights on the preset's fine-tuning schedule, as `--init`. Ctrl-C stops it with a
-/// checkpoint (`KeyboardInterrupt`); `resume` continues it. Returns the trained model.
+/// checkpoint (`KeyboardInterrupt`); `resume` continues it. Returns the trained model; a
+/// mission conditioned on the target (`problem.target_region`) needs `target=(x, y)` (m), the
+/// target the returned model steers for (checked before training).
 #[pyfunction]
-#[pyo3(signature = (config, out, steps = None, seed = None, progress = true, *, preset = "quick", disturbance = "swirl", force = false, init = None))]
+#[pyo3(signature = (config, out, steps = None, seed = None, progress = true, *, preset = "quick", disturbance = "swirl", force = false, init = None, target = None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn train(
     py: Python<'_>,
@@ -102,6 +104,7 @@ pub(crate) fn train(
     disturbance: &str,
     force: bool,
     init: Option<PathBuf>,
+    target: Option<[f64; 2]>,
 ) -> PyResult<Model> {
     let mut base = Config::preset(preset_name(preset)?, disturbance_name(disturbance)?);
     if init.is_some() {
@@ -119,6 +122,8 @@ pub(crate) fn train(
         overrides,
     )
     .map_err(py_err)?;
+    // A bad target is refused before minutes of training.
+    cfg.with_target(target).map_err(py_err)?;
     if let Some((_, path)) = &file {
         RunDir { dir: out.clone() }
             .refuse_overwriting("config", path)
@@ -133,18 +138,20 @@ pub(crate) fn train(
     };
     let dir = out.clone();
     interruptible(py, flag, move || train_to_dir(&cfg, &dir, options))?;
-    Model::open(&RunDir { dir: out }.model(), None, None)
+    Model::open(&RunDir { dir: out }.model(), None, None, target)
 }
 
 /// Continues the interrupted (or shorter) run in `out` from its checkpoint, as `auv-dgm train
-/// --resume`; `steps` replaces its total. Returns the model.
+/// --resume`; `steps` replaces its total. Returns the model (steering for `target`, as
+/// `train` takes it, for a network conditioned on the target).
 #[pyfunction]
-#[pyo3(signature = (out, steps = None, progress = true))]
+#[pyo3(signature = (out, steps = None, progress = true, target = None))]
 pub(crate) fn resume(
     py: Python<'_>,
     out: PathBuf,
     steps: Option<u64>,
     progress: bool,
+    target: Option<[f64; 2]>,
 ) -> PyResult<Model> {
     let flag = Arc::new(AtomicBool::new(false));
     let options = RunOptions {
@@ -155,29 +162,37 @@ pub(crate) fn resume(
     };
     let dir = out.clone();
     interruptible(py, flag, move || resume_dir(&dir, steps, None, options))?;
-    Model::open(&RunDir { dir: out }.model(), None, None)
+    Model::open(&RunDir { dir: out }.model(), None, None, target)
 }
 
 /// Initial states drawn as `auv-dgm sample-states` draws them: the paper's
 /// (`x, y ~ U[-8, 8]` m, `vx, vy ~ U[-2, 2]` m/s), or with `config` (a path, TOML string or
 /// dict) in that problem's units around its target and outside its obstacles; with
 /// `distance = (lo, hi)` (m, needs `config`), in the ring at that distance from the target
-/// (`--distance`). Shape (N, 4).
+/// (`--distance`); `target=(x, y)` (m): the target of a mission conditioned on it (`--target`).
+/// Shape (N, 4).
 #[pyfunction]
-#[pyo3(signature = (count, seed = 0, config = None, distance = None))]
+#[pyo3(signature = (count, seed = 0, config = None, distance = None, target = None))]
 pub(crate) fn sample_states<'py>(
     py: Python<'py>,
     count: usize,
     seed: u64,
     config: Option<&Bound<'py, PyAny>>,
     distance: Option<(f64, f64)>,
+    target: Option<[f64; 2]>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     use auv_dgm::control::states::{StateDraw, check_count, draw_config, sample_states as draw};
     check_count(count, "count").map_err(py_err)?;
     let config = match config {
         Some(c) => {
             let (text, origin) = config_text(py, c)?;
-            Some(draw_config(&text, &origin).map_err(py_err)?)
+            let config = draw_config(&text, &origin).map_err(py_err)?;
+            Some(config.with_target(target).map_err(py_err)?)
+        }
+        None if target.is_some() => {
+            return Err(PyValueError::new_err(
+                "target needs a config (a mission conditioned on the target)",
+            ));
         }
         None => None,
     };

@@ -61,6 +61,7 @@ impl From<StudyArgs> for StudyOptions {
             quiet: a.quiet,
             force: a.force,
             truth: a.truth,
+            target: a.target,
         }
     }
 }
@@ -85,6 +86,7 @@ impl From<RunCli> for ModelToRun {
             disturbance: a.disturbance.map(Into::into),
             current_file: a.current_file,
             controller: a.guidance.into(),
+            target: a.target,
         }
     }
 }
@@ -113,6 +115,7 @@ impl From<OptimalCli> for OptimalArgs {
             current_file: a.current_file,
             progress: !a.quiet,
             grid_search: a.grid_search,
+            target: a.target,
         }
     }
 }
@@ -184,6 +187,8 @@ impl From<SampleStatesCli> for SampleArgs {
             config: a.config,
             distance: a.distance,
             lonlat: a.lonlat,
+            target: a.target,
+            targets: a.targets,
         }
     }
 }

@@ -81,14 +81,16 @@ fn override_controller(mut m: LoadedModel, settings: ControllerConfig) -> Result
 }
 
 /// Loads a model for control in the field `disturbance` (its own if `None`), its forecast
-/// from `current_file` if moved, passing its warning (another field) to `warn`.
+/// from `current_file` if moved, steering for `target` (a network conditioned on the target),
+/// passing its warning (another field) to `warn`.
 pub fn load_model(
     model: &Path,
     disturbance: Option<DisturbanceName>,
     current_file: Option<&Path>,
+    target: Option<[f64; 2]>,
     warn: Warn<'_>,
 ) -> Result<LoadedModel> {
-    let m = load_model_with(model, disturbance, current_file)?;
+    let m = load_model_with(model, disturbance, current_file, target)?;
     if let Some(w) = &m.warning {
         warn(w);
     }
@@ -107,6 +109,8 @@ pub struct ModelToRun {
     pub current_file: Option<PathBuf>,
     /// Controller settings in place of the model's (`None`: the model's own; 0: off).
     pub controller: ControllerConfig,
+    /// The target of a network conditioned on it (`--target`).
+    pub target: Option<[f64; 2]>,
 }
 
 impl ModelToRun {
@@ -118,6 +122,7 @@ impl ModelToRun {
                 &self.model,
                 self.disturbance,
                 self.current_file.as_deref(),
+                self.target,
                 warn,
             )?,
             self.controller,

@@ -229,7 +229,7 @@ pub fn operate(args: &OperateArgs) -> Result<String> {
         let (model, seconds) = match (i, &args.first_model) {
             (0, Some(m)) => {
                 // The given controller must be the first forecast's (its recorded checksum).
-                load_model_with(m, None, Some(file))?;
+                load_model_with(m, None, Some(file), None)?;
                 (m.clone(), 0.0)
             }
             _ => {
@@ -255,7 +255,7 @@ pub fn operate(args: &OperateArgs) -> Result<String> {
     }
     let loaded: Vec<_> = stages
         .iter()
-        .map(|s| load_model_with(&s.model, None, Some(&s.file)))
+        .map(|s| load_model_with(&s.model, None, Some(&s.file), None))
         .collect::<Result<_>>()?;
     let first = &loaded[0];
     let states = first.protocol.read_initial_states(&args.initial_states)?;

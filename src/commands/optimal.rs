@@ -28,6 +28,8 @@ pub struct OptimalArgs {
     pub progress: bool,
     /// Only the land-aware grid search (a kinematic vehicle in a forecast).
     pub grid_search: bool,
+    /// The target of a network conditioned on it (`--target`, with `model`).
+    pub target: Option<[f64; 2]>,
 }
 
 /// Computes the optimum (or the grid search) and writes the JSON; returns the summary line.
@@ -38,7 +40,13 @@ pub fn optimal(args: &OptimalArgs, warn: Warn<'_>) -> Result<String> {
     // With a model, its problem in the field asked for; without, the paper's.
     let (protocol, policies) = match &args.model {
         Some(m) => {
-            let m = load_model(m, args.disturbance, args.current_file.as_deref(), warn)?;
+            let m = load_model(
+                m,
+                args.disturbance,
+                args.current_file.as_deref(),
+                args.target,
+                warn,
+            )?;
             (m.protocol, vec![m.policy])
         }
         None => {

@@ -21,6 +21,11 @@ pub struct SampleArgs {
     pub distance: Option<String>,
     /// Write positions as `lon,lat` (a mission in a forecast with a map projection).
     pub lonlat: bool,
+    /// With `config` conditioned on the target: the target the states are drawn about.
+    pub target: Option<[f64; 2]>,
+    /// With `config` conditioned on the target: draw targets of its region (`x,y`) instead of
+    /// states, as training draws them ([`crate::config::TargetRegion::draw`]).
+    pub targets: bool,
 }
 
 /// Draws the states and writes them; returns the summary line.
@@ -32,10 +37,25 @@ pub fn sample(args: &SampleArgs) -> Result<String> {
     let config = match &args.config {
         Some(c) => {
             let text = std::fs::read_to_string(c).map_err(|e| Error::io(c, e))?;
-            Some(draw_config(&text, c)?)
+            let config = draw_config(&text, c)?;
+            // Targets are drawn from the region; states about the target asked for.
+            Some(if args.targets {
+                config
+            } else {
+                config.with_target(args.target)?
+            })
+        }
+        None if args.target.is_some() => {
+            return Err(Error::invalid(
+                "--target",
+                "needs --config (a mission conditioned on the target)",
+            ));
         }
         None => None,
     };
+    if args.targets {
+        return sample_targets(args, config.as_ref());
+    }
     let draw = match (&config, &args.distance) {
         (Some(c), Some(d)) => StateDraw::Ring(c, parse_distance(d)?),
         (Some(c), None) => StateDraw::Problem(c),
@@ -78,6 +98,41 @@ pub fn sample(args: &SampleArgs) -> Result<String> {
     write_atomic(&args.out, text.as_bytes())?;
     Ok(format!(
         "{} states (seed {}) -> {}",
+        args.count,
+        args.seed,
+        args.out.display()
+    ))
+}
+
+/// `sample-states --targets`: `count` targets of the mission's region from a ChaCha8 stream of
+/// the seed, written as `x,y`.
+fn sample_targets(args: &SampleArgs, config: Option<&crate::config::Config>) -> Result<String> {
+    use rand::SeedableRng;
+    let region = config
+        .and_then(|c| c.problem.target_region)
+        .ok_or_else(|| {
+            Error::invalid(
+                "--targets",
+                "needs --config with problem.target_region (a mission conditioned on the target)",
+            )
+        })?;
+    if args.distance.is_some() || args.target.is_some() {
+        return Err(Error::invalid(
+            "--targets",
+            "draws targets, not states about one: leave out --distance and --target",
+        ));
+    }
+    let obstacles = config.map(|c| c.obstacles()).unwrap_or_default();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
+    let targets: Vec<_> = (0..args.count)
+        .map(|_| {
+            let [x, y] = region.draw(&obstacles, &mut rng);
+            [x, y, 0.0, 0.0]
+        })
+        .collect();
+    write_atomic(&args.out, positions_csv(&targets).as_bytes())?;
+    Ok(format!(
+        "{} targets (seed {}) -> {}",
         args.count,
         args.seed,
         args.out.display()

@@ -109,6 +109,24 @@ impl Config {
     /// fields name `origin` and the line. The base is first carried into the units and target
     /// of the merged problem ([`Config::rescaled`]).
     fn merge_str(base: &Config, text: &str, origin: &Path) -> Result<Config> {
+        let mut cfg = Self::merge_layers(base, text, origin)?;
+        if let Some(region) = cfg.problem.target_region {
+            // A conditioned network has no target of its own: the box's centre stands in for
+            // it in training (the normalisation's and the reports' point).
+            let file: Option<toml::Table> = toml::from_str(text).ok();
+            if names(file.as_ref(), &["problem", "target"]) {
+                return Err(Error::config(
+                    origin,
+                    "problem.target and problem.target_region: name one (with a region the target is chosen at use, --target X,Y)",
+                ));
+            }
+            cfg.problem.target = region.centre();
+        }
+        Ok(cfg)
+    }
+
+    /// [`Config::merge_str`] before the target region's rule.
+    fn merge_layers(base: &Config, text: &str, origin: &Path) -> Result<Config> {
         let text = &*super::geo::positions_in_metres(base, text, origin)?;
         let cfg_err = |e: &dyn std::fmt::Display| Error::config(origin, e);
         // First pass: the file alone, for line-accurate errors on unknown fields and types.

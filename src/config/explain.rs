@@ -18,6 +18,8 @@ enum Origin {
     Carried,
     /// The defaults a mission in a forecast gets.
     ForecastRule,
+    /// The centre of `problem.target_region`: a conditioned network's stand-in target.
+    RegionCentre,
     /// The default of a table the file replaces whole (the disturbance's other keys; a
     /// forecast's checksum, written when it is read).
     Default,
@@ -61,6 +63,8 @@ impl Config {
         let origin_of = |path: &[&str]| {
             if names(Some(&file), path) || overridden(path) {
                 Origin::File
+            } else if path == ["problem", "target"] && after.problem.target_region.is_some() {
+                Origin::RegionCentre
             } else if path.first() == Some(&"disturbance") && file.contains_key("disturbance") {
                 Origin::Default
             } else if at(&t_after, path) != at(&t_before, path) {
@@ -104,6 +108,10 @@ impl Config {
                         Some(format!("preset {name}, carried into the mission's units"))
                     }
                     Origin::ForecastRule => Some("forecast rule".to_string()),
+                    Origin::RegionCentre => Some(
+                        "the centre of problem.target_region (the target is chosen at use)"
+                            .to_string(),
+                    ),
                     Origin::Default => Some("default".to_string()),
                 };
                 if let Some(n) = note {

@@ -21,6 +21,7 @@ mod presets;
 mod problems;
 mod section_checks;
 mod sections;
+pub(crate) mod target_region;
 mod units;
 mod validate;
 
@@ -30,8 +31,8 @@ pub use network::{NetworkConfig, OutputForm, OutputTable};
 pub use presets::Preset;
 pub use section_checks::{MAX_OBSTACLES, MAX_POINTS, MAX_STEPS, MAX_TIME_STEPS, MAX_TRAJECTORIES};
 pub use sections::{
-    AvoidanceRamp, GainRamp, Precision, ProblemConfig, SamplingConfig, TrainingConfig,
-    VehicleConfig, VehicleModel,
+    AvoidanceRamp, GainRamp, Precision, ProblemConfig, SamplingConfig, TargetRegion,
+    TrainingConfig, VehicleConfig, VehicleModel,
 };
 
 /// A whole run: problem, network, sampling, training and seed.
@@ -146,7 +147,10 @@ impl Config {
 
     /// The network's units for this problem ([`Normalisation::of`] its scales and target).
     pub fn normalisation(&self) -> Normalisation {
-        Normalisation::of(&self.scales(), self.problem.target)
+        match &self.problem.target_region {
+            Some(r) => Normalisation::conditioned(&self.scales(), r, self.problem.target),
+            None => Normalisation::of(&self.scales(), self.problem.target),
+        }
     }
 
     /// Every region the vehicle must keep out of: `[[problem.obstacles]]`, then the land of a

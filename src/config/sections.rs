@@ -3,6 +3,7 @@
 //! `[disturbance]` and `[network]` sections are the model's [`crate::model::disturbance::Disturbance`]
 //! and the network's [`crate::net::Architecture`], which check themselves too.
 
+pub use super::target_region::TargetRegion;
 use crate::model::obstacle::{Avoidance, Obstacle};
 use crate::model::problem::TrainingObjective;
 use serde::{Deserialize, Serialize};
@@ -100,6 +101,12 @@ pub struct ProblemConfig {
     /// see [`TrainingObjective`].
     #[serde(default, skip_serializing_if = "is_surrogate")]
     pub objective: TrainingObjective,
+    /// A box of targets in place of one (`{ x = [..], y = [..], land_clearance = .. }`, m):
+    /// the network takes the target as an input and serves every target in the box's water
+    /// ([`TargetRegion`]); `target` is then the one asked for at use (`--target`), the box's
+    /// centre in training.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_region: Option<TargetRegion>,
 }
 
 fn is_surrogate(o: &TrainingObjective) -> bool {
@@ -119,6 +126,7 @@ impl Default for ProblemConfig {
             obstacles: Vec::new(),
             avoidance: Avoidance::default(),
             objective: TrainingObjective::Surrogate,
+            target_region: None,
         }
     }
 }

@@ -58,7 +58,9 @@ impl Config {
             g.check_covers_box([x0, x1], [y0, y1], file)?;
         }
         let [tx, ty] = self.problem.target;
-        if !(x0 <= tx && tx <= x1 && y0 <= ty && ty <= y1) {
+        if let Some(region) = &self.problem.target_region {
+            self.validate_target_region(region)?;
+        } else if !(x0 <= tx && tx <= x1 && y0 <= ty && ty <= y1) {
             return Err(Error::invalid(
                 "problem.target",
                 format!(
@@ -157,22 +159,33 @@ impl Config {
                  the guard is off: set controller.guard_lookahead (s, > 0), or land = \"boundary\"",
             ));
         }
+        if self.problem.target_region.is_none() {
+            self.validate_target()?;
+        }
+        Ok(())
+    }
+
+    /// The name of obstacle `i` of [`Config::obstacles`] in messages: its table, or the
+    /// forecast's land.
+    pub(super) fn obstacle_name(&self, i: usize) -> String {
+        if i < self.problem.obstacles.len() {
+            format!("problem.obstacles[{i}]")
+        } else {
+            "disturbance.file (the forecast's land)".to_string()
+        }
+    }
+
+    /// The target against the obstacles: off all of them, and no obstacle of the
+    /// configuration within its disc (a coast may come within it: the reach rule still holds).
+    pub(super) fn validate_target(&self) -> Result<()> {
+        let obstacles = &self.obstacles();
         let target = self.problem.target;
-        let name = |i: usize| {
-            if i < self.problem.obstacles.len() {
-                format!("problem.obstacles[{i}]")
-            } else {
-                "disturbance.file (the forecast's land)".to_string()
-            }
-        };
         if let Some(i) = containing(obstacles, target) {
             return Err(Error::invalid(
-                name(i),
+                self.obstacle_name(i),
                 format!("holds the target {target:?}: it could never be reached; move one of them"),
             ));
         }
-        // A coast may come within the target disc (the reach rule still holds); an obstacle of
-        // the configuration may not.
         if let Some(i) = self
             .problem
             .obstacles
@@ -180,7 +193,7 @@ impl Config {
             .position(|o| o.signed_distance(target) < self.problem.target_radius)
         {
             return Err(Error::invalid(
-                name(i),
+                self.obstacle_name(i),
                 format!(
                     "reaches into the target disc (radius problem.target_radius = {} around {target:?}): keep obstacles clear of it",
                     self.problem.target_radius

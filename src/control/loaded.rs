@@ -30,21 +30,33 @@ pub struct LoadedModel {
 /// Loads the network at `path` with the dynamics it is meant for: those of its metadata, or
 /// the preset field `disturbance` when given (needed for files whose metadata names none).
 pub fn load_model(path: &Path, disturbance: Option<DisturbanceName>) -> Result<LoadedModel> {
-    load_model_with(path, disturbance, None)
+    load_model_with(path, disturbance, None, None)
 }
 
 /// [`load_model`]; a model trained in a gridded field reads its forecast file (the path its
 /// metadata records, or `current_file`, a moved copy) and refuses one whose data differs from
-/// the data it was trained on (the recorded checksum).
+/// the data it was trained on (the recorded checksum). A network conditioned on the target
+/// steers for `target` (refused without one, and a network of one target refuses one:
+/// [`Config::with_target`]).
 pub fn load_model_with(
     path: &Path,
     disturbance: Option<DisturbanceName>,
     current_file: Option<&Path>,
+    target: Option<[f64; 2]>,
 ) -> Result<LoadedModel> {
     let mut loaded = load(path)?;
     if let Some(c) = loaded.info.config.as_mut() {
         c.disturbance.load_data(Path::new("."), current_file)?;
         c.validate()?;
+        *c = c.with_target(target)?;
+    } else if target.is_some() {
+        return Err(Error::invalid(
+            "--target",
+            format!(
+                "{} has no metadata of ours (an authors' network?): it steers for the paper's target; leave --target out",
+                path.display()
+            ),
+        ));
     }
     let mut warning = None;
     let dynamics = match (&loaded.info.config, disturbance) {
@@ -76,13 +88,7 @@ pub fn load_model_with(
         }
     };
     let (policy, protocol) = match &loaded.info.config {
-        Some(c) => (
-            DgmPolicy::trained(loaded.net, "DGM", c),
-            Protocol {
-                dynamics: dynamics.clone(),
-                ..Protocol::of(c)
-            },
-        ),
+        Some(c) => controller_and_problem(loaded.net, c, &dynamics),
         None => (
             DgmPolicy::new(loaded.net, "DGM"),
             Protocol::paper(dynamics.clone()),
@@ -95,4 +101,44 @@ pub fn load_model_with(
         config: loaded.info.config,
         warning,
     })
+}
+
+/// The policy of `net` trained with `config`, and the problem it is scored on (the
+/// configuration's, in `dynamics`).
+fn controller_and_problem(
+    net: crate::net::DgmNet<f64>,
+    config: &Config,
+    dynamics: &Dynamics,
+) -> (DgmPolicy, Protocol) {
+    (
+        DgmPolicy::trained(net, "DGM", config),
+        Protocol {
+            dynamics: dynamics.clone(),
+            ..Protocol::of(config)
+        },
+    )
+}
+
+impl LoadedModel {
+    /// The model steering for `target`: a network conditioned on the target
+    /// ([`Config::with_target`] checks it), its policy and problem made again for it (the
+    /// controller settings of its configuration, the dynamics it is run in kept).
+    pub fn towards(&self, target: [f64; 2]) -> Result<LoadedModel> {
+        let config = self.config.as_ref().ok_or_else(|| {
+            Error::invalid(
+                "target",
+                "the model has no metadata of ours (an authors' network?): it steers for the paper's target",
+            )
+        })?;
+        let config = config.with_target(Some(target))?;
+        let (policy, protocol) =
+            controller_and_problem(self.policy.net().clone(), &config, &self.dynamics);
+        Ok(LoadedModel {
+            policy,
+            protocol,
+            dynamics: self.dynamics.clone(),
+            config: Some(config),
+            warning: self.warning.clone(),
+        })
+    }
 }

@@ -312,20 +312,36 @@ fn parse_lonlat_start(text: &str, map: Option<&GeoMapping>) -> Result<State> {
     Ok(s)
 }
 
-/// Two distances `LO,HI` (m) from text, as `sample-states --distance` takes them (checked by
-/// [`sample_states`]).
-pub fn parse_distance(text: &str) -> Result<[f64; 2]> {
+/// A target `X,Y` (m) from text, as `--target` takes it (the model checks it:
+/// [`crate::config::Config::with_target`]).
+pub fn parse_target(text: &str) -> Result<[f64; 2]> {
+    number_pair(text)
+        .filter(|r| r.iter().all(|v| v.is_finite()))
+        .ok_or_else(|| {
+            Error::invalid(
+                "--target",
+                format!("`{text}`: expected a target X,Y (two finite numbers, m)"),
+            )
+        })
+}
+
+/// Two numbers `A,B` from text (`None` for anything else).
+fn number_pair(text: &str) -> Option<[f64; 2]> {
     let r: Vec<f64> = text
         .split(',')
         .map(|v| v.trim().parse::<f64>())
         .collect::<std::result::Result<_, _>>()
-        .ok()
-        .filter(|r: &Vec<f64>| r.len() == 2)
-        .ok_or_else(|| {
-            Error::invalid(
-                "--distance",
-                format!("`{text}`: expected two distances LO,HI (m) with 0 <= LO < HI"),
-            )
-        })?;
-    Ok([r[0], r[1]])
+        .ok()?;
+    <[f64; 2]>::try_from(r).ok()
+}
+
+/// Two distances `LO,HI` (m) from text, as `sample-states --distance` takes them (checked by
+/// [`sample_states`]).
+pub fn parse_distance(text: &str) -> Result<[f64; 2]> {
+    number_pair(text).ok_or_else(|| {
+        Error::invalid(
+            "--distance",
+            format!("`{text}`: expected two distances LO,HI (m) with 0 <= LO < HI"),
+        )
+    })
 }

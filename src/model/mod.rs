@@ -7,4 +7,5 @@ pub mod gridded;
 pub mod obstacle;
 pub mod problem;
 pub mod scales;
+pub mod target_region;
 pub mod vehicle;

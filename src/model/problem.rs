@@ -159,8 +159,14 @@ impl SurrogateProblem {
     /// The running cost without the obstacles' penalty: `L(s)` for the surrogate, 0 for
     /// [`TrainingObjective::Reach`].
     pub fn objective_cost(&self, state: &State) -> f64 {
+        self.objective_cost_to(state, self.target)
+    }
+
+    /// [`SurrogateProblem::objective_cost`] with the distance measured to `target` (a
+    /// conditioned network's training point's own target).
+    pub fn objective_cost_to(&self, state: &State, target: Point) -> f64 {
         match self.objective {
-            TrainingObjective::Surrogate => self.cost.at(state, self.target),
+            TrainingObjective::Surrogate => self.cost.at(state, target),
             TrainingObjective::Reach => 0.0,
         }
     }
@@ -168,7 +174,12 @@ impl SurrogateProblem {
     /// The whole running cost `L(s) + L_obs(s)` (the penalty only with obstacles), `L` as in
     /// [`SurrogateProblem::objective_cost`].
     pub fn running_cost(&self, state: &State) -> f64 {
-        let l = self.objective_cost(state);
+        self.running_cost_to(state, self.target)
+    }
+
+    /// [`SurrogateProblem::running_cost`] with `L` measured to `target`.
+    pub fn running_cost_to(&self, state: &State, target: Point) -> f64 {
+        let l = self.objective_cost_to(state, target);
         if self.obstacles.is_empty() {
             l
         } else {
@@ -221,8 +232,21 @@ impl SurrogateProblem {
     /// training engine uses this form, in the network's units
     /// ([`crate::net::Normalisation::residual_direction`]).
     pub fn residual_coefficients(&self, state: &State, time: f64) -> ([f64; 5], f64) {
+        self.residual_coefficients_to(state, time, self.target)
+    }
+
+    /// [`SurrogateProblem::residual_coefficients`] with the running cost measured to `target`.
+    pub fn residual_coefficients_to(
+        &self,
+        state: &State,
+        time: f64,
+        target: Point,
+    ) -> ([f64; 5], f64) {
         let f = self.dynamics.drift(state, time);
-        ([1.0, f[0], f[1], f[2], f[3]], self.running_cost(state))
+        (
+            [1.0, f[0], f[1], f[2], f[3]],
+            self.running_cost_to(state, target),
+        )
     }
 }
 

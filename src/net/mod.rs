@@ -119,6 +119,27 @@ impl Normalisation {
         }
     }
 
+    /// The units of a network conditioned on the target
+    /// ([`crate::model::target_region::TargetRegion`]) for
+    /// a kinematic vehicle steering for `target`: `z = (t / tau, (x - c_x) / L, (y - c_y) / L,
+    /// (x_T - c_x) / h_x, (y_T - c_y) / h_y)`, `c` and `h` the region's centre and half-widths,
+    /// `value = tau`. The target sits in the inputs of the velocity slots, which a kinematic
+    /// state holds at 0: their offset is `c - x_T`, so that `(0 - offset) / scale` is the
+    /// target's input, and their residual direction is 0 (the target does not move).
+    pub fn conditioned(
+        scales: &crate::model::scales::Scales,
+        region: &crate::model::target_region::TargetRegion,
+        target: [f64; 2],
+    ) -> Self {
+        let (t, l) = (scales.time, scales.length);
+        let ([cx, cy], [hx, hy]) = (region.centre(), region.half_widths());
+        Normalisation {
+            offset: [0.0, cx, cy, cx - target[0], cy - target[1]],
+            scale: [t, l, l, hx, hy],
+            value: scales.value(),
+        }
+    }
+
     /// `z = (X - offset) / scale` for `X = (time, state)`.
     pub fn input(&self, state: &crate::model::vehicle::State, time: f64) -> [f64; INPUTS] {
         let x = [time, state[0], state[1], state[2], state[3]];

@@ -5,7 +5,7 @@
 //! drawn from a ChaCha8 stream `k` of the run's seed, so any batch can be drawn again without
 //! replaying the others (that is what makes `train --resume` exact).
 
-use crate::config::{Config, SamplingConfig};
+use crate::config::{Config, SamplingConfig, TargetRegion};
 use crate::model::problem::SurrogateProblem;
 use crate::model::scales::Scales;
 use crate::net::engine::{InteriorBatch, TerminalBatch};
@@ -26,6 +26,8 @@ pub struct Sampler {
     pub scales: Scales,
     /// The network's units: batches carry inputs and residual coefficients in them.
     pub normalisation: Normalisation,
+    /// The box of targets of a conditioned network (each point draws its own target).
+    pub region: Option<TargetRegion>,
 }
 
 impl Sampler {
@@ -37,6 +39,7 @@ impl Sampler {
             seed: config.seed,
             scales: config.scales(),
             normalisation: config.normalisation(),
+            region: config.problem.target_region,
         }
     }
 }
@@ -60,6 +63,15 @@ impl Sampler {
             rng.gen_range(c.velocity[0]..c.velocity[1]),
             rng.gen_range(c.velocity[0]..c.velocity[1]),
         ]
+    }
+
+    /// A point's target: the problem's, or for a conditioned network one drawn over the
+    /// region's targets ([`TargetRegion::draw`]).
+    fn target(&self, rng: &mut ChaCha8Rng) -> [f64; 2] {
+        match &self.region {
+            Some(r) => r.draw(&self.problem.obstacles, rng),
+            None => self.problem.target,
+        }
     }
 
     /// A position within `obstacle_band` of an obstacle's boundary (inside or out): an obstacle
@@ -90,7 +102,6 @@ impl Sampler {
         let mut rng = self.rng(batch);
         let c = &self.config;
         let near = (c.near_target_fraction * c.interior_points as f64).round() as usize;
-        let target = self.problem.target;
         let sc = &self.scales;
         let j = [
             TRAJECTORY_JITTER[0] * sc.time,
@@ -113,6 +124,7 @@ impl Sampler {
         };
         let interior = (0..c.interior_points)
             .map(|i| {
+                let target = self.target(&mut rng);
                 let t = rng.gen_range(c.time[0]..c.time[1]);
                 let mut s = self.state(&mut rng);
                 if i < near {
@@ -146,12 +158,19 @@ impl Sampler {
                 } else if i < shares + near_obstacles {
                     [s[0], s[1]] = self.near_obstacle(&mut rng);
                 }
+                if self.region.is_some() {
+                    [s[2], s[3]] = target;
+                }
                 [t, s[0], s[1], s[2], s[3]]
             })
             .collect();
         let terminal = (0..c.terminal_points)
             .map(|_| {
-                let s = self.state(&mut rng);
+                let target = self.target(&mut rng);
+                let mut s = self.state(&mut rng);
+                if self.region.is_some() {
+                    [s[2], s[3]] = target;
+                }
                 [self.problem.horizon, s[0], s[1], s[2], s[3]]
             })
             .collect();
@@ -164,15 +183,38 @@ impl Sampler {
             interior = off;
             terminal.extend(on);
         }
-        if self.problem.dynamics.is_kinematic() {
+        if self.problem.dynamics.is_kinematic() && self.region.is_none() {
             // A kinematic vehicle's state is (x, y): the velocity slots are 0 (drawn all the
-            // same, so the streams of the other coordinates do not depend on the vehicle).
+            // same, so the streams of the other coordinates do not depend on the vehicle); a
+            // conditioned network's points carry their target there.
             for p in interior.iter_mut().chain(terminal.iter_mut()) {
                 p[3] = 0.0;
                 p[4] = 0.0;
             }
         }
         (interior, terminal)
+    }
+
+    /// A drawn point's state, the units of its input and its target: the point as it is in
+    /// the run's units, or for a conditioned network the kinematic state `(x, y, 0, 0)`, the
+    /// units of its own target (carried in the velocity slots,
+    /// [`Normalisation::conditioned`]) and that target.
+    fn point(&self, p: &Point) -> ([f64; 4], Normalisation, [f64; 2]) {
+        match &self.region {
+            Some(r) => {
+                let target = [p[3], p[4]];
+                (
+                    [p[1], p[2], 0.0, 0.0],
+                    Normalisation::conditioned(&self.scales, r, target),
+                    target,
+                )
+            }
+            None => (
+                [p[1], p[2], p[3], p[4]],
+                self.normalisation,
+                self.problem.target,
+            ),
+        }
     }
 
     /// The forecast's land when it enters as a boundary condition
@@ -207,8 +249,8 @@ impl Sampler {
             control,
         };
         for p in &ip {
-            let s = [p[1], p[2], p[3], p[4]];
-            let (d, c) = self.problem.residual_coefficients(&s, p[0]);
+            let (s, norm, target) = self.point(p);
+            let (d, c) = self.problem.residual_coefficients_to(&s, p[0], target);
             let d = norm.residual_direction(&d);
             ib.x.extend(norm.input(&s, p[0]).map(T::of));
             ib.d.extend(d.iter().map(|v| T::of(*v)));
@@ -220,11 +262,11 @@ impl Sampler {
         };
         let land = self.land_boundary();
         for p in &tp {
-            let s = [p[1], p[2], p[3], p[4]];
+            let (s, norm, target) = self.point(p);
             tb.x.extend(norm.input(&s, p[0]).map(T::of));
             let k = match land {
                 Some(l) if l.contains([s[0], s[1]]) => {
-                    (self.problem.horizon - p[0]) * self.problem.objective_cost(&s)
+                    (self.problem.horizon - p[0]) * self.problem.objective_cost_to(&s, target)
                 }
                 _ => self.problem.terminal_cost(&s),
             };
@@ -277,6 +319,9 @@ pub fn trajectory_pool(
         })
         .collect())
 }
+
+#[cfg(test)]
+mod conditioned_tests;
 
 #[cfg(test)]
 mod tests {

@@ -79,6 +79,38 @@ pub fn json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
+/// The mission `missions/NAME` with its forecast named by its absolute path and 64 + 32
+/// training points (tiny settings).
+pub fn tiny_mission(name: &str) -> String {
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(repo.join("missions").join(name))
+        .unwrap()
+        .replace(
+            "../data/norkyst800_subset_16Nov2015.nc",
+            &s(&repo.join("data/norkyst800_subset_16Nov2015.nc")),
+        )
+        .replace(
+            "[sampling]\n",
+            "[sampling]\ninterior_points = 64\nterminal_points = 32\n",
+        )
+}
+
+/// `auv-dgm train --config CONFIG --steps STEPS --out RUN --quiet`, which must succeed; the
+/// model file.
+pub fn train_quietly(config: &Path, steps: usize, run: &Path) -> PathBuf {
+    ok(&auv(&[
+        "train",
+        "--config",
+        &s(config),
+        "--steps",
+        &steps.to_string(),
+        "--out",
+        &s(run),
+        "--quiet",
+    ]));
+    run.join("model.safetensors")
+}
+
 /// The kinematic NorKyst mission at tiny settings in `dir` (its forecast copied beside it),
 /// four starts, and a tiny run of it.
 pub fn mission(dir: &Path, width: usize) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
@@ -112,16 +144,6 @@ pub fn mission(dir: &Path, width: usize) -> (PathBuf, PathBuf, PathBuf, PathBuf)
         "--out",
         &s(&states),
     ]));
-    let run = dir.join("run");
-    ok(&auv(&[
-        "train",
-        "--config",
-        &s(&config),
-        "--steps",
-        "2",
-        "--out",
-        &s(&run),
-        "--quiet",
-    ]));
-    (config, states, forecast, run.join("model.safetensors"))
+    let model = train_quietly(&config, 2, &dir.join("run"));
+    (config, states, forecast, model)
 }

@@ -45,6 +45,8 @@ pub struct StudyOptions {
     pub force: bool,
     /// Sail in this field instead of the forecast (the controller keeps the forecast).
     pub truth: Option<PathBuf>,
+    /// The target of a network conditioned on it (`--target`).
+    pub target: Option<[f64; 2]>,
 }
 
 /// Seconds between the waypoints `study` writes for each start (as `plan --every`'s default).
@@ -85,8 +87,9 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
             let text = std::fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
             let cfg = Config::assemble_text(&base, Some((&text, file)), overrides.clone())?;
             settings = Some(cfg.explain(&base, opts.recipe.preset, &text, file, overrides)?);
-            // Refuse bad states before minutes of training.
-            Protocol::of(&cfg).read_initial_states(&opts.initial_states)?;
+            // Refuse bad states and a bad target before minutes of training.
+            Protocol::of(&cfg.with_target(opts.target)?)
+                .read_initial_states(&opts.initial_states)?;
             let run = RunDir {
                 dir: out.join("train"),
             };
@@ -102,7 +105,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
         }
     };
     let train_seconds = trained.then(|| t_train.elapsed().as_secs_f64());
-    let m = load_model_with(&model_path, None, opts.current_file.as_deref())?;
+    let m = load_model_with(&model_path, None, opts.current_file.as_deref(), opts.target)?;
     let config = m.config.clone().ok_or_else(|| {
         Error::checkpoint(
             &model_path,
