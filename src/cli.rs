@@ -7,7 +7,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
 /// `--target X,Y` through the library's parser ([`auv_dgm::control::states::parse_target`]).
-fn target_arg(text: &str) -> Result<[f64; 2], String> {
+fn target_arg(text: &str) -> Result<auv_dgm::model::gridded::Position, String> {
     auv_dgm::control::states::parse_target(text).map_err(|e| e.to_string())
 }
 
@@ -265,10 +265,10 @@ pub struct RunCli {
     /// own route sailed open loop there.
     #[arg(long)]
     pub truth: Option<PathBuf>,
-    /// The target X,Y (m) of a network conditioned on it (trained with
+    /// The target X,Y (m), or lon=..,lat=.. (degrees), of a network conditioned on it (trained with
     /// problem.target_region).
-    #[arg(long, value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y")]
-    pub target: Option<[f64; 2]>,
+    #[arg(long, value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y|lon=..,lat=..")]
+    pub target: Option<auv_dgm::model::gridded::Position>,
     #[command(flatten)]
     pub guidance: GuidanceArgs,
 }
@@ -300,9 +300,9 @@ pub struct OptimalCli {
     /// JSON {"grid_search": [...]}).
     #[arg(long, requires = "model")]
     grid_search: bool,
-    /// The target X,Y (m) of a model conditioned on it (trained with problem.target_region).
-    #[arg(long, requires = "model", value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y")]
-    target: Option<[f64; 2]>,
+    /// The target X,Y (m), or lon=..,lat=.. (degrees), of a model conditioned on it (trained with problem.target_region).
+    #[arg(long, requires = "model", value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y|lon=..,lat=..")]
+    target: Option<auv_dgm::model::gridded::Position>,
 }
 
 /// The arguments of `plan`.
@@ -426,10 +426,10 @@ pub struct SampleStatesCli {
     /// With --config in a forecast: write positions as lon,lat (degrees).
     #[arg(long, requires = "config")]
     lonlat: bool,
-    /// With --config conditioned on the target (problem.target_region): the target X,Y (m)
+    /// With --config conditioned on the target (problem.target_region): the target X,Y (m) or lon=..,lat=..
     /// the states are drawn about.
-    #[arg(long, requires = "config", value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y")]
-    target: Option<[f64; 2]>,
+    #[arg(long, requires = "config", value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y|lon=..,lat=..")]
+    target: Option<auv_dgm::model::gridded::Position>,
     /// With --config conditioned on the target: draw targets of its region (x,y), as training
     /// draws them, instead of states.
     #[arg(long, requires = "config")]
@@ -518,9 +518,9 @@ pub struct StudyArgs {
     /// scores, the optimum and the figures in the truth, the forecast's own route beside them.
     #[arg(long)]
     truth: Option<PathBuf>,
-    /// The target X,Y (m) of a mission or model conditioned on it (problem.target_region).
-    #[arg(long, value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y")]
-    target: Option<[f64; 2]>,
+    /// The target X,Y (m), or lon=..,lat=.. (degrees), of a mission or model conditioned on it (problem.target_region).
+    #[arg(long, value_parser = target_arg, allow_hyphen_values = true, value_name = "X,Y|lon=..,lat=..")]
+    target: Option<auv_dgm::model::gridded::Position>,
 }
 
 impl From<Bits> for Precision {

@@ -106,6 +106,47 @@ fn a_conditioned_network_from_the_command_line() {
     let first: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
     let d: f64 = first[6].parse().unwrap();
     assert!((d - 10_000f64.hypot(10_000.0)).abs() < 1e-5, "{first:?}");
+    // The same target in longitude/latitude (through the forecast's map): the same plan.
+    let cfg = auv_dgm::config::Config::assemble(
+        &auv_dgm::config::Config::preset(
+            auv_dgm::config::Preset::Quick,
+            auv_dgm::model::disturbance::DisturbanceName::None,
+        ),
+        Some(&config),
+        auv_dgm::config::Overrides::default(),
+    )
+    .unwrap();
+    let map = cfg.disturbance.gridded().unwrap().geo().unwrap();
+    let [lon, lat] = map.to_lonlat(target[0], target[1]).unwrap();
+    let geo_plan = dir.join("geo_plan.csv");
+    ok(&auv(&[
+        "plan",
+        "--model",
+        &model,
+        &format!("--target=lon={lon},lat={lat}"),
+        "--from",
+        "-2850000,-1310000",
+        "--csv",
+        &s(&geo_plan),
+    ]));
+    let text = |p: &Path| std::fs::read_to_string(p).unwrap();
+    let (a, b) = (text(&plan), text(&geo_plan));
+    assert_eq!(a.lines().count(), b.lines().count());
+    for (u, v) in a.split([',', '\n']).zip(b.split([',', '\n'])) {
+        match (u.parse::<f64>(), v.parse::<f64>()) {
+            (Ok(u), Ok(v)) => assert!((u - v).abs() <= 1e-6 * (1.0 + u.abs()), "{u} vs {v}"),
+            _ => assert_eq!(u, v),
+        }
+    }
+    let e = fails(&auv(&[
+        "plan",
+        "--model",
+        &model,
+        "--target=lon=4.6",
+        "--from",
+        "-2850000,-1310000",
+    ]));
+    assert!(e.contains("give both lon= and lat="), "{e}");
     let grid = dir.join("g.json");
     ok(&auv(&[
         "--threads",
@@ -156,4 +197,46 @@ fn a_conditioned_network_from_the_command_line() {
         &s(&dir.join("one.json")),
     ]));
     assert!(e.contains("one target"), "{e}");
+    // A run of one target warm-started from the conditioned network: rewritten for its
+    // target, which must be one the network serves (the mission's own lies within the
+    // clearance).
+    let warm = |target: &str, run: &str| {
+        let [x, y] = target.split(',').collect::<Vec<_>>()[..] else {
+            unreachable!()
+        };
+        let path = dir.join(format!("{run}.toml"));
+        let text = std::fs::read_to_string(&one_config).unwrap();
+        let text = match text.find("target = {") {
+            Some(at) => {
+                let end = at + text[at..].find('\n').unwrap();
+                format!("{}target = [{x}, {y}]{}", &text[..at], &text[end..])
+            }
+            None => text,
+        };
+        std::fs::write(&path, text).unwrap();
+        let run = s(&dir.join(run));
+        auv(&[
+            "train",
+            "--config",
+            &s(&path),
+            "--init",
+            &model,
+            "--steps",
+            "2",
+            "--out",
+            &run,
+            "--quiet",
+        ])
+    };
+    ok(&warm(WATER, "warm"));
+    let init = common::json(&dir.join("warm/init.json"));
+    assert_eq!(
+        init["rewritten_for_target"],
+        serde_json::json!([-2_840_000.0, -1_300_000.0])
+    );
+    let e = fails(&warm(NEAR_LAND, "near"));
+    assert!(
+        e.contains("--init") && e.contains("is not one of them"),
+        "{e}"
+    );
 }

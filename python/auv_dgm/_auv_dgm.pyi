@@ -57,7 +57,7 @@ class Model:
         t: float | ArrayLike,
         states: ArrayLike,
         fast: bool = False,
-        target: tuple[float, float] | None = None,
+        target: tuple[float, float] | str | None = None,
     ) -> npt.NDArray[np.float64]:
         """The DGM control ``theta = atan2(-dV/dvy, -dV/dvx)`` (eq. (15)), shape (N,), radians;
         ``t`` a float or shape (N,), ``states`` shape (N, 4) (or (N, 2): positions); ``fast``: the f32 lane engine
@@ -83,11 +83,12 @@ def load(
     path: str | os.PathLike[str],
     disturbance: Disturbance | None = None,
     current_file: str | os.PathLike[str] | None = None,
-    target: tuple[float, float] | None = None,
+    target: tuple[float, float] | str | None = None,
 ) -> Model:
     """Loads a model file (ours or the authors'); ``disturbance`` replaces its field;
     ``current_file``: a gridded model's forecast file, moved; ``target``: the target a network
-    conditioned on it steers for (``--target``)."""
+    conditioned on it steers for: ``(x, y)`` (m) or ``--target``'s text (``"X,Y"``,
+    ``"lon=..,lat=.."``)."""
 
 def baseline_rollout(
     state: ArrayLike, model: Model | None = None, disturbance: Disturbance | None = None
@@ -128,7 +129,7 @@ def train(
     disturbance: Disturbance = "swirl",
     force: bool = False,
     init: str | os.PathLike[str] | None = None,
-    target: tuple[float, float] | None = None,
+    target: tuple[float, float] | str | None = None,
 ) -> Model:
     """Trains into the run directory ``out`` (``init``: warm start from that model's weights on
     the fine-tuning schedule); Ctrl-C keeps a checkpoint (KeyboardInterrupt); ``target``: the
@@ -138,7 +139,7 @@ def resume(
     out: str | os.PathLike[str],
     steps: int | None = None,
     progress: bool = True,
-    target: tuple[float, float] | None = None,
+    target: tuple[float, float] | str | None = None,
 ) -> Model:
     """Continues the run in ``out`` from its checkpoint."""
 
@@ -147,7 +148,7 @@ def sample_states(
     seed: int = 0,
     config: ConfigLike | None = None,
     distance: tuple[float, float] | None = None,
-    target: tuple[float, float] | None = None,
+    target: tuple[float, float] | str | None = None,
 ) -> npt.NDArray[np.float64]:
     """Initial states as ``auv-dgm sample-states`` draws them (``distance``: ``--distance``;
     ``target``: ``--target``), shape (count, 4)."""

@@ -15,6 +15,33 @@ use pyo3::exceptions::{
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+/// `target=`: `(x, y)` in metres, or text as `--target` takes it (`"X,Y"` or
+/// `"lon=..,lat=.."`, the library's parser).
+#[derive(FromPyObject)]
+pub(crate) enum TargetArg {
+    /// `(x, y)` (m).
+    Pair([f64; 2]),
+    /// `--target`'s text.
+    Text(String),
+}
+
+impl TargetArg {
+    /// The position it gives (longitude/latitude turned into metres later, by the model).
+    pub(crate) fn position(self) -> PyResult<auv_dgm::model::gridded::Position> {
+        match self {
+            TargetArg::Pair(p) => Ok(auv_dgm::model::gridded::Position::Plane(p)),
+            TargetArg::Text(t) => auv_dgm::control::states::parse_target(&t).map_err(py_err),
+        }
+    }
+}
+
+/// The position of an optional `target=`.
+pub(crate) fn target_of(
+    target: Option<TargetArg>,
+) -> PyResult<Option<auv_dgm::model::gridded::Position>> {
+    target.map(TargetArg::position).transpose()
+}
+
 /// The Python exception for a library error, with the command line's message.
 pub(crate) fn py_err(e: auv_dgm::Error) -> PyErr {
     use std::io::ErrorKind as K;

@@ -8,6 +8,7 @@ use auv_dgm::control::policy::{DgmPolicy, Policy};
 use auv_dgm::control::protocol::Protocol;
 use auv_dgm::control::truth::Truth;
 use auv_dgm::model::disturbance::DisturbanceName;
+use auv_dgm::model::gridded::Position;
 use auv_dgm::model::problem::optimal_control;
 use auv_dgm::model::vehicle::State;
 use numpy::ndarray::Array2;
@@ -34,7 +35,7 @@ impl Model {
         path: &Path,
         disturbance: Option<DisturbanceName>,
         current_file: Option<&Path>,
-        target: Option<[f64; 2]>,
+        target: Option<Position>,
     ) -> PyResult<Model> {
         let inner = load_model_with(path, disturbance, current_file, target).map_err(py_err)?;
         Ok(Model {
@@ -52,7 +53,7 @@ impl Model {
                 &self.path,
                 Some(disturbance_name(d)?),
                 self.current_file.as_deref(),
-                self.target(),
+                self.target().map(Position::Plane),
             )?
             .inner),
         }
@@ -65,7 +66,14 @@ impl Model {
     }
 
     /// The model as loaded, or steering for `target` (a network conditioned on it).
-    fn for_target(&self, target: Option<[f64; 2]>) -> PyResult<Arc<LoadedModel>> {
+    fn for_target(&self, target: Option<TargetArg>) -> PyResult<Arc<LoadedModel>> {
+        let geo = (self.inner.config.as_ref())
+            .and_then(|c| c.disturbance.gridded())
+            .map(|g| g.geo());
+        let target = target_of(target)?
+            .map(|p| p.in_plane(geo, "target"))
+            .transpose()
+            .map_err(py_err)?;
         match target {
             None => Ok(self.inner.clone()),
             Some(t) if self.target() == Some(t) => Ok(self.inner.clone()),
@@ -154,7 +162,7 @@ impl Model {
         t: &Bound<'py, PyAny>,
         states: PyArrayLike2<'py, f64, AllowTypeChange>,
         fast: bool,
-        target: Option<[f64; 2]>,
+        target: Option<TargetArg>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let s = states_of(&states, "states")?;
         let s = s.as_slice();
@@ -317,10 +325,10 @@ pub(crate) fn load(
     path: PathBuf,
     disturbance: Option<&str>,
     current_file: Option<PathBuf>,
-    target: Option<[f64; 2]>,
+    target: Option<TargetArg>,
 ) -> PyResult<Model> {
     let d = disturbance.map(disturbance_name).transpose()?;
-    let m = Model::open(&path, d, current_file.as_deref(), target)?;
+    let m = Model::open(&path, d, current_file.as_deref(), target_of(target)?)?;
     if let Some(w) = &m.inner.warning {
         warn(py, w)?;
     }

@@ -104,7 +104,7 @@ pub(crate) fn train(
     disturbance: &str,
     force: bool,
     init: Option<PathBuf>,
-    target: Option<[f64; 2]>,
+    target: Option<TargetArg>,
 ) -> PyResult<Model> {
     let mut base = Config::preset(preset_name(preset)?, disturbance_name(disturbance)?);
     if init.is_some() {
@@ -123,6 +123,7 @@ pub(crate) fn train(
     )
     .map_err(py_err)?;
     // A bad target is refused before minutes of training.
+    let target = target_of(target)?;
     cfg.with_target(target).map_err(py_err)?;
     if let Some((_, path)) = &file {
         RunDir { dir: out.clone() }
@@ -151,8 +152,9 @@ pub(crate) fn resume(
     out: PathBuf,
     steps: Option<u64>,
     progress: bool,
-    target: Option<[f64; 2]>,
+    target: Option<TargetArg>,
 ) -> PyResult<Model> {
+    let target = target_of(target)?;
     let flag = Arc::new(AtomicBool::new(false));
     let options = RunOptions {
         progress,
@@ -179,7 +181,7 @@ pub(crate) fn sample_states<'py>(
     seed: u64,
     config: Option<&Bound<'py, PyAny>>,
     distance: Option<(f64, f64)>,
-    target: Option<[f64; 2]>,
+    target: Option<TargetArg>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     use auv_dgm::control::states::{StateDraw, check_count, draw_config, sample_states as draw};
     check_count(count, "count").map_err(py_err)?;
@@ -187,7 +189,7 @@ pub(crate) fn sample_states<'py>(
         Some(c) => {
             let (text, origin) = config_text(py, c)?;
             let config = draw_config(&text, &origin).map_err(py_err)?;
-            Some(config.with_target(target).map_err(py_err)?)
+            Some(config.with_target(target_of(target)?).map_err(py_err)?)
         }
         None if target.is_some() => {
             return Err(PyValueError::new_err(

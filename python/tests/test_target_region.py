@@ -46,3 +46,16 @@ def test_a_conditioned_model_steers_for_the_target_asked_for(repo, tmp_path):
     )
     with pytest.raises(ValueError, match="land"):
         model.control(100.0, states, target=(-2860000.0, -1330000.0))
+    # The target as `--target`'s text, in metres or in longitude/latitude (NorKyst-800's
+    # spherical north-polar stereographic map, inverted by hand here): the same controls.
+    R, k0 = 6371000.0, 0.9330127018922193
+    lon = float(70.0 + np.degrees(np.arctan2(OTHER[0], -OTHER[1])))
+    lat = float(90.0 - np.degrees(2.0 * np.arctan(np.hypot(*OTHER) / (2.0 * R * k0))))
+    for text in (f"{OTHER[0]},{OTHER[1]}", f"lon={lon!r},lat={lat!r}"):
+        np.testing.assert_allclose(
+            model.control(100.0, states, target=text), other.control(100.0, states), atol=1e-9
+        )
+    geo = auv_dgm.load(path, target=f"lon={lon!r},lat={lat!r}")
+    np.testing.assert_allclose(geo.protocol["target"], OTHER, atol=1e-6)
+    with pytest.raises(ValueError, match="give both lon= and lat="):
+        model.control(100.0, states, target="lon=4.6")

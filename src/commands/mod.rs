@@ -87,7 +87,7 @@ pub fn load_model(
     model: &Path,
     disturbance: Option<DisturbanceName>,
     current_file: Option<&Path>,
-    target: Option<[f64; 2]>,
+    target: Option<crate::model::gridded::Position>,
     warn: Warn<'_>,
 ) -> Result<LoadedModel> {
     let m = load_model_with(model, disturbance, current_file, target)?;
@@ -110,7 +110,7 @@ pub struct ModelToRun {
     /// Controller settings in place of the model's (`None`: the model's own; 0: off).
     pub controller: ControllerConfig,
     /// The target of a network conditioned on it (`--target`).
-    pub target: Option<[f64; 2]>,
+    pub target: Option<crate::model::gridded::Position>,
 }
 
 impl ModelToRun {

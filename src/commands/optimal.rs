@@ -29,7 +29,7 @@ pub struct OptimalArgs {
     /// Only the land-aware grid search (a kinematic vehicle in a forecast).
     pub grid_search: bool,
     /// The target of a network conditioned on it (`--target`, with `model`).
-    pub target: Option<[f64; 2]>,
+    pub target: Option<crate::model::gridded::Position>,
 }
 
 /// Computes the optimum (or the grid search) and writes the JSON; returns the summary line.

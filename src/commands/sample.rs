@@ -22,7 +22,7 @@ pub struct SampleArgs {
     /// Write positions as `lon,lat` (a mission in a forecast with a map projection).
     pub lonlat: bool,
     /// With `config` conditioned on the target: the target the states are drawn about.
-    pub target: Option<[f64; 2]>,
+    pub target: Option<crate::model::gridded::Position>,
     /// With `config` conditioned on the target: draw targets of its region (`x,y`) instead of
     /// states, as training draws them ([`crate::config::TargetRegion::draw`]).
     pub targets: bool,

@@ -61,7 +61,10 @@ impl Config {
             _ => false,
         };
         let origin_of = |path: &[&str]| {
-            if names(Some(&file), path) || overridden(path) {
+            // A region given in lon/lat is the file's, though its x and y are written for it.
+            let region =
+                path.starts_with(&["problem", "target_region"]) && names(Some(&file), &path[..2]);
+            if names(Some(&file), path) || overridden(path) || region {
                 Origin::File
             } else if path == ["problem", "target"] && after.problem.target_region.is_some() {
                 Origin::RegionCentre

@@ -1,5 +1,6 @@
 //! Positions given in longitude/latitude: `target = { lon = 4.685, lat = 60.698 }`, an
-//! obstacle's `centre` and `vertices` likewise, turned into the problem's metres through the
+//! obstacle's `centre` and `vertices` likewise, a target region as `{ lon = [a, b], lat = [c,
+//! d] }` (the smallest box of the plane that holds it), turned into the problem's metres through the
 //! forecast's own map ([`crate::model::gridded::GeoMapping`]) before the file is read, on the
 //! same line of the text (so every later error still names the line the user wrote).
 
@@ -25,6 +26,8 @@ struct Positions {
 struct ProblemPositions {
     #[serde(default)]
     target: Option<Spanned<Value>>,
+    #[serde(default)]
+    target_region: Option<Spanned<Value>>,
     #[serde(default)]
     obstacles: Vec<ObstaclePositions>,
 }
@@ -118,6 +121,27 @@ pub(super) fn positions_in_metres<'a>(
             }
         }
     }
+    let region = match file.problem.as_ref().and_then(|p| p.target_region.as_ref()) {
+        Some(r) => {
+            let at = r.span();
+            let here =
+                |m: String| Error::config(origin, format!("line {}: {m}", line_of(text, at.start)));
+            lonlat_box(r.get_ref())
+                .map_err(here)?
+                .map(|b| {
+                    if text[at.clone()].starts_with('{') {
+                        Ok((at.clone(), b))
+                    } else {
+                        Err(here(
+                            "write problem.target_region inline, `{ lon = [..], lat = [..] }`"
+                                .into(),
+                        ))
+                    }
+                })
+                .transpose()?
+        }
+        None => None,
+    };
     let mut geo: Vec<(std::ops::Range<usize>, String, [f64; 2])> = Vec::new();
     for (field, value) in found {
         let at = value.span();
@@ -133,12 +157,11 @@ pub(super) fn positions_in_metres<'a>(
             geo.push((at, field, p));
         }
     }
-    if geo.is_empty() {
+    if geo.is_empty() && region.is_none() {
         return Ok(Cow::Borrowed(text));
     }
     let map = forecast_map(base, &file, origin)?;
-    let mut out = text.to_string();
-    geo.sort_by_key(|(at, ..)| std::cmp::Reverse(at.start));
+    let mut edits: Vec<(std::ops::Range<usize>, String)> = Vec::new();
     for (at, field, [lon, lat]) in geo {
         let [x, y] = map.to_plane(lon, lat).map_err(|e| {
             Error::config(
@@ -146,9 +169,111 @@ pub(super) fn positions_in_metres<'a>(
                 format!("line {}: {field}: {e}", line_of(text, at.start)),
             )
         })?;
-        out.replace_range(at, &format!("[{x:?}, {y:?}]"));
+        edits.push((at, format!("[{x:?}, {y:?}]")));
+    }
+    if let Some((at, b)) = region {
+        let table = b.in_plane(&map).map_err(|e| {
+            Error::config(
+                origin,
+                format!(
+                    "line {}: problem.target_region: {e}",
+                    line_of(text, at.start)
+                ),
+            )
+        })?;
+        edits.push((at, table));
+    }
+    let mut out = text.to_string();
+    edits.sort_by_key(|(at, _)| std::cmp::Reverse(at.start));
+    for (at, with) in edits {
+        out.replace_range(at, &with);
     }
     Ok(Cow::Owned(out))
+}
+
+/// A target region given as `{ lon = [a, b], lat = [c, d], ... }` (degrees), with its other
+/// keys as written.
+struct LonLatBox {
+    lon: [f64; 2],
+    lat: [f64; 2],
+    rest: Vec<(String, Value)>,
+}
+
+/// The region's longitude/latitude box, `None` for one given in metres (`x`, `y`); a table
+/// that mixes the two, or whose ranges are not two increasing numbers, is refused.
+fn lonlat_box(v: &Value) -> std::result::Result<Option<LonLatBox>, String> {
+    let Value::Table(t) = v else {
+        return Ok(None);
+    };
+    let has = |k: &str| t.contains_key(k);
+    if !has("lon") && !has("lat") {
+        return Ok(None);
+    }
+    if has("x") || has("y") || !has("lon") || !has("lat") {
+        return Err(
+            "problem.target_region takes either x and y (m) or lon and lat (degrees), each a range [lo, hi]".into(),
+        );
+    }
+    let range = |k: &str| -> std::result::Result<[f64; 2], String> {
+        let bad = || format!("problem.target_region.{k} must be [lo, hi] in degrees with lo < hi");
+        let Some(Value::Array(a)) = t.get(k) else {
+            return Err(bad());
+        };
+        let n: Vec<f64> = a
+            .iter()
+            .map(|v| match v {
+                Value::Float(f) => Some(*f),
+                Value::Integer(i) => Some(*i as f64),
+                _ => None,
+            })
+            .collect::<Option<_>>()
+            .ok_or_else(bad)?;
+        match n[..] {
+            [lo, hi] if lo < hi => Ok([lo, hi]),
+            _ => Err(bad()),
+        }
+    };
+    Ok(Some(LonLatBox {
+        lon: range("lon")?,
+        lat: range("lat")?,
+        rest: t
+            .iter()
+            .filter(|(k, _)| *k != "lon" && *k != "lat")
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect(),
+    }))
+}
+
+impl LonLatBox {
+    /// Points sampled along each edge of the box.
+    const EDGE_POINTS: usize = 65;
+
+    /// The region in the plane, as TOML: `{ x = [..], y = [..], ... }`, the smallest box that
+    /// holds the longitude/latitude box's edges (each sampled at [`Self::EDGE_POINTS`] points:
+    /// a parallel is a curve in the plane), then the other keys as written.
+    fn in_plane(&self, map: &GeoMapping) -> Result<String> {
+        let ([a, b], [c, d]) = (self.lon, self.lat);
+        let n = Self::EDGE_POINTS;
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        for k in 0..n {
+            let f = k as f64 / (n - 1) as f64;
+            let (lon, lat) = (a + f * (b - a), c + f * (d - c));
+            for (x, y) in [(lon, c), (lon, d), (a, lat), (b, lat)] {
+                let p = map.to_plane(x, y)?;
+                for i in 0..2 {
+                    lo[i] = lo[i].min(p[i]);
+                    hi[i] = hi[i].max(p[i]);
+                }
+            }
+        }
+        let mut parts = vec![
+            format!("x = [{:?}, {:?}]", lo[0], hi[0]),
+            format!("y = [{:?}, {:?}]", lo[1], hi[1]),
+        ];
+        parts.extend(self.rest.iter().map(|(k, v)| format!("{k} = {v}")));
+        Ok(format!("{{ {} }}", parts.join(", ")))
+    }
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 
 use super::Config;
 use crate::error::{Num, Nums, ensure};
+use crate::model::gridded::Position;
 use crate::model::obstacle::containing;
 pub use crate::model::target_region::TargetRegion;
 use crate::{Error, Result};
@@ -68,7 +69,11 @@ impl Config {
     /// conditioned network, the target it is asked for, checked to be one it serves (in the
     /// region, off land and obstacles, at least the region's clearance from them); a network
     /// of one target refuses a target, and a conditioned one refuses to run without one.
-    pub fn with_target(&self, target: Option<[f64; 2]>) -> Result<Config> {
+    /// The target may be given in longitude/latitude for a model trained in a forecast with a
+    /// map projection ([`Position::in_plane`]).
+    pub fn with_target(&self, target: Option<Position>) -> Result<Config> {
+        let geo = self.disturbance.gridded().map(|g| g.geo());
+        let target = target.map(|p| p.in_plane(geo, "--target")).transpose()?;
         let region = self.problem.target_region;
         let (region, t) = match (region, target) {
             (None, None) => return Ok(self.clone()),

@@ -42,7 +42,7 @@ pub fn load_model_with(
     path: &Path,
     disturbance: Option<DisturbanceName>,
     current_file: Option<&Path>,
-    target: Option<[f64; 2]>,
+    target: Option<crate::model::gridded::Position>,
 ) -> Result<LoadedModel> {
     let mut loaded = load(path)?;
     if let Some(c) = loaded.info.config.as_mut() {
@@ -130,7 +130,7 @@ impl LoadedModel {
                 "the model has no metadata of ours (an authors' network?): it steers for the paper's target",
             )
         })?;
-        let config = config.with_target(Some(target))?;
+        let config = config.with_target(Some(crate::model::gridded::Position::Plane(target)))?;
         let (policy, protocol) =
             controller_and_problem(self.policy.net().clone(), &config, &self.dynamics);
         Ok(LoadedModel {

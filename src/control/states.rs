@@ -7,7 +7,7 @@ use crate::control::protocol::Protocol;
 use crate::control::states_csv::MAX_STATE_MAGNITUDE;
 use crate::error::short;
 use crate::model::disturbance::DisturbanceName;
-use crate::model::gridded::GeoMapping;
+use crate::model::gridded::{GeoMapping, Position};
 use crate::model::vehicle::State;
 use crate::{Error, Result};
 use rand::{Rng, SeedableRng};
@@ -273,23 +273,23 @@ pub fn parse_start(text: &str, map: Option<&GeoMapping>) -> Result<State> {
     Ok(s)
 }
 
-/// `lon=..,lat=..[,vx=..,vy=..]` through `map`.
-fn parse_lonlat_start(text: &str, map: Option<&GeoMapping>) -> Result<State> {
-    let bad = |why: String| Error::invalid("--from", format!("`{text}`: {why}"));
-    let mut v = [None; 4];
+/// The values of `KEY=VALUE,...` text for `keys` (each at most once), refused naming `name`
+/// and the text when a part is not `KEY=VALUE`, a key is not one of `keys` or a value is not a
+/// number.
+fn key_values<const N: usize>(text: &str, keys: [&str; N], name: &str) -> Result<[Option<f64>; N]> {
+    let bad = |why: String| Error::invalid(name, format!("`{text}`: {why}"));
+    let mut v = [None; N];
     for part in text.split(',') {
         let (key, value) = part
             .split_once('=')
             .ok_or_else(|| bad(format!("`{part}` is not KEY=VALUE")))?;
-        let k = ["lon", "lat", "vx", "vy"]
-            .iter()
-            .position(|n| *n == key.trim())
-            .ok_or_else(|| {
-                bad(format!(
-                    "unknown key `{}` (expected lon, lat, vx, vy)",
-                    key.trim()
-                ))
-            })?;
+        let k = keys.iter().position(|n| *n == key.trim()).ok_or_else(|| {
+            bad(format!(
+                "unknown key `{}` (expected {})",
+                key.trim(),
+                keys.join(", ")
+            ))
+        })?;
         v[k] = Some(
             value
                 .trim()
@@ -297,6 +297,13 @@ fn parse_lonlat_start(text: &str, map: Option<&GeoMapping>) -> Result<State> {
                 .map_err(|_| bad(format!("`{}` is not a number", value.trim())))?,
         );
     }
+    Ok(v)
+}
+
+/// `lon=..,lat=..[,vx=..,vy=..]` through `map`.
+fn parse_lonlat_start(text: &str, map: Option<&GeoMapping>) -> Result<State> {
+    let bad = |why: String| Error::invalid("--from", format!("`{text}`: {why}"));
+    let v = key_values(text, ["lon", "lat", "vx", "vy"], "--from")?;
     let (Some(lon), Some(lat)) = (v[0], v[1]) else {
         return Err(bad("give both lon= and lat= (degrees)".into()));
     };
@@ -312,15 +319,32 @@ fn parse_lonlat_start(text: &str, map: Option<&GeoMapping>) -> Result<State> {
     Ok(s)
 }
 
-/// A target `X,Y` (m) from text, as `--target` takes it (the model checks it:
-/// [`crate::config::Config::with_target`]).
-pub fn parse_target(text: &str) -> Result<[f64; 2]> {
+/// A target from text, as `--target` takes it: `X,Y` (m) or `lon=..,lat=..` (degrees, turned
+/// into metres by the model's forecast: [`Position::in_plane`]); the model checks it
+/// ([`crate::config::Config::with_target`]).
+pub fn parse_target(text: &str) -> Result<Position> {
+    if text.contains('=') {
+        let bad = || {
+            Error::invalid(
+                "--target",
+                format!("`{text}`: give both lon= and lat= (degrees)"),
+            )
+        };
+        let [lon, lat] = key_values(text, ["lon", "lat"], "--target")?;
+        return Ok(Position::LonLat([
+            lon.ok_or_else(bad)?,
+            lat.ok_or_else(bad)?,
+        ]));
+    }
     number_pair(text)
         .filter(|r| r.iter().all(|v| v.is_finite()))
+        .map(Position::Plane)
         .ok_or_else(|| {
             Error::invalid(
                 "--target",
-                format!("`{text}`: expected a target X,Y (two finite numbers, m)"),
+                format!(
+                    "`{text}`: expected a target X,Y (two finite numbers, m) or lon=..,lat=.. (degrees)"
+                ),
             )
         })
 }

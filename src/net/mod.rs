@@ -15,6 +15,7 @@ pub mod kernels;
 pub mod lanes;
 pub mod query;
 pub mod real;
+mod reexpress;
 
 pub use real::Real;
 

@@ -10,6 +10,7 @@ pub mod observers;
 pub mod run_dir;
 pub mod sampling;
 pub mod schedule;
+mod warm;
 
 use crate::config::{Config, Overrides, Precision, Validated};
 use crate::net::engine::{InteriorBatch, LossParts, TerminalBatch, loss_and_gradient};
@@ -123,35 +124,6 @@ impl<T: Real> Trainer<T> {
         let net = DgmNet::glorot(config.architecture(), &mut rng);
         let fresh = AdamState::zeros(net.params.len());
         Self::resume(config, net, fresh, 0, 0.0)
-    }
-
-    /// A fresh run that starts from the weights of the model at `from` (`train --init`),
-    /// with fresh Adam moments: the network must have the run's width, layers and output form.
-    pub fn warm(config: Validated, from: &Path) -> Result<Self> {
-        let loaded = crate::checkpoint::load(from)?;
-        let (have, want) = (loaded.net.arch, config.architecture());
-        if have.width != want.width
-            || have.layers != want.layers
-            || std::mem::discriminant(&have.output) != std::mem::discriminant(&want.output)
-        {
-            return Err(Error::invalid(
-                "--init",
-                format!(
-                    "{} holds a network of width {}, {} layers, output {:?}, but this run's is width {}, {} layers, output {:?}: give a model of the same shape, or set [network] to its shape",
-                    from.display(),
-                    have.width,
-                    have.layers,
-                    have.output,
-                    want.width,
-                    want.layers,
-                    want.output
-                ),
-            ));
-        }
-        let mut net = loaded.net.cast::<T>();
-        net.arch = want;
-        let fresh = AdamState::zeros(net.params.len());
-        Ok(Self::resume(config, net, fresh, 0, 0.0))
     }
 
     /// Continues a run from its parameters, Adam state and step count.
@@ -359,7 +331,7 @@ pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Resu
     let init = options.init.clone();
     let result = crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes())
         .and_then(|()| match &init {
-            Some(from) => record_init(&run, from),
+            Some(from) => warm::record_init(&run, from, config),
             None => Ok(()),
         })
         .and_then(|()| match config.training.precision {
@@ -372,20 +344,6 @@ pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Resu
         None => {}
     }
     result
-}
-
-/// Writes `init.json` in the run: the model whose weights started it and the FNV-1a 64-bit hash
-/// of that file's bytes.
-fn record_init(run: &RunDir, from: &Path) -> Result<()> {
-    let bytes = std::fs::read(from).map_err(|e| Error::io(from, e))?;
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    let path = std::fs::canonicalize(from).unwrap_or_else(|_| from.to_path_buf());
-    let text = serde_json::json!({"init": path, "fnv1a64": format!("{h:016x}")});
-    crate::fsutil::write_atomic(&run.dir.join("init.json"), format!("{text:#}\n").as_bytes())
 }
 
 /// Continues the run in `dir` from its checkpoint; `steps` (if given) replaces the total.

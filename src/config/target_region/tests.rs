@@ -1,5 +1,6 @@
 use crate::config::{Config, Preset, TargetRegion};
 use crate::model::disturbance::DisturbanceName;
+use crate::model::gridded::Position;
 use crate::net::Normalisation;
 use std::path::Path;
 
@@ -31,7 +32,7 @@ fn the_target_enters_the_velocity_slots_of_the_input() {
         .surrogate()
         .residual_coefficients(&[2.0, -1.5, 0.0, 0.0], 4.0);
     assert_eq!(n.residual_direction(&d)[3..], [0.0, 0.0]);
-    let chosen = c.with_target(Some([-3.0, 1.0])).unwrap();
+    let chosen = c.with_target(Some(Position::Plane([-3.0, 1.0]))).unwrap();
     assert_eq!(chosen.normalisation(), n);
 }
 
@@ -40,7 +41,11 @@ fn the_target_enters_the_velocity_slots_of_the_input() {
 #[test]
 fn a_target_is_checked_where_it_is_chosen() {
     let c = conditioned();
-    let err = |t: Option<[f64; 2]>| c.with_target(t).unwrap_err().to_string();
+    let err = |t: Option<[f64; 2]>| {
+        c.with_target(t.map(Position::Plane))
+            .unwrap_err()
+            .to_string()
+    };
     let e = err(None);
     assert!(e.contains("--target") && e.contains("target_region"), "{e}");
     let e = err(Some([7.0, 0.0]));
@@ -51,12 +56,12 @@ fn a_target_is_checked_where_it_is_chosen() {
     assert!(e.contains("land_clearance"), "{e}");
     let e = err(Some([f64::NAN, 0.0]));
     assert!(e.contains("finite"), "{e}");
-    let chosen = c.with_target(Some([-3.0, 1.0])).unwrap();
+    let chosen = c.with_target(Some(Position::Plane([-3.0, 1.0]))).unwrap();
     assert_eq!(chosen.problem.target, [-3.0, 1.0]);
     let single = Config::preset(Preset::Quick, DisturbanceName::Constant);
     assert_eq!(single.with_target(None).unwrap(), single);
     let e = single
-        .with_target(Some([1.0, 1.0]))
+        .with_target(Some(Position::Plane([1.0, 1.0])))
         .unwrap_err()
         .to_string();
     assert!(e.contains("one target"), "{e}");

@@ -112,6 +112,38 @@ impl GeoMapping {
     }
 }
 
+/// A point as a user gives it: in the problem's plane `(x, y)` (m), or as longitude and
+/// latitude (degrees), which the forecast's map turns into the plane's metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Position {
+    /// `(x, y)` in metres.
+    Plane([f64; 2]),
+    /// `(lon, lat)` in degrees.
+    LonLat([f64; 2]),
+}
+
+impl Position {
+    /// The point in the plane (m): as given, or through `map` (the forecast's, or why it has
+    /// none), refused naming `name` when there is no map.
+    pub fn in_plane(self, map: Option<Result<&GeoMapping>>, name: &str) -> Result<[f64; 2]> {
+        match self {
+            Position::Plane(p) => Ok(p),
+            Position::LonLat([lon, lat]) => {
+                let map = map.ok_or_else(|| {
+                    Error::invalid(
+                        name,
+                        format!(
+                            "lon={lon},lat={lat}: a position in longitude/latitude needs a forecast with a map projection; give X,Y in metres for this field"
+                        ),
+                    )
+                })?;
+                let at = |e: Error| Error::invalid(name, format!("lon={lon},lat={lat}: {e}"));
+                map.map_err(at)?.to_plane(lon, lat).map_err(at)
+            }
+        }
+    }
+}
+
 /// Refuses a longitude outside `[-360, 360]` or a latitude outside `[-90, 90]`.
 pub fn check_lonlat(lon: f64, lat: f64) -> Result<()> {
     for (name, value, limit, what) in [

@@ -24,7 +24,7 @@ pub mod time;
 pub mod write;
 
 pub use depth::Shallow;
-pub use mapping::GeoMapping;
+pub use mapping::{GeoMapping, Position};
 pub use read::read;
 
 use crate::{Error, Result};

@@ -46,7 +46,7 @@ pub struct StudyOptions {
     /// Sail in this field instead of the forecast (the controller keeps the forecast).
     pub truth: Option<PathBuf>,
     /// The target of a network conditioned on it (`--target`).
-    pub target: Option<[f64; 2]>,
+    pub target: Option<crate::model::gridded::Position>,
 }
 
 /// Seconds between the waypoints `study` writes for each start (as `plan --every`'s default).
