@@ -239,4 +239,6 @@ fn a_conditioned_network_from_the_command_line() {
         e.contains("--init") && e.contains("is not one of them"),
         "{e}"
     );
+    // Refused before anything is written.
+    assert!(!dir.join("near").exists());
 }

@@ -314,6 +314,10 @@ pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Resu
             ),
         ));
     }
+    // A model that cannot start this run is refused before anything is written.
+    if let Some(from) = &options.init {
+        Trainer::<f64>::warm(config.clone(), from)?;
+    }
     let _lock = RunLock::acquire(dir)?;
     // Files of an earlier run (replaced with --force, or left by one that failed early) stay
     // whole until the new run has a checkpoint.
