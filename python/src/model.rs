@@ -67,11 +67,11 @@ impl Model {
 
     /// The model as loaded, or steering for `target` (a network conditioned on it).
     fn for_target(&self, target: Option<TargetArg>) -> PyResult<Arc<LoadedModel>> {
-        let geo = (self.inner.config.as_ref())
-            .and_then(|c| c.disturbance.gridded())
-            .map(|g| g.geo());
         let target = target_of(target)?
-            .map(|p| p.in_plane(geo, "target"))
+            .map(|p| match &self.inner.config {
+                Some(c) => c.position_in_plane(p, "target"),
+                None => p.in_plane(None, "target"),
+            })
             .transpose()
             .map_err(py_err)?;
         match target {

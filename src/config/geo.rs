@@ -121,27 +121,20 @@ pub(super) fn positions_in_metres<'a>(
             }
         }
     }
-    let region = match file.problem.as_ref().and_then(|p| p.target_region.as_ref()) {
-        Some(r) => {
-            let at = r.span();
-            let here =
-                |m: String| Error::config(origin, format!("line {}: {m}", line_of(text, at.start)));
-            lonlat_box(r.get_ref())
-                .map_err(here)?
-                .map(|b| {
-                    if text[at.clone()].starts_with('{') {
-                        Ok((at.clone(), b))
-                    } else {
-                        Err(here(
-                            "write problem.target_region inline, `{ lon = [..], lat = [..] }`"
-                                .into(),
-                        ))
-                    }
-                })
-                .transpose()?
+    let mut region = None;
+    if let Some(r) = file.problem.as_ref().and_then(|p| p.target_region.as_ref()) {
+        let at = r.span();
+        let here =
+            |m: String| Error::config(origin, format!("line {}: {m}", line_of(text, at.start)));
+        if let Some(b) = lonlat_box(r.get_ref()).map_err(here)? {
+            if !text[at.clone()].starts_with('{') {
+                return Err(here(
+                    "write problem.target_region inline, `{ lon = [..], lat = [..] }`".into(),
+                ));
+            }
+            region = Some((at, b));
         }
-        None => None,
-    };
+    }
     let mut geo: Vec<(std::ops::Range<usize>, String, [f64; 2])> = Vec::new();
     for (field, value) in found {
         let at = value.span();

@@ -65,6 +65,13 @@ impl Config {
         )
     }
 
+    /// The point `p` in the problem's plane (m): as given, or from longitude/latitude
+    /// through this configuration's forecast map ([`Position::in_plane`], refusals naming
+    /// `name`).
+    pub fn position_in_plane(&self, p: Position, name: &str) -> Result<[f64; 2]> {
+        p.in_plane(self.disturbance.gridded().map(|g| g.geo()), name)
+    }
+
     /// This configuration steering for `target` (`--target X,Y`, Python's `target=`): for a
     /// conditioned network, the target it is asked for, checked to be one it serves (in the
     /// region, off land and obstacles, at least the region's clearance from them); a network
@@ -72,8 +79,9 @@ impl Config {
     /// The target may be given in longitude/latitude for a model trained in a forecast with a
     /// map projection ([`Position::in_plane`]).
     pub fn with_target(&self, target: Option<Position>) -> Result<Config> {
-        let geo = self.disturbance.gridded().map(|g| g.geo());
-        let target = target.map(|p| p.in_plane(geo, "--target")).transpose()?;
+        let target = target
+            .map(|p| self.position_in_plane(p, "--target"))
+            .transpose()?;
         let region = self.problem.target_region;
         let (region, t) = match (region, target) {
             (None, None) => return Ok(self.clone()),

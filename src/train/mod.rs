@@ -10,7 +10,7 @@ pub mod observers;
 pub mod run_dir;
 pub mod sampling;
 pub mod schedule;
-mod warm;
+pub mod warm;
 
 use crate::config::{Config, Overrides, Precision, Validated};
 use crate::net::engine::{InteriorBatch, LossParts, TerminalBatch, loss_and_gradient};
@@ -315,9 +315,9 @@ pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Resu
         ));
     }
     // A model that cannot start this run is refused before anything is written.
-    if let Some(from) = &options.init {
-        Trainer::<f64>::warm(config.clone(), from)?;
-    }
+    let warm = (options.init.as_deref())
+        .map(|from| warm::WarmStart::read(config, from))
+        .transpose()?;
     let _lock = RunLock::acquire(dir)?;
     // Files of an earlier run (replaced with --force, or left by one that failed early) stay
     // whole until the new run has a checkpoint.
@@ -326,21 +326,17 @@ pub fn train_to_dir(config: &Validated, dir: &Path, options: RunOptions) -> Resu
     } else {
         None
     };
-    fn start<T: Real>(config: &Validated, init: Option<&Path>) -> Result<Trainer<T>> {
-        match init {
-            Some(from) => Trainer::warm(config.clone(), from),
-            None => Ok(Trainer::new(config.clone())),
+    fn start<T: Real>(config: &Validated, warm: Option<&warm::WarmStart>) -> Trainer<T> {
+        match warm {
+            Some(w) => Trainer::started(config.clone(), w),
+            None => Trainer::new(config.clone()),
         }
     }
-    let init = options.init.clone();
     let result = crate::fsutil::write_atomic(&run.config(), config.to_toml().as_bytes())
-        .and_then(|()| match &init {
-            Some(from) => warm::record_init(&run, from, config),
-            None => Ok(()),
-        })
+        .and_then(|()| warm.as_ref().map_or(Ok(()), |w| w.record(&run)))
         .and_then(|()| match config.training.precision {
-            Precision::F32 => run_with(start::<f32>(config, init.as_deref())?, &run, options, 0),
-            Precision::F64 => run_with(start::<f64>(config, init.as_deref())?, &run, options, 0),
+            Precision::F32 => run_with(start::<f32>(config, warm.as_ref()), &run, options, 0),
+            Precision::F64 => run_with(start::<f64>(config, warm.as_ref()), &run, options, 0),
         });
     match stash {
         Some(s) if result.is_err() && !run.checkpoint().exists() => s.restore()?,
