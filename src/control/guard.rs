@@ -43,6 +43,9 @@ pub struct ObstacleGuard {
     drift: f64,
     /// The target radius (m): within it the vehicle has arrived and the guard stands down.
     arrived: f64,
+    /// The bounds that let [`ObstacleGuard::steer`] stop simulating a heading that cannot win
+    /// (`None`: every heading is simulated in full).
+    bounds: Option<search::Bounds>,
 }
 
 impl ObstacleGuard {
@@ -67,7 +70,9 @@ impl ObstacleGuard {
         }
         let water = crate::model::obstacle::land(&obstacles)
             .map(|map| WaterDistance::new(map, &obstacles, target));
+        let bounds = search::Bounds::of(&dynamics, &obstacles);
         Some(ObstacleGuard {
+            bounds,
             water,
             dynamics,
             obstacles,
@@ -145,9 +150,28 @@ impl ObstacleGuard {
     /// `s_{k+1} = s_k + dt (f(s_k, t_k) + B(theta))` with `B(theta)` formed once, each
     /// segment's contact checked after its start (its start ended the segment before).
     fn held_from_clear(&self, state: &State, time: f64, theta: f64, drift: f64) -> Option<State> {
+        match self.held_path(state, time, theta, drift, |_, _| false) {
+            Held::Clear(end) => Some(end),
+            Held::Blocked | Held::Stopped => None,
+        }
+    }
+
+    /// The held path of [`ObstacleGuard::held_from_clear`], asked `stop(k, s_k)` before each
+    /// step `k` and given up ([`Held::Stopped`]) where it answers true.
+    fn held_path(
+        &self,
+        state: &State,
+        time: f64,
+        theta: f64,
+        drift: f64,
+        mut stop: impl FnMut(usize, &State) -> bool,
+    ) -> Held {
         let b = self.dynamics.control_effect(theta);
         let mut s = *state;
         for k in 0..self.steps {
+            if stop(k, &s) {
+                return Held::Stopped;
+            }
             let mut next =
                 (self.dynamics).euler_step_by(&s, time + k as f64 * self.dt, &b, self.dt);
             if drift > 0.0 {
@@ -157,20 +181,37 @@ impl ObstacleGuard {
             }
             let (from, to) = ([s[0], s[1]], [next[0], next[1]]);
             if self.obstacles.iter().any(|o| o.reached_from(from, to)) {
-                return None;
+                return Held::Blocked;
             }
             s = next;
         }
-        Some(s)
+        Held::Clear(s)
+    }
+
+    /// Whether the control `theta` at `(state, time)` is kept as it is: the vehicle has arrived
+    /// (within the target radius), stands on an obstacle (no held path is clear from there), or
+    /// the held path of `theta` is clear.
+    fn keeps(&self, state: &State, time: f64, theta: f64) -> bool {
+        distance_to(state, self.target) < self.arrived
+            || self.on_obstacle(state)
+            || self
+                .held_from_clear(state, time, theta, self.drift)
+                .is_some()
     }
 
     /// The guarded control at `(state, time)` for the proposed `theta`: `theta` itself when
     /// its held path is clear; otherwise the clear heading whose path ends nearest the
-    /// target ([`ObstacleGuard::steer_by`] with [`ObstacleGuard::distance`]).
+    /// target ([`ObstacleGuard::steer_by`] with [`ObstacleGuard::distance`]). Where the
+    /// vehicle's reach is bounded (a kinematic vehicle in a field of known speed), a heading
+    /// is given up as soon as a bound shows that its path cannot end nearer than the best
+    /// found so far (`control/guard/search.rs`): the same control, fewer held steps.
     pub fn steer(&self, state: &State, time: f64, theta: f64) -> f64 {
-        self.steer_by(state, time, theta, |ends, _| {
-            ends.iter().map(|e| self.distance([e[0], e[1]])).collect()
-        })
+        match &self.bounds {
+            Some(bounds) => self.steer_pruned(state, time, theta, bounds),
+            None => self.steer_by(state, time, theta, |ends, _| {
+                ends.iter().map(|e| self.distance([e[0], e[1]])).collect()
+            }),
+        }
     }
 
     /// The distance from `p` to the target (m) that [`ObstacleGuard::steer`] lowers: through
@@ -187,6 +228,11 @@ impl ObstacleGuard {
             },
             None => straight,
         }
+    }
+
+    /// The heading `2 pi k / HEADINGS` of the search's `k`-th candidate.
+    fn heading(k: usize) -> f64 {
+        std::f64::consts::TAU * k as f64 / Self::HEADINGS as f64
     }
 
     /// The distance (m) added for water that does not connect to the target: more than any
@@ -206,20 +252,13 @@ impl ObstacleGuard {
         theta: f64,
         cost: impl Fn(&[State], f64) -> Vec<f64>,
     ) -> f64 {
-        let arrived = distance_to(state, self.target) < self.arrived;
-        // On an obstacle no held path is clear: the control is left as it was.
-        if arrived
-            || self.on_obstacle(state)
-            || self
-                .held_from_clear(state, time, theta, self.drift)
-                .is_some()
-        {
+        if self.keeps(state, time, theta) {
             return theta;
         }
         let clear = |drift: f64| -> (Vec<f64>, Vec<State>) {
             (0..Self::HEADINGS)
                 .filter_map(|k| {
-                    let h = std::f64::consts::TAU * k as f64 / Self::HEADINGS as f64;
+                    let h = Self::heading(k);
                     self.held_from_clear(state, time, h, drift).map(|e| (h, e))
                 })
                 .unzip()
@@ -243,6 +282,16 @@ impl ObstacleGuard {
             theta
         }
     }
+}
+
+/// How a held path ended.
+enum Held {
+    /// Clear of every obstacle, at this state.
+    Clear(State),
+    /// A step touched an obstacle.
+    Blocked,
+    /// Given up before its end (its `stop` said so).
+    Stopped,
 }
 
 /// The length of the shortest path through the water to a target: Dijkstra's algorithm on the
@@ -350,5 +399,6 @@ impl WaterDistance {
     }
 }
 
+mod search;
 #[cfg(test)]
 mod tests;

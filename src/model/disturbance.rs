@@ -276,6 +276,30 @@ impl Disturbance {
         }
     }
 
+    /// A disc `(c, r)` holding `p(x, y, t)` ([`Disturbance::at`]) over the box `x in [x0, x1]`,
+    /// `y in [y0, y1]`, `t in [t0, t1]` (`|p - c| <= r`), where one is known: the point 0 for
+    /// none, the field itself for the constant field, `((c/2, 0), |c|/2)` for the horizontal
+    /// current (`p_x` between 0 and `c`), the sum of the terms' discs for a sum, the disc of the
+    /// node velocities around the box for a forecast ([`GriddedCurrent::velocity_bound`]);
+    /// `None` for the swirl and for a forecast not yet read.
+    ///
+    /// [`GriddedCurrent::velocity_bound`]: crate::model::gridded::GriddedCurrent::velocity_bound
+    pub fn velocity_bound(&self, x: [f64; 2], y: [f64; 2], t: [f64; 2]) -> Option<([f64; 2], f64)> {
+        match self {
+            Disturbance::None => Some(([0.0, 0.0], 0.0)),
+            Disturbance::Constant { .. } => Some((self.at(x[0], y[0], t[0]), 0.0)),
+            Disturbance::Current { strength, .. } => {
+                Some(([0.5 * strength, 0.0], 0.5 * strength.abs()))
+            }
+            Disturbance::Swirl { .. } => None,
+            Disturbance::Sum { terms } => terms.iter().try_fold(([0.0, 0.0], 0.0), |(c, r), d| {
+                let (e, q) = d.velocity_bound(x, y, t)?;
+                Some(([c[0] + e[0], c[1] + e[1]], r + q))
+            }),
+            Disturbance::Gridded { data, .. } => data.0.as_ref().map(|g| g.velocity_bound(x, y, t)),
+        }
+    }
+
     /// The land of the gridded data, once read, as an obstacle (`None`: no land, or not a
     /// gridded field).
     pub fn land(&self) -> Option<crate::model::obstacle::Obstacle> {

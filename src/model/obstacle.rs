@@ -203,6 +203,18 @@ impl Obstacle {
         }
     }
 
+    /// A bound of the length of [`Obstacle::signed_distance_and_gradient`]'s gradient over the
+    /// box `x in [x0, x1]`, `y in [y0, y1]`: 1 for a circle and a polygon (a unit vector),
+    /// [`LandMap::gradient_bound`] for land.
+    ///
+    /// [`LandMap::gradient_bound`]: crate::model::gridded::land::LandMap::gradient_bound
+    pub fn gradient_bound(&self, x: [f64; 2], y: [f64; 2]) -> f64 {
+        match self {
+            Obstacle::Land { map } => map.0.gradient_bound(x, y),
+            Obstacle::Circle { .. } | Obstacle::Polygon { .. } => 1.0,
+        }
+    }
+
     /// The first point of the segment from `a` to `b` in the closed region, as the parameter `s`
     /// in `[0, 1]` of `a + s (b - a)` (`Some(0)` when `a` is inside); `None` when the segment
     /// keeps out. A segment that only touches the boundary (grazes a circle, runs along an

@@ -166,6 +166,58 @@ impl LandMap {
         })
     }
 
+    /// A bound of `|grad sd|` ([`LandMap::signed_distance_and_gradient`]) over the box `x in
+    /// [x0, x1]`, `y in [y0, y1]`. Within a cell the gradient is `(g_x(b), g_y(a))`, each
+    /// component affine in one weight between the node differences `(sd_{i+1} - sd_i) / h` of
+    /// the cell's two edges; `|g|^2` is convex, so its largest value is at a corner of the
+    /// cell. Beyond the grid a component is 1 (the other held at the edge's). The cells are
+    /// those the box's points may lie in, one more on each side. Infinite (no bound) for a grid
+    /// of one row or column, or where the signed distance is not finite (a map without water).
+    pub fn gradient_bound(&self, x: [f64; 2], y: [f64; 2]) -> f64 {
+        let (nx, ny) = (self.x.len(), self.y.len());
+        if nx < 2 || ny < 2 {
+            return f64::INFINITY;
+        }
+        let span = |a: &[f64], r: [f64; 2]| {
+            let lo = super::locate(a, r[0]).0.saturating_sub(1);
+            lo..=(super::locate(a, r[1]).0 + 1).min(a.len() - 2).max(lo)
+        };
+        let sd = |i: usize, j: usize| self.sd[j * nx + i];
+        let (mut most, mut gx, mut gy) = (0.0f64, 0.0f64, 0.0f64);
+        for j in span(&self.y, y) {
+            let k = self.y[j + 1] - self.y[j];
+            for i in span(&self.x, x) {
+                let h = self.x[i + 1] - self.x[i];
+                let dx = [
+                    (sd(i + 1, j) - sd(i, j)) / h,
+                    (sd(i + 1, j + 1) - sd(i, j + 1)) / h,
+                ];
+                let dy = [
+                    (sd(i, j + 1) - sd(i, j)) / k,
+                    (sd(i + 1, j + 1) - sd(i + 1, j)) / k,
+                ];
+                if dx.iter().chain(&dy).any(|d| !d.is_finite()) {
+                    return f64::INFINITY;
+                }
+                for a in dx {
+                    for b in dy {
+                        most = most.max(a.hypot(b));
+                    }
+                }
+                gx = gx.max(dx[0].abs()).max(dx[1].abs());
+                gy = gy.max(dy[0].abs()).max(dy[1].abs());
+            }
+        }
+        let out_x = x[0] < self.x[0] || x[1] > self.x[nx - 1];
+        let out_y = y[0] < self.y[0] || y[1] > self.y[ny - 1];
+        match (out_x, out_y) {
+            (true, true) => most.max(std::f64::consts::SQRT_2),
+            (true, false) => most.max(1.0f64.hypot(gy)),
+            (false, true) => most.max(gx.hypot(1.0)),
+            (false, false) => most,
+        }
+    }
+
     /// Whether `p` is on land: its nearest node is a land node (the edge's beyond the grid).
     pub fn contains(&self, p: [f64; 2]) -> bool {
         use super::nearest_node;

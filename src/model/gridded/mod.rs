@@ -196,6 +196,40 @@ impl GriddedCurrent {
         out
     }
 
+    /// A disc holding every velocity `w(x, y, t)` over the box `x in [x0, x1]`, `y in [y0, y1]`,
+    /// `t in [t0, t1]`, as its centre `c` and radius `r` (m/s): `c` the middle of the range of
+    /// the node velocities of every cell that [`GriddedCurrent::sample`] may use there (one node
+    /// more on each side), `r = max |w_n - c|`. The interpolated velocity is a convex
+    /// combination of its cell's nodes, so `|w - c| <= r`.
+    pub fn velocity_bound(&self, x: [f64; 2], y: [f64; 2], t: [f64; 2]) -> ([f64; 2], f64) {
+        let (nt, ny, nx) = self.shape();
+        let span = |a: &[f64], r: [f64; 2]| {
+            let lo = locate(a, r[0]).0.saturating_sub(1);
+            (lo, (locate(a, r[1]).0 + 2).min(a.len() - 1).max(lo))
+        };
+        let ((i0, i1), (j0, j1), (k0, k1)) =
+            (span(&self.x, x), span(&self.y, y), span(&self.times, t));
+        let nodes = || {
+            (k0..=k1.min(nt - 1)).flat_map(move |k| {
+                (j0..=j1.min(ny - 1)).flat_map(move |j| {
+                    let row = (k * ny + j) * nx;
+                    (row + i0..=row + i1.min(nx - 1)).map(|c| [self.u[c] as f64, self.v[c] as f64])
+                })
+            })
+        };
+        let mut range = [[f64::INFINITY, f64::NEG_INFINITY]; 2];
+        for w in nodes() {
+            for (r, v) in range.iter_mut().zip(w) {
+                *r = [r[0].min(v), r[1].max(v)];
+            }
+        }
+        let centre = range.map(|r| 0.5 * (r[0] + r[1]));
+        let radius = nodes()
+            .map(|w| (w[0] - centre[0]).hypot(w[1] - centre[1]))
+            .fold(0.0, f64::max);
+        (centre, radius)
+    }
+
     /// Whether `(x, y)` is on land: the grid cell nearest to it (its node, in x and y
     /// separately; beyond the grid, the edge's) is masked.
     pub fn is_land(&self, x: f64, y: f64) -> bool {
