@@ -133,11 +133,10 @@ impl ObstacleGuard {
         order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let (mut best, mut clear, mut steps): (Option<(f64, usize)>, bool, usize) =
             (None, false, 0);
+        let prunes = reach.slack.is_finite();
         for &(_, k) in &order {
             let v = velocity(k);
-            let bar = best
-                .map(|(cost, _)| cost)
-                .filter(|_| reach.slack.is_finite());
+            let bar = best.map(|(cost, _)| cost).filter(|_| prunes);
             let hopeless = |j: usize, s: &State| {
                 steps += 1;
                 let Some(bar) = bar else { return false };
@@ -196,11 +195,7 @@ impl ObstacleGuard {
         let Some(water) = &self.water else {
             return straight;
         };
-        let span = |a: &[f64], c: f64| {
-            let lo = crate::model::gridded::locate(a, c - r).0.saturating_sub(1);
-            let hi = (crate::model::gridded::locate(a, c + r).0 + 2).min(a.len() - 1);
-            lo..=hi.max(lo)
-        };
+        let span = |a: &[f64], c: f64| crate::model::gridded::nodes_around(a, [c - r, c + r]);
         let nx = water.x.len();
         let mut least = f64::INFINITY;
         for j in span(&water.y, q[1]) {

@@ -178,9 +178,10 @@ impl LandMap {
         if nx < 2 || ny < 2 {
             return f64::INFINITY;
         }
+        // The cells whose nodes interpolation over the box may read (their lower nodes).
         let span = |a: &[f64], r: [f64; 2]| {
-            let lo = super::locate(a, r[0]).0.saturating_sub(1);
-            lo..=(super::locate(a, r[1]).0 + 1).min(a.len() - 2).max(lo)
+            let nodes = super::nodes_around(a, r);
+            *nodes.start()..=(*nodes.end()).min(a.len() - 2).max(*nodes.start())
         };
         let sd = |i: usize, j: usize| self.sd[j * nx + i];
         let (mut most, mut gx, mut gy) = (0.0f64, 0.0f64, 0.0f64);

@@ -147,6 +147,14 @@ pub(crate) fn locate(a: &[f64], v: f64) -> (usize, f64, f64) {
     (i, (v - a[i]) / h, 1.0 / h)
 }
 
+/// The nodes of the increasing axis `a` that [`locate`] may give for any `v` in `[lo, hi]`,
+/// both ends of its interval, with one more on each side (a value at a node may be given
+/// either interval): the nodes any interpolation over the range can read.
+pub(crate) fn nodes_around(a: &[f64], [lo, hi]: [f64; 2]) -> std::ops::RangeInclusive<usize> {
+    let first = locate(a, lo).0.saturating_sub(1);
+    first..=(locate(a, hi).0 + 2).min(a.len() - 1).max(first)
+}
+
 /// The index of the node of the increasing axis `a` nearest to `v` (the lower one at a tie;
 /// beyond the axis, its end): the nearest-cell rule of land.
 pub(crate) fn nearest_node(a: &[f64], v: f64) -> usize {
@@ -200,23 +208,27 @@ impl GriddedCurrent {
     /// `t in [t0, t1]`, as its centre `c` and radius `r` (m/s): `c` the middle of the range of
     /// the node velocities of every cell that [`GriddedCurrent::sample`] may use there (one node
     /// more on each side), `r = max |w_n - c|`. The interpolated velocity is a convex
-    /// combination of its cell's nodes, so `|w - c| <= r`.
+    /// combination of its cell's nodes, so `|w - c| <= r`. A node that is not finite gives no
+    /// bound (`r` infinite).
     pub fn velocity_bound(&self, x: [f64; 2], y: [f64; 2], t: [f64; 2]) -> ([f64; 2], f64) {
-        let (nt, ny, nx) = self.shape();
-        let span = |a: &[f64], r: [f64; 2]| {
-            let lo = locate(a, r[0]).0.saturating_sub(1);
-            (lo, (locate(a, r[1]).0 + 2).min(a.len() - 1).max(lo))
-        };
-        let ((i0, i1), (j0, j1), (k0, k1)) =
-            (span(&self.x, x), span(&self.y, y), span(&self.times, t));
+        let (_, ny, nx) = self.shape();
+        let ends = |r: std::ops::RangeInclusive<usize>| (*r.start(), *r.end());
+        let ((i0, i1), (j0, j1), (k0, k1)) = (
+            ends(nodes_around(&self.x, x)),
+            ends(nodes_around(&self.y, y)),
+            ends(nodes_around(&self.times, t)),
+        );
         let nodes = || {
-            (k0..=k1.min(nt - 1)).flat_map(move |k| {
-                (j0..=j1.min(ny - 1)).flat_map(move |j| {
+            (k0..=k1).flat_map(move |k| {
+                (j0..=j1).flat_map(move |j| {
                     let row = (k * ny + j) * nx;
-                    (row + i0..=row + i1.min(nx - 1)).map(|c| [self.u[c] as f64, self.v[c] as f64])
+                    (row + i0..=row + i1).map(|c| [self.u[c] as f64, self.v[c] as f64])
                 })
             })
         };
+        if nodes().any(|w| !(w[0].is_finite() && w[1].is_finite())) {
+            return ([0.0, 0.0], f64::INFINITY);
+        }
         let mut range = [[f64::INFINITY, f64::NEG_INFINITY]; 2];
         for w in nodes() {
             for (r, v) in range.iter_mut().zip(w) {
