@@ -188,12 +188,17 @@ impl ObstacleGuard {
         Held::Clear(s)
     }
 
-    /// Whether the control `theta` at `(state, time)` is kept as it is: the vehicle has arrived
-    /// (within the target radius), stands on an obstacle (no held path is clear from there), or
-    /// the held path of `theta` is clear.
+    /// Whether the guard stands down at `state`, leaving any control as it is: the vehicle has
+    /// arrived (within the target radius) or stands on an obstacle (no held path is clear from
+    /// there).
+    fn stands_down(&self, state: &State) -> bool {
+        distance_to(state, self.target) < self.arrived || self.on_obstacle(state)
+    }
+
+    /// Whether the control `theta` at `(state, time)` is kept as it is: the guard stands down
+    /// or the held path of `theta` is clear.
     fn keeps(&self, state: &State, time: f64, theta: f64) -> bool {
-        distance_to(state, self.target) < self.arrived
-            || self.on_obstacle(state)
+        self.stands_down(state)
             || self
                 .held_from_clear(state, time, theta, self.drift)
                 .is_some()
@@ -206,9 +211,48 @@ impl ObstacleGuard {
     /// is given up as soon as a bound shows that its path cannot end nearer than the best
     /// found so far (`control/guard/search.rs`): the same control, fewer held steps.
     pub fn steer(&self, state: &State, time: f64, theta: f64) -> f64 {
+        self.replacement(state, time, theta, true).unwrap_or(theta)
+    }
+
+    /// [`ObstacleGuard::steer`] with a memory of the vehicle's last step: `deflected`, the
+    /// heading `g` the guard put in place of the proposal at that step (`None` where it kept
+    /// the proposal), updated here. A proposal that turns back into that deflection (`cos(theta
+    /// - g) < 0`) is not taken even where its held path is clear: the control is the best clear
+    /// heading, as for a blocked one. Without the memory a proposal that leads onto land and
+    /// the guard's heading away from it can take turns for ever, 20 m apart (a network whose
+    /// value has a false minimum against a coast); with it the vehicle goes on lowering the
+    /// distance to the target through the water until the proposal agrees with the guard
+    /// within 90 degrees. Where the guard kept the last step's proposal this is
+    /// [`ObstacleGuard::steer`].
+    pub fn steer_remembering(
+        &self,
+        state: &State,
+        time: f64,
+        theta: f64,
+        deflected: &mut Option<f64>,
+    ) -> f64 {
+        let turns_back = deflected.is_some_and(|g| (theta - g).cos() < 0.0);
+        *deflected = self.replacement(state, time, theta, !turns_back);
+        deflected.unwrap_or(theta)
+    }
+
+    /// The heading the guard puts in place of the proposal `theta` at `(state, time)`, or
+    /// `None` where it keeps it: where it stands down, where `theta` may be kept (`keep`) and
+    /// its held path is clear, or where no heading is clear. The search is
+    /// [`ObstacleGuard::best_by`] with [`ObstacleGuard::distance`]; where the vehicle's reach is
+    /// bounded it is pruned (`control/guard/search.rs`), with the same result.
+    fn replacement(&self, state: &State, time: f64, theta: f64, keep: bool) -> Option<f64> {
+        if self.stands_down(state)
+            || (keep
+                && self
+                    .held_from_clear(state, time, theta, self.drift)
+                    .is_some())
+        {
+            return None;
+        }
         match &self.bounds {
-            Some(bounds) => self.steer_pruned(state, time, theta, bounds),
-            None => self.steer_by(state, time, theta, |ends, _| {
+            Some(bounds) => self.best_pruned(state, time, bounds),
+            None => self.best_by(state, time, |ends, _| {
                 ends.iter().map(|e| self.distance([e[0], e[1]])).collect()
             }),
         }
@@ -255,6 +299,19 @@ impl ObstacleGuard {
         if self.keeps(state, time, theta) {
             return theta;
         }
+        self.best_by(state, time, cost).unwrap_or(theta)
+    }
+
+    /// The clear heading `2 pi k / HEADINGS` at `(state, time)` whose held path ends at the
+    /// least `cost(ends, t + H)` (ties to the first heading), among those clear with the drift
+    /// allowance, else among those clear without it; `None` where none is clear or none has a
+    /// finite cost.
+    fn best_by(
+        &self,
+        state: &State,
+        time: f64,
+        cost: impl Fn(&[State], f64) -> Vec<f64>,
+    ) -> Option<f64> {
         let clear = |drift: f64| -> (Vec<f64>, Vec<State>) {
             (0..Self::HEADINGS)
                 .filter_map(|k| {
@@ -269,18 +326,14 @@ impl ObstacleGuard {
             (headings, ends) = clear(0.0);
         }
         if ends.is_empty() {
-            return theta;
+            return None;
         }
         let c = cost(&ends, (time + self.lookahead()).min(self.horizon));
         let best = c.iter().enumerate().fold(
             (0, f64::INFINITY),
             |b, (k, &v)| if v < b.1 { (k, v) } else { b },
         );
-        if best.1.is_finite() {
-            headings[best.0]
-        } else {
-            theta
-        }
+        best.1.is_finite().then(|| headings[best.0])
     }
 }
 

@@ -15,6 +15,28 @@ pub trait Policy: Sync {
     fn name(&self) -> &str;
     /// Controls `theta` for a batch of states at one time: `out[i] = pi(time, states[i])`.
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]);
+    /// [`Policy::controls`] for vehicles that each carry a [`Memory`] from one step to the
+    /// next (`memory[i]` for `states[i]`, updated here): what the closed-loop simulation calls.
+    /// A memoryless law (the default) ignores it.
+    fn controls_remembering(
+        &self,
+        states: &[State],
+        time: f64,
+        memory: &mut [Memory],
+        out: &mut [f64],
+    ) {
+        let _ = memory;
+        self.controls(states, time, out);
+    }
+}
+
+/// What a vehicle's controller carries from one step to the next
+/// ([`Policy::controls_remembering`]); a vehicle starts with the default (nothing).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Memory {
+    /// The heading the obstacle guard put in place of the proposal at the last step, if it did
+    /// ([`ObstacleGuard::steer_remembering`]).
+    pub deflected: Option<f64>,
 }
 
 /// The paper's baseline, eq. (17): accelerate towards the target,
@@ -298,6 +320,24 @@ impl DgmPolicy {
     /// vehicle's, and `out[i]` becomes the dynamic vehicle's thrust direction that tracks it
     /// ([`Tracking::thrust_heading`]). Every path that turns gradients into controls ends here.
     pub fn guide(&self, states: &[State], times: &[f64], out: &mut [f64]) {
+        self.guide_remembering(
+            states,
+            times,
+            &mut vec![Memory::default(); states.len()],
+            out,
+        );
+    }
+
+    /// [`DgmPolicy::guide`] for vehicles that carry a [`Memory`] (`memory[i]` for `states[i]`):
+    /// the guard does not let a proposal turn back into its last deflection
+    /// ([`ObstacleGuard::steer_remembering`]).
+    pub fn guide_remembering(
+        &self,
+        states: &[State],
+        times: &[f64],
+        memory: &mut [Memory],
+        out: &mut [f64],
+    ) {
         if let Some(c) = self.capture {
             let baseline = Baseline::towards(c.target);
             for (o, s) in out.iter_mut().zip(states) {
@@ -306,16 +346,15 @@ impl DgmPolicy {
                 }
             }
         }
+        let time = |i: usize| if times.len() == 1 { times[0] } else { times[i] };
         if let Some(g) = &self.guard {
-            for (i, (o, s)) in out.iter_mut().zip(states).enumerate() {
-                let time = if times.len() == 1 { times[0] } else { times[i] };
-                *o = g.steer(s, time, *o);
+            for (i, ((o, s), m)) in out.iter_mut().zip(states).zip(memory).enumerate() {
+                *o = g.steer_remembering(s, time(i), *o, &mut m.deflected);
             }
         }
         if let Some(t) = &self.tracking {
             for (i, (o, s)) in out.iter_mut().zip(states).enumerate() {
-                let time = if times.len() == 1 { times[0] } else { times[i] };
-                *o = t.thrust_heading(s, time, *o);
+                *o = t.thrust_heading(s, time(i), *o);
             }
         }
     }
@@ -488,6 +527,22 @@ impl Policy for DgmPolicy {
     /// heading straight for the target; kept clear of obstacles by the guard
     /// ([`DgmPolicy::guide`]).
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
+        self.controls_remembering(
+            states,
+            time,
+            &mut vec![Memory::default(); states.len()],
+            out,
+        );
+    }
+    /// [`Policy::controls`], the guard remembering each vehicle's last deflection
+    /// ([`DgmPolicy::guide_remembering`]).
+    fn controls_remembering(
+        &self,
+        states: &[State],
+        time: f64,
+        memory: &mut [Memory],
+        out: &mut [f64],
+    ) {
         // Within the capture radius the terminal guidance decides: the network is asked for
         // the other states only.
         if states.iter().any(|s| self.captured(s)) {
@@ -503,7 +558,7 @@ impl Policy for DgmPolicy {
         } else {
             self.network_controls(states, time, out);
         }
-        self.guide(states, &[time], out);
+        self.guide_remembering(states, &[time], memory, out);
     }
 }
 

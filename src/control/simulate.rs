@@ -1,7 +1,7 @@
 //! Closed-loop simulation: Euler steps of eq. (16) under a [`Policy`], in batch over many
 //! initial states, in parallel, stopped where a step touches an obstacle.
 
-use crate::control::policy::Policy;
+use crate::control::policy::{Memory, Policy};
 use crate::model::obstacle::{Obstacle, first_contact};
 use crate::model::vehicle::{Dynamics, State};
 use rayon::prelude::*;
@@ -95,8 +95,9 @@ impl Trajectory {
 
 /// Simulates `policy` from every initial state over `grid`, among `obstacles`: a step whose
 /// segment touches one is a collision, and the vehicle stays at the point of contact (see
-/// [`Trajectory::collision`]). States are processed in parallel chunks; within a chunk the
-/// policy is queried for all states of a step at once.
+/// [`Trajectory::collision`]). Each vehicle carries its controller's [`Memory`] from step to
+/// step ([`Policy::controls_remembering`]). States are processed in parallel chunks; within a
+/// chunk the policy is queried for all states of a step at once.
 pub fn rollout(
     initial: &[State],
     dynamics: &Dynamics,
@@ -113,8 +114,9 @@ pub fn rollout(
                 part.iter().map(|s| Trajectory::start(s, grid)).collect();
             let mut current: Vec<State> = part.to_vec();
             let mut u = vec![0.0; part.len()];
+            let mut memory = vec![Memory::default(); part.len()];
             for k in 0..grid.steps {
-                policy.controls(&current, grid.step_time(k), &mut u);
+                policy.controls_remembering(&current, grid.step_time(k), &mut memory, &mut u);
                 for ((tr, s), &u) in trajs.iter_mut().zip(current.iter_mut()).zip(&u) {
                     if let Some(c) = tr.collision {
                         tr.states.push(*s);
@@ -242,6 +244,50 @@ mod tests {
             let again = simulate_controls(s, &all[i].controls, &d, g.t0, g.dt);
             assert_eq!(again, all[i].states);
         }
+    }
+
+    /// A policy that counts its calls in each vehicle's memory: its `k`-th control is `k`
+    /// when the memory is carried from step to step, always 0 when it is not.
+    struct Counter;
+    impl Policy for Counter {
+        fn name(&self) -> &str {
+            "counter"
+        }
+        fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
+            let mut fresh = vec![Memory::default(); states.len()];
+            self.controls_remembering(states, time, &mut fresh, out);
+        }
+        fn controls_remembering(
+            &self,
+            _: &[State],
+            _: f64,
+            memory: &mut [Memory],
+            out: &mut [f64],
+        ) {
+            for (o, m) in out.iter_mut().zip(memory) {
+                *o = m.deflected.unwrap_or(0.0);
+                m.deflected = Some(*o + 1.0);
+            }
+        }
+    }
+
+    /// Each vehicle of a rollout carries its own memory from its first step to its last, in
+    /// every chunk of the batch.
+    #[test]
+    fn every_vehicle_carries_its_memory_through_the_rollout() {
+        let d = Dynamics::new(Disturbance::None);
+        let g = TimeGrid {
+            steps: 30,
+            ..TimeGrid::default()
+        };
+        let init: Vec<State> = (0..9).map(|i| [i as f64, 1.0, 0.0, 0.0]).collect();
+        let counted: Vec<f64> = (0..30).map(f64::from).collect();
+        for tr in rollout(&init, &d, &[], &Counter, &g) {
+            assert_eq!(tr.controls, counted);
+        }
+        let mut out = [1.0; 2];
+        Counter.controls(&init[..2], 0.0, &mut out);
+        assert_eq!(out, [0.0; 2]);
     }
 
     /// A trajectory that crosses an obstacle stops at the point of contact and stays there; one

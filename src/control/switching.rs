@@ -3,7 +3,7 @@
 //! its re-training); at time `t` the controller `max { i : ready_i <= t }` steers, the first
 //! (ready at 0) until the next is ready.
 
-use crate::control::policy::Policy;
+use crate::control::policy::{Memory, Policy};
 use crate::model::vehicle::State;
 
 /// Policies taking over from each other at fixed times.
@@ -46,6 +46,18 @@ impl Policy for Switching<'_> {
             .1
             .controls(states, time, out);
     }
+
+    fn controls_remembering(
+        &self,
+        states: &[State],
+        time: f64,
+        memory: &mut [Memory],
+        out: &mut [f64],
+    ) {
+        self.stages[self.stage_at(time)]
+            .1
+            .controls_remembering(states, time, memory, out);
+    }
 }
 
 #[cfg(test)]
@@ -83,5 +95,41 @@ mod tests {
         }
         // Before the first is ready (a start before t = 0): the first.
         assert_eq!(s.stage_at(-5.0), 0);
+    }
+
+    /// Remembers the time of its last call and answers with the one before.
+    struct Recall;
+    impl Policy for Recall {
+        fn name(&self) -> &str {
+            "recall"
+        }
+        fn controls(&self, _: &[State], _: f64, out: &mut [f64]) {
+            out.fill(-1.0);
+        }
+        fn controls_remembering(
+            &self,
+            _: &[State],
+            time: f64,
+            memory: &mut [Memory],
+            out: &mut [f64],
+        ) {
+            for (o, m) in out.iter_mut().zip(memory) {
+                *o = m.deflected.unwrap_or(-1.0);
+                m.deflected = Some(time);
+            }
+        }
+    }
+
+    /// The vehicles' memory goes to the controller that steers, and on to the next one.
+    #[test]
+    fn the_memory_passes_to_the_steering_controller() {
+        let (a, b) = (Recall, Recall);
+        let s = Switching::new(vec![(0.0, &a), (100.0, &b)]);
+        let mut memory = [Memory::default(); 2];
+        let mut out = [0.0; 2];
+        for (t, want) in [(0.0, -1.0), (50.0, 0.0), (100.0, 50.0), (150.0, 100.0)] {
+            s.controls_remembering(&[[0.0; 4]; 2], t, &mut memory, &mut out);
+            assert_eq!(out, [want; 2], "t = {t}");
+        }
     }
 }

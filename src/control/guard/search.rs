@@ -90,19 +90,17 @@ pub(super) enum Found {
 }
 
 impl ObstacleGuard {
-    /// [`ObstacleGuard::steer`] with the search pruned: the same control.
-    pub(super) fn steer_pruned(&self, state: &State, time: f64, theta: f64, b: &Bounds) -> f64 {
-        if self.keeps(state, time, theta) {
-            return theta;
-        }
+    /// [`ObstacleGuard::best_by`] with [`ObstacleGuard::distance`], the search pruned: the same
+    /// heading.
+    pub(super) fn best_pruned(&self, state: &State, time: f64, b: &Bounds) -> Option<f64> {
         let found = match self.search(state, time, self.drift, b).0 {
             // No heading is clear with the drift: those clear in the forecast as it is.
             Found::NoneClear if self.drift > 0.0 => self.search(state, time, 0.0, b).0,
             found => found,
         };
         match found {
-            Found::Best(k) => Self::heading(k),
-            Found::NoneClear | Found::NoFiniteCost => theta,
+            Found::Best(k) => Some(Self::heading(k)),
+            Found::NoneClear | Found::NoFiniteCost => None,
         }
     }
 

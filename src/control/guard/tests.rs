@@ -244,3 +244,79 @@ fn the_water_distance_goes_round_the_land() {
         theta.to_degrees()
     );
 }
+
+/// A proposal with a false sink: it heads east for (7, 0), behind the wall of
+/// [`wall_guard`], while the guard steers for the target (-10, 0) to the west. At `x = 3`
+/// the held path east (2 m) reaches the wall at `x = 5` and the guard turns west, the clear
+/// heading nearest the target; a step later (0.1 m west) the path east is clear again. The
+/// memoryless guard lets the two take turns for ever (the vehicle never comes nearer the target
+/// than its start); remembering its deflection, it does not
+/// let the proposal turn back into it, and the vehicle sails on to the target.
+#[test]
+fn remembering_the_deflection_breaks_the_cycle_of_a_false_sink() {
+    let d = Dynamics::kinematic(1.0, Disturbance::None);
+    let g = ObstacleGuard::new(
+        d.clone(),
+        wall_guard().obstacles,
+        [-10.0, 0.0],
+        2.0,
+        0.0,
+        0.1,
+        100.0,
+    )
+    .unwrap();
+    let sink = |s: &State| (0.0 - s[1]).atan2(7.0 - s[0]);
+    let sail = |remember: bool| {
+        let (mut s, mut memory, mut nearest) = ([0.0, 0.0, 0.0, 0.0], None, f64::INFINITY);
+        for k in 0..400 {
+            let t = k as f64 * 0.1;
+            let theta = if remember {
+                g.steer_remembering(&s, t, sink(&s), &mut memory)
+            } else {
+                g.steer(&s, t, sink(&s))
+            };
+            s = d.euler_step(&s, t, theta, 0.1);
+            assert!(s[0] < 5.0, "{s:?}");
+            nearest = nearest.min((s[0] + 10.0).hypot(s[1]));
+        }
+        (s, nearest)
+    };
+    let (stuck, nearest) = sail(false);
+    assert!(stuck[0] > 2.8 && stuck[0] < 3.1, "{stuck:?}");
+    assert!(nearest > 10.0, "{nearest}");
+    let (_, nearest) = sail(true);
+    assert!(nearest < 0.5, "{nearest}");
+}
+
+/// With nothing remembered the remembering guard is the guard, and it remembers a heading
+/// exactly where it put one in place of the proposal; a remembered deflection refuses a clear
+/// proposal that turns back into it (more than 90 degrees away) and lets through one that
+/// does not.
+#[test]
+fn the_remembered_deflection_refuses_only_a_proposal_that_turns_back() {
+    let g = wall_guard();
+    let mut changed = 0;
+    for k in 0..200 {
+        let (x, y) = (0.5 + 0.02 * k as f64, -1.5 + 0.015 * k as f64);
+        let (s, theta) = ([x, y, 0.0, 0.0], 0.37 * k as f64);
+        let mut memory = None;
+        let h = g.steer_remembering(&s, 0.0, theta, &mut memory);
+        assert_eq!(h, g.steer(&s, 0.0, theta));
+        assert_eq!(memory, (h != theta).then_some(h));
+        changed += usize::from(h != theta);
+    }
+    assert!(changed >= 5, "{changed}");
+    // From (1, 0) every heading's 2 m path is clear: north is kept after a deflection to the
+    // east-north-east (90 - 30 degrees apart), not after one to the south (180 degrees).
+    let (s, north) = ([1.0, 0.0, 0.0, 0.0], std::f64::consts::FRAC_PI_2);
+    let mut memory = Some(30f64.to_radians());
+    assert_eq!(g.steer_remembering(&s, 0.0, north, &mut memory), north);
+    assert_eq!(memory, None);
+    let mut memory = Some(-std::f64::consts::FRAC_PI_2);
+    let h = g.steer_remembering(&s, 0.0, north, &mut memory);
+    assert_ne!(h, north);
+    assert_eq!(memory, Some(h));
+    // The best clear heading for the target (7, 0.5): by hand, the fan's heading nearest
+    // atan2(0.5, 6) = 4.8 degrees is 5 degrees (the path ends at x = 2.99, short of the wall).
+    assert!((h - 5f64.to_radians()).abs() < 1e-12, "{}", h.to_degrees());
+}
