@@ -63,6 +63,15 @@ class Model:
         ``t`` a float or shape (N,), ``states`` shape (N, 4) (or (N, 2): positions); ``fast``: the f32 lane engine
         (one time only); ``target``: the target of a network conditioned on it (default: the one
         given to ``load``)."""
+    def control_remembering(
+        self,
+        t: float,
+        states: ArrayLike,
+        deflected: ArrayLike | None = None,
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """The control of vehicles that carry the obstacle guard's memory from step to step,
+        as ``rollout`` steers them: ``(controls, deflected)``, shapes (N,); pass ``deflected``
+        (the guard's last deflection of each vehicle, NaN for none) to the next call."""
     def value(self, t: float | ArrayLike, states: ArrayLike) -> npt.NDArray[np.float64]:
         """``V(t, s)``, shape (N,)."""
     def value_and_gradient(

@@ -4,7 +4,7 @@
 use crate::convert::*;
 use auv_dgm::control::loaded::{LoadedModel, load_model_with};
 use auv_dgm::control::plan::plan;
-use auv_dgm::control::policy::{DgmPolicy, Policy};
+use auv_dgm::control::policy::{DgmPolicy, Memory, Policy};
 use auv_dgm::control::protocol::Protocol;
 use auv_dgm::control::truth::Truth;
 use auv_dgm::model::disturbance::DisturbanceName;
@@ -192,6 +192,51 @@ impl Model {
             out
         });
         Ok(out.into_pyarray(py))
+    }
+
+    /// The control of vehicles that carry the obstacle guard's memory from step to step, as
+    /// `rollout` and `plan` steer them: at one time `t` for `states` (shape (N, 4) or (N, 2)),
+    /// `deflected` (shape (N,)) the heading the guard put in place of each vehicle's proposal
+    /// at its last step (NaN: none; omitted: none for any). Returns `(controls, deflected)`,
+    /// the second to pass to the next call. Where the guard deflects a vehicle, a proposal
+    /// that turns back into the deflection is not taken (docs/currents.md).
+    #[pyo3(signature = (t, states, deflected = None))]
+    fn control_remembering<'py>(
+        &self,
+        py: Python<'py>,
+        t: f64,
+        states: PyArrayLike2<'py, f64, AllowTypeChange>,
+        deflected: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let s = states_of(&states, "states")?;
+        let s = s.as_slice();
+        check_query(s)?;
+        auv_dgm::control::states::check_times(&[t], "t").map_err(py_err)?;
+        let mut memory = vec![Memory::default(); s.len()];
+        if let Some(d) = deflected {
+            let d = d.as_array();
+            if d.len() != s.len() {
+                return Err(PyValueError::new_err(format!(
+                    "deflected: {} headings for {} states (one per state, NaN for none)",
+                    d.len(),
+                    s.len()
+                )));
+            }
+            for (m, &h) in memory.iter_mut().zip(d.iter()) {
+                m.deflected = h.is_finite().then_some(h);
+            }
+        }
+        let policy = &self.inner.policy;
+        let out = py.detach(|| {
+            let mut out = vec![0.0; s.len()];
+            policy.controls_remembering(s, t, &mut memory, &mut out);
+            out
+        });
+        let kept: Vec<f64> = memory
+            .iter()
+            .map(|m| m.deflected.unwrap_or(f64::NAN))
+            .collect();
+        Ok((out.into_pyarray(py), kept.into_pyarray(py)))
     }
 
     /// The value `V(t, s)` at each state (`t` a float or shape (N,), `states` shape (N, 4));

@@ -377,3 +377,14 @@ def test_a_kinematic_model_from_python(repo, tmp_path):
     assert not r["state"][:, 2:].any()
     # A network trained for two steps, kept off the land by the guard.
     assert r["collision_time"] is None
+    # The rollout's controls, step by step, carrying the guard's memory, from a start in an
+    # inlet 800 m wide (where the guard turns most headings).
+    r = model.rollout([-2830745.0, -1321909.0, 0.0, 0.0])
+    deflected, turned = None, 0
+    for k in range(len(r["time"]) - 1):
+        u, deflected = model.control_remembering(r["time"][k], r["state"][k : k + 1], deflected)
+        assert u[0] == r["control"][k], k
+        turned += int(not np.isnan(deflected[0]))
+    assert turned > 0
+    with pytest.raises(ValueError, match="deflected: 2 headings for 1 states"):
+        model.control_remembering(100.0, positions[:1], np.zeros(2))

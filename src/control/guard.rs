@@ -15,9 +15,19 @@
 //! ([`ObstacleGuard::steer`]; [`ObstacleGuard::steer_by`] takes another cost-to-go, such as
 //! the network's value, which measured worse beside the coast where the network blurs it).
 //! Where no heading keeps clear, the control is left as it was. A control whose held path is
-//! clear is never changed, nor is one within the target radius, where the vehicle has arrived
+//! clear is not changed, nor is one within the target radius, where the vehicle has arrived
 //! ([`ObstacleGuard::arrived_within`]; the route there was guarded, and holding the target is
 //! the terminal guidance's).
+//!
+//! Two rules keep a vehicle from being held in one place:
+//! - a vehicle remembers the guard's last deflection, and a proposal that turns back into it
+//!   (more than 90 degrees from it) is searched over as a blocked one
+//!   ([`ObstacleGuard::steer_remembering`]): a network whose value has a false minimum against
+//!   a coast no longer takes turns with the guard 20 m apart;
+//! - where the best clear heading's path ends no nearer the target than the vehicle is (only
+//!   a retreat is clear, as in a winding channel narrower than the look-ahead's straight
+//!   path), a kinematic vehicle's guard searches again with half the look-ahead, twice at
+//!   most ([`ObstacleGuard::SHORTENINGS`]), and takes a heading that makes progress.
 use crate::model::obstacle::{Obstacle, first_contact};
 use crate::model::vehicle::{Dynamics, State, distance_to};
 
@@ -37,7 +47,7 @@ pub struct ObstacleGuard {
     /// The target (m): [`ObstacleGuard::steer`]'s cost-to-go is the distance to it.
     target: [f64; 2],
     /// That distance through the water, where the obstacles include a forecast's land.
-    water: Option<WaterDistance>,
+    water: Option<std::sync::Arc<WaterDistance>>,
     /// The drift allowance `e` (m/s): each step of a held path moves `e dt` more towards the
     /// nearest obstacle (0: the forecast as it is).
     drift: f64,
@@ -46,6 +56,9 @@ pub struct ObstacleGuard {
     /// The bounds that let [`ObstacleGuard::steer`] stop simulating a heading that cannot win
     /// (`None`: every heading is simulated in full).
     bounds: Option<search::Bounds>,
+    /// The same guard with half the look-ahead, asked where no clear heading of this one makes
+    /// progress ([`ObstacleGuard::SHORTENINGS`]; `None`: the whole look-ahead only).
+    shorter: Option<Box<ObstacleGuard>>,
 }
 
 impl ObstacleGuard {
@@ -69,9 +82,10 @@ impl ObstacleGuard {
             return None;
         }
         let water = crate::model::obstacle::land(&obstacles)
-            .map(|map| WaterDistance::new(map, &obstacles, target));
+            .map(|map| std::sync::Arc::new(WaterDistance::new(map, &obstacles, target)));
         let bounds = search::Bounds::of(&dynamics, &obstacles);
-        Some(ObstacleGuard {
+        let kinematic = dynamics.is_kinematic();
+        let guard = ObstacleGuard {
             bounds,
             water,
             dynamics,
@@ -86,7 +100,40 @@ impl ObstacleGuard {
                 0.0
             },
             arrived: 0.0,
+            shorter: None,
+        };
+        Some(if kinematic {
+            guard.shortened(Self::SHORTENINGS)
+        } else {
+            guard
         })
+    }
+
+    /// How many times a kinematic vehicle's guard may halve its look-ahead where no clear
+    /// heading makes progress (the forecast rule's 300 s: 150 s, then 70 s in steps of 10 s).
+    pub const SHORTENINGS: usize = 2;
+
+    /// This guard with `times` guards of half the look-ahead each behind it (none below one
+    /// step).
+    fn shortened(mut self, times: usize) -> Self {
+        self.shorter = (times > 0 && self.steps >= 2).then(|| {
+            let half = ObstacleGuard {
+                steps: self.steps / 2,
+                shorter: None,
+                ..self.clone()
+            };
+            Box::new(half.shortened(times - 1))
+        });
+        self
+    }
+
+    /// This guard holding the whole look-ahead only: for a vehicle that does not go where it
+    /// heads at once (a dynamic vehicle under the tracking law, whose velocity lags its
+    /// heading by minutes, needs the whole look-ahead to turn; a shorter one let it run
+    /// aground, docs/lab/currents.md).
+    pub fn whole_lookahead_only(mut self) -> Self {
+        self.shorter = None;
+        self
     }
 
     /// The guard standing down within `radius` (m) of the target (the target radius): a
@@ -98,6 +145,7 @@ impl ObstacleGuard {
         } else {
             0.0
         };
+        self.shorter = self.shorter.map(|g| Box::new(g.arrived_within(radius)));
         self
     }
 
@@ -240,7 +288,11 @@ impl ObstacleGuard {
     /// `None` where it keeps it: where it stands down, where `theta` may be kept (`keep`) and
     /// its held path is clear, or where no heading is clear. The search is
     /// [`ObstacleGuard::best_by`] with [`ObstacleGuard::distance`]; where the vehicle's reach is
-    /// bounded it is pruned (`control/guard/search.rs`), with the same result.
+    /// bounded it is pruned (`control/guard/search.rs`), with the same result. Where the best
+    /// clear heading makes no progress (its path ends no nearer the target, `D(s_H) >= D(s)`:
+    /// in a winding channel narrower than the look-ahead's straight path only a retreat is
+    /// clear), the guard with half the look-ahead searches again, and its heading is taken if
+    /// it makes progress ([`ObstacleGuard::SHORTENINGS`]).
     fn replacement(&self, state: &State, time: f64, theta: f64, keep: bool) -> Option<f64> {
         if self.stands_down(state)
             || (keep
@@ -250,12 +302,31 @@ impl ObstacleGuard {
         {
             return None;
         }
-        match &self.bounds {
+        let best = match &self.bounds {
             Some(bounds) => self.best_pruned(state, time, bounds),
             None => self.best_by(state, time, |ends, _| {
                 ends.iter().map(|e| self.distance([e[0], e[1]])).collect()
             }),
+        };
+        let (Some(h), Some(shorter)) = (best, &self.shorter) else {
+            return best;
+        };
+        let here = self.distance([state[0], state[1]]);
+        if self.progresses(state, time, h, here) {
+            return best;
         }
+        shorter
+            .replacement(state, time, theta, false)
+            .filter(|&g| shorter.progresses(state, time, g, here))
+            .or(best)
+    }
+
+    /// Whether the held path of `theta` from `(state, time)` (with the drift allowance, else
+    /// without it, as the search takes them) ends nearer the target than `here`.
+    fn progresses(&self, state: &State, time: f64, theta: f64, here: f64) -> bool {
+        self.held_from_clear(state, time, theta, self.drift)
+            .or_else(|| self.held_from_clear(state, time, theta, 0.0))
+            .is_some_and(|end| self.distance([end[0], end[1]]) < here)
     }
 
     /// The distance from `p` to the target (m) that [`ObstacleGuard::steer`] lowers: through

@@ -194,7 +194,8 @@ impl DgmPolicy {
             target: config.problem.target,
             radius,
         });
-        p.guard = config.controller.lookahead().and_then(|h| {
+        p.tracking = tracking;
+        let guard = config.controller.lookahead().and_then(|h| {
             ObstacleGuard::new(
                 config.dynamics(),
                 config.obstacles(),
@@ -204,14 +205,13 @@ impl DgmPolicy {
                 config.problem.time_step,
                 config.problem.horizon,
             )
-            .map(|g| std::sync::Arc::new(g.arrived_within(config.problem.target_radius)))
+            .map(|g| g.arrived_within(config.problem.target_radius))
         });
         p.level_set = (config.problem.objective == TrainingObjective::Reach).then_some(LevelSet {
             horizon: config.problem.horizon,
             earliest: config.sampling.time[0],
         });
-        p.tracking = tracking;
-        p
+        p.with_guard(guard)
     }
 
     /// Its tracking law, if a dynamic vehicle is steered by its kinematic value.
@@ -300,9 +300,13 @@ impl DgmPolicy {
         self.capture
     }
 
-    /// The policy with the obstacle guard `guard` (or none).
+    /// The policy with the obstacle guard `guard` (or none); under the tracking law, holding
+    /// its whole look-ahead ([`ObstacleGuard::whole_lookahead_only`]).
     pub fn with_guard(mut self, guard: Option<ObstacleGuard>) -> Self {
-        self.guard = guard.map(std::sync::Arc::new);
+        let tracks = self.tracking.is_some();
+        self.guard = guard
+            .map(|g| if tracks { g.whole_lookahead_only() } else { g })
+            .map(std::sync::Arc::new);
         self
     }
 

@@ -320,3 +320,56 @@ fn the_remembered_deflection_refuses_only_a_proposal_that_turns_back() {
     // atan2(0.5, 6) = 4.8 degrees is 5 degrees (the path ends at x = 2.99, short of the wall).
     assert!((h - 5f64.to_radians()).abs() < 1e-12, "{}", h.to_degrees());
 }
+
+/// A wall bent round the vehicle at (0, 0): an arc between radii 1.4 and 1.6 m from -100 to
+/// 100 degrees, the target (10, 0) beyond it. A 2 m path (the look-ahead at 1 m/s) ends
+/// nearer the target than the start only within 84.3 degrees of east (`|(10, 0) - 2 (cos h,
+/// sin h)| < 10` where `cos h > 0.1`), and all of those cross the wall: only a retreat is
+/// clear. Half the look-ahead (1 m, inside the arc) is clear every way, and east makes
+/// progress: the guard takes it; holding the whole look-ahead only, it retreats.
+#[test]
+fn where_only_a_retreat_is_clear_a_shorter_lookahead_makes_progress() {
+    let arc = |r: f64| -> Vec<[f64; 2]> {
+        (0..=40)
+            .map(|k| (-100.0 + 5.0 * k as f64).to_radians())
+            .map(|a| [r * a.cos(), r * a.sin()])
+            .collect()
+    };
+    let mut vertices = arc(1.6);
+    vertices.extend(arc(1.4).into_iter().rev());
+    let g = ObstacleGuard::new(
+        Dynamics::kinematic(1.0, Disturbance::None),
+        vec![Obstacle::Polygon { vertices }],
+        [10.0, 0.0],
+        2.0,
+        0.0,
+        0.1,
+        10.0,
+    )
+    .unwrap();
+    let s = [0.0, 0.0, 0.0, 0.0];
+    let clear: Vec<f64> = (0..ObstacleGuard::HEADINGS)
+        .map(ObstacleGuard::heading)
+        .filter(|&h| g.held(&s, 0.0, h).is_some())
+        .collect();
+    assert!(
+        !clear.is_empty() && clear.iter().all(|h| h.cos() < 0.1),
+        "{clear:?}"
+    );
+    assert_eq!(g.steer(&s, 0.0, 0.3), 0.0);
+    let whole = g.clone().whole_lookahead_only().steer(&s, 0.0, 0.3);
+    assert!(whole.cos() < 0.1, "{}", whole.to_degrees());
+    // A dynamic vehicle's guard holds its whole look-ahead: it has no shorter one.
+    let dynamic = ObstacleGuard::new(
+        Dynamics::new(Disturbance::None),
+        g.obstacles.clone(),
+        [10.0, 0.0],
+        2.0,
+        0.0,
+        0.1,
+        10.0,
+    )
+    .unwrap();
+    assert!(dynamic.shorter.is_none() && g.shorter.is_some());
+    assert_eq!(g.shorter.as_ref().unwrap().lookahead(), 1.0);
+}

@@ -218,12 +218,14 @@ fn full_steps(g: &ObstacleGuard, s: &State, t: f64, drift: f64) -> usize {
 }
 
 /// The pruned search steers exactly as the full one (the distance to the target over every
-/// clear heading) from starts beside the land and the pond, with fewer held steps.
+/// clear heading) from starts beside the land and the pond, with fewer held steps (the
+/// guard's whole look-ahead only: the shorter ones search the same way).
 #[test]
 fn the_pruned_search_steers_as_the_full_search_with_fewer_steps() {
     let mut rng = Stream(5);
     for drift in [0.0, 0.6] {
         let (g, b) = guard(drift);
+        let g = g.whole_lookahead_only();
         let (mut blocked, mut pruned, mut full) = (0, 0, 0);
         for _ in 0..300 {
             let (s, t) = rng.start();
