@@ -98,6 +98,8 @@ pub(crate) type Query = Vec<(f64, [f64; 5])>;
 
 /// `(V, dV/dX)` as arrays of shapes (N,) and (N, 5).
 pub(crate) type ValueAndGradient<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
+/// The controls and the guard's remembered deflections of `Model.control_remembering`.
+pub(crate) type ControlsAndMemory<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 
 #[pymethods]
 impl Model {
@@ -207,7 +209,7 @@ impl Model {
         t: f64,
         states: PyArrayLike2<'py, f64, AllowTypeChange>,
         deflected: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    ) -> PyResult<ControlsAndMemory<'py>> {
         let s = states_of(&states, "states")?;
         let s = s.as_slice();
         check_query(s)?;
