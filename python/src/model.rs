@@ -231,7 +231,7 @@ impl Model {
         let policy = &self.inner.policy;
         let out = py.detach(|| {
             let mut out = vec![0.0; s.len()];
-            policy.controls_remembering(s, t, &mut memory, &mut out);
+            policy.controls_with(s, t, &mut memory, &mut out);
             out
         });
         let kept: Vec<f64> = memory

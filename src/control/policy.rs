@@ -18,20 +18,14 @@ pub trait Policy: Sync {
     /// [`Policy::controls`] for vehicles that each carry a [`Memory`] from one step to the
     /// next (`memory[i]` for `states[i]`, updated here): what the closed-loop simulation calls.
     /// A memoryless law (the default) ignores it.
-    fn controls_remembering(
-        &self,
-        states: &[State],
-        time: f64,
-        memory: &mut [Memory],
-        out: &mut [f64],
-    ) {
+    fn controls_with(&self, states: &[State], time: f64, memory: &mut [Memory], out: &mut [f64]) {
         let _ = memory;
         self.controls(states, time, out);
     }
 }
 
 /// What a vehicle's controller carries from one step to the next
-/// ([`Policy::controls_remembering`]); a vehicle starts with the default (nothing).
+/// ([`Policy::controls_with`]); a vehicle starts with the default (nothing).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Memory {
     /// The heading the obstacle guard put in place of the proposal at the last step, if it did
@@ -531,7 +525,7 @@ impl Policy for DgmPolicy {
     /// heading straight for the target; kept clear of obstacles by the guard
     /// ([`DgmPolicy::guide`]).
     fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
-        self.controls_remembering(
+        self.controls_with(
             states,
             time,
             &mut vec![Memory::default(); states.len()],
@@ -540,13 +534,7 @@ impl Policy for DgmPolicy {
     }
     /// [`Policy::controls`], the guard remembering each vehicle's last deflection
     /// ([`DgmPolicy::guide_remembering`]).
-    fn controls_remembering(
-        &self,
-        states: &[State],
-        time: f64,
-        memory: &mut [Memory],
-        out: &mut [f64],
-    ) {
+    fn controls_with(&self, states: &[State], time: f64, memory: &mut [Memory], out: &mut [f64]) {
         // Within the capture radius the terminal guidance decides: the network is asked for
         // the other states only.
         if states.iter().any(|s| self.captured(s)) {

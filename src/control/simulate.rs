@@ -96,7 +96,7 @@ impl Trajectory {
 /// Simulates `policy` from every initial state over `grid`, among `obstacles`: a step whose
 /// segment touches one is a collision, and the vehicle stays at the point of contact (see
 /// [`Trajectory::collision`]). Each vehicle carries its controller's [`Memory`] from step to
-/// step ([`Policy::controls_remembering`]). States are processed in parallel chunks; within a
+/// step ([`Policy::controls_with`]). States are processed in parallel chunks; within a
 /// chunk the policy is queried for all states of a step at once.
 pub fn rollout(
     initial: &[State],
@@ -116,7 +116,7 @@ pub fn rollout(
             let mut u = vec![0.0; part.len()];
             let mut memory = vec![Memory::default(); part.len()];
             for k in 0..grid.steps {
-                policy.controls_remembering(&current, grid.step_time(k), &mut memory, &mut u);
+                policy.controls_with(&current, grid.step_time(k), &mut memory, &mut u);
                 for ((tr, s), &u) in trajs.iter_mut().zip(current.iter_mut()).zip(&u) {
                     if let Some(c) = tr.collision {
                         tr.states.push(*s);
@@ -255,15 +255,9 @@ mod tests {
         }
         fn controls(&self, states: &[State], time: f64, out: &mut [f64]) {
             let mut fresh = vec![Memory::default(); states.len()];
-            self.controls_remembering(states, time, &mut fresh, out);
+            self.controls_with(states, time, &mut fresh, out);
         }
-        fn controls_remembering(
-            &self,
-            _: &[State],
-            _: f64,
-            memory: &mut [Memory],
-            out: &mut [f64],
-        ) {
+        fn controls_with(&self, _: &[State], _: f64, memory: &mut [Memory], out: &mut [f64]) {
             for (o, m) in out.iter_mut().zip(memory) {
                 *o = m.deflected.unwrap_or(0.0);
                 m.deflected = Some(*o + 1.0);

@@ -47,16 +47,10 @@ impl Policy for Switching<'_> {
             .controls(states, time, out);
     }
 
-    fn controls_remembering(
-        &self,
-        states: &[State],
-        time: f64,
-        memory: &mut [Memory],
-        out: &mut [f64],
-    ) {
+    fn controls_with(&self, states: &[State], time: f64, memory: &mut [Memory], out: &mut [f64]) {
         self.stages[self.stage_at(time)]
             .1
-            .controls_remembering(states, time, memory, out);
+            .controls_with(states, time, memory, out);
     }
 }
 
@@ -106,13 +100,7 @@ mod tests {
         fn controls(&self, _: &[State], _: f64, out: &mut [f64]) {
             out.fill(-1.0);
         }
-        fn controls_remembering(
-            &self,
-            _: &[State],
-            time: f64,
-            memory: &mut [Memory],
-            out: &mut [f64],
-        ) {
+        fn controls_with(&self, _: &[State], time: f64, memory: &mut [Memory], out: &mut [f64]) {
             for (o, m) in out.iter_mut().zip(memory) {
                 *o = m.deflected.unwrap_or(-1.0);
                 m.deflected = Some(time);
@@ -128,7 +116,7 @@ mod tests {
         let mut memory = [Memory::default(); 2];
         let mut out = [0.0; 2];
         for (t, want) in [(0.0, -1.0), (50.0, 0.0), (100.0, 50.0), (150.0, 100.0)] {
-            s.controls_remembering(&[[0.0; 4]; 2], t, &mut memory, &mut out);
+            s.controls_with(&[[0.0; 4]; 2], t, &mut memory, &mut out);
             assert_eq!(out, [want; 2], "t = {t}");
         }
     }

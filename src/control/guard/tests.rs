@@ -337,16 +337,10 @@ fn where_only_a_retreat_is_clear_a_shorter_lookahead_makes_progress() {
     };
     let mut vertices = arc(1.6);
     vertices.extend(arc(1.4).into_iter().rev());
-    let g = ObstacleGuard::new(
-        Dynamics::kinematic(1.0, Disturbance::None),
-        vec![Obstacle::Polygon { vertices }],
-        [10.0, 0.0],
-        2.0,
-        0.0,
-        0.1,
-        10.0,
-    )
-    .unwrap();
+    let wall = vec![Obstacle::Polygon { vertices }];
+    let guard_of =
+        |d: Dynamics| ObstacleGuard::new(d, wall.clone(), [10.0, 0.0], 2.0, 0.0, 0.1, 10.0);
+    let g = guard_of(Dynamics::kinematic(1.0, Disturbance::None)).unwrap();
     let s = [0.0, 0.0, 0.0, 0.0];
     let clear: Vec<f64> = (0..ObstacleGuard::HEADINGS)
         .map(ObstacleGuard::heading)
@@ -360,16 +354,7 @@ fn where_only_a_retreat_is_clear_a_shorter_lookahead_makes_progress() {
     let whole = g.clone().whole_lookahead_only().steer(&s, 0.0, 0.3);
     assert!(whole.cos() < 0.1, "{}", whole.to_degrees());
     // A dynamic vehicle's guard holds its whole look-ahead: it has no shorter one.
-    let dynamic = ObstacleGuard::new(
-        Dynamics::new(Disturbance::None),
-        g.obstacles.clone(),
-        [10.0, 0.0],
-        2.0,
-        0.0,
-        0.1,
-        10.0,
-    )
-    .unwrap();
+    let dynamic = guard_of(Dynamics::new(Disturbance::None)).unwrap();
     assert!(dynamic.shorter.is_none() && g.shorter.is_some());
     assert_eq!(g.shorter.as_ref().unwrap().lookahead(), 1.0);
 }
