@@ -243,13 +243,11 @@ impl ObstacleGuard {
         distance_to(state, self.target) < self.arrived || self.on_obstacle(state)
     }
 
-    /// Whether the control `theta` at `(state, time)` is kept as it is: the guard stands down
-    /// or the held path of `theta` is clear.
-    fn keeps(&self, state: &State, time: f64, theta: f64) -> bool {
-        self.stands_down(state)
-            || self
-                .held_from_clear(state, time, theta, self.drift)
-                .is_some()
+    /// Whether the held path of `theta` from `(state, time)`, a state off every obstacle, is
+    /// clear with the drift allowance.
+    fn clear(&self, state: &State, time: f64, theta: f64) -> bool {
+        self.held_from_clear(state, time, theta, self.drift)
+            .is_some()
     }
 
     /// The guarded control at `(state, time)` for the proposed `theta`: `theta` itself when
@@ -294,12 +292,7 @@ impl ObstacleGuard {
     /// clear), the guard with half the look-ahead searches again, and its heading is taken if
     /// it makes progress ([`ObstacleGuard::SHORTENINGS`]).
     fn replacement(&self, state: &State, time: f64, theta: f64, keep: bool) -> Option<f64> {
-        if self.stands_down(state)
-            || (keep
-                && self
-                    .held_from_clear(state, time, theta, self.drift)
-                    .is_some())
-        {
+        if self.stands_down(state) || (keep && self.clear(state, time, theta)) {
             return None;
         }
         let best = match &self.bounds {
@@ -367,7 +360,7 @@ impl ObstacleGuard {
         theta: f64,
         cost: impl Fn(&[State], f64) -> Vec<f64>,
     ) -> f64 {
-        if self.keeps(state, time, theta) {
+        if self.stands_down(state) || self.clear(state, time, theta) {
             return theta;
         }
         self.best_by(state, time, cost).unwrap_or(theta)
