@@ -59,6 +59,11 @@ pub struct ObstacleGuard {
     /// The same guard with half the look-ahead, asked where no clear heading of this one makes
     /// progress ([`ObstacleGuard::SHORTENINGS`]; `None`: the whole look-ahead only).
     shorter: Option<Box<ObstacleGuard>>,
+    /// The held paths' steps on the forecast's own grid, where the vehicle is kinematic and
+    /// the forecast's land is the only obstacle (`None`: the general steps).
+    kernel: Option<std::sync::Arc<kernel::GridKernel>>,
+    /// The control effect `B(theta)` of each of the search's headings.
+    effects: std::sync::Arc<[State]>,
 }
 
 impl ObstacleGuard {
@@ -85,7 +90,13 @@ impl ObstacleGuard {
             .map(|map| std::sync::Arc::new(WaterDistance::new(map, &obstacles, target)));
         let bounds = search::Bounds::of(&dynamics, &obstacles);
         let kinematic = dynamics.is_kinematic();
+        let kernel = kernel::GridKernel::of(&dynamics, &obstacles).map(std::sync::Arc::new);
+        let effects = (0..Self::HEADINGS)
+            .map(|k| dynamics.control_effect(Self::heading(k)))
+            .collect();
         let guard = ObstacleGuard {
+            kernel,
+            effects,
             bounds,
             water,
             dynamics,
@@ -198,30 +209,40 @@ impl ObstacleGuard {
     /// `s_{k+1} = s_k + dt (f(s_k, t_k) + B(theta))` with `B(theta)` formed once, each
     /// segment's contact checked after its start (its start ended the segment before).
     fn held_from_clear(&self, state: &State, time: f64, theta: f64, drift: f64) -> Option<State> {
-        match self.held_path(state, time, theta, drift, |_, _| false) {
+        let effect = self.dynamics.control_effect(theta);
+        match self.held_path(state, time, &effect, drift, None, |_, _| false) {
             Held::Clear(end) => Some(end),
             Held::Blocked | Held::Stopped => None,
         }
     }
 
-    /// The held path of [`ObstacleGuard::held_from_clear`], asked `stop(k, s_k)` before each
-    /// step `k` and given up ([`Held::Stopped`]) where it answers true.
+    /// The held path of [`ObstacleGuard::held_from_clear`] with the control effect `b =
+    /// B(theta)`, asked `stop(k, s_k)` before each step `k` and given up ([`Held::Stopped`])
+    /// where it answers true. On the forecast's grid (`kernel`) its steps' time cells are
+    /// `cells`, shared by the headings of one search ([`kernel::GridKernel::time_cells`];
+    /// `None`: found step by step).
     fn held_path(
         &self,
         state: &State,
         time: f64,
-        theta: f64,
+        b: &State,
         drift: f64,
+        cells: Option<&[(usize, f64)]>,
         mut stop: impl FnMut(usize, &State) -> bool,
     ) -> Held {
-        let b = self.dynamics.control_effect(theta);
+        if let Some(kernel) = &self.kernel {
+            let times = match cells {
+                Some(cells) => kernel::StepTimes::Located(cells),
+                None => kernel::StepTimes::From(time),
+            };
+            return self.held_on_grid(kernel, state, times, b, drift, stop);
+        }
         let mut s = *state;
         for k in 0..self.steps {
             if stop(k, &s) {
                 return Held::Stopped;
             }
-            let mut next =
-                (self.dynamics).euler_step_by(&s, time + k as f64 * self.dt, &b, self.dt);
+            let mut next = (self.dynamics).euler_step_by(&s, time + k as f64 * self.dt, b, self.dt);
             if drift > 0.0 {
                 let g = self.away([next[0], next[1]]);
                 next[0] -= drift * self.dt * g[0];
@@ -246,8 +267,30 @@ impl ObstacleGuard {
     /// Whether the held path of `theta` from `(state, time)`, a state off every obstacle, is
     /// clear with the drift allowance.
     fn clear(&self, state: &State, time: f64, theta: f64) -> bool {
-        self.held_from_clear(state, time, theta, self.drift)
-            .is_some()
+        self.beyond_reach(state)
+            || self
+                .held_from_clear(state, time, theta, self.drift)
+                .is_some()
+    }
+
+    /// Whether no held path from `state` can reach land: on the forecast's grid
+    /// ([`kernel::GridKernel`]), no land node near the box of half-width `H (|B| + max |w| + e
+    /// G)` about the position, which holds every such path (each step moves at most `dt (|B| +
+    /// |w| + e |grad sd|)`), plus [`search::ROUNDING`].
+    fn beyond_reach(&self, state: &State) -> bool {
+        let (Some(kernel), Some(b)) = (&self.kernel, &self.bounds) else {
+            return false;
+        };
+        let half = b.reach(
+            self.lookahead(),
+            self.dynamics.control_gain().abs(),
+            self.drift,
+        );
+        let (x, y) = (
+            [state[0] - half, state[0] + half],
+            [state[1] - half, state[1] + half],
+        );
+        !kernel.land_within(x, y)
     }
 
     /// The guarded control at `(state, time)` for the proposed `theta`: `theta` itself when
@@ -328,9 +371,16 @@ impl ObstacleGuard {
     /// [`ObstacleGuard::UNCONNECTED`] plus the straight distance, so that such ends rank after
     /// every connected one and among themselves by the straight distance.
     pub fn distance(&self, p: [f64; 2]) -> f64 {
-        let straight = (p[0] - self.target[0]).hypot(p[1] - self.target[1]);
+        self.distance_by(p, f64::hypot)
+    }
+
+    /// [`ObstacleGuard::distance`] with the length `norm(dx, dy)` of a vector: `f64::hypot`
+    /// there; `sqrt(dx^2 + dy^2)`, which may differ from it in the last bit and costs a fraction
+    /// of it, where only the order of a guess matters (the search's first try).
+    fn distance_by(&self, p: [f64; 2], norm: impl Fn(f64, f64) -> f64 + Copy) -> f64 {
+        let straight = norm(p[0] - self.target[0], p[1] - self.target[1]);
         match &self.water {
-            Some(w) => match w.at(p) {
+            Some(w) => match w.at_by(p, norm) {
                 d if d.is_finite() => d,
                 _ => Self::UNCONNECTED + straight,
             },
@@ -496,6 +546,12 @@ impl WaterDistance {
     /// at least the straight distance; infinite where the water does not connect to the
     /// target.
     pub fn at(&self, p: [f64; 2]) -> f64 {
+        self.at_by(p, f64::hypot)
+    }
+
+    /// [`WaterDistance::at`] with the length `norm(dx, dy)` of a vector
+    /// ([`ObstacleGuard::distance`]'s).
+    fn at_by(&self, p: [f64; 2], norm: impl Fn(f64, f64) -> f64) -> f64 {
         let nx = self.x.len();
         let locate = |a: &[f64], v: f64| {
             let (i, _, _) = crate::model::gridded::locate(a, v);
@@ -507,15 +563,16 @@ impl WaterDistance {
             for &i in &is {
                 let d = self.distance[j * nx + i];
                 if d.is_finite() {
-                    best = best.min(d + (p[0] - self.x[i]).hypot(p[1] - self.y[j]));
+                    best = best.min(d + norm(p[0] - self.x[i], p[1] - self.y[j]));
                 }
             }
         }
-        let straight = (p[0] - self.target[0]).hypot(p[1] - self.target[1]);
+        let straight = norm(p[0] - self.target[0], p[1] - self.target[1]);
         best.max(straight)
     }
 }
 
+mod kernel;
 mod search;
 #[cfg(test)]
 mod tests;

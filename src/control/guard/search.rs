@@ -11,7 +11,7 @@
 //! and `|g| <= G` over the region the path can reach in the look-ahead
 //! ([`Disturbance::velocity_bound`], [`Obstacle::gradient_bound`]), its end lies within `r =
 //! (H - k dt) (R + e G)` of `q = s_k + (H - k dt) (B(theta) + c)`, so `D(s_H) >= L(q, r)`, a
-//! lower bound of `D` over that disc ([`ObstacleGuard::cost_lower_bound`]). Headings are tried
+//! lower bound of `D` over that disc ([`ObstacleGuard::cost_exceeds`]). Headings are tried
 //! in the order of a guess of their end's distance; once a clear one is found, a heading whose
 //! bound exceeds the best distance so far cannot win and is given up. Its bound is asked every
 //! [`CHECK_EVERY`] steps. The chosen heading is the one the full search chooses, ties to the
@@ -23,12 +23,12 @@ use crate::model::obstacle::Obstacle;
 use crate::model::vehicle::{Dynamics, State};
 
 /// How often (in held steps) a heading's bound is compared with the best distance so far.
-pub(super) const CHECK_EVERY: usize = 5;
+pub(super) const CHECK_EVERY: usize = 8;
 
 /// Added to every radius of [`ObstacleGuard::cost_lower_bound`] (m): far above the rounding of
 /// an Euler step's position (about `1e-9` m at plane coordinates of `3e6` m), so that no heading
 /// is given up on rounding.
-const ROUNDING: f64 = 1e-3;
+pub(super) const ROUNDING: f64 = 1e-3;
 
 /// The bounds of a held path's reach anywhere: the speed of the field and the length of an
 /// obstacle's signed-distance gradient.
@@ -41,6 +41,12 @@ pub(super) struct Bounds {
 }
 
 impl Bounds {
+    /// How far a held path of `horizon` (s) can go anywhere with control speed `gain` and drift
+    /// allowance `drift`: `H (|B| + max |w| + e G)`, plus [`ROUNDING`] (m).
+    pub(super) fn reach(&self, horizon: f64, gain: f64, drift: f64) -> f64 {
+        horizon * (gain + self.speed + drift * self.gradient) + ROUNDING
+    }
+
     /// The bounds for a guard of `dynamics` among `obstacles`; `None` for a dynamic vehicle
     /// (whose position integrates its velocity, not the current) or a field of unknown speed.
     pub(super) fn of(dynamics: &Dynamics, obstacles: &[Obstacle]) -> Option<Bounds> {
@@ -114,7 +120,7 @@ impl ObstacleGuard {
         b: &Bounds,
     ) -> (Found, usize) {
         let horizon = self.lookahead();
-        let velocity = |k: usize| self.dynamics.control_effect(Self::heading(k));
+        let velocity = |k: usize| self.effects[k];
         let reach = self.reach(state, time, drift, b);
         // The guess: the end with the current of the start held.
         let w = self.dynamics.drift(state, time);
@@ -125,13 +131,15 @@ impl ObstacleGuard {
                     state[0] + horizon * (w[0] + v[0]),
                     state[1] + horizon * (w[1] + v[1]),
                 ];
-                (self.distance(guess), k)
+                (self.distance_by(guess, |x, y| (x * x + y * y).sqrt()), k)
             })
             .collect();
         order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let (mut best, mut clear, mut steps): (Option<(f64, usize)>, bool, usize) =
             (None, false, 0);
         let prunes = reach.slack.is_finite();
+        let cells = (self.kernel.as_ref()).map(|k| k.time_cells(time, self.steps, self.dt));
+        let cells = cells.as_deref();
         for &(_, k) in &order {
             let v = velocity(k);
             let bar = best.map(|(cost, _)| cost).filter(|_| prunes);
@@ -142,10 +150,10 @@ impl ObstacleGuard {
                     return false;
                 }
                 let (q, r) = reach.disc(s, &v, self.steps - j, self.dt);
-                self.cost_lower_bound(q, r) > bar
+                self.cost_exceeds(q, r, bar)
             };
-            if let Held::Clear(end) = self.held_path(state, time, Self::heading(k), drift, hopeless)
-            {
+            let held = self.held_path(state, time, &v, drift, cells, hopeless);
+            if let Held::Clear(end) = held {
                 clear = true;
                 let cost = self.distance([end[0], end[1]]);
                 let better = |(c, i): (f64, usize)| cost < c || (cost == c && k < i);
@@ -167,7 +175,7 @@ impl ObstacleGuard {
     /// of them can reach in the look-ahead (its half-width `H (|B| + max |w| + e G_all)`).
     pub(super) fn reach(&self, state: &State, time: f64, drift: f64, b: &Bounds) -> Reach {
         let horizon = self.lookahead();
-        let half = horizon * (self.dynamics.control_gain().abs() + b.speed + drift * b.gradient);
+        let half = b.reach(horizon, self.dynamics.control_gain().abs(), drift);
         let (x, y) = (
             [state[0] - half, state[0] + half],
             [state[1] - half, state[1] + half],
@@ -181,33 +189,45 @@ impl ObstacleGuard {
         }
     }
 
-    /// A lower bound of [`ObstacleGuard::distance`] over the disc of radius `r` about `q`:
-    /// `max(|q - p_T| - r, L_w)`, with `L_w` (where the water distance is used) the least
-    /// `D(n) + max(0, |q - n|_inf - r)` over the nodes `n` that any point of the disc may
-    /// read ([`WaterDistance::at`] reads its cell's four), and `UNCONNECTED + |q - p_T| - r`
-    /// where one of them is cut off from the target.
+    /// Whether a lower bound of [`ObstacleGuard::distance`] over the disc of radius `r` about
+    /// `q` exceeds `bar`. The bound is `max(|q - p_T| - r, L_w)`, with `L_w` (where the water
+    /// distance is used) the least `D(n) + max(0, |q - n| - r)` over the nodes `n` that any
+    /// point of the disc may read ([`WaterDistance::at`] reads its cell's four, and `D(n) + |p
+    /// - n| >= D(n) + |q - n| - r` for `p` in the disc), and `UNCONNECTED + |q - p_T| - r`
+    /// where one of them is cut off from the target. It is found with no more work than the
+    /// answer takes: true as soon as the straight part exceeds `bar`, false at the first node
+    /// whose part does not. Lengths are `sqrt(dx^2 + dy^2)`, within `1e-11` m of `hypot`'s
+    /// at the plane's coordinates: far inside [`ROUNDING`].
     ///
     /// [`WaterDistance::at`]: super::WaterDistance::at
-    pub(super) fn cost_lower_bound(&self, q: [f64; 2], r: f64) -> f64 {
-        let straight = (q[0] - self.target[0]).hypot(q[1] - self.target[1]) - r;
+    pub(super) fn cost_exceeds(&self, q: [f64; 2], r: f64, bar: f64) -> bool {
+        let (dx, dy) = (q[0] - self.target[0], q[1] - self.target[1]);
+        let straight = (dx * dx + dy * dy).sqrt() - r;
         let Some(water) = &self.water else {
-            return straight;
+            return straight > bar;
         };
+        if straight > bar {
+            return true;
+        }
         let span = |a: &[f64], c: f64| crate::model::gridded::nodes_around(a, [c - r, c + r]);
         let nx = water.x.len();
-        let mut least = f64::INFINITY;
+        let xs = span(&water.x, q[0]);
         for j in span(&water.y, q[1]) {
-            let dy = (q[1] - water.y[j]).abs();
-            for i in span(&water.x, q[0]) {
+            let dy = q[1] - water.y[j];
+            for i in xs.clone() {
                 let d = water.distance[j * nx + i];
-                least = least.min(if d.is_finite() {
-                    d + ((q[0] - water.x[i]).abs().max(dy) - r).max(0.0)
+                let part = if d.is_finite() {
+                    let dx = q[0] - water.x[i];
+                    d + ((dx * dx + dy * dy).sqrt() - r).max(0.0)
                 } else {
                     Self::UNCONNECTED + straight
-                });
+                };
+                if part <= bar {
+                    return false;
+                }
             }
         }
-        straight.max(least)
+        true
     }
 }
 
@@ -221,4 +241,4 @@ fn gradient_bound(obstacles: &[Obstacle], x: [f64; 2], y: [f64; 2]) -> f64 {
 }
 
 #[cfg(test)]
-mod tests;
+pub(super) mod tests;

@@ -228,17 +228,28 @@ impl LandMap {
     /// `(sd, grad sd)` at `p`: bilinear between the nodes (held at the edge beyond the grid,
     /// growing with the distance to it outside, so that points off the grid are not on land).
     pub fn signed_distance_and_gradient(&self, p: [f64; 2]) -> (f64, [f64; 2]) {
-        let (nx, ny) = (self.x.len(), self.y.len());
         let cell = |a: &[f64], v: f64| -> (usize, f64, f64) {
             if a.len() == 1 {
                 return (0, 0.0, 0.0);
             }
-            let i = cell_index(a, v);
+            let i = cell_index(a, 1.0 / even_step(a), v);
             let h = a[i + 1] - a[i];
             (i, ((v - a[i]) / h).clamp(0.0, 1.0), 1.0 / h)
         };
-        let (i, a, hx) = cell(&self.x, p[0]);
-        let (j, b, hy) = cell(&self.y, p[1]);
+        self.signed_distance_in(p, cell(&self.x, p[0]), cell(&self.y, p[1]))
+    }
+
+    /// [`LandMap::signed_distance_and_gradient`] at `p` in the cells `(i, a, 1 / h_x)` and
+    /// `(j, b, 1 / h_y)` that hold it (their first node, the weight of the second clamped to
+    /// `[0, 1]`, the inverse width).
+    #[inline(always)]
+    pub(crate) fn signed_distance_in(
+        &self,
+        p: [f64; 2],
+        (i, a, hx): (usize, f64, f64),
+        (j, b, hy): (usize, f64, f64),
+    ) -> (f64, [f64; 2]) {
+        let (nx, ny) = (self.x.len(), self.y.len());
         let (i1, j1) = ((i + 1).min(nx - 1), (j + 1).min(ny - 1));
         let at = |jj: usize, ii: usize| self.sd[jj * nx + ii];
         let (s00, s10, s01, s11) = (at(j, i), at(j, i1), at(j1, i), at(j1, i1));
@@ -330,14 +341,20 @@ impl LandMap {
     }
 }
 
+/// The even spacing `(a_last - a_0) / (n - 1)` of an axis of at least two nodes (its inverse
+/// is [`cell_index`]'s guess).
+pub(crate) fn even_step(a: &[f64]) -> f64 {
+    (a[a.len() - 1] - a[0]) / (a.len() - 1) as f64
+}
+
 /// The index `i` of the cell `[a[i], a[i + 1]]` of the increasing axis `a` (at least two
-/// nodes) holding `v`, as `a.partition_point(|q| q <= v).clamp(1, n - 1) - 1` gives it (the
+/// nodes, spaced `1 / inverse_step` if even) holding `v`, as `a.partition_point(|q| q <= v).clamp(1, n - 1) - 1` gives it (the
 /// first or last cell beyond the ends): guessed by division on an even axis and checked, else
 /// found by bisection.
-fn cell_index(a: &[f64], v: f64) -> usize {
+#[inline(always)]
+pub(crate) fn cell_index(a: &[f64], inverse_step: f64, v: f64) -> usize {
     let n = a.len();
-    let step = (a[n - 1] - a[0]) / (n - 1) as f64;
-    let guess = ((v - a[0]) / step).max(0.0);
+    let guess = ((v - a[0]) * inverse_step).max(0.0);
     if guess.is_finite() {
         let i = (guess as usize).min(n - 2);
         if (i == 0 || a[i] <= v) && (i == n - 2 || v < a[i + 1]) {
@@ -446,7 +463,7 @@ mod tests {
             probes.extend([f64::INFINITY, f64::NEG_INFINITY, f64::NAN]);
             for v in probes {
                 let want = a.partition_point(|&q| q <= v).clamp(1, a.len() - 1) - 1;
-                assert_eq!(cell_index(a, v), want, "{v} on {a:?}");
+                assert_eq!(cell_index(a, 1.0 / even_step(a), v), want, "{v} on {a:?}");
             }
         }
     }

@@ -207,7 +207,8 @@ impl GriddedCurrent {
     /// A disc holding every velocity `w(x, y, t)` over the box `x in [x0, x1]`, `y in [y0, y1]`,
     /// `t in [t0, t1]`, as its centre `c` and radius `r` (m/s): `c` the middle of the range of
     /// the node velocities of every cell that [`GriddedCurrent::sample`] may use there (one node
-    /// more on each side), `r = max |w_n - c|`. The interpolated velocity is a convex
+    /// more on each side), `r = max |w_n - c|` (from its square, a few units in the last place
+    /// over). The interpolated velocity is a convex
     /// combination of its cell's nodes, so `|w - c| <= r`. A node that is not finite gives no
     /// bound (`r` infinite).
     pub fn velocity_bound(&self, x: [f64; 2], y: [f64; 2], t: [f64; 2]) -> ([f64; 2], f64) {
@@ -226,20 +227,22 @@ impl GriddedCurrent {
                 })
             })
         };
-        if nodes().any(|w| !(w[0].is_finite() && w[1].is_finite())) {
-            return ([0.0, 0.0], f64::INFINITY);
-        }
         let mut range = [[f64::INFINITY, f64::NEG_INFINITY]; 2];
         for w in nodes() {
+            if !(w[0].is_finite() && w[1].is_finite()) {
+                return ([0.0, 0.0], f64::INFINITY);
+            }
             for (r, v) in range.iter_mut().zip(w) {
                 *r = [r[0].min(v), r[1].max(v)];
             }
         }
         let centre = range.map(|r| 0.5 * (r[0] + r[1]));
-        let radius = nodes()
-            .map(|w| (w[0] - centre[0]).hypot(w[1] - centre[1]))
+        let squared = nodes()
+            .map(|w| (w[0] - centre[0]).powi(2) + (w[1] - centre[1]).powi(2))
             .fold(0.0, f64::max);
-        (centre, radius)
+        // The root of the largest square, widened by a few units in the last place so that the
+        // rounding of the squares and the root cannot put a node outside.
+        (centre, squared.sqrt() * (1.0 + 8.0 * f64::EPSILON))
     }
 
     /// Whether `(x, y)` is on land: the grid cell nearest to it (its node, in x and y

@@ -5,10 +5,10 @@ use crate::model::gridded::GriddedCurrent;
 use crate::model::gridded::fixtures::{forecast_field, uniform};
 
 /// A reproducible stream of numbers in `[0, 1)` (a 64-bit linear congruential generator).
-struct Stream(u64);
+pub(in crate::control::guard) struct Stream(pub(in crate::control::guard) u64);
 
 impl Stream {
-    fn next(&mut self) -> f64 {
+    pub(in crate::control::guard) fn next(&mut self) -> f64 {
         self.0 = self
             .0
             .wrapping_mul(6_364_136_223_846_793_005)
@@ -16,7 +16,7 @@ impl Stream {
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 
-    fn within(&mut self, lo: f64, hi: f64) -> f64 {
+    pub(in crate::control::guard) fn within(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.next()
     }
 
@@ -32,7 +32,7 @@ impl Stream {
 /// The 6 x 6 test grid (400 m cells over `[-1000, 1000]^2`, 3 hours) with land in its
 /// lowest corner (`x, y < -400` m), a pond at the node (600, 600) walled in by land on its
 /// eight neighbours, and a current that differs at every node and hour (up to 0.6 m/s).
-fn varied() -> GriddedCurrent {
+pub(in crate::control::guard) fn varied() -> GriddedCurrent {
     let mut g = uniform([0.0, 0.0], 3, 0);
     for q in 0..g.u.len() {
         g.u[q] = (((q * 37) % 13) as f32 - 6.0) * 0.1;
@@ -55,7 +55,7 @@ fn varied() -> GriddedCurrent {
 
 /// The guard of a 1 m/s kinematic vehicle in [`varied`] steering for (-200, 200), 300 s of
 /// look-ahead in 10 s steps, drift allowance `drift`.
-fn guard(drift: f64) -> (ObstacleGuard, Bounds) {
+pub(in crate::control::guard) fn guard(drift: f64) -> (ObstacleGuard, Bounds) {
     let field = forecast_field(varied());
     let land = vec![field.land().expect("the grid has land")];
     let dynamics = Dynamics::kinematic(1.0, field);
@@ -144,6 +144,53 @@ fn the_velocity_disc_and_the_gradient_bound_hold_in_their_box() {
     assert_eq!(swirl.velocity_bound(all, all, all), None);
 }
 
+impl ObstacleGuard {
+    /// The lower bound that [`ObstacleGuard::cost_exceeds`] compares, worked out in full
+    /// (every node of the disc, `hypot` for lengths).
+    fn cost_lower_bound(&self, q: [f64; 2], r: f64) -> f64 {
+        let straight = (q[0] - self.target[0]).hypot(q[1] - self.target[1]) - r;
+        let Some(water) = &self.water else {
+            return straight;
+        };
+        let span = |a: &[f64], c: f64| crate::model::gridded::nodes_around(a, [c - r, c + r]);
+        let nx = water.x.len();
+        let mut least = f64::INFINITY;
+        for j in span(&water.y, q[1]) {
+            for i in span(&water.x, q[0]) {
+                let d = water.distance[j * nx + i];
+                least = least.min(if d.is_finite() {
+                    let n = (q[0] - water.x[i]).hypot(q[1] - water.y[j]);
+                    d + (n - r).max(0.0)
+                } else {
+                    Self::UNCONNECTED + straight
+                });
+            }
+        }
+        straight.max(least)
+    }
+}
+
+/// The search's test of the bound answers as the bound worked out in full, on both sides of
+/// it (bars just above and just below, and far from it), in connected water, in the pond and
+/// across the land.
+#[test]
+fn the_bound_test_answers_as_the_full_bound() {
+    let (g, _) = guard(0.0);
+    let mut rng = Stream(5);
+    let (mut above, mut below) = (0, 0);
+    for _ in 0..4000 {
+        let q = [rng.within(-1300.0, 1300.0), rng.within(-1300.0, 1300.0)];
+        let r = rng.within(0.0, 900.0);
+        let bound = g.cost_lower_bound(q, r);
+        for bar in [bound - 1e-6, bound + 1e-6, rng.within(0.0, 3000.0)] {
+            let exceeds = g.cost_exceeds(q, r, bar);
+            assert_eq!(exceeds, bound > bar, "{q:?} {r} {bar} {bound}");
+            if exceeds { above += 1 } else { below += 1 }
+        }
+    }
+    assert!(above > 1000 && below > 1000, "{above} {below}");
+}
+
 /// The lower bound of the distance to the target holds over its disc, in connected water, in
 /// the pond (cut off from the target, where the distance counts [`ObstacleGuard::UNCONNECTED`])
 /// and across the land; and it is not vacuous: about a point in connected water, with a
@@ -185,7 +232,7 @@ fn every_held_path_ends_within_the_disc_of_each_of_its_steps() {
             for k in 0..ObstacleGuard::HEADINGS {
                 let v = g.dynamics.control_effect(ObstacleGuard::heading(k));
                 let mut discs = Vec::new();
-                let held = g.held_path(&s, t, ObstacleGuard::heading(k), drift, |j, sj| {
+                let held = g.held_path(&s, t, &g.effects[k], drift, None, |j, sj| {
                     discs.push(reach.disc(sj, &v, g.steps - j, g.dt));
                     false
                 });
@@ -209,7 +256,7 @@ fn every_held_path_ends_within_the_disc_of_each_of_its_steps() {
 fn full_steps(g: &ObstacleGuard, s: &State, t: f64, drift: f64) -> usize {
     let mut steps = 0;
     for k in 0..ObstacleGuard::HEADINGS {
-        g.held_path(s, t, ObstacleGuard::heading(k), drift, |_, _| {
+        g.held_path(s, t, &g.effects[k], drift, None, |_, _| {
             steps += 1;
             false
         });
