@@ -227,7 +227,7 @@ impl ObstacleGuard {
         time: f64,
         b: &State,
         drift: f64,
-        cells: Option<&[(usize, f64)]>,
+        cells: Option<&[kernel::Cell]>,
         mut stop: impl FnMut(usize, &State) -> bool,
     ) -> Held {
         if let Some(kernel) = &self.kernel {

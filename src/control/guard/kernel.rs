@@ -21,7 +21,7 @@ use crate::model::vehicle::{Dynamics, State};
 use std::sync::Arc;
 
 /// A located coordinate: the cell `i` of its axis and the weight of the cell's second node.
-type Cell = (usize, f64);
+pub(super) type Cell = (usize, f64);
 
 /// The times of a held path's steps on the grid.
 pub(super) enum StepTimes<'a> {
@@ -86,7 +86,7 @@ impl Axis {
     /// [`crate::model::gridded::nearest_node`] from a located cell.
     #[inline(always)]
     fn nearest((i, w): Cell, n: usize) -> usize {
-        if w > 0.5 { (i + 1).min(n - 1) } else { i }
+        crate::model::gridded::nearest_of_cell(i, w, n)
     }
 }
 
@@ -157,9 +157,8 @@ impl GridKernel {
         let component = |field: &[f32]| {
             let at = |kk: usize, jj: usize, ii: usize| field[(kk * ny + jj) * nx + ii] as f64;
             let plane = |kk: usize| {
-                let (w00, w10, w01, w11) =
-                    (at(kk, j, i), at(kk, j, i1), at(kk, j1, i), at(kk, j1, i1));
-                (1.0 - b) * ((1.0 - a) * w00 + a * w10) + b * ((1.0 - a) * w01 + a * w11)
+                let corners = [at(kk, j, i), at(kk, j, i1), at(kk, j1, i), at(kk, j1, i1)];
+                crate::model::gridded::bilinear(a, b, corners)
             };
             (1.0 - c) * plane(k) + c * plane(k1)
         };

@@ -25,7 +25,7 @@ use crate::model::vehicle::{Dynamics, State};
 /// How often (in held steps) a heading's bound is compared with the best distance so far.
 pub(super) const CHECK_EVERY: usize = 8;
 
-/// Added to every radius of [`ObstacleGuard::cost_lower_bound`] (m): far above the rounding of
+/// Added to every radius of [`ObstacleGuard::cost_exceeds`] (m): far above the rounding of
 /// an Euler step's position (about `1e-9` m at plane coordinates of `3e6` m), so that no heading
 /// is given up on rounding.
 pub(super) const ROUNDING: f64 = 1e-3;

@@ -253,7 +253,7 @@ impl LandMap {
         let (i1, j1) = ((i + 1).min(nx - 1), (j + 1).min(ny - 1));
         let at = |jj: usize, ii: usize| self.sd[jj * nx + ii];
         let (s00, s10, s01, s11) = (at(j, i), at(j, i1), at(j1, i), at(j1, i1));
-        let sd = (1.0 - b) * ((1.0 - a) * s00 + a * s10) + b * ((1.0 - a) * s01 + a * s11);
+        let sd = super::bilinear(a, b, [s00, s10, s01, s11]);
         let gx = ((1.0 - b) * (s10 - s00) + b * (s11 - s01)) * hx;
         let gy = ((1.0 - a) * (s01 - s00) + a * (s11 - s10)) * hy;
         // Beyond the grid: the distance to it added, along its outward normal.

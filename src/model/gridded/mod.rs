@@ -159,7 +159,21 @@ pub(crate) fn nodes_around(a: &[f64], [lo, hi]: [f64; 2]) -> std::ops::RangeIncl
 /// beyond the axis, its end): the nearest-cell rule of land.
 pub(crate) fn nearest_node(a: &[f64], v: f64) -> usize {
     let (i, w, _) = locate(a, v);
-    if w > 0.5 { (i + 1).min(a.len() - 1) } else { i }
+    nearest_of_cell(i, w, a.len())
+}
+
+/// The node nearest to a value in the cell `i` of an axis of `n` nodes at the weight `w` of
+/// the cell's second node ([`locate`]'s): the second where `w > 0.5`, else the first.
+#[inline(always)]
+pub(crate) fn nearest_of_cell(i: usize, w: f64, n: usize) -> usize {
+    if w > 0.5 { (i + 1).min(n - 1) } else { i }
+}
+
+/// The bilinear interpolant `(1 - b) ((1 - a) w00 + a w10) + b ((1 - a) w01 + a w11)` of a
+/// cell's corners `[w00, w10, w01, w11]` at the weights `a` (x) and `b` (y).
+#[inline(always)]
+pub(crate) fn bilinear(a: f64, b: f64, [w00, w10, w01, w11]: [f64; 4]) -> f64 {
+    (1.0 - b) * ((1.0 - a) * w00 + a * w10) + b * ((1.0 - a) * w01 + a * w11)
 }
 
 impl GriddedCurrent {
@@ -192,7 +206,7 @@ impl GriddedCurrent {
             for (s, kk) in [k, k1].into_iter().enumerate() {
                 let (w00, w10, w01, w11) =
                     (at(kk, j, i), at(kk, j, i1), at(kk, j1, i), at(kk, j1, i1));
-                w_t[s] = (1.0 - b) * ((1.0 - a) * w00 + a * w10) + b * ((1.0 - a) * w01 + a * w11);
+                w_t[s] = bilinear(a, b, [w00, w10, w01, w11]);
                 dx_t[s] = ((1.0 - b) * (w10 - w00) + b * (w11 - w01)) * dxi;
                 dy_t[s] = ((1.0 - a) * (w01 - w00) + a * (w11 - w10)) * dyi;
             }
