@@ -4,22 +4,36 @@
 
 use crate::{Error, Result};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-/// Refuses to write over a finished `what` (a report, a study, a result) in `--out` `dir`,
-/// recognised by its file `marker`, unless `force`.
-pub fn refuse_finished(dir: &Path, marker: &Path, what: &str, force: bool) -> Result<()> {
-    if force || !marker.exists() {
-        return Ok(());
+/// A command's output folder: where it writes, whether it may replace a finished result there,
+/// and whether it shows progress bars.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct OutputDir {
+    /// The folder (`--out`).
+    pub dir: PathBuf,
+    /// Replace a finished result in it (`--force`).
+    pub force: bool,
+    /// Show progress bars (unless `--quiet`).
+    pub progress: bool,
+}
+
+impl OutputDir {
+    /// Refuses to write over a finished `what` (a report, a study, a result) in the folder,
+    /// recognised by its file `marker`, unless `force`; else creates the folder.
+    pub fn prepare(&self, marker: &Path, what: &str) -> Result<()> {
+        if !self.force && marker.exists() {
+            return Err(Error::invalid(
+                "--out",
+                format!(
+                    "{} already holds {what} ({}); give --force to replace it, or another --out",
+                    self.dir.display(),
+                    marker.display()
+                ),
+            ));
+        }
+        std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))
     }
-    Err(Error::invalid(
-        "--out",
-        format!(
-            "{} already holds {what} ({}); give --force to replace it, or another --out",
-            dir.display(),
-            marker.display()
-        ),
-    ))
 }
 
 /// Refuses a command whose output paths name one of its inputs or each other (compared after

@@ -11,6 +11,7 @@ use auv_dgm::commands::plan::PlanArgs;
 use auv_dgm::commands::sample::SampleArgs;
 use auv_dgm::commands::train::TrainArgs;
 use auv_dgm::config::Recipe;
+use auv_dgm::fsutil::OutputDir;
 use auv_dgm::model::gridded::perturb::Perturbation;
 use auv_dgm::report::ReproduceOptions;
 use auv_dgm::report::study::StudyOptions;
@@ -23,11 +24,18 @@ impl From<ReproduceArgs> for ReproduceOptions {
             initial_states: a.initial_states,
             seed: a.seed,
             config: a.config,
-            out: a.out,
-            quiet: a.quiet,
             optimal: !a.no_optimal,
-            force: a.force,
+            output: output(a.out, a.force, a.quiet),
         }
+    }
+}
+
+/// The output folder a command line names, with `--force` and `--quiet`.
+fn output(dir: PathBuf, force: bool, quiet: bool) -> OutputDir {
+    OutputDir {
+        dir,
+        force,
+        progress: !quiet,
     }
 }
 
@@ -56,10 +64,8 @@ impl From<StudyArgs> for StudyOptions {
             model: a.model,
             current_file: a.current_file,
             initial_states: a.initial_states,
-            out: a.out,
             optimal: !a.no_optimal,
-            quiet: a.quiet,
-            force: a.force,
+            output: output(a.out, a.force, a.quiet),
             truth: a.truth,
             target: a.target,
         }
@@ -154,9 +160,7 @@ impl From<OperateCli> for OperateArgs {
             forecasts: a.forecasts,
             first_model: a.first_model,
             retrain_steps: a.retrain_steps,
-            out: a.out,
-            force: a.force,
-            progress: !a.quiet,
+            output: output(a.out, a.force, a.quiet),
         }
     }
 }

@@ -9,7 +9,7 @@ use crate::control::loaded::load_model_with;
 use crate::control::policy::Policy;
 use crate::control::simulate::Trajectory;
 use crate::control::switching::Switching;
-use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
+use crate::fsutil::{OutputDir, refuse_overwriting_inputs, write_atomic};
 use crate::model::disturbance::DisturbanceName;
 use crate::model::vehicle::State;
 use crate::report::plots::{Scene, TrajectorySet, trajectory_figure};
@@ -37,12 +37,8 @@ pub struct OperateArgs {
     pub first_model: Option<PathBuf>,
     /// Adam steps of each re-training (`None`: the fine-tuning schedule's).
     pub retrain_steps: Option<u64>,
-    /// The output folder.
-    pub out: PathBuf,
-    /// Replace an earlier result in `out`.
-    pub force: bool,
-    /// Progress bars.
-    pub progress: bool,
+    /// The output folder, whether it may replace an earlier result, progress bars.
+    pub output: OutputDir,
 }
 
 /// One forecast of the mission and its controller.
@@ -205,8 +201,7 @@ fn mission_in(
 /// Runs the mission; returns the summary line.
 pub fn operate(args: &OperateArgs) -> Result<String> {
     let forecasts = parse_forecasts(&args.forecasts)?;
-    let results = args.out.join("results.json");
-    crate::fsutil::refuse_finished(&args.out, &results, "a result", args.force)?;
+    let results = args.output.dir.join("results.json");
     let mut inputs = vec![
         ("--config", args.config.as_path()),
         ("--initial-states", args.initial_states.as_path()),
@@ -214,14 +209,14 @@ pub fn operate(args: &OperateArgs) -> Result<String> {
     ];
     inputs.extend(forecasts.iter().map(|(_, f)| ("--forecast", f.as_path())));
     refuse_overwriting_inputs(&[("--out", results.as_path())], &inputs)?;
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    args.output.prepare(&results, "a result")?;
     let mut stages: Vec<ForecastStage> = Vec::new();
     for (i, (issue, file)) in forecasts.iter().enumerate() {
         let dir = RunDir {
-            dir: args.out.join(format!("forecast_{i}")),
+            dir: args.output.dir.join(format!("forecast_{i}")),
         };
         let options = RunOptions {
-            progress: args.progress,
+            progress: args.output.progress,
             force: true,
             init: stages.last().map(|s| s.model.clone()),
             ..RunOptions::default()
@@ -277,7 +272,15 @@ pub fn operate(args: &OperateArgs) -> Result<String> {
         forecasts: stages,
         truth: truth.scored_in(),
     };
-    let figures = report(&out, &operated, &alone, &states, &sailed, &truth, &args.out)?;
+    let figures = report(
+        &out,
+        &operated,
+        &alone,
+        &states,
+        &sailed,
+        &truth,
+        &args.output.dir,
+    )?;
     let text = serde_json::to_string_pretty(&out)
         .map_err(|e| Error::invalid("--out", format!("cannot serialise the results: {e}")))?;
     write_atomic(&results, text.as_bytes())?;

@@ -13,30 +13,28 @@ use std::borrow::Cow;
 use std::path::Path;
 use toml::{Spanned, Value};
 
-/// The positions of a mission file, with where they stand in its text.
+/// The positions of a mission file, with where they stand in its text (every key optional).
 #[derive(Deserialize, Default)]
+#[serde(default)]
 struct Positions {
-    #[serde(default)]
     problem: Option<ProblemPositions>,
-    #[serde(default)]
     disturbance: Option<Value>,
 }
 
+/// `[problem]`'s positions.
 #[derive(Deserialize, Default)]
+#[serde(default)]
 struct ProblemPositions {
-    #[serde(default)]
     target: Option<Spanned<Value>>,
-    #[serde(default)]
     target_region: Option<Spanned<Value>>,
-    #[serde(default)]
     obstacles: Vec<ObstaclePositions>,
 }
 
+/// An obstacle's positions.
 #[derive(Deserialize, Default)]
+#[serde(default)]
 struct ObstaclePositions {
-    #[serde(default)]
     centre: Option<Spanned<Value>>,
-    #[serde(default)]
     vertices: Vec<Spanned<Value>>,
 }
 

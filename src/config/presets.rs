@@ -134,7 +134,6 @@ impl Config {
                 // trained; the rest near the target (10%) and in the whole box (10%).
                 c.sampling.trajectory_fraction = 0.8;
                 c.training.steps = 80_000;
-                c.training.final_learning_rate = Some(1e-4);
                 c.training.decay_start = 60_000;
                 c.training.checkpoint_every = 20_000;
                 // A sharper training cost, `tanh(k (d - 0.5)) + 0.1 tanh(d - 0.5)`, a closer

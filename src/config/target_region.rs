@@ -98,9 +98,8 @@ impl Config {
                 return Err(Error::invalid(
                     "--target",
                     format!(
-                        "this model takes the target as an input (problem.target_region x in {}, y in {}): pass --target X,Y (Python: target=(x, y)), in metres",
-                        Nums(&r.x),
-                        Nums(&r.y)
+                        "this model takes the target as an input ({}): pass --target X,Y (Python: target=(x, y)), in metres",
+                        region_text(&r)
                     ),
                 ));
             }
@@ -115,9 +114,8 @@ impl Config {
             return Err(Error::invalid(
                 "--target",
                 format!(
-                    "{t:?} lies outside problem.target_region x in {}, y in {}: the network was trained for targets inside it",
-                    Nums(&region.x),
-                    Nums(&region.y)
+                    "{t:?} lies outside {}: the network was trained for targets inside it",
+                    region_text(&region)
                 ),
             ));
         }
@@ -142,6 +140,15 @@ impl Config {
         c.validate_target()?;
         Ok(c)
     }
+}
+
+/// `problem.target_region x in [lo, hi], y in [lo, hi]`, for messages.
+fn region_text(region: &TargetRegion) -> String {
+    format!(
+        "problem.target_region x in {}, y in {}",
+        Nums(&region.x),
+        Nums(&region.y)
+    )
 }
 
 /// A kinematic mission (1 m/s in the paper's constant field, horizon 10 s) with a circle of

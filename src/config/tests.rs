@@ -43,20 +43,40 @@ fn the_training_cost_is_described_when_changed() {
     assert_eq!(c.surrogate().cost.blend, 0.25);
 }
 
-/// `[training.avoidance_ramp]` from TOML, an unknown field refused.
+/// `[training.cost_gain_ramp]` and `[training.avoidance_ramp]` from TOML, an unknown field
+/// in either refused; neither is on by default.
 #[test]
-fn avoidance_ramp_reads_from_toml() {
-    let t: TrainingConfig =
-        toml::from_str("[avoidance_ramp]\nstart = 6000\nsteps = 10000\n").unwrap();
+fn ramps_read_from_toml() {
+    let t: TrainingConfig = toml::from_str(
+        "[cost_gain_ramp]\nfrom = 1.0\nsteps = 40000\n[avoidance_ramp]\nstart = 6000\nsteps = 10000\n",
+    )
+    .unwrap();
+    let gain = GainRamp {
+        from: 1.0,
+        steps: 40_000,
+    };
+    let avoidance = AvoidanceRamp {
+        start: 6_000,
+        steps: 10_000,
+    };
     assert_eq!(
-        t.avoidance_ramp,
-        Some(AvoidanceRamp {
-            start: 6_000,
-            steps: 10_000
-        })
+        (t.cost_gain_ramp, t.avoidance_ramp),
+        (Some(gain), Some(avoidance))
     );
-    assert!(toml::from_str::<TrainingConfig>("[avoidance_ramp]\nstart = 1\nstep = 4\n").is_err());
-    assert_eq!(TrainingConfig::default().avoidance_ramp, None);
+    for unknown in [
+        "[cost_gain_ramp]\nfrom = 1.0\nstep = 4\n",
+        "[avoidance_ramp]\nstart = 1\nstep = 4\n",
+    ] {
+        assert!(
+            toml::from_str::<TrainingConfig>(unknown).is_err(),
+            "{unknown}"
+        );
+    }
+    let default = TrainingConfig::default();
+    assert_eq!(
+        (default.cost_gain_ramp, default.avoidance_ramp),
+        (None, None)
+    );
 }
 
 #[test]

@@ -1,4 +1,4 @@
-use crate::config::{Config, GainRamp, Preset, TrainingConfig};
+use crate::config::{Config, GainRamp, Preset};
 use crate::model::disturbance::DisturbanceName;
 
 #[test]
@@ -40,17 +40,6 @@ fn cost_gain_ramp_is_validated() {
         steps: 10,
     });
     c.validate().unwrap();
-    // From TOML, with an unknown field refused.
-    let t: TrainingConfig =
-        toml::from_str("[cost_gain_ramp]\nfrom = 1.0\nsteps = 40000\n").unwrap();
-    assert_eq!(
-        t.cost_gain_ramp,
-        Some(GainRamp {
-            from: 1.0,
-            steps: 40_000
-        })
-    );
-    assert!(toml::from_str::<TrainingConfig>("[cost_gain_ramp]\nfrom = 1.0\nstep = 4\n").is_err());
 }
 
 /// Sizes beyond the stated limits and settings that contradict each other are refused by

@@ -80,23 +80,28 @@ fn a_region_mission_is_checked_when_it_is_read() {
     let region = "[problem]\ntarget_region = { x = [-4.0, 6.0], y = [-2.0, 2.0] }\n";
     let e = laid(region);
     assert!(e.contains("kinematic"), "{e}");
-    let kinematic = "[vehicle]\nkind = \"kinematic\"\nspeed = 1.0\n";
-    let e = laid(&format!(
-        "{kinematic}[problem]\ntarget = [1.0, 0.0]\ntarget_region = {{ x = [-4.0, 6.0], y = [-2.0, 2.0] }}\n"
-    ));
-    assert!(e.contains("name one"), "{e}");
-    let e = laid(&format!(
-        "{kinematic}[problem]\ntarget_region = {{ x = [-4.0, 60.0], y = [-2.0, 2.0] }}\n"
-    ));
-    assert!(e.contains("beyond the sampling box"), "{e}");
-    let e = laid(&format!(
-        "{kinematic}[problem]\ntarget_region = {{ x = [-4.0, 6.0], y = [-2.0, 2.0], land_clearance = 100.0 }}\n[[problem.obstacles]]\nkind = \"circle\"\ncentre = [3.0, 1.5]\nradius = 1.0\n"
-    ));
-    assert!(e.contains("no point at least land_clearance"), "{e}");
-    let e = laid(&format!(
-        "{kinematic}[problem]\ntarget_region = {{ x = [6.0, -4.0], y = [-2.0, 2.0] }}\n"
-    ));
-    assert!(e.contains("target_region.x"), "{e}");
+    let kinematic = "[vehicle]\nkind = \"kinematic\"\nspeed = 1.0\n[problem]\n";
+    for (problem, refusal) in [
+        (
+            "target = [1.0, 0.0]\ntarget_region = { x = [-4.0, 6.0], y = [-2.0, 2.0] }\n",
+            "name one",
+        ),
+        (
+            "target_region = { x = [-4.0, 60.0], y = [-2.0, 2.0] }\n",
+            "beyond the sampling box",
+        ),
+        (
+            "target_region = { x = [-4.0, 6.0], y = [-2.0, 2.0], land_clearance = 100.0 }\n[[problem.obstacles]]\nkind = \"circle\"\ncentre = [3.0, 1.5]\nradius = 1.0\n",
+            "no point at least land_clearance",
+        ),
+        (
+            "target_region = { x = [6.0, -4.0], y = [-2.0, 2.0] }\n",
+            "target_region.x",
+        ),
+    ] {
+        let e = laid(&format!("{kinematic}{problem}"));
+        assert!(e.contains(refusal), "{problem}: {e}");
+    }
     assert!(
         TargetRegion {
             x: [0.0, 1.0],

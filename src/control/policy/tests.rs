@@ -1,5 +1,18 @@
 use super::*;
 
+/// A network of the default shape with Glorot weights drawn from `rng` (untrained).
+fn glorot_net(rng: &mut rand_chacha::ChaCha8Rng) -> DgmNet<f64> {
+    DgmNet::<f32>::glorot(crate::net::Architecture::default(), rng).cast()
+}
+
+/// The quick preset without a current.
+fn quick_config() -> crate::config::Config {
+    crate::config::Config::preset(
+        crate::config::Preset::Quick,
+        crate::model::disturbance::DisturbanceName::None,
+    )
+}
+
 #[test]
 fn baseline_points_at_the_target() {
     let mut out = [0.0; 2];
@@ -38,8 +51,7 @@ fn baseline_points_at_the_origin() {
 fn level_set_finds_the_first_zero_of_the_reach_value() {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let mut net: DgmNet<f64> =
-        DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
+    let mut net = glorot_net(&mut rng);
     let states: Vec<State> = (0..200)
         .map(|_| std::array::from_fn(|_| rng.gen_range(-8.0..8.0)))
         .collect();
@@ -90,8 +102,7 @@ fn level_set_finds_the_first_zero_of_the_reach_value() {
 fn capture_radius_heads_straight_for_the_target_inside_it() {
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
-    let net: DgmNet<f64> =
-        DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
+    let net = glorot_net(&mut rng);
     let states = [
         [3.0, 3.0, 0.5, -0.2],
         [2.0, 4.5, 0.0, 0.1],
@@ -142,12 +153,8 @@ fn guard_lookahead_keeps_a_trained_policy_off_an_obstacle() {
     use crate::control::protocol::Protocol;
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
-    let net: DgmNet<f64> =
-        DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
-    let mut cfg = crate::config::Config::preset(
-        crate::config::Preset::Quick,
-        crate::model::disturbance::DisturbanceName::None,
-    );
+    let net = glorot_net(&mut rng);
+    let mut cfg = quick_config();
     cfg.controller.guard_lookahead = Some(1.0);
     assert!(
         DgmPolicy::trained(net.clone(), "DGM", &cfg)
@@ -219,8 +226,7 @@ fn guard_lookahead_keeps_a_trained_policy_off_an_obstacle() {
 fn f32_batch_gradients_match_the_f64_queries() {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-    let net: DgmNet<f64> =
-        DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
+    let net = glorot_net(&mut rng);
     let policy = DgmPolicy::new(net, "DGM");
     let states: Vec<State> = (0..700)
         .map(|_| std::array::from_fn(|_| rng.gen_range(-5.0..5.0)))
@@ -256,8 +262,7 @@ fn f32_batch_gradients_match_the_f64_queries() {
 fn values_and_gradients_match_finite_differences_in_the_problem_units() {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let net: DgmNet<f64> =
-        DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
+    let net = glorot_net(&mut rng);
     let normalisation = Normalisation {
         offset: [0.0, 1500.0, -700.0, 0.0, 0.0],
         scale: [100.0, 100.0, 100.0, 1.0, 1.0],
@@ -307,12 +312,8 @@ fn the_tracking_law_steers_by_the_kinematic_value() {
     use crate::model::gridded::fixtures::{forecast_field, uniform};
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
-    let net: DgmNet<f64> =
-        DgmNet::<f32>::glorot(crate::net::Architecture::default(), &mut rng).cast();
-    let mut cfg = crate::config::Config::preset(
-        crate::config::Preset::Quick,
-        crate::model::disturbance::DisturbanceName::None,
-    );
+    let net = glorot_net(&mut rng);
+    let mut cfg = quick_config();
     cfg.disturbance = forecast_field(uniform([0.25, -0.5], 3, 1));
     cfg.vehicle.thrust = 0.02;
     cfg.vehicle.friction = 0.01;

@@ -15,7 +15,7 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
         let (s_lo, s_hi) = f.s.split_at_mut(l + 1);
         let (s, s_next) = (&s_lo[l], &mut s_hi[0]);
         // Z, G, R = tanh(X U + S W + b)
-        for (k, out) in [&mut f.z[l], &mut f.g[l], &mut f.r[l]]
+        for (k, out) in [&mut f.gates.z[l], &mut f.gates.g[l], &mut f.gates.r[l]]
             .into_iter()
             .enumerate()
         {
@@ -27,11 +27,15 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
             tanh_inplace(&mut out[..n * w]);
         }
         // Q = S * R; H = tanh(X Uh + Q Wh + bh)
-        let q = &mut f.q[l];
-        for ((qv, sv), rv) in q[..n * w].iter_mut().zip(&s[..n * w]).zip(&f.r[l][..n * w]) {
+        let q = &mut f.gates.q[l];
+        for ((qv, sv), rv) in q[..n * w]
+            .iter_mut()
+            .zip(&s[..n * w])
+            .zip(&f.gates.r[l][..n * w])
+        {
             *qv = *sv * *rv;
         }
-        let h = &mut f.h[l];
+        let h = &mut f.gates.h[l];
         let terms = [
             Term::new(x, INPUTS, INPUTS, &p[lo.u[3]..], w),
             Term::new(&q[..], w, w, &p[lo.w[3]..], w),
@@ -39,11 +43,11 @@ pub fn forward<T: Real>(net: &DgmNet<T>, x: &[T], n: usize, f: &mut ForwardTape<
         mm_sum(n, w, &terms, h, Init::ColumnBias(&p[lo.b[3]..]));
         tanh_inplace(&mut h[..n * w]);
         // S' = (1 - G) * H + Z * S
-        let (z, g) = (&f.z[l], &f.g[l]);
+        let (z, g) = (&f.gates.z[l], &f.gates.g[l]);
         {
             let nw = n * w;
-            let (g, h, z, s) = (&g[..nw], &h[..nw], &z[..nw], &s[..nw]);
-            let (s_next,) = (&mut s_next[..nw],);
+            let [g, h, z, s] = heads!(nw; g, h, z, s);
+            let [s_next] = heads_mut!(nw; s_next);
             for i in 0..nw {
                 s_next[i] = (T::one() - g[i]) * h[i] + z[i] * s[i];
             }
@@ -72,15 +76,15 @@ pub fn input_gradient<T: Real>(
     fill_rows(n, w, &p[lay.wf..lay.wf + w], &mut b.sig[nl]);
     b.gx[..n * INPUTS].fill(T::zero());
     for (l, lo) in lay.layers.iter().enumerate().rev() {
-        let (s, z, g, r, h) = (&f.s[l], &f.z[l], &f.g[l], &f.r[l], &f.h[l]);
+        let (s, [z, g, r, h, _]) = (&f.s[l], f.gates.layer(l));
         let (sig_lo, sig_hi) = b.sig.split_at_mut(l + 1);
         let (sig, sp) = (&mut sig_lo[l], &sig_hi[0]);
         // dz = sigma' S (1 - Z^2); dg = -sigma' H (1 - G^2); dh = sigma' (1 - G) (1 - H^2)
-        let (dz, dg, dh) = (&mut b.dz[l], &mut b.dg[l], &mut b.dh[l]);
+        let (dz, dg, dh) = (&mut b.d.z[l], &mut b.d.g[l], &mut b.d.h[l]);
         {
             let nw = n * w;
-            let (sp, s, z, h, g) = (&sp[..nw], &s[..nw], &z[..nw], &h[..nw], &g[..nw]);
-            let (dz, dg, dh) = (&mut dz[..nw], &mut dg[..nw], &mut dh[..nw]);
+            let [sp, s, z, h, g] = heads!(nw; sp, s, z, h, g);
+            let [dz, dg, dh] = heads_mut!(nw; dz, dg, dh);
             for i in 0..nw {
                 let one = T::one();
                 dz[i] = sp[i] * s[i] * (one - z[i] * z[i]);
@@ -89,12 +93,12 @@ pub fn input_gradient<T: Real>(
             }
         }
         // dQ = dh Wh^T; dr = dQ S (1 - R^2)
-        mm(n, w, w, dh, w, &pt[lo.w[3]..], &mut b.dq[l], false);
-        let (dq, dr) = (&b.dq[l], &mut b.dr[l]);
+        mm(n, w, w, dh, w, &pt[lo.w[3]..], &mut b.d.q[l], false);
+        let (dq, dr) = (&b.d.q[l], &mut b.d.r[l]);
         {
             let nw = n * w;
-            let (dq, s, r) = (&dq[..nw], &s[..nw], &r[..nw]);
-            let (dr,) = (&mut dr[..nw],);
+            let [dq, s, r] = heads!(nw; dq, s, r);
+            let [dr] = heads_mut!(nw; dr);
             for i in 0..nw {
                 dr[i] = dq[i] * s[i] * (T::one() - r[i] * r[i]);
             }
@@ -102,8 +106,8 @@ pub fn input_gradient<T: Real>(
         // sigma = sigma' Z + dQ R + dz Wz^T + dg Wg^T + dr Wr^T
         {
             let nw = n * w;
-            let (sp, z, dq, r) = (&sp[..nw], &z[..nw], &dq[..nw], &r[..nw]);
-            let (sig,) = (&mut sig[..nw],);
+            let [sp, z, dq, r] = heads!(nw; sp, z, dq, r);
+            let [sig] = heads_mut!(nw; sig);
             for i in 0..nw {
                 sig[i] = sp[i] * z[i] + dq[i] * r[i];
             }
@@ -127,8 +131,8 @@ pub fn input_gradient<T: Real>(
     let (s0, sig0, d0) = (&f.s[0], &b.sig[0], &mut b.d0);
     {
         let nw = n * w;
-        let (sig0, s0) = (&sig0[..nw], &s0[..nw]);
-        let (d0,) = (&mut d0[..nw],);
+        let [sig0, s0] = heads!(nw; sig0, s0);
+        let [d0] = heads_mut!(nw; d0);
         for i in 0..nw {
             d0[i] = sig0[i] * (T::one() - s0[i] * s0[i]);
         }

@@ -27,6 +27,22 @@ use super::kernels::pack::stacked_transposes;
 use super::{DgmNet, INPUTS, Output, Real};
 use rayon::prelude::*;
 
+/// `heads!(len; a, b, ...)`: `[&a[..len], &b[..len], ...]`, slices of one known length, so that
+/// the element-wise loops over them compile without bounds checks. A macro rather than a
+/// function so that no call can stand between the slicing and the loop.
+macro_rules! heads {
+    ($len:expr; $($b:ident),+) => {
+        [$(&$b[..$len]),+]
+    };
+}
+
+/// [`heads!`] for buffers written: `[&mut a[..len], ...]`.
+macro_rules! heads_mut {
+    ($len:expr; $($b:ident),+) => {
+        [$(&mut $b[..$len]),+]
+    };
+}
+
 mod forward;
 mod loss;
 mod reverse;
@@ -127,21 +143,50 @@ impl<T: Real> Transposed<T> {
     }
 }
 
+/// One matrix per DGM layer, `cap x width`, for each of the gates `Z, G, R, H` and the
+/// product `Q = S*R` (the forward values), or for their pre-activation adjoints
+/// `dz, dg, dr, dh, dQ` (the input-gradient pass).
+#[derive(Debug, Clone)]
+pub struct Gates<T> {
+    /// `Z` (or `dz`).
+    pub z: Vec<Vec<T>>,
+    /// `G` (or `dg`).
+    pub g: Vec<Vec<T>>,
+    /// `R` (or `dr`).
+    pub r: Vec<Vec<T>>,
+    /// `H` (or `dh`).
+    pub h: Vec<Vec<T>>,
+    /// `Q` (or `dQ`).
+    pub q: Vec<Vec<T>>,
+}
+
+impl<T: Real> Gates<T> {
+    /// Zeroed matrices of `len` entries for `layers` layers.
+    fn zeros(layers: usize, len: usize) -> Self {
+        let mats = || (0..layers).map(|_| zeros(len)).collect::<Vec<_>>();
+        Gates {
+            z: mats(),
+            g: mats(),
+            r: mats(),
+            h: mats(),
+            q: mats(),
+        }
+    }
+
+    /// Layer `l`'s `[Z, G, R, H, Q]`.
+    #[inline(always)]
+    pub fn layer(&self, l: usize) -> [&[T]; 5] {
+        [&self.z[l], &self.g[l], &self.r[l], &self.h[l], &self.q[l]]
+    }
+}
+
 /// Values of the forward pass, kept for the reverse passes.
 #[derive(Debug, Clone)]
 pub struct ForwardTape<T> {
     /// `S_l`, `l = 0..=L` (`S_0` is the initial layer's output), each `cap x width`.
     pub s: Vec<Vec<T>>,
     /// Gates `Z, G, R, H` and `Q = S*R` of each DGM layer.
-    pub z: Vec<Vec<T>>,
-    /// See `z`.
-    pub g: Vec<Vec<T>>,
-    /// See `z`.
-    pub r: Vec<Vec<T>>,
-    /// See `z`.
-    pub h: Vec<Vec<T>>,
-    /// See `z`.
-    pub q: Vec<Vec<T>>,
+    pub gates: Gates<T>,
     /// Output `V`, one per point.
     pub v: Vec<T>,
 }
@@ -152,15 +197,7 @@ pub struct BackwardTape<T> {
     /// `sigma_l = dV/dS_l`, `l = 0..=L`.
     pub sig: Vec<Vec<T>>,
     /// Pre-activation adjoints `dz, dg, dr, dh` and `dQ` of each DGM layer.
-    pub dz: Vec<Vec<T>>,
-    /// See `dz`.
-    pub dg: Vec<Vec<T>>,
-    /// See `dz`.
-    pub dr: Vec<Vec<T>>,
-    /// See `dz`.
-    pub dh: Vec<Vec<T>>,
-    /// See `dz`.
-    pub dq: Vec<Vec<T>>,
+    pub d: Gates<T>,
     /// Initial layer's pre-activation adjoint `d0 = sigma_0 * (1 - S_0^2)`.
     pub d0: Vec<T>,
     /// Input gradient `dV/d(t, x, y, vx, vy)`, `cap x 5`.
@@ -207,20 +244,12 @@ impl<T: Real> Workspace<T> {
             cap,
             fwd: ForwardTape {
                 s: mats(l + 1),
-                z: mats(l),
-                g: mats(l),
-                r: mats(l),
-                h: mats(l),
-                q: mats(l),
+                gates: Gates::zeros(l, cap * w),
                 v: zeros(cap),
             },
             bwd: BackwardTape {
                 sig: mats(l + 1),
-                dz: mats(l),
-                dg: mats(l),
-                dr: mats(l),
-                dh: mats(l),
-                dq: mats(l),
+                d: Gates::zeros(l, cap * w),
                 d0: zeros(cap * w),
                 gx: zeros(cap * INPUTS),
             },

@@ -33,23 +33,16 @@ pub fn reverse_input_gradient<T: Real>(
     let (s0, sig0, sh0) = (&f.s[0], &b.sig[0], &mut a.s_hat[0]);
     {
         let nw = n * w;
-        let (zb, s0, sig0) = (&zb[..nw], &s0[..nw], &sig0[..nw]);
-        let (sigbar, sh0) = (&mut sigbar[..nw], &mut sh0[..nw]);
+        let [zb, s0, sig0] = heads!(nw; zb, s0, sig0);
+        let [sigbar, sh0] = heads_mut!(nw; sigbar, sh0);
         for i in 0..nw {
             sigbar[i] = zb[i] * (one - s0[i] * s0[i]);
             sh0[i] = -two * zb[i] * sig0[i] * s0[i];
         }
     }
     for (l, lo) in lay.layers.iter().enumerate() {
-        let (s, z, g, r, h) = (&f.s[l], &f.z[l], &f.g[l], &f.r[l], &f.h[l]);
-        let (dz, dg, dr, dh, dq, sp) = (
-            &b.dz[l],
-            &b.dg[l],
-            &b.dr[l],
-            &b.dh[l],
-            &b.dq[l],
-            &b.sig[l + 1],
-        );
+        let (s, [z, g, r, h, _]) = (&f.s[l], f.gates.layer(l));
+        let ([dz, dg, dr, dh, dq], sp) = (b.d.layer(l), &b.sig[l + 1]);
         // From sigma += d* W*^T and g += d* U*^T (* = z, g, r):
         // d*_bar = sigma_bar W* + g_bar U*; W*_grad += sigma_bar^T d*; U*_grad += g_bar^T d*.
         for (k, (db, d)) in [(&mut *zb, dz), (&mut *gbr, dg), (&mut *rb, dr)]
@@ -72,8 +65,8 @@ pub fn reverse_input_gradient<T: Real>(
         let (r_hat, s_hat) = (&mut a.r_hat[l], &mut a.s_hat[l]);
         {
             let nw = n * w;
-            let (rb, r, sigbar, dq, s) = (&rb[..nw], &r[..nw], &sigbar[..nw], &dq[..nw], &s[..nw]);
-            let (r_hat, qb, s_hat) = (&mut r_hat[..nw], &mut qb[..nw], &mut s_hat[..nw]);
+            let [rb, r, sigbar, dq, s] = heads!(nw; rb, r, sigbar, dq, s);
+            let [r_hat, qb, s_hat] = heads_mut!(nw; r_hat, qb, s_hat);
             for i in 0..nw {
                 let drr = rb[i] * (one - r[i] * r[i]);
                 r_hat[i] = sigbar[i] * dq[i] - two * rb[i] * dq[i] * s[i] * r[i];
@@ -93,24 +86,10 @@ pub fn reverse_input_gradient<T: Real>(
         let (z_hat, g_hat, h_hat) = (&mut a.z_hat[l], &mut a.g_hat[l], &mut a.h_hat[l]);
         {
             let nw = n * w;
-            let (z, g, h, zb, gbr, hb, sp, s, sigbar) = (
-                &z[..nw],
-                &g[..nw],
-                &h[..nw],
-                &zb[..nw],
-                &gbr[..nw],
-                &hb[..nw],
-                &sp[..nw],
-                &s[..nw],
-                &sigbar[..nw],
-            );
-            let (z_hat, g_hat, h_hat, s_hat, sigbar_next) = (
-                &mut z_hat[..nw],
-                &mut g_hat[..nw],
-                &mut h_hat[..nw],
-                &mut s_hat[..nw],
-                &mut sigbar_next[..nw],
-            );
+            let [z, g, h, zb, gbr, hb, sp, s, sigbar] =
+                heads!(nw; z, g, h, zb, gbr, hb, sp, s, sigbar);
+            let [z_hat, g_hat, h_hat, s_hat, sigbar_next] =
+                heads_mut!(nw; z_hat, g_hat, h_hat, s_hat, sigbar_next);
             for i in 0..nw {
                 let (zz, gg, hh) = (one - z[i] * z[i], one - g[i] * g[i], one - h[i] * h[i]);
                 let dzt = zb[i] * zz; // adjoint of dZ = sigma' S
@@ -150,7 +129,7 @@ pub fn reverse_forward<T: Real>(
     let one = T::one();
     let [az, ag, ar, ah, qh, _, _] = &mut a.t;
     for (l, lo) in lay.layers.iter().enumerate().rev() {
-        let (s, z, g, r, h, q) = (&f.s[l], &f.z[l], &f.g[l], &f.r[l], &f.h[l], &f.q[l]);
+        let (s, [z, g, r, h, q]) = (&f.s[l], f.gates.layer(l));
         let (sh_lo, sh_hi) = a.s_hat.split_at_mut(l + 1);
         let (s_hat, sp_hat) = (&mut sh_lo[l], &sh_hi[0]);
         let (xh, xg, xz, xr) = (&a.h_hat[l], &a.g_hat[l], &a.z_hat[l], &a.r_hat[l]);
@@ -158,22 +137,8 @@ pub fn reverse_forward<T: Real>(
         // S_hat += S'_hat Z. Then a_* = *_hat (1 - *^2) (tanh').
         {
             let nw = n * w;
-            let (xh, xg, xz, sp_hat, g, h, s, z) = (
-                &xh[..nw],
-                &xg[..nw],
-                &xz[..nw],
-                &sp_hat[..nw],
-                &g[..nw],
-                &h[..nw],
-                &s[..nw],
-                &z[..nw],
-            );
-            let (s_hat, ah, ag, az) = (
-                &mut s_hat[..nw],
-                &mut ah[..nw],
-                &mut ag[..nw],
-                &mut az[..nw],
-            );
+            let [xh, xg, xz, sp_hat, g, h, s, z] = heads!(nw; xh, xg, xz, sp_hat, g, h, s, z);
+            let [s_hat, ah, ag, az] = heads_mut!(nw; s_hat, ah, ag, az);
             // Two copies of the loop so that each is branch-free and vectorises.
             if with_extras {
                 for i in 0..nw {
@@ -199,8 +164,8 @@ pub fn reverse_forward<T: Real>(
         mm(n, w, w, ah, w, &pt[lo.w[3]..], qh, false);
         {
             let nw = n * w;
-            let (qh, r, s, xr) = (&qh[..nw], &r[..nw], &s[..nw], &xr[..nw]);
-            let (s_hat, ar) = (&mut s_hat[..nw], &mut ar[..nw]);
+            let [qh, r, s, xr] = heads!(nw; qh, r, s, xr);
+            let [s_hat, ar] = heads_mut!(nw; s_hat, ar);
             if with_extras {
                 for i in 0..nw {
                     s_hat[i] = s_hat[i] + qh[i] * r[i];
@@ -231,8 +196,8 @@ pub fn reverse_forward<T: Real>(
     let (s0, sh0) = (&f.s[0], &a.s_hat[0]);
     {
         let nw = n * w;
-        let (sh0, s0) = (&sh0[..nw], &s0[..nw]);
-        let (az,) = (&mut az[..nw],);
+        let [sh0, s0] = heads!(nw; sh0, s0);
+        let [az] = heads_mut!(nw; az);
         for i in 0..nw {
             az[i] = sh0[i] * (one - s0[i] * s0[i]);
         }

@@ -53,7 +53,19 @@ fn rows_acc<W: Copy + Into<f64>, const F: bool>(a: &[f64], m: &[W], y: &mut [f64
     let c = y.len();
     let n8 = a.len() / 8 * 8;
     for i in (0..n8).step_by(8) {
-        let r: [&[W]; 8] = std::array::from_fn(|k| &m[(i + k) * c..(i + k + 1) * c]);
+        // Written out rather than `array::from_fn`, whose call the inliner may leave in place:
+        // the rows' lengths must be known here for the loop below to vectorise.
+        let row = |k: usize| &m[(i + k) * c..(i + k + 1) * c];
+        let r: [&[W]; 8] = [
+            row(0),
+            row(1),
+            row(2),
+            row(3),
+            row(4),
+            row(5),
+            row(6),
+            row(7),
+        ];
         for j in 0..c {
             let mut t = y[j];
             for k in 0..8 {

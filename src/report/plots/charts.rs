@@ -147,13 +147,7 @@ pub fn velocity_lag_figure(series: &[SpeedSeries], stem: &Path) -> Result<[PathB
     let last = (series.iter())
         .flat_map(|s| s.lag.last().map(|p| p.0))
         .fold(0.0f64, f64::max);
-    let (scale, unit) = if last >= 7200.0 {
-        (3600.0, "h")
-    } else if last >= 120.0 {
-        (60.0, "min")
-    } else {
-        (1.0, "s")
-    };
+    let (scale, unit) = time_unit(last);
     let in_unit = move |t: f64| t / scale;
     let end = in_unit(last).max(1e-3);
     let x_desc = format!("time ({unit})");

@@ -243,13 +243,7 @@ pub fn control_figure(
     let h = h / u;
     let tgt = scene.target;
     let tmax = times.iter().cloned().fold(0.0, f64::max).max(1e-9);
-    let (tscale, tunit) = if tmax >= 7200.0 {
-        (3600.0, "h")
-    } else if tmax >= 120.0 {
-        (60.0, "min")
-    } else {
-        (1.0, "s")
-    };
+    let (tscale, tunit) = time_unit(tmax);
     render!(stem, (760, 660), |root| {
         let (main, bar) = root.split_horizontally(650);
         let mut chart = scene.map(&main, title)?;

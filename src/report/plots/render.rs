@@ -207,15 +207,22 @@ pub(super) fn colorbar<DB: DrawingBackend>(
     Ok(())
 }
 
-/// `t = 2.5 s`, or in minutes or hours for long horizons.
-pub(super) fn time_caption(t: f64) -> String {
+/// The unit in which to show times up to `t` (s): `(seconds per unit, its name)`; seconds up
+/// to 2 minutes, minutes up to 2 hours, hours beyond.
+pub(super) fn time_unit(t: f64) -> (f64, &'static str) {
     if t >= 7200.0 {
-        format!("t = {:.1} h", t / 3600.0)
+        (3600.0, "h")
     } else if t >= 120.0 {
-        format!("t = {:.1} min", t / 60.0)
+        (60.0, "min")
     } else {
-        format!("t = {t:.1} s")
+        (1.0, "s")
     }
+}
+
+/// `t = 2.5 s`, or in minutes or hours for long horizons ([`time_unit`]).
+pub(super) fn time_caption(t: f64) -> String {
+    let (scale, unit) = time_unit(t);
+    format!("t = {:.1} {unit}", t / scale)
 }
 
 pub(super) fn arrow(from: (f64, f64), angle: f64, len: f64) -> Vec<(f64, f64)> {

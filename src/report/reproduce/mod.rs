@@ -10,7 +10,7 @@ use crate::control::policy::DgmPolicy;
 use crate::control::{
     evaluate::evaluate, protocol::Protocol, score::Evaluation, states_csv::read_initial_states,
 };
-use crate::fsutil::write_atomic;
+use crate::fsutil::{OutputDir, write_atomic};
 use crate::model::disturbance::{Disturbance, DisturbanceName};
 use crate::model::vehicle::Dynamics;
 use crate::train::RunDir;
@@ -37,14 +37,10 @@ pub struct ReproduceOptions {
     pub seed: u64,
     /// TOML file laid over the preset for every disturbance (its [disturbance] is ignored).
     pub config: Option<PathBuf>,
-    /// Output directory.
-    pub out: PathBuf,
-    /// No progress bars.
-    pub quiet: bool,
     /// Compute the true optimum of both problems and the gaps to it.
     pub optimal: bool,
-    /// Replace an earlier report in `out`.
-    pub force: bool,
+    /// Where the report goes, whether it may replace an earlier one, progress bars.
+    pub output: OutputDir,
 }
 
 struct Entry {
@@ -66,10 +62,9 @@ struct Entry {
 /// Runs the study and writes `out/report.md`, `out/results.json` and the figures; returns the
 /// report's path.
 pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
-    let out = &opts.out;
+    let out = &opts.output.dir;
     let report = out.join("report.md");
-    crate::fsutil::refuse_finished(out, &report, "a report", opts.force)?;
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    opts.output.prepare(&report, "a report")?;
     let (states, states_origin) = match (&opts.initial_states, &opts.authors) {
         (Some(p), _) => (read_initial_states(p)?, p.display().to_string()),
         (None, Some(dir)) if dir.join("initial_states.csv").exists() => {
@@ -89,7 +84,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         &["training", "evaluation"]
     };
     let mut stages = crate::progress::Stages::new(
-        !opts.quiet,
+        opts.output.progress,
         DisturbanceName::PAPER
             .iter()
             .flat_map(|_| per_field.iter().copied())
@@ -119,7 +114,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
                     opts.preset.as_str(),
                     opts.seed
                 ));
-                let result = crate::train::reuse_or_train(&cfg, &run.dir, !opts.quiet)?;
+                let result = crate::train::reuse_or_train(&cfg, &run.dir, opts.output.progress)?;
                 // The trained model also goes to OUT/models/{preset}_{name}.safetensors, named
                 // as the shipped ones (its metadata carries the whole configuration, seed and
                 // training time).
@@ -188,8 +183,13 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<PathBuf> {
         if opts.optimal {
             let more: Vec<&[crate::control::simulate::Trajectory]> =
                 beside_runs.iter().map(|r| &r.policy[..]).collect();
-            let (ev, per_state) =
-                crate::control::optimal::add_optimum(&run, &states, &protocol, &more, !opts.quiet);
+            let (ev, per_state) = crate::control::optimal::add_optimum(
+                &run,
+                &states,
+                &protocol,
+                &more,
+                opts.output.progress,
+            );
             let n = per_state.len().max(1) as f64;
             surrogate_reach = Some(
                 per_state

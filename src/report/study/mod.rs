@@ -15,7 +15,7 @@ use crate::control::{
     score::EvaluationRun,
     states_csv::outside_domain_warning,
 };
-use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
+use crate::fsutil::{OutputDir, refuse_overwriting_inputs, write_atomic};
 use crate::train::RunDir;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -35,14 +35,10 @@ pub struct StudyOptions {
     pub current_file: Option<PathBuf>,
     /// Initial states (CSV with columns x,y,vx,vy).
     pub initial_states: PathBuf,
-    /// Output directory.
-    pub out: PathBuf,
     /// Compute the true optimum of both problems and the gaps to it.
     pub optimal: bool,
-    /// No progress bars.
-    pub quiet: bool,
-    /// Replace an earlier study's report in `out`.
-    pub force: bool,
+    /// Where the report goes, whether it may replace an earlier study's, progress bars.
+    pub output: OutputDir,
     /// Sail in this field instead of the forecast (the controller keeps the forecast).
     pub truth: Option<PathBuf>,
     /// The target of a network conditioned on it (`--target`).
@@ -55,7 +51,7 @@ pub const STUDY_WAYPOINT_EVERY: f64 = 600.0;
 /// Runs the study and writes `out/report.md`, `out/results.json`, `out/per_state.csv` and the
 /// figures; returns the report's path.
 pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
-    let out = &opts.out;
+    let out = &opts.output.dir;
     let mut inputs = vec![("--initial-states", opts.initial_states.as_path())];
     inputs.extend(opts.recipe.config.as_deref().map(|c| ("--config", c)));
     inputs.extend(opts.model.as_deref().map(|m| ("--model", m)));
@@ -67,8 +63,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
     ];
     let outs: Vec<(&str, &Path)> = outputs.iter().map(|(n, p)| (*n, p.as_path())).collect();
     refuse_overwriting_inputs(&outs, &inputs)?;
-    crate::fsutil::refuse_finished(out, &outputs[0].1, "a study", opts.force)?;
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    opts.output.prepare(&outputs[0].1, "a study")?;
     let t_train = Instant::now();
     let mut settings = None;
     let (model_path, trained) = match &opts.model {
@@ -93,14 +88,14 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
             let run = RunDir {
                 dir: out.join("train"),
             };
-            if !opts.quiet {
+            if opts.output.progress {
                 eprintln!(
                     "training ({} preset, seed {})",
                     opts.recipe.preset.as_str(),
                     cfg.seed
                 );
             }
-            crate::train::reuse_or_train(&cfg, &run.dir, !opts.quiet)?;
+            crate::train::reuse_or_train(&cfg, &run.dir, opts.output.progress)?;
             (run.model(), true)
         }
     };
@@ -126,11 +121,11 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
     let mut optimal = Vec::new();
     let mut surrogate_reach = None;
     if opts.optimal {
-        if !opts.quiet {
+        if opts.output.progress {
             eprintln!("optimum");
         }
         let t = Instant::now();
-        let (ev, per_state) = add_optimum(&run, &states, &protocol, &[], !opts.quiet);
+        let (ev, per_state) = add_optimum(&run, &states, &protocol, &[], opts.output.progress);
         run.evaluation = ev;
         surrogate_reach = Some(
             per_state
@@ -158,7 +153,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
             t,
             &m.policy,
             opts.optimal,
-            !opts.quiet,
+            opts.output.progress,
         )
     });
     let json = serde_json::to_string_pretty(&ScoredEvaluation {

@@ -338,7 +338,7 @@ impl Report<'_> {
         }
         let _ = writeln!(r, "\n## Figures\n");
         for (caption, png) in self.figures {
-            let rel = png.strip_prefix(&self.opts.out).unwrap_or(png);
+            let rel = png.strip_prefix(&self.opts.output.dir).unwrap_or(png);
             let _ = writeln!(
                 r,
                 "![{caption}]({})\n\n*{caption}* (SVG beside it).\n",
