@@ -1,6 +1,7 @@
 //! Floating-point precisions the engine runs in (f32 for speed, f64 for checks), with each
 //! one's kernels: f32 the vectorised `tanh` of [`super::kernels::tanh`] (and, in
-//! [`super::kernels::gemm::sum`], the AVX-512 register tiles where the processor has them);
+//! [`super::kernels::gemm::sum`], the AVX-512 or AVX2 register tiles where the processor has
+//! them);
 //! f64 the library `tanh`; both `matrixmultiply` (which picks AVX/FMA kernels at run time) for
 //! the other products.
 
@@ -49,7 +50,7 @@ pub trait Real:
     fn as_f64(self) -> f64;
 
     /// `matrixmultiply`'s product for this precision (`sgemm`, `dgemm`), the path of every
-    /// product without the AVX-512 tiles.
+    /// product without the register tiles.
     const GEMM: Gemm<Self>;
 }
 

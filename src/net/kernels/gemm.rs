@@ -14,19 +14,21 @@
 //! vector masked) is loaded once and every row `i` of the tile adds `A[i, p] * B[p, j0..]` with
 //! one broadcast and fused multiply-adds. The training engine uses 6-row tiles ([`sum`]), the
 //! batched query 5-row tiles with work on each finished group of rows ([`sum_rows`]).
-//! Elsewhere (f64, other processors) `C` is initialised and each term is one `matrixmultiply`
-//! product ([`Real::GEMM`]).
+//! With AVX2 and FMA (and no AVX-512) [`sum`] runs the same tiles 16 columns wide (two ymm
+//! vectors a row, `avx2.rs`), adding in the same order, so the two give the same bits; the
+//! batched query keeps its whole-sum path there. Elsewhere (f64, other processors) `C` is
+//! initialised and each term is one `matrixmultiply` product ([`Real::GEMM`]).
 
 use super::cpu::{Isa, isa};
 use crate::net::Real;
 
-/// Which f32 product runs on this processor: `"avx512"` (the register tiles) or
-/// `"matrixmultiply"`.
+/// Which f32 product [`sum`] runs on this processor: `"avx512"` or `"avx2"` (the register
+/// tiles) or `"matrixmultiply"`.
 pub fn kernel_name() -> &'static str {
-    if isa() == Isa::Avx512 {
-        "avx512"
-    } else {
-        "matrixmultiply"
+    match isa() {
+        Isa::Avx512 => "avx512",
+        Isa::Avx2Fma => "avx2",
+        Isa::Portable => "matrixmultiply",
     }
 }
 
@@ -133,6 +135,16 @@ pub fn sum<T: Real>(
             let terms = &*(terms as *const [Term<'_, T>] as *const [Term<'_, f32>]);
             let init: Init<'_, f32> = std::mem::transmute_copy(&init);
             x86::gemm_sum(m, n, terms, c.as_mut_ptr().cast(), ldc, init);
+        }
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::any::TypeId::of::<T>() == std::any::TypeId::of::<f32>() && isa() == Isa::Avx2Fma {
+        // SAFETY: as above, with AVX2 and FMA detected.
+        unsafe {
+            let terms = &*(terms as *const [Term<'_, T>] as *const [Term<'_, f32>]);
+            let init: Init<'_, f32> = std::mem::transmute_copy(&init);
+            avx2::rows(0, m, n, terms, c.as_mut_ptr().cast(), ldc, init);
         }
         return;
     }
@@ -467,6 +479,9 @@ mod x86 {
         }
     }
 }
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 
 #[cfg(test)]
 mod tests;

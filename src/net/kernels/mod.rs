@@ -5,7 +5,7 @@
 //! - [`tanh`]: `tanh` in f32 (the training engine's, and the batched query's rational form) and
 //!   in f64 (the single-point query's), each with its builds;
 //! - [`gemm`]: sums of matrix products `C = init + sum_t A_t B_t` ([`gemm::Term`]), one AVX-512
-//!   register tile for every product, `matrixmultiply` elsewhere;
+//!   or AVX2 register tile for every f32 product, `matrixmultiply` elsewhere;
 //! - [`rows`]: row accumulations and dot products in f64 for one point at a time;
 //! - [`pack`]: the weight re-layouts (side by side, stacked transposes) every evaluator builds
 //!   from the flat parameter vector.

@@ -153,3 +153,73 @@ fn a_term_too_short_for_the_shape_is_refused() {
     let mut c = vec![0.0f32; 4];
     sum(2, 2, &[Term::new(&a, 5, 5, &b, 2)], &mut c, 2, Init::Zero);
 }
+
+/// The register tiles (AVX2 or AVX-512, whichever this processor runs) compute each entry as
+/// `init`, then one fused multiply-add per term and inner index, in order: [`sum`] equals that
+/// sequence worked out here with `f32::mul_add`, bit for bit, for every start, `A` plain and
+/// transposed, tile remainders in both directions. (On a processor without either, [`sum`]
+/// is `matrixmultiply`'s and only the tolerance test above applies.)
+#[test]
+fn the_tiles_add_in_order_with_fused_multiply_adds() {
+    if kernel_name() == "matrixmultiply" {
+        return;
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+    for &(m, n, ks) in &[
+        (128usize, 50usize, &[5usize, 50][..]),
+        (13, 70, &[3, 0, 17][..]),
+        (7, 9, &[50][..]),
+    ] {
+        for a_t in [false, true] {
+            for start in 0..4 {
+                let mats: Vec<(Vec<f32>, Vec<f32>)> = ks
+                    .iter()
+                    .map(|&k| {
+                        (
+                            (0..m * k).map(|_| rng.gen_range(-1.0..1.0)).collect(),
+                            (0..k * n).map(|_| rng.gen_range(-1.0..1.0)).collect(),
+                        )
+                    })
+                    .collect();
+                let terms: Vec<Term<'_, f32>> = (mats.iter().zip(ks))
+                    .map(|((a, b), &k)| match a_t {
+                        true => Term::transposed(a, m, k, b, n),
+                        false => Term::new(a, k, k, b, n),
+                    })
+                    .collect();
+                let bias: Vec<f32> = (0..m.max(n)).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                let ldc = n + 2;
+                let c0: Vec<f32> = (0..m * ldc).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                let init = match start {
+                    0 => Init::Zero,
+                    1 => Init::Keep,
+                    2 => Init::ColumnBias(&bias[..n]),
+                    _ => Init::RowBias(&bias[..m]),
+                };
+                let mut got = c0.clone();
+                sum(m, n, &terms, &mut got, ldc, init);
+                for i in 0..m {
+                    for j in 0..n {
+                        let mut v = match init {
+                            Init::Zero => 0.0f32,
+                            Init::Keep => c0[i * ldc + j],
+                            Init::ColumnBias(b) => b[j],
+                            Init::RowBias(b) => b[i],
+                        };
+                        for t in &terms {
+                            for p in 0..t.k {
+                                v = t.a[i * t.rsa + p * t.csa].mul_add(t.b[p * t.ldb + j], v);
+                            }
+                        }
+                        assert_eq!(
+                            got[i * ldc + j].to_bits(),
+                            v.to_bits(),
+                            "{} {m}x{n} {ks:?} a_t {a_t} start {start} ({i}, {j})",
+                            kernel_name()
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
