@@ -30,6 +30,33 @@ fn naive(
     want
 }
 
+/// Random `A` (`m x k`) and `B` (`k x n`) for each inner dimension of `ks`, in `[-1, 1)`.
+fn random_operands(
+    rng: &mut rand_chacha::ChaCha8Rng,
+    m: usize,
+    n: usize,
+    ks: &[usize],
+) -> Vec<(Vec<f32>, Vec<f32>)> {
+    let mut draw = |len: usize| (0..len).map(|_| rng.gen_range(-1.0..1.0)).collect();
+    ks.iter().map(|&k| (draw(m * k), draw(k * n))).collect()
+}
+
+/// The terms of `mats`: `A` read row-major, or as the transpose of a `k x m` matrix (`a_t`).
+fn terms_of<'a>(
+    mats: &'a [(Vec<f32>, Vec<f32>)],
+    m: usize,
+    n: usize,
+    ks: &[usize],
+    a_t: bool,
+) -> Vec<Term<'a, f32>> {
+    (mats.iter().zip(ks))
+        .map(|((a, b), &k)| match a_t {
+            true => Term::transposed(a, m, k, b, n),
+            false => Term::new(a, k, k, b, n),
+        })
+        .collect()
+}
+
 /// Every shape class of the engine and of the batched query (and the tile remainders)
 /// against the naive sum: `A` plain and transposed, one to four terms, every start, `C`
 /// rows with padding that must stay untouched; through [`sum`] (6-row tiles), through
@@ -58,26 +85,8 @@ fn sums_of_products_match_the_naive_sums() {
     for &(m, n, ks) in shapes {
         for a_t in [false, true] {
             for start in 0..4 {
-                let mats: Vec<(Vec<f32>, Vec<f32>)> = ks
-                    .iter()
-                    .map(|&k| {
-                        (
-                            (0..m * k).map(|_| rng.gen_range(-1.0..1.0)).collect(),
-                            (0..k * n).map(|_| rng.gen_range(-1.0..1.0)).collect(),
-                        )
-                    })
-                    .collect();
-                let terms: Vec<Term<'_, f32>> = mats
-                    .iter()
-                    .zip(ks)
-                    .map(|((a, b), &k)| {
-                        if a_t {
-                            Term::transposed(a, m, k, b, n)
-                        } else {
-                            Term::new(a, k, k, b, n)
-                        }
-                    })
-                    .collect();
+                let mats = random_operands(&mut rng, m, n, ks);
+                let terms = terms_of(&mats, m, n, ks, a_t);
                 let bias: Vec<f32> = (0..m.max(n)).map(|_| rng.gen_range(-1.0..1.0)).collect();
                 let init = match start {
                     0 => Init::Zero,
@@ -172,21 +181,8 @@ fn the_tiles_add_in_order_with_fused_multiply_adds() {
     ] {
         for a_t in [false, true] {
             for start in 0..4 {
-                let mats: Vec<(Vec<f32>, Vec<f32>)> = ks
-                    .iter()
-                    .map(|&k| {
-                        (
-                            (0..m * k).map(|_| rng.gen_range(-1.0..1.0)).collect(),
-                            (0..k * n).map(|_| rng.gen_range(-1.0..1.0)).collect(),
-                        )
-                    })
-                    .collect();
-                let terms: Vec<Term<'_, f32>> = (mats.iter().zip(ks))
-                    .map(|((a, b), &k)| match a_t {
-                        true => Term::transposed(a, m, k, b, n),
-                        false => Term::new(a, k, k, b, n),
-                    })
-                    .collect();
+                let mats = random_operands(&mut rng, m, n, ks);
+                let terms = terms_of(&mats, m, n, ks, a_t);
                 let bias: Vec<f32> = (0..m.max(n)).map(|_| rng.gen_range(-1.0..1.0)).collect();
                 let ldc = n + 2;
                 let c0: Vec<f32> = (0..m * ldc).map(|_| rng.gen_range(-1.0..1.0)).collect();
