@@ -257,6 +257,70 @@ pub unsafe fn sum_by_products<T: Real>(
     }
 }
 
+/// The body of a register tile of `R` rows and `V` vectors of `$lanes` f32 lanes, shared by the
+/// AVX-512 and AVX2 builds (`$zero`, `$set1`, `$fma` their intrinsics; `$load!(p, v)` and
+/// `$store!(p, v, x)` their loads and stores of vector `v`, masked or not): each entry of
+/// `C[i0.., j0..]` (at `c`, rows at stride `ldc`) is `init`, then one fused multiply-add
+/// `A_t[i, p] B_t[p, j]` per term and inner index, in order. To be expanded inside an `unsafe`
+/// block of a function compiled with the vector features.
+macro_rules! tile_sum {
+    ($R:ident, $V:ident, $lanes:literal, $zero:ident, $set1:ident, $fma:ident, $load:ident, $store:ident;
+     $terms:ident, $i0:ident, $j0:ident, $c:ident, $ldc:ident, $init:ident) => {{
+        let mut s = [[$zero(); $V]; $R];
+        match $init {
+            Init::Zero => {}
+            Init::Keep => {
+                for (r, sr) in s.iter_mut().enumerate() {
+                    let cr = $c.add(r * $ldc);
+                    for v in 0..$V {
+                        sr[v] = $load!(cr.add($lanes * v), v);
+                    }
+                }
+            }
+            Init::ColumnBias(b) => {
+                for v in 0..$V {
+                    let bv = $load!(b.as_ptr().add($j0 + $lanes * v), v);
+                    for sr in s.iter_mut() {
+                        sr[v] = bv;
+                    }
+                }
+            }
+            Init::RowBias(b) => {
+                for (r, sr) in s.iter_mut().enumerate() {
+                    let bv = $set1(*b.get_unchecked($i0 + r));
+                    for v in sr.iter_mut() {
+                        *v = bv;
+                    }
+                }
+            }
+        }
+        for t in $terms {
+            let mut ap = t.a.as_ptr().add($i0 * t.rsa);
+            let mut bp = t.b.as_ptr().add($j0);
+            for _ in 0..t.k {
+                let mut bv = [$zero(); $V];
+                for v in 0..$V {
+                    bv[v] = $load!(bp.add($lanes * v), v);
+                }
+                for (r, sr) in s.iter_mut().enumerate() {
+                    let x = $set1(*ap.add(r * t.rsa));
+                    for v in 0..$V {
+                        sr[v] = $fma(x, bv[v], sr[v]);
+                    }
+                }
+                ap = ap.add(t.csa);
+                bp = bp.add(t.ldb);
+            }
+        }
+        for (r, sr) in s.iter().enumerate() {
+            let cr = $c.add(r * $ldc);
+            for v in 0..$V {
+                $store!(cr.add($lanes * v), v, sr[v]);
+            }
+        }
+    }};
+}
+
 /// The AVX-512 register tiles.
 #[cfg(target_arch = "x86_64")]
 mod x86 {
@@ -422,60 +486,22 @@ mod x86 {
             ldc,
             mask,
         } = at;
+        macro_rules! load {
+            ($p:expr, $v:expr) => {
+                _mm512_maskz_loadu_ps(mask[$v], $p)
+            };
+        }
+        macro_rules! store {
+            ($p:expr, $v:expr, $x:expr) => {
+                _mm512_mask_storeu_ps($p, mask[$v], $x)
+            };
+        }
         // SAFETY: the caller guarantees every unmasked access is in bounds.
         unsafe {
-            let mut s = [[_mm512_setzero_ps(); V]; R];
-            match init {
-                Init::Zero => {}
-                Init::Keep => {
-                    for (r, sr) in s.iter_mut().enumerate() {
-                        let cr = c.add(r * ldc);
-                        for v in 0..V {
-                            sr[v] = _mm512_maskz_loadu_ps(mask[v], cr.add(16 * v));
-                        }
-                    }
-                }
-                Init::ColumnBias(b) => {
-                    for v in 0..V {
-                        let bv = _mm512_maskz_loadu_ps(mask[v], b.as_ptr().add(j0 + 16 * v));
-                        for sr in s.iter_mut() {
-                            sr[v] = bv;
-                        }
-                    }
-                }
-                Init::RowBias(b) => {
-                    for (r, sr) in s.iter_mut().enumerate() {
-                        let bv = _mm512_set1_ps(*b.get_unchecked(i0 + r));
-                        for v in sr.iter_mut() {
-                            *v = bv;
-                        }
-                    }
-                }
-            }
-            for t in terms {
-                let mut ap = t.a.as_ptr().add(i0 * t.rsa);
-                let mut bp = t.b.as_ptr().add(j0);
-                for _ in 0..t.k {
-                    let mut bv = [_mm512_setzero_ps(); V];
-                    for v in 0..V {
-                        bv[v] = _mm512_maskz_loadu_ps(mask[v], bp.add(16 * v));
-                    }
-                    for (r, sr) in s.iter_mut().enumerate() {
-                        let x = _mm512_set1_ps(*ap.add(r * t.rsa));
-                        for v in 0..V {
-                            sr[v] = _mm512_fmadd_ps(x, bv[v], sr[v]);
-                        }
-                    }
-                    ap = ap.add(t.csa);
-                    bp = bp.add(t.ldb);
-                }
-            }
-            for (r, sr) in s.iter().enumerate() {
-                let cr = c.add(r * ldc);
-                for v in 0..V {
-                    _mm512_mask_storeu_ps(cr.add(16 * v), mask[v], sr[v]);
-                }
-            }
+            tile_sum!(
+                R, V, 16, _mm512_setzero_ps, _mm512_set1_ps, _mm512_fmadd_ps, load, store;
+                terms, i0, j0, c, ldc, init
+            )
         }
     }
 }

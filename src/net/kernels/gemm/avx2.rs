@@ -139,7 +139,8 @@ unsafe fn tile<const R: usize, const V: usize, const MASKED: bool>(
         for v in 0..V {
             m[v] = _mm256_loadu_si256(mask[v].as_ptr().cast());
         }
-        // A macro, not a closure: the loads must be compiled with this function's features.
+        // Macros, not closures: the loads and stores must be compiled with this function's
+        // features.
         macro_rules! load {
             ($p:expr, $v:expr) => {
                 if MASKED {
@@ -149,61 +150,18 @@ unsafe fn tile<const R: usize, const V: usize, const MASKED: bool>(
                 }
             };
         }
-        let mut s = [[_mm256_setzero_ps(); V]; R];
-        match init {
-            Init::Zero => {}
-            Init::Keep => {
-                for (r, sr) in s.iter_mut().enumerate() {
-                    let cr = c.add(r * ldc);
-                    for v in 0..V {
-                        sr[v] = load!(cr.add(8 * v), v);
-                    }
-                }
-            }
-            Init::ColumnBias(b) => {
-                for v in 0..V {
-                    let bv = load!(b.as_ptr().add(j0 + 8 * v), v);
-                    for sr in s.iter_mut() {
-                        sr[v] = bv;
-                    }
-                }
-            }
-            Init::RowBias(b) => {
-                for (r, sr) in s.iter_mut().enumerate() {
-                    let bv = _mm256_set1_ps(*b.get_unchecked(i0 + r));
-                    for v in sr.iter_mut() {
-                        *v = bv;
-                    }
-                }
-            }
-        }
-        for t in terms {
-            let mut ap = t.a.as_ptr().add(i0 * t.rsa);
-            let mut bp = t.b.as_ptr().add(j0);
-            for _ in 0..t.k {
-                let mut bv = [_mm256_setzero_ps(); V];
-                for v in 0..V {
-                    bv[v] = load!(bp.add(8 * v), v);
-                }
-                for (r, sr) in s.iter_mut().enumerate() {
-                    let x = _mm256_set1_ps(*ap.add(r * t.rsa));
-                    for v in 0..V {
-                        sr[v] = _mm256_fmadd_ps(x, bv[v], sr[v]);
-                    }
-                }
-                ap = ap.add(t.csa);
-                bp = bp.add(t.ldb);
-            }
-        }
-        for (r, sr) in s.iter().enumerate() {
-            let cr = c.add(r * ldc);
-            for v in 0..V {
+        macro_rules! store {
+            ($p:expr, $v:expr, $x:expr) => {
                 if MASKED {
-                    _mm256_maskstore_ps(cr.add(8 * v), m[v], sr[v]);
+                    _mm256_maskstore_ps($p, m[$v], $x)
                 } else {
-                    _mm256_storeu_ps(cr.add(8 * v), sr[v]);
+                    _mm256_storeu_ps($p, $x)
                 }
-            }
+            };
         }
+        tile_sum!(
+            R, V, 8, _mm256_setzero_ps, _mm256_set1_ps, _mm256_fmadd_ps, load, store;
+            terms, i0, j0, c, ldc, init
+        )
     }
 }
