@@ -103,4 +103,33 @@ mod tests {
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
         std::fs::remove_dir_all(&dir).unwrap();
     }
+
+    /// The folder is made (with its parents) when nothing finished is there; a finished result
+    /// is refused without `force`, in a message that names the folder, the file and the way
+    /// out, and is left as it was; with `force` it may be replaced.
+    #[test]
+    fn an_output_folder_refuses_a_finished_result_without_force() {
+        let root = std::env::temp_dir().join(format!("auv_outdir_{}", std::process::id()));
+        let mut out = OutputDir {
+            dir: root.join("a/b"),
+            force: false,
+            progress: false,
+        };
+        let marker = out.dir.join("report.md");
+        out.prepare(&marker, "a report").unwrap();
+        assert!(out.dir.is_dir());
+        std::fs::write(&marker, "done").unwrap();
+        let e = out.prepare(&marker, "a report").unwrap_err().to_string();
+        assert!(
+            e.contains("--out")
+                && e.contains("a report")
+                && e.contains("report.md")
+                && e.contains("--force"),
+            "{e}"
+        );
+        assert_eq!(std::fs::read_to_string(&marker).unwrap(), "done");
+        out.force = true;
+        out.prepare(&marker, "a report").unwrap();
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }
