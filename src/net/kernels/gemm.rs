@@ -128,23 +128,17 @@ pub fn sum<T: Real>(
 ) {
     check(m, n, terms, c, ldc, init);
     #[cfg(target_arch = "x86_64")]
-    if std::any::TypeId::of::<T>() == std::any::TypeId::of::<f32>() && isa() == Isa::Avx512 {
-        // SAFETY: `T` is `f32` (the same type, so the same layout); AVX-512 was detected;
-        // every access of the views was bounded by `check`.
+    if std::any::TypeId::of::<T>() == std::any::TypeId::of::<f32>() && isa() != Isa::Portable {
+        // SAFETY: `T` is `f32` (the same type, so the same layout); the tile build's features
+        // were detected; every access of the views was bounded by `check`.
         unsafe {
             let terms = &*(terms as *const [Term<'_, T>] as *const [Term<'_, f32>]);
             let init: Init<'_, f32> = std::mem::transmute_copy(&init);
-            x86::gemm_sum(m, n, terms, c.as_mut_ptr().cast(), ldc, init);
-        }
-        return;
-    }
-    #[cfg(target_arch = "x86_64")]
-    if std::any::TypeId::of::<T>() == std::any::TypeId::of::<f32>() && isa() == Isa::Avx2Fma {
-        // SAFETY: as above, with AVX2 and FMA detected.
-        unsafe {
-            let terms = &*(terms as *const [Term<'_, T>] as *const [Term<'_, f32>]);
-            let init: Init<'_, f32> = std::mem::transmute_copy(&init);
-            avx2::rows(0, m, n, terms, c.as_mut_ptr().cast(), ldc, init);
+            let c = c.as_mut_ptr().cast();
+            match isa() {
+                Isa::Avx512 => x86::gemm_sum(m, n, terms, c, ldc, init),
+                _ => avx2::rows(0, m, n, terms, c, ldc, init),
+            }
         }
         return;
     }
