@@ -50,7 +50,7 @@ fn warn(w: &str) {
 
 fn run(command: Command) -> Result<()> {
     let line = match command {
-        Command::Train(args) => commands::train::train(&args.into())?,
+        Command::Train(args) => commands::train::train(&args.try_into()?)?,
         // The summary is several lines, already ending in a newline.
         Command::Evaluate(args) => {
             return say(&commands::evaluate::evaluate(&args.into(), &mut warn)?);

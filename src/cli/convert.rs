@@ -9,12 +9,14 @@ use auv_dgm::commands::optimal::OptimalArgs;
 use auv_dgm::commands::perturb::PerturbArgs;
 use auv_dgm::commands::plan::PlanArgs;
 use auv_dgm::commands::sample::SampleArgs;
-use auv_dgm::commands::train::TrainArgs;
+use auv_dgm::commands::train::{TrainArgs, TrainRun};
 use auv_dgm::config::Recipe;
+use auv_dgm::control::loaded::ModelFile;
 use auv_dgm::fsutil::OutputDir;
 use auv_dgm::model::gridded::perturb::Perturbation;
 use auv_dgm::report::ReproduceOptions;
-use auv_dgm::report::study::StudyOptions;
+use auv_dgm::report::study::{StudyController, StudyOptions};
+use auv_dgm::train::RunOptions;
 
 impl From<ReproduceArgs> for ReproduceOptions {
     fn from(a: ReproduceArgs) -> Self {
@@ -60,9 +62,19 @@ fn recipe(
 impl From<StudyArgs> for StudyOptions {
     fn from(a: StudyArgs) -> Self {
         StudyOptions {
-            recipe: recipe(a.preset, a.disturbance, a.config, a.steps, a.seed),
-            model: a.model,
-            current_file: a.current_file,
+            controller: match a.model {
+                Some(path) => StudyController::Model(ModelFile {
+                    path,
+                    current_file: a.current_file,
+                }),
+                None => StudyController::Train(recipe(
+                    a.preset,
+                    a.disturbance,
+                    a.config,
+                    a.steps,
+                    a.seed,
+                )),
+            },
             initial_states: a.initial_states,
             optimal: !a.no_optimal,
             output: output(a.out, a.force, a.quiet),
@@ -72,25 +84,40 @@ impl From<StudyArgs> for StudyOptions {
     }
 }
 
-impl From<TrainCli> for TrainArgs {
-    fn from(a: TrainCli) -> Self {
-        TrainArgs {
+impl TryFrom<TrainCli> for TrainArgs {
+    type Error = auv_dgm::Error;
+    fn try_from(a: TrainCli) -> Result<Self, Self::Error> {
+        let run = match (a.resume, a.out) {
+            (Some(dir), _) => TrainRun::Resume(dir),
+            (None, Some(dir)) => TrainRun::New(dir),
+            (None, None) => {
+                return Err(auv_dgm::Error::invalid(
+                    "--out",
+                    "give the run's directory (or --resume DIR to continue one)",
+                ));
+            }
+        };
+        Ok(TrainArgs {
             recipe: recipe(a.preset, a.disturbance, a.config, a.steps, a.seed),
-            out: a.out,
-            resume: a.resume,
-            force: a.force,
-            progress: !a.quiet,
-            init: a.init,
-        }
+            run,
+            options: RunOptions {
+                progress: !a.quiet,
+                force: a.force,
+                interrupt: None,
+                init: a.init,
+            },
+        })
     }
 }
 
 impl From<RunCli> for ModelToRun {
     fn from(a: RunCli) -> Self {
         ModelToRun {
-            model: a.model,
+            model: ModelFile {
+                path: a.model,
+                current_file: a.current_file,
+            },
             disturbance: a.disturbance.map(Into::into),
-            current_file: a.current_file,
             controller: a.guidance.into(),
             target: a.target,
         }
@@ -117,8 +144,10 @@ impl From<OptimalCli> for OptimalArgs {
             disturbance: a.disturbance.map(Into::into),
             initial_states: a.initial_states,
             json: a.json,
-            model: a.model,
-            current_file: a.current_file,
+            model: a.model.map(|path| ModelFile {
+                path,
+                current_file: a.current_file,
+            }),
             progress: !a.quiet,
             grid_search: a.grid_search,
             target: a.target,

@@ -94,7 +94,7 @@ pub fn evaluate(args: &EvaluateArgs, warn: Warn<'_>) -> Result<String> {
     outputs.extend(args.csv.as_deref().map(|c| ("--csv", c)));
     outputs.extend(args.geojson.as_deref().map(|c| ("--geojson", c)));
     let mut inputs = vec![
-        ("--model", args.run.model.as_path()),
+        ("--model", args.run.model.path.as_path()),
         ("--initial-states", args.initial_states.as_path()),
     ];
     inputs.extend(args.truth.as_deref().map(|t| ("--truth", t)));

@@ -14,12 +14,11 @@ pub mod sample;
 pub mod train;
 
 use crate::config::ControllerConfig;
-use crate::control::loaded::{LoadedModel, load_model_with};
+use crate::control::loaded::{LoadedModel, ModelFile};
 use crate::control::policy::Capture;
 use crate::model::disturbance::DisturbanceName;
 use crate::model::vehicle::Dynamics;
 use crate::{Error, Result};
-use std::path::{Path, PathBuf};
 
 /// The most worker threads `--threads` (and `auv_dgm.set_threads`) may ask for.
 pub const MAX_THREADS: usize = 1024;
@@ -80,33 +79,30 @@ fn override_controller(mut m: LoadedModel, settings: ControllerConfig) -> Result
     Ok(m)
 }
 
-/// Loads a model for control in the field `disturbance` (its own if `None`), its forecast
-/// from `current_file` if moved, steering for `target` (a network conditioned on the target),
-/// passing its warning (another field) to `warn`.
+/// Loads a model for control in the field `disturbance` (its own if `None`), steering for
+/// `target` (a network conditioned on the target), passing its warning (another field) to
+/// `warn` ([`ModelFile::load`]).
 pub fn load_model(
-    model: &Path,
+    model: &ModelFile,
     disturbance: Option<DisturbanceName>,
-    current_file: Option<&Path>,
     target: Option<crate::model::gridded::Position>,
     warn: Warn<'_>,
 ) -> Result<LoadedModel> {
-    let m = load_model_with(model, disturbance, current_file, target)?;
+    let m = model.load(disturbance, target)?;
     if let Some(w) = &m.warning {
         warn(w);
     }
     Ok(m)
 }
 
-/// A network to control with: its file, the field to run it in, a moved forecast and
-/// controller settings in place of its own (what `evaluate` and `plan` share).
+/// A network to control with: its file, the field to run it in and controller settings in
+/// place of its own (what `evaluate` and `plan` share).
 #[derive(Debug, Clone)]
 pub struct ModelToRun {
-    /// The network file.
-    pub model: PathBuf,
+    /// The network file (and a moved copy of its forecast).
+    pub model: ModelFile,
     /// The field to run it in (needed for files that name none, the authors').
     pub disturbance: Option<DisturbanceName>,
-    /// A moved copy of the model's forecast file.
-    pub current_file: Option<PathBuf>,
     /// Controller settings in place of the model's (`None`: the model's own; 0: off).
     pub controller: ControllerConfig,
     /// The target of a network conditioned on it (`--target`).
@@ -118,13 +114,7 @@ impl ModelToRun {
     /// ([`override_controller`]).
     pub fn load(&self, warn: Warn<'_>) -> Result<LoadedModel> {
         override_controller(
-            load_model(
-                &self.model,
-                self.disturbance,
-                self.current_file.as_deref(),
-                self.target,
-                warn,
-            )?,
+            load_model(&self.model, self.disturbance, self.target, warn)?,
             self.controller,
         )
     }

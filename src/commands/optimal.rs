@@ -3,6 +3,7 @@
 
 use super::{Warn, load_model};
 use crate::control::Protocol;
+use crate::control::loaded::ModelFile;
 use crate::control::optimal::{OptimiserSettings, Optimum, optimise};
 use crate::control::policy::Policy;
 use crate::fsutil::{refuse_overwriting_inputs, write_atomic};
@@ -20,10 +21,9 @@ pub struct OptimalArgs {
     pub initial_states: PathBuf,
     /// The JSON written.
     pub json: PathBuf,
-    /// A model: its problem, and its closed-loop controls as a warm start.
-    pub model: Option<PathBuf>,
-    /// A moved copy of the model's forecast file.
-    pub current_file: Option<PathBuf>,
+    /// A model (and a moved copy of its forecast): its problem, and its closed-loop controls
+    /// as a warm start.
+    pub model: Option<ModelFile>,
     /// Show a progress bar.
     pub progress: bool,
     /// Only the land-aware grid search (a kinematic vehicle in a forecast).
@@ -35,18 +35,12 @@ pub struct OptimalArgs {
 /// Computes the optimum (or the grid search) and writes the JSON; returns the summary line.
 pub fn optimal(args: &OptimalArgs, warn: Warn<'_>) -> Result<String> {
     let mut inputs = vec![("--initial-states", args.initial_states.as_path())];
-    inputs.extend(args.model.as_deref().map(|m| ("--model", m)));
+    inputs.extend(args.model.as_ref().map(|m| ("--model", m.path.as_path())));
     refuse_overwriting_inputs(&[("--json", &args.json)], &inputs)?;
     // With a model, its problem in the field asked for; without, the paper's.
     let (protocol, policies) = match &args.model {
         Some(m) => {
-            let m = load_model(
-                m,
-                args.disturbance,
-                args.current_file.as_deref(),
-                args.target,
-                warn,
-            )?;
+            let m = load_model(m, args.disturbance, args.target, warn)?;
             (m.protocol, vec![m.policy])
         }
         None => {

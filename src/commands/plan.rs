@@ -43,7 +43,7 @@ pub fn plan(args: &PlanArgs, warn: Warn<'_>) -> Result<PlanOutput> {
     outputs.extend(args.csv.as_deref().map(|c| ("--csv", c)));
     outputs.extend(args.geojson.as_deref().map(|c| ("--geojson", c)));
     outputs.extend(args.waypoints.as_deref().map(|c| ("--waypoints", c)));
-    refuse_overwriting_inputs(&outputs, &[("--model", &args.run.model)])?;
+    refuse_overwriting_inputs(&outputs, &[("--model", &args.run.model.path)])?;
     // A start in metres is checked before the model is read; one in lon/lat needs its map.
     let metres = match args.from.contains('=') {
         false => Some(parse_start(&args.from, None)?),

@@ -17,7 +17,7 @@ use toml::{Spanned, Value};
 #[derive(Deserialize, Default)]
 #[serde(default)]
 struct Positions {
-    problem: Option<ProblemPositions>,
+    problem: ProblemPositions,
     disturbance: Option<Value>,
 }
 
@@ -109,18 +109,17 @@ pub(super) fn positions_in_metres<'a>(
         return Ok(Cow::Borrowed(text));
     };
     let mut found: Vec<(String, &Spanned<Value>)> = Vec::new();
-    if let Some(p) = &file.problem {
-        found.extend(p.target.iter().map(|t| ("problem.target".to_string(), t)));
-        for (i, o) in p.obstacles.iter().enumerate() {
-            let name = format!("problem.obstacles[{i}]");
-            found.extend(o.centre.iter().map(|c| (format!("{name}.centre"), c)));
-            for (k, v) in o.vertices.iter().enumerate() {
-                found.push((format!("{name}.vertices[{k}]"), v));
-            }
+    let p = &file.problem;
+    found.extend(p.target.iter().map(|t| ("problem.target".to_string(), t)));
+    for (i, o) in p.obstacles.iter().enumerate() {
+        let name = format!("problem.obstacles[{i}]");
+        found.extend(o.centre.iter().map(|c| (format!("{name}.centre"), c)));
+        for (k, v) in o.vertices.iter().enumerate() {
+            found.push((format!("{name}.vertices[{k}]"), v));
         }
     }
     let mut region = None;
-    if let Some(r) = file.problem.as_ref().and_then(|p| p.target_region.as_ref()) {
+    if let Some(r) = &p.target_region {
         let at = r.span();
         let here =
             |m: String| Error::config(origin, format!("line {}: {m}", line_of(text, at.start)));

@@ -9,7 +9,7 @@ use crate::control::protocol::Protocol;
 use crate::model::disturbance::{Disturbance, DisturbanceName};
 use crate::model::vehicle::Dynamics;
 use crate::{Error, Result};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// A network file loaded for control.
 #[derive(Debug, Clone)]
@@ -25,6 +25,33 @@ pub struct LoadedModel {
     pub config: Option<Config>,
     /// Set when the field asked for is not the one it was trained for.
     pub warning: Option<String>,
+}
+
+/// A network file to load for control, and a moved copy of its forecast where the file's
+/// metadata names another place (the data must be the same: the model records its checksum).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ModelFile {
+    /// The network file (`--model`).
+    pub path: PathBuf,
+    /// A moved copy of its forecast file (`--current-file`).
+    pub current_file: Option<PathBuf>,
+}
+
+impl ModelFile {
+    /// [`load_model_with`] on this file: in the field `disturbance` (its own if `None`),
+    /// steering for `target` (a network conditioned on the target).
+    pub fn load(
+        &self,
+        disturbance: Option<DisturbanceName>,
+        target: Option<crate::model::gridded::Position>,
+    ) -> Result<LoadedModel> {
+        load_model_with(
+            &self.path,
+            disturbance,
+            self.current_file.as_deref(),
+            target,
+        )
+    }
 }
 
 /// Loads the network at `path` with the dynamics it is meant for: those of its metadata, or

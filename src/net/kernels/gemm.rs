@@ -103,16 +103,33 @@ pub enum Init<'a, T> {
     RowBias(&'a [T]),
 }
 
-/// Panics unless `c` (row stride `ldc`), every term and the bias fit an `m x n` sum.
-fn check<T>(m: usize, n: usize, terms: &[Term<'_, T>], c: &[T], ldc: usize, init: Init<'_, T>) {
-    assert!(ldc >= n && (m == 0 || c.len() >= (m - 1) * ldc + n));
-    for t in terms {
-        t.check(m, n);
-    }
-    match init {
-        Init::ColumnBias(b) => assert!(b.len() >= n),
-        Init::RowBias(b) => assert!(b.len() >= m),
-        Init::Zero | Init::Keep => {}
+/// A sum `C[m x n] = init + sum_t A_t B_t`: the shape of `C`, the terms and what `C` starts
+/// from (where `C` lies is the kernels' other argument).
+#[derive(Debug, Clone, Copy)]
+pub struct Sum<'a, T> {
+    /// Rows of `C`.
+    pub m: usize,
+    /// Columns of `C`.
+    pub n: usize,
+    /// The products `A_t B_t`.
+    pub terms: &'a [Term<'a, T>],
+    /// What `C` starts from.
+    pub init: Init<'a, T>,
+}
+
+impl<T> Sum<'_, T> {
+    /// Panics unless `c` (row stride `ldc`), every term and the bias fit the sum.
+    fn check(&self, c: &[T], ldc: usize) {
+        let (m, n) = (self.m, self.n);
+        assert!(ldc >= n && (m == 0 || c.len() >= (m - 1) * ldc + n));
+        for t in self.terms {
+            t.check(m, n);
+        }
+        match self.init {
+            Init::ColumnBias(b) => assert!(b.len() >= n),
+            Init::RowBias(b) => assert!(b.len() >= m),
+            Init::Zero | Init::Keep => {}
+        }
     }
 }
 
@@ -126,24 +143,24 @@ pub fn sum<T: Real>(
     ldc: usize,
     init: Init<'_, T>,
 ) {
-    check(m, n, terms, c, ldc, init);
+    let s = Sum { m, n, terms, init };
+    s.check(c, ldc);
     #[cfg(target_arch = "x86_64")]
     if std::any::TypeId::of::<T>() == std::any::TypeId::of::<f32>() && isa() != Isa::Portable {
         // SAFETY: `T` is `f32` (the same type, so the same layout); the tile build's features
         // were detected; every access of the views was bounded by `check`.
         unsafe {
-            let terms = &*(terms as *const [Term<'_, T>] as *const [Term<'_, f32>]);
-            let init: Init<'_, f32> = std::mem::transmute_copy(&init);
+            let s: Sum<'_, f32> = std::mem::transmute_copy(&s);
             let c = c.as_mut_ptr().cast();
             match isa() {
-                Isa::Avx512 => x86::gemm_sum(m, n, terms, c, ldc, init),
-                _ => avx2::rows(0, m, n, terms, c, ldc, init),
+                Isa::Avx512 => x86::gemm_sum(s, c, ldc),
+                _ => avx2::gemm_sum(s, c, ldc),
             }
         }
         return;
     }
     // SAFETY: every access of the views was bounded by `check`.
-    unsafe { sum_by_products(m, n, terms, c.as_mut_ptr(), ldc, init) }
+    unsafe { sum_by_products(s, c.as_mut_ptr(), ldc) }
 }
 
 /// [`sum`] computed `R` (1 to 6) rows at a time in f32 (the register tiles when `TILES` is set and the
@@ -166,11 +183,12 @@ pub fn sum_rows<const TILES: bool, const R: usize>(
             "row groups of 1 to 6 rows (the tiles' heights)"
         )
     };
-    check(m, n, terms, c, n, init);
+    let s = Sum { m, n, terms, init };
+    s.check(c, n);
     let tiles = cfg!(target_arch = "x86_64") && TILES && isa() == Isa::Avx512;
     if !tiles {
         // SAFETY: bounded by `check`.
-        unsafe { sum_by_products(m, n, terms, c.as_mut_ptr(), n, init) };
+        unsafe { sum_by_products(s, c.as_mut_ptr(), n) };
     }
     // One call site of the epilogue, so that it inlines into the caller's build.
     let mut i0 = 0;
@@ -194,7 +212,7 @@ pub fn sum_rows<const TILES: bool, const R: usize>(
                     unsafe { x86::tile::<R, 4>(terms, at, init) };
                 }
             } else {
-                unsafe { x86::row_group(rows, n, terms, i0, c.as_mut_ptr(), n, init) };
+                unsafe { x86::row_group(s, i0, rows, c.as_mut_ptr(), n) };
             }
         }
         epilogue(i0, &mut c[i0 * n..(i0 + rows) * n]);
@@ -202,19 +220,14 @@ pub fn sum_rows<const TILES: bool, const R: usize>(
     }
 }
 
-/// `C = init + sum_t A_t B_t` as an initialisation of `C` followed by one accumulating
-/// product per term ([`Real::GEMM`]): the path of f64 and of processors without AVX-512.
+/// The sum `s` into `C` (at `c`, rows at stride `ldc`) as an initialisation of `C` followed by
+/// one accumulating product per term ([`Real::GEMM`]): the path of f64, of processors
+/// without AVX2, and of [`sum_rows`] without AVX-512.
 ///
 /// # Safety
-/// `c` (rows at stride `ldc`), every term and the bias must fit the `m x n` sum ([`check`]).
-pub unsafe fn sum_by_products<T: Real>(
-    m: usize,
-    n: usize,
-    terms: &[Term<'_, T>],
-    c: *mut T,
-    ldc: usize,
-    init: Init<'_, T>,
-) {
+/// `c` (rows at stride `ldc`), every term and the bias must fit the sum ([`Sum::check`]).
+pub unsafe fn sum_by_products<T: Real>(s: Sum<'_, T>, c: *mut T, ldc: usize) {
+    let Sum { m, n, terms, init } = s;
     // SAFETY: rows of C and the bias are in bounds by the caller's contract.
     unsafe {
         for i in 0..m {
@@ -325,7 +338,7 @@ mod x86 {
     /// zmm vectors (16 columns each) per tile.
     const NV: usize = 4;
 
-    use super::{Init, Term};
+    use super::{Init, Sum, Term};
 
     /// The masks of the `nv` vectors covering `cols` columns.
     fn masks(cols: usize) -> (usize, [u16; NV]) {
@@ -402,42 +415,36 @@ mod x86 {
         }
     }
 
-    /// `C = init + sum_t A_t B_t`, in groups of [`MR`] rows.
+    /// The sum `s` into `C` (at `c`, rows at stride `ldc`), in groups of [`MR`] rows.
+    ///
+    /// # Safety
+    /// AVX-512F; `C` and the operands fit the sum.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn gemm_sum(
-        m: usize,
-        n: usize,
-        terms: &[Term<'_, f32>],
-        c: *mut f32,
-        ldc: usize,
-        init: Init<'_, f32>,
-    ) {
+    pub(super) unsafe fn gemm_sum(s: Sum<'_, f32>, c: *mut f32, ldc: usize) {
         let mut i0 = 0;
-        while i0 < m {
-            let rows = (m - i0).min(MR);
+        while i0 < s.m {
+            let rows = (s.m - i0).min(MR);
             // SAFETY: the rows lie inside every A, B and C by the caller's contract.
-            unsafe { row_group(rows, n, terms, i0, c, ldc, init) };
+            unsafe { row_group(s, i0, rows, c, ldc) };
             i0 += rows;
         }
     }
 
-    /// Rows `i0 .. i0 + rows` (`rows` at most 6) of `C = init + sum_t A_t B_t`, every column
-    /// block.
+    /// Rows `i0 .. i0 + rows` (`rows` at most 6) of the sum `s` into `C` (at `c`, rows at
+    /// stride `ldc`), every column block.
     ///
     /// # Safety
     /// AVX-512F; the rows lie inside every operand.
     #[inline]
     #[target_feature(enable = "avx512f")]
-    #[allow(clippy::too_many_arguments)]
     pub(super) unsafe fn row_group(
-        rows: usize,
-        n: usize,
-        terms: &[Term<'_, f32>],
+        s: Sum<'_, f32>,
         i0: usize,
+        rows: usize,
         c: *mut f32,
         ldc: usize,
-        init: Init<'_, f32>,
     ) {
+        let Sum { n, terms, init, .. } = s;
         let mut j0 = 0;
         while j0 < n {
             let cols = (n - j0).min(16 * NV);

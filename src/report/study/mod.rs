@@ -6,7 +6,7 @@ mod writeup;
 
 use super::plots::{self, Scene, TrajectorySet};
 use crate::config::{Config, Recipe};
-use crate::control::loaded::load_model_with;
+use crate::control::loaded::ModelFile;
 use crate::control::optimal::{add_optimum, surrogate_trajectories};
 use crate::control::truth::{ScoredEvaluation, Truth, truth_results};
 use crate::control::{
@@ -25,14 +25,8 @@ use writeup::Report;
 /// Options of [`study`] (the `study` subcommand's arguments).
 #[derive(Debug, Clone)]
 pub struct StudyOptions {
-    /// The mission and recipe, as `train` takes them: the file (its `[problem]`, `[vehicle]`
-    /// and `[disturbance]` describe the mission) is required unless `model` is given.
-    pub recipe: Recipe,
-    /// Evaluate this model (its own problem) instead of training; --config is then not used.
-    pub model: Option<PathBuf>,
-    /// With --model trained in a gridded field: its forecast file, moved (the data must be the
-    /// same: its checksum is recorded in the model).
-    pub current_file: Option<PathBuf>,
+    /// The controller: trained here, or a model evaluated on its own problem.
+    pub controller: StudyController,
     /// Initial states (CSV with columns x,y,vx,vy).
     pub initial_states: PathBuf,
     /// Compute the true optimum of both problems and the gaps to it.
@@ -45,6 +39,26 @@ pub struct StudyOptions {
     pub target: Option<crate::model::gridded::Position>,
 }
 
+/// Where a study's controller comes from.
+#[derive(Debug, Clone)]
+pub enum StudyController {
+    /// Trained here from the mission and recipe, as `train` takes them: the file (its
+    /// `[problem]`, `[vehicle]` and `[disturbance]` describe the mission) is required.
+    Train(Recipe),
+    /// This model, on its own problem.
+    Model(ModelFile),
+}
+
+/// The mission file a study trains from (`--config`, required without `--model`).
+fn mission_file(recipe: &Recipe) -> Result<&Path> {
+    recipe.config.as_deref().ok_or_else(|| {
+        Error::invalid(
+            "--config",
+            "give the mission (or --model to evaluate a model)",
+        )
+    })
+}
+
 /// Seconds between the waypoints `study` writes for each start (as `plan --every`'s default).
 pub const STUDY_WAYPOINT_EVERY: f64 = 600.0;
 
@@ -53,8 +67,10 @@ pub const STUDY_WAYPOINT_EVERY: f64 = 600.0;
 pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
     let out = &opts.output.dir;
     let mut inputs = vec![("--initial-states", opts.initial_states.as_path())];
-    inputs.extend(opts.recipe.config.as_deref().map(|c| ("--config", c)));
-    inputs.extend(opts.model.as_deref().map(|m| ("--model", m)));
+    inputs.push(match &opts.controller {
+        StudyController::Train(recipe) => ("--config", mission_file(recipe)?),
+        StudyController::Model(m) => ("--model", m.path.as_path()),
+    });
     inputs.extend(opts.truth.as_deref().map(|t| ("--truth", t)));
     let outputs = [
         ("report", out.join("report.md")),
@@ -66,22 +82,17 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
     opts.output.prepare(&outputs[0].1, "a study")?;
     let t_train = Instant::now();
     let mut settings = None;
-    let (model_path, trained) = match &opts.model {
-        Some(m) => (m.clone(), false),
-        None => {
-            let file = opts.recipe.config.as_deref().ok_or_else(|| {
-                Error::invalid(
-                    "--config",
-                    "give the mission (or --model to evaluate a model)",
-                )
-            })?;
+    let model = match &opts.controller {
+        StudyController::Model(m) => m.clone(),
+        StudyController::Train(recipe) => {
+            let file = mission_file(recipe)?;
             // As `train` lays it: the preset in the preset field (a [disturbance] in the file
             // replaces the field, the preset's recipe for it stays).
-            let base = opts.recipe.base();
-            let overrides = opts.recipe.overrides();
+            let base = recipe.base();
+            let overrides = recipe.overrides();
             let text = std::fs::read_to_string(file).map_err(|e| Error::io(file, e))?;
             let cfg = Config::assemble_text(&base, Some((&text, file)), overrides.clone())?;
-            settings = Some(cfg.explain(&base, opts.recipe.preset, &text, file, overrides)?);
+            settings = Some(cfg.explain(&base, recipe.preset, &text, file, overrides)?);
             // Refuse bad states and a bad target before minutes of training.
             Protocol::of(&cfg.with_target(opts.target)?)
                 .read_initial_states(&opts.initial_states)?;
@@ -91,19 +102,24 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
             if opts.output.progress {
                 eprintln!(
                     "training ({} preset, seed {})",
-                    opts.recipe.preset.as_str(),
+                    recipe.preset.as_str(),
                     cfg.seed
                 );
             }
             crate::train::reuse_or_train(&cfg, &run.dir, opts.output.progress)?;
-            (run.model(), true)
+            ModelFile {
+                path: run.model(),
+                current_file: None,
+            }
         }
     };
+    let trained = matches!(opts.controller, StudyController::Train(_));
     let train_seconds = trained.then(|| t_train.elapsed().as_secs_f64());
-    let m = load_model_with(&model_path, None, opts.current_file.as_deref(), opts.target)?;
+    let m = model.load(None, opts.target)?;
+    let model_path = &model.path;
     let config = m.config.clone().ok_or_else(|| {
         Error::checkpoint(
-            &model_path,
+            model_path,
             "the file carries no problem (an authors' network?): `study` needs a model trained by this tool; use `reproduce --authors` for the authors' networks",
         )
     })?;
@@ -138,13 +154,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
         optimal_seconds = Some(t.elapsed().as_secs_f64());
     }
     let figures = draw(
-        &m.policy,
-        &protocol,
-        &states,
-        &run,
-        &optimal,
-        out,
-        &model_path,
+        &m.policy, &protocol, &states, &run, &optimal, out, model_path,
     )?;
     let truth_results = truth.as_ref().map(|t| {
         truth_results(
@@ -191,8 +201,7 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
         config: &config,
         protocol: &protocol,
         run: &run,
-        model: &model_path,
-        trained,
+        model: model_path,
         states: states.len(),
         outside,
         surrogate_reach,

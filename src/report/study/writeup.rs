@@ -1,7 +1,7 @@
 //! The write-up of `study`: the problem, the results against the baseline and the optimum,
 //! the figures, the timings and the settings, as Markdown.
 
-use super::StudyOptions;
+use super::{StudyController, StudyOptions};
 use crate::config::Config;
 use crate::control::{protocol::Protocol, score::EvaluationRun};
 use crate::model::obstacle::{LandTreatment, Obstacle};
@@ -14,7 +14,6 @@ pub(super) struct Report<'a> {
     pub(super) protocol: &'a Protocol,
     pub(super) run: &'a EvaluationRun,
     pub(super) model: &'a Path,
-    pub(super) trained: bool,
     pub(super) states: usize,
     pub(super) outside: Option<String>,
     pub(super) surrogate_reach: Option<f64>,
@@ -109,24 +108,19 @@ impl Report<'_> {
             r,
             "# Study: DGM controller against the baseline and the optimum\n"
         );
-        let source = if self.trained {
-            format!(
+        let source = match &self.opts.controller {
+            StudyController::Train(recipe) => format!(
                 "trained here: the `{}` preset with `{}` laid over it, seed {}; model `{}`",
-                self.opts.recipe.preset.as_str(),
-                self.opts
-                    .recipe
-                    .config
-                    .as_deref()
-                    .map_or("-".into(), |f| f.display().to_string()),
+                recipe.preset.as_str(),
+                (recipe.config.as_deref()).map_or("-".into(), |f| f.display().to_string()),
                 c.seed,
                 self.model.display()
-            )
-        } else {
-            format!(
+            ),
+            StudyController::Model(_) => format!(
                 "`{}` (its own problem), seed {}",
                 self.model.display(),
                 c.seed
-            )
+            ),
         };
         let _ = writeln!(
             r,

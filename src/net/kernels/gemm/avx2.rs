@@ -6,7 +6,7 @@
 //! multiply-add per term and inner index in order: the same operations as the AVX-512 tiles,
 //! so both give the same bits.
 
-use super::{Init, Term};
+use super::{Init, Sum, Term};
 use std::arch::x86_64::*;
 
 /// Rows per tile.
@@ -27,25 +27,17 @@ fn masks(cols: usize) -> (usize, [[i32; 8]; NV]) {
     (nv, mask)
 }
 
-/// Rows `i0 .. i1` of `C = init + sum_t A_t B_t` (`n` columns, rows of `C` at stride `ldc`
-/// from `c`), in groups of [`MR`] rows, every column block.
+/// The sum `s` into `C` (at `c`, rows at stride `ldc`), in groups of [`MR`] rows, every
+/// column block.
 ///
 /// # Safety
-/// AVX2 and FMA; the rows lie inside every operand.
+/// AVX2 and FMA; `C` and the operands fit the sum.
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn rows(
-    i0: usize,
-    i1: usize,
-    n: usize,
-    terms: &[Term<'_, f32>],
-    c: *mut f32,
-    ldc: usize,
-    init: Init<'_, f32>,
-) {
-    let mut g = i0;
-    while g < i1 {
-        let rows = (i1 - g).min(MR);
+pub(super) unsafe fn gemm_sum(s: Sum<'_, f32>, c: *mut f32, ldc: usize) {
+    let Sum { m, n, terms, init } = s;
+    let mut g = 0;
+    while g < m {
+        let rows = (m - g).min(MR);
         let mut j0 = 0;
         while j0 < n {
             let cols = (n - j0).min(8 * NV);

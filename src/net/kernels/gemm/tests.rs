@@ -120,7 +120,18 @@ fn sums_of_products_match_the_naive_sums() {
                 close("sum", &got, ldc);
                 let mut fallback = c0.clone();
                 // SAFETY: the buffers hold exactly the views described.
-                unsafe { sum_by_products(m, n, &terms, fallback.as_mut_ptr(), ldc, init) };
+                unsafe {
+                    sum_by_products(
+                        Sum {
+                            m,
+                            n,
+                            terms: &terms,
+                            init,
+                        },
+                        fallback.as_mut_ptr(),
+                        ldc,
+                    )
+                };
                 close("portable", &fallback, ldc);
                 // Rows of `C` contiguous for the row-group driver.
                 let packed: Vec<f32> = (0..m)
