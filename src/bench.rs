@@ -3,7 +3,7 @@
 use crate::Result;
 use crate::config::{Config, Precision, Preset, SamplingConfig};
 use crate::model::disturbance::DisturbanceName;
-use crate::net::engine::loss_and_gradient;
+use crate::net::engine::{LossBuffers, loss_and_gradient_in};
 use crate::net::{Architecture, DgmNet, Real};
 use crate::train::adam::Adam;
 use crate::train::sampling::Sampler;
@@ -58,8 +58,9 @@ pub fn time_steps<T: Real>(points: usize, steps: usize) -> StepTimings {
     let mut net: DgmNet<T> = DgmNet::glorot(cfg.architecture(), &mut rng);
     let mut adam = Adam::<T>::new(net.params.len(), 1e-4, 0.9, 0.999, 1e-8);
     let mut grad = vec![T::zero(); net.params.len()];
+    let mut buffers = LossBuffers::default();
     let mut step = |net: &mut DgmNet<T>| {
-        loss_and_gradient(net, &ib, &tb, &mut grad);
+        loss_and_gradient_in(&mut buffers, net, &ib, &tb, &mut grad);
         adam.update(&mut net.params, &grad);
     };
     step(&mut net);

@@ -13,7 +13,9 @@ pub mod schedule;
 pub mod warm;
 
 use crate::config::{Config, Overrides, Precision, Validated};
-use crate::net::engine::{InteriorBatch, LossParts, TerminalBatch, loss_and_gradient};
+use crate::net::engine::{
+    InteriorBatch, LossBuffers, LossParts, TerminalBatch, loss_and_gradient_in,
+};
 use crate::net::{DgmNet, Real};
 use crate::train::adam::AdamState;
 use crate::train::sampling::Sampler;
@@ -174,6 +176,7 @@ impl<T: Real> Trainer<T> {
         let total = self.config.training.steps;
         let every = self.config.sampling.resample_every;
         let mut grad = vec![T::zero(); self.net.params.len()];
+        let mut buffers = LossBuffers::default();
         let mut backup = self.net.params.clone();
         let mut current: Option<(u64, InteriorBatch<T>, TerminalBatch<T>)> = None;
         // On-policy sampling: the trajectory points of refresh `k / trajectory_refresh`.
@@ -217,7 +220,7 @@ impl<T: Real> Trainer<T> {
                 current = Some((b, ib, tb));
             }
             let (_, ib, tb) = current.as_ref().expect("batch drawn above");
-            let losses = loss_and_gradient(&self.net, ib, tb, &mut grad);
+            let losses = loss_and_gradient_in(&mut buffers, &self.net, ib, tb, &mut grad);
             let bad = if !losses.interior.is_finite() {
                 Some("interior loss")
             } else if !losses.terminal.is_finite() {

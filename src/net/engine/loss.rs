@@ -175,10 +175,58 @@ enum Part {
     Terminal,
 }
 
-/// The training loss `mean(r^2) + mean((V(T, s) - K(s))^2)` and its exact gradient with respect
-/// to every parameter (written to `grad`, overwriting it). Deterministic: the same inputs give
-/// bit-identical results whatever the number of threads.
+/// The buffers of [`loss_and_gradient_in`], kept from one training step to the next: a
+/// [`Workspace`] per worker thread and a gradient per group of chunks. A step at 1,000 + 1,000
+/// points has 16 groups of one chunk each: a new workspace for each (about 1.5 MB, allocated
+/// and zeroed) would cost as much as a tenth of the step.
+#[derive(Debug, Default)]
+pub struct LossBuffers<T> {
+    /// The architecture and number of parameters the buffers were made for.
+    shape: Option<(crate::net::Architecture, usize)>,
+    /// Per worker thread of the pool (by [`rayon::current_thread_index`]): its workspace.
+    workspaces: Vec<std::sync::Mutex<Workspace<T>>>,
+    /// Per group: its gradient.
+    grads: Vec<Vec<T>>,
+}
+
+impl<T: Real> LossBuffers<T> {
+    /// Buffers for `groups` groups of `net`'s architecture on the current pool's threads
+    /// (made anew for another architecture).
+    fn reserve(&mut self, net: &DgmNet<T>, groups: usize) {
+        let shape = (net.arch, net.params.len());
+        if self.shape != Some(shape) {
+            *self = LossBuffers {
+                shape: Some(shape),
+                ..LossBuffers::default()
+            };
+        }
+        while self.workspaces.len() < rayon::current_num_threads() {
+            let ws = Workspace::new(&net.arch, CHUNK);
+            self.workspaces.push(std::sync::Mutex::new(ws));
+        }
+        while self.grads.len() < groups {
+            self.grads.push(zeros(shape.1));
+        }
+    }
+}
+
+/// [`loss_and_gradient_in`] with buffers of its own.
 pub fn loss_and_gradient<T: Real>(
+    net: &DgmNet<T>,
+    interior: &InteriorBatch<T>,
+    terminal: &TerminalBatch<T>,
+    grad: &mut [T],
+) -> LossParts {
+    loss_and_gradient_in(&mut LossBuffers::default(), net, interior, terminal, grad)
+}
+
+/// The training loss `mean(r^2) + mean((V(T, s) - K(s))^2)` and its exact gradient with respect
+/// to every parameter (written to `grad`, overwriting it), in the buffers `buffers` (made or
+/// grown here as needed). Deterministic: the same inputs give bit-identical results whatever
+/// the number of threads and whatever the buffers held before (every pass writes what it
+/// reads; each group's gradient starts from zero).
+pub fn loss_and_gradient_in<T: Real>(
+    buffers: &mut LossBuffers<T>,
     net: &DgmNet<T>,
     interior: &InteriorBatch<T>,
     terminal: &TerminalBatch<T>,
@@ -194,14 +242,30 @@ pub fn loss_and_gradient<T: Real>(
     }
     let groups = GROUPS.min(tasks.len()).max(1);
     let per = tasks.len().div_ceil(groups);
-    let plen = net.params.len();
     let (si, st) = (2.0 / ni.max(1) as f64, 2.0 / nt.max(1) as f64);
     let wt = Transposed::of(net);
-    let partials: Vec<(f64, f64, Vec<T>)> = tasks
+    let chunks = tasks.chunks(per.max(1));
+    buffers.reserve(net, chunks.len());
+    let workspaces = &buffers.workspaces;
+    let grads = &mut buffers.grads[..chunks.len()];
+    let sums: Vec<(f64, f64)> = tasks
         .par_chunks(per.max(1))
-        .map(|group| {
-            let mut ws = Workspace::new(&net.arch, CHUNK);
-            let mut g = zeros::<T>(plen);
+        .zip(grads.par_iter_mut())
+        .map(|(group, g)| {
+            g.fill(T::zero());
+            // This thread's workspace (a fresh one should it be in use: the passes spawn no
+            // rayon work, so a thread never holds it twice).
+            let thread = rayon::current_thread_index().unwrap_or(0);
+            let mut guard = match workspaces[thread % workspaces.len()].try_lock() {
+                Ok(g) => Some(g),
+                Err(std::sync::TryLockError::Poisoned(p)) => Some(p.into_inner()),
+                Err(std::sync::TryLockError::WouldBlock) => None,
+            };
+            let mut fresh = None;
+            let ws = match guard.as_deref_mut() {
+                Some(ws) => ws,
+                None => fresh.insert(Workspace::new(&net.arch, CHUNK)),
+            };
             let job = Group {
                 net,
                 wt: &wt,
@@ -211,16 +275,15 @@ pub fn loss_and_gradient<T: Real>(
                 si,
                 st,
             };
-            let (li, lt) = job.run(&mut ws, &mut g);
-            (li, lt, g)
+            job.run(ws, g)
         })
         .collect();
     grad.fill(T::zero());
     let (mut li, mut lt) = (0.0, 0.0);
-    for (a, b, g) in partials {
+    for ((a, b), g) in sums.into_iter().zip(grads.iter()) {
         li += a;
         lt += b;
-        for (o, v) in grad.iter_mut().zip(&g) {
+        for (o, v) in grad.iter_mut().zip(g) {
             *o = *o + *v;
         }
     }
@@ -366,5 +429,45 @@ pub fn loss<T: Real>(
     LossParts {
         interior: li / ni.max(1) as f64,
         terminal: lt / nt.max(1) as f64,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::tests::{random_batches, random_net};
+    use crate::net::Architecture;
+    use super::*;
+
+    /// Buffers kept from call to call give the bits of fresh ones: for batches of other sizes
+    /// (fewer groups, a short last chunk, then more), after another architecture, and on
+    /// pools of one and two threads.
+    #[test]
+    fn kept_buffers_give_the_bits_of_fresh_ones() {
+        let wide = random_net(Architecture::default(), 3);
+        let narrow = random_net(
+            Architecture {
+                width: 12,
+                layers: 2,
+                ..Architecture::default()
+            },
+            4,
+        );
+        let mut buffers = LossBuffers::default();
+        for threads in [2, 1] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            for (net, n, seed) in [(&wide, 1000, 5), (&wide, 300, 6), (&narrow, 700, 7)] {
+                let (ib, tb) = random_batches(n, seed);
+                let mut fresh = vec![0.0; net.params.len()];
+                let mut kept = vec![1.0; net.params.len()];
+                let a = pool.install(|| loss_and_gradient(net, &ib, &tb, &mut fresh));
+                let b =
+                    pool.install(|| loss_and_gradient_in(&mut buffers, net, &ib, &tb, &mut kept));
+                assert_eq!(a, b, "{threads} threads, {n} points");
+                assert_eq!(fresh, kept, "{threads} threads, {n} points");
+            }
+        }
     }
 }

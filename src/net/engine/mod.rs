@@ -48,7 +48,10 @@ mod loss;
 mod reverse;
 
 pub use forward::{forward, input_gradient};
-pub use loss::{InteriorBatch, LossParts, TerminalBatch, loss, loss_and_gradient};
+pub use loss::{
+    InteriorBatch, LossBuffers, LossParts, TerminalBatch, loss, loss_and_gradient,
+    loss_and_gradient_in,
+};
 pub use reverse::{reverse_forward, reverse_input_gradient};
 
 /// Points per chunk: a chunk's intermediates stay in the core's cache.
@@ -329,7 +332,7 @@ mod tests {
     use crate::net::Architecture;
     use rand::{Rng, SeedableRng};
 
-    fn random_net(arch: Architecture, seed: u64) -> DgmNet<f64> {
+    pub(super) fn random_net(arch: Architecture, seed: u64) -> DgmNet<f64> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut net = DgmNet::<f64>::glorot(arch, &mut rng);
         // Larger biases than Glorot's so every gate is exercised away from zero.
@@ -339,7 +342,7 @@ mod tests {
         net
     }
 
-    fn random_batches(n: usize, seed: u64) -> (InteriorBatch<f64>, TerminalBatch<f64>) {
+    pub(super) fn random_batches(n: usize, seed: u64) -> (InteriorBatch<f64>, TerminalBatch<f64>) {
         random_batches_on(n, seed, 3)
     }
 
