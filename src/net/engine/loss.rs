@@ -435,8 +435,8 @@ pub fn loss<T: Real>(
 #[cfg(test)]
 mod tests {
     use super::super::tests::{random_batches, random_net};
-    use crate::net::Architecture;
     use super::*;
+    use crate::net::Architecture;
 
     /// Buffers kept from call to call give the bits of fresh ones: for batches of other sizes
     /// (fewer groups, a short last chunk, then more), after another architecture, and on
