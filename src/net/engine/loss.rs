@@ -176,9 +176,9 @@ enum Part {
 }
 
 /// The buffers of [`loss_and_gradient_in`], kept from one training step to the next: a
-/// [`Workspace`] per worker thread and a gradient per group of chunks. A step at 1,000 + 1,000
-/// points has 16 groups of one chunk each: a new workspace for each (about 1.5 MB, allocated
-/// and zeroed) would cost as much as a tenth of the step.
+/// [`Workspace`] per worker thread and a gradient per group of chunks, in place of a new
+/// workspace (tapes for [`CHUNK`] points) and gradient for every group at every step: a batch
+/// of a few thousand points has groups of one chunk each.
 #[derive(Debug, Default)]
 pub struct LossBuffers<T> {
     /// The architecture and number of parameters the buffers were made for.
@@ -244,10 +244,10 @@ pub fn loss_and_gradient_in<T: Real>(
     let per = tasks.len().div_ceil(groups);
     let (si, st) = (2.0 / ni.max(1) as f64, 2.0 / nt.max(1) as f64);
     let wt = Transposed::of(net);
-    let chunks = tasks.chunks(per.max(1));
-    buffers.reserve(net, chunks.len());
+    let used = tasks.len().div_ceil(per.max(1));
+    buffers.reserve(net, used);
     let workspaces = &buffers.workspaces;
-    let grads = &mut buffers.grads[..chunks.len()];
+    let grads = &mut buffers.grads[..used];
     let sums: Vec<(f64, f64)> = tasks
         .par_chunks(per.max(1))
         .zip(grads.par_iter_mut())

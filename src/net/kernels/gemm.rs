@@ -148,7 +148,7 @@ pub fn sum<T: Real>(
     #[cfg(target_arch = "x86_64")]
     if std::any::TypeId::of::<T>() == std::any::TypeId::of::<f32>() && isa() != Isa::Portable {
         // SAFETY: `T` is `f32` (the same type, so the same layout); the tile build's features
-        // were detected; every access of the views was bounded by `check`.
+        // were detected; every access of the views was bounded by `Sum::check`.
         unsafe {
             let s: Sum<'_, f32> = std::mem::transmute_copy(&s);
             let c = c.as_mut_ptr().cast();
@@ -159,7 +159,7 @@ pub fn sum<T: Real>(
         }
         return;
     }
-    // SAFETY: every access of the views was bounded by `check`.
+    // SAFETY: every access of the views was bounded by `Sum::check`.
     unsafe { sum_by_products(s, c.as_mut_ptr(), ldc) }
 }
 
@@ -187,7 +187,7 @@ pub fn sum_rows<const TILES: bool, const R: usize>(
     s.check(c, n);
     let tiles = cfg!(target_arch = "x86_64") && TILES && isa() == Isa::Avx512;
     if !tiles {
-        // SAFETY: bounded by `check`.
+        // SAFETY: bounded by `Sum::check`.
         unsafe { sum_by_products(s, c.as_mut_ptr(), n) };
     }
     // One call site of the epilogue, so that it inlines into the caller's build.

@@ -113,8 +113,8 @@ pub fn study(opts: &StudyOptions) -> Result<PathBuf> {
             }
         }
     };
-    let trained = matches!(opts.controller, StudyController::Train(_));
-    let train_seconds = trained.then(|| t_train.elapsed().as_secs_f64());
+    let train_seconds = matches!(opts.controller, StudyController::Train(_))
+        .then(|| t_train.elapsed().as_secs_f64());
     let m = model.load(None, opts.target)?;
     let model_path = &model.path;
     let config = m.config.clone().ok_or_else(|| {
