@@ -353,6 +353,9 @@ impl<T: Real> Group<'_, T> {
                 }
                 Part::Terminal => {
                     let x = &terminal.x[s * INPUTS..e * INPUTS];
+                    if settled_at_horizon(net, x, &terminal.target[s..e], &mut lt) {
+                        continue;
+                    }
                     forward(net, x, n, &mut ws.fwd);
                     // e = s N - K (s from the output form); loss += e^2; N_bar = 2 e s / N_t.
                     let top = net.layout.layers.len();
@@ -403,6 +406,21 @@ fn interior_chunk<T: Real>(
     )
 }
 
+/// Whether the terminal points `x` (`n x 5`, targets `k`) have errors that the output form
+/// fixes: every point's factor `s(t)` of [`crate::net::Output::scale`] is 0 (a time-to-go
+/// output at the horizon, `V(T, s) = 0 N`), so each error `s N - K` is `-K` whatever the
+/// weights. Such a chunk adds `K^2` per point to the squared-error sum `sum` (here, in the
+/// order the passes would) and nothing to the gradient, and its passes are skipped.
+fn settled_at_horizon<T: Real>(net: &DgmNet<T>, x: &[T], k: &[T], sum: &mut f64) -> bool {
+    let settled = (x.chunks_exact(INPUTS)).all(|p| net.arch.output.scale(p[0].as_f64()) == 0.0);
+    if settled {
+        for k in k {
+            *sum += k.as_f64() * k.as_f64();
+        }
+    }
+    settled
+}
+
 /// The loss alone (forward and input-gradient passes only).
 pub fn loss<T: Real>(
     net: &DgmNet<T>,
@@ -419,6 +437,9 @@ pub fn loss<T: Real>(
     for s in (0..nt).step_by(CHUNK) {
         let e = (s + CHUNK).min(nt);
         let x = &terminal.x[s * INPUTS..e * INPUTS];
+        if settled_at_horizon(net, x, &terminal.target[s..e], &mut lt) {
+            continue;
+        }
         forward(net, x, e - s, &mut ws.fwd);
         for i in 0..e - s {
             let sf = net.arch.output.scale(x[i * INPUTS].as_f64());
@@ -434,7 +455,7 @@ pub fn loss<T: Real>(
 
 #[cfg(test)]
 mod tests {
-    use super::super::tests::{random_batches, random_net};
+    use super::super::tests::{random_batches, random_net, rel};
     use super::*;
     use crate::net::Architecture;
 
@@ -469,5 +490,41 @@ mod tests {
                 assert_eq!(fresh, kept, "{threads} threads, {n} points");
             }
         }
+    }
+
+    /// A time-to-go output is 0 at the horizon whatever the weights: terminal points there add
+    /// their targets' mean square to the loss and nothing to the gradient (their passes are
+    /// skipped); a chunk with one point before the horizon is computed in full.
+    #[test]
+    fn terminal_points_at_a_time_to_go_horizon_add_only_their_targets() {
+        let horizon = 1.5;
+        let arch = Architecture {
+            output: crate::net::Output::TimeToGo { horizon },
+            ..Architecture::default()
+        };
+        let net = random_net(arch, 8);
+        let (ib, mut tb) = random_batches(300, 9);
+        for p in tb.x.chunks_exact_mut(INPUTS) {
+            p[0] = horizon;
+        }
+        let n = net.params.len();
+        let (mut with, mut without) = (vec![0.0; n], vec![0.0; n]);
+        let all = loss_and_gradient(&net, &ib, &tb, &mut with);
+        let alone = loss_and_gradient(&net, &ib, &TerminalBatch::default(), &mut without);
+        assert_eq!(all.interior, alone.interior);
+        assert_eq!(with, without);
+        let mean_square = tb.target.iter().map(|k| k * k).sum::<f64>() / 300.0;
+        assert!(mean_square > 0.01);
+        assert!((all.terminal - mean_square).abs() <= 1e-15 * mean_square);
+        let alone_loss = loss(&net, &ib, &tb);
+        assert!(rel(alone_loss.interior, all.interior) < 1e-12);
+        assert!(rel(alone_loss.terminal, all.terminal) < 1e-12);
+        // One point of the first chunk half-way to the horizon: that chunk is the network's.
+        tb.x[0] = horizon - 0.5;
+        let mut moved = vec![0.0; n];
+        let some = loss_and_gradient(&net, &ib, &tb, &mut moved);
+        assert_ne!(moved, without);
+        assert_ne!(some.terminal, all.terminal);
+        assert!(rel(loss(&net, &ib, &tb).terminal, some.terminal) < 1e-12);
     }
 }

@@ -371,7 +371,7 @@ mod tests {
         (ib, tb)
     }
 
-    fn rel(a: f64, b: f64) -> f64 {
+    pub(super) fn rel(a: f64, b: f64) -> f64 {
         (a - b).abs() / a.abs().max(b.abs()).max(1e-3)
     }
 

@@ -257,7 +257,7 @@ pub(super) fn write_report(
     {
         let _ = writeln!(
             r,
-            "\nThe optimum is computed per state by direct optimisation over all 1000 controls (exact adjoint gradients, L-BFGS, starts from the DGM, baseline and straight-line controls): `auv-dgm optimal`."
+            "\nThe optimum is computed per state by differential dynamic programming over all 1000 controls (the minimum time first, then the surrogate cost; starts from every network's and the baseline's closed loop, full thrust at the target's bearing and a perturbed baseline; a certificate per state in `optimal --json`): `auv-dgm optimal`, docs/optimum.md."
         );
     }
     write_beside_others(&mut r, entries, opts.preset);
