@@ -1,7 +1,8 @@
 //! The minimum time of one state: the fewest Euler steps after which some control sequence
 //! has `d < r` before any collision (reach time `t_{M-1}`, the evaluation's rule): from the
 //! fewest steps any start reaches in, counts 1, 2, 4, ... fewer until one is infeasible, then
-//! bisection between it and the feasible one; each count decided by minimising the final
+//! bisection between it and the feasible one (from zero again when controls found reach below
+//! the count judged infeasible); each count decided by minimising the final
 //! squared distance by DDP until it falls below `r^2`; then one step fewer tried again with
 //! a longer minimisation (the certificate's check).
 
@@ -93,13 +94,9 @@ pub(super) fn minimum_time(
                     }
                 }
             }
-            while hi - lo > 1 {
-                let mid = (lo + hi) / 2;
-                match try_steps(mid, Some(&hu), settings.reach_iters) {
-                    Ok(found) => (hi, hu) = found,
-                    Err(_) => lo = mid,
-                }
-            }
+            (hi, hu) = bisect(lo, (hi, hu), |m, hu| {
+                try_steps(m, Some(hu), settings.reach_iters).ok()
+            });
             // The check: one step fewer, minimised for longer; taken while it succeeds.
             while hi > 1 {
                 match try_steps(hi - 1, Some(&hu), settings.polish_iters) {
@@ -126,5 +123,59 @@ pub(super) fn minimum_time(
         time: reach,
         controls: reach_controls,
         closest_one_step_sooner,
+    }
+}
+
+/// Bisection of the step count between `lo` (judged infeasible) and the feasible `best = (hi,
+/// controls)`: `attempt(m, controls)` tries `m` steps from the best controls so far and gives
+/// the steps they reach in and the controls, or `None`. Returns the least feasible count found
+/// and its controls. Controls found may reach sooner than asked, even below `lo` (the judgement
+/// of `lo` was the starts', not the problem's); the bracket then goes back down from zero.
+fn bisect<C>(
+    mut lo: usize,
+    best: (usize, C),
+    mut attempt: impl FnMut(usize, &C) -> Option<(usize, C)>,
+) -> (usize, C) {
+    let (mut hi, mut controls) = best;
+    while hi > lo + 1 {
+        let mid = (lo + hi) / 2;
+        match attempt(mid, &controls) {
+            Some(found) => {
+                (hi, controls) = found;
+                if hi < lo {
+                    lo = 0;
+                }
+            }
+            None => lo = mid,
+        }
+    }
+    (hi, controls)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::bisect;
+
+    /// Counts from 46 steps reach in as many; controls tried for 36 to 45 steps reach in 12;
+    /// 12 and 13 steps reach; nothing else does. From 35 judged infeasible and 50 feasible, the
+    /// bisection finds the 12 below the bracket and ends at it, having tried each count once at
+    /// most (a bracket that turned over would try one count for ever).
+    #[test]
+    fn a_count_found_below_the_infeasible_one_sends_the_bisection_down() {
+        let mut tried = Vec::new();
+        let (steps, controls) = bisect(35, (50, "start"), |m, _| {
+            tried.push(m);
+            assert!(tried.len() < 20, "{tried:?}");
+            match m {
+                36..=45 => Some((12, "sooner")),
+                12 | 13 | 46.. => Some((m, "as asked")),
+                _ => None,
+            }
+        });
+        assert_eq!((steps, controls), (12, "sooner"));
+        assert_eq!(tried, [42, 6, 9, 10, 11]);
+        // Where the problem is monotone the bisection is the plain one.
+        let (steps, _) = bisect(0, (100, ()), |m, _| (m >= 37).then_some((m, ())));
+        assert_eq!(steps, 37);
     }
 }
